@@ -1,0 +1,3 @@
+//! Robot backends: MuJoCo through pyo3 on one simulation thread, robot and scene models, sensors, faults.
+
+pub mod api;

@@ -1,0 +1,1 @@
+//! The HTTP API (axum) over the actions engine.

@@ -1,0 +1,1 @@
+//! Teaching by demonstration (thesis ch. 8): demonstration alignment and constraint learning. Pure math.

@@ -1,0 +1,1 @@
+//! The terminal operator console (ratatui) over the actions engine.
