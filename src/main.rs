@@ -21,8 +21,20 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Run a headless session (reach, door, calibration, teach, ...) and print its summary.
+    /// The interactive operator console.
+    Tui(commands::tui::TuiArgs),
+    /// The HTTP API (loopback by default).
+    Serve(commands::serve::ServeArgs),
+    /// Run a headless session (reach, ...) and print its summary.
     Run(commands::run::RunArgs),
+    /// Fit the candidate link models to one track and select one.
+    Fit(commands::articulation::FitArgs),
+    /// Kinematic graph of a multi-part object.
+    Structure(commands::articulation::StructureArgs),
+    /// Sequential clustering of tracks into shared models (learned priors).
+    Cluster(commands::articulation::ClusterArgs),
+    /// Benchmarks: `sim` (MuJoCo stepping vs. plain Python), `articulation` (thesis ch. 4).
+    Bench(commands::bench::BenchArgs),
 }
 
 fn main() -> ExitCode {
@@ -34,7 +46,14 @@ fn main() -> ExitCode {
             return ExitCode::from(code);
         }
     };
+    let g = &cli.global;
     match cli.command {
-        Command::Run(args) => commands::run::run(&cli.global, args),
+        Command::Tui(args) => commands::tui::run(g, args),
+        Command::Serve(args) => commands::serve::run(g, args),
+        Command::Run(args) => commands::run::run(g, args),
+        Command::Fit(args) => commands::articulation::fit(g, args),
+        Command::Structure(args) => commands::articulation::structure(g, args),
+        Command::Cluster(args) => commands::articulation::cluster(g, args),
+        Command::Bench(args) => commands::bench::run(g, args),
     }
 }

@@ -14,7 +14,10 @@ pub struct Pose {
 }
 
 impl Pose {
-    pub const IDENTITY: Pose = Pose { position_m: [0.0; 3], orientation_xyzw: [0.0, 0.0, 0.0, 1.0] };
+    pub const IDENTITY: Pose = Pose {
+        position_m: [0.0; 3],
+        orientation_xyzw: [0.0, 0.0, 0.0, 1.0],
+    };
 
     pub fn to_isometry(&self) -> nalgebra::Isometry3<f64> {
         let [x, y, z] = self.position_m;
@@ -28,7 +31,10 @@ impl Pose {
     pub fn from_isometry(iso: &nalgebra::Isometry3<f64>) -> Pose {
         let t = iso.translation.vector;
         let q = iso.rotation.coords; // nalgebra stores [i, j, k, w]
-        Pose { position_m: [t.x, t.y, t.z], orientation_xyzw: [q.x, q.y, q.z, q.w] }
+        Pose {
+            position_m: [t.x, t.y, t.z],
+            orientation_xyzw: [q.x, q.y, q.z, q.w],
+        }
     }
 }
 
@@ -118,7 +124,33 @@ pub struct RobotDescription {
     pub end_effectors: Vec<EndEffectorInfo>,
     pub sensors: Vec<SensorInfo>,
     pub objects: Vec<ObjectInfo>,
+    /// Every collision/visual primitive, so viewers can draw robot and scene.
+    pub geoms: Vec<GeomInfo>,
     pub timestep_s: f64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GeomShape {
+    Plane,
+    Sphere,
+    Capsule,
+    Cylinder,
+    Box,
+    Mesh,
+}
+
+/// One drawable primitive attached to a body (a robot link or a scene body).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GeomInfo {
+    pub name: String,
+    /// The body it is attached to; its pose comes with `RobotState::world_from_bodies`.
+    pub body: String,
+    pub shape: GeomShape,
+    /// MuJoCo's size convention: half-extents for boxes, radius (+ half-length) otherwise.
+    pub size_m: [f64; 3],
+    pub body_from_geom: Pose,
+    pub rgba: [f32; 4],
 }
 
 /// The planar pose of the mobile base in the world.
@@ -148,6 +180,9 @@ pub struct RobotState {
     pub base: BasePose,
     /// Every link of the robot, named as in `RobotDescription::links`.
     pub world_from_links: Vec<(String, Pose)>,
+    /// Every body of the scene that moves (object doors, drawers, ...) and every robot
+    /// link, for drawing `GeomInfo`s.
+    pub world_from_bodies: Vec<(String, Pose)>,
     /// Tool frames by arm name.
     pub world_from_ee: Vec<(String, Pose)>,
     pub objects: Vec<ObjectState>,
@@ -172,8 +207,16 @@ pub enum ImageKind {
 /// A rendered image: RGB as `u8` triples or depth as `f32` metres, row-major.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Image {
-    Rgb { width: usize, height: usize, data: Vec<u8> },
-    Depth { width: usize, height: usize, data_m: Vec<f32> },
+    Rgb {
+        width: usize,
+        height: usize,
+        data: Vec<u8>,
+    },
+    Depth {
+        width: usize,
+        height: usize,
+        data_m: Vec<f32>,
+    },
 }
 
 /// How a camera that watches visual markers errs.
@@ -189,7 +232,12 @@ pub struct MarkerNoise {
 
 impl Default for MarkerNoise {
     fn default() -> Self {
-        MarkerNoise { sigma_pos_m: 0.0, sigma_orient_rad: 0.0, outlier_ratio: 0.0, occlusion: true }
+        MarkerNoise {
+            sigma_pos_m: 0.0,
+            sigma_orient_rad: 0.0,
+            outlier_ratio: 0.0,
+            occlusion: true,
+        }
     }
 }
 

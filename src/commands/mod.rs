@@ -1,6 +1,10 @@
 //! One module per subcommand.
 
+pub mod articulation;
+pub mod bench;
 pub mod run;
+pub mod serve;
+pub mod tui;
 
 use std::path::PathBuf;
 
