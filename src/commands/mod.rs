@@ -2,6 +2,7 @@
 
 pub mod articulation;
 pub mod bench;
+pub mod bench_articulation;
 pub mod run;
 pub mod serve;
 pub mod tui;
