@@ -1,1 +1,37 @@
-//! Teaching by demonstration (thesis ch. 8): demonstration alignment and constraint learning. Pure math.
+//! Teaching by demonstration (thesis ch. 8), the mathematical foundation: a teacher shows a
+//! task several times; the robot filters the tracked signals ([`kalman`]), warps the
+//! demonstrations onto a common time base with derivative dynamic time warping ([`dtw`]),
+//! learns per time step a Gaussian for every constraint — object positions relative to the
+//! end effector and joint angles — whose variance says how strictly the teacher enforced it
+//! ([`constraints`], eq. 8.10-8.16), and reproduces the task by mapping each constraint
+//! into joint space with damped least squares and multiplying the Gaussians
+//! ([`reproduce`], eq. 8.17-8.28). Pure math: no IO, no threads, no robot; the caller
+//! supplies recordings and Jacobians.
+//!
+//! Typical use: build one [`Demonstration`] per recording with the constraint signals side
+//! by side ([`Demonstration::object_relative`], [`Demonstration::hstack`]), smooth it with
+//! [`kalman_smooth`], align all with [`align_demonstrations`], then [`fit_task_model`] with
+//! one [`ConstraintSpec`] per column range.
+
+pub mod constraints;
+pub mod demonstration;
+pub mod dtw;
+pub mod error;
+pub mod kalman;
+pub mod reproduce;
+
+pub use constraints::{
+    ConstraintConfig, ConstraintKind, ConstraintModel, ConstraintSpec, SpreadEstimator, TaskModel,
+    fit_constraint, fit_task_model,
+};
+pub use demonstration::{Demonstration, DemonstrationData};
+pub use dtw::{
+    Alignment, DtwConfig, ReferenceChoice, WarpPath, align_demonstrations, ddtw, ddtw_cost_matrix,
+    ddtw_derivatives, dtw_path, medoid,
+};
+pub use error::{Result, TeachError};
+pub use kalman::{KalmanConfig, KalmanTrack, kalman_filter, kalman_smooth};
+pub use reproduce::{
+    Gaussian, InformationTerm, dls_pseudo_inverse, fuse, incremental_step, joint_constraint_displacement,
+    object_constraint_displacement, obstacle_attractor, product_of_gaussians, task_to_joint_dls,
+};

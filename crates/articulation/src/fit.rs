@@ -1,0 +1,653 @@
+//! Fitting (sec. 4.1.1): MLESAC from minimal sample sets, refinement by BFGS on the data
+//! likelihood with γ by EM, evaluation by projection onto the model (eq. 4.26-4.32) and BIC
+//! selection (eq. 4.34).
+
+use argmin::core::{CostFunction, Executor, Gradient, State};
+use argmin::solver::linesearch::MoreThuenteLineSearch;
+use argmin::solver::quasinewton::BFGS;
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
+use serde::Serialize;
+
+use crate::config::{FitConfig, ModelKind};
+use crate::likelihood::{NoiseModel, Score, bic, em_outlier_ratio, outlier_responsibility, score};
+use crate::model::{Config, LinkModel, ModelParams, extent_m};
+use crate::parametric::{Prismatic, Rigid, Scales, Screw};
+use crate::pose::Observation;
+use crate::{FitError, gp};
+
+/// One model fitted to one track, with its evaluation.
+#[derive(Clone, Debug)]
+pub struct FittedModel {
+    pub model: LinkModel,
+    pub noise: NoiseModel,
+    pub n: usize,
+    pub score: Score,
+    pub bic: f64,
+    pub params_count: usize,
+    /// Mean position error of the projections of all observations onto the model.
+    pub pos_error_m: f64,
+    /// Mean orientation error; `None` for position-only tracks.
+    pub orient_error_rad: Option<f64>,
+    /// Observed range of each configuration dimension (inliers only).
+    pub config_range: Vec<[f64; 2]>,
+    pub configurations: Vec<Config>,
+    /// Posterior probability that each observation is an outlier.
+    pub outlier_prob: Vec<f64>,
+}
+
+impl FittedModel {
+    pub fn kind(&self) -> ModelKind {
+        self.model.kind()
+    }
+
+    pub fn dofs(&self) -> usize {
+        self.model.dofs()
+    }
+}
+
+/// The noise model a track implies: orientation is used only when every observation has it.
+pub fn noise_for(obs: &[Observation], cfg: &FitConfig) -> NoiseModel {
+    let with_rotation = !obs.is_empty() && obs.iter().all(Observation::has_rotation);
+    NoiseModel::new(cfg.sigma_pos_m, cfg.sigma_orient_rad, with_rotation)
+}
+
+fn log_ratio_of(model: &LinkModel, z: &Observation, noise: &NoiseModel) -> f64 {
+    let r = model.residual(z, noise);
+    noise.log_ratio(r.e_pos_m, r.e_rot_rad)
+}
+
+fn log_ratios(model: &LinkModel, obs: &[Observation], noise: &NoiseModel, out: &mut Vec<f64>) {
+    out.clear();
+    out.extend(obs.iter().map(|z| log_ratio_of(model, z, noise)));
+}
+
+/// Evaluate a model on a track: EM for γ, likelihood, BIC, errors and configuration range.
+pub fn evaluate(model: LinkModel, obs: &[Observation], noise: &NoiseModel, cfg: &FitConfig) -> FittedModel {
+    let n = obs.len();
+    let residuals: Vec<_> = obs.iter().map(|z| model.residual(z, noise)).collect();
+    let a: Vec<f64> = residuals.iter().map(|r| noise.log_ratio(r.e_pos_m, r.e_rot_rad)).collect();
+    let gamma = em_outlier_ratio(&a, 0.5, 50);
+    let sc = score(&a, noise, model.dofs(), cfg.outlier_prior_weight, gamma);
+    let params_count = model.params_count(noise);
+    let outlier_prob: Vec<f64> = a.iter().map(|&x| outlier_responsibility(x, gamma)).collect();
+    let nf = n.max(1) as f64;
+    let pos_error_m = residuals.iter().map(|r| r.e_pos_m).sum::<f64>() / nf;
+    let orient_error_rad =
+        noise.with_rotation.then(|| residuals.iter().map(|r| r.e_rot_rad).sum::<f64>() / nf);
+    let d = model.dofs();
+    let mut config_range = vec![[f64::INFINITY, f64::NEG_INFINITY]; d];
+    let any_inlier = outlier_prob.iter().any(|&p| p < 0.5);
+    for (r, &p) in residuals.iter().zip(&outlier_prob) {
+        if any_inlier && p >= 0.5 {
+            continue;
+        }
+        for j in 0..d {
+            config_range[j][0] = config_range[j][0].min(r.q[j]);
+            config_range[j][1] = config_range[j][1].max(r.q[j]);
+        }
+    }
+    FittedModel {
+        bic: bic(sc.log_likelihood, params_count, n),
+        model,
+        noise: *noise,
+        n,
+        score: sc,
+        params_count,
+        pos_error_m,
+        orient_error_rad,
+        config_range,
+        configurations: residuals.iter().map(|r| r.q).collect(),
+        outlier_prob,
+    }
+}
+
+/// MLESAC: keep the hypothesis with the highest data likelihood (γ by EM for each), stop
+/// adaptively once a sample of all inliers has been drawn with 99 % probability.
+fn mlesac(
+    obs: &[Observation],
+    noise: &NoiseModel,
+    cfg: &FitConfig,
+    sample_size: usize,
+    mut hypothesis: impl FnMut(&mut StdRng, usize) -> Option<LinkModel>,
+    rng: &mut StdRng,
+) -> Option<(LinkModel, f64)> {
+    let mut best: Option<(LinkModel, f64, f64)> = None;
+    let mut buf = Vec::with_capacity(obs.len());
+    let n = obs.len() as f64;
+    let mut needed = cfg.mlesac_iterations;
+    let mut it = 0;
+    let mut attempts = 0;
+    while it < needed.min(cfg.mlesac_iterations) && attempts < 3 * cfg.mlesac_iterations {
+        attempts += 1;
+        let Some(h) = hypothesis(rng, attempts) else { continue };
+        it += 1;
+        log_ratios(&h, obs, noise, &mut buf);
+        let gamma = em_outlier_ratio(&buf, 0.5, 10);
+        let ll = crate::likelihood::mixture_ll(&buf, noise.outlier_ll(), gamma)
+            - cfg.outlier_prior_weight * gamma * n;
+        if best.as_ref().is_none_or(|b| ll > b.2) {
+            let inlier = (1.0 - gamma).clamp(1e-6, 1.0 - 1e-12);
+            let p_good = inlier.powi(sample_size as i32);
+            needed = if p_good >= 1.0 - 1e-12 {
+                1
+            } else {
+                ((0.01f64).ln() / (1.0 - p_good).ln()).ceil().max(1.0) as usize
+            };
+            needed = needed.max(8);
+            best = Some((h, gamma, ll));
+        }
+    }
+    best.map(|(h, g, _)| (h, g))
+}
+
+fn distinct_indices<const K: usize>(rng: &mut StdRng, n: usize) -> [usize; K] {
+    let mut idx = [0usize; K];
+    for i in 0..K {
+        loop {
+            let c = rng.random_range(0..n);
+            if !idx[..i].contains(&c) {
+                idx[i] = c;
+                break;
+            }
+        }
+    }
+    idx
+}
+
+/// The refinement objective: −Σ log p(z | θ, γ) at fixed γ over a local parametrisation.
+struct Objective<'a, F: Fn(&[f64]) -> LinkModel> {
+    make: F,
+    obs: &'a [Observation],
+    noise: &'a NoiseModel,
+    gamma: f64,
+}
+
+impl<F: Fn(&[f64]) -> LinkModel> Objective<'_, F> {
+    fn value(&self, p: &[f64]) -> f64 {
+        let m = (self.make)(p);
+        let lg = self.gamma.max(1e-12).ln();
+        let l1g = (1.0 - self.gamma).max(1e-12).ln();
+        let mut s = 0.0;
+        for z in self.obs {
+            let a = log_ratio_of(&m, z, self.noise) + l1g;
+            let mx = a.max(lg);
+            s += mx + ((a - mx).exp() + (lg - mx).exp()).ln();
+        }
+        let v = -s;
+        if v.is_finite() { v } else { f64::MAX / 4.0 }
+    }
+}
+
+impl<F: Fn(&[f64]) -> LinkModel> CostFunction for Objective<'_, F> {
+    type Param = Vec<f64>;
+    type Output = f64;
+    fn cost(&self, p: &Vec<f64>) -> Result<f64, argmin::core::Error> {
+        Ok(self.value(p))
+    }
+}
+
+impl<F: Fn(&[f64]) -> LinkModel> Gradient for Objective<'_, F> {
+    type Param = Vec<f64>;
+    type Gradient = Vec<f64>;
+    fn gradient(&self, p: &Vec<f64>) -> Result<Vec<f64>, argmin::core::Error> {
+        // Forward differences (as the original stack); parameters are in units of σ.
+        let h = 1e-4;
+        let f0 = self.value(p);
+        let mut x = p.clone();
+        let mut g = vec![0.0; p.len()];
+        for i in 0..p.len() {
+            x[i] = p[i] + h;
+            g[i] = (self.value(&x) - f0) / h;
+            x[i] = p[i];
+        }
+        Ok(g)
+    }
+}
+
+/// BFGS (argmin, Moré–Thuente line search) from δ = 0; returns the best δ found.
+fn bfgs(make: impl Fn(&[f64]) -> LinkModel, dim: usize, obs: &[Observation], noise: &NoiseModel, gamma: f64, iters: u64) -> Option<Vec<f64>> {
+    let problem = Objective { make, obs, noise, gamma: gamma.clamp(1e-6, 1.0 - 1e-6) };
+    let f0 = problem.value(&vec![0.0; dim]);
+    let eye: Vec<Vec<f64>> =
+        (0..dim).map(|i| (0..dim).map(|j| if i == j { 1.0 } else { 0.0 }).collect()).collect();
+    let linesearch = MoreThuenteLineSearch::new();
+    let solver = BFGS::new(linesearch).with_tolerance_grad(1e-3).ok()?.with_tolerance_cost(1e-6).ok()?;
+    let res = Executor::new(problem, solver)
+        .configure(|state| state.param(vec![0.0; dim]).inv_hessian(eye).max_iters(iters))
+        .run()
+        .ok()?;
+    let state = res.state();
+    let best = state.get_best_param()?.clone();
+    (state.get_best_cost() <= f0).then_some(best)
+}
+
+fn refine(model: LinkModel, obs: &[Observation], noise: &NoiseModel, cfg: &FitConfig) -> LinkModel {
+    if cfg.refine_iterations == 0 {
+        return model;
+    }
+    let scales = Scales::new(noise, extent_m(obs));
+    let wr = noise.with_rotation;
+    let mut current = model;
+    let mut buf = Vec::new();
+    for _round in 0..2 {
+        log_ratios(&current, obs, noise, &mut buf);
+        let gamma = em_outlier_ratio(&buf, 0.5, 20);
+        let next = match &current {
+            LinkModel::Prismatic(p) => {
+                let base = p.clone();
+                bfgs(
+                    |d| LinkModel::Prismatic(base.perturbed(d, &scales, wr)),
+                    Prismatic::n_params(wr),
+                    obs,
+                    noise,
+                    gamma,
+                    cfg.refine_iterations,
+                )
+                .map(|d| LinkModel::Prismatic(base.perturbed(&d, &scales, wr)))
+            }
+            LinkModel::Revolute(s) | LinkModel::Helical(s) => {
+                let helical = matches!(current, LinkModel::Helical(_));
+                let base = s.clone();
+                let wrap = move |m: Screw| if helical { LinkModel::Helical(m) } else { LinkModel::Revolute(m) };
+                bfgs(
+                    |d| wrap(base.perturbed(d, &scales, wr, helical)),
+                    Screw::n_params(wr, helical),
+                    obs,
+                    noise,
+                    gamma,
+                    cfg.refine_iterations,
+                )
+                .map(|d| wrap(base.perturbed(&d, &scales, wr, helical)))
+            }
+            _ => None,
+        };
+        match next {
+            Some(m) => current = m,
+            None => break,
+        }
+    }
+    current
+}
+
+fn inlier_weights(model: &LinkModel, obs: &[Observation], noise: &NoiseModel) -> Vec<f64> {
+    let mut buf = Vec::new();
+    log_ratios(model, obs, noise, &mut buf);
+    let gamma = em_outlier_ratio(&buf, 0.5, 20);
+    buf.iter().map(|&a| 1.0 - outlier_responsibility(a, gamma)).collect()
+}
+
+fn data_ll(model: &LinkModel, obs: &[Observation], noise: &NoiseModel, cfg: &FitConfig) -> f64 {
+    let mut buf = Vec::new();
+    log_ratios(model, obs, noise, &mut buf);
+    let gamma = em_outlier_ratio(&buf, 0.5, 20);
+    score(&buf, noise, 0, cfg.outlier_prior_weight, gamma).data_ll
+}
+
+fn better(a: LinkModel, b: Option<LinkModel>, obs: &[Observation], noise: &NoiseModel, cfg: &FitConfig) -> LinkModel {
+    match b {
+        Some(b) if data_ll(&b, obs, noise, cfg) > data_ll(&a, obs, noise, cfg) => b,
+        _ => a,
+    }
+}
+
+/// Make q grow along the track and start at 0 at the first inlier, so configuration ranges
+/// read naturally (e.g. a door opening from 0 to 1.4 rad).
+fn normalise(model: LinkModel, obs: &[Observation], noise: &NoiseModel) -> LinkModel {
+    let w = inlier_weights(&model, obs, noise);
+    let first = obs.iter().zip(&w).find(|(_, w)| **w > 0.5).map(|(o, _)| *o);
+    let last = obs.iter().zip(&w).rev().find(|(_, w)| **w > 0.5).map(|(o, _)| *o);
+    let (Some(first), Some(last)) = (first, last) else { return model };
+    match model {
+        LinkModel::Prismatic(p) => {
+            let p = if p.inverse(&last) < p.inverse(&first) {
+                Prismatic { axis: -p.axis, ..p }
+            } else {
+                p
+            };
+            let q0 = p.inverse(&first);
+            LinkModel::Prismatic(p.shifted(q0))
+        }
+        LinkModel::Revolute(s) => LinkModel::Revolute(normalise_screw(s, &first, &last, noise)),
+        LinkModel::Helical(s) => LinkModel::Helical(normalise_screw(s, &first, &last, noise)),
+        other => other,
+    }
+}
+
+fn normalise_screw(s: Screw, first: &Observation, last: &Observation, noise: &NoiseModel) -> Screw {
+    let s = if s.inverse(last, noise) < s.inverse(first, noise) { s.flipped() } else { s };
+    let q0 = s.inverse(first, noise);
+    s.shifted(q0)
+}
+
+fn fit_rigid(obs: &[Observation], noise: &NoiseModel, cfg: &FitConfig, rng: &mut StdRng) -> LinkModel {
+    let n = obs.len();
+    let best = mlesac(obs, noise, cfg, 1, |r, _| Some(LinkModel::Rigid(Rigid::from_sample(&obs[r.random_range(0..n)]))), rng)
+        .map(|(m, _)| m)
+        .unwrap_or_else(|| LinkModel::Rigid(Rigid::from_sample(&obs[0])));
+    // EM: the ML estimate for given responsibilities is the weighted mean.
+    let mut current = best;
+    for _ in 0..5 {
+        let w = inlier_weights(&current, obs, noise);
+        if w.iter().sum::<f64>() < 0.5 {
+            break;
+        }
+        let next = LinkModel::Rigid(Rigid::weighted_fit(obs, &w));
+        current = better(current, Some(next), obs, noise, cfg);
+    }
+    current
+}
+
+fn fit_prismatic(obs: &[Observation], noise: &NoiseModel, cfg: &FitConfig, rng: &mut StdRng) -> Option<LinkModel> {
+    let n = obs.len();
+    let (h, _) = mlesac(
+        obs,
+        noise,
+        cfg,
+        2,
+        |r, _| {
+            let [i, j] = distinct_indices::<2>(r, n);
+            Prismatic::from_samples(&obs[i], &obs[j]).map(LinkModel::Prismatic)
+        },
+        rng,
+    )?;
+    let w = inlier_weights(&h, obs, noise);
+    let ls = Prismatic::weighted_fit(obs, &w).map(LinkModel::Prismatic);
+    let start = better(h, ls, obs, noise, cfg);
+    Some(normalise(refine(start, obs, noise, cfg), obs, noise))
+}
+
+fn fit_revolute(obs: &[Observation], noise: &NoiseModel, cfg: &FitConfig, rng: &mut StdRng) -> Option<LinkModel> {
+    let n = obs.len();
+    let full = noise.with_rotation;
+    let (h, _) = mlesac(
+        obs,
+        noise,
+        cfg,
+        3,
+        |r, attempt| {
+            if full && attempt % 2 == 0 {
+                let [i, j] = distinct_indices::<2>(r, n);
+                Screw::from_two_poses(&obs[i], &obs[j], false).map(LinkModel::Revolute)
+            } else {
+                let [i, j, k] = distinct_indices::<3>(r, n);
+                Screw::from_three_points(&obs[i], &obs[j], &obs[k]).map(LinkModel::Revolute)
+            }
+        },
+        rng,
+    )?;
+    let w = inlier_weights(&h, obs, noise);
+    let ls = Screw::weighted_circle_fit(obs, &w).map(LinkModel::Revolute);
+    let start = better(h, ls, obs, noise, cfg);
+    Some(normalise(refine(start, obs, noise, cfg), obs, noise))
+}
+
+fn fit_helical(
+    obs: &[Observation],
+    noise: &NoiseModel,
+    cfg: &FitConfig,
+    rng: &mut StdRng,
+    revolute: Option<&LinkModel>,
+) -> Option<LinkModel> {
+    let n = obs.len();
+    // Start from the revolute fit with the least-squares pitch of the travel along its axis.
+    let from_revolute = revolute.and_then(|m| match m {
+        LinkModel::Revolute(s) => {
+            let w = inlier_weights(m, obs, noise);
+            let (mut num, mut den) = (0.0, 0.0);
+            for (z, w) in obs.iter().zip(&w) {
+                let q = s.inverse(z, noise);
+                let travel = s.axis.dot(&(z.position_m - s.reference.translation_m));
+                num += w * q * travel;
+                den += w * q * q;
+            }
+            let pitch = if den > 1e-12 { num / den } else { 0.0 };
+            let pitch = if pitch == 0.0 { 1e-9 } else { pitch };
+            Some(LinkModel::Helical(Screw { pitch_m_per_rad: pitch, ..s.clone() }))
+        }
+        _ => None,
+    });
+    let sampled = if noise.with_rotation {
+        mlesac(
+            obs,
+            noise,
+            cfg,
+            2,
+            |r, _| {
+                let [i, j] = distinct_indices::<2>(r, n);
+                Screw::from_two_poses(&obs[i], &obs[j], true)
+                    .filter(|s| s.pitch_m_per_rad != 0.0)
+                    .map(LinkModel::Helical)
+            },
+            rng,
+        )
+        .map(|(m, _)| m)
+    } else {
+        None
+    };
+    let start = match (from_revolute, sampled) {
+        (Some(a), b) => better(a, b, obs, noise, cfg),
+        (None, Some(b)) => b,
+        (None, None) => return None,
+    };
+    let refined = refine(start, obs, noise, cfg);
+    // A pitch of exactly 0 would make the model a revolute one.
+    let refined = match refined {
+        LinkModel::Helical(s) if s.pitch_m_per_rad == 0.0 => {
+            LinkModel::Helical(Screw { pitch_m_per_rad: 1e-12, ..s })
+        }
+        m => m,
+    };
+    Some(normalise(refined, obs, noise))
+}
+
+/// Outcome for one candidate: fitted, or not applicable with the reason.
+#[derive(Clone, Debug)]
+pub enum Candidate {
+    Fitted(Box<FittedModel>),
+    NotApplicable { kind: ModelKind, reason: String },
+}
+
+impl Candidate {
+    pub fn kind(&self) -> ModelKind {
+        match self {
+            Candidate::Fitted(f) => f.kind(),
+            Candidate::NotApplicable { kind, .. } => *kind,
+        }
+    }
+
+    pub fn fitted(&self) -> Option<&FittedModel> {
+        match self {
+            Candidate::Fitted(f) => Some(f),
+            Candidate::NotApplicable { .. } => None,
+        }
+    }
+}
+
+/// Fit one kind of model.
+pub fn fit_model(kind: ModelKind, obs: &[Observation], cfg: &FitConfig) -> Result<FittedModel, FitError> {
+    cfg.validate()?;
+    let noise = noise_for(obs, cfg);
+    let mut rng = StdRng::seed_from_u64(cfg.seed ^ kind as u64);
+    fit_kind(kind, obs, &noise, cfg, &mut rng, None)
+}
+
+fn fit_kind(
+    kind: ModelKind,
+    obs: &[Observation],
+    noise: &NoiseModel,
+    cfg: &FitConfig,
+    rng: &mut StdRng,
+    revolute: Option<&LinkModel>,
+) -> Result<FittedModel, FitError> {
+    let need = kind.min_observations();
+    if obs.len() < need {
+        return Err(FitError::NotApplicable {
+            model: kind.name(),
+            reason: format!("needs at least {need} observations, got {}", obs.len()),
+        });
+    }
+    let degenerate = || FitError::NotApplicable {
+        model: kind.name(),
+        reason: "no non-degenerate minimal sample (the observations do not move)".into(),
+    };
+    let model = match kind {
+        ModelKind::Rigid => fit_rigid(obs, noise, cfg, rng),
+        ModelKind::Prismatic => fit_prismatic(obs, noise, cfg, rng).ok_or_else(degenerate)?,
+        ModelKind::Revolute => fit_revolute(obs, noise, cfg, rng).ok_or_else(degenerate)?,
+        ModelKind::Helical => {
+            let own;
+            let rev = match revolute {
+                Some(r) => Some(r),
+                None => {
+                    own = fit_revolute(obs, noise, cfg, rng);
+                    own.as_ref()
+                }
+            };
+            fit_helical(obs, noise, cfg, rng, rev).ok_or_else(degenerate)?
+        }
+        ModelKind::Gp => LinkModel::Gp(Box::new(gp::fit_gp(obs, noise, cfg)?)),
+    };
+    Ok(evaluate(model, obs, noise, cfg))
+}
+
+/// Fit every candidate of `cfg.models`; candidates that cannot be fitted are reported as such.
+pub fn fit_all(obs: &[Observation], cfg: &FitConfig) -> Result<Vec<Candidate>, FitError> {
+    cfg.validate()?;
+    if obs.is_empty() {
+        return Err(FitError::NoObservations);
+    }
+    let noise = noise_for(obs, cfg);
+    let mut kinds = cfg.models.clone();
+    kinds.sort();
+    let mut out = Vec::with_capacity(kinds.len());
+    let mut revolute: Option<LinkModel> = None;
+    for kind in kinds {
+        let mut rng = StdRng::seed_from_u64(cfg.seed ^ (kind as u64).wrapping_mul(0x9e37_79b9));
+        match fit_kind(kind, obs, &noise, cfg, &mut rng, revolute.as_ref()) {
+            Ok(f) => {
+                if kind == ModelKind::Revolute {
+                    revolute = Some(f.model.clone());
+                }
+                out.push(Candidate::Fitted(Box::new(f)));
+            }
+            Err(FitError::NotApplicable { reason, .. }) => {
+                out.push(Candidate::NotApplicable { kind, reason })
+            }
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(out)
+}
+
+/// The candidate with the lowest BIC (eq. 4.35).
+pub fn select(candidates: &[Candidate]) -> Option<&FittedModel> {
+    candidates
+        .iter()
+        .filter_map(Candidate::fitted)
+        .filter(|f| f.bic.is_finite())
+        .min_by(|a, b| a.bic.total_cmp(&b.bic))
+}
+
+/// Fit all candidates and select one.
+pub fn fit_and_select(obs: &[Observation], cfg: &FitConfig) -> Result<(FittedModel, Vec<Candidate>), FitError> {
+    let candidates = fit_all(obs, cfg)?;
+    let best = select(&candidates).cloned().ok_or_else(|| FitError::NoApplicableModel {
+        n: obs.len(),
+        reasons: candidates
+            .iter()
+            .filter_map(|c| match c {
+                Candidate::NotApplicable { kind, reason } => Some(format!("{}: {reason}", kind.name())),
+                Candidate::Fitted(_) => None,
+            })
+            .collect::<Vec<_>>()
+            .join("; "),
+    })?;
+    Ok((best, candidates))
+}
+
+/// The `fit` JSON of CONTRACT.md (extra keys are additions).
+#[derive(Clone, Debug, Serialize)]
+pub struct FitReport {
+    pub selected: &'static str,
+    pub dofs: usize,
+    pub params: ModelParams,
+    pub config_range: [f64; 2],
+    pub candidates: Vec<CandidateReport>,
+    pub observations: usize,
+    pub with_orientation: bool,
+    pub sigma_pos_m: f64,
+    pub sigma_orient_deg: f64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct CandidateReport {
+    pub model: &'static str,
+    pub applicable: bool,
+    pub bic: Option<f64>,
+    pub log_likelihood: Option<f64>,
+    pub params_count: Option<usize>,
+    pub outlier_ratio: Option<f64>,
+    pub pos_error_m: Option<f64>,
+    pub orient_error_deg: Option<f64>,
+    pub dofs: Option<usize>,
+    pub config_range: Option<[f64; 2]>,
+    pub params: Option<ModelParams>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+}
+
+fn range0(f: &FittedModel) -> [f64; 2] {
+    f.config_range.first().copied().filter(|r| r[0] <= r[1]).unwrap_or([0.0, 0.0])
+}
+
+impl CandidateReport {
+    pub fn from_candidate(c: &Candidate) -> Self {
+        match c {
+            Candidate::Fitted(f) => Self {
+                model: f.kind().name(),
+                applicable: true,
+                bic: Some(f.bic),
+                log_likelihood: Some(f.score.log_likelihood),
+                params_count: Some(f.params_count),
+                outlier_ratio: Some(f.score.gamma),
+                pos_error_m: Some(f.pos_error_m),
+                orient_error_deg: f.orient_error_rad.map(f64::to_degrees),
+                dofs: Some(f.dofs()),
+                config_range: Some(range0(f)),
+                params: Some(f.model.params()),
+                reason: None,
+            },
+            Candidate::NotApplicable { kind, reason } => Self {
+                model: kind.name(),
+                applicable: false,
+                bic: None,
+                log_likelihood: None,
+                params_count: None,
+                outlier_ratio: None,
+                pos_error_m: None,
+                orient_error_deg: None,
+                dofs: None,
+                config_range: None,
+                params: None,
+                reason: Some(reason.clone()),
+            },
+        }
+    }
+}
+
+/// Fit, select and report (the library side of `mantis fit` and `POST /api/v1/articulation/fit`).
+pub fn fit_report(observations: &[Observation], cfg: &FitConfig) -> Result<FitReport, FitError> {
+    let (best, candidates) = fit_and_select(observations, cfg)?;
+    Ok(FitReport {
+        selected: best.kind().name(),
+        dofs: best.dofs(),
+        params: best.model.params(),
+        config_range: range0(&best),
+        candidates: candidates.iter().map(CandidateReport::from_candidate).collect(),
+        observations: observations.len(),
+        with_orientation: best.noise.with_rotation,
+        sigma_pos_m: cfg.sigma_pos_m,
+        sigma_orient_deg: cfg.sigma_orient_rad.to_degrees(),
+    })
+}

@@ -1,0 +1,421 @@
+//! The nonparametric link model (eq. 4.23-4.25): a latent configuration from PCA or LLE
+//! (the inverse kinematics), and Gaussian-process regression with a squared-exponential
+//! kernel from the configuration back to the pose (the forward kinematics). Hyper-parameters
+//! maximise the marginal likelihood; the noise is the known observation noise.
+
+use argmin::core::{CostFunction, Executor, State};
+use argmin::solver::neldermead::NelderMead;
+use nalgebra::{DMatrix, DVector, Quaternion, SymmetricEigen, UnitQuaternion, Vector3, Vector4};
+
+use crate::config::{FitConfig, LatentMethod};
+use crate::likelihood::NoiseModel;
+use crate::model::{Config, LinkModel, MAX_DOFS};
+use crate::pose::{Observation, Pose};
+use crate::{FitError, fit};
+
+const MAX_FEAT: usize = 6;
+type Feat = [f64; MAX_FEAT];
+
+#[derive(Clone, Debug)]
+pub struct GpModel {
+    method: LatentMethod,
+    d: usize,
+    with_rotation: bool,
+    feat_dims: usize,
+    /// Orientation features are log-map vectors scaled by σ_pos/σ_orient so that one unit of
+    /// noise weighs the same in position and orientation.
+    rot_scale: f64,
+    ref_rot: UnitQuaternion<f64>,
+    feat_mean: Feat,
+    /// PCA: d principal directions.
+    basis: Vec<Feat>,
+    /// LLE: stored features and their latent coordinates.
+    train_feat: Vec<Feat>,
+    train_q: Vec<Config>,
+    lle_k: usize,
+    length_scales: [f64; MAX_DOFS],
+    sf2_pos: f64,
+    sf2_rot: f64,
+    mean_pos: Vector3<f64>,
+    mean_quat: Vector4<f64>,
+    alpha_pos: DMatrix<f64>,
+    alpha_rot: DMatrix<f64>,
+}
+
+impl GpModel {
+    pub fn latent_dims(&self) -> usize {
+        self.d
+    }
+
+    pub fn latent_method(&self) -> LatentMethod {
+        self.method
+    }
+
+    pub fn stored_points(&self) -> usize {
+        self.train_q.len()
+    }
+
+    pub fn length_scales(&self) -> &[f64] {
+        &self.length_scales[..self.d]
+    }
+
+    pub fn signal_std(&self) -> f64 {
+        self.sf2_pos.sqrt()
+    }
+
+    /// Signal standard deviation of the quaternion outputs (0 for position-only tracks).
+    pub fn rotation_signal_std(&self) -> f64 {
+        self.sf2_rot.sqrt()
+    }
+
+    fn features(&self, z: &Observation) -> Feat {
+        features(z, self.with_rotation, &self.ref_rot, self.rot_scale)
+    }
+
+    fn kernel(&self, a: &[f64], b: &[f64]) -> f64 {
+        let mut s = 0.0;
+        for j in 0..self.d {
+            let t = (a[j] - b[j]) / self.length_scales[j];
+            s += t * t;
+        }
+        (-0.5 * s).exp()
+    }
+
+    /// Inverse kinematics: the latent configuration of an observation.
+    pub fn inverse(&self, z: &Observation) -> Config {
+        let f = self.features(z);
+        let mut q = [0.0; MAX_DOFS];
+        match self.method {
+            LatentMethod::Pca => {
+                for (j, b) in self.basis.iter().enumerate() {
+                    q[j] = (0..self.feat_dims).map(|i| b[i] * (f[i] - self.feat_mean[i])).sum();
+                }
+            }
+            LatentMethod::Lle => {
+                let w = reconstruction_weights(&f, &self.train_feat, self.feat_dims, self.lle_k);
+                for (i, wi) in w {
+                    for j in 0..self.d {
+                        q[j] += wi * self.train_q[i][j];
+                    }
+                }
+            }
+        }
+        q
+    }
+
+    /// Forward kinematics: GP mean at q; the quaternion is re-normalised (the thesis
+    /// ortho-normalises the 12 predicted matrix entries; normalising 4 is the same idea).
+    pub fn forward(&self, q: &[f64]) -> Pose {
+        let m = self.train_q.len();
+        let mut pos = self.mean_pos;
+        let mut quat = self.mean_quat;
+        for i in 0..m {
+            let k = self.kernel(q, &self.train_q[i]);
+            if k < 1e-12 {
+                continue;
+            }
+            for c in 0..3 {
+                pos[c] += k * self.alpha_pos[(i, c)];
+            }
+            if self.with_rotation {
+                for c in 0..4 {
+                    quat[c] += k * self.alpha_rot[(i, c)];
+                }
+            }
+        }
+        let rot = if self.with_rotation && quat.norm() > 1e-9 {
+            UnitQuaternion::from_quaternion(Quaternion::from(quat))
+        } else {
+            UnitQuaternion::identity()
+        };
+        Pose::new(pos, rot)
+    }
+}
+
+fn features(z: &Observation, with_rotation: bool, ref_rot: &UnitQuaternion<f64>, rot_scale: f64) -> Feat {
+    let mut f = [0.0; MAX_FEAT];
+    f[..3].copy_from_slice(z.position_m.as_slice());
+    if with_rotation && let Some(r) = z.rotation {
+        let v = (ref_rot.inverse() * r).scaled_axis() * rot_scale;
+        f[3..6].copy_from_slice(v.as_slice());
+    }
+    f
+}
+
+fn dist2(a: &Feat, b: &Feat, dims: usize) -> f64 {
+    (0..dims).map(|i| (a[i] - b[i]).powi(2)).sum()
+}
+
+/// LLE reconstruction weights of `f` from its k nearest neighbours among `train`.
+fn reconstruction_weights(f: &Feat, train: &[Feat], dims: usize, k: usize) -> Vec<(usize, f64)> {
+    let mut nn: Vec<(f64, usize)> = train.iter().enumerate().map(|(i, t)| (dist2(f, t, dims), i)).collect();
+    let k = k.min(nn.len());
+    nn.select_nth_unstable_by(k.saturating_sub(1), |a, b| a.0.total_cmp(&b.0));
+    nn.truncate(k);
+    let idx: Vec<usize> = nn.iter().map(|x| x.1).collect();
+    weights_for(f, train, &idx, dims)
+}
+
+fn weights_for(f: &Feat, train: &[Feat], idx: &[usize], dims: usize) -> Vec<(usize, f64)> {
+    let k = idx.len();
+    let mut c = DMatrix::zeros(k, k);
+    for a in 0..k {
+        for b in 0..k {
+            c[(a, b)] = (0..dims).map(|i| (train[idx[a]][i] - f[i]) * (train[idx[b]][i] - f[i])).sum();
+        }
+    }
+    let tr = c.trace();
+    let reg = if tr > 0.0 { 1e-3 * tr } else { 1e-9 };
+    for a in 0..k {
+        c[(a, a)] += reg;
+    }
+    let ones = DVector::from_element(k, 1.0);
+    let w = c.cholesky().map(|ch| ch.solve(&ones)).unwrap_or_else(|| ones.clone());
+    let s = w.sum();
+    idx.iter().zip(w.iter()).map(|(&i, &wi)| (i, if s.abs() > 1e-300 { wi / s } else { 1.0 / k as f64 })).collect()
+}
+
+/// Negative log marginal likelihood of the position outputs for hyper-parameters
+/// `p = [log σ_f, log l_1 … log l_d]`.
+struct Evidence<'a> {
+    q: &'a [Config],
+    y: &'a DMatrix<f64>,
+    d: usize,
+    noise2: f64,
+}
+
+fn se_gram(q: &[Config], d: usize, sf2: f64, ls: &[f64], noise2: f64) -> DMatrix<f64> {
+    let m = q.len();
+    DMatrix::from_fn(m, m, |i, j| {
+        let mut s = 0.0;
+        for c in 0..d {
+            let t = (q[i][c] - q[j][c]) / ls[c];
+            s += t * t;
+        }
+        sf2 * (-0.5 * s).exp() + if i == j { noise2 } else { 0.0 }
+    })
+}
+
+impl CostFunction for Evidence<'_> {
+    type Param = Vec<f64>;
+    type Output = f64;
+    fn cost(&self, p: &Vec<f64>) -> Result<f64, argmin::core::Error> {
+        let sf2 = (2.0 * p[0].clamp(-20.0, 10.0)).exp();
+        let ls: Vec<f64> = p[1..].iter().map(|x| x.clamp(-15.0, 10.0).exp()).collect();
+        let k = se_gram(self.q, self.d, sf2, &ls, self.noise2);
+        let Some(ch) = k.cholesky() else { return Ok(1e300) };
+        let alpha = ch.solve(self.y);
+        let logdet: f64 = ch.l_dirty().diagonal().iter().map(|x| x.ln()).sum::<f64>() * 2.0;
+        let cols = self.y.ncols() as f64;
+        let fit: f64 = self.y.iter().zip(alpha.iter()).map(|(a, b)| a * b).sum();
+        Ok(0.5 * fit + 0.5 * cols * logdet)
+    }
+}
+
+fn even_indices(n: usize, m: usize) -> Vec<usize> {
+    if n <= m {
+        return (0..n).collect();
+    }
+    (0..m).map(|i| ((i as f64) * (n - 1) as f64 / (m - 1) as f64).round() as usize).collect()
+}
+
+struct Latent {
+    feat_mean: Feat,
+    basis: Vec<Feat>,
+    train_q: Vec<Config>,
+}
+
+fn pca_latent(feats: &[Feat], dims: usize, d: usize) -> Latent {
+    let m = feats.len() as f64;
+    let mut mean = [0.0; MAX_FEAT];
+    for f in feats {
+        for i in 0..dims {
+            mean[i] += f[i] / m;
+        }
+    }
+    let mut cov = DMatrix::zeros(dims, dims);
+    for f in feats {
+        for a in 0..dims {
+            for b in 0..dims {
+                cov[(a, b)] += (f[a] - mean[a]) * (f[b] - mean[b]) / m;
+            }
+        }
+    }
+    let e = SymmetricEigen::new(cov);
+    let mut order: Vec<usize> = (0..dims).collect();
+    order.sort_by(|&a, &b| e.eigenvalues[b].total_cmp(&e.eigenvalues[a]));
+    let basis: Vec<Feat> = order[..d]
+        .iter()
+        .map(|&c| {
+            let mut v = [0.0; MAX_FEAT];
+            for i in 0..dims {
+                v[i] = e.eigenvectors[(i, c)];
+            }
+            v
+        })
+        .collect();
+    let train_q = feats
+        .iter()
+        .map(|f| {
+            let mut q = [0.0; MAX_DOFS];
+            for (j, b) in basis.iter().enumerate() {
+                q[j] = (0..dims).map(|i| b[i] * (f[i] - mean[i])).sum();
+            }
+            q
+        })
+        .collect();
+    Latent { feat_mean: mean, basis, train_q }
+}
+
+/// LLE (Roweis & Saul 2000) on the stored points; coordinates scaled to the spread of the data
+/// so the GP length scales start in sensible units.
+fn lle_latent(feats: &[Feat], dims: usize, d: usize, k: usize) -> Option<Latent> {
+    let m = feats.len();
+    if m < d + 2 || k < d + 1 {
+        return None;
+    }
+    let mut w = DMatrix::<f64>::zeros(m, m);
+    for i in 0..m {
+        let mut nn: Vec<(f64, usize)> =
+            (0..m).filter(|&j| j != i).map(|j| (dist2(&feats[i], &feats[j], dims), j)).collect();
+        let kk = k.min(nn.len());
+        nn.select_nth_unstable_by(kk - 1, |a, b| a.0.total_cmp(&b.0));
+        let idx: Vec<usize> = nn[..kk].iter().map(|x| x.1).collect();
+        for (j, wj) in weights_for(&feats[i], feats, &idx, dims) {
+            w[(i, j)] = wj;
+        }
+    }
+    let iw = DMatrix::<f64>::identity(m, m) - w;
+    let mm = iw.transpose() * iw;
+    let e = SymmetricEigen::new(mm);
+    let mut order: Vec<usize> = (0..m).collect();
+    order.sort_by(|&a, &b| e.eigenvalues[a].total_cmp(&e.eigenvalues[b]));
+    // Skip the bottom (constant) eigenvector.
+    let pca = pca_latent(feats, dims, 1);
+    let spread = (pca.train_q.iter().map(|q| q[0] * q[0]).sum::<f64>() / m as f64).sqrt().max(1e-9);
+    let mut train_q = vec![[0.0; MAX_DOFS]; m];
+    for j in 0..d {
+        let c = order[j + 1];
+        let col = e.eigenvectors.column(c);
+        let norm = (col.iter().map(|x| x * x).sum::<f64>() / m as f64).sqrt().max(1e-300);
+        for i in 0..m {
+            train_q[i][j] = col[i] / norm * spread;
+        }
+    }
+    Some(Latent { feat_mean: [0.0; MAX_FEAT], basis: Vec::new(), train_q })
+}
+
+fn fit_variant(
+    obs: &[Observation],
+    noise: &NoiseModel,
+    cfg: &FitConfig,
+    method: LatentMethod,
+    d: usize,
+) -> Option<GpModel> {
+    let with_rotation = noise.with_rotation;
+    let ref_rot = obs[0].rotation.unwrap_or_else(UnitQuaternion::identity);
+    let rot_scale = noise.sigma_pos_m / noise.sigma_orient_rad;
+    let feat_dims = if with_rotation { 6 } else { 3 };
+    let idx = even_indices(obs.len(), cfg.gp_max_points);
+    let stored: Vec<Observation> = idx.iter().map(|&i| obs[i]).collect();
+    let feats: Vec<Feat> = stored.iter().map(|z| features(z, with_rotation, &ref_rot, rot_scale)).collect();
+    let lle_k = cfg.lle_neighbours.min(stored.len().saturating_sub(1));
+    let latent = match method {
+        LatentMethod::Pca => pca_latent(&feats, feat_dims, d),
+        LatentMethod::Lle => lle_latent(&feats, feat_dims, d, lle_k)?,
+    };
+    let m = stored.len();
+    let mean_pos = stored.iter().map(|z| z.position_m).sum::<Vector3<f64>>() / m as f64;
+    let ypos = DMatrix::from_fn(m, 3, |i, c| stored[i].position_m[c] - mean_pos[c]);
+    // Quaternions sign-aligned with the reference so the outputs vary smoothly.
+    let quats: Vec<Vector4<f64>> = stored
+        .iter()
+        .map(|z| {
+            let c = z.rotation.unwrap_or_else(UnitQuaternion::identity).quaternion().coords;
+            if c.dot(&ref_rot.quaternion().coords) < 0.0 { -c } else { c }
+        })
+        .collect();
+    let mean_quat = quats.iter().sum::<Vector4<f64>>() / m as f64;
+    let yrot = DMatrix::from_fn(m, 4, |i, c| quats[i][c] - mean_quat[c]);
+
+    // Initial hyper-parameters: signal = spread of the positions, length = spread of q.
+    let var_pos = (ypos.iter().map(|x| x * x).sum::<f64>() / (3 * m) as f64).max(noise.sigma_pos_m.powi(2));
+    let mut p0 = vec![0.5 * var_pos.ln()];
+    for j in 0..d {
+        let (lo, hi) = latent.train_q.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), q| (lo.min(q[j]), hi.max(q[j])));
+        p0.push((0.3 * (hi - lo)).max(1e-6).ln());
+    }
+    let noise2 = noise.sigma_pos_m.powi(2);
+    let evidence = Evidence { q: &latent.train_q, y: &ypos, d, noise2 };
+    let simplex: Vec<Vec<f64>> = std::iter::once(p0.clone())
+        .chain((0..p0.len()).map(|i| {
+            let mut v = p0.clone();
+            v[i] += 1.0;
+            v
+        }))
+        .collect();
+    let p = NelderMead::new(simplex)
+        .with_sd_tolerance(1e-3)
+        .ok()
+        .and_then(|s| Executor::new(evidence, s).configure(|st| st.max_iters(40)).run().ok())
+        .and_then(|r| r.state().get_best_param().cloned())
+        .unwrap_or(p0);
+    let sf2_pos = (2.0 * p[0].clamp(-20.0, 10.0)).exp();
+    let mut length_scales = [1.0; MAX_DOFS];
+    for j in 0..d {
+        length_scales[j] = p[1 + j].clamp(-15.0, 10.0).exp();
+    }
+    let kpos = se_gram(&latent.train_q, d, sf2_pos, &length_scales, noise2);
+    let alpha_pos = kpos.cholesky()?.solve(&ypos);
+    let (sf2_rot, alpha_rot) = if with_rotation {
+        let var_rot = (yrot.iter().map(|x| x * x).sum::<f64>() / (4 * m) as f64).max(1e-8);
+        let nr2 = (0.5 * noise.sigma_orient_rad).powi(2);
+        let k = se_gram(&latent.train_q, d, var_rot, &length_scales, nr2);
+        (var_rot, k.cholesky()?.solve(&yrot))
+    } else {
+        (0.0, DMatrix::zeros(m, 4))
+    };
+    Some(GpModel {
+        method,
+        d,
+        with_rotation,
+        feat_dims,
+        rot_scale,
+        ref_rot,
+        feat_mean: latent.feat_mean,
+        basis: latent.basis,
+        train_feat: feats,
+        train_q: latent.train_q,
+        lle_k,
+        length_scales,
+        sf2_pos,
+        sf2_rot,
+        mean_pos,
+        mean_quat,
+        alpha_pos,
+        alpha_rot,
+    })
+}
+
+/// Fit the GP candidate: every configured latent method and dimension 1..=max, keeping the
+/// variant with the lowest BIC.
+pub fn fit_gp(obs: &[Observation], noise: &NoiseModel, cfg: &FitConfig) -> Result<GpModel, FitError> {
+    let mut best: Option<(f64, GpModel)> = None;
+    let max_d = cfg.gp_max_latent_dims.min(noise.dims());
+    for &method in &cfg.gp_latent_methods {
+        for d in 1..=max_d {
+            if obs.len() < d + 2 {
+                continue;
+            }
+            let Some(g) = fit_variant(obs, noise, cfg, method, d) else { continue };
+            let ev = fit::evaluate(LinkModel::Gp(Box::new(g.clone())), obs, noise, cfg);
+            if best.as_ref().is_none_or(|b| ev.bic < b.0) {
+                best = Some((ev.bic, g));
+            }
+        }
+    }
+    best.map(|b| b.1).ok_or(FitError::NotApplicable {
+        model: "gp",
+        reason: "no latent embedding could be computed".into(),
+    })
+}

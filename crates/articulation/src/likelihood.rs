@@ -1,0 +1,161 @@
+//! Observation model (eq. 4.13-4.15): Gaussian noise on position and orientation mixed with
+//! uniform outliers; the outlier ratio γ is estimated by EM and scored with the prior
+//! p(γ) ∝ exp(−w·γ·n).
+
+/// Squared Mahalanobis radius at which the (uniform) outlier density equals the inlier
+/// density: the 99.7 % quantile of χ² with 3 (position only) or 6 (full pose) degrees of
+/// freedom. Tying the outlier level to σ keeps the likelihood free of an arbitrary volume.
+const CHI2_997_DOF3: f64 = 14.16;
+const CHI2_997_DOF6: f64 = 20.06;
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NoiseModel {
+    pub sigma_pos_m: f64,
+    pub sigma_orient_rad: f64,
+    /// Whether orientation is observed (full poses) or not (position-only tracks).
+    pub with_rotation: bool,
+}
+
+impl NoiseModel {
+    pub fn new(sigma_pos_m: f64, sigma_orient_rad: f64, with_rotation: bool) -> Self {
+        Self { sigma_pos_m, sigma_orient_rad, with_rotation }
+    }
+
+    /// Number of observed components per observation (3 or 6).
+    pub fn dims(&self) -> usize {
+        if self.with_rotation { 6 } else { 3 }
+    }
+
+    fn log_norm(&self) -> f64 {
+        let tau = std::f64::consts::TAU;
+        let mut l = -1.5 * (tau * self.sigma_pos_m * self.sigma_pos_m).ln();
+        if self.with_rotation {
+            l += -1.5 * (tau * self.sigma_orient_rad * self.sigma_orient_rad).ln();
+        }
+        l
+    }
+
+    /// Squared Mahalanobis distance of a residual.
+    pub fn mahalanobis2(&self, e_pos_m: f64, e_rot_rad: f64) -> f64 {
+        let mut m = (e_pos_m / self.sigma_pos_m).powi(2);
+        if self.with_rotation {
+            m += (e_rot_rad / self.sigma_orient_rad).powi(2);
+        }
+        m
+    }
+
+    /// log p(z | Δ, v = 1).
+    pub fn inlier_ll(&self, e_pos_m: f64, e_rot_rad: f64) -> f64 {
+        self.log_norm() - 0.5 * self.mahalanobis2(e_pos_m, e_rot_rad)
+    }
+
+    /// log p(z | v = 0), the uniform outlier density.
+    pub fn outlier_ll(&self) -> f64 {
+        let c = if self.with_rotation { CHI2_997_DOF6 } else { CHI2_997_DOF3 };
+        self.log_norm() - 0.5 * c
+    }
+
+    /// `inlier_ll − outlier_ll` for one residual: the per-observation evidence for "inlier".
+    pub fn log_ratio(&self, e_pos_m: f64, e_rot_rad: f64) -> f64 {
+        let c = if self.with_rotation { CHI2_997_DOF6 } else { CHI2_997_DOF3 };
+        0.5 * (c - self.mahalanobis2(e_pos_m, e_rot_rad))
+    }
+}
+
+fn log_add_exp(a: f64, b: f64) -> f64 {
+    if a == f64::NEG_INFINITY {
+        return b;
+    }
+    if b == f64::NEG_INFINITY {
+        return a;
+    }
+    let m = a.max(b);
+    m + ((a - m).exp() + (b - m).exp()).ln()
+}
+
+/// Σ log((1−γ)·p_in + γ·p_out) given the per-observation log ratios `a = log p_in − log p_out`.
+pub fn mixture_ll(log_ratios: &[f64], outlier_ll: f64, gamma: f64) -> f64 {
+    let lg = if gamma > 0.0 { gamma.ln() } else { f64::NEG_INFINITY };
+    let l1g = if gamma < 1.0 { (1.0 - gamma).ln() } else { f64::NEG_INFINITY };
+    let mut s = 0.0;
+    for &a in log_ratios {
+        s += log_add_exp(lg, l1g + a);
+    }
+    s + outlier_ll * log_ratios.len() as f64
+}
+
+/// Posterior probability that each observation is an outlier.
+pub fn outlier_responsibility(a: f64, gamma: f64) -> f64 {
+    if gamma <= 0.0 {
+        return 0.0;
+    }
+    if gamma >= 1.0 {
+        return 1.0;
+    }
+    // γ / (γ + (1−γ)·e^a), written to avoid overflow.
+    let x = ((1.0 - gamma) / gamma).ln() + a;
+    if x > 40.0 { 0.0 } else { 1.0 / (1.0 + x.exp()) }
+}
+
+/// Maximum-likelihood γ by EM (the prior is applied to the score, as in the original stack,
+/// so the estimate tracks the true ratio).
+pub fn em_outlier_ratio(log_ratios: &[f64], gamma0: f64, max_iter: usize) -> f64 {
+    if log_ratios.is_empty() {
+        return 0.0;
+    }
+    let n = log_ratios.len() as f64;
+    let mut gamma = gamma0.clamp(1e-3, 1.0 - 1e-3);
+    for _ in 0..max_iter {
+        let g: f64 = log_ratios.iter().map(|&a| outlier_responsibility(a, gamma)).sum::<f64>() / n;
+        let done = (g - gamma).abs() < 1e-4;
+        gamma = g;
+        if done {
+            break;
+        }
+    }
+    gamma
+}
+
+/// Data log-likelihood of one model on one track: mixture likelihood, outlier prior and
+/// (when `dofs > 0`) the configuration prior p(q) ≈ n^−d of eq. 4.27.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Score {
+    pub gamma: f64,
+    /// Σ log p(z | Δ̂, γ) − w·γ·n (without the configuration prior): used for clustering.
+    pub data_ll: f64,
+    /// `data_ll − n·d·log n`: the log-likelihood in the BIC (eq. 4.31-4.34).
+    pub log_likelihood: f64,
+}
+
+pub fn score(log_ratios: &[f64], noise: &NoiseModel, dofs: usize, w: f64, gamma: f64) -> Score {
+    let n = log_ratios.len() as f64;
+    let data_ll = mixture_ll(log_ratios, noise.outlier_ll(), gamma) - w * gamma * n;
+    let config_prior = if n > 1.0 { -n * dofs as f64 * n.ln() } else { 0.0 };
+    Score { gamma, data_ll, log_likelihood: data_ll + config_prior }
+}
+
+pub fn bic(log_likelihood: f64, params: usize, n: usize) -> f64 {
+    -2.0 * log_likelihood + params as f64 * (n.max(1) as f64).ln()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn em_recovers_outlier_fraction_of_separated_mixture() {
+        // 70 clear inliers (a = +7), 30 clear outliers (a = -50).
+        let mut a = vec![7.0; 70];
+        a.extend(std::iter::repeat_n(-50.0, 30));
+        let g = em_outlier_ratio(&a, 0.5, 100);
+        assert!((g - 0.3).abs() < 0.01, "{g}");
+    }
+
+    #[test]
+    fn mixture_is_between_pure_components() {
+        let noise = NoiseModel::new(0.01, 0.1, false);
+        let a = [noise.log_ratio(0.0, 0.0)];
+        let l = mixture_ll(&a, noise.outlier_ll(), 0.5);
+        assert!(l < noise.inlier_ll(0.0, 0.0) && l > noise.outlier_ll());
+    }
+}

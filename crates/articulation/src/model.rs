@@ -1,0 +1,206 @@
+//! The candidate models behind one type: forward kinematics, projection (inverse kinematics),
+//! Jacobian and the residual of an observation against the model.
+
+use nalgebra::Vector3;
+use serde::Serialize;
+
+use crate::config::ModelKind;
+use crate::gp::GpModel;
+use crate::likelihood::NoiseModel;
+use crate::parametric::{Prismatic, Rigid, Screw};
+use crate::pose::{Observation, Pose, PoseJson, rotation_angle_between, vec3};
+
+/// Largest configuration dimension any model uses.
+pub const MAX_DOFS: usize = 4;
+
+/// A link configuration; only the first `dofs()` entries are meaningful.
+pub type Config = [f64; MAX_DOFS];
+
+#[derive(Clone, Debug)]
+pub enum LinkModel {
+    Rigid(Rigid),
+    Prismatic(Prismatic),
+    Revolute(Screw),
+    Helical(Screw),
+    Gp(Box<GpModel>),
+}
+
+/// How well one observation is explained: its projected configuration and residuals.
+#[derive(Clone, Copy, Debug)]
+pub struct Residual {
+    pub q: Config,
+    pub e_pos_m: f64,
+    /// 0 when orientation is not observed.
+    pub e_rot_rad: f64,
+}
+
+impl LinkModel {
+    pub fn kind(&self) -> ModelKind {
+        match self {
+            LinkModel::Rigid(_) => ModelKind::Rigid,
+            LinkModel::Prismatic(_) => ModelKind::Prismatic,
+            LinkModel::Revolute(_) => ModelKind::Revolute,
+            LinkModel::Helical(_) => ModelKind::Helical,
+            LinkModel::Gp(_) => ModelKind::Gp,
+        }
+    }
+
+    pub fn dofs(&self) -> usize {
+        match self {
+            LinkModel::Rigid(_) => 0,
+            LinkModel::Gp(g) => g.latent_dims(),
+            _ => 1,
+        }
+    }
+
+    /// Forward kinematics f(q) → pose of the moving part.
+    pub fn forward(&self, q: &[f64]) -> Pose {
+        let q0 = q.first().copied().unwrap_or(0.0);
+        match self {
+            LinkModel::Rigid(m) => m.forward(),
+            LinkModel::Prismatic(m) => m.forward(q0),
+            LinkModel::Revolute(m) | LinkModel::Helical(m) => m.forward(q0),
+            LinkModel::Gp(m) => m.forward(q),
+        }
+    }
+
+    /// Inverse kinematics f⁻¹(z) → q (eq. 4.29), the projection of an observation onto the model.
+    pub fn inverse(&self, z: &Observation, noise: &NoiseModel) -> Config {
+        let mut q = [0.0; MAX_DOFS];
+        match self {
+            LinkModel::Rigid(_) => {}
+            LinkModel::Prismatic(m) => q[0] = m.inverse(z),
+            LinkModel::Revolute(m) | LinkModel::Helical(m) => q[0] = m.inverse(z, noise),
+            LinkModel::Gp(m) => q = m.inverse(z),
+        }
+        q
+    }
+
+    /// ∂f/∂q: one column per DOF, `[vx, vy, vz, ωx, ωy, ωz]` (linear velocity of the part's
+    /// origin and angular velocity in the parent frame), by central differences.
+    pub fn jacobian(&self, q: &[f64]) -> Vec<[f64; 6]> {
+        let d = self.dofs();
+        let h = 1e-6;
+        (0..d)
+            .map(|j| {
+                let mut qp = [0.0; MAX_DOFS];
+                let mut qm = [0.0; MAX_DOFS];
+                qp[..d].copy_from_slice(&q[..d]);
+                qm[..d].copy_from_slice(&q[..d]);
+                qp[j] += h;
+                qm[j] -= h;
+                let (a, b) = (self.forward(&qp), self.forward(&qm));
+                let v = (a.translation_m - b.translation_m) / (2.0 * h);
+                let w = (a.rotation * b.rotation.inverse()).scaled_axis() / (2.0 * h);
+                [v.x, v.y, v.z, w.x, w.y, w.z]
+            })
+            .collect()
+    }
+
+    pub fn residual(&self, z: &Observation, noise: &NoiseModel) -> Residual {
+        let q = self.inverse(z, noise);
+        let p = self.forward(&q);
+        let e_pos_m = (z.position_m - p.translation_m).norm();
+        let e_rot_rad = match (z.rotation, noise.with_rotation) {
+            (Some(r), true) => rotation_angle_between(&r, &p.rotation),
+            _ => 0.0,
+        };
+        Residual { q, e_pos_m, e_rot_rad }
+    }
+
+    /// Number of parameters k in the BIC (Table 4.1). Position-only tracks cannot identify the
+    /// orientation parameters; the counts stay those of the thesis so scores are comparable
+    /// across track kinds, except for the GP, which stores 3 (not 6) values per training point.
+    pub fn params_count(&self, noise: &NoiseModel) -> usize {
+        match self {
+            LinkModel::Rigid(_) => 6,
+            LinkModel::Prismatic(_) => 9,
+            LinkModel::Revolute(_) => 12,
+            LinkModel::Helical(_) => 13,
+            LinkModel::Gp(g) => 1 + g.latent_dims() + noise.dims() * g.stored_points(),
+        }
+    }
+
+    pub fn params(&self) -> ModelParams {
+        match self {
+            LinkModel::Rigid(m) => ModelParams::Rigid {
+                position: vec3(&m.pose.translation_m),
+                orientation: crate::pose::quat_xyzw(&m.pose.rotation),
+            },
+            LinkModel::Prismatic(m) => ModelParams::Prismatic {
+                origin: vec3(&m.origin.translation_m),
+                axis_dir: vec3(&m.axis),
+                origin_orientation: crate::pose::quat_xyzw(&m.origin.rotation),
+            },
+            LinkModel::Revolute(m) => ModelParams::Revolute {
+                axis_point: vec3(&m.axis_foot()),
+                axis_dir: vec3(&m.axis),
+                radius: m.radius_m(),
+                reference: PoseJson::from(&m.reference),
+            },
+            LinkModel::Helical(m) => ModelParams::Helical {
+                axis_point: vec3(&m.axis_foot()),
+                axis_dir: vec3(&m.axis),
+                radius: m.radius_m(),
+                pitch_m_per_rad: m.pitch_m_per_rad,
+                reference: PoseJson::from(&m.reference),
+            },
+            LinkModel::Gp(g) => ModelParams::Gp {
+                latent_dims: g.latent_dims(),
+                latent_method: g.latent_method(),
+                stored_points: g.stored_points(),
+                length_scales: g.length_scales().to_vec(),
+                signal_std: g.signal_std(),
+            },
+        }
+    }
+}
+
+/// Model parameters as serialised (CONTRACT.md `params`; extra keys are additions).
+#[derive(Clone, Debug, Serialize, PartialEq)]
+#[serde(untagged)]
+pub enum ModelParams {
+    Rigid {
+        position: [f64; 3],
+        orientation: [f64; 4],
+    },
+    Prismatic {
+        origin: [f64; 3],
+        axis_dir: [f64; 3],
+        origin_orientation: [f64; 4],
+    },
+    Revolute {
+        axis_point: [f64; 3],
+        axis_dir: [f64; 3],
+        radius: f64,
+        reference: PoseJson,
+    },
+    Helical {
+        axis_point: [f64; 3],
+        axis_dir: [f64; 3],
+        radius: f64,
+        pitch_m_per_rad: f64,
+        reference: PoseJson,
+    },
+    Gp {
+        latent_dims: usize,
+        latent_method: crate::config::LatentMethod,
+        stored_points: usize,
+        length_scales: Vec<f64>,
+        signal_std: f64,
+    },
+}
+
+/// Largest distance between the positions (for scaling).
+pub fn extent_m(obs: &[Observation]) -> f64 {
+    if obs.is_empty() {
+        return 0.0;
+    }
+    let mut lo = Vector3::repeat(f64::INFINITY);
+    let mut hi = Vector3::repeat(f64::NEG_INFINITY);
+    for o in obs {
+        lo = lo.inf(&o.position_m);
+        hi = hi.sup(&o.position_m);
+    }
+    (hi - lo).norm()
+}

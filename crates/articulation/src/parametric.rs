@@ -1,0 +1,379 @@
+//! Parametric link models (eq. 4.18-4.22) and the screw model: forward kinematics q → pose,
+//! inverse q(pose), minimal-sample hypotheses for MLESAC, weighted closed-form estimates and
+//! the local perturbations the BFGS refinement works on.
+
+use nalgebra::{Matrix3, SymmetricEigen, UnitQuaternion, Vector3};
+
+use crate::likelihood::NoiseModel;
+use crate::pose::{
+    Observation, Pose, axis_angle, orthonormal_basis, twist_angle, unwrap_near, wrap_angle,
+};
+
+/// Scale of one unit of the refinement's parameter vector, so that a unit step changes the
+/// predictions by about one standard deviation of the noise.
+#[derive(Clone, Copy, Debug)]
+pub struct Scales {
+    pub pos_m: f64,
+    pub dir_rad: f64,
+    pub rot_rad: f64,
+}
+
+impl Scales {
+    pub fn new(noise: &NoiseModel, extent_m: f64) -> Self {
+        Self {
+            pos_m: noise.sigma_pos_m,
+            dir_rad: (noise.sigma_pos_m / extent_m.max(noise.sigma_pos_m)).min(0.1),
+            rot_rad: noise.sigma_orient_rad.min(0.2),
+        }
+    }
+}
+
+fn perturb_dir(u: &Vector3<f64>, d1: f64, d2: f64) -> Vector3<f64> {
+    let (b1, b2) = orthonormal_basis(u);
+    (u + b1 * d1 + b2 * d2).normalize()
+}
+
+fn perturb_rot(r: &UnitQuaternion<f64>, d: &[f64]) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_scaled_axis(Vector3::new(d[0], d[1], d[2])) * r
+}
+
+/// Weighted mean rotation (sign-aligned quaternion average, the chordal L2 mean).
+pub fn mean_rotation(obs: &[Observation], weights: &[f64]) -> UnitQuaternion<f64> {
+    let mut acc = nalgebra::Vector4::zeros();
+    let mut reference: Option<nalgebra::Vector4<f64>> = None;
+    for (o, &w) in obs.iter().zip(weights) {
+        if let Some(r) = o.rotation {
+            let c = r.quaternion().coords;
+            let rf = *reference.get_or_insert(c);
+            let c = if c.dot(&rf) < 0.0 { -c } else { c };
+            acc += c * w;
+        }
+    }
+    if acc.norm() < 1e-12 {
+        return UnitQuaternion::identity();
+    }
+    UnitQuaternion::from_quaternion(nalgebra::Quaternion::from(acc))
+}
+
+fn weighted_mean_cov(obs: &[Observation], weights: &[f64]) -> (Vector3<f64>, Matrix3<f64>) {
+    let sw: f64 = weights.iter().sum::<f64>().max(1e-12);
+    let mut mean = Vector3::zeros();
+    for (o, &w) in obs.iter().zip(weights) {
+        mean += o.position_m * w;
+    }
+    mean /= sw;
+    let mut cov = Matrix3::zeros();
+    for (o, &w) in obs.iter().zip(weights) {
+        let d = o.position_m - mean;
+        cov += d * d.transpose() * w;
+    }
+    (mean, cov / sw)
+}
+
+/// Eigen-decomposition sorted by descending eigenvalue.
+pub fn sorted_eigen(cov: &Matrix3<f64>) -> ([f64; 3], [Vector3<f64>; 3]) {
+    let e = SymmetricEigen::new(*cov);
+    let mut idx = [0usize, 1, 2];
+    idx.sort_by(|&a, &b| e.eigenvalues[b].total_cmp(&e.eigenvalues[a]));
+    let vals = [e.eigenvalues[idx[0]], e.eigenvalues[idx[1]], e.eigenvalues[idx[2]]];
+    let vecs = [
+        e.eigenvectors.column(idx[0]).into_owned(),
+        e.eigenvectors.column(idx[1]).into_owned(),
+        e.eigenvectors.column(idx[2]).into_owned(),
+    ];
+    (vals, vecs)
+}
+
+// ---------------------------------------------------------------------------------------------
+
+/// A fixed transform (k = 6).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Rigid {
+    pub pose: Pose,
+}
+
+impl Rigid {
+    pub fn from_sample(z: &Observation) -> Self {
+        Self { pose: Pose::new(z.position_m, z.rotation.unwrap_or_else(UnitQuaternion::identity)) }
+    }
+
+    /// The maximum-likelihood estimate given inlier weights: weighted means.
+    pub fn weighted_fit(obs: &[Observation], weights: &[f64]) -> Self {
+        let (mean, _) = weighted_mean_cov(obs, weights);
+        Self { pose: Pose::new(mean, mean_rotation(obs, weights)) }
+    }
+
+    pub fn forward(&self) -> Pose {
+        self.pose
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+
+/// Translation along a unit axis from an origin pose: f(q) = (origin + q·axis, R_origin) (k = 9).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Prismatic {
+    pub origin: Pose,
+    pub axis: Vector3<f64>,
+}
+
+impl Prismatic {
+    pub fn from_samples(a: &Observation, b: &Observation) -> Option<Self> {
+        let d = b.position_m - a.position_m;
+        let n = d.norm();
+        if n < 1e-9 {
+            return None;
+        }
+        Some(Self {
+            origin: Pose::new(a.position_m, a.rotation.unwrap_or_else(UnitQuaternion::identity)),
+            axis: d / n,
+        })
+    }
+
+    /// Weighted total least squares line through the positions.
+    pub fn weighted_fit(obs: &[Observation], weights: &[f64]) -> Option<Self> {
+        let (mean, cov) = weighted_mean_cov(obs, weights);
+        let (vals, vecs) = sorted_eigen(&cov);
+        if vals[0] <= 1e-18 {
+            return None;
+        }
+        let mut axis = vecs[0];
+        // Point the axis along the direction of motion so q grows with the track.
+        if let (Some(first), Some(last)) = (obs.first(), obs.last())
+            && (last.position_m - first.position_m).dot(&axis) < 0.0
+        {
+            axis = -axis;
+        }
+        Some(Self { origin: Pose::new(mean, mean_rotation(obs, weights)), axis })
+    }
+
+    pub fn forward(&self, q: f64) -> Pose {
+        Pose::new(self.origin.translation_m + self.axis * q, self.origin.rotation)
+    }
+
+    pub fn inverse(&self, z: &Observation) -> f64 {
+        self.axis.dot(&(z.position_m - self.origin.translation_m))
+    }
+
+    pub fn n_params(with_rotation: bool) -> usize {
+        if with_rotation { 8 } else { 5 }
+    }
+
+    pub fn perturbed(&self, d: &[f64], s: &Scales, with_rotation: bool) -> Self {
+        let t = self.origin.translation_m + Vector3::new(d[0], d[1], d[2]) * s.pos_m;
+        let axis = perturb_dir(&self.axis, d[3] * s.dir_rad, d[4] * s.dir_rad);
+        let rot = if with_rotation {
+            perturb_rot(&self.origin.rotation, &[d[5] * s.rot_rad, d[6] * s.rot_rad, d[7] * s.rot_rad])
+        } else {
+            self.origin.rotation
+        };
+        Self { origin: Pose::new(t, rot), axis }
+    }
+
+    /// Move the origin to the point of the axis at configuration `q`.
+    pub fn shifted(&self, q: f64) -> Self {
+        Self { origin: self.forward(q), axis: self.axis }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+
+/// Rotation about an axis (through `axis_point`, direction `axis`) applied to a reference pose:
+/// f(q) = (c + R_u(q)(t0 − c), R_u(q)·R0) (k = 12). A helical joint adds `pitch_m_per_rad`·q·u.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Screw {
+    pub axis_point: Vector3<f64>,
+    pub axis: Vector3<f64>,
+    /// Pose of the moving part at q = 0.
+    pub reference: Pose,
+    /// 0 for a revolute joint.
+    pub pitch_m_per_rad: f64,
+}
+
+impl Screw {
+    /// Circle through three positions (the thesis's minimal sample for revolute links).
+    pub fn from_three_points(a: &Observation, b: &Observation, c: &Observation) -> Option<Self> {
+        let (p1, p2, p3) = (a.position_m, b.position_m, c.position_m);
+        let u = p1 - p3;
+        let v = p2 - p3;
+        let w = u.cross(&v);
+        let w2 = w.norm_squared();
+        if w2 < 1e-16 * u.norm_squared().max(1e-12) * v.norm_squared().max(1e-12) || w2 < 1e-18 {
+            return None;
+        }
+        let center = p3 + (v * u.norm_squared() - u * v.norm_squared()).cross(&w) / (2.0 * w2);
+        let mut axis = w / w2.sqrt();
+        // Orient the axis so that going a → b is a positive rotation.
+        let ra = p1 - center;
+        let rb = p2 - center;
+        if axis.dot(&ra.cross(&rb)) < 0.0 {
+            axis = -axis;
+        }
+        if !center.iter().all(|x| x.is_finite()) {
+            return None;
+        }
+        Some(Self {
+            axis_point: center,
+            axis,
+            reference: Pose::new(p1, a.rotation.unwrap_or_else(UnitQuaternion::identity)),
+            pitch_m_per_rad: 0.0,
+        })
+    }
+
+    /// The screw axis relating two full poses (Chasles): exact for revolute and helical links.
+    pub fn from_two_poses(a: &Observation, b: &Observation, helical: bool) -> Option<Self> {
+        let (ra, rb) = (a.rotation?, b.rotation?);
+        let r = rb * ra.inverse();
+        let t = b.position_m - r * a.position_m;
+        let (axis, angle) = r.axis_angle()?;
+        if angle.abs() < 1e-3 {
+            return None;
+        }
+        let axis = axis.into_inner();
+        let d = axis.dot(&t);
+        let t_perp = t - axis * d;
+        let point = 0.5 * (t_perp + axis.cross(&t_perp) / (0.5 * angle).tan());
+        Some(Self {
+            axis_point: point,
+            axis,
+            reference: Pose::new(a.position_m, ra),
+            pitch_m_per_rad: if helical { d / angle } else { 0.0 },
+        })
+    }
+
+    /// Algebraic (Kåsa) circle fit in the weighted best-fit plane of the positions.
+    pub fn weighted_circle_fit(obs: &[Observation], weights: &[f64]) -> Option<Self> {
+        let (mean, cov) = weighted_mean_cov(obs, weights);
+        let (vals, vecs) = sorted_eigen(&cov);
+        if vals[1] <= 1e-14 {
+            return None;
+        }
+        let (e1, e2, normal) = (vecs[0], vecs[1], vecs[2]);
+        // Solve x² + y² = 2a·x + 2b·y + c in the plane, weighted.
+        let mut ata = Matrix3::zeros();
+        let mut atb = Vector3::zeros();
+        for (o, &w) in obs.iter().zip(weights) {
+            let d = o.position_m - mean;
+            let (x, y) = (d.dot(&e1), d.dot(&e2));
+            let row = Vector3::new(2.0 * x, 2.0 * y, 1.0);
+            ata += row * row.transpose() * w;
+            atb += row * ((x * x + y * y) * w);
+        }
+        let sol = ata.lu().solve(&atb)?;
+        let center = mean + e1 * sol.x + e2 * sol.y;
+        let first = obs.iter().zip(weights).find(|(_, w)| **w > 0.5).map(|(o, _)| *o)?;
+        let last = obs.iter().zip(weights).rev().find(|(_, w)| **w > 0.5).map(|(o, _)| *o)?;
+        let mut axis = normal;
+        if axis.dot(&(first.position_m - center).cross(&(last.position_m - center))) < 0.0 {
+            axis = -axis;
+        }
+        if !center.iter().all(|x| x.is_finite()) {
+            return None;
+        }
+        Some(Self {
+            axis_point: center,
+            axis,
+            reference: Pose::new(
+                first.position_m,
+                first.rotation.unwrap_or_else(UnitQuaternion::identity),
+            ),
+            pitch_m_per_rad: 0.0,
+        })
+    }
+
+    /// Distance from the axis to the reference position.
+    pub fn radius_m(&self) -> f64 {
+        let v = self.reference.translation_m - self.axis_point;
+        (v - self.axis * self.axis.dot(&v)).norm()
+    }
+
+    /// The foot of the perpendicular from the reference position onto the axis.
+    pub fn axis_foot(&self) -> Vector3<f64> {
+        let v = self.reference.translation_m - self.axis_point;
+        self.axis_point + self.axis * self.axis.dot(&v)
+    }
+
+    pub fn forward(&self, q: f64) -> Pose {
+        let r = axis_angle(&self.axis, q);
+        let t = self.axis_point
+            + r * (self.reference.translation_m - self.axis_point)
+            + self.axis * (self.pitch_m_per_rad * q);
+        Pose::new(t, r * self.reference.rotation)
+    }
+
+    /// Projection onto the model: the configuration that best explains `z`, combining the
+    /// angle seen in the position (precise when far from the axis), in the orientation and,
+    /// for a screw, in the travel along the axis.
+    pub fn inverse(&self, z: &Observation, noise: &NoiseModel) -> f64 {
+        let u = self.axis;
+        let v0 = self.reference.translation_m - self.axis_point;
+        let v0p = v0 - u * u.dot(&v0);
+        let v = z.position_m - self.axis_point;
+        let vp = v - u * u.dot(&v);
+        let r0 = v0p.norm();
+        let sp2 = noise.sigma_pos_m * noise.sigma_pos_m;
+        let mut w_sum = 0.0;
+        let mut q_sum = 0.0;
+        let mut q_ref = 0.0;
+        if r0 > 1e-9 && vp.norm() > 1e-9 {
+            let q_p = u.dot(&v0p.cross(&vp)).atan2(v0p.dot(&vp));
+            let w = r0 * r0 / sp2;
+            q_sum += w * q_p;
+            w_sum += w;
+            q_ref = q_p;
+        }
+        if let (Some(zr), true) = (z.rotation, noise.with_rotation) {
+            let q_r = twist_angle(&(zr * self.reference.rotation.inverse()), &u);
+            let q_r = if w_sum > 0.0 { unwrap_near(q_r, q_ref) } else { q_r };
+            let w = 1.0 / (noise.sigma_orient_rad * noise.sigma_orient_rad);
+            if w_sum == 0.0 {
+                q_ref = q_r;
+            }
+            q_sum += w * q_r;
+            w_sum += w;
+        }
+        let mut q = if w_sum > 0.0 { q_sum / w_sum } else { 0.0 };
+        if self.pitch_m_per_rad != 0.0 {
+            let q_ax = u.dot(&(z.position_m - self.reference.translation_m)) / self.pitch_m_per_rad;
+            let w_ax = self.pitch_m_per_rad * self.pitch_m_per_rad / sp2;
+            // Several turns: the travel along the axis tells which one.
+            if w_sum > 0.0 && self.pitch_m_per_rad.abs() * std::f64::consts::TAU > 3.0 * noise.sigma_pos_m {
+                q = unwrap_near(q, q_ax);
+            }
+            q = (w_sum * q + w_ax * q_ax) / (w_sum + w_ax);
+        } else {
+            q = wrap_angle(q);
+        }
+        q
+    }
+
+    pub fn n_params(with_rotation: bool, helical: bool) -> usize {
+        8 + if with_rotation { 3 } else { 0 } + usize::from(helical)
+    }
+
+    pub fn perturbed(&self, d: &[f64], s: &Scales, with_rotation: bool, helical: bool) -> Self {
+        let axis_point = self.axis_point + Vector3::new(d[0], d[1], d[2]) * s.pos_m;
+        let axis = perturb_dir(&self.axis, d[3] * s.dir_rad, d[4] * s.dir_rad);
+        let t0 = self.reference.translation_m + Vector3::new(d[5], d[6], d[7]) * s.pos_m;
+        let mut i = 8;
+        let r0 = if with_rotation {
+            i += 3;
+            perturb_rot(&self.reference.rotation, &[d[8] * s.rot_rad, d[9] * s.rot_rad, d[10] * s.rot_rad])
+        } else {
+            self.reference.rotation
+        };
+        let pitch = if helical { self.pitch_m_per_rad + d[i] * s.pos_m } else { 0.0 };
+        Self { axis_point, axis, reference: Pose::new(t0, r0), pitch_m_per_rad: pitch }
+    }
+
+    /// Re-base the reference pose at configuration `q` (same motion, shifted q).
+    pub fn shifted(&self, q: f64) -> Self {
+        Self { reference: self.forward(q), ..self.clone() }
+    }
+
+    /// Flip the axis (q → −q) so that q grows along the observed motion.
+    pub fn flipped(&self) -> Self {
+        // Rotating by −q about −u is the same motion; the travel h·q·u keeps its sign.
+        Self { axis: -self.axis, ..self.clone() }
+    }
+}

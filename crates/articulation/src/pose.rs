@@ -1,0 +1,175 @@
+//! Poses in SE(3) and observations of a link (full pose or position only).
+
+use nalgebra::{Quaternion, Unit, UnitQuaternion, Vector3};
+use serde::Serialize;
+
+use crate::FitError;
+
+/// A rigid transform `parent_from_child`: rotate by `rotation`, then translate by `translation_m`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pose {
+    pub translation_m: Vector3<f64>,
+    pub rotation: UnitQuaternion<f64>,
+}
+
+impl Pose {
+    pub fn identity() -> Self {
+        Self { translation_m: Vector3::zeros(), rotation: UnitQuaternion::identity() }
+    }
+
+    pub fn new(translation_m: Vector3<f64>, rotation: UnitQuaternion<f64>) -> Self {
+        Self { translation_m, rotation }
+    }
+
+    /// `self ⊕ other`: composition of `a_from_b` with `b_from_c`.
+    pub fn compose(&self, other: &Pose) -> Pose {
+        Pose {
+            translation_m: self.translation_m + self.rotation * other.translation_m,
+            rotation: self.rotation * other.rotation,
+        }
+    }
+
+    pub fn inverse(&self) -> Pose {
+        let r_inv = self.rotation.inverse();
+        Pose { translation_m: -(r_inv * self.translation_m), rotation: r_inv }
+    }
+
+    /// `self ⊖ other` = self⁻¹ · other (the thesis's inverse composition).
+    pub fn between(&self, other: &Pose) -> Pose {
+        self.inverse().compose(other)
+    }
+
+    /// `[x, y, z, qx, qy, qz, qw]`.
+    pub fn to_array(&self) -> [f64; 7] {
+        let t = self.translation_m;
+        let q = self.rotation.quaternion();
+        [t.x, t.y, t.z, q.i, q.j, q.k, q.w]
+    }
+}
+
+/// One observation of the moving part in the frame of the fixed part. `rotation` is `None`
+/// for position-only tracks (e.g. a hook that cannot sense orientation).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Observation {
+    pub position_m: Vector3<f64>,
+    pub rotation: Option<UnitQuaternion<f64>>,
+}
+
+/// How far a quaternion's norm may be from 1 and still be normalised rather than rejected.
+pub const QUATERNION_NORM_TOLERANCE: f64 = 0.01;
+
+impl Observation {
+    pub fn position(position_m: Vector3<f64>) -> Self {
+        Self { position_m, rotation: None }
+    }
+
+    pub fn pose(pose: &Pose) -> Self {
+        Self { position_m: pose.translation_m, rotation: Some(pose.rotation) }
+    }
+
+    /// `[x, y, z]` or `[x, y, z, qx, qy, qz, qw]`; the quaternion is normalised when its norm is
+    /// within [`QUATERNION_NORM_TOLERANCE`] of 1, rejected otherwise.
+    pub fn from_slice(values: &[f64]) -> Result<Observation, FitError> {
+        if values.len() != 3 && values.len() != 7 {
+            return Err(FitError::BadObservation(format!(
+                "expected 3 or 7 values, got {}",
+                values.len()
+            )));
+        }
+        const NAMES: [&str; 7] = ["x", "y", "z", "qx", "qy", "qz", "qw"];
+        for (v, name) in values.iter().zip(NAMES) {
+            if !v.is_finite() {
+                return Err(FitError::BadObservation(format!("{name} is not finite ({v})")));
+            }
+        }
+        let position_m = Vector3::new(values[0], values[1], values[2]);
+        if values.len() == 3 {
+            return Ok(Self::position(position_m));
+        }
+        let rotation = unit_quaternion_xyzw([values[3], values[4], values[5], values[6]])
+            .map_err(FitError::BadObservation)?;
+        Ok(Self { position_m, rotation: Some(rotation) })
+    }
+
+    pub fn has_rotation(&self) -> bool {
+        self.rotation.is_some()
+    }
+}
+
+/// Normalise `[qx, qy, qz, qw]` if its norm is within tolerance of 1.
+pub fn unit_quaternion_xyzw(q: [f64; 4]) -> Result<UnitQuaternion<f64>, String> {
+    let quat = Quaternion::new(q[3], q[0], q[1], q[2]);
+    let norm = quat.norm();
+    if !norm.is_finite() || (norm - 1.0).abs() > QUATERNION_NORM_TOLERANCE {
+        return Err(format!(
+            "quaternion norm {norm:.6} is not within {QUATERNION_NORM_TOLERANCE} of 1"
+        ));
+    }
+    Ok(UnitQuaternion::from_quaternion(quat))
+}
+
+/// Geodesic angle between two rotations, radians in [0, π].
+pub fn rotation_angle_between(a: &UnitQuaternion<f64>, b: &UnitQuaternion<f64>) -> f64 {
+    let d = a.quaternion().dot(b.quaternion()).abs().min(1.0);
+    2.0 * d.acos()
+}
+
+/// Rotation by `angle_rad` about the unit `axis`.
+pub fn axis_angle(axis: &Vector3<f64>, angle_rad: f64) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_axis_angle(&Unit::new_unchecked(*axis), angle_rad)
+}
+
+/// Two unit vectors orthogonal to `u` and to each other.
+pub fn orthonormal_basis(u: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    let helper = if u.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+    let b1 = u.cross(&helper).normalize();
+    let b2 = u.cross(&b1);
+    (b1, b2)
+}
+
+/// Swing–twist: the angle of the twist of `r` about the unit `axis`, in (−π, π].
+pub fn twist_angle(r: &UnitQuaternion<f64>, axis: &Vector3<f64>) -> f64 {
+    let q = r.quaternion();
+    let proj = q.imag().dot(axis);
+    let a = 2.0 * proj.atan2(q.w);
+    wrap_angle(a)
+}
+
+pub fn wrap_angle(a: f64) -> f64 {
+    let mut a = a % std::f64::consts::TAU;
+    if a > std::f64::consts::PI {
+        a -= std::f64::consts::TAU;
+    } else if a <= -std::f64::consts::PI {
+        a += std::f64::consts::TAU;
+    }
+    a
+}
+
+/// `a` shifted by a multiple of 2π to lie closest to `reference`.
+pub fn unwrap_near(a: f64, reference: f64) -> f64 {
+    a + std::f64::consts::TAU * ((reference - a) / std::f64::consts::TAU).round()
+}
+
+/// Quaternion as `[qx, qy, qz, qw]`.
+pub fn quat_xyzw(q: &UnitQuaternion<f64>) -> [f64; 4] {
+    let q = q.quaternion();
+    [q.i, q.j, q.k, q.w]
+}
+
+/// Serialisable 3-vector helper.
+pub fn vec3(v: &Vector3<f64>) -> [f64; 3] {
+    [v.x, v.y, v.z]
+}
+
+/// A pose as serialised in reports.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct PoseJson {
+    pub position: [f64; 3],
+    pub orientation: [f64; 4],
+}
+
+impl From<&Pose> for PoseJson {
+    fn from(p: &Pose) -> Self {
+        Self { position: vec3(&p.translation_m), orientation: quat_xyzw(&p.rotation) }
+    }
+}

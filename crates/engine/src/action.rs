@@ -1,0 +1,491 @@
+//! The engine's vocabulary: the actions it executes, what they return, what a session is,
+//! and the events it broadcasts.
+
+use std::sync::Arc;
+
+use mantis_backends::api::{Fault, Frame, RobotDescription, RobotState};
+use serde::{Deserialize, Serialize};
+
+/// Short session identifier, e.g. `"s1"`.
+pub type SessionId = String;
+
+/// Session kinds the engine knows, in the order they are offered to users.
+pub const SESSION_KINDS: &[&str] = &["teleop", "reach"];
+
+fn default_robot() -> String {
+    "pr2".to_owned()
+}
+fn default_scene() -> String {
+    "kitchen".to_owned()
+}
+fn default_trials() -> u32 {
+    1
+}
+
+/// What to start: a session kind on a robot in a scene.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct SessionSpec {
+    /// `teleop` or `reach` (see [`SESSION_KINDS`]).
+    pub kind: String,
+    #[serde(default = "default_robot")]
+    pub robot: String,
+    #[serde(default = "default_scene")]
+    pub scene: String,
+    /// Restrict the session to one object of the scene.
+    #[serde(default)]
+    pub object: Option<String>,
+    #[serde(default)]
+    pub seed: u64,
+    #[serde(default = "default_trials")]
+    pub trials: u32,
+}
+
+impl SessionSpec {
+    pub fn new(kind: &str, robot: &str, scene: &str) -> SessionSpec {
+        SessionSpec {
+            kind: kind.to_owned(),
+            robot: robot.to_owned(),
+            scene: scene.to_owned(),
+            object: None,
+            seed: 0,
+            trials: 1,
+        }
+    }
+}
+
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[serde(rename_all = "snake_case")]
+pub enum SessionStatus {
+    Starting,
+    Running,
+    Paused,
+    Stopped,
+    Completed,
+    Failed,
+}
+
+impl SessionStatus {
+    /// A session in a final status never runs again.
+    pub fn is_final(self) -> bool {
+        matches!(
+            self,
+            SessionStatus::Stopped | SessionStatus::Completed | SessionStatus::Failed
+        )
+    }
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            SessionStatus::Starting => "starting",
+            SessionStatus::Running => "running",
+            SessionStatus::Paused => "paused",
+            SessionStatus::Stopped => "stopped",
+            SessionStatus::Completed => "completed",
+            SessionStatus::Failed => "failed",
+        }
+    }
+}
+
+impl std::fmt::Display for SessionStatus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// Everything a front end shows about one session.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct SessionInfo {
+    pub id: SessionId,
+    pub spec: SessionSpec,
+    pub status: SessionStatus,
+    /// 0..1; teleop sessions stay at 0 (they never complete by themselves).
+    pub progress: f64,
+    /// Latest human-readable note: the current step, or why the session failed.
+    pub message: Option<String>,
+    pub estopped: bool,
+    /// The session's result JSON once it has one (reach: `{"kind":"reach","objects":[…]}`).
+    pub result: Option<serde_json::Value>,
+    /// Simulated time of the session's sim when it started running.
+    pub started_at_sim_s: f64,
+    /// Simulated time of the latest state.
+    pub sim_time_s: f64,
+    /// Wall-clock seconds since the session was created.
+    pub wall_elapsed_s: f64,
+}
+
+/// One session as drawn by the console: its info, latest state and recent log lines.
+#[derive(Serialize, Clone, Debug)]
+pub struct SessionView {
+    pub info: SessionInfo,
+    pub state: Option<Arc<RobotState>>,
+    pub description: Option<Arc<RobotDescription>>,
+    /// The most recent log lines, oldest first.
+    pub log: Vec<String>,
+}
+
+/// A cheap copy of everything the engine shows, for drawing.
+#[derive(Serialize, Clone, Debug)]
+pub struct EngineSnapshot {
+    pub sessions: Vec<SessionView>,
+    /// The telemetry target as last set (`off`, `spawn`, `connect=…`, `save=…`).
+    pub stream: String,
+    /// Engine-wide log lines (not tied to one session), oldest first.
+    pub log: Vec<String>,
+}
+
+/// Broadcast to subscribers as things happen. Slow subscribers may miss events
+/// (`broadcast::error::RecvError::Lagged`); the snapshot is always complete.
+#[derive(Serialize, Clone, Debug)]
+#[serde(tag = "event", rename_all = "snake_case")]
+pub enum EngineEvent {
+    SessionStarted {
+        info: SessionInfo,
+    },
+    SessionProgress {
+        session: SessionId,
+        progress: f64,
+        message: Option<String>,
+    },
+    SessionStatusChanged {
+        session: SessionId,
+        status: SessionStatus,
+    },
+    SessionFinished {
+        info: SessionInfo,
+    },
+    LogLine {
+        session: Option<SessionId>,
+        line: String,
+    },
+    /// Published at ~20 Hz per running session.
+    StateUpdated {
+        session: SessionId,
+        state: Arc<RobotState>,
+    },
+}
+
+/// One typed action per operation. JSON: `{"action": "jog_end_effector", "session": "s1", …}`.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(tag = "action", rename_all = "snake_case")]
+pub enum Action {
+    ListRobots,
+    ListScenes,
+    ListObjects {
+        scene: String,
+    },
+    ListKinds,
+    StartSession(SessionSpec),
+    PauseSession {
+        session: SessionId,
+    },
+    ResumeSession {
+        session: SessionId,
+    },
+    StopSession {
+        session: SessionId,
+    },
+    ListSessions,
+    GetSession {
+        session: SessionId,
+    },
+    GetState {
+        session: SessionId,
+    },
+    /// Cartesian velocity of the tool of `arm` for `duration_s` of simulated time; a new
+    /// jog on the same arm replaces the running one. Returns at once.
+    JogEndEffector {
+        session: SessionId,
+        arm: String,
+        #[serde(default = "default_frame")]
+        frame: Frame,
+        #[serde(default)]
+        linear_m_s: [f64; 3],
+        #[serde(default)]
+        angular_rad_s: [f64; 3],
+        duration_s: f64,
+    },
+    SetGripper {
+        session: SessionId,
+        arm: String,
+        opening_m: f64,
+    },
+    /// Base-frame velocity for `duration_s` of simulated time. Returns at once.
+    DriveBase {
+        session: SessionId,
+        #[serde(default)]
+        vx_m_s: f64,
+        #[serde(default)]
+        vy_m_s: f64,
+        #[serde(default)]
+        wz_rad_s: f64,
+        duration_s: f64,
+    },
+    /// `None` = every session.
+    EmergencyStop {
+        #[serde(default)]
+        session: Option<SessionId>,
+    },
+    ReleaseStop {
+        #[serde(default)]
+        session: Option<SessionId>,
+    },
+    InjectFault {
+        session: SessionId,
+        fault: Fault,
+    },
+    ClearFaults {
+        session: SessionId,
+    },
+    GetModels {
+        session: SessionId,
+    },
+    /// `off` | `spawn` | `connect[=URL]` | `save=FILE.rrd`.
+    SetStream {
+        target: String,
+    },
+}
+
+fn default_frame() -> Frame {
+    Frame::World
+}
+
+/// Fieldless mirror of [`Action`]; `as_str()` is the serde tag.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[serde(rename_all = "snake_case")]
+pub enum ActionKind {
+    ListRobots,
+    ListScenes,
+    ListObjects,
+    ListKinds,
+    StartSession,
+    PauseSession,
+    ResumeSession,
+    StopSession,
+    ListSessions,
+    GetSession,
+    GetState,
+    JogEndEffector,
+    SetGripper,
+    DriveBase,
+    EmergencyStop,
+    ReleaseStop,
+    InjectFault,
+    ClearFaults,
+    GetModels,
+    SetStream,
+}
+
+impl ActionKind {
+    pub const ALL: &'static [ActionKind] = &[
+        ActionKind::ListRobots,
+        ActionKind::ListScenes,
+        ActionKind::ListObjects,
+        ActionKind::ListKinds,
+        ActionKind::StartSession,
+        ActionKind::PauseSession,
+        ActionKind::ResumeSession,
+        ActionKind::StopSession,
+        ActionKind::ListSessions,
+        ActionKind::GetSession,
+        ActionKind::GetState,
+        ActionKind::JogEndEffector,
+        ActionKind::SetGripper,
+        ActionKind::DriveBase,
+        ActionKind::EmergencyStop,
+        ActionKind::ReleaseStop,
+        ActionKind::InjectFault,
+        ActionKind::ClearFaults,
+        ActionKind::GetModels,
+        ActionKind::SetStream,
+    ];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ActionKind::ListRobots => "list_robots",
+            ActionKind::ListScenes => "list_scenes",
+            ActionKind::ListObjects => "list_objects",
+            ActionKind::ListKinds => "list_kinds",
+            ActionKind::StartSession => "start_session",
+            ActionKind::PauseSession => "pause_session",
+            ActionKind::ResumeSession => "resume_session",
+            ActionKind::StopSession => "stop_session",
+            ActionKind::ListSessions => "list_sessions",
+            ActionKind::GetSession => "get_session",
+            ActionKind::GetState => "get_state",
+            ActionKind::JogEndEffector => "jog_end_effector",
+            ActionKind::SetGripper => "set_gripper",
+            ActionKind::DriveBase => "drive_base",
+            ActionKind::EmergencyStop => "emergency_stop",
+            ActionKind::ReleaseStop => "release_stop",
+            ActionKind::InjectFault => "inject_fault",
+            ActionKind::ClearFaults => "clear_faults",
+            ActionKind::GetModels => "get_models",
+            ActionKind::SetStream => "set_stream",
+        }
+    }
+
+    /// Actions that move the robot: refused while a session is emergency-stopped.
+    pub fn is_motion(self) -> bool {
+        matches!(
+            self,
+            ActionKind::JogEndEffector | ActionKind::SetGripper | ActionKind::DriveBase
+        )
+    }
+}
+
+impl std::fmt::Display for ActionKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl std::str::FromStr for ActionKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        ActionKind::ALL
+            .iter()
+            .copied()
+            .find(|k| k.as_str() == s)
+            .ok_or_else(|| {
+                let valid: Vec<&str> = ActionKind::ALL.iter().map(|k| k.as_str()).collect();
+                format!("unknown action '{s}' (valid: {})", valid.join(", "))
+            })
+    }
+}
+
+impl Action {
+    pub fn kind(&self) -> ActionKind {
+        match self {
+            Action::ListRobots => ActionKind::ListRobots,
+            Action::ListScenes => ActionKind::ListScenes,
+            Action::ListObjects { .. } => ActionKind::ListObjects,
+            Action::ListKinds => ActionKind::ListKinds,
+            Action::StartSession(_) => ActionKind::StartSession,
+            Action::PauseSession { .. } => ActionKind::PauseSession,
+            Action::ResumeSession { .. } => ActionKind::ResumeSession,
+            Action::StopSession { .. } => ActionKind::StopSession,
+            Action::ListSessions => ActionKind::ListSessions,
+            Action::GetSession { .. } => ActionKind::GetSession,
+            Action::GetState { .. } => ActionKind::GetState,
+            Action::JogEndEffector { .. } => ActionKind::JogEndEffector,
+            Action::SetGripper { .. } => ActionKind::SetGripper,
+            Action::DriveBase { .. } => ActionKind::DriveBase,
+            Action::EmergencyStop { .. } => ActionKind::EmergencyStop,
+            Action::ReleaseStop { .. } => ActionKind::ReleaseStop,
+            Action::InjectFault { .. } => ActionKind::InjectFault,
+            Action::ClearFaults { .. } => ActionKind::ClearFaults,
+            Action::GetModels { .. } => ActionKind::GetModels,
+            Action::SetStream { .. } => ActionKind::SetStream,
+        }
+    }
+
+    /// The session the action addresses, if it addresses exactly one.
+    pub fn session(&self) -> Option<&str> {
+        match self {
+            Action::PauseSession { session }
+            | Action::ResumeSession { session }
+            | Action::StopSession { session }
+            | Action::GetSession { session }
+            | Action::GetState { session }
+            | Action::JogEndEffector { session, .. }
+            | Action::SetGripper { session, .. }
+            | Action::DriveBase { session, .. }
+            | Action::InjectFault { session, .. }
+            | Action::ClearFaults { session }
+            | Action::GetModels { session } => Some(session),
+            Action::EmergencyStop { session } | Action::ReleaseStop { session } => {
+                session.as_deref()
+            }
+            _ => None,
+        }
+    }
+}
+
+/// What an action returns. JSON: `{"outcome": "session", "data": {…}}`.
+#[derive(Serialize, Clone, Debug)]
+#[serde(tag = "outcome", content = "data", rename_all = "snake_case")]
+pub enum Outcome {
+    Robots(Vec<String>),
+    Scenes(Vec<String>),
+    Objects(Vec<String>),
+    Kinds(Vec<String>),
+    Session(SessionInfo),
+    Sessions(Vec<SessionInfo>),
+    State(Arc<RobotState>),
+    Models(serde_json::Value),
+    /// Done; for stream changes, the new target.
+    Ack,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_kind_round_trips_through_its_tag() {
+        for k in ActionKind::ALL {
+            let json = serde_json::to_value(k).unwrap();
+            assert_eq!(json, serde_json::Value::String(k.as_str().to_owned()));
+            assert_eq!(k.as_str().parse::<ActionKind>().unwrap(), *k);
+        }
+        let mut tags: Vec<_> = ActionKind::ALL.iter().map(|k| k.as_str()).collect();
+        tags.sort();
+        tags.dedup();
+        assert_eq!(tags.len(), ActionKind::ALL.len());
+    }
+
+    #[test]
+    fn action_json_uses_the_kind_tag() {
+        let samples = vec![
+            Action::ListRobots,
+            Action::ListObjects {
+                scene: "kitchen".into(),
+            },
+            Action::StartSession(SessionSpec::new("teleop", "pr2", "kitchen")),
+            Action::JogEndEffector {
+                session: "s1".into(),
+                arm: "r_arm".into(),
+                frame: Frame::Base,
+                linear_m_s: [0.1, 0.0, 0.0],
+                angular_rad_s: [0.0; 3],
+                duration_s: 0.5,
+            },
+            Action::EmergencyStop { session: None },
+            Action::InjectFault {
+                session: "s1".into(),
+                fault: Fault::BlockJoint {
+                    joint: "r_elbow_flex_joint".into(),
+                },
+            },
+            Action::SetStream {
+                target: "off".into(),
+            },
+        ];
+        for a in samples {
+            let v = serde_json::to_value(&a).unwrap();
+            assert_eq!(v["action"], a.kind().as_str());
+            let back: Action = serde_json::from_value(v).unwrap();
+            assert_eq!(back, a);
+        }
+    }
+
+    #[test]
+    fn start_session_accepts_the_contract_body_with_defaults() {
+        let a: Action = serde_json::from_str(
+            r#"{"action":"start_session","kind":"door","robot":"cody","scene":"kitchen","object":"drawer"}"#,
+        )
+        .unwrap();
+        let Action::StartSession(spec) = a else {
+            panic!("wrong variant")
+        };
+        assert_eq!(spec.object.as_deref(), Some("drawer"));
+        assert_eq!(spec.trials, 1);
+        let spec: SessionSpec = serde_json::from_str(r#"{"kind":"reach"}"#).unwrap();
+        assert_eq!((spec.robot.as_str(), spec.scene.as_str()), ("pr2", "kitchen"));
+    }
+
+    #[test]
+    fn unknown_action_tag_lists_valid_names() {
+        let err = "fly".parse::<ActionKind>().unwrap_err();
+        assert!(err.contains("jog_end_effector"), "{err}");
+    }
+}

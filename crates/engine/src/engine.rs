@@ -1,0 +1,574 @@
+//! The engine: the session registry and the one `execute` entry point.
+
+use std::collections::VecDeque;
+use std::str::FromStr;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use mantis_backends::api::Pose;
+use mantis_backends::{SimConfig, SimHandle};
+use mantis_telemetry::{NoopTelemetry, SinkSpec, Telemetry};
+use tokio::sync::broadcast;
+
+use crate::action::{
+    Action, EngineEvent, EngineSnapshot, Outcome, SESSION_KINDS, SessionId, SessionInfo,
+    SessionSpec, SessionStatus,
+};
+use crate::error::EngineError;
+use crate::session::{BaseDrive, Jog, SessionCtx, SessionEnd, TelemetrySlot, lock};
+use crate::{reach, teleop};
+
+/// The application id the telemetry sinks show in the viewer.
+pub const TELEMETRY_APP_ID: &str = "mantis";
+
+pub struct EngineConfig {
+    pub telemetry: Arc<dyn Telemetry>,
+    /// How many sessions may run (starting, running or paused) at once.
+    pub max_sessions: usize,
+}
+
+impl Default for EngineConfig {
+    fn default() -> Self {
+        EngineConfig {
+            telemetry: Arc::new(NoopTelemetry),
+            max_sessions: 8,
+        }
+    }
+}
+
+/// Owns the sessions; each session owns its own simulation (an isolated MuJoCo instance)
+/// and runs on its own tokio task.
+pub struct Engine {
+    max_sessions: usize,
+    telemetry: Arc<TelemetrySlot>,
+    stream: Mutex<String>,
+    sessions: Mutex<Vec<Arc<SessionCtx>>>,
+    next_id: AtomicU64,
+    events: broadcast::Sender<EngineEvent>,
+    log: Mutex<VecDeque<String>>,
+    runtime: tokio::runtime::Handle,
+}
+
+/// The longest a jog or a base drive may last in one action.
+const MAX_COMMAND_DURATION_S: f64 = 60.0;
+
+impl Engine {
+    /// Must be called inside a tokio runtime (sessions are spawned on it).
+    pub fn new(cfg: EngineConfig) -> Arc<Engine> {
+        let (events, _) = broadcast::channel(1024);
+        Arc::new(Engine {
+            max_sessions: cfg.max_sessions.max(1),
+            telemetry: Arc::new(TelemetrySlot::new(cfg.telemetry)),
+            stream: Mutex::new("custom".to_owned()),
+            sessions: Mutex::new(Vec::new()),
+            next_id: AtomicU64::new(1),
+            events,
+            log: Mutex::new(VecDeque::new()),
+            runtime: tokio::runtime::Handle::current(),
+        })
+    }
+
+    pub fn subscribe(&self) -> broadcast::Receiver<EngineEvent> {
+        self.events.subscribe()
+    }
+
+    pub fn snapshot(&self) -> EngineSnapshot {
+        let sessions = lock(&self.sessions).clone();
+        EngineSnapshot {
+            sessions: sessions.iter().map(|s| s.view()).collect(),
+            stream: lock(&self.stream).clone(),
+            log: lock(&self.log).iter().cloned().collect(),
+        }
+    }
+
+    /// The telemetry sink sessions log to now.
+    pub fn telemetry(&self) -> Arc<dyn Telemetry> {
+        self.telemetry.get()
+    }
+
+    /// Waits until the session reaches a final status and returns its info.
+    pub async fn wait_finished(&self, session: &str) -> Result<SessionInfo, EngineError> {
+        let ctx = self.session(session)?;
+        ctx.wait_status(SessionStatus::is_final).await;
+        Ok(ctx.info())
+    }
+
+    fn engine_log(&self, line: String) {
+        {
+            let mut log = lock(&self.log);
+            if log.len() >= 200 {
+                log.pop_front();
+            }
+            log.push_back(line.clone());
+        }
+        let _ = self.events.send(EngineEvent::LogLine {
+            session: None,
+            line,
+        });
+    }
+
+    fn session(&self, id: &str) -> Result<Arc<SessionCtx>, EngineError> {
+        let sessions = lock(&self.sessions);
+        sessions
+            .iter()
+            .find(|s| s.id == id)
+            .cloned()
+            .ok_or_else(|| EngineError::UnknownSession {
+                id: id.to_owned(),
+                valid: sessions.iter().map(|s| s.id.clone()).collect(),
+            })
+    }
+
+    /// The one entry point. Never blocks the caller's thread on the simulation.
+    pub async fn execute(&self, action: Action) -> Result<Outcome, EngineError> {
+        match action {
+            Action::ListRobots => Ok(Outcome::Robots(owned(mantis_backends::robots()))),
+            Action::ListScenes => Ok(Outcome::Scenes(owned(mantis_backends::scenes()))),
+            Action::ListObjects { scene } => Ok(Outcome::Objects(mantis_backends::scene_objects(
+                &scene,
+            )?)),
+            Action::ListKinds => Ok(Outcome::Kinds(owned(SESSION_KINDS))),
+            Action::StartSession(spec) => self.start(spec).await.map(Outcome::Session),
+            Action::PauseSession { session } => {
+                let ctx = self.session(&session)?;
+                match ctx.status() {
+                    SessionStatus::Running => {
+                        ctx.set_paused(true);
+                        ctx.set_status(SessionStatus::Paused);
+                        ctx.log_line("paused");
+                    }
+                    SessionStatus::Paused => {}
+                    status => return Err(EngineError::NotRunning { session, status }),
+                }
+                Ok(Outcome::Session(ctx.info()))
+            }
+            Action::ResumeSession { session } => {
+                let ctx = self.session(&session)?;
+                match ctx.status() {
+                    SessionStatus::Paused => {
+                        ctx.set_status(SessionStatus::Running);
+                        ctx.set_paused(false);
+                        ctx.log_line("resumed");
+                    }
+                    SessionStatus::Running => {}
+                    status => return Err(EngineError::NotRunning { session, status }),
+                }
+                Ok(Outcome::Session(ctx.info()))
+            }
+            Action::StopSession { session } => {
+                let ctx = self.session(&session)?;
+                if !ctx.status().is_final() {
+                    ctx.request_stop();
+                    // The task ends at its next tick; a wedged simulation must not hang
+                    // the caller.
+                    let _ = tokio::time::timeout(
+                        Duration::from_secs(10),
+                        ctx.wait_status(SessionStatus::is_final),
+                    )
+                    .await;
+                }
+                Ok(Outcome::Session(ctx.info()))
+            }
+            Action::ListSessions => Ok(Outcome::Sessions(
+                lock(&self.sessions).iter().map(|s| s.info()).collect(),
+            )),
+            Action::GetSession { session } => Ok(Outcome::Session(self.session(&session)?.info())),
+            Action::GetState { session } => {
+                let ctx = self.session(&session)?;
+                if let Some(state) = ctx.latest_state() {
+                    return Ok(Outcome::State(state));
+                }
+                let state = ctx.sim()?.state().wait_async().await?;
+                Ok(Outcome::State(ctx.publish_state(state, false)))
+            }
+            Action::JogEndEffector {
+                session,
+                arm,
+                frame,
+                linear_m_s,
+                angular_rad_s,
+                duration_s,
+            } => {
+                let ctx = self.motion_session(&session)?;
+                check_arm(&ctx, &arm)?;
+                check_finite("linear_m_s", &linear_m_s)?;
+                check_finite("angular_rad_s", &angular_rad_s)?;
+                check_duration(duration_s)?;
+                let mut cmds = lock(&ctx.teleop);
+                cmds.jogs.insert(
+                    arm,
+                    Jog {
+                        frame,
+                        linear_m_s,
+                        angular_rad_s,
+                        until_sim_s: None,
+                        duration_s,
+                    },
+                );
+                Ok(Outcome::Ack)
+            }
+            Action::SetGripper {
+                session,
+                arm,
+                opening_m,
+            } => {
+                let ctx = self.motion_session(&session)?;
+                check_arm(&ctx, &arm)?;
+                check_finite("opening_m", &[opening_m])?;
+                let sim = ctx.sim()?;
+                let _gate = ctx.motion_gate.lock().await;
+                if ctx.estopped() {
+                    return Err(EngineError::EmergencyStopped { session });
+                }
+                sim.set_gripper(&arm, opening_m).wait_async().await?;
+                Ok(Outcome::Ack)
+            }
+            Action::DriveBase {
+                session,
+                vx_m_s,
+                vy_m_s,
+                wz_rad_s,
+                duration_s,
+            } => {
+                let ctx = self.motion_session(&session)?;
+                check_finite("velocity", &[vx_m_s, vy_m_s, wz_rad_s])?;
+                check_duration(duration_s)?;
+                lock(&ctx.teleop).base = Some(BaseDrive {
+                    v: [vx_m_s, vy_m_s, wz_rad_s],
+                    duration_s,
+                    until_sim_s: None,
+                });
+                Ok(Outcome::Ack)
+            }
+            Action::EmergencyStop { session } => {
+                let targets = self.targets(session.as_deref())?;
+                let mut infos = Vec::new();
+                for ctx in targets {
+                    if !ctx.status().is_final() {
+                        estop(&ctx).await?;
+                    }
+                    infos.push(ctx.info());
+                }
+                Ok(Outcome::Sessions(infos))
+            }
+            Action::ReleaseStop { session } => {
+                let targets = self.targets(session.as_deref())?;
+                let mut infos = Vec::new();
+                for ctx in targets {
+                    if ctx.estopped() {
+                        ctx.set_estop(false);
+                        ctx.log_line("emergency stop released");
+                    }
+                    infos.push(ctx.info());
+                }
+                Ok(Outcome::Sessions(infos))
+            }
+            Action::InjectFault { session, fault } => {
+                let ctx = self.session(&session)?;
+                let sim = ctx.sim()?;
+                let text = serde_json::to_string(&fault).unwrap_or_default();
+                sim.inject_fault(fault).wait_async().await?;
+                ctx.log_line(format!("fault injected: {text}"));
+                Ok(Outcome::Ack)
+            }
+            Action::ClearFaults { session } => {
+                let ctx = self.session(&session)?;
+                ctx.sim()?.clear_faults().wait_async().await?;
+                ctx.log_line("faults cleared");
+                Ok(Outcome::Ack)
+            }
+            Action::GetModels { session } => {
+                let ctx = self.session(&session)?;
+                Ok(Outcome::Models(serde_json::json!({
+                    "session": ctx.id,
+                    "kind": ctx.spec.kind,
+                    "robot": ctx.spec.robot,
+                    "objects": [],
+                    "note": format!("{} sessions learn no models; door, calibration and touch sessions do", ctx.spec.kind),
+                })))
+            }
+            Action::SetStream { target } => {
+                let spec = SinkSpec::from_str(&target).map_err(|e| EngineError::InvalidArgument {
+                    field: "target".into(),
+                    reason: e.to_string(),
+                })?;
+                // Spawning a viewer or connecting can take seconds.
+                let sink = tokio::task::spawn_blocking(move || {
+                    mantis_telemetry::open_sink(&spec, TELEMETRY_APP_ID)
+                })
+                .await
+                .map_err(|e| EngineError::Telemetry(e.to_string()))?
+                .map_err(|e| EngineError::Telemetry(e.to_string()))?;
+                let old = self.telemetry.swap(sink);
+                *lock(&self.stream) = target.clone();
+                tokio::task::spawn_blocking(move || {
+                    let _ = old.flush();
+                });
+                self.engine_log(format!("telemetry stream: {target}"));
+                Ok(Outcome::Ack)
+            }
+        }
+    }
+
+    fn targets(&self, session: Option<&str>) -> Result<Vec<Arc<SessionCtx>>, EngineError> {
+        match session {
+            Some(id) => Ok(vec![self.session(id)?]),
+            None => Ok(lock(&self.sessions).clone()),
+        }
+    }
+
+    /// The session a teleop motion command addresses: running, teleop, not e-stopped.
+    fn motion_session(&self, id: &str) -> Result<Arc<SessionCtx>, EngineError> {
+        let ctx = self.session(id)?;
+        if ctx.estopped() {
+            return Err(EngineError::EmergencyStopped {
+                session: id.to_owned(),
+            });
+        }
+        let status = ctx.status();
+        if status != SessionStatus::Running {
+            return Err(EngineError::NotRunning {
+                session: id.to_owned(),
+                status,
+            });
+        }
+        if ctx.spec.kind != "teleop" {
+            return Err(EngineError::InvalidArgument {
+                field: "session".into(),
+                reason: format!(
+                    "{id} is a {} session; motion commands need a teleop session",
+                    ctx.spec.kind
+                ),
+            });
+        }
+        Ok(ctx)
+    }
+
+    fn validate(spec: &SessionSpec) -> Result<(), EngineError> {
+        if !SESSION_KINDS.contains(&spec.kind.as_str()) {
+            return Err(EngineError::UnknownKind {
+                name: spec.kind.clone(),
+                valid: owned(SESSION_KINDS),
+            });
+        }
+        if !mantis_backends::robots().contains(&spec.robot.as_str()) {
+            return Err(EngineError::UnknownRobot {
+                name: spec.robot.clone(),
+                valid: owned(mantis_backends::robots()),
+            });
+        }
+        let objects = mantis_backends::scene_objects(&spec.scene)?;
+        if let Some(o) = &spec.object
+            && !objects.contains(o)
+        {
+            return Err(EngineError::UnknownObject {
+                name: o.clone(),
+                valid: objects,
+            });
+        }
+        if spec.trials == 0 {
+            return Err(EngineError::InvalidArgument {
+                field: "trials".into(),
+                reason: "must be at least 1".into(),
+            });
+        }
+        Ok(())
+    }
+
+    async fn start(&self, spec: SessionSpec) -> Result<SessionInfo, EngineError> {
+        Self::validate(&spec)?;
+        let ctx = {
+            let mut sessions = lock(&self.sessions);
+            let active = sessions.iter().filter(|s| !s.status().is_final()).count();
+            if active >= self.max_sessions {
+                return Err(EngineError::Busy {
+                    reason: format!(
+                        "{active} sessions are active (at most {}); stop one first",
+                        self.max_sessions
+                    ),
+                });
+            }
+            let id = format!("s{}", self.next_id.fetch_add(1, Ordering::Relaxed));
+            let ctx = Arc::new(SessionCtx::new(
+                id,
+                spec,
+                self.events.clone(),
+                self.telemetry.clone(),
+            ));
+            sessions.push(ctx.clone());
+            ctx
+        };
+        ctx.emit(EngineEvent::SessionStarted { info: ctx.info() });
+        ctx.log_line(format!(
+            "starting {} on {} in {}",
+            ctx.spec.kind, ctx.spec.robot, ctx.spec.scene
+        ));
+        let task_ctx = ctx.clone();
+        let body = self.runtime.spawn(run_session(task_ctx));
+        let watcher_ctx = ctx.clone();
+        // A panicking session body must still end as `failed`, not vanish.
+        self.runtime.spawn(async move {
+            if let Err(e) = body.await {
+                watcher_ctx.fail(EngineError::SessionFailed {
+                    session: watcher_ctx.id.clone(),
+                    message: format!("session task ended abnormally: {e}"),
+                });
+                if let Some(sim) = watcher_ctx.take_sim() {
+                    let _ = tokio::task::spawn_blocking(move || sim.shutdown()).await;
+                }
+            }
+        });
+        let status = ctx.wait_status(|s| s != SessionStatus::Starting).await;
+        if status == SessionStatus::Failed
+            && let Some(err) = ctx.failure()
+        {
+            return Err(err);
+        }
+        Ok(ctx.info())
+    }
+}
+
+fn owned(names: &[&str]) -> Vec<String> {
+    names.iter().map(|s| s.to_string()).collect()
+}
+
+fn check_arm(ctx: &SessionCtx, arm: &str) -> Result<(), EngineError> {
+    let Some(d) = ctx.description() else {
+        return Ok(());
+    };
+    if d.end_effectors.iter().any(|e| e.arm == arm) {
+        return Ok(());
+    }
+    Err(EngineError::UnknownArm {
+        name: arm.to_owned(),
+        valid: d.end_effectors.iter().map(|e| e.arm.clone()).collect(),
+    })
+}
+
+fn check_finite(field: &str, values: &[f64]) -> Result<(), EngineError> {
+    if values.iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(EngineError::InvalidArgument {
+            field: field.to_owned(),
+            reason: "every component must be a finite number".into(),
+        })
+    }
+}
+
+fn check_duration(duration_s: f64) -> Result<(), EngineError> {
+    if duration_s.is_finite() && duration_s > 0.0 && duration_s <= MAX_COMMAND_DURATION_S {
+        Ok(())
+    } else {
+        Err(EngineError::InvalidArgument {
+            field: "duration_s".into(),
+            reason: format!("must be in (0, {MAX_COMMAND_DURATION_S}] seconds, got {duration_s}"),
+        })
+    }
+}
+
+/// Freezes a session: arm targets = current q, base velocity 0, pending jogs dropped.
+async fn estop(ctx: &SessionCtx) -> Result<(), EngineError> {
+    ctx.set_estop(true);
+    let _gate = ctx.motion_gate.lock().await;
+    {
+        let mut cmds = lock(&ctx.teleop);
+        cmds.jogs.clear();
+        cmds.base = None;
+        cmds.base_from_target.clear();
+    }
+    let Ok(sim) = ctx.sim() else {
+        // Still starting: the session body checks the flag before it moves.
+        return Ok(());
+    };
+    let hold = sim.set_base_velocity(0.0, 0.0, 0.0);
+    let state = sim.state().wait_async().await?;
+    hold.wait_async().await?;
+    let targets = hold_targets(sim.description(), &state.q);
+    sim.set_joint_targets(targets).wait_async().await?;
+    ctx.publish_state(state, true);
+    ctx.log_line("EMERGENCY STOP: motion frozen");
+    Ok(())
+}
+
+/// Position targets that hold every servoed joint (all but the base) where it is.
+pub(crate) fn hold_targets(
+    d: &mantis_backends::api::RobotDescription,
+    q: &[f64],
+) -> Vec<(String, f64)> {
+    d.joints
+        .iter()
+        .zip(q)
+        .filter(|(j, _)| j.group != "base" && !j.group.ends_with("gripper"))
+        .map(|(j, q)| (j.name.clone(), *q))
+        .collect()
+}
+
+/// The life of one session: start the simulation, run the kind's body, record the end.
+async fn run_session(ctx: Arc<SessionCtx>) {
+    let cfg = SimConfig {
+        robot: ctx.spec.robot.clone(),
+        scene: ctx.spec.scene.clone(),
+        seed: ctx.spec.seed,
+    };
+    let sim = match tokio::task::spawn_blocking(move || SimHandle::spawn(cfg)).await {
+        Ok(Ok(sim)) => sim,
+        Ok(Err(e)) => return ctx.fail(e.into()),
+        Err(e) => {
+            return ctx.fail(EngineError::SessionFailed {
+                session: ctx.id.clone(),
+                message: format!("simulation start-up ended abnormally: {e}"),
+            });
+        }
+    };
+    ctx.set_description(sim.description().clone());
+    ctx.set_sim(sim.clone());
+    let end = async {
+        let state = sim.state().wait_async().await?;
+        ctx.set_started_at(state.sim_time_s);
+        ctx.publish_state(state, true);
+        ctx.set_status(if ctx.paused() {
+            SessionStatus::Paused
+        } else {
+            SessionStatus::Running
+        });
+        ctx.log_line(format!("{} running", ctx.spec.kind));
+        match ctx.spec.kind.as_str() {
+            "teleop" => teleop::run(&ctx, &sim).await,
+            "reach" => reach::run(&ctx, &sim).await,
+            other => Err(SessionEnd::Failed(EngineError::UnknownKind {
+                name: other.to_owned(),
+                valid: owned(SESSION_KINDS),
+            })),
+        }
+    }
+    .await;
+    match end {
+        Ok(result) => {
+            ctx.set_result(result);
+            ctx.set_progress(1.0, Some("completed".into()));
+            ctx.log_line("completed");
+            ctx.set_status(SessionStatus::Completed);
+        }
+        Err(SessionEnd::Stopped) => {
+            ctx.log_line("stopped");
+            ctx.set_status(SessionStatus::Stopped);
+        }
+        Err(SessionEnd::Failed(e)) => ctx.fail(e),
+    }
+    drop(sim);
+    if let Some(sim) = ctx.take_sim() {
+        let _ = tokio::task::spawn_blocking(move || sim.shutdown()).await;
+    }
+}
+
+/// The arm's tool frame in a state, if reported.
+pub(crate) fn ee_pose<'a>(state: &'a mantis_backends::api::RobotState, arm: &str) -> Option<&'a Pose> {
+    state
+        .world_from_ee
+        .iter()
+        .find(|(a, _)| a == arm)
+        .map(|(_, p)| p)
+}
+

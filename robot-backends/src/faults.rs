@@ -1,0 +1,222 @@
+//! Faults (thesis sec. 3.3: the robot must notice that its body changed) and IK targets.
+
+use nalgebra::{Isometry3, Quaternion, UnitQuaternion, Vector3};
+use numpy::{PyArrayDyn, PyArrayMethods};
+
+use crate::api::*;
+use crate::python::PyResultExt;
+use crate::sim::{Saved, Sim};
+use crate::{BackendError, IkReport};
+
+/// Damping and friction loss that pin a blocked joint (N m s/rad, N m): far beyond what any
+/// servo of these robots can produce.
+const BLOCK_DAMPING: f64 = 1e4;
+const BLOCK_FRICTIONLOSS: f64 = 1e4;
+
+impl<'py> Sim<'py> {
+    fn model_array(&self, name: &str) -> Result<pyo3::Bound<'py, PyArrayDyn<f64>>, BackendError> {
+        self.m
+            .getattr(name)
+            .py_err(self.py)?
+            .cast_into::<PyArrayDyn<f64>>()
+            .map_err(|e| BackendError::invalid(format!("model array {name}"), e.to_string()))
+    }
+
+    /// Remembers `array[index..index+len]` (once per fault) and overwrites it with `values`.
+    fn patch(&mut self, array: &'static str, index: usize, values: &[f64]) -> Result<(), BackendError> {
+        let a = self.model_array(array)?;
+        let mut rw = a.readwrite();
+        let s = rw.as_slice_mut().map_err(|e| BackendError::invalid(array, e.to_string()))?;
+        self.saved.push(Saved {
+            array,
+            index,
+            values: s[index..index + values.len()].to_vec(),
+        });
+        s[index..index + values.len()].copy_from_slice(values);
+        Ok(())
+    }
+
+    fn model_values(&self, array: &str, index: usize, len: usize) -> Result<Vec<f64>, BackendError> {
+        let a = self.model_array(array)?;
+        let ro = a.readonly();
+        let s = ro.as_slice().map_err(|e| BackendError::invalid(array.to_string(), e.to_string()))?;
+        Ok(s[index..index + len].to_vec())
+    }
+
+    pub(crate) fn inject_fault(&mut self, fault: &Fault) -> Result<(), BackendError> {
+        match fault {
+            Fault::BlockJoint { joint } => {
+                let slot = self.joint_slot(joint)?;
+                let (dof, act) = (self.joints[slot].dadr, self.joints[slot].pos_act);
+                self.patch("dof_damping", dof, &[BLOCK_DAMPING])?;
+                self.patch("dof_frictionloss", dof, &[BLOCK_FRICTIONLOSS])?;
+                if let Some(a) = act {
+                    // The motor is jammed: it no longer pushes at all.
+                    self.patch("actuator_gainprm", 10 * a, &[0.0])?;
+                    self.patch("actuator_biasprm", 10 * a, &[0.0, 0.0, 0.0])?;
+                }
+                self.write(&self.qvel, |v| v[dof] = 0.0)?;
+                self.blocked.push(slot);
+            }
+            Fault::BendLink { joint, angle_rad } => {
+                let slot = self.joint_slot(joint)?;
+                if !angle_rad.is_finite() {
+                    return Err(BackendError::invalid("bend angle", format!("{angle_rad} is not finite")));
+                }
+                self.bend(slot, *angle_rad)?;
+            }
+            Fault::SwapTool { arm, length_m } => {
+                let Some(a) = self.arms.iter().position(|a| a.arm == *arm) else {
+                    return Err(BackendError::UnknownSensor {
+                        name: arm.clone(),
+                        valid: self.arms.iter().map(|a| a.arm.clone()).collect(),
+                    });
+                };
+                if !length_m.is_finite() {
+                    return Err(BackendError::invalid("tool length", format!("{length_m} is not finite")));
+                }
+                let site = self.arms[a].tool_site;
+                let pos = self.model_values("site_pos", 3 * site, 3)?;
+                let q = self.model_values("site_quat", 4 * site, 4)?;
+                // The tool frame's x axis is the approach direction for every robot.
+                let rot = UnitQuaternion::from_quaternion(Quaternion::new(q[0], q[1], q[2], q[3]));
+                let x = rot * Vector3::x();
+                let new: Vec<f64> = (0..3).map(|i| pos[i] + length_m * x[i]).collect();
+                self.patch("site_pos", 3 * site, &new)?;
+            }
+        }
+        self.forward()
+    }
+
+    /// Rotates everything after joint `slot`'s link by `angle` about an axis perpendicular
+    /// to that link, pivoting at the joint.
+    fn bend(&mut self, slot: usize, angle: f64) -> Result<(), BackendError> {
+        let jnt = self.joints[slot].jnt;
+        let body = self.meta.jnt_bodyid[jnt];
+        let axis_j = {
+            let a = self.meta.jnt_axis[jnt];
+            Vector3::new(a[0], a[1], a[2])
+        };
+        // The next element along the arm: the child body on the way to a tool frame, or the
+        // tool site itself when it sits on this very body.
+        let mut target: Option<(&'static str, &'static str, usize)> = None;
+        for arm in &self.arms {
+            let site_body = self.meta.site_bodyid[arm.tool_site];
+            if site_body == body {
+                target = Some(("site_pos", "site_quat", arm.tool_site));
+                break;
+            }
+            if self.meta.is_below(site_body, body) {
+                let mut b = site_body;
+                while self.meta.body_parent[b] != body {
+                    b = self.meta.body_parent[b];
+                }
+                target = Some(("body_pos", "body_quat", b));
+                break;
+            }
+        }
+        if target.is_none() {
+            target = (0..self.meta.body_names.len())
+                .find(|&b| b != 0 && self.meta.body_parent[b] == body)
+                .map(|b| ("body_pos", "body_quat", b));
+        }
+        let Some((pos_name, quat_name, idx)) = target else {
+            return Err(BackendError::invalid(
+                "bend fault",
+                format!("nothing follows joint `{}`", self.joints[slot].name),
+            ));
+        };
+        let p = self.model_values(pos_name, 3 * idx, 3)?;
+        let q = self.model_values(quat_name, 4 * idx, 4)?;
+        let link = Vector3::new(p[0], p[1], p[2]);
+        let mut axis = link.cross(&axis_j);
+        if link.norm() < 1e-6 || axis.norm() < 1e-6 * link.norm().max(1.0) {
+            // Coincident joints: bend about an axis perpendicular to the joint axis.
+            let e = if axis_j.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+            axis = axis_j.cross(&e);
+        }
+        let r = UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(axis), angle);
+        let new_p = r * link;
+        let new_q = r * UnitQuaternion::from_quaternion(Quaternion::new(q[0], q[1], q[2], q[3]));
+        let c = new_q.quaternion().coords; // [i, j, k, w]
+        self.patch(pos_name, 3 * idx, &[new_p.x, new_p.y, new_p.z])?;
+        self.patch(quat_name, 4 * idx, &[c[3], c[0], c[1], c[2]])?;
+        Ok(())
+    }
+
+    pub(crate) fn clear_faults(&mut self) -> Result<(), BackendError> {
+        while let Some(s) = self.saved.pop() {
+            let a = self.model_array(s.array)?;
+            let mut rw = a.readwrite();
+            let v = rw.as_slice_mut().map_err(|e| BackendError::invalid(s.array, e.to_string()))?;
+            v[s.index..s.index + s.values.len()].copy_from_slice(&s.values);
+        }
+        self.blocked.clear();
+        self.forward()
+    }
+
+    pub(crate) fn set_ee_target(&mut self, arm: &str, world_from_ee: &Pose) -> Result<IkReport, BackendError> {
+        let Some(a) = self.arms.iter().position(|x| x.arm == arm) else {
+            return Err(BackendError::UnknownSensor {
+                name: arm.to_string(),
+                valid: self.arms.iter().map(|a| a.arm.clone()).collect(),
+            });
+        };
+        let Some(chain) = self.arms[a].chain.clone() else {
+            return Err(BackendError::invalid(
+                format!("end-effector target for `{arm}`"),
+                "this arm has no kinematic model",
+            ));
+        };
+        if !world_from_ee
+            .position_m
+            .iter()
+            .chain(world_from_ee.orientation_xyzw.iter())
+            .all(|v| v.is_finite())
+        {
+            return Err(BackendError::invalid("end-effector target", "pose is not finite"));
+        }
+        let target: Isometry3<f64> = self.base_iso().inverse() * world_from_ee.to_isometry();
+        let qpos = self.read(&self.qpos)?;
+        let seed: Vec<f64> = self.arms[a]
+            .chain_slots
+            .iter()
+            .map(|&s| {
+                let j = &chain.joints[self.arms[a].chain_slots.iter().position(|x| *x == s).unwrap()];
+                let q = qpos[self.joints[s].qadr];
+                // Start inside the limits even if the sim drifted slightly past one.
+                j.limits.map_or(q, |[lo, hi]| q.clamp(lo, hi))
+            })
+            .collect();
+        let config = mantis_math::IkConfig::default();
+        let (sol, converged) = match mantis_math::solve_ik(&chain, &mantis_math::IkTarget::Pose(target), &seed, &config) {
+            Ok(sol) => (sol, true),
+            Err(mantis_math::IkError::NotConverged { best, .. }) => (best, false),
+            Err(e) => return Err(BackendError::invalid("end-effector target", e.to_string())),
+        };
+        let targets: Vec<(String, f64)> = chain
+            .joints
+            .iter()
+            .zip(&sol.q)
+            .map(|(j, q)| (j.name.clone(), *q))
+            .collect();
+        let acts: Vec<(usize, f64)> = self.arms[a]
+            .chain_slots
+            .iter()
+            .zip(&sol.q)
+            .filter_map(|(&s, &q)| self.joints[s].pos_act.map(|act| (act, q)))
+            .collect();
+        self.write(&self.ctrl, |ctrl| {
+            for (act, q) in acts {
+                ctrl[act] = q;
+            }
+        })?;
+        Ok(IkReport {
+            converged,
+            q_target: targets,
+            pos_error_m: sol.pos_error_m,
+            orient_error_rad: sol.orient_error_rad,
+            iterations: sol.iterations,
+        })
+    }
+}

@@ -1,0 +1,71 @@
+//! What the MJCF alone does not say about each robot: base kind, arms and their tool
+//! frames, and the mantis-math chain that is the robot's own model of each arm.
+
+use crate::api::BaseKind;
+
+pub(crate) struct ArmSpec {
+    pub arm: &'static str,
+    /// Site at the tool frame.
+    pub tool_site: &'static str,
+    /// `gripper` or `hook`.
+    pub tool: &'static str,
+}
+
+pub(crate) struct RobotSpec {
+    pub base: BaseKind,
+    pub arms: &'static [ArmSpec],
+}
+
+pub(crate) fn spec(robot: &str) -> Option<RobotSpec> {
+    match robot {
+        "pr2" => Some(RobotSpec {
+            base: BaseKind::Holonomic,
+            arms: &[
+                ArmSpec { arm: "r_arm", tool_site: "r_gripper_tool_frame", tool: "gripper" },
+                ArmSpec { arm: "l_arm", tool_site: "l_gripper_tool_frame", tool: "gripper" },
+            ],
+        }),
+        "cody" => Some(RobotSpec {
+            base: BaseKind::Holonomic,
+            arms: &[
+                ArmSpec { arm: "r_arm", tool_site: "r_hook_tip", tool: "hook" },
+                ArmSpec { arm: "l_arm", tool_site: "l_ee", tool: "gripper" },
+            ],
+        }),
+        "zora" => Some(RobotSpec {
+            base: BaseKind::DifferentialDrive,
+            arms: &[ArmSpec { arm: "arm", tool_site: "gripper_tool_frame", tool: "gripper" }],
+        }),
+        _ => None,
+    }
+}
+
+/// The robot's own kinematic model of an arm, from the base frame to the tool frame.
+pub(crate) fn chain(robot: &str, arm: &str) -> Option<mantis_math::KinematicChain> {
+    mantis_math::robots::arms(robot)?
+        .into_iter()
+        .find(|(a, _)| *a == arm)
+        .map(|(_, c)| c)
+}
+
+/// Which group a joint belongs to, from its name (arm joints are known from the chains).
+pub(crate) fn group_of(joint: &str) -> String {
+    let side = if joint.starts_with("r_") {
+        "r_"
+    } else if joint.starts_with("l_") {
+        "l_"
+    } else {
+        ""
+    };
+    if joint.starts_with("base_") {
+        "base".into()
+    } else if joint.contains("torso") {
+        "torso".into()
+    } else if joint.contains("head") {
+        "head".into()
+    } else if joint.contains("gripper") || joint.contains("finger") {
+        format!("{side}gripper")
+    } else {
+        format!("{side}arm")
+    }
+}

@@ -1,0 +1,490 @@
+//! Derivative dynamic time warping (Keogh & Pazzani 2001) to bring several demonstrations of
+//! one task onto a common time base (sec. 8.1.1, "Aligning multiple demonstrations").
+//!
+//! DDTW compares the local *slopes* of two signals instead of their values, so that two
+//! demonstrations that trace the same shape at a different place or speed are matched
+//! feature to feature (peak to peak) rather than by their nearest values. The slope estimate
+//! is Keogh & Pazzani's, `((q_i − q_{i−1}) + (q_{i+1} − q_{i−1})/2) / 2`, divided by the
+//! sampling period so that demonstrations recorded at different rates compare in the same
+//! units (for a uniform period it is exactly K&P's estimate over `dt`).
+//!
+//! The thesis does not say which demonstration it warps the others onto; we use the medoid
+//! (the one with the smallest summed DDTW cost to all others) unless the caller picks one.
+
+use nalgebra::DMatrix;
+use serde::{Deserialize, Serialize};
+
+use crate::demonstration::Demonstration;
+use crate::error::{Result, TeachError, non_negative};
+
+/// Local distance and search window of the warping.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DtwConfig {
+    /// Sakoe-Chiba band: cells farther than this many samples (of the longer sequence) from
+    /// the straight diagonal are excluded. `None` searches the whole matrix. The cells the
+    /// diagonal itself passes through are always allowed, so a path always exists.
+    pub band_radius_steps: Option<usize>,
+    /// Weight of each signal dimension in the local distance (e.g. to mix metres and
+    /// radians, or to align on the end-effector channels only). `None` = all 1.
+    pub dim_weights: Option<Vec<f64>>,
+    /// Weight of the squared *value* difference added to the squared slope difference.
+    /// 0 = pure DDTW as in the thesis; a small value disambiguates long flat segments.
+    pub value_weight: f64,
+}
+
+impl Default for DtwConfig {
+    fn default() -> Self {
+        Self {
+            band_radius_steps: None,
+            dim_weights: None,
+            value_weight: 0.0,
+        }
+    }
+}
+
+impl DtwConfig {
+    pub fn validate(&self) -> Result<()> {
+        non_negative("value_weight", self.value_weight)?;
+        if let Some(w) = &self.dim_weights {
+            for &v in w {
+                non_negative("dim_weights[..]", v)?;
+            }
+            if w.iter().all(|&v| v == 0.0) {
+                return Err(TeachError::InvalidConfig {
+                    field: "dim_weights",
+                    value: 0.0,
+                    reason: "at least one weight must be > 0",
+                });
+            }
+        }
+        Ok(())
+    }
+
+    fn weights(&self, dim: usize) -> Result<Vec<f64>> {
+        match &self.dim_weights {
+            None => Ok(vec![1.0; dim]),
+            Some(w) if w.len() == dim => Ok(w.clone()),
+            Some(w) => Err(TeachError::DimensionMismatch {
+                what: "dim_weights vs signal dimensions",
+                expected: dim,
+                got: w.len(),
+            }),
+        }
+    }
+}
+
+/// A warping path: matched `(reference index, query index)` pairs from `(0, 0)` to
+/// `(n − 1, m − 1)`, each step advancing one or both indices by one.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WarpPath {
+    pub pairs: Vec<(usize, usize)>,
+    /// Sum of the local costs along the path (the minimum over all allowed paths).
+    pub cost: f64,
+}
+
+/// Slope estimates of every dimension (one row per sample), per unit time. Needs 3 samples.
+pub fn ddtw_derivatives(demo: &Demonstration) -> Result<DMatrix<f64>> {
+    let n = demo.len();
+    if n < 3 {
+        return Err(TeachError::TooFewSamples {
+            what: "demonstration for DDTW",
+            samples: n,
+            min: 3,
+        });
+    }
+    let t = demo.time_s();
+    let x = demo.values();
+    let mut out = DMatrix::zeros(n, demo.dim());
+    for i in 1..n - 1 {
+        let back = t[i] - t[i - 1];
+        let span = t[i + 1] - t[i - 1];
+        for d in 0..demo.dim() {
+            out[(i, d)] = ((x[(i, d)] - x[(i - 1, d)]) / back
+                + (x[(i + 1, d)] - x[(i - 1, d)]) / span)
+                / 2.0;
+        }
+    }
+    // K&P: the end points take their neighbour's estimate.
+    let first = out.row(1).into_owned();
+    let last = out.row(n - 2).into_owned();
+    out.set_row(0, &first);
+    out.set_row(n - 1, &last);
+    Ok(out)
+}
+
+/// Whether cell (i, j) of an n × m cost matrix lies in the Sakoe-Chiba band.
+fn in_band(i: usize, j: usize, n: usize, m: usize, radius: Option<usize>) -> bool {
+    let Some(r) = radius else { return true };
+    let (n1, m1) = ((n - 1) as i128, (m - 1) as i128);
+    if n1 == 0 || m1 == 0 {
+        return true;
+    }
+    // |i − j·(n−1)/(m−1)| scaled by (m−1), i.e. distance from the diagonal in samples of
+    // the first sequence; symmetric in the two sequences after the min/max below.
+    let off = (i as i128 * m1 - j as i128 * n1).abs();
+    off <= r as i128 * n1.min(m1) || off < n1.max(m1)
+}
+
+/// Minimum-cost monotone path through a local cost matrix (rows: reference, columns: query)
+/// with the symmetric step pattern {(1,0), (0,1), (1,1)}.
+pub fn dtw_path(local_cost: &DMatrix<f64>, band_radius_steps: Option<usize>) -> Result<WarpPath> {
+    let (n, m) = local_cost.shape();
+    if n == 0 || m == 0 {
+        return Err(TeachError::TooFewSamples {
+            what: "cost matrix",
+            samples: n.min(m),
+            min: 1,
+        });
+    }
+    if let Some((idx, value)) = local_cost
+        .iter()
+        .enumerate()
+        .find(|(_, v)| !(v.is_finite() && **v >= 0.0))
+    {
+        return Err(TeachError::NonFiniteValue {
+            what: "local cost (must be finite and >= 0)",
+            index: idx % n,
+            dim: idx / n,
+            value: *value,
+        });
+    }
+    let mut acc = DMatrix::from_element(n, m, f64::INFINITY);
+    for i in 0..n {
+        for j in 0..m {
+            if !in_band(i, j, n, m, band_radius_steps) {
+                continue;
+            }
+            let best_prev = if i == 0 && j == 0 {
+                0.0
+            } else {
+                let mut b = f64::INFINITY;
+                if i > 0 && j > 0 {
+                    b = b.min(acc[(i - 1, j - 1)]);
+                }
+                if i > 0 {
+                    b = b.min(acc[(i - 1, j)]);
+                }
+                if j > 0 {
+                    b = b.min(acc[(i, j - 1)]);
+                }
+                b
+            };
+            acc[(i, j)] = best_prev + local_cost[(i, j)];
+        }
+    }
+    let cost = acc[(n - 1, m - 1)];
+    debug_assert!(cost.is_finite(), "the band always contains a path");
+    let mut pairs = vec![(n - 1, m - 1)];
+    let (mut i, mut j) = (n - 1, m - 1);
+    while i > 0 || j > 0 {
+        // Diagonal first on ties: fewer, more even steps.
+        let mut best = (f64::INFINITY, i, j);
+        if i > 0 && j > 0 {
+            best = (acc[(i - 1, j - 1)], i - 1, j - 1);
+        }
+        if i > 0 && acc[(i - 1, j)] < best.0 {
+            best = (acc[(i - 1, j)], i - 1, j);
+        }
+        if j > 0 && acc[(i, j - 1)] < best.0 {
+            best = (acc[(i, j - 1)], i, j - 1);
+        }
+        (i, j) = (best.1, best.2);
+        pairs.push((i, j));
+    }
+    pairs.reverse();
+    Ok(WarpPath { pairs, cost })
+}
+
+/// The DDTW local cost matrix between two demonstrations of equal dimension.
+pub fn ddtw_cost_matrix(
+    reference: &Demonstration,
+    query: &Demonstration,
+    config: &DtwConfig,
+) -> Result<DMatrix<f64>> {
+    config.validate()?;
+    if reference.dim() != query.dim() {
+        return Err(TeachError::DimensionMismatch {
+            what: "query vs reference dimensions",
+            expected: reference.dim(),
+            got: query.dim(),
+        });
+    }
+    let w = config.weights(reference.dim())?;
+    let dr = ddtw_derivatives(reference)?;
+    let dq = ddtw_derivatives(query)?;
+    let (xr, xq) = (reference.values(), query.values());
+    Ok(DMatrix::from_fn(reference.len(), query.len(), |i, j| {
+        (0..w.len())
+            .map(|d| {
+                let slope = (dr[(i, d)] - dq[(j, d)]).powi(2);
+                let value = if config.value_weight > 0.0 {
+                    config.value_weight * (xr[(i, d)] - xq[(j, d)]).powi(2)
+                } else {
+                    0.0
+                };
+                w[d] * (slope + value)
+            })
+            .sum()
+    }))
+}
+
+/// DDTW warping path of `query` onto `reference`.
+pub fn ddtw(reference: &Demonstration, query: &Demonstration, config: &DtwConfig) -> Result<WarpPath> {
+    dtw_path(
+        &ddtw_cost_matrix(reference, query, config)?,
+        config.band_radius_steps,
+    )
+}
+
+/// Which demonstration defines the common time base.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ReferenceChoice {
+    /// The demonstration with the smallest summed DDTW cost to all others.
+    Medoid,
+    Index(usize),
+}
+
+/// Demonstrations warped onto one common time base.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Alignment {
+    pub reference_index: usize,
+    /// The reference's time stamps shifted to start at 0 s.
+    pub time_s: Vec<f64>,
+    /// Per demonstration (input order): its path onto the reference (the reference's own
+    /// path is the diagonal with cost 0).
+    pub paths: Vec<WarpPath>,
+    /// Per demonstration, per common time step: the demonstration's own time (from its
+    /// start) matched to that step (mean over the matched samples) — the recovered warp.
+    pub warped_time_s: Vec<Vec<f64>>,
+    /// Per demonstration: its signal on the common time base (at each step, the mean of the
+    /// samples matched to it).
+    pub aligned: Vec<Demonstration>,
+}
+
+/// Warps every demonstration onto the reference with DDTW.
+pub fn align_demonstrations(
+    demos: &[Demonstration],
+    reference: ReferenceChoice,
+    config: &DtwConfig,
+) -> Result<Alignment> {
+    config.validate()?;
+    if demos.is_empty() {
+        return Err(TeachError::TooFew {
+            what: "demonstrations",
+            count: 0,
+            min: 1,
+        });
+    }
+    let reference_index = match reference {
+        ReferenceChoice::Index(index) if index < demos.len() => index,
+        ReferenceChoice::Index(index) => {
+            return Err(TeachError::IndexOutOfRange {
+                what: "demonstrations",
+                index,
+                count: demos.len(),
+            });
+        }
+        ReferenceChoice::Medoid => medoid(demos, config)?,
+    };
+    let reference = &demos[reference_index];
+    let time_s: Vec<f64> = reference.shifted_to_zero().time_s().to_vec();
+    let mut paths = Vec::with_capacity(demos.len());
+    let mut warped_time_s = Vec::with_capacity(demos.len());
+    let mut aligned = Vec::with_capacity(demos.len());
+    for demo in demos {
+        let path = ddtw(reference, demo, config)?;
+        let n = reference.len();
+        let mut sum = DMatrix::<f64>::zeros(n, demo.dim());
+        let mut t_sum = vec![0.0; n];
+        let mut count = vec![0usize; n];
+        let t0 = demo.time_s()[0];
+        for &(i, j) in &path.pairs {
+            let mut row = sum.row_mut(i);
+            row += demo.values().row(j);
+            t_sum[i] += demo.time_s()[j] - t0;
+            count[i] += 1;
+        }
+        for i in 0..n {
+            let c = count[i] as f64;
+            let mut row = sum.row_mut(i);
+            row /= c;
+            t_sum[i] /= c;
+        }
+        aligned.push(Demonstration::new(time_s.clone(), sum)?);
+        warped_time_s.push(t_sum);
+        paths.push(path);
+    }
+    Ok(Alignment {
+        reference_index,
+        time_s,
+        paths,
+        warped_time_s,
+        aligned,
+    })
+}
+
+/// Index of the demonstration with the smallest summed DDTW cost to the others.
+pub fn medoid(demos: &[Demonstration], config: &DtwConfig) -> Result<usize> {
+    let g = demos.len();
+    let mut total = vec![0.0; g];
+    for a in 0..g {
+        for b in a + 1..g {
+            // The symmetric step pattern and band make the cost symmetric.
+            let cost = ddtw(&demos[a], &demos[b], config)?.cost;
+            total[a] += cost;
+            total[b] += cost;
+        }
+    }
+    Ok((0..g)
+        .min_by(|&a, &b| total[a].total_cmp(&total[b]))
+        .unwrap_or(0))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng, rngs::StdRng};
+
+    /// Minimum path cost over every monotone path by exhaustive recursion.
+    fn brute_force(c: &DMatrix<f64>, band: Option<usize>, i: usize, j: usize) -> f64 {
+        let (n, m) = c.shape();
+        if !in_band(i, j, n, m, band) {
+            return f64::INFINITY;
+        }
+        if i == n - 1 && j == m - 1 {
+            return c[(i, j)];
+        }
+        let mut best = f64::INFINITY;
+        if i + 1 < n {
+            best = best.min(brute_force(c, band, i + 1, j));
+        }
+        if j + 1 < m {
+            best = best.min(brute_force(c, band, i, j + 1));
+        }
+        if i + 1 < n && j + 1 < m {
+            best = best.min(brute_force(c, band, i + 1, j + 1));
+        }
+        c[(i, j)] + best
+    }
+
+    fn check_path(path: &WarpPath, c: &DMatrix<f64>, band: Option<usize>) {
+        let (n, m) = c.shape();
+        assert_eq!(path.pairs[0], (0, 0));
+        assert_eq!(*path.pairs.last().unwrap(), (n - 1, m - 1));
+        for w in path.pairs.windows(2) {
+            let (di, dj) = (w[1].0 - w[0].0, w[1].1 - w[0].1);
+            assert!(matches!((di, dj), (1, 0) | (0, 1) | (1, 1)));
+        }
+        assert!(path.pairs.iter().all(|&(i, j)| in_band(i, j, n, m, band)));
+        let along: f64 = path.pairs.iter().map(|&(i, j)| c[(i, j)]).sum();
+        assert!((along - path.cost).abs() < 1e-12);
+    }
+
+    #[test]
+    fn dtw_matches_brute_force_on_tiny_matrices() {
+        let mut rng = StdRng::seed_from_u64(3);
+        for trial in 0..60 {
+            let n = 1 + trial % 5;
+            let m = 1 + (trial / 5) % 6;
+            let c = DMatrix::from_fn(n, m, |_, _| rng.random::<f64>());
+            for band in [None, Some(0), Some(1), Some(2)] {
+                let path = dtw_path(&c, band).unwrap();
+                check_path(&path, &c, band);
+                let brute = brute_force(&c, band, 0, 0);
+                assert!((path.cost - brute).abs() < 1e-12, "{n}x{m} band {band:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn band_zero_on_square_matrix_is_the_diagonal() {
+        let c = DMatrix::from_fn(6, 6, |i, j| if i == j { 5.0 } else { 0.0 });
+        let path = dtw_path(&c, Some(0)).unwrap();
+        assert_eq!(path.pairs, (0..6).map(|i| (i, i)).collect::<Vec<_>>());
+        assert!(dtw_path(&c, None).unwrap().cost < path.cost);
+    }
+
+    fn shape(t: f64) -> [f64; 2] {
+        let p = std::f64::consts::PI;
+        [(p * t).sin() + 0.3 * t, 0.5 * (2.0 * p * t).sin()]
+    }
+
+    fn warp(s: f64) -> f64 {
+        s + 0.15 * (std::f64::consts::PI * s).sin()
+    }
+
+    #[test]
+    fn aligning_a_warped_copy_recovers_the_warp() {
+        let n = 150;
+        let dt = 2.0 / (n - 1) as f64;
+        let times: Vec<f64> = (0..n).map(|k| k as f64 * dt).collect();
+        let reference =
+            Demonstration::from_rows(times.clone(), &times.iter().map(|&t| shape(t).to_vec()).collect::<Vec<_>>())
+                .unwrap();
+        // Query sample at own time s shows the reference at time warp(s).
+        let query = Demonstration::from_rows(
+            times.clone(),
+            &times.iter().map(|&s| shape(warp(s)).to_vec()).collect::<Vec<_>>(),
+        )
+        .unwrap();
+        let alignment =
+            align_demonstrations(&[reference.clone(), query], ReferenceChoice::Index(0), &DtwConfig::default())
+                .unwrap();
+        assert_eq!(alignment.paths[0].cost, 0.0);
+        assert_eq!(alignment.aligned[0], reference);
+        let mut worst_time = 0.0f64;
+        let mut worst_value = 0.0f64;
+        for (i, &t) in times.iter().enumerate() {
+            // Invert the warp by bisection: the query time showing reference time t.
+            let (mut lo, mut hi) = (0.0, 2.0);
+            for _ in 0..60 {
+                let mid = 0.5 * (lo + hi);
+                if warp(mid) < t { lo = mid } else { hi = mid }
+            }
+            worst_time = worst_time.max((alignment.warped_time_s[1][i] - lo).abs());
+            let diff = alignment.aligned[1].sample(i) - reference.sample(i);
+            worst_value = worst_value.max(diff.amax());
+        }
+        assert!(worst_time < 3.0 * dt, "warp error {worst_time} s (dt {dt})");
+        assert!(worst_value < 0.05, "value error {worst_value}");
+    }
+
+    #[test]
+    fn medoid_is_the_middle_demonstration() {
+        let n = 60;
+        let times: Vec<f64> = (0..n).map(|k| k as f64 / 30.0).collect();
+        let make = |amp: f64| {
+            Demonstration::from_rows(
+                times.clone(),
+                &times.iter().map(|&t| vec![amp * (3.0 * t).sin()]).collect::<Vec<_>>(),
+            )
+            .unwrap()
+        };
+        let demos = [make(1.0), make(3.0), make(2.0)];
+        assert_eq!(medoid(&demos, &DtwConfig::default()).unwrap(), 2);
+        let a = align_demonstrations(&demos, ReferenceChoice::Medoid, &DtwConfig::default()).unwrap();
+        assert_eq!(a.reference_index, 2);
+        assert!(align_demonstrations(&demos, ReferenceChoice::Index(3), &DtwConfig::default()).is_err());
+    }
+
+    #[test]
+    fn config_errors_are_reported() {
+        let t = vec![0.0, 1.0, 2.0];
+        let d = Demonstration::from_rows(t, &[vec![0.0, 1.0], vec![1.0, 1.0], vec![0.0, 1.0]]).unwrap();
+        let cfg = DtwConfig {
+            dim_weights: Some(vec![1.0]),
+            ..DtwConfig::default()
+        };
+        assert!(matches!(ddtw(&d, &d, &cfg), Err(TeachError::DimensionMismatch { .. })));
+        let cfg = DtwConfig {
+            dim_weights: Some(vec![0.0, 0.0]),
+            ..DtwConfig::default()
+        };
+        assert!(cfg.validate().is_err());
+        let short = Demonstration::from_rows(vec![0.0, 1.0], &[vec![0.0, 0.0], vec![1.0, 1.0]]).unwrap();
+        assert!(matches!(
+            ddtw(&d, &short, &DtwConfig::default()),
+            Err(TeachError::TooFewSamples { .. })
+        ));
+    }
+}
