@@ -1,2 +1,114 @@
-//! Stepping benchmark (not a test): the SimHandle against a plain Python loop, and a 1 kHz
-//! control loop through the handle. `mantis bench sim` prints it.
+//! Stepping benchmark (not a test): the SimHandle against a plain Python `mj_step` loop on
+//! the same model and thread, and a 1 kHz control loop through the handle. The lead's
+//! `mantis bench sim` prints it.
+
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+use crate::{BackendError, SimConfig, SimHandle};
+
+/// Medians over `repeats` runs.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StepBench {
+    pub robot: String,
+    pub scene: String,
+    pub timestep_s: f64,
+    pub steps: usize,
+    pub repeats: usize,
+    /// (a) physics steps per second through `SimHandle::step` (chunked).
+    pub handle_steps_per_s: f64,
+    /// (b) physics steps per second of `for _ in range(n): mujoco.mj_step(m, d)`.
+    pub python_steps_per_s: f64,
+    /// (a) / (b); the target is >= 0.9.
+    pub handle_over_python: f64,
+    /// (c) control-loop iterations per wall-clock second (state, targets, step 1 ms).
+    pub control_loop_hz: f64,
+    /// (c) simulated seconds per wall-clock second in that loop; the target is >= 10.
+    pub control_loop_real_time_factor: f64,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n == 0 {
+        return f64::NAN;
+    }
+    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+}
+
+/// Measures `robot` in `scene` for `steps` physics steps per repeat (5 repeats; the control
+/// loop runs `min(steps, 2000)` iterations, 3 repeats).
+pub fn stepping(robot: &str, scene: &str, steps: usize) -> Result<StepBench, BackendError> {
+    if steps == 0 {
+        return Err(BackendError::invalid("benchmark steps", "must be >= 1"));
+    }
+    let sim = SimHandle::spawn(SimConfig {
+        robot: robot.into(),
+        scene: scene.into(),
+        seed: 0,
+    })?;
+    let dt = sim.description().timestep_s;
+    let repeats = 5;
+    // Warm up caches and the allocator before timing anything.
+    sim.step(50.0 * dt).wait()?;
+    let _ = sim.python_step_rate(50).wait()?;
+
+    let mut handle = Vec::new();
+    let mut python = Vec::new();
+    for _ in 0..repeats {
+        sim.reset(0).wait()?;
+        let t0 = Instant::now();
+        sim.step(steps as f64 * dt).wait()?;
+        handle.push(steps as f64 / t0.elapsed().as_secs_f64());
+        python.push(sim.python_step_rate(steps).wait()?);
+    }
+
+    let arm_joints: Vec<String> = sim
+        .description()
+        .joints
+        .iter()
+        .filter(|j| j.group.ends_with("arm"))
+        .map(|j| j.name.clone())
+        .collect();
+    let iterations = steps.min(2000);
+    let mut loop_hz = Vec::new();
+    let mut rtf = Vec::new();
+    for _ in 0..3 {
+        let start = sim.reset(0).wait()?;
+        let q0: Vec<(String, f64)> = sim
+            .description()
+            .joints
+            .iter()
+            .zip(&start.q)
+            .filter(|(j, _)| arm_joints.contains(&j.name))
+            .map(|(j, q)| (j.name.clone(), *q))
+            .collect();
+        let t0 = Instant::now();
+        let mut sim_t = start.sim_time_s;
+        for i in 0..iterations {
+            let state = sim.state().wait()?;
+            let wiggle = 0.05 * (i as f64 * 0.01).sin();
+            let targets = q0.iter().map(|(n, q)| (n.clone(), q + wiggle)).collect();
+            let _ = sim.set_joint_targets(targets);
+            sim_t = sim.step(0.001).wait()?.sim_time_s.max(state.sim_time_s);
+        }
+        let wall = t0.elapsed().as_secs_f64();
+        loop_hz.push(iterations as f64 / wall);
+        rtf.push((sim_t - start.sim_time_s) / wall);
+    }
+    let handle_steps_per_s = median(handle);
+    let python_steps_per_s = median(python);
+    Ok(StepBench {
+        robot: robot.into(),
+        scene: scene.into(),
+        timestep_s: dt,
+        steps,
+        repeats,
+        handle_steps_per_s,
+        python_steps_per_s,
+        handle_over_python: handle_steps_per_s / python_steps_per_s,
+        control_loop_hz: median(loop_hz),
+        control_loop_real_time_factor: median(rtf),
+    })
+}

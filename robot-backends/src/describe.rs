@@ -6,7 +6,7 @@ use pyo3::prelude::*;
 use crate::api::*;
 use crate::python::PyResultExt;
 use crate::robots;
-use crate::sim::{ArmSlot, JOINT_HINGE, JOINT_SLIDE, JointSlot, ObjectSlot, Sim, iso_from_xpos_xmat};
+use crate::sim::{ArmSlot, JNT_HINGE, JNT_SLIDE, JointSlot, ObjectSlot, Sim, iso_from_xpos_xmat};
 use crate::BackendError;
 
 fn model_error(detail: String) -> BackendError {
@@ -50,7 +50,7 @@ pub(crate) fn describe(sim: &mut Sim<'_>, np: &Bound<'_, PyModule>) -> Result<()
         mantis_math::robots::arms(&robot).unwrap_or_default();
     for j in 0..meta.jnt_names.len() {
         let t = meta.jnt_type[j];
-        if (t != JOINT_HINGE && t != JOINT_SLIDE) || !meta.is_below(meta.jnt_bodyid[j], base_body) {
+        if (t != JNT_HINGE && t != JNT_SLIDE) || !meta.is_below(meta.jnt_bodyid[j], base_body) {
             continue;
         }
         let name = meta.jnt_names[j].clone();
@@ -65,7 +65,7 @@ pub(crate) fn describe(sim: &mut Sim<'_>, np: &Bound<'_, PyModule>) -> Result<()
             .map(|a| act_forcerange[2 * a].abs().max(act_forcerange[2 * a + 1].abs()));
         infos.push(JointInfo {
             name: name.clone(),
-            kind: if t == JOINT_HINGE { JointKind::Revolute } else { JointKind::Prismatic },
+            kind: if t == JNT_HINGE { JointKind::Revolute } else { JointKind::Prismatic },
             group,
             limits: meta.jnt_limited[j].then_some(meta.jnt_range[j]),
             max_velocity: None,
@@ -180,7 +180,7 @@ pub(crate) fn describe(sim: &mut Sim<'_>, np: &Bound<'_, PyModule>) -> Result<()
             let qadr = meta.jnt_qposadr[j];
             object_infos.push(ObjectInfo {
                 name: name.clone(),
-                kind: if meta.jnt_type[j] == JOINT_HINGE { JointKind::Revolute } else { JointKind::Prismatic },
+                kind: if meta.jnt_type[j] == JNT_HINGE { JointKind::Revolute } else { JointKind::Prismatic },
                 limits: meta.jnt_range[j],
                 world_from_handle: Pose::from_isometry(&iso_from_xpos_xmat(
                     &sp[3 * s..3 * s + 3],
@@ -295,7 +295,7 @@ fn read_geoms(sim: &Sim<'_>, np: &Bound<'_, PyModule>) -> Result<Vec<GeomInfo>, 
     let f = sim.mj.getattr("mj_id2name").py_err(sim.py)?;
     for g in 0..gtype.len() {
         let n: Option<String> = f
-            .call1((m, crate::sim::OBJECT_GEOM, g))
+            .call1((m, crate::sim::OBJ_GEOM, g))
             .and_then(|n| n.extract())
             .py_err(sim.py)?;
         names.push(n);

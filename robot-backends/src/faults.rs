@@ -2,6 +2,7 @@
 
 use nalgebra::{Isometry3, Quaternion, UnitQuaternion, Vector3};
 use numpy::{PyArrayDyn, PyArrayMethods};
+use pyo3::prelude::*;
 
 use crate::api::*;
 use crate::python::PyResultExt;
@@ -14,7 +15,7 @@ const BLOCK_DAMPING: f64 = 1e4;
 const BLOCK_FRICTIONLOSS: f64 = 1e4;
 
 impl<'py> Sim<'py> {
-    fn model_array(&self, name: &str) -> Result<pyo3::Bound<'py, PyArrayDyn<f64>>, BackendError> {
+    fn model_array(&self, name: &str) -> Result<Bound<'py, PyArrayDyn<f64>>, BackendError> {
         self.m
             .getattr(name)
             .py_err(self.py)?

@@ -1,5 +1,5 @@
 //! What the MJCF alone does not say about each robot: base kind, arms and their tool
-//! frames, and the mantis-math chain that is the robot's own model of each arm.
+//! frames (the arms' kinematic chains come from `mantis_math::robots`).
 
 use crate::api::BaseKind;
 
@@ -38,14 +38,6 @@ pub(crate) fn spec(robot: &str) -> Option<RobotSpec> {
         }),
         _ => None,
     }
-}
-
-/// The robot's own kinematic model of an arm, from the base frame to the tool frame.
-pub(crate) fn chain(robot: &str, arm: &str) -> Option<mantis_math::KinematicChain> {
-    mantis_math::robots::arms(robot)?
-        .into_iter()
-        .find(|(a, _)| *a == arm)
-        .map(|(_, c)| c)
 }
 
 /// Which group a joint belongs to, from its name (arm joints are known from the chains).

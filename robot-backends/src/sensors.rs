@@ -212,8 +212,14 @@ impl<'py> Sim<'py> {
         let rot_noise =
             Normal::new(0.0, noise.sigma_orient_rad).map_err(|e| BackendError::invalid("sigma_orient_rad", e.to_string()))?;
         let mut out = Vec::new();
-        for (s, name) in self.meta.site_names.iter().enumerate() {
-            let Some(link) = name.strip_prefix("marker_") else { continue };
+        let marker_sites: Vec<(usize, String)> = self
+            .meta
+            .site_names
+            .iter()
+            .enumerate()
+            .filter_map(|(s, n)| Some((s, n.strip_prefix("marker_")?.to_string())))
+            .collect();
+        for (s, link) in marker_sites {
             let world_from_marker = iso_from_xpos_xmat(&sp[3 * s..3 * s + 3], &sm[9 * s..9 * s + 9]);
             let cam_from_marker = cam_from_world * world_from_marker;
             let p = cam_from_marker.translation.vector;
@@ -248,7 +254,7 @@ impl<'py> Sim<'py> {
                 )
             };
             out.push(MarkerObservation {
-                link: link.to_string(),
+                link,
                 camera_from_marker: Pose::from_isometry(&observed),
                 outlier,
             });

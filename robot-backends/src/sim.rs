@@ -25,16 +25,16 @@ const CHECK_EVERY_STEPS: usize = 100;
 const BASE_UPDATE_STEPS: usize = 5;
 
 // mjtObj
-const OBJ_BODY: i32 = 1;
-const OBJ_JOINT: i32 = 3;
-const OBJ_GEOM: i32 = 5;
-const OBJ_SITE: i32 = 6;
-const OBJ_CAMERA: i32 = 7;
-const OBJ_ACTUATOR: i32 = 19;
-const OBJ_SENSOR: i32 = 20;
+pub(crate) const OBJ_BODY: i32 = 1;
+pub(crate) const OBJ_JOINT: i32 = 3;
+pub(crate) const OBJ_GEOM: i32 = 5;
+pub(crate) const OBJ_SITE: i32 = 6;
+pub(crate) const OBJ_CAMERA: i32 = 7;
+pub(crate) const OBJ_ACTUATOR: i32 = 19;
+pub(crate) const OBJ_SENSOR: i32 = 20;
 // mjtJoint
-const JNT_SLIDE: usize = 2;
-const JNT_HINGE: usize = 3;
+pub(crate) const JNT_SLIDE: usize = 2;
+pub(crate) const JNT_HINGE: usize = 3;
 
 pub(crate) fn run_thread(
     cfg: SimConfig,
@@ -52,9 +52,12 @@ pub(crate) fn run_thread(
         };
         let _ = ready.send(Ok(sim.desc.clone()));
         drop(ready);
+        let mut rx = rx;
         loop {
             // Waiting for work must not hold the GIL: other sessions' threads need it.
-            let Ok(cmd) = py.detach(|| rx.recv()) else { break };
+            let (cmd, back) = py.detach(move || (rx.recv(), rx));
+            rx = back;
+            let Ok(cmd) = cmd else { break };
             if !sim.execute(cmd) {
                 break;
             }
@@ -83,7 +86,6 @@ pub(crate) struct Meta {
     pub cam_fovy_deg: Vec<f64>,
     pub sensor_names: Vec<String>,
     pub sensor_adr: Vec<usize>,
-    pub sensor_dim: Vec<usize>,
     pub geom_bodyid: Vec<usize>,
 }
 
@@ -201,7 +203,6 @@ pub(crate) struct Sim<'py> {
     diverged: Option<BackendError>,
     /// Simulated time asked for but not yet stepped (less than one timestep).
     time_carry_s: f64,
-    composed: ComposedModel,
 }
 
 fn arr<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
@@ -341,7 +342,6 @@ impl<'py> Sim<'py> {
             initial_ctrl: vec![],
             diverged: None,
             time_carry_s: 0.0,
-            composed: composed.clone(),
         };
         crate::describe::describe(&mut sim, &np)?;
         sim.initial_qpos = sim.read(&sim.qpos)?;
@@ -683,10 +683,6 @@ impl<'py> Sim<'py> {
         r.parse::<f64>()
             .map_err(|e| BackendError::invalid("benchmark result", format!("{r}: {e}")))
     }
-
-    pub fn composed(&self) -> &ComposedModel {
-        &self.composed
-    }
 }
 
 fn names(mj: &Bound<'_, PyModule>, m: &Bound<'_, PyAny>, obj: i32, count: &str) -> PyResult<Vec<String>> {
@@ -722,12 +718,10 @@ fn read_meta(
         cam_fovy_deg: vec_f64(np, m, "cam_fovy")?,
         sensor_names: names(mj, m, OBJ_SENSOR, "nsensor")?,
         sensor_adr: vec_usize(np, m, "sensor_adr")?,
-        sensor_dim: vec_usize(np, m, "sensor_dim")?,
         geom_bodyid: vec_usize(np, m, "geom_bodyid")?,
     })
 }
 
-pub(crate) use {JNT_HINGE as JOINT_HINGE, JNT_SLIDE as JOINT_SLIDE, OBJ_GEOM as OBJECT_GEOM};
 
 /// Used by `describe` to fill the slots it discovers.
 impl<'py> Sim<'py> {

@@ -139,6 +139,12 @@ pub struct TaskModel {
     pub constraints: Vec<ConstraintModel>,
 }
 
+impl TaskModel {
+    pub fn constraint(&self, name: &str) -> Option<&ConstraintModel> {
+        self.constraints.iter().find(|c| c.name == name)
+    }
+}
+
 /// Fits one constraint from demonstrations already aligned on one time base.
 pub fn fit_constraint(
     aligned: &[Demonstration],
@@ -175,14 +181,14 @@ pub fn fit_constraint(
     let mut demo_var = DMatrix::<f64>::zeros(n, k);
     for tp in 0..n {
         for (c, col) in cols.clone().enumerate() {
-            let m = aligned.iter().map(|d| d.values()[(tp, col)]).sum::<f64>() / gf;
-            demo_mean[(tp, c)] = m;
+            // Shifted by the first demonstration: exact (zero spread) for identical
+            // demonstrations and free of cancellation for large offsets.
+            let x0 = first.values()[(tp, col)];
+            let dev: Vec<f64> = aligned.iter().map(|d| d.values()[(tp, col)] - x0).collect();
+            let dm = dev.iter().sum::<f64>() / gf;
+            demo_mean[(tp, c)] = x0 + dm;
             if g > 1 {
-                demo_var[(tp, c)] = aligned
-                    .iter()
-                    .map(|d| (d.values()[(tp, col)] - m).powi(2))
-                    .sum::<f64>()
-                    / (gf - 1.0);
+                demo_var[(tp, c)] = dev.iter().map(|e| (e - dm).powi(2)).sum::<f64>() / (gf - 1.0);
             }
         }
     }
@@ -200,7 +206,10 @@ pub fn fit_constraint(
         }
         let sum_k: f64 = kernel.iter().sum();
         for c in 0..k {
-            let mu: f64 = (0..n).map(|tp| kernel[tp] * demo_mean[(tp, c)]).sum::<f64>() / sum_k;
+            let mu: f64 = (0..n)
+                .map(|tp| kernel[tp] * demo_mean[(tp, c)])
+                .sum::<f64>()
+                / sum_k;
             mean[(t, c)] = mu;
             variance[(t, c)] = match config.estimator {
                 SpreadEstimator::AcrossDemonstrations => {
@@ -209,15 +218,18 @@ pub fn fit_constraint(
                 SpreadEstimator::ParzenWindow => {
                     let col = cols.start + c;
                     let mut weighted = 0.0;
-                    for tp in 0..n {
-                        let w = kernel[tp] / (sum_k * gf);
+                    for (tp, k_tp) in kernel.iter().enumerate() {
+                        let w = k_tp / (sum_k * gf);
                         weighted += aligned
                             .iter()
                             .map(|d| w * (d.values()[(tp, col)] - mu).powi(2))
                             .sum::<f64>();
                     }
-                    let sum_w2: f64 =
-                        kernel.iter().map(|w| (w / (sum_k * gf)).powi(2)).sum::<f64>() * gf;
+                    let sum_w2: f64 = kernel
+                        .iter()
+                        .map(|w| (w / (sum_k * gf)).powi(2))
+                        .sum::<f64>()
+                        * gf;
                     // Σw² = 1 only for a single sample in total, excluded by MIN_SAMPLES.
                     weighted / (1.0 - sum_w2)
                 }
@@ -244,7 +256,10 @@ pub fn fit_task_model(
         .map(|spec| fit_constraint(aligned, spec, config))
         .collect::<Result<Vec<_>>>()?;
     Ok(TaskModel {
-        time_s: aligned.first().map(|d| d.time_s().to_vec()).unwrap_or_default(),
+        time_s: aligned
+            .first()
+            .map(|d| d.time_s().to_vec())
+            .unwrap_or_default(),
         demonstrations: aligned.len(),
         constraints,
     })
@@ -273,12 +288,17 @@ mod tests {
 
     #[test]
     fn identical_demonstrations_have_zero_variance() {
-        let d = demo(|t| vec![t.sin(), 2.0 * t], 40);
-        let m = fit_constraint(&[d.clone(), d.clone(), d], &spec(0..2), &ConstraintConfig::default()).unwrap();
+        let d = demo(|t| vec![t.sin(), 2.0 * t], 200);
+        let m = fit_constraint(
+            &[d.clone(), d.clone(), d],
+            &spec(0..2),
+            &ConstraintConfig::default(),
+        )
+        .unwrap();
         assert!(m.variance.iter().all(|&v| v == 0.0));
         // The mean is the Parzen-smoothed signal: exact for a straight line away from the
         // ends, where the window is symmetric.
-        for t in 10..30 {
+        for t in 40..160 {
             assert!((m.mean[(t, 1)] - 2.0 * 0.05 * t as f64).abs() < 1e-9);
         }
     }
@@ -296,7 +316,12 @@ mod tests {
         for t in 0..30 {
             assert!((m.variance[(t, 0)] - a * a).abs() < 1e-12);
         }
-        assert!(m.relevance(1e-6).unwrap().iter().all(|r| (r - 1.0 / (a * a + 1e-6)).abs() < 1e-6));
+        assert!(
+            m.relevance(1e-6)
+                .unwrap()
+                .iter()
+                .all(|r| (r - 1.0 / (a * a + 1e-6)).abs() < 1e-6)
+        );
     }
 
     #[test]
@@ -325,7 +350,12 @@ mod tests {
         let w: Vec<f64> = w.iter().map(|v| v / eta).collect();
         let mu: f64 = w.iter().zip(&x).map(|(w, x)| w * x).sum();
         let s2: f64 = w.iter().map(|w| w * w).sum();
-        let var = w.iter().zip(&x).map(|(w, x)| w * (x - mu).powi(2)).sum::<f64>() / (1.0 - s2);
+        let var = w
+            .iter()
+            .zip(&x)
+            .map(|(w, x)| w * (x - mu).powi(2))
+            .sum::<f64>()
+            / (1.0 - s2);
         assert!((m.mean[(step, 0)] - mu).abs() < 1e-12);
         assert!((m.variance[(step, 0)] - var).abs() < 1e-12);
         // A constant dimension has no spread under either reading.
@@ -337,7 +367,7 @@ mod tests {
         let d = demo(|t| vec![t], 10);
         let cfg = ConstraintConfig::default();
         assert!(matches!(
-            fit_constraint(&[d.clone()], &spec(0..1), &cfg),
+            fit_constraint(std::slice::from_ref(&d), &spec(0..1), &cfg),
             Err(TeachError::TooFew { .. })
         ));
         assert!(matches!(

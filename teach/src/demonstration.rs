@@ -185,9 +185,7 @@ impl Demonstration {
         let mut values = DMatrix::zeros(first.len(), dim);
         let mut col = 0;
         for part in parts {
-            values
-                .columns_mut(col, part.dim())
-                .copy_from(&part.values);
+            values.columns_mut(col, part.dim()).copy_from(&part.values);
             col += part.dim();
         }
         Ok(Self {
@@ -214,7 +212,10 @@ impl Demonstration {
     }
 
     /// [`Demonstration::object_relative`] for an object that stays at `object_position`.
-    pub fn object_relative_static(object_position: &[f64], end_effector: &Demonstration) -> Result<Self> {
+    pub fn object_relative_static(
+        object_position: &[f64],
+        end_effector: &Demonstration,
+    ) -> Result<Self> {
         if object_position.len() != end_effector.dim() {
             return Err(TeachError::DimensionMismatch {
                 what: "object vs end-effector position dimensions",
@@ -222,7 +223,11 @@ impl Demonstration {
                 got: object_position.len(),
             });
         }
-        if let Some((d, &value)) = object_position.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        if let Some((d, &value)) = object_position
+            .iter()
+            .enumerate()
+            .find(|(_, v)| !v.is_finite())
+        {
             return Err(TeachError::NonFiniteValue {
                 what: "object position",
                 index: 0,
@@ -318,7 +323,11 @@ mod tests {
     use super::*;
 
     fn demo() -> Demonstration {
-        Demonstration::from_rows(vec![0.0, 0.5, 1.0], &[vec![0.0, 1.0], vec![1.0, 1.0], vec![3.0, 0.0]]).unwrap()
+        Demonstration::from_rows(
+            vec![0.0, 0.5, 1.0],
+            &[vec![0.0, 1.0], vec![1.0, 1.0], vec![3.0, 0.0]],
+        )
+        .unwrap()
     }
 
     #[test]
@@ -334,7 +343,11 @@ mod tests {
         ));
         assert!(matches!(
             Demonstration::from_rows(vec![0.0, 1.0], &[vec![0.0], vec![f64::INFINITY]]),
-            Err(TeachError::NonFiniteValue { index: 1, dim: 0, .. })
+            Err(TeachError::NonFiniteValue {
+                index: 1,
+                dim: 0,
+                ..
+            })
         ));
         assert!(matches!(
             Demonstration::from_rows(vec![0.0, 1.0], &[vec![0.0], vec![1.0, 2.0]]),
@@ -369,7 +382,8 @@ mod tests {
         assert_eq!(Demonstration::hstack(&[&a, &b]).unwrap(), d);
         assert!(d.columns(1..3).is_err());
         let rel = Demonstration::object_relative_static(&[1.0, 1.0], &d).unwrap();
-        let obj = Demonstration::new(d.time_s().to_vec(), DMatrix::from_element(3, 2, 1.0)).unwrap();
+        let obj =
+            Demonstration::new(d.time_s().to_vec(), DMatrix::from_element(3, 2, 1.0)).unwrap();
         assert_eq!(rel, Demonstration::object_relative(&obj, &d).unwrap());
         assert_eq!(rel.sample(2), DVector::from_vec(vec![-2.0, 1.0]));
     }

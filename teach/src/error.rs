@@ -47,8 +47,14 @@ pub enum TeachError {
         index: usize,
         count: usize,
     },
+    #[error("no position given for the object of constraint {constraint:?}")]
+    MissingObject { constraint: String },
     #[error("columns {start}..{end} are empty or outside the {dim} dimensions")]
-    ColumnsOutOfRange { start: usize, end: usize, dim: usize },
+    ColumnsOutOfRange {
+        start: usize,
+        end: usize,
+        dim: usize,
+    },
     #[error("{what} is not symmetric positive definite")]
     NotPositiveDefinite { what: &'static str },
     #[error(

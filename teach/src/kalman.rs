@@ -5,7 +5,8 @@
 //! `[p, v]`, constant velocity driven by continuous white-noise acceleration with spectral
 //! density `q`, so over a step of `dt` seconds `F = [[1, dt], [0, 1]]` and
 //! `Q = q [[dt³/3, dt²/2], [dt²/2, dt]]`; measurement `z = p + noise(σ²)`.
-//! Time steps may be irregular (dropped tracker frames).
+//! Time steps may be irregular, and [`kalman_smooth_with_gaps`] skips samples whose marker
+//! was not seen.
 //!
 //! The prior on the first state is diffuse (nothing is known before the first measurement).
 //! We run the filter in information form so that this is exact rather than approximated by a
@@ -71,13 +72,50 @@ impl KalmanTrack {
 
 /// Causal estimate: each sample uses only the measurements up to it.
 pub fn kalman_filter(track: &Demonstration, config: &KalmanConfig) -> Result<KalmanTrack> {
-    run(track, config, false)
+    run(track, None, config, false)
 }
 
 /// Non-causal estimate: each sample uses the whole track (use this for learning from
 /// recorded demonstrations).
 pub fn kalman_smooth(track: &Demonstration, config: &KalmanConfig) -> Result<KalmanTrack> {
-    run(track, config, true)
+    run(track, None, config, true)
+}
+
+/// [`kalman_smooth`] for a track with missing measurements (occluded markers, dropped
+/// frames): rows of `positions` whose `observed` flag is false are ignored (they may hold
+/// NaN) and their states are interpolated by the motion model. At least two samples must
+/// be observed.
+pub fn kalman_smooth_with_gaps(
+    time_s: &[f64],
+    positions: &DMatrix<f64>,
+    observed: &[bool],
+    config: &KalmanConfig,
+) -> Result<KalmanTrack> {
+    if observed.len() != positions.nrows() {
+        return Err(TeachError::DimensionMismatch {
+            what: "observed flags vs samples",
+            expected: positions.nrows(),
+            got: observed.len(),
+        });
+    }
+    let seen = observed.iter().filter(|&&o| o).count();
+    if seen < 2 {
+        return Err(TeachError::TooFew {
+            what: "observed samples",
+            count: seen,
+            min: 2,
+        });
+    }
+    // Unobserved rows are zeroed so that the usual validation (time base, finite values)
+    // applies to the observed ones only.
+    let mut values = positions.clone();
+    for (k, &o) in observed.iter().enumerate() {
+        if !o {
+            values.row_mut(k).fill(0.0);
+        }
+    }
+    let track = Demonstration::new(time_s.to_vec(), values)?;
+    run(&track, Some(observed), config, true)
 }
 
 fn transition(dt: f64) -> Matrix2<f64> {
@@ -94,14 +132,26 @@ fn inverse(m: &Matrix2<f64>, what: &'static str) -> Result<Matrix2<f64>> {
         .ok_or(TeachError::NotPositiveDefinite { what })
 }
 
-fn run(track: &Demonstration, config: &KalmanConfig, smooth: bool) -> Result<KalmanTrack> {
+fn run(
+    track: &Demonstration,
+    observed: Option<&[bool]>,
+    config: &KalmanConfig,
+    smooth: bool,
+) -> Result<KalmanTrack> {
     config.validate()?;
     let n = track.len();
     let dims = track.dim();
     let time_s = track.time_s();
     let r = config.measurement_sigma_m.powi(2);
     let q = config.accel_noise_density_m2_per_s3;
-    let h_info = Matrix2::new(1.0 / r, 0.0, 0.0, 0.0);
+    let is_observed = |k: usize| observed.is_none_or(|o| o[k]);
+    let h_info = |k: usize| {
+        if is_observed(k) {
+            Matrix2::new(1.0 / r, 0.0, 0.0, 0.0)
+        } else {
+            Matrix2::zeros()
+        }
+    };
 
     let mut out = KalmanTrack {
         time_s: time_s.to_vec(),
@@ -119,14 +169,21 @@ fn run(track: &Demonstration, config: &KalmanConfig, smooth: bool) -> Result<Kal
 
     for d in 0..dims {
         let z = track.values().column(d);
+        let z_info = |k: usize| {
+            if is_observed(k) {
+                Vector2::new(z[k] / r, 0.0)
+            } else {
+                Vector2::zeros()
+            }
+        };
         // Filtered information matrices Y = P⁻¹ and vectors y = P⁻¹ x.
         let mut info_y: Vec<Matrix2<f64>> = Vec::with_capacity(n);
         let mut info_v: Vec<Vector2<f64>> = Vec::with_capacity(n);
-        info_y.push(h_info);
-        info_v.push(Vector2::new(z[0] / r, 0.0));
+        info_y.push(h_info(0));
+        info_v.push(z_info(0));
         for k in 1..n {
             let dt = time_s[k] - time_s[k - 1];
-            // Information-form prediction; valid for the singular (diffuse) Y of step 0.
+            // Information-form prediction; valid for a singular (diffuse) Y.
             let f_inv = transition(-dt);
             let m = f_inv.transpose() * info_y[k - 1] * f_inv;
             let c = m * inverse(&(m + q_inv[k - 1]), "M + Q⁻¹")?;
@@ -134,19 +191,23 @@ fn run(track: &Demonstration, config: &KalmanConfig, smooth: bool) -> Result<Kal
             let y_pred = i_c * m;
             let v_pred = i_c * f_inv.transpose() * info_v[k - 1];
             // Symmetrise: repeated products drift by rounding.
-            let y_post = y_pred + h_info;
+            let y_post = y_pred + h_info(k);
             info_y.push((y_post + y_post.transpose()) * 0.5);
-            info_v.push(v_pred + Vector2::new(z[k] / r, 0.0));
+            info_v.push(v_pred + z_info(k));
         }
 
         let mut mean: Vec<Vector2<f64>> = vec![Vector2::zeros(); n];
         let mut cov: Vec<Matrix2<f64>> = vec![Matrix2::zeros(); n];
-        for k in 1..n {
-            cov[k] = inverse(&info_y[k], "filtered information")?;
+        // The smoother needs only the last filtered state; the filter (no gaps) all of them.
+        let first_moment = if smooth { n - 1 } else { 1 };
+        for k in first_moment..n {
+            cov[k] = inverse(&info_y[k], "filtered information (too few observations)")?;
             mean[k] = cov[k] * info_v[k];
         }
-        mean[0] = Vector2::new(z[0], 0.0);
-        cov[0] = Matrix2::new(r, 0.0, 0.0, f64::INFINITY);
+        if !smooth {
+            mean[0] = Vector2::new(z[0], 0.0);
+            cov[0] = Matrix2::new(r, 0.0, 0.0, f64::INFINITY);
+        }
 
         if smooth {
             // RTS in the form x_k = (Y_k + FᵀQ⁻¹F)⁻¹ (y_k + FᵀQ⁻¹ x_{k+1}), which needs no
@@ -207,10 +268,10 @@ mod tests {
         let cfg = KalmanConfig::default();
         let filtered = kalman_filter(&demo, &cfg).unwrap();
         let smoothed = kalman_smooth(&demo, &cfg).unwrap();
-        for k in 0..t.len() {
+        for (k, row) in rows.iter().enumerate() {
             for d in 0..3 {
-                assert!((filtered.position[(k, d)] - rows[k][d]).abs() < 1e-9);
-                assert!((smoothed.position[(k, d)] - rows[k][d]).abs() < 1e-9);
+                assert!((filtered.position[(k, d)] - row[d]).abs() < 1e-9);
+                assert!((smoothed.position[(k, d)] - row[d]).abs() < 1e-9);
                 assert!((smoothed.velocity[(k, d)] - v[d]).abs() < 1e-7);
                 if k > 0 {
                     assert!((filtered.velocity[(k, d)] - v[d]).abs() < 1e-7);
@@ -218,15 +279,19 @@ mod tests {
             }
         }
         assert!(filtered.velocity_var[(0, 0)].is_infinite());
-        assert!(smoothed.velocity_var.iter().all(|v| v.is_finite() && *v > 0.0));
+        assert!(
+            smoothed
+                .velocity_var
+                .iter()
+                .all(|v| v.is_finite() && *v > 0.0)
+        );
     }
 
     /// The smoother must equal the batch MAP estimate: minimise
-    /// Σ (z_k − p_k)²/R + Σ e_kᵀ Q_k⁻¹ e_k with e_k = x_{k+1} − F x_k, no prior on x_0.
-    #[test]
-    fn smoother_equals_batch_least_squares() {
+    /// Σ_observed (z_k − p_k)²/R + Σ e_kᵀ Q_k⁻¹ e_k with e_k = x_{k+1} − F x_k, no prior on x_0.
+    fn check_against_batch_least_squares(observed: &[bool]) {
         let mut rng = StdRng::seed_from_u64(7);
-        let t: Vec<f64> = times().into_iter().take(9).collect();
+        let t: Vec<f64> = times().into_iter().take(observed.len()).collect();
         let n = t.len();
         let z: Vec<f64> = t
             .iter()
@@ -239,7 +304,7 @@ mod tests {
         let r = cfg.measurement_sigma_m.powi(2);
         let mut hess = DMatrix::<f64>::zeros(2 * n, 2 * n);
         let mut grad = DVector::<f64>::zeros(2 * n);
-        for k in 0..n {
+        for k in (0..n).filter(|&k| observed[k]) {
             hess[(2 * k, 2 * k)] += 1.0 / r;
             grad[2 * k] += z[k] / r;
         }
@@ -267,8 +332,16 @@ mod tests {
         }
         let cov = hess.clone().try_inverse().unwrap();
         let x = &cov * grad;
-        let demo = Demonstration::new(t, DMatrix::from_column_slice(n, 1, &z)).unwrap();
-        let s = kalman_smooth(&demo, &cfg).unwrap();
+        // Unobserved samples carry garbage that must be ignored.
+        let z_in: Vec<f64> = (0..n)
+            .map(|k| if observed[k] { z[k] } else { f64::NAN })
+            .collect();
+        let values = DMatrix::from_column_slice(n, 1, &z_in);
+        let s = kalman_smooth_with_gaps(&t, &values, observed, &cfg).unwrap();
+        if observed.iter().all(|&o| o) {
+            let demo = Demonstration::new(t.clone(), values.clone()).unwrap();
+            assert_eq!(kalman_smooth(&demo, &cfg).unwrap(), s);
+        }
         for k in 0..n {
             assert!((s.position[(k, 0)] - x[2 * k]).abs() < 1e-9, "p at {k}");
             assert!((s.velocity[(k, 0)] - x[2 * k + 1]).abs() < 1e-7, "v at {k}");
@@ -278,13 +351,40 @@ mod tests {
     }
 
     #[test]
+    fn smoother_equals_batch_least_squares() {
+        check_against_batch_least_squares(&[true; 9]);
+        // Gaps at the start, in the middle and at the end.
+        check_against_batch_least_squares(&[
+            false, true, true, false, false, true, true, true, false, false,
+        ]);
+    }
+
+    #[test]
+    fn gaps_need_two_observations() {
+        let t = [0.0, 0.2, 0.4];
+        let v = DMatrix::from_column_slice(3, 1, &[0.0, 1.0, 2.0]);
+        let cfg = KalmanConfig::default();
+        assert!(matches!(
+            kalman_smooth_with_gaps(&t, &v, &[false, true, false], &cfg),
+            Err(TeachError::TooFew { .. })
+        ));
+        assert!(kalman_smooth_with_gaps(&t, &v, &[true, true], &cfg).is_err());
+        let s = kalman_smooth_with_gaps(&t, &v, &[true, false, true], &cfg).unwrap();
+        assert!((s.position[(1, 0)] - 1.0).abs() < 1e-12);
+        assert!((s.velocity[(1, 0)] - 5.0).abs() < 1e-9);
+    }
+
+    #[test]
     fn smoothing_reduces_noise_on_a_curved_track() {
         let mut rng = StdRng::seed_from_u64(11);
         let n = 100;
         let t: Vec<f64> = (0..n).map(|k| 0.2 * k as f64).collect();
         let truth: Vec<f64> = t.iter().map(|&t| 0.5 * (0.5 * t).sin()).collect();
         let sigma = 0.02;
-        let z: Vec<f64> = truth.iter().map(|p| p + sigma * gaussian(&mut rng)).collect();
+        let z: Vec<f64> = truth
+            .iter()
+            .map(|p| p + sigma * gaussian(&mut rng))
+            .collect();
         let demo = Demonstration::new(t, DMatrix::from_column_slice(n, 1, &z)).unwrap();
         let cfg = KalmanConfig {
             measurement_sigma_m: sigma,
@@ -298,7 +398,10 @@ mod tests {
         let s = kalman_smooth(&demo, &cfg).unwrap();
         let filt = rmse(&|k| f.position[(k, 0)]);
         let smooth = rmse(&|k| s.position[(k, 0)]);
-        assert!(filt < raw && smooth < filt, "raw {raw} filtered {filt} smoothed {smooth}");
+        assert!(
+            filt < raw && smooth < filt,
+            "raw {raw} filtered {filt} smoothed {smooth}"
+        );
         for k in 0..n {
             assert!(s.position_var[(k, 0)] <= f.position_var[(k, 0)] + 1e-15);
         }

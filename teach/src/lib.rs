@@ -9,15 +9,16 @@
 //! supplies recordings and Jacobians.
 //!
 //! Typical use: build one [`Demonstration`] per recording with the constraint signals side
-//! by side ([`Demonstration::object_relative`], [`Demonstration::hstack`]), smooth it with
-//! [`kalman_smooth`], align all with [`align_demonstrations`], then [`fit_task_model`] with
-//! one [`ConstraintSpec`] per column range.
+//! by side ([`Demonstration::object_relative`], [`Demonstration::hstack`]) from tracks
+//! smoothed with [`kalman_smooth`], then [`learn_task`] (= [`align_demonstrations`] +
+//! [`fit_task_model`]) with one [`ConstraintSpec`] per column range.
 
 pub mod constraints;
 pub mod demonstration;
 pub mod dtw;
 pub mod error;
 pub mod kalman;
+pub mod learn;
 pub mod reproduce;
 
 pub use constraints::{
@@ -30,8 +31,12 @@ pub use dtw::{
     ddtw_derivatives, dtw_path, medoid,
 };
 pub use error::{Result, TeachError};
-pub use kalman::{KalmanConfig, KalmanTrack, kalman_filter, kalman_smooth};
+pub use kalman::{
+    KalmanConfig, KalmanTrack, kalman_filter, kalman_smooth, kalman_smooth_with_gaps,
+};
+pub use learn::{LearnConfig, LearnedTask, learn_task};
 pub use reproduce::{
-    Gaussian, InformationTerm, dls_pseudo_inverse, fuse, incremental_step, joint_constraint_displacement,
-    object_constraint_displacement, obstacle_attractor, product_of_gaussians, task_to_joint_dls,
+    Gaussian, InformationTerm, ReproductionConfig, RobotState, dls_pseudo_inverse, fuse,
+    incremental_step, joint_constraint_displacement, object_constraint_displacement,
+    obstacle_attractor, product_of_gaussians, reproduction_step, task_to_joint_dls,
 };

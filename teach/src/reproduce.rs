@@ -17,6 +17,7 @@
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
+use crate::constraints::{ConstraintKind, TaskModel};
 use crate::error::{Result, TeachError, non_negative, positive};
 
 /// Relative eigenvalue below which a covariance direction counts as unconstrained (its
@@ -83,9 +84,13 @@ impl Gaussian {
                 got: x.len(),
             });
         }
-        let chol = self.cov.clone().cholesky().ok_or(TeachError::NotPositiveDefinite {
-            what: "covariance of the Mahalanobis distance",
-        })?;
+        let chol = self
+            .cov
+            .clone()
+            .cholesky()
+            .ok_or(TeachError::NotPositiveDefinite {
+                what: "covariance of the Mahalanobis distance",
+            })?;
         let d = x - &self.mean;
         Ok(d.dot(&chol.solve(&d)))
     }
@@ -115,9 +120,13 @@ impl InformationTerm {
     /// displacement Δq: Λ = JᵀΣ⁻¹J, η = JᵀΣ⁻¹Δ. Σ must be positive definite.
     pub fn from_task_linearized(jacobian: &DMatrix<f64>, task: &Gaussian) -> Result<Self> {
         check_jacobian(jacobian, task.dim())?;
-        let chol = task.cov.clone().cholesky().ok_or(TeachError::NotPositiveDefinite {
-            what: "task-space covariance",
-        })?;
+        let chol = task
+            .cov
+            .clone()
+            .cholesky()
+            .ok_or(TeachError::NotPositiveDefinite {
+                what: "task-space covariance",
+            })?;
         let si_j = chol.solve(jacobian);
         let si_d = chol.solve(&task.mean);
         let precision = jacobian.transpose() * &si_j;
@@ -216,7 +225,11 @@ pub fn dls_pseudo_inverse(jacobian: &DMatrix<f64>, damping: f64) -> Result<DMatr
 }
 
 /// Eq. 8.19-8.20: a task-space displacement Gaussian mapped to joint space.
-pub fn task_to_joint_dls(jacobian: &DMatrix<f64>, task: &Gaussian, damping: f64) -> Result<Gaussian> {
+pub fn task_to_joint_dls(
+    jacobian: &DMatrix<f64>,
+    task: &Gaussian,
+    damping: f64,
+) -> Result<Gaussian> {
     check_jacobian(jacobian, task.dim())?;
     let pinv = dls_pseudo_inverse(jacobian, damping)?;
     let cov = &pinv * &task.cov * pinv.transpose();
@@ -248,7 +261,10 @@ pub fn object_constraint_displacement(
 }
 
 /// Eq. 8.21: joint displacement towards the joint constraint's mean.
-pub fn joint_constraint_displacement(mean_q_rad: &DVector<f64>, q_rad: &DVector<f64>) -> Result<DVector<f64>> {
+pub fn joint_constraint_displacement(
+    mean_q_rad: &DVector<f64>,
+    q_rad: &DVector<f64>,
+) -> Result<DVector<f64>> {
     if mean_q_rad.len() != q_rad.len() {
         return Err(TeachError::DimensionMismatch {
             what: "joint constraint vs configuration",
@@ -279,21 +295,32 @@ pub fn obstacle_attractor(
     }
     let away = obstacle_position - end_effector_position;
     let dist = away.norm();
-    if !(dist > 0.0) {
+    if dist.is_nan() || dist == 0.0 {
         return Err(TeachError::InvalidConfig {
             field: "obstacle distance",
             value: dist,
             reason: "obstacle coincides with the end effector: no direction to retreat",
         });
     }
-    Gaussian::isotropic(-alpha_m * away / dist, beta * (dist * dist).exp())
+    let variance = beta * (dist * dist).exp();
+    if !variance.is_finite() {
+        return Err(TeachError::InvalidConfig {
+            field: "obstacle distance",
+            value: dist,
+            reason: "so far that exp(d²) overflows: the obstacle has no influence, leave it out",
+        });
+    }
+    Gaussian::isotropic(-alpha_m * away / dist, variance)
 }
 
 /// One incremental reproduction step (eq. 8.23-8.24): from configuration `q_rad` and the
 /// joint-space displacement factors of all constraints, the most likely next configuration
 /// q̂ = q + (Σ Λ_i)⁻¹ Σ η_i and its covariance Σ̂. To include the previous Σ̂ as in eq. 8.24,
 /// pass it as a zero-displacement factor; note that this makes the arm ever stiffer.
-pub fn incremental_step(q_rad: &DVector<f64>, displacement_terms: &[InformationTerm]) -> Result<Gaussian> {
+pub fn incremental_step(
+    q_rad: &DVector<f64>,
+    displacement_terms: &[InformationTerm],
+) -> Result<Gaussian> {
     let step = fuse(displacement_terms)?;
     if step.dim() != q_rad.len() {
         return Err(TeachError::DimensionMismatch {
@@ -303,6 +330,103 @@ pub fn incremental_step(q_rad: &DVector<f64>, displacement_terms: &[InformationT
         });
     }
     Gaussian::new(q_rad + step.mean, step.cov)
+}
+
+/// Settings of [`reproduction_step`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ReproductionConfig {
+    /// λ of the damped least squares (eq. 8.19-8.20), in metres: keeps steps bounded near
+    /// singular configurations at the price of slower convergence.
+    pub damping: f64,
+    /// Added to every learned object-constraint variance, m² (≈ tracking noise), so that a
+    /// perfectly repeated constraint does not get infinite weight.
+    pub position_variance_floor_m2: f64,
+    /// The same for joint constraints, rad².
+    pub joint_variance_floor_rad2: f64,
+    /// Joint constraints only make sense when the demonstrator's and robot's kinematics
+    /// match; the thesis disables them for its 6-DOF manipulator (sec. 8.2.1).
+    pub use_joint_constraints: bool,
+}
+
+impl Default for ReproductionConfig {
+    fn default() -> Self {
+        Self {
+            damping: 0.05,
+            position_variance_floor_m2: 1e-4,
+            joint_variance_floor_rad2: 1e-4,
+            use_joint_constraints: true,
+        }
+    }
+}
+
+impl ReproductionConfig {
+    pub fn validate(&self) -> Result<()> {
+        non_negative("damping", self.damping)?;
+        positive(
+            "position_variance_floor_m2",
+            self.position_variance_floor_m2,
+        )?;
+        positive("joint_variance_floor_rad2", self.joint_variance_floor_rad2)
+    }
+}
+
+/// The robot's state at one reproduction step, as seen by [`reproduction_step`].
+#[derive(Debug, Clone, Copy)]
+pub struct RobotState<'a> {
+    pub q_rad: &'a DVector<f64>,
+    /// x_E, the end-effector position in the frame of the object positions.
+    pub end_effector_position: &'a DVector<f64>,
+    /// ∂x_E/∂q at `q_rad` (rows: position dimensions, columns: joints).
+    pub position_jacobian: &'a DMatrix<f64>,
+}
+
+/// One incremental step of eq. 8.17-8.24 for a learned task: every object constraint at
+/// `time_s` becomes a desired end-effector displacement mapped to joint space by damped
+/// least squares, every joint constraint a displacement towards its mean; `extra` factors
+/// (obstacles, a previous Σ̂) join the product. `object_positions` gives, by constraint
+/// name, the current position of each object-constraint's object. Returns N(q̂, Σ̂).
+pub fn reproduction_step(
+    model: &TaskModel,
+    time_s: f64,
+    robot: RobotState<'_>,
+    object_positions: &[(&str, DVector<f64>)],
+    extra: &[InformationTerm],
+    config: &ReproductionConfig,
+) -> Result<Gaussian> {
+    config.validate()?;
+    let mut terms: Vec<InformationTerm> = extra.to_vec();
+    for constraint in &model.constraints {
+        match constraint.kind {
+            ConstraintKind::ObjectRelative => {
+                let object = object_positions
+                    .iter()
+                    .find(|(name, _)| *name == constraint.name)
+                    .map(|(_, x)| x)
+                    .ok_or_else(|| TeachError::MissingObject {
+                        constraint: constraint.name.clone(),
+                    })?;
+                let learned = constraint.gaussian_at(time_s, config.position_variance_floor_m2)?;
+                let delta = object_constraint_displacement(
+                    &learned.mean,
+                    object,
+                    robot.end_effector_position,
+                )?;
+                let task = Gaussian::new(delta, learned.cov)?;
+                let mapped = task_to_joint_dls(robot.position_jacobian, &task, config.damping)?;
+                terms.push(InformationTerm::from_gaussian(&mapped));
+            }
+            ConstraintKind::Joint if config.use_joint_constraints => {
+                let learned = constraint.gaussian_at(time_s, config.joint_variance_floor_rad2)?;
+                let delta = joint_constraint_displacement(&learned.mean, robot.q_rad)?;
+                terms.push(InformationTerm::from_gaussian(&Gaussian::new(
+                    delta,
+                    learned.cov,
+                )?));
+            }
+            ConstraintKind::Joint => {}
+        }
+    }
+    incremental_step(robot.q_rad, &terms)
 }
 
 #[cfg(test)]
@@ -343,13 +467,22 @@ mod tests {
         assert!((pinv - j.clone().try_inverse().unwrap()).amax() < 1e-12);
         let singular = DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 4.0]);
         assert!(dls_pseudo_inverse(&singular, 0.0).is_err());
-        assert!(dls_pseudo_inverse(&singular, 0.1).unwrap().iter().all(|x| x.is_finite()));
+        assert!(
+            dls_pseudo_inverse(&singular, 0.1)
+                .unwrap()
+                .iter()
+                .all(|x| x.is_finite())
+        );
     }
 
     #[test]
     fn dls_mapping_and_linearized_information_agree_for_a_square_jacobian() {
         let j = DMatrix::from_row_slice(2, 2, &[1.0, 0.2, -0.5, 1.3]);
-        let task = Gaussian::new(v(&[0.1, -0.2]), DMatrix::from_row_slice(2, 2, &[0.04, 0.01, 0.01, 0.09])).unwrap();
+        let task = Gaussian::new(
+            v(&[0.1, -0.2]),
+            DMatrix::from_row_slice(2, 2, &[0.04, 0.01, 0.01, 0.09]),
+        )
+        .unwrap();
         let via_dls = InformationTerm::from_gaussian(&task_to_joint_dls(&j, &task, 0.0).unwrap());
         let exact = InformationTerm::from_task_linearized(&j, &task).unwrap();
         assert!((via_dls.precision - exact.precision).amax() < 1e-8);
@@ -360,24 +493,39 @@ mod tests {
     /// alone it leaves the null space free; a joint constraint closes it.
     #[test]
     fn redundant_arm_needs_a_joint_constraint() {
-        let j = DMatrix::from_row_slice(2, 3, &[-1.0, -0.6, -0.2, 1.2, 0.7, 0.3]);
+        let j = DMatrix::from_row_slice(2, 3, &[-1.0, -0.6, -0.2, 0.4, 0.9, 0.3]);
         let task = Gaussian::isotropic(v(&[0.05, 0.02]), 1e-4).unwrap();
         let mapped = task_to_joint_dls(&j, &task, 0.01).unwrap();
         let term = InformationTerm::from_gaussian(&mapped);
-        assert!(matches!(fuse(&[term.clone()]), Err(TeachError::Underconstrained { .. })));
-        let joint = InformationTerm::from_gaussian(&Gaussian::isotropic(v(&[0.0, 0.0, 0.0]), 1.0).unwrap());
+        assert!(matches!(
+            fuse(std::slice::from_ref(&term)),
+            Err(TeachError::Underconstrained { .. })
+        ));
+        let joint =
+            InformationTerm::from_gaussian(&Gaussian::isotropic(v(&[0.0, 0.0, 0.0]), 1.0).unwrap());
         let step = fuse(&[term, joint]).unwrap();
         // The tight task constraint dominates: J·Δq ≈ Δ.
-        assert!((&j * &step.mean - &task.mean).amax() < 2e-3);
+        let err = (&j * &step.mean - &task.mean).amax();
+        assert!(err < 2e-3, "task residual {err}");
     }
 
     /// Incremental reproduction with a planar 2-link arm reaches an object constraint, which
     /// also pins the sign of the object displacement.
     #[test]
     fn planar_arm_converges_to_an_object_constraint() {
-        let fk = |q: &DVector<f64>| v(&[q[0].cos() + (q[0] + q[1]).cos(), q[0].sin() + (q[0] + q[1]).sin()]);
+        let fk = |q: &DVector<f64>| {
+            v(&[
+                q[0].cos() + (q[0] + q[1]).cos(),
+                q[0].sin() + (q[0] + q[1]).sin(),
+            ])
+        };
         let jac = |q: &DVector<f64>| {
-            let (s1, c1, s12, c12) = (q[0].sin(), q[0].cos(), (q[0] + q[1]).sin(), (q[0] + q[1]).cos());
+            let (s1, c1, s12, c12) = (
+                q[0].sin(),
+                q[0].cos(),
+                (q[0] + q[1]).sin(),
+                (q[0] + q[1]).cos(),
+            );
             DMatrix::from_row_slice(2, 2, &[-s1 - s12, -s12, c1 + c12, c12])
         };
         let object = v(&[1.0, 1.1]);
@@ -387,10 +535,16 @@ mod tests {
         for _ in 0..60 {
             let delta = object_constraint_displacement(&mean_relative, &object, &fk(&q)).unwrap();
             // Cap the step so the linearisation holds.
-            let delta = if delta.norm() > 0.1 { delta.normalize() * 0.1 } else { delta };
+            let delta = if delta.norm() > 0.1 {
+                delta.normalize() * 0.1
+            } else {
+                delta
+            };
             let task = Gaussian::isotropic(delta, 1e-4).unwrap();
             let mapped = task_to_joint_dls(&jac(&q), &task, 0.05).unwrap();
-            q = incremental_step(&q, &[InformationTerm::from_gaussian(&mapped)]).unwrap().mean;
+            q = incremental_step(&q, &[InformationTerm::from_gaussian(&mapped)])
+                .unwrap()
+                .mean;
         }
         assert!((fk(&q) - (&object - &mean_relative)).norm() < 1e-6);
     }
@@ -404,15 +558,23 @@ mod tests {
         assert!((near.cov[(0, 0)] - 0.01 * 0.01f64.exp()).abs() < 1e-15);
         assert!(far.cov[(1, 1)] > 50.0 * near.cov[(1, 1)]);
         assert!(obstacle_attractor(&ee, &ee, 0.05, 0.01).is_err());
+        assert!(obstacle_attractor(&v(&[30.0, 0.0, 0.0]), &ee, 0.05, 0.01).is_err());
     }
 
     #[test]
     fn mahalanobis_and_validation() {
         let g = Gaussian::new(v(&[1.0, 0.0]), DMatrix::from_diagonal(&v(&[4.0, 1.0]))).unwrap();
         assert!((g.mahalanobis_sq(&v(&[3.0, 1.0])).unwrap() - 2.0).abs() < 1e-14);
-        assert!(Gaussian::new(v(&[0.0, 0.0]), DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0])).is_err());
+        assert!(
+            Gaussian::new(
+                v(&[0.0, 0.0]),
+                DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0])
+            )
+            .is_err()
+        );
         assert!(Gaussian::new(v(&[0.0]), DMatrix::from_diagonal(&v(&[1.0, 1.0]))).is_err());
-        let singular = Gaussian::new(v(&[0.0, 0.0]), DMatrix::from_diagonal(&v(&[1.0, 0.0]))).unwrap();
+        let singular =
+            Gaussian::new(v(&[0.0, 0.0]), DMatrix::from_diagonal(&v(&[1.0, 0.0]))).unwrap();
         assert!(singular.mahalanobis_sq(&v(&[0.0, 0.0])).is_err());
         assert!(matches!(
             joint_constraint_displacement(&v(&[0.0]), &v(&[0.0, 1.0])),

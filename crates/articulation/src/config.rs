@@ -72,6 +72,11 @@ pub struct FitConfig {
     pub models: Vec<ModelKind>,
     /// Upper bound on MLESAC hypotheses per model (adaptive stopping usually ends earlier).
     pub mlesac_iterations: usize,
+    /// Lower bound on MLESAC hypotheses before adaptive stopping may end the search.
+    pub mlesac_min_iterations: usize,
+    /// Offer the helical model on position-only tracks too (off by default: without
+    /// orientation the pitch soaks up the systematic errors of end-effector tracks).
+    pub helical_position_only: bool,
     /// BFGS iterations per refinement round.
     pub refine_iterations: u64,
     /// w in p(γ) ∝ exp(−w·γ·n): the log-prior cost, in nats, of each observation called an
@@ -94,6 +99,8 @@ impl Default for FitConfig {
             sigma_orient_rad: 10f64.to_radians(),
             models: ModelKind::ALL.to_vec(),
             mlesac_iterations: 100,
+            mlesac_min_iterations: 20,
+            helical_position_only: false,
             refine_iterations: 10,
             outlier_prior_weight: 100f64.ln() / 0.05,
             seed: 0x5eed,

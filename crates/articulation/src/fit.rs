@@ -134,7 +134,7 @@ fn mlesac(
             } else {
                 ((0.01f64).ln() / (1.0 - p_good).ln()).ceil().max(1.0) as usize
             };
-            needed = needed.max(8);
+            needed = needed.max(cfg.mlesac_min_iterations);
             best = Some((h, gamma, ll));
         }
     }
@@ -151,6 +151,22 @@ fn distinct_indices<const K: usize>(rng: &mut StdRng, n: usize) -> [usize; K] {
                 break;
             }
         }
+    }
+    idx
+}
+
+/// A minimal sample whose positions are pairwise farther apart than a few σ: samples from
+/// one cluster of a track that rests in place (common in real logs) give degenerate models.
+fn spread_indices<const K: usize>(rng: &mut StdRng, obs: &[Observation], min_dist_m: f64) -> [usize; K] {
+    let mut idx = distinct_indices::<K>(rng, obs.len());
+    for _ in 0..20 {
+        let ok = (0..K).all(|a| {
+            (a + 1..K).all(|b| (obs[idx[a]].position_m - obs[idx[b]].position_m).norm() > min_dist_m)
+        });
+        if ok {
+            break;
+        }
+        idx = distinct_indices::<K>(rng, obs.len());
     }
     idx
 }
@@ -346,14 +362,15 @@ fn fit_prismatic(obs: &[Observation], noise: &NoiseModel, cfg: &FitConfig, rng: 
         cfg,
         2,
         |r, _| {
-            let [i, j] = distinct_indices::<2>(r, n);
+            let [i, j] = spread_indices::<2>(r, obs, 4.0 * noise.sigma_pos_m);
             Prismatic::from_samples(&obs[i], &obs[j]).map(LinkModel::Prismatic)
         },
         rng,
     )?;
     let w = inlier_weights(&h, obs, noise);
     let ls = Prismatic::weighted_fit(obs, &w).map(LinkModel::Prismatic);
-    let start = better(h, ls, obs, noise, cfg);
+    let all = Prismatic::weighted_fit(obs, &vec![1.0; n]).map(LinkModel::Prismatic);
+    let start = better(better(h, ls, obs, noise, cfg), all, obs, noise, cfg);
     Some(normalise(refine(start, obs, noise, cfg), obs, noise))
 }
 
@@ -367,10 +384,10 @@ fn fit_revolute(obs: &[Observation], noise: &NoiseModel, cfg: &FitConfig, rng: &
         3,
         |r, attempt| {
             if full && attempt % 2 == 0 {
-                let [i, j] = distinct_indices::<2>(r, n);
+                let [i, j] = spread_indices::<2>(r, obs, 4.0 * noise.sigma_pos_m);
                 Screw::from_two_poses(&obs[i], &obs[j], false).map(LinkModel::Revolute)
             } else {
-                let [i, j, k] = distinct_indices::<3>(r, n);
+                let [i, j, k] = spread_indices::<3>(r, obs, 4.0 * noise.sigma_pos_m);
                 Screw::from_three_points(&obs[i], &obs[j], &obs[k]).map(LinkModel::Revolute)
             }
         },
@@ -378,7 +395,8 @@ fn fit_revolute(obs: &[Observation], noise: &NoiseModel, cfg: &FitConfig, rng: &
     )?;
     let w = inlier_weights(&h, obs, noise);
     let ls = Screw::weighted_circle_fit(obs, &w).map(LinkModel::Revolute);
-    let start = better(h, ls, obs, noise, cfg);
+    let all = Screw::weighted_circle_fit(obs, &vec![1.0; n]).map(LinkModel::Revolute);
+    let start = better(better(h, ls, obs, noise, cfg), all, obs, noise, cfg);
     Some(normalise(refine(start, obs, noise, cfg), obs, noise))
 }
 
@@ -414,7 +432,7 @@ fn fit_helical(
             cfg,
             2,
             |r, _| {
-                let [i, j] = distinct_indices::<2>(r, n);
+                let [i, j] = spread_indices::<2>(r, obs, 4.0 * noise.sigma_pos_m);
                 Screw::from_two_poses(&obs[i], &obs[j], true)
                     .filter(|s| s.pitch_m_per_rad != 0.0)
                     .map(LinkModel::Helical)
@@ -480,6 +498,14 @@ fn fit_kind(
     rng: &mut StdRng,
     revolute: Option<&LinkModel>,
 ) -> Result<FittedModel, FitError> {
+    if kind == ModelKind::Helical && !noise.with_rotation && !cfg.helical_position_only {
+        return Err(FitError::NotApplicable {
+            model: kind.name(),
+            reason: "needs orientations: from positions alone the systematic errors of \
+                     end-effector tracks pass for pitch (enable with helical_position_only)"
+                .into(),
+        });
+    }
     let need = kind.min_observations();
     if obs.len() < need {
         return Err(FitError::NotApplicable {

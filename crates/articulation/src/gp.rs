@@ -115,11 +115,11 @@ impl GpModel {
                 continue;
             }
             for c in 0..3 {
-                pos[c] += k * self.alpha_pos[(i, c)];
+                pos[c] += self.sf2_pos * k * self.alpha_pos[(i, c)];
             }
             if self.with_rotation {
                 for c in 0..4 {
-                    quat[c] += k * self.alpha_rot[(i, c)];
+                    quat[c] += self.sf2_rot * k * self.alpha_rot[(i, c)];
                 }
             }
         }
@@ -241,7 +241,7 @@ fn pca_latent(feats: &[Feat], dims: usize, d: usize) -> Latent {
             }
         }
     }
-    let e = SymmetricEigen::new(cov);
+    let e: SymmetricEigen<f64, nalgebra::Dyn> = SymmetricEigen::new(cov);
     let mut order: Vec<usize> = (0..dims).collect();
     order.sort_by(|&a, &b| e.eigenvalues[b].total_cmp(&e.eigenvalues[a]));
     let basis: Vec<Feat> = order[..d]
@@ -287,7 +287,7 @@ fn lle_latent(feats: &[Feat], dims: usize, d: usize, k: usize) -> Option<Latent>
     }
     let iw = DMatrix::<f64>::identity(m, m) - w;
     let mm = iw.transpose() * iw;
-    let e = SymmetricEigen::new(mm);
+    let e: SymmetricEigen<f64, nalgebra::Dyn> = SymmetricEigen::new(mm);
     let mut order: Vec<usize> = (0..m).collect();
     order.sort_by(|&a, &b| e.eigenvalues[a].total_cmp(&e.eigenvalues[b]));
     // Skip the bottom (constant) eigenvector.

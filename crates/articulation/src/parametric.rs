@@ -326,9 +326,6 @@ impl Screw {
             let q_r = twist_angle(&(zr * self.reference.rotation.inverse()), &u);
             let q_r = if w_sum > 0.0 { unwrap_near(q_r, q_ref) } else { q_r };
             let w = 1.0 / (noise.sigma_orient_rad * noise.sigma_orient_rad);
-            if w_sum == 0.0 {
-                q_ref = q_r;
-            }
             q_sum += w * q_r;
             w_sum += w;
         }

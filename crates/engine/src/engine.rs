@@ -12,7 +12,7 @@ use mantis_telemetry::{NoopTelemetry, SinkSpec, Telemetry};
 use tokio::sync::broadcast;
 
 use crate::action::{
-    Action, EngineEvent, EngineSnapshot, Outcome, SESSION_KINDS, SessionId, SessionInfo,
+    Action, EngineEvent, EngineSnapshot, Outcome, SESSION_KINDS, SessionInfo,
     SessionSpec, SessionStatus,
 };
 use crate::error::EngineError;

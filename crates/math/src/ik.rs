@@ -6,9 +6,9 @@
 //! always respects the limits; random restarts (seeded) recover from local minima that
 //! clamping creates.
 
-use crate::chain::{ChainError, KinematicChain};
+use crate::chain::{ChainError, JointKind, KinematicChain};
 use crate::se3::log_so3;
-use nalgebra::{DMatrix, DVector, Isometry3, Unit, Vector3};
+use nalgebra::{Isometry3, Matrix3, Matrix6, Unit, Vector3, Vector6};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use serde::{Deserialize, Serialize};
@@ -164,22 +164,53 @@ pub fn solve(
     Err(IkError::NotConverged { best: IkSolution { iterations, ..best }, attempts: config.restarts + 1 })
 }
 
-/// Task error vector, its Jacobian rows, and the (position, orientation) residuals.
-fn task(chain: &KinematicChain, target: &IkTarget, q: &[f64]) -> (DVector<f64>, DMatrix<f64>, f64, f64) {
-    let tool = chain.fk(q).expect("q checked by the caller");
-    let jac = chain.jacobian(q);
+/// Tool pose and geometric Jacobian columns (linear, angular in the base frame) without
+/// allocating: the solver's inner loop.
+fn fk_and_jacobian(chain: &KinematicChain, q: &[f64], cols: &mut [Vector6<f64>]) -> Isometry3<f64> {
+    let mut base_from_link = chain.base_from_root;
+    for (i, (joint, &qi)) in chain.joints.iter().zip(q).enumerate() {
+        let base_from_joint = base_from_link * joint.parent_from_joint;
+        let a = base_from_joint.rotation * joint.axis.into_inner();
+        let o = base_from_joint.translation.vector;
+        // Store the origin in the linear part for now; it becomes a × (tool - o) below.
+        cols[i] = match joint.kind {
+            JointKind::Revolute => Vector6::new(o.x, o.y, o.z, a.x, a.y, a.z),
+            JointKind::Prismatic => Vector6::new(a.x, a.y, a.z, 0.0, 0.0, 0.0),
+        };
+        base_from_link = base_from_joint * joint.motion(qi);
+    }
+    let tool = base_from_link * chain.last_from_tool;
+    let p = tool.translation.vector;
+    for (col, joint) in cols.iter_mut().zip(&chain.joints) {
+        if joint.kind == JointKind::Revolute {
+            let o = Vector3::new(col[0], col[1], col[2]);
+            let a = Vector3::new(col[3], col[4], col[5]);
+            let lin = a.cross(&(p - o));
+            col[0] = lin.x;
+            col[1] = lin.y;
+            col[2] = lin.z;
+        }
+    }
+    tool
+}
+
+/// Task error (6 rows; unused rows are zero) with the Jacobian columns rewritten to the task
+/// rows in place, and the (position, orientation) residuals.
+fn task(chain: &KinematicChain, target: &IkTarget, q: &[f64], cols: &mut [Vector6<f64>]) -> (Vector6<f64>, f64, f64) {
+    let tool = fk_and_jacobian(chain, q, cols);
     let p = tool.translation.vector;
     match target {
         IkTarget::Position(goal) => {
             let e = goal - p;
-            let n = e.norm();
-            (DVector::from_column_slice(e.as_slice()), jac.rows(0, 3).into_owned(), n, 0.0)
+            for c in cols.iter_mut() {
+                c.fixed_rows_mut::<3>(3).fill(0.0);
+            }
+            (Vector6::new(e.x, e.y, e.z, 0.0, 0.0, 0.0), e.norm(), 0.0)
         }
         IkTarget::Pose(goal) => {
             let dp = goal.translation.vector - p;
             let dw = log_so3(&(goal.rotation * tool.rotation.inverse()));
-            let e = DVector::from_iterator(6, dp.iter().chain(dw.iter()).copied());
-            (e, DMatrix::from_iterator(6, q.len(), jac.iter().copied()), dp.norm(), dw.norm())
+            (Vector6::new(dp.x, dp.y, dp.z, dw.x, dw.y, dw.z), dp.norm(), dw.norm())
         }
         IkTarget::PositionAxis { position, tool_axis, direction } => {
             let dp = position - p;
@@ -196,13 +227,12 @@ fn task(chain: &KinematicChain, target: &IkTarget, q: &[f64]) -> (DVector<f64>, 
                 Vector3::zeros()
             };
             // Rotation about the tool axis itself is free: project it out of the angular rows.
-            let proj = nalgebra::Matrix3::identity() - a * a.transpose();
-            let ang = proj * jac.rows(3, 3);
-            let mut rows = DMatrix::zeros(6, q.len());
-            rows.rows_mut(0, 3).copy_from(&jac.rows(0, 3));
-            rows.rows_mut(3, 3).copy_from(&ang);
-            let e = DVector::from_iterator(6, dp.iter().chain(w.iter()).copied());
-            (e, rows, dp.norm(), angle)
+            let proj = Matrix3::identity() - a * a.transpose();
+            for col in cols.iter_mut() {
+                let ang = proj * Vector3::new(col[3], col[4], col[5]);
+                col.fixed_rows_mut::<3>(3).copy_from(&ang);
+            }
+            (Vector6::new(dp.x, dp.y, dp.z, w.x, w.y, w.z), dp.norm(), angle)
         }
     }
 }
@@ -211,62 +241,83 @@ fn attempt_solve(chain: &KinematicChain, target: &IkTarget, mut q: Vec<f64>, con
     chain.clamp_to_limits(&mut q);
     let n = q.len();
     let mid = chain.mid_range();
-    // Pull only limited joints, scaled by their range so wide joints are not favoured.
-    let pull_weight: Vec<f64> = chain
-        .joints
-        .iter()
-        .map(|j| j.limits.map_or(0.0, |[lo, hi]| if hi > lo { 1.0 } else { 0.0 }))
-        .collect();
+    let limits = chain.limits();
     let lambda2 = config.damping * config.damping;
+    let mut cols = vec![Vector6::zeros(); n];
+    let mut dq = vec![0.0; n];
+    let mut z = vec![0.0; n];
+    let mut free = vec![true; n];
     let mut best_q = q.clone();
     let mut best = (f64::INFINITY, f64::INFINITY);
     let mut best_cost = f64::INFINITY;
-    for it in 0..config.max_iterations {
-        let (e, jm, pos_err, orient_err) = task(chain, target, &q);
+    let mut iterations = 0;
+    for it in 0..=config.max_iterations {
+        let (e, pos_err, orient_err) = task(chain, target, &q, &mut cols);
         let cost = pos_err / config.pos_tolerance_m + orient_err / config.orient_tolerance_rad;
         if cost < best_cost {
             best_cost = cost;
             best = (pos_err, orient_err);
             best_q.clone_from(&q);
         }
+        iterations = it;
         if pos_err <= config.pos_tolerance_m && orient_err <= config.orient_tolerance_rad {
-            return (
-                IkSolution { q, pos_error_m: pos_err, orient_error_rad: orient_err, iterations: it + 1 },
-                true,
-            );
+            break;
         }
-        let m = e.len();
-        let a = &jm * jm.transpose() + DMatrix::<f64>::identity(m, m) * lambda2;
-        let Some(chol) = a.cholesky() else { break };
-        let mut dq = jm.transpose() * chol.solve(&e);
-        // Near the goal the damped projector leaks; stop pulling so the task converges.
-        if config.null_space_gain > 0.0 && pos_err > 20.0 * config.pos_tolerance_m {
-            let z = DVector::from_iterator(
-                n,
-                (0..n).map(|i| config.null_space_gain * pull_weight[i] * (mid[i] - q[i])),
-            );
-            let jz = &jm * &z;
-            dq += z - jm.transpose() * chol.solve(&jz);
+        if it == config.max_iterations {
+            break;
         }
-        let largest = dq.amax();
-        if largest > config.max_step {
-            dq *= config.max_step / largest;
+        let pull = config.null_space_gain > 0.0 && pos_err > 20.0 * config.pos_tolerance_m;
+        free.fill(true);
+        // Active set: a joint at a limit that the step pushes further out is frozen and the
+        // step recomputed, so clamping does not waste the whole iteration.
+        for _pass in 0..4 {
+            let mut a = Matrix6::identity() * lambda2;
+            for (c, &f) in cols.iter().zip(&free) {
+                if f {
+                    a += c * c.transpose();
+                }
+            }
+            let Some(chol) = a.cholesky() else { break };
+            let y = chol.solve(&e);
+            for i in 0..n {
+                dq[i] = if free[i] { cols[i].dot(&y) } else { 0.0 };
+            }
+            if pull {
+                let mut jz = Vector6::zeros();
+                for i in 0..n {
+                    z[i] = if free[i] && limits[i].is_some() { config.null_space_gain * (mid[i] - q[i]) } else { 0.0 };
+                    jz += cols[i] * z[i];
+                }
+                let yz = chol.solve(&jz);
+                for i in 0..n {
+                    if free[i] {
+                        dq[i] += z[i] - cols[i].dot(&yz);
+                    }
+                }
+            }
+            let mut changed = false;
+            for i in 0..n {
+                if let (true, Some([lo, hi])) = (free[i], limits[i]) {
+                    if (q[i] <= lo && dq[i] < 0.0) || (q[i] >= hi && dq[i] > 0.0) {
+                        free[i] = false;
+                        changed = true;
+                    }
+                }
+            }
+            if !changed {
+                break;
+            }
         }
-        for (qi, d) in q.iter_mut().zip(dq.iter()) {
-            *qi += d;
+        let largest = dq.iter().fold(0.0f64, |m, d| m.max(d.abs()));
+        let scale = if largest > config.max_step { config.max_step / largest } else { 1.0 };
+        for (qi, d) in q.iter_mut().zip(&dq) {
+            *qi += d * scale;
         }
         chain.clamp_to_limits(&mut q);
     }
-    // Final check of the last iterate.
-    let (_, _, pos_err, orient_err) = task(chain, target, &q);
-    let cost = pos_err / config.pos_tolerance_m + orient_err / config.orient_tolerance_rad;
-    if cost < best_cost {
-        best = (pos_err, orient_err);
-        best_q = q;
-    }
     let converged = best.0 <= config.pos_tolerance_m && best.1 <= config.orient_tolerance_rad;
     (
-        IkSolution { q: best_q, pos_error_m: best.0, orient_error_rad: best.1, iterations: config.max_iterations },
+        IkSolution { q: best_q, pos_error_m: best.0, orient_error_rad: best.1, iterations: iterations.max(1) },
         converged,
     )
 }

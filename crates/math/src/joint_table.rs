@@ -218,7 +218,7 @@ pub fn parse_cody_table(text: &str) -> Result<CodyTable, ParseError> {
             s = &s[close + 1..];
         }
         if let Some(pos) = s.find("L_ee") {
-            let value = s[pos..].rsplit('=').next().unwrap_or("");
+            let value = s[pos..].rsplit('=').next().unwrap_or("").split_whitespace().next().unwrap_or("");
             l_ee_m = Some(parse_f64(value, line_no, raw)?);
         }
         let [right, left]: [[String; 3]; 2] = tuples.try_into().expect("two tuples");

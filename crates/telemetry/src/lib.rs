@@ -125,12 +125,24 @@ pub enum TelemetryEvent {
 /// cylinders run along the local z axis; a plane lies in the local x-y plane.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Shape {
-    Box { half_size_m: [f64; 3] },
-    Sphere { radius_m: f64 },
+    Box {
+        half_size_m: [f64; 3],
+    },
+    Sphere {
+        radius_m: f64,
+    },
     /// `half_length_m` is half the distance between the centres of the two end caps.
-    Capsule { radius_m: f64, half_length_m: f64 },
-    Cylinder { radius_m: f64, half_length_m: f64 },
-    Plane { half_size_m: [f64; 2] },
+    Capsule {
+        radius_m: f64,
+        half_length_m: f64,
+    },
+    Cylinder {
+        radius_m: f64,
+        half_length_m: f64,
+    },
+    Plane {
+        half_size_m: [f64; 2],
+    },
 }
 
 /// The identity rotation in `[x, y, z, w]` order.
@@ -183,25 +195,40 @@ impl TelemetryEvent {
         if let Some(t) = self.sim_time_s()
             && !(t.is_finite() && t >= 0.0)
         {
-            return Err(TelemetryError::InvalidTime { entity: self.entity().to_owned(), sim_time_s: t });
+            return Err(TelemetryError::InvalidTime {
+                entity: self.entity().to_owned(),
+                sim_time_s: t,
+            });
         }
         let size = |expected: Option<usize>, actual: usize, what: &str| match expected {
             Some(e) if e == actual => Ok(()),
             _ => Err(TelemetryError::PayloadSize {
                 entity: self.entity().to_owned(),
-                detail: format!("{what}: {actual} values for declared dimensions (expected {expected:?})"),
+                detail: format!(
+                    "{what}: {actual} values for declared dimensions (expected {expected:?})"
+                ),
             }),
         };
         match self {
-            TelemetryEvent::ImageRgb { width, height, data, .. } => {
-                size(width.checked_mul(*height).and_then(|n| n.checked_mul(3)), data.len(), "RGB8 image")
-            }
-            TelemetryEvent::Depth { width, height, data_m, .. } => {
-                size(width.checked_mul(*height), data_m.len(), "depth image")
-            }
-            TelemetryEvent::Tactile { rows, cols, values, .. } => {
-                size(rows.checked_mul(*cols), values.len(), "tactile grid")
-            }
+            TelemetryEvent::ImageRgb {
+                width,
+                height,
+                data,
+                ..
+            } => size(
+                width.checked_mul(*height).and_then(|n| n.checked_mul(3)),
+                data.len(),
+                "RGB8 image",
+            ),
+            TelemetryEvent::Depth {
+                width,
+                height,
+                data_m,
+                ..
+            } => size(width.checked_mul(*height), data_m.len(), "depth image"),
+            TelemetryEvent::Tactile {
+                rows, cols, values, ..
+            } => size(rows.checked_mul(*cols), values.len(), "tactile grid"),
             _ => Ok(()),
         }
     }
@@ -216,7 +243,9 @@ pub fn validate_entity(path: &str) -> Result<(), TelemetryError> {
     if ok {
         Ok(())
     } else {
-        Err(TelemetryError::InvalidEntity { path: path.to_owned() })
+        Err(TelemetryError::InvalidEntity {
+            path: path.to_owned(),
+        })
     }
 }
 
@@ -239,7 +268,10 @@ pub(crate) struct Gate {
 
 impl Gate {
     pub(crate) fn new(policy: RejectPolicy) -> Self {
-        Gate { policy, rejected: AtomicU64::new(0) }
+        Gate {
+            policy,
+            rejected: AtomicU64::new(0),
+        }
     }
 
     /// True when the event may be logged.
@@ -292,7 +324,10 @@ impl MemoryTelemetry {
 
     /// A memory sink with an explicit policy for rule-breaking events.
     pub fn with_policy(policy: RejectPolicy) -> Self {
-        MemoryTelemetry { events: Mutex::new(Vec::new()), gate: Gate::new(policy) }
+        MemoryTelemetry {
+            events: Mutex::new(Vec::new()),
+            gate: Gate::new(policy),
+        }
     }
 
     /// A copy of the events recorded so far.
@@ -316,7 +351,9 @@ impl MemoryTelemetry {
 
     fn lock(&self) -> std::sync::MutexGuard<'_, Vec<TelemetryEvent>> {
         // A panic while holding the lock cannot leave the Vec half-written.
-        self.events.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+        self.events
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner())
     }
 }
 
@@ -376,10 +413,14 @@ impl FromStr for SinkSpec {
         }
         if let Some(url) = s.strip_prefix("connect=") {
             if url.is_empty() {
-                return Err(bad("connect= needs a URL, e.g. connect=rerun+http://127.0.0.1:9876/proxy"));
+                return Err(bad(
+                    "connect= needs a URL, e.g. connect=rerun+http://127.0.0.1:9876/proxy",
+                ));
             }
             if !url.contains("://") {
-                return Err(bad("the URL needs a scheme, e.g. rerun+http://HOST:PORT/proxy"));
+                return Err(bad(
+                    "the URL needs a scheme, e.g. rerun+http://HOST:PORT/proxy",
+                ));
             }
             return Ok(SinkSpec::Connect(Some(url.to_owned())));
         }
@@ -417,7 +458,9 @@ pub fn open_sink(spec: &SinkSpec, app_id: &str) -> Result<Arc<dyn Telemetry>, Te
         #[cfg(not(feature = "rerun"))]
         other => {
             let _ = app_id;
-            Err(TelemetryError::RerunNotCompiled { spec: other.to_string() })
+            Err(TelemetryError::RerunNotCompiled {
+                spec: other.to_string(),
+            })
         }
     }
 }
@@ -448,7 +491,11 @@ pub enum TelemetryError {
     #[error(
         "no Rerun viewer is listening at {url} ({detail}); start one with `rerun --port {port}` (pip install rerun-sdk==0.36.3), use --rerun spawn, or --rerun save=FILE.rrd"
     )]
-    NoViewer { url: String, port: u16, detail: String },
+    NoViewer {
+        url: String,
+        port: u16,
+        detail: String,
+    },
 
     #[error("invalid Rerun URL {url:?}: {reason}; expected rerun+http://HOST:PORT/proxy")]
     InvalidUrl { url: String, reason: String },

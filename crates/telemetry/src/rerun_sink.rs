@@ -55,16 +55,21 @@ impl RerunTelemetry {
                 let url = url.as_deref().unwrap_or(DEFAULT_CONNECT_URL);
                 let (host, port) = parse_proxy_url(url)?;
                 probe_viewer(url, &host, port)?;
-                let rec = builder.connect_grpc_opts(url).map_err(|e| TelemetryError::InvalidUrl {
-                    url: url.to_owned(),
-                    reason: e.to_string(),
-                })?;
+                let rec =
+                    builder
+                        .connect_grpc_opts(url)
+                        .map_err(|e| TelemetryError::InvalidUrl {
+                            url: url.to_owned(),
+                            reason: e.to_string(),
+                        })?;
                 (rec, format!("viewer at {url}"))
             }
             SinkSpec::Spawn => {
                 let url = spawn_viewer()?;
                 let rec = builder.connect_grpc_opts(url.as_str()).map_err(|e| {
-                    TelemetryError::SpawnFailed { detail: format!("could not connect to {url}: {e}") }
+                    TelemetryError::SpawnFailed {
+                        detail: format!("could not connect to {url}: {e}"),
+                    }
                 })?;
                 (rec, format!("spawned viewer at {url}"))
             }
@@ -95,35 +100,69 @@ impl RerunTelemetry {
 
     fn record_sink_error(&self, entity: &str, err: &rerun::RecordingStreamError) {
         self.sink_errors.fetch_add(1, Ordering::Relaxed);
-        let mut last = self.last_sink_error.lock().unwrap_or_else(|p| p.into_inner());
+        let mut last = self
+            .last_sink_error
+            .lock()
+            .unwrap_or_else(|p| p.into_inner());
         *last = Some(format!("{entity}: {err}"));
     }
 
-    fn log_admitted(&self, event: TelemetryEvent) -> Result<(), (String, rerun::RecordingStreamError)> {
+    fn log_admitted(
+        &self,
+        event: TelemetryEvent,
+    ) -> Result<(), (String, rerun::RecordingStreamError)> {
         let rec = &self.rec;
         if let Some(t) = event.sim_time_s() {
             // Thread-local in the SDK: concurrent producers do not race on the time cursor.
             rec.set_duration_secs(SIM_TIME_TIMELINE, t);
         }
         let result = match &event {
-            TelemetryEvent::Transform { entity, translation_m, rotation_xyzw, .. } => rec.log(
+            TelemetryEvent::Transform {
+                entity,
+                translation_m,
+                rotation_xyzw,
+                ..
+            } => rec.log(
                 entity.as_str(),
                 &rerun::Transform3D::from_translation_rotation(
                     f32x3(translation_m),
                     rerun::Quaternion::from_xyzw(f32x4(rotation_xyzw)),
                 ),
             ),
-            TelemetryEvent::Primitive { entity, shape, rgba, local_translation_m, local_rotation_xyzw } => {
-                log_primitive(rec, entity, shape, rgba, local_translation_m, local_rotation_xyzw)
-            }
+            TelemetryEvent::Primitive {
+                entity,
+                shape,
+                rgba,
+                local_translation_m,
+                local_rotation_xyzw,
+            } => log_primitive(
+                rec,
+                entity,
+                shape,
+                rgba,
+                local_translation_m,
+                local_rotation_xyzw,
+            ),
             TelemetryEvent::Scalar { entity, value, .. } => {
                 rec.log(entity.as_str(), &rerun::Scalars::single(*value))
             }
-            TelemetryEvent::ImageRgb { entity, width, height, data, .. } => rec.log(
+            TelemetryEvent::ImageRgb {
+                entity,
+                width,
+                height,
+                data,
+                ..
+            } => rec.log(
                 entity.as_str(),
                 &rerun::Image::from_rgb24(data.clone(), [*width as u32, *height as u32]),
             ),
-            TelemetryEvent::Depth { entity, width, height, data_m, .. } => {
+            TelemetryEvent::Depth {
+                entity,
+                width,
+                height,
+                data_m,
+                ..
+            } => {
                 let bytes: Vec<u8> = data_m.iter().flat_map(|d| d.to_le_bytes()).collect();
                 rec.log(
                     entity.as_str(),
@@ -135,7 +174,13 @@ impl RerunTelemetry {
                     .with_meter(1.0),
                 )
             }
-            TelemetryEvent::Tactile { entity, rows, cols, values, .. } => {
+            TelemetryEvent::Tactile {
+                entity,
+                rows,
+                cols,
+                values,
+                ..
+            } => {
                 let data = rerun::TensorData::new(
                     vec![*rows as u64, *cols as u64],
                     rerun::TensorBuffer::F64(values.clone().into()),
@@ -143,7 +188,12 @@ impl RerunTelemetry {
                 .with_dim_names(["row", "col"]);
                 rec.log(entity.as_str(), &rerun::Tensor::new(data))
             }
-            TelemetryEvent::Points { entity, points_m, radius_m, .. } => rec.log(
+            TelemetryEvent::Points {
+                entity,
+                points_m,
+                radius_m,
+                ..
+            } => rec.log(
                 entity.as_str(),
                 &rerun::Points3D::new(points_m.iter().map(f32x3)).with_radii([*radius_m]),
             ),
@@ -166,13 +216,25 @@ impl Telemetry for RerunTelemetry {
     }
 
     fn flush(&self) -> Result<(), TelemetryError> {
-        let last = self.last_sink_error.lock().unwrap_or_else(|p| p.into_inner()).take();
-        self.rec.flush_with_timeout(FLUSH_TIMEOUT).map_err(|e| TelemetryError::Sink {
-            detail: format!("flushing to {} failed within {FLUSH_TIMEOUT:?}: {e}", self.target),
-        })?;
+        let last = self
+            .last_sink_error
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .take();
+        self.rec
+            .flush_with_timeout(FLUSH_TIMEOUT)
+            .map_err(|e| TelemetryError::Sink {
+                detail: format!(
+                    "flushing to {} failed within {FLUSH_TIMEOUT:?}: {e}",
+                    self.target
+                ),
+            })?;
         match last {
             Some(detail) => Err(TelemetryError::Sink {
-                detail: format!("{} event(s) could not be logged so far; last: {detail}", self.sink_errors()),
+                detail: format!(
+                    "{} event(s) could not be logged so far; last: {detail}",
+                    self.sink_errors()
+                ),
             }),
             None => Ok(()),
         }
@@ -185,7 +247,9 @@ impl Telemetry for RerunTelemetry {
 
 impl std::fmt::Debug for RerunTelemetry {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("RerunTelemetry").field("target", &self.target).finish_non_exhaustive()
+        f.debug_struct("RerunTelemetry")
+            .field("target", &self.target)
+            .finish_non_exhaustive()
     }
 }
 
@@ -209,7 +273,9 @@ fn log_primitive(
                 .with_colors([color])
                 .with_fill_mode(solid),
         ),
-        Shape::Plane { half_size_m: [hx, hy] } => rec.log_static(
+        Shape::Plane {
+            half_size_m: [hx, hy],
+        } => rec.log_static(
             entity,
             &rerun::Boxes3D::from_centers_and_half_sizes([center], [[hx as f32, hy as f32, 0.0]])
                 .with_quaternions([quat])
@@ -226,7 +292,10 @@ fn log_primitive(
                     .with_fill_mode(solid),
             )
         }
-        Shape::Capsule { radius_m, half_length_m } => {
+        Shape::Capsule {
+            radius_m,
+            half_length_m,
+        } => {
             // Rerun's capsule starts at its origin and runs to +z; ours is centred.
             let start = rotate(local_rotation_xyzw, [0.0, 0.0, -half_length_m]);
             let origin = [
@@ -246,13 +315,19 @@ fn log_primitive(
                 .with_fill_mode(solid),
             )
         }
-        Shape::Cylinder { radius_m, half_length_m } => rec.log_static(
+        Shape::Cylinder {
+            radius_m,
+            half_length_m,
+        } => rec.log_static(
             entity,
-            &rerun::Cylinders3D::from_lengths_and_radii([(2.0 * half_length_m) as f32], [radius_m as f32])
-                .with_centers([center])
-                .with_quaternions([quat])
-                .with_colors([color])
-                .with_fill_mode(solid),
+            &rerun::Cylinders3D::from_lengths_and_radii(
+                [(2.0 * half_length_m) as f32],
+                [radius_m as f32],
+            )
+            .with_centers([center])
+            .with_quaternions([quat])
+            .with_colors([color])
+            .with_fill_mode(solid),
         ),
     }
 }
@@ -280,7 +355,11 @@ fn rotate(q: &[f64; 4], v: [f64; 3]) -> [f64; 3] {
     // v' = v + 2w (u × v) + 2 u × (u × v), with u the vector part.
     let u = [x, y, z];
     let cross = |a: [f64; 3], b: [f64; 3]| {
-        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+        [
+            a[1] * b[2] - a[2] * b[1],
+            a[2] * b[0] - a[0] * b[2],
+            a[0] * b[1] - a[1] * b[0],
+        ]
     };
     let uv = cross(u, v);
     let uuv = cross(u, uv);
@@ -292,7 +371,10 @@ fn rotate(q: &[f64; 4], v: [f64; 3]) -> [f64; 3] {
 }
 
 fn check_save_path(path: &Path) -> Result<(), TelemetryError> {
-    let parent = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let parent = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     if !parent.is_dir() {
         return Err(TelemetryError::Save {
             path: path.to_owned(),
@@ -304,13 +386,21 @@ fn check_save_path(path: &Path) -> Result<(), TelemetryError> {
 
 /// Host and port of a `rerun[+http|+https]://HOST[:PORT]/proxy` URL.
 fn parse_proxy_url(url: &str) -> Result<(String, u16), TelemetryError> {
-    let bad = |reason: &str| TelemetryError::InvalidUrl { url: url.to_owned(), reason: reason.to_owned() };
+    let bad = |reason: &str| TelemetryError::InvalidUrl {
+        url: url.to_owned(),
+        reason: reason.to_owned(),
+    };
     let (rest, default_port) = if let Some(r) = url.strip_prefix("rerun+https://") {
         (r, 443)
-    } else if let Some(r) = url.strip_prefix("rerun+http://").or_else(|| url.strip_prefix("rerun://")) {
+    } else if let Some(r) = url
+        .strip_prefix("rerun+http://")
+        .or_else(|| url.strip_prefix("rerun://"))
+    {
         (r, SPAWN_PORT)
     } else {
-        return Err(bad("the scheme must be rerun+http://, rerun+https:// or rerun://"));
+        return Err(bad(
+            "the scheme must be rerun+http://, rerun+https:// or rerun://",
+        ));
     };
     let (authority, path) = rest.split_once('/').unwrap_or((rest, ""));
     if path.trim_end_matches('/') != "proxy" {
@@ -318,7 +408,9 @@ fn parse_proxy_url(url: &str) -> Result<(String, u16), TelemetryError> {
     }
     let (host, port) = if let Some(h) = authority.strip_prefix('[') {
         // [IPv6]:port
-        let (h, tail) = h.split_once(']').ok_or_else(|| bad("unclosed [ in the host"))?;
+        let (h, tail) = h
+            .split_once(']')
+            .ok_or_else(|| bad("unclosed [ in the host"))?;
         (h.to_owned(), tail.strip_prefix(':'))
     } else {
         match authority.rsplit_once(':') {
@@ -330,7 +422,9 @@ fn parse_proxy_url(url: &str) -> Result<(String, u16), TelemetryError> {
         return Err(bad("the host is empty"));
     }
     let port = match port {
-        Some(p) => p.parse::<u16>().map_err(|_| bad("the port is not a number in 1..=65535"))?,
+        Some(p) => p
+            .parse::<u16>()
+            .map_err(|_| bad("the port is not a number in 1..=65535"))?,
         None => default_port,
     };
     Ok((host, port))
@@ -339,7 +433,11 @@ fn parse_proxy_url(url: &str) -> Result<(String, u16), TelemetryError> {
 /// Fails fast, and says so, when nothing accepts TCP connections at the viewer's address:
 /// the SDK itself would only notice in a flush, seconds later.
 fn probe_viewer(url: &str, host: &str, port: u16) -> Result<(), TelemetryError> {
-    let no_viewer = |detail: String| TelemetryError::NoViewer { url: url.to_owned(), port, detail };
+    let no_viewer = |detail: String| TelemetryError::NoViewer {
+        url: url.to_owned(),
+        port,
+        detail,
+    };
     let addrs: Vec<_> = (host, port)
         .to_socket_addrs()
         .map_err(|e| no_viewer(format!("cannot resolve {host}: {e}")))?
@@ -351,7 +449,9 @@ fn probe_viewer(url: &str, host: &str, port: u16) -> Result<(), TelemetryError> 
             Err(e) => last_err = Some(format!("{addr}: {e}")),
         }
     }
-    Err(no_viewer(last_err.unwrap_or_else(|| format!("{host} resolves to no address"))))
+    Err(no_viewer(last_err.unwrap_or_else(|| {
+        format!("{host} resolves to no address")
+    })))
 }
 
 /// The `rerun` viewer binary to start: `MANTIS_RERUN_BIN`, else the one the project's
@@ -369,7 +469,9 @@ pub fn rerun_cli_path() -> Option<PathBuf> {
         return Some(p);
     }
     let path = std::env::var_os("PATH")?;
-    std::env::split_paths(&path).map(|d| d.join("rerun")).find(|p| p.is_file())
+    std::env::split_paths(&path)
+        .map(|d| d.join("rerun"))
+        .find(|p| p.is_file())
 }
 
 fn venv_rerun_cli(venv: &Path) -> Option<PathBuf> {
@@ -404,8 +506,9 @@ fn spawn_viewer() -> Result<String, TelemetryError> {
         hide_welcome_screen: true,
         ..Default::default()
     };
-    let info = rerun::spawn(&opts)
-        .map_err(|e| TelemetryError::SpawnFailed { detail: format!("{}: {e}", exe.display()) })?;
+    let info = rerun::spawn(&opts).map_err(|e| TelemetryError::SpawnFailed {
+        detail: format!("{}: {e}", exe.display()),
+    })?;
     let addr = std::net::SocketAddr::from(([127, 0, 0, 1], info.port));
     let start = Instant::now();
     while start.elapsed() < SPAWN_BIND_TIMEOUT {
@@ -429,11 +532,28 @@ mod tests {
 
     #[test]
     fn proxy_urls_parse() {
-        assert_eq!(parse_proxy_url("rerun+http://127.0.0.1:9876/proxy").unwrap(), ("127.0.0.1".into(), 9876));
-        assert_eq!(parse_proxy_url("rerun+http://viewer.lan/proxy").unwrap(), ("viewer.lan".into(), 9876));
-        assert_eq!(parse_proxy_url("rerun+https://[::1]:4000/proxy").unwrap(), ("::1".into(), 4000));
-        for bad in ["http://x/proxy", "rerun+http://:9/proxy", "rerun+http://h:99999/proxy", "rerun+http://h:1/other"] {
-            assert!(matches!(parse_proxy_url(bad), Err(TelemetryError::InvalidUrl { .. })), "{bad}");
+        assert_eq!(
+            parse_proxy_url("rerun+http://127.0.0.1:9876/proxy").unwrap(),
+            ("127.0.0.1".into(), 9876)
+        );
+        assert_eq!(
+            parse_proxy_url("rerun+http://viewer.lan/proxy").unwrap(),
+            ("viewer.lan".into(), 9876)
+        );
+        assert_eq!(
+            parse_proxy_url("rerun+https://[::1]:4000/proxy").unwrap(),
+            ("::1".into(), 4000)
+        );
+        for bad in [
+            "http://x/proxy",
+            "rerun+http://:9/proxy",
+            "rerun+http://h:99999/proxy",
+            "rerun+http://h:1/other",
+        ] {
+            assert!(
+                matches!(parse_proxy_url(bad), Err(TelemetryError::InvalidUrl { .. })),
+                "{bad}"
+            );
         }
     }
 
@@ -442,6 +562,9 @@ mod tests {
         // 90° about x maps -z to +y.
         let h = std::f64::consts::FRAC_1_SQRT_2;
         let v = rotate(&[h, 0.0, 0.0, h], [0.0, 0.0, -1.0]);
-        assert!((v[0]).abs() < 1e-12 && (v[1] - 1.0).abs() < 1e-12 && v[2].abs() < 1e-12, "{v:?}");
+        assert!(
+            (v[0]).abs() < 1e-12 && (v[1] - 1.0).abs() < 1e-12 && v[2].abs() < 1e-12,
+            "{v:?}"
+        );
     }
 }

@@ -1,0 +1,80 @@
+//! The real tracks of the original articulation stack (shared/data/articulation).
+
+use std::path::{Path, PathBuf};
+
+use mantis_articulation::{FitConfig, Observation, fit_and_select, ModelKind, ModelParams};
+
+fn data_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/articulation")
+}
+
+fn load(path: &Path) -> Vec<Observation> {
+    let f = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let (recs, _) = mantis_tracks::read_link_track(std::io::BufReader::new(f), usize::MAX).unwrap();
+    recs.iter().map(|r| Observation::from_slice(&r.values()).unwrap()).collect()
+}
+
+fn logs(dir: &str) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(data_dir().join(dir))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "log"))
+        .collect();
+    v.sort();
+    v
+}
+
+/// Fits every run of `dir`; returns the revolute radii and the number of runs that selected
+/// `expect`.
+fn check(dir: &str, expect: ModelKind, cfg: &FitConfig) -> (Vec<f64>, usize, usize) {
+    let mut radii = Vec::new();
+    let mut hits = 0;
+    let mut runs = 0;
+    for p in logs(dir) {
+        let obs = load(&p);
+        let (best, cands) = fit_and_select(&obs, cfg).unwrap();
+        runs += 1;
+        let summary: Vec<String> = cands
+            .iter()
+            .filter_map(|c| c.fitted())
+            .map(|f| format!("{}:{:.0}/g{:.2}/e{:.4}", f.kind().name(), f.bic, f.score.gamma, f.pos_error_m))
+            .collect();
+        eprintln!("{} n={} -> {} {}", p.display(), obs.len(), best.kind().name(), summary.join(" "));
+        hits += usize::from(best.kind() == expect);
+        if let ModelParams::Revolute { radius, .. } = best.model.params() {
+            radii.push(radius);
+        }
+    }
+    (radii, hits, runs)
+}
+
+#[test]
+fn cabinet_one_is_revolute_with_consistent_radius() {
+    let (r, hits, runs) = check("cabinet_one", ModelKind::Revolute, &FitConfig::default());
+    assert_eq!(hits, runs);
+    let mean = r.iter().sum::<f64>() / r.len() as f64;
+    let sd = (r.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / r.len() as f64).sqrt();
+    eprintln!("radii {r:?} mean {mean:.3} sd {sd:.3}");
+    assert!((0.3..0.5).contains(&mean), "{mean}");
+    // Hook positions differ between runs by a few centimetres.
+    assert!(sd < 0.03, "radius sd {sd}");
+}
+
+#[test]
+fn microwave_is_revolute() {
+    let (_, hits, runs) = check("microwave", ModelKind::Revolute, &FitConfig::default());
+    assert_eq!(hits, runs);
+}
+
+#[test]
+fn drawer_one_is_prismatic() {
+    // At the thesis's noise for Cody's end-effector tracks (0.05 m) every run is prismatic;
+    // at 0.01 m run 004, which bends by 3 cm, is better explained by a 0.8 m hinge.
+    let cody = FitConfig { sigma_pos_m: 0.05, ..FitConfig::default() };
+    let (_, hits, runs) = check("drawer_one", ModelKind::Prismatic, &cody);
+    assert_eq!(hits, runs);
+    let (_, hits, runs) = check("drawer_one", ModelKind::Prismatic, &FitConfig::default());
+    assert!(hits + 1 >= runs, "{hits}/{runs}");
+    let (_, hits, runs) = check("cabinet_one", ModelKind::Revolute, &cody);
+    assert_eq!(hits, runs);
+}

@@ -1,0 +1,170 @@
+//! The Rerun sink end to end: files and a live gRPC viewer, both read back with the
+//! rerun-sdk Python package of the project venv (`MANTIS_VENV`, default
+//! `<workspace>/.venv`).
+#![cfg(feature = "rerun")]
+
+use std::net::TcpStream;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use mantis_telemetry::{RerunTelemetry, SinkSpec, Telemetry, TelemetryError, open_sink};
+
+mod common;
+
+#[test]
+fn save_writes_an_rrd_the_python_sdk_reads_back() {
+    let dir = common::scratch_dir("save");
+    let rrd = dir.join("run.rrd");
+    let sink = open_sink(&SinkSpec::Save(rrd.clone()), "mantis-test").unwrap();
+    for e in common::sample_events() {
+        sink.log(e);
+    }
+    sink.flush().unwrap();
+    assert_eq!(sink.rejected_events(), 0);
+    drop(sink);
+    common::assert_sample_recording(&common::read_rrd(&rrd));
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn save_into_a_missing_folder_fails_clearly() {
+    let err = RerunTelemetry::open(
+        &SinkSpec::Save("/nonexistent-mantis/dir/run.rrd".into()),
+        "t",
+    )
+    .unwrap_err();
+    assert!(matches!(err, TelemetryError::Save { .. }), "{err:?}");
+    assert!(err.to_string().contains("/nonexistent-mantis/dir"), "{err}");
+}
+
+/// A `rerun --port P --save FILE` server, killed when dropped.
+struct Viewer {
+    child: Child,
+}
+
+impl Viewer {
+    fn start(port: u16, save: &std::path::Path) -> Viewer {
+        let child = Command::new(common::rerun_cli())
+            .args(["--port", &port.to_string(), "--save"])
+            .arg(save)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .expect("start the rerun binary of the venv");
+        let viewer = Viewer { child };
+        let addr = std::net::SocketAddr::from(([127, 0, 0, 1], port));
+        let start = Instant::now();
+        // Generous: the binary starts in ~1 s, but CI machines are shared.
+        while TcpStream::connect_timeout(&addr, Duration::from_millis(200)).is_err() {
+            assert!(
+                start.elapsed() < Duration::from_secs(60),
+                "rerun did not listen on {port}"
+            );
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        viewer
+    }
+
+    /// Asks the server to stop (SIGTERM, so it can finish its file) and waits.
+    fn stop(mut self) {
+        let _ = Command::new("kill")
+            .args(["-TERM", &self.child.id().to_string()])
+            .status();
+        let start = Instant::now();
+        while start.elapsed() < Duration::from_secs(20) {
+            if self.child.try_wait().ok().flatten().is_some() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        // Drop kills it.
+    }
+}
+
+impl Drop for Viewer {
+    fn drop(&mut self) {
+        if self.child.try_wait().ok().flatten().is_none() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
+#[test]
+fn connect_streams_to_a_live_viewer_over_grpc() {
+    let dir = common::scratch_dir("grpc");
+    let recv = dir.join("recv.rrd");
+    let port = common::free_port();
+    let viewer = Viewer::start(port, &recv);
+    let spec: SinkSpec = format!("connect=rerun+http://127.0.0.1:{port}/proxy")
+        .parse()
+        .unwrap();
+    let sink = open_sink(&spec, "mantis-test").unwrap();
+    for e in common::sample_events() {
+        sink.log(e);
+    }
+    sink.flush().unwrap();
+    drop(sink);
+    viewer.stop();
+    common::assert_sample_recording(&common::read_rrd(&recv));
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn connect_without_a_viewer_fails_quickly_and_says_what_to_do() {
+    let port = common::free_port();
+    let url = format!("rerun+http://127.0.0.1:{port}/proxy");
+    let start = Instant::now();
+    let err = open_sink(&SinkSpec::Connect(Some(url.clone())), "mantis-test")
+        .err()
+        .expect("nobody listens");
+    let elapsed = start.elapsed();
+    assert!(matches!(err, TelemetryError::NoViewer { .. }), "{err:?}");
+    let msg = err.to_string();
+    assert!(
+        msg.contains(&format!("no Rerun viewer is listening at {url}")),
+        "{msg}"
+    );
+    assert!(
+        msg.contains(&format!("rerun --port {port}")),
+        "says how to start one: {msg}"
+    );
+    // Bounded by the TCP probe, not by the SDK's 5 s flush.
+    assert!(elapsed < Duration::from_secs(4), "took {elapsed:?}");
+}
+
+#[test]
+fn connect_rejects_urls_that_are_not_a_viewer_proxy() {
+    for url in [
+        "rerun+http://127.0.0.1:9876/other",
+        "http://127.0.0.1:9876/proxy",
+        "rerun+http://127.0.0.1:x/proxy",
+    ] {
+        let err = open_sink(&SinkSpec::Connect(Some(url.into())), "t")
+            .err()
+            .expect(url);
+        assert!(
+            matches!(err, TelemetryError::InvalidUrl { .. }),
+            "{url}: {err:?}"
+        );
+    }
+}
+
+#[test]
+fn spawn_without_a_display_fails_clearly() {
+    let headless =
+        std::env::var_os("DISPLAY").is_none() && std::env::var_os("WAYLAND_DISPLAY").is_none();
+    let default_port_taken =
+        TcpStream::connect_timeout(&([127, 0, 0, 1], 9876).into(), Duration::from_millis(300))
+            .is_ok();
+    if !headless || default_port_taken {
+        eprintln!("skipped: a display is present or a viewer already listens on 9876");
+        return;
+    }
+    let err = open_sink(&SinkSpec::Spawn, "t")
+        .err()
+        .expect("no display, no viewer");
+    assert!(matches!(err, TelemetryError::SpawnFailed { .. }), "{err:?}");
+    assert!(err.to_string().contains("no graphical display"), "{err}");
+}

@@ -1,0 +1,185 @@
+//! One error shape for every failure: `{"error": {"code": "snake_case", "message": "..."}}`.
+//!
+//! Engine errors carry their own code and status; axum's rejections (bad JSON, bad path,
+//! unknown route, wrong method) are turned into the same shape by the extractors and
+//! fallbacks here. A 5xx never shows its cause to the client: the cause goes to the
+//! server's log and the client sees a generic message.
+
+use axum::extract::rejection::BytesRejection;
+use axum::extract::{FromRequest, FromRequestParts, Request};
+use axum::http::StatusCode;
+use axum::http::request::Parts;
+use axum::response::{IntoResponse, Response};
+use axum::body::Bytes;
+use mantis_engine::EngineError;
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+use utoipa::ToSchema;
+
+/// The body of every error response.
+#[derive(Serialize, ToSchema, Debug)]
+pub struct ErrorBody {
+    pub error: ErrorDetail,
+}
+
+#[derive(Serialize, ToSchema, Debug)]
+pub struct ErrorDetail {
+    /// Stable, snake_case, machine-readable (`unknown_session`, `invalid_json`, ...).
+    pub code: String,
+    /// For people; for 4xx it names what was wrong and what would be valid.
+    pub message: String,
+}
+
+/// A failed request: a status, a code and a message fit for the client.
+#[derive(Debug, Clone)]
+pub struct ApiError {
+    pub status: StatusCode,
+    pub code: String,
+    pub message: String,
+    /// What really happened behind a 5xx; logged, never sent.
+    pub internal: Option<String>,
+}
+
+impl ApiError {
+    pub fn new(status: StatusCode, code: impl Into<String>, message: impl Into<String>) -> Self {
+        ApiError {
+            status,
+            code: code.into(),
+            message: message.into(),
+            internal: None,
+        }
+    }
+
+    pub fn bad_request(code: impl Into<String>, message: impl Into<String>) -> Self {
+        Self::new(StatusCode::BAD_REQUEST, code, message)
+    }
+
+    pub fn unprocessable(code: impl Into<String>, message: impl Into<String>) -> Self {
+        Self::new(StatusCode::UNPROCESSABLE_ENTITY, code, message)
+    }
+
+    pub fn not_found(code: impl Into<String>, message: impl Into<String>) -> Self {
+        Self::new(StatusCode::NOT_FOUND, code, message)
+    }
+
+    /// A failure of ours: the client learns only that it happened.
+    pub fn internal(detail: impl Into<String>) -> Self {
+        ApiError {
+            status: StatusCode::INTERNAL_SERVER_ERROR,
+            code: "internal".into(),
+            message: "internal error; the server log has the details".into(),
+            internal: Some(detail.into()),
+        }
+    }
+
+    pub fn body(&self) -> ErrorBody {
+        ErrorBody {
+            error: ErrorDetail {
+                code: self.code.clone(),
+                message: self.message.clone(),
+            },
+        }
+    }
+}
+
+impl From<EngineError> for ApiError {
+    fn from(e: EngineError) -> Self {
+        let status = StatusCode::from_u16(e.http_status()).unwrap_or(StatusCode::INTERNAL_SERVER_ERROR);
+        if status.is_server_error() {
+            // The engine's message may hold Python tracebacks or file paths.
+            ApiError {
+                status,
+                code: e.code().to_string(),
+                message: format!(
+                    "{} (code {}); the server log has the details",
+                    status.canonical_reason().unwrap_or("server error"),
+                    e.code()
+                ),
+                internal: Some(e.to_string()),
+            }
+        } else {
+            ApiError::new(status, e.code(), e.to_string())
+        }
+    }
+}
+
+/// Marks a response as a failure so the logging layer can find the hidden cause.
+#[derive(Clone, Debug)]
+pub struct InternalCause(pub String);
+
+impl IntoResponse for ApiError {
+    fn into_response(self) -> Response {
+        let mut resp = (self.status, axum::Json(self.body())).into_response();
+        if let Some(cause) = self.internal {
+            resp.extensions_mut().insert(InternalCause(cause));
+        }
+        resp
+    }
+}
+
+/// A JSON body whose every failure answers in the API's error shape: unparsable JSON is
+/// 400 `invalid_json`, well-formed JSON of the wrong shape is 422 `invalid_body` (serde's
+/// message names the field and, for enums, the valid variants).
+///
+/// The content type is not checked: `curl -d` sends form encoding by default and the
+/// body is JSON either way.
+pub struct ApiJson<T>(pub T);
+
+impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for ApiJson<T> {
+    type Rejection = ApiError;
+
+    async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
+        let bytes = Bytes::from_request(req, state)
+            .await
+            .map_err(|e: BytesRejection| {
+                ApiError::new(e.status(), "invalid_body", e.body_text())
+            })?;
+        parse_json(&bytes).map(ApiJson)
+    }
+}
+
+/// Parses a request body, classifying serde's error into the API's codes.
+pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
+    use serde_json::error::Category;
+    serde_json::from_slice(bytes).map_err(|e| match e.classify() {
+        Category::Data => ApiError::unprocessable("invalid_body", format!("invalid request body: {e}")),
+        Category::Syntax | Category::Eof | Category::Io => {
+            ApiError::bad_request("invalid_json", format!("malformed JSON: {e}"))
+        }
+    })
+}
+
+/// A path parameter extractor with the API's error shape.
+pub struct ApiPath<T>(pub T);
+
+impl<S: Send + Sync, T: DeserializeOwned + Send> FromRequestParts<S> for ApiPath<T> {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(parts: &mut Parts, state: &S) -> Result<Self, Self::Rejection> {
+        axum::extract::Path::<T>::from_request_parts(parts, state)
+            .await
+            .map(|p| ApiPath(p.0))
+            .map_err(|e| ApiError::bad_request("invalid_path", e.body_text()))
+    }
+}
+
+pub async fn route_not_found(uri: axum::http::Uri) -> ApiError {
+    ApiError::not_found(
+        "not_found",
+        format!(
+            "no route {}; GET /api/v1/openapi.json lists every endpoint",
+            uri.path()
+        ),
+    )
+}
+
+pub async fn method_not_allowed(method: axum::http::Method, uri: axum::http::Uri) -> ApiError {
+    ApiError::new(
+        StatusCode::METHOD_NOT_ALLOWED,
+        "method_not_allowed",
+        format!(
+            "{method} is not allowed on {}; GET /api/v1/openapi.json lists the methods of every endpoint",
+            uri.path()
+        ),
+    )
+}

@@ -1,0 +1,529 @@
+//! The console's state and its reactions: keys and prompt lines become [`Effect`]s (engine
+//! actions to run off the UI task), replies and engine events update what is shown.
+//! Nothing here awaits or draws, so every behaviour is testable without a terminal.
+
+use std::collections::VecDeque;
+
+use crossterm::event::{Event, KeyCode, KeyEvent, KeyEventKind};
+use mantis_engine::{
+    Action, ActionKind, EngineError, EngineEvent, EngineSnapshot, Frame, Outcome, SessionId,
+    SessionSpec, SessionStatus,
+};
+
+use crate::keymap::{self, Intent};
+use crate::prompt::{self, PromptCommand, PromptContext};
+
+/// Linear jog speed at scale 1, m/s.
+pub const JOG_LINEAR_M_S: f64 = 0.05;
+/// Angular jog speed at scale 1, rad/s.
+pub const JOG_ANGULAR_RAD_S: f64 = 0.25;
+/// Base speeds at scale 1.
+pub const BASE_LINEAR_M_S: f64 = 0.2;
+pub const BASE_ANGULAR_RAD_S: f64 = 0.4;
+/// How long one key press moves: a held key repeats faster than this, so motion is
+/// continuous while held and stops soon after release (terminals report no key-up).
+pub const KEY_MOTION_DURATION_S: f64 = 0.3;
+/// Gripper openings for open / close; the backend clamps to the gripper's range.
+pub const GRIPPER_OPEN_M: f64 = 0.09;
+pub const GRIPPER_CLOSED_M: f64 = 0.0;
+const SPEED_SCALES: &[f64] = &[0.1, 0.25, 0.5, 1.0, 2.0, 4.0];
+const LOG_LINES: usize = 500;
+
+/// Which screen has the keyboard.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Mode {
+    Normal,
+    Prompt(String),
+    Help,
+    ConfirmRelease,
+}
+
+/// Something the runner must do for the app.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Effect {
+    /// Run on the engine (spawned; the reply comes back through [`App::on_reply`]).
+    Execute(Action),
+    Quit,
+}
+
+/// The answer to an [`Effect::Execute`].
+#[derive(Debug)]
+pub struct Reply {
+    pub action: Action,
+    pub result: Result<Outcome, EngineError>,
+}
+
+/// How the console's HTTP listener is doing, for the header.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ServeStatus {
+    Off,
+    Listening(String),
+    Failed(String),
+}
+
+pub struct App {
+    pub robot: String,
+    pub scene: String,
+    pub mode: Mode,
+    /// The session keys act on.
+    pub selected: Option<SessionId>,
+    /// The teleop session the console opened (stopped on quit).
+    pub own_sessions: Vec<SessionId>,
+    pub arms: Vec<String>,
+    pub arm_index: usize,
+    /// Jog frame: base or tool.
+    pub frame: Frame,
+    speed_index: usize,
+    pub log: VecDeque<String>,
+    /// The latest `get_models` answer, for the models pane.
+    pub models: Option<(SessionId, serde_json::Value)>,
+    pub serve: ServeStatus,
+    /// Measured redraws per second (the runner updates it).
+    pub redraw_hz: f64,
+    /// Sessions in display order (from the latest snapshot).
+    pub session_ids: Vec<SessionId>,
+    /// Status of the selected session in the latest snapshot (`p` toggles on it).
+    pub selected_status: Option<SessionStatus>,
+    pub pending: usize,
+    pub quit: bool,
+}
+
+impl App {
+    pub fn new(robot: &str, scene: &str) -> App {
+        App {
+            robot: robot.to_owned(),
+            scene: scene.to_owned(),
+            mode: Mode::Normal,
+            selected: None,
+            own_sessions: Vec::new(),
+            arms: Vec::new(),
+            arm_index: 0,
+            frame: Frame::Base,
+            speed_index: 3,
+            log: VecDeque::new(),
+            models: None,
+            serve: ServeStatus::Off,
+            redraw_hz: 0.0,
+            session_ids: Vec::new(),
+            selected_status: None,
+            pending: 0,
+            quit: false,
+        }
+    }
+
+    /// The first effects: open the console's teleop session.
+    pub fn startup(&mut self) -> Vec<Effect> {
+        self.push_log(format!("opening a teleop session on {} in {}", self.robot, self.scene));
+        vec![self.execute(Action::StartSession(SessionSpec::new(
+            "teleop",
+            &self.robot,
+            &self.scene,
+        )))]
+    }
+
+    pub fn speed_scale(&self) -> f64 {
+        SPEED_SCALES[self.speed_index]
+    }
+
+    pub fn arm(&self) -> Option<&str> {
+        self.arms.get(self.arm_index).map(String::as_str)
+    }
+
+    pub fn push_log(&mut self, line: impl Into<String>) {
+        if self.log.len() >= LOG_LINES {
+            self.log.pop_front();
+        }
+        self.log.push_back(line.into());
+    }
+
+    fn execute(&mut self, action: Action) -> Effect {
+        self.pending += 1;
+        Effect::Execute(action)
+    }
+
+    /// Follows the engine: known sessions, a selection that still exists, the arms of the
+    /// selected session's robot.
+    pub fn sync(&mut self, snap: &EngineSnapshot) {
+        self.session_ids = snap.sessions.iter().map(|s| s.info.id.clone()).collect();
+        if self
+            .selected
+            .as_ref()
+            .is_none_or(|id| !self.session_ids.contains(id))
+        {
+            self.selected = snap
+                .sessions
+                .iter()
+                .rev()
+                .find(|s| s.info.spec.kind == "teleop" && !s.info.status.is_final())
+                .or(snap.sessions.last())
+                .map(|s| s.info.id.clone());
+        }
+        let view = self
+            .selected
+            .as_ref()
+            .and_then(|id| snap.sessions.iter().find(|s| &s.info.id == id));
+        self.selected_status = view.map(|v| v.info.status);
+        let arms: Vec<String> = view
+            .and_then(|s| s.description.as_ref())
+            .map(|d| d.end_effectors.iter().map(|e| e.arm.clone()).collect())
+            .unwrap_or_default();
+        if arms != self.arms {
+            self.arms = arms;
+            self.arm_index = 0;
+        }
+    }
+
+    pub fn handle_event(&mut self, ev: &Event) -> Vec<Effect> {
+        match ev {
+            Event::Key(k) if k.kind != KeyEventKind::Release => self.handle_key(k),
+            _ => Vec::new(),
+        }
+    }
+
+    pub fn handle_key(&mut self, k: &KeyEvent) -> Vec<Effect> {
+        // Safety and quit keys hold on every screen, the prompt included.
+        if let Some(intent) = keymap::ctrl_intent_of(k) {
+            return self.apply(intent);
+        }
+        match self.mode.clone() {
+            Mode::Normal => match keymap::intent_of(k) {
+                Some(intent) => self.apply(intent),
+                None => Vec::new(),
+            },
+            Mode::Help => {
+                if k.code == KeyCode::Char(' ') {
+                    return self.apply(Intent::EmergencyStop);
+                }
+                if k.code == KeyCode::Char('q') {
+                    return self.apply(Intent::Quit);
+                }
+                self.mode = Mode::Normal;
+                Vec::new()
+            }
+            Mode::ConfirmRelease => {
+                self.mode = Mode::Normal;
+                match k.code {
+                    KeyCode::Enter | KeyCode::Char('y') => {
+                        self.push_log("releasing the emergency stop of every session");
+                        vec![self.execute(Action::ReleaseStop { session: None })]
+                    }
+                    KeyCode::Char(' ') => self.apply(Intent::EmergencyStop),
+                    _ => {
+                        self.push_log("release cancelled");
+                        Vec::new()
+                    }
+                }
+            }
+            Mode::Prompt(mut line) => match k.code {
+                KeyCode::Esc => {
+                    self.mode = Mode::Normal;
+                    Vec::new()
+                }
+                KeyCode::Enter => {
+                    self.mode = Mode::Normal;
+                    self.submit_prompt(&line)
+                }
+                KeyCode::Backspace => {
+                    line.pop();
+                    self.mode = Mode::Prompt(line);
+                    Vec::new()
+                }
+                KeyCode::Char(c) => {
+                    line.push(c);
+                    self.mode = Mode::Prompt(line);
+                    Vec::new()
+                }
+                _ => Vec::new(),
+            },
+        }
+    }
+
+    /// Runs one prompt line (also what `:` + typing + Enter does).
+    pub fn submit_prompt(&mut self, line: &str) -> Vec<Effect> {
+        let ctx = PromptContext {
+            session: self.selected.as_deref(),
+            arm: self.arm(),
+            frame: self.frame,
+            robot: &self.robot,
+            scene: &self.scene,
+        };
+        match prompt::parse(line, &ctx) {
+            Ok(PromptCommand::Run(action)) => {
+                self.push_log(format!(":{}", line.trim()));
+                vec![self.execute(action)]
+            }
+            Ok(PromptCommand::Select(id)) => {
+                if self.session_ids.contains(&id) {
+                    self.selected = Some(id);
+                } else {
+                    self.push_log(format!(
+                        "no session '{id}' (valid: {})",
+                        self.session_ids.join(", ")
+                    ));
+                }
+                Vec::new()
+            }
+            Ok(PromptCommand::Help) => {
+                self.mode = Mode::Help;
+                Vec::new()
+            }
+            Ok(PromptCommand::Quit) => self.apply(Intent::Quit),
+            Err(e) => {
+                self.push_log(format!("error: {e}"));
+                Vec::new()
+            }
+        }
+    }
+
+    fn selected_or_log(&mut self) -> Option<SessionId> {
+        if self.selected.is_none() {
+            self.push_log("no session selected (n starts one, : start ... too)");
+        }
+        self.selected.clone()
+    }
+
+    fn arm_or_log(&mut self) -> Option<String> {
+        let arm = self.arm().map(str::to_owned);
+        if arm.is_none() {
+            self.push_log("the selected session has no arm to move");
+        }
+        arm
+    }
+
+    /// What an intent does.
+    pub fn apply(&mut self, intent: Intent) -> Vec<Effect> {
+        let scale = self.speed_scale();
+        match intent {
+            Intent::EmergencyStop => {
+                self.push_log("EMERGENCY STOP (every session)");
+                vec![self.execute(Action::EmergencyStop { session: None })]
+            }
+            Intent::EmergencyStopSession => match self.selected_or_log() {
+                Some(id) => vec![self.execute(Action::EmergencyStop { session: Some(id) })],
+                None => Vec::new(),
+            },
+            Intent::AskRelease => {
+                self.mode = Mode::ConfirmRelease;
+                Vec::new()
+            }
+            Intent::Jog { axis, sign } => {
+                let (Some(session), Some(arm)) = (self.selected_or_log(), self.arm_or_log()) else {
+                    return Vec::new();
+                };
+                let mut linear_m_s = [0.0; 3];
+                let mut angular_rad_s = [0.0; 3];
+                if axis < 3 {
+                    linear_m_s[axis] = sign * JOG_LINEAR_M_S * scale;
+                } else {
+                    angular_rad_s[axis - 3] = sign * JOG_ANGULAR_RAD_S * scale;
+                }
+                vec![self.execute(Action::JogEndEffector {
+                    session,
+                    arm,
+                    frame: self.frame,
+                    linear_m_s,
+                    angular_rad_s,
+                    duration_s: KEY_MOTION_DURATION_S,
+                })]
+            }
+            Intent::ToggleFrame => {
+                self.frame = match self.frame {
+                    Frame::Base => Frame::Tool,
+                    _ => Frame::Base,
+                };
+                Vec::new()
+            }
+            Intent::SpeedUp => {
+                self.speed_index = (self.speed_index + 1).min(SPEED_SCALES.len() - 1);
+                Vec::new()
+            }
+            Intent::SpeedDown => {
+                self.speed_index = self.speed_index.saturating_sub(1);
+                Vec::new()
+            }
+            Intent::GripperOpen | Intent::GripperClose => {
+                let (Some(session), Some(arm)) = (self.selected_or_log(), self.arm_or_log()) else {
+                    return Vec::new();
+                };
+                let opening_m = if intent == Intent::GripperOpen {
+                    GRIPPER_OPEN_M
+                } else {
+                    GRIPPER_CLOSED_M
+                };
+                vec![self.execute(Action::SetGripper {
+                    session,
+                    arm,
+                    opening_m,
+                })]
+            }
+            Intent::Drive { vx, vy, wz } => match self.selected_or_log() {
+                Some(session) => vec![self.execute(Action::DriveBase {
+                    session,
+                    vx_m_s: vx * BASE_LINEAR_M_S * scale,
+                    vy_m_s: vy * BASE_LINEAR_M_S * scale,
+                    wz_rad_s: wz * BASE_ANGULAR_RAD_S * scale,
+                    duration_s: KEY_MOTION_DURATION_S,
+                })],
+                None => Vec::new(),
+            },
+            Intent::NextArm => {
+                if !self.arms.is_empty() {
+                    self.arm_index = (self.arm_index + 1) % self.arms.len();
+                }
+                Vec::new()
+            }
+            Intent::NextSession => {
+                if !self.session_ids.is_empty() {
+                    let i = self
+                        .selected
+                        .as_ref()
+                        .and_then(|id| self.session_ids.iter().position(|s| s == id))
+                        .map_or(0, |i| (i + 1) % self.session_ids.len());
+                    self.selected = Some(self.session_ids[i].clone());
+                }
+                Vec::new()
+            }
+            Intent::StartReach | Intent::StartTeleop => {
+                let kind = if intent == Intent::StartReach { "reach" } else { "teleop" };
+                self.push_log(format!("starting {kind} on {} in {}", self.robot, self.scene));
+                vec![self.execute(Action::StartSession(SessionSpec::new(
+                    kind,
+                    &self.robot,
+                    &self.scene,
+                )))]
+            }
+            Intent::PauseResume => match self.selected_or_log() {
+                Some(session) if self.selected_status == Some(SessionStatus::Paused) => {
+                    vec![self.execute(Action::ResumeSession { session })]
+                }
+                Some(session) => vec![self.execute(Action::PauseSession { session })],
+                None => Vec::new(),
+            },
+            Intent::StopSession => match self.selected_or_log() {
+                Some(session) => vec![self.execute(Action::StopSession { session })],
+                None => Vec::new(),
+            },
+            Intent::ClearFaults => match self.selected_or_log() {
+                Some(session) => vec![self.execute(Action::ClearFaults { session })],
+                None => Vec::new(),
+            },
+            Intent::RefreshModels => match self.selected_or_log() {
+                Some(session) => vec![self.execute(Action::GetModels { session })],
+                None => Vec::new(),
+            },
+            Intent::RefreshState => match self.selected_or_log() {
+                Some(session) => vec![self.execute(Action::GetState { session })],
+                None => Vec::new(),
+            },
+            Intent::OpenPrompt => {
+                self.mode = Mode::Prompt(String::new());
+                Vec::new()
+            }
+            Intent::Help => {
+                self.mode = Mode::Help;
+                Vec::new()
+            }
+            Intent::Quit => {
+                self.quit = true;
+                vec![Effect::Quit]
+            }
+        }
+    }
+
+    pub fn on_reply(&mut self, reply: Reply) {
+        self.pending = self.pending.saturating_sub(1);
+        let kind = reply.action.kind();
+        match reply.result {
+            Ok(outcome) => self.on_outcome(kind, &reply.action, outcome),
+            Err(e) => {
+                // Jogs repeat many times a second while e-stopped: say it once per burst.
+                let line = format!("{}: {} [{}]", kind.as_str(), e, e.code());
+                if self.log.back() != Some(&line) {
+                    self.push_log(line);
+                }
+            }
+        }
+    }
+
+    fn on_outcome(&mut self, kind: ActionKind, action: &Action, outcome: Outcome) {
+        match outcome {
+            Outcome::Robots(v) => self.push_log(format!("robots: {}", v.join(", "))),
+            Outcome::Scenes(v) => self.push_log(format!("scenes: {}", v.join(", "))),
+            Outcome::Objects(v) => self.push_log(format!("objects: {}", v.join(", "))),
+            Outcome::Kinds(v) => self.push_log(format!("session kinds: {}", v.join(", "))),
+            Outcome::Session(info) => {
+                if kind == ActionKind::StartSession {
+                    if info.spec.kind == "teleop" && self.own_sessions.is_empty() {
+                        self.own_sessions.push(info.id.clone());
+                    }
+                    self.selected = Some(info.id.clone());
+                    self.push_log(format!(
+                        "{} {} on {}: {}",
+                        info.spec.kind, info.id, info.spec.robot, info.status
+                    ));
+                } else if matches!(kind, ActionKind::GetSession) {
+                    self.push_log(format!(
+                        "{} {} {} {:.0}% {}",
+                        info.id,
+                        info.spec.kind,
+                        info.status,
+                        info.progress * 100.0,
+                        info.message.unwrap_or_default()
+                    ));
+                } else {
+                    self.push_log(format!("{} {}: {}", kind.as_str(), info.id, info.status));
+                }
+            }
+            Outcome::Sessions(infos) => {
+                let text: Vec<String> = infos
+                    .iter()
+                    .map(|i| {
+                        let stop = if i.estopped { " E-STOP" } else { "" };
+                        format!("{} {} {}{stop}", i.id, i.spec.kind, i.status)
+                    })
+                    .collect();
+                self.push_log(format!("{}: {}", kind.as_str(), text.join("; ")));
+            }
+            Outcome::State(state) => {
+                let q: Vec<String> = state.q.iter().take(8).map(|v| format!("{v:.3}")).collect();
+                self.push_log(format!(
+                    "state t={:.2}s base=({:.3}, {:.3}, {:.3}) q=[{}…]",
+                    state.sim_time_s,
+                    state.base.x_m,
+                    state.base.y_m,
+                    state.base.yaw_rad,
+                    q.join(", ")
+                ));
+            }
+            Outcome::Models(v) => {
+                let session = action.session().unwrap_or_default().to_owned();
+                self.push_log(format!("models of {session} updated"));
+                self.models = Some((session, v));
+            }
+            Outcome::Ack => {
+                // Motion acks arrive many times a second; only the rare ones are news.
+                if !kind.is_motion() {
+                    self.push_log(format!("{}: ok", kind.as_str()));
+                }
+            }
+        }
+    }
+
+    pub fn on_engine_event(&mut self, ev: &EngineEvent) {
+        match ev {
+            EngineEvent::LogLine { session, line } => match session {
+                Some(s) => self.push_log(format!("[{s}] {line}")),
+                None => self.push_log(line.clone()),
+            },
+            EngineEvent::SessionFinished { info } => {
+                let result = info
+                    .result
+                    .as_ref()
+                    .map(|r| format!(" result: {r}"))
+                    .unwrap_or_default();
+                self.push_log(format!("[{}] {}{result}", info.id, info.status));
+            }
+            _ => {}
+        }
+    }
+}

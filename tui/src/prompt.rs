@@ -1,0 +1,315 @@
+//! The `:` prompt: a small command language that reaches every engine action, so nothing
+//! is out of reach for lack of a key.
+
+use mantis_engine::{Action, Fault, Frame, SessionSpec};
+
+/// Defaults the prompt fills in: the selected session and arm, the console's robot and
+/// scene.
+pub struct PromptContext<'a> {
+    pub session: Option<&'a str>,
+    pub arm: Option<&'a str>,
+    pub frame: Frame,
+    pub robot: &'a str,
+    pub scene: &'a str,
+}
+
+/// What a prompt line asks for.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PromptCommand {
+    Run(Action),
+    Select(String),
+    Help,
+    Quit,
+}
+
+/// Parses one prompt line. Errors are one line naming what was wrong and what is valid.
+pub fn parse(line: &str, ctx: &PromptContext<'_>) -> Result<PromptCommand, String> {
+    let line = line.trim();
+    let (verb, rest) = line.split_once(char::is_whitespace).unwrap_or((line, ""));
+    let rest = rest.trim();
+    let args: Vec<&str> = rest.split_whitespace().collect();
+    let session = |i: usize| -> Result<String, String> {
+        args.get(i)
+            .map(|s| (*s).to_owned())
+            .or_else(|| ctx.session.map(str::to_owned))
+            .ok_or_else(|| "no session selected; give its id (e.g. s1)".to_owned())
+    };
+    let run = |a: Action| Ok(PromptCommand::Run(a));
+    match verb {
+        "" => Err("empty command; `help` lists the commands".into()),
+        "help" | "?" => Ok(PromptCommand::Help),
+        "quit" | "q" | "exit" => Ok(PromptCommand::Quit),
+        "select" | "sel" => args
+            .first()
+            .map(|s| PromptCommand::Select((*s).to_owned()))
+            .ok_or_else(|| "select needs a session id".into()),
+        "robots" => run(Action::ListRobots),
+        "scenes" => run(Action::ListScenes),
+        "kinds" => run(Action::ListKinds),
+        "objects" => run(Action::ListObjects {
+            scene: args.first().copied().unwrap_or(ctx.scene).to_owned(),
+        }),
+        "start" => run(Action::StartSession(parse_spec(&args, ctx)?)),
+        "pause" => run(Action::PauseSession { session: session(0)? }),
+        "resume" => run(Action::ResumeSession { session: session(0)? }),
+        "stop" => run(Action::StopSession { session: session(0)? }),
+        "sessions" => run(Action::ListSessions),
+        "session" | "info" => run(Action::GetSession { session: session(0)? }),
+        "state" => run(Action::GetState { session: session(0)? }),
+        "models" => run(Action::GetModels { session: session(0)? }),
+        "clear" | "clear_faults" => run(Action::ClearFaults { session: session(0)? }),
+        "estop" => run(Action::EmergencyStop {
+            session: all_or_one(args.first().copied()),
+        }),
+        "release" => run(Action::ReleaseStop {
+            session: all_or_one(args.first().copied()),
+        }),
+        "stream" => match args.as_slice() {
+            [target] => run(Action::SetStream {
+                target: (*target).to_owned(),
+            }),
+            _ => Err("stream needs one target: off, spawn, connect[=URL] or save=FILE.rrd".into()),
+        },
+        "fault" => Ok(PromptCommand::Run(Action::InjectFault {
+            session: ctx
+                .session
+                .ok_or("no session selected; `select ID` first")?
+                .to_owned(),
+            fault: parse_fault(&args)?,
+        })),
+        "gripper" => {
+            let (arm, opening) = match args.as_slice() {
+                [opening] => (arm_or_err(ctx)?, *opening),
+                [arm, opening] => ((*arm).to_owned(), *opening),
+                _ => return Err("gripper [ARM] OPENING_M".into()),
+            };
+            run(Action::SetGripper {
+                session: session(usize::MAX)?,
+                arm,
+                opening_m: number("opening_m", opening)?,
+            })
+        }
+        "base" => {
+            let nums = args
+                .iter()
+                .map(|a| number("base velocity", a))
+                .collect::<Result<Vec<_>, _>>()?;
+            let (v, duration_s) = match nums.as_slice() {
+                [vx, vy, wz] => ([*vx, *vy, *wz], 1.0),
+                [vx, vy, wz, d] => ([*vx, *vy, *wz], *d),
+                _ => return Err("base VX_M_S VY_M_S WZ_RAD_S [DURATION_S]".into()),
+            };
+            run(Action::DriveBase {
+                session: session(usize::MAX)?,
+                vx_m_s: v[0],
+                vy_m_s: v[1],
+                wz_rad_s: v[2],
+                duration_s,
+            })
+        }
+        "jog" => parse_jog(&args, ctx, session(usize::MAX)?).map(PromptCommand::Run),
+        "action" => serde_json::from_str::<Action>(rest)
+            .map(PromptCommand::Run)
+            .map_err(|e| format!("action JSON: {e}")),
+        other => Err(format!(
+            "unknown command '{other}' (valid: start, pause, resume, stop, select, sessions, \
+             session, state, models, robots, scenes, kinds, objects, jog, gripper, base, estop, \
+             release, fault, clear, stream, action, help, quit)"
+        )),
+    }
+}
+
+fn all_or_one(arg: Option<&str>) -> Option<String> {
+    match arg {
+        None | Some("all") => None,
+        Some(id) => Some(id.to_owned()),
+    }
+}
+
+fn arm_or_err(ctx: &PromptContext<'_>) -> Result<String, String> {
+    ctx.arm
+        .map(str::to_owned)
+        .ok_or_else(|| "the selected session has no arm; name one".to_owned())
+}
+
+fn number(what: &str, s: &str) -> Result<f64, String> {
+    s.parse::<f64>()
+        .ok()
+        .filter(|v| v.is_finite())
+        .ok_or_else(|| format!("{what}: '{s}' is not a number"))
+}
+
+fn parse_spec(args: &[&str], ctx: &PromptContext<'_>) -> Result<SessionSpec, String> {
+    let mut positional = Vec::new();
+    let mut spec = SessionSpec::new("", ctx.robot, ctx.scene);
+    for a in args {
+        match a.split_once('=') {
+            Some(("seed", v)) => spec.seed = v.parse().map_err(|_| format!("seed: '{v}' is not an integer"))?,
+            Some(("trials", v)) => spec.trials = v.parse().map_err(|_| format!("trials: '{v}' is not an integer"))?,
+            Some(("object", v)) => spec.object = Some(v.to_owned()),
+            Some(("robot", v)) => spec.robot = v.to_owned(),
+            Some(("scene", v)) => spec.scene = v.to_owned(),
+            Some((k, _)) => return Err(format!("start: unknown option '{k}' (valid: seed, trials, object, robot, scene)")),
+            None => positional.push(*a),
+        }
+    }
+    let mut pos = positional.into_iter();
+    spec.kind = pos
+        .next()
+        .ok_or("start KIND [ROBOT] [SCENE] [OBJECT] [seed=N] [trials=N]")?
+        .to_owned();
+    if let Some(r) = pos.next() {
+        spec.robot = r.to_owned();
+    }
+    if let Some(s) = pos.next() {
+        spec.scene = s.to_owned();
+    }
+    if let Some(o) = pos.next() {
+        spec.object = Some(o.to_owned());
+    }
+    if let Some(extra) = pos.next() {
+        return Err(format!("start: unexpected '{extra}'"));
+    }
+    Ok(spec)
+}
+
+fn parse_fault(args: &[&str]) -> Result<Fault, String> {
+    let usage = "fault block_joint JOINT | bend_link JOINT ANGLE_RAD | swap_tool ARM LENGTH_M";
+    match args {
+        ["block_joint", joint] => Ok(Fault::BlockJoint {
+            joint: (*joint).to_owned(),
+        }),
+        ["bend_link", joint, angle] => Ok(Fault::BendLink {
+            joint: (*joint).to_owned(),
+            angle_rad: number("angle_rad", angle)?,
+        }),
+        ["swap_tool", arm, length] => Ok(Fault::SwapTool {
+            arm: (*arm).to_owned(),
+            length_m: number("length_m", length)?,
+        }),
+        _ => Err(usage.into()),
+    }
+}
+
+fn parse_frame(s: &str) -> Result<Frame, String> {
+    match s {
+        "world" => Ok(Frame::World),
+        "base" => Ok(Frame::Base),
+        "tool" => Ok(Frame::Tool),
+        other => Err(format!("frame '{other}' (valid: world, base, tool)")),
+    }
+}
+
+fn parse_jog(args: &[&str], ctx: &PromptContext<'_>, session: String) -> Result<Action, String> {
+    let mut arm = ctx.arm.map(str::to_owned);
+    let mut frame = ctx.frame;
+    let mut linear = [0.0; 3];
+    let mut angular = [0.0; 3];
+    let mut duration_s = 0.5;
+    for a in args {
+        let (k, v) = a
+            .split_once('=')
+            .ok_or_else(|| format!("jog: '{a}' is not key=value (keys: arm, frame, x, y, z, rx, ry, rz, dur)"))?;
+        match k {
+            "arm" => arm = Some(v.to_owned()),
+            "frame" => frame = parse_frame(v)?,
+            "x" => linear[0] = number(k, v)?,
+            "y" => linear[1] = number(k, v)?,
+            "z" => linear[2] = number(k, v)?,
+            "rx" => angular[0] = number(k, v)?,
+            "ry" => angular[1] = number(k, v)?,
+            "rz" => angular[2] = number(k, v)?,
+            "dur" | "duration" => duration_s = number(k, v)?,
+            other => return Err(format!("jog: unknown key '{other}' (keys: arm, frame, x, y, z, rx, ry, rz, dur)")),
+        }
+    }
+    Ok(Action::JogEndEffector {
+        session,
+        arm: arm.ok_or("jog: no arm selected; give arm=NAME")?,
+        frame,
+        linear_m_s: linear,
+        angular_rad_s: angular,
+        duration_s,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ctx() -> PromptContext<'static> {
+        PromptContext {
+            session: Some("s1"),
+            arm: Some("r_arm"),
+            frame: Frame::Base,
+            robot: "pr2",
+            scene: "kitchen",
+        }
+    }
+
+    fn action(line: &str) -> Action {
+        match parse(line, &ctx()).unwrap() {
+            PromptCommand::Run(a) => a,
+            other => panic!("{line}: {other:?}"),
+        }
+    }
+
+    #[test]
+    fn the_brief_examples_parse() {
+        let Action::StartSession(spec) = action("start reach cody kitchen") else {
+            panic!()
+        };
+        assert_eq!((spec.kind.as_str(), spec.robot.as_str(), spec.scene.as_str()), ("reach", "cody", "kitchen"));
+        assert_eq!(
+            action("fault block_joint r_elbow_flex_joint"),
+            Action::InjectFault {
+                session: "s1".into(),
+                fault: Fault::BlockJoint {
+                    joint: "r_elbow_flex_joint".into()
+                }
+            }
+        );
+        assert_eq!(
+            action("stream save=/tmp/x.rrd"),
+            Action::SetStream {
+                target: "save=/tmp/x.rrd".into()
+            }
+        );
+    }
+
+    #[test]
+    fn defaults_come_from_the_context_and_options_override_them() {
+        let Action::StartSession(spec) = action("start door object=drawer seed=7 trials=3") else {
+            panic!()
+        };
+        assert_eq!(spec.robot, "pr2");
+        assert_eq!(spec.object.as_deref(), Some("drawer"));
+        assert_eq!((spec.seed, spec.trials), (7, 3));
+        assert_eq!(action("pause"), Action::PauseSession { session: "s1".into() });
+        assert_eq!(action("stop s4"), Action::StopSession { session: "s4".into() });
+        assert_eq!(action("estop"), Action::EmergencyStop { session: None });
+        assert_eq!(action("release s2"), Action::ReleaseStop { session: Some("s2".into()) });
+        let Action::JogEndEffector { frame, linear_m_s, duration_s, arm, .. } = action("jog z=0.1 dur=2") else {
+            panic!()
+        };
+        assert_eq!((frame, linear_m_s, duration_s, arm.as_str()), (Frame::Base, [0.0, 0.0, 0.1], 2.0, "r_arm"));
+    }
+
+    #[test]
+    fn bad_lines_say_what_is_valid() {
+        let err = parse("fly away", &ctx()).unwrap_err();
+        assert!(err.contains("start") && err.contains("jog"), "{err}");
+        let err = parse("jog frame=moon", &ctx()).unwrap_err();
+        assert!(err.contains("world, base, tool"), "{err}");
+        let err = parse("base 1 x 0", &ctx()).unwrap_err();
+        assert!(err.contains("not a number"), "{err}");
+        let no_session = PromptContext { session: None, ..ctx() };
+        assert!(parse("pause", &no_session).unwrap_err().contains("no session"));
+    }
+
+    #[test]
+    fn raw_action_json_reaches_anything() {
+        assert_eq!(action(r#"action {"action":"list_kinds"}"#), Action::ListKinds);
+        assert!(parse(r#"action {"action":"fly"}"#, &ctx()).is_err());
+    }
+}
