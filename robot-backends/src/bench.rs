@@ -22,7 +22,8 @@ pub struct StepBench {
     pub python_steps_per_s: f64,
     /// (a) / (b); the target is >= 0.9.
     pub handle_over_python: f64,
-    /// (c) control-loop iterations per wall-clock second (state, targets, step 1 ms).
+    /// (c) control-loop iterations per wall-clock second (read the state, set joint targets,
+    /// step 1 ms; the state read is the one `step` returns, so one round trip per iteration).
     pub control_loop_hz: f64,
     /// (c) simulated seconds per wall-clock second in that loop; the target is >= 10.
     pub control_loop_real_time_factor: f64,
@@ -85,14 +86,16 @@ pub fn stepping(robot: &str, scene: &str, steps: usize) -> Result<StepBench, Bac
             .map(|(j, q)| (j.name.clone(), *q))
             .collect();
         let t0 = Instant::now();
-        let mut sim_t = start.sim_time_s;
+        let mut state = sim.state().wait()?;
         for i in 0..iterations {
-            let state = sim.state().wait()?;
+            // A controller would use `state` here; the wiggle keeps the servos working.
             let wiggle = 0.05 * (i as f64 * 0.01).sin();
             let targets = q0.iter().map(|(n, q)| (n.clone(), q + wiggle)).collect();
+            // Commands run in order: the targets apply before the step without a wait.
             let _ = sim.set_joint_targets(targets);
-            sim_t = sim.step(0.001).wait()?.sim_time_s.max(state.sim_time_s);
+            state = sim.step(0.001).wait()?;
         }
+        let sim_t = state.sim_time_s;
         let wall = t0.elapsed().as_secs_f64();
         loop_hz.push(iterations as f64 / wall);
         rtf.push((sim_t - start.sim_time_s) / wall);

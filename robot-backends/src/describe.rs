@@ -142,6 +142,7 @@ pub(crate) fn describe(sim: &mut Sim<'_>, np: &Bound<'_, PyModule>) -> Result<()
             .map(|(i, _)| i)
             .collect();
         let finger_acts = fingers.iter().filter_map(|&i| joints[i].pos_act).collect();
+        let gripper_act = meta.actuator(&format!("{gripper_group}_pos"));
         end_effectors.push(EndEffectorInfo {
             arm: arm.clone(),
             tool,
@@ -156,6 +157,7 @@ pub(crate) fn describe(sim: &mut Sim<'_>, np: &Bound<'_, PyModule>) -> Result<()
             chain,
             chain_slots,
             fingers,
+            gripper_act,
             finger_acts,
         });
     }

@@ -29,6 +29,7 @@ impl<T> Pending<T> {
     /// Blocks until the reply arrives. Do not call from inside a tokio runtime thread; use
     /// [`Pending::wait_async`] there.
     pub fn wait(self) -> Result<T, BackendError> {
+        // No spinning first: on a machine with few, busy cores it slows the sim thread down.
         self.0.blocking_recv().unwrap_or(Err(BackendError::Stopped))
     }
 

@@ -16,6 +16,30 @@ pub fn venv_path() -> PathBuf {
         .unwrap_or_else(|| PathBuf::from(env!("MANTIS_VENV_DEFAULT")))
 }
 
+const WARNING_HOOK: &str = r#"
+import sys, types, threading, mujoco
+_m = types.ModuleType("_mantis_warnings")
+_m.latest = {}
+def _hook(msg):
+    log = _m.latest.setdefault(threading.get_ident(), [])
+    log.append(str(msg))
+    del log[:-5]
+_m.hook = _hook
+def _take():
+    return _m.latest.pop(threading.get_ident(), [])
+_m.take = _take
+sys.modules["_mantis_warnings"] = _m
+mujoco.set_mju_user_warning(_hook)
+"#;
+
+/// MuJoCo warnings raised on the calling thread since the last call (newest last).
+pub(crate) fn take_warnings(py: Python<'_>) -> Vec<String> {
+    py.import("_mantis_warnings")
+        .and_then(|m| m.call_method0("take"))
+        .and_then(|l| l.extract())
+        .unwrap_or_default()
+}
+
 static READY: OnceLock<Result<(), BackendError>> = OnceLock::new();
 
 /// Starts the interpreter once per process, checks that `mujoco` and `numpy` import, and
@@ -62,6 +86,9 @@ fn start() -> Result<(), BackendError> {
                 ))
             })?;
         }
+        // MuJoCo prints warnings to stdout, which would scribble over the console UI; keep
+        // the latest few per thread instead, for the error that reports a divergence.
+        run(py, WARNING_HOOK).map_err(|e| BackendError::environment(format!("{e}")))?;
         Ok(())
     })
 }

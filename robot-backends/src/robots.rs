@@ -7,7 +7,7 @@ pub(crate) struct ArmSpec {
     pub arm: &'static str,
     /// Site at the tool frame.
     pub tool_site: &'static str,
-    /// `gripper` or `hook`.
+    /// `gripper`, `hook`, or `stub` (a bare wrist flange).
     pub tool: &'static str,
 }
 
@@ -29,7 +29,7 @@ pub(crate) fn spec(robot: &str) -> Option<RobotSpec> {
             base: BaseKind::Holonomic,
             arms: &[
                 ArmSpec { arm: "r_arm", tool_site: "r_hook_tip", tool: "hook" },
-                ArmSpec { arm: "l_arm", tool_site: "l_ee", tool: "gripper" },
+                ArmSpec { arm: "l_arm", tool_site: "l_ee", tool: "stub" },
             ],
         }),
         "zora" => Some(RobotSpec {

@@ -20,6 +20,8 @@ pub(crate) struct TactileSlot {
     pub adr: usize,
     /// Body whose contacts load this pad.
     pub pad_body: usize,
+    /// `<name without _tactile>_touch`: the pad's total normal force, if the model has it.
+    pub touch_adr: Option<usize>,
 }
 
 pub(crate) fn discover_tactile(sim: &Sim<'_>, np: &Bound<'_, PyModule>) -> Result<Vec<TactileSlot>, BackendError> {
@@ -72,6 +74,10 @@ pub(crate) fn discover_tactile(sim: &Sim<'_>, np: &Bound<'_, PyModule>) -> Resul
             cols,
             adr: sim.meta.sensor_adr[i],
             pad_body: geom_body.get(pad_geom).copied().unwrap_or(0),
+            touch_adr: name
+                .strip_suffix("_tactile")
+                .and_then(|b| sim.meta.sensor(&format!("{b}_touch")))
+                .map(|t| sim.meta.sensor_adr[t]),
         });
     }
     Ok(out)
@@ -329,7 +335,7 @@ impl<'py> Sim<'py> {
             return Ok(Vec::new());
         }
         let py = self.py;
-        if self.force_helper.is_none() {
+        if self.force_helper.is_none() && self.tactile.iter().any(|t| t.touch_adr.is_none()) {
             let globals = pyo3::types::PyDict::new(py);
             (|| -> PyResult<()> {
                 globals.set_item("mujoco", &self.mj)?;
@@ -340,15 +346,18 @@ impl<'py> Sim<'py> {
             .py_err(py)?;
             self.force_helper = globals.get_item("_mantis_body_normal_force").py_err(py)?;
         }
-        let helper = self.force_helper.clone().expect("set above");
         let mut out = Vec::new();
         for t in &self.tactile {
             let n = t.rows * t.cols;
             let depth = self.sensor_slice(t.adr, n)?;
-            let total_n: f64 = helper
-                .call1((&self.m, &self.d, t.pad_body))
-                .and_then(|f| f.extract())
-                .py_err(py)?;
+            let total_n: f64 = match (t.touch_adr, &self.force_helper) {
+                (Some(adr), _) => self.sensor_slice(adr, 1)?[0],
+                (None, Some(helper)) => helper
+                    .call1((&self.m, &self.d, t.pad_body))
+                    .and_then(|f| f.extract())
+                    .py_err(py)?,
+                (None, None) => 0.0,
+            };
             // MuJoCo reports how deep each taxel is pressed; the pad's contact force is
             // shared among taxels in proportion to that depth.
             let sum: f64 = depth.iter().map(|d| d.max(0.0)).sum();
@@ -409,11 +418,13 @@ impl<'py> Sim<'py> {
         let [lo, hi] = self.opening_range(i);
         let opening = opening_m.clamp(lo, hi);
         // Every finger joint moves outward by its share of the opening.
-        let fingers = self.arms[i].fingers.clone();
-        let share = opening / fingers.len() as f64;
-        let acts: Vec<usize> = fingers.iter().filter_map(|&f| self.joints[f].pos_act).collect();
+        let arm = &self.arms[i];
+        if let Some(a) = arm.gripper_act {
+            return self.write(&self.ctrl, |ctrl| ctrl[a] = opening);
+        }
+        let share = opening / arm.fingers.len() as f64;
         self.write(&self.ctrl, |ctrl| {
-            for a in acts {
+            for &a in &arm.finger_acts {
                 ctrl[a] = share;
             }
         })
@@ -431,7 +442,12 @@ impl<'py> Sim<'py> {
         let ro = force.readonly();
         let f = ro.as_slice().map_err(|e| BackendError::invalid("actuator_force", e.to_string()))?;
         // Squeezing drives the fingers inward: the grip force is the servo force toward closing.
-        let force_n = a.finger_acts.iter().map(|&act| (-f[act]).max(0.0)).fold(0.0, f64::max);
+        let force_n = a
+            .gripper_act
+            .into_iter()
+            .chain(a.finger_acts.iter().copied())
+            .map(|act| (-f[act]).max(0.0))
+            .fold(0.0, f64::max);
         Ok(GripperState {
             opening_m,
             velocity_m_s,

@@ -55,7 +55,12 @@ pub(crate) fn run_thread(
         let mut rx = rx;
         loop {
             // Waiting for work must not hold the GIL: other sessions' threads need it.
-            let (cmd, back) = py.detach(move || (rx.recv(), rx));
+            // A queued command is taken without giving up the GIL; only an empty queue waits.
+            let (cmd, back) = match rx.try_recv() {
+                Ok(cmd) => (Ok(cmd), rx),
+                Err(mpsc::TryRecvError::Disconnected) => (Err(mpsc::RecvError), rx),
+                Err(mpsc::TryRecvError::Empty) => py.detach(move || (rx.recv(), rx)),
+            };
             rx = back;
             let Ok(cmd) = cmd else { break };
             if !sim.execute(cmd) {
@@ -141,8 +146,12 @@ pub(crate) struct ArmSlot {
     pub chain: Option<mantis_math::KinematicChain>,
     /// For each chain joint: index into `Sim::joints`.
     pub chain_slots: Vec<usize>,
-    /// Finger joints (indices into `Sim::joints`), and the servos that drive them.
+    /// Finger joints (indices into `Sim::joints`).
     pub fingers: Vec<usize>,
+    /// The `<gripper group>_pos` servo, whose control is the opening itself (a tendon summing
+    /// the finger joints), if the model has one.
+    pub gripper_act: Option<usize>,
+    /// Otherwise the fingers' own `<joint>_pos` servos, each taking its share of the opening.
     pub finger_acts: Vec<usize>,
 }
 
@@ -195,6 +204,8 @@ pub(crate) struct Sim<'py> {
     pub renderer: Option<Bound<'py, PyAny>>,
     pub tactile: Vec<crate::sensors::TactileSlot>,
     pub force_helper: Option<Bound<'py, PyAny>>,
+    /// Live views of MuJoCo's instability warnings (`d.warning[mjWARN_BAD*]`).
+    bad_warnings: Vec<(&'static str, Bound<'py, PyAny>)>,
     pub rng: StdRng,
     pub saved: Vec<Saved>,
     pub blocked: Vec<usize>,
@@ -291,6 +302,14 @@ impl<'py> Sim<'py> {
             .py_err(py)?;
 
         let get = |o: &Bound<'py, PyAny>, n: &str| arr(o, n).py_err(py);
+        let bad_warnings = ["mjWARN_BADQACC", "mjWARN_BADQVEL", "mjWARN_BADQPOS"]
+            .iter()
+            .map(|w| -> PyResult<(&'static str, Bound<'py, PyAny>)> {
+                let i = mj.getattr("mjtWarning")?.getattr(*w)?.call_method0("__int__")?;
+                Ok((*w, d.getattr("warning")?.get_item(i)?))
+            })
+            .collect::<PyResult<Vec<_>>>()
+            .py_err(py)?;
         let mut sim = Sim {
             py,
             step_fn: mj.getattr("mj_step").py_err(py)?,
@@ -335,6 +354,7 @@ impl<'py> Sim<'py> {
             renderer: None,
             tactile: vec![],
             force_helper: None,
+            bad_warnings,
             rng: StdRng::seed_from_u64(cfg.seed),
             saved: vec![],
             blocked: vec![],
@@ -353,6 +373,16 @@ impl<'py> Sim<'py> {
         if let Some(r) = self.renderer.take() {
             let _ = r.call_method0("close");
         }
+    }
+
+    /// A MuJoCo array without numpy's dynamic borrow tracking, which costs about as much as
+    /// building a whole `RobotState`.
+    pub fn view<'a>(&'a self, a: &'a Bound<'py, PyArrayDyn<f64>>) -> Result<&'a [f64], BackendError> {
+        // SAFETY: the arrays are views into this thread's MjModel/MjData, which live as long
+        // as `self`, and only this thread touches them. Nothing writes them while a returned
+        // slice is alive: slices are used within one read-only query (a state snapshot, a
+        // finiteness check) and dropped before anything steps or modifies the simulation.
+        unsafe { a.as_slice() }.map_err(|e| BackendError::invalid("MuJoCo array", e.to_string()))
     }
 
     pub fn read(&self, a: &Bound<'py, PyArrayDyn<f64>>) -> Result<Vec<f64>, BackendError> {
@@ -412,21 +442,9 @@ impl<'py> Sim<'py> {
     }
 
     pub fn state(&self) -> Result<RobotState, BackendError> {
-        let qpos_ro = self.qpos.readonly();
-        let qvel_ro = self.qvel.readonly();
-        let qfrc_ro = self.qfrc_actuator.readonly();
-        let xpos_ro = self.xpos.readonly();
-        let xquat_ro = self.xquat.readonly();
-        let sp_ro = self.site_xpos.readonly();
-        let sm_ro = self.site_xmat.readonly();
-        let bad = |e: numpy::AsSliceError| BackendError::invalid("MuJoCo array", e.to_string());
-        let (qpos, qvel, qfrc) = (
-            qpos_ro.as_slice().map_err(bad)?,
-            qvel_ro.as_slice().map_err(bad)?,
-            qfrc_ro.as_slice().map_err(bad)?,
-        );
-        let (xpos, xquat) = (xpos_ro.as_slice().map_err(bad)?, xquat_ro.as_slice().map_err(bad)?);
-        let (site_xpos, site_xmat) = (sp_ro.as_slice().map_err(bad)?, sm_ro.as_slice().map_err(bad)?);
+        let (qpos, qvel, qfrc) = (self.view(&self.qpos)?, self.view(&self.qvel)?, self.view(&self.qfrc_actuator)?);
+        let (xpos, xquat) = (self.view(&self.xpos)?, self.view(&self.xquat)?);
+        let (site_xpos, site_xmat) = (self.view(&self.site_xpos)?, self.view(&self.site_xmat)?);
         let body_pose = |b: usize| pose_from_xpos_xquat(&xpos[3 * b..3 * b + 3], &xquat[4 * b..4 * b + 4]);
         let site_iso = |s: usize| iso_from_xpos_xmat(&site_xpos[3 * s..3 * s + 3], &site_xmat[9 * s..9 * s + 9]);
         let base = match self.base_q {
@@ -492,26 +510,22 @@ impl<'py> Sim<'py> {
     }
 
     fn check_divergence(&mut self) -> Result<(), BackendError> {
-        let finite = |a: &Bound<'py, PyArrayDyn<f64>>| {
-            let ro = a.readonly();
-            ro.as_slice().map(|s| s.iter().all(|v| v.is_finite())).unwrap_or(false)
-        };
+        let finite = |a: &Bound<'py, PyArrayDyn<f64>>| self.view(a).map(|s| s.iter().all(|v| v.is_finite())).unwrap_or(false);
         let detail = if !finite(&self.qpos) {
             Some("joint positions are not finite".to_string())
         } else if !finite(&self.qvel) {
             Some("joint velocities are not finite".to_string())
         } else {
-            // MuJoCo flags numerically bad accelerations even before NaN reaches qpos.
-            let n: i64 = self
-                .d
-                .getattr("warning")
-                .and_then(|w| w.get_item(self.mj.getattr("mjtWarning")?.getattr("mjWARN_BADQACC")?.call_method0("__int__")?))
-                .and_then(|w| w.getattr("number"))
-                .and_then(|n| n.extract())
-                .unwrap_or(0);
-            (n > 0).then(|| "MuJoCo reported bad accelerations (mjWARN_BADQACC)".to_string())
+            // MuJoCo flags numerically bad states even before NaN reaches qpos.
+            self.bad_warnings.iter().find_map(|(name, w)| {
+                let n: i64 = w.getattr("number").and_then(|n| n.extract()).unwrap_or(0);
+                (n > 0).then(|| format!("MuJoCo reported an unstable simulation ({name})"))
+            })
         };
-        if let Some(detail) = detail {
+        if let Some(mut detail) = detail {
+            if let Some(w) = crate::python::take_warnings(self.py).first() {
+                detail = format!("{detail} (MuJoCo: {w})");
+            }
             let e = BackendError::Diverged {
                 sim_time_s: self.sim_time(),
                 detail,
@@ -605,7 +619,7 @@ impl<'py> Sim<'py> {
         let Some([_, _, yaw_adr]) = self.base_q else {
             return Ok(());
         };
-        let yaw = self.qpos.readonly().as_slice().map(|q| q[yaw_adr]).unwrap_or(0.0);
+        let yaw = self.view(&self.qpos)?[yaw_adr];
         let [vx, vy, wz] = self.base_cmd;
         let (s, c) = yaw.sin_cos();
         let world = [c * vx - s * vy, s * vx + c * vy, wz];
@@ -646,6 +660,7 @@ impl<'py> Sim<'py> {
         self.rng = StdRng::seed_from_u64(seed);
         self.diverged = None;
         self.time_carry_s = 0.0;
+        crate::python::take_warnings(self.py);
         self.forward()?;
         self.state()
     }

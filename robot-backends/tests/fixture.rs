@@ -123,7 +123,10 @@ fn nan_state_ends_in_diverged_until_reset() {
     sim.step(0.1).wait().unwrap();
     sim.exec_python("d.qvel[3] = float('nan')").wait().unwrap();
     let e = sim.step(0.5).wait_timeout(std::time::Duration::from_secs(10)).unwrap_err();
-    assert!(matches!(e, BackendError::Diverged { .. }), "{e}");
+    match &e {
+        BackendError::Diverged { detail, .. } => assert!(detail.contains("unstable"), "{detail}"),
+        other => panic!("{other:?}"),
+    }
     // The handle refuses to go on until reset...
     assert!(matches!(sim.step(0.01).wait(), Err(BackendError::Diverged { .. })));
     // ... but still answers other questions.
@@ -145,7 +148,7 @@ fn python_exceptions_are_typed_with_a_traceback() {
         }
         other => panic!("{other:?}"),
     }
-    assert_eq!(sim.exec_python("result = m.nq").wait().unwrap(), "7");
+    assert_eq!(sim.exec_python("result = m.nq").wait().unwrap(), "8");
 }
 
 #[test]

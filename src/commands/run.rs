@@ -1,8 +1,13 @@
-//! `mantis run KIND`: a headless session.
+//! `mantis run KIND`: a headless session through the actions engine, then its summary.
 
 use std::process::ExitCode;
+use std::str::FromStr;
 
 use clap::Args;
+use mantis_engine::{
+    Action, Engine, EngineConfig, EngineError, Outcome, SessionSpec, SessionStatus,
+};
+use mantis_telemetry::SinkSpec;
 
 use super::GlobalArgs;
 
@@ -24,6 +29,112 @@ pub struct RunArgs {
     pub format: String,
 }
 
-pub fn run(_global: &GlobalArgs, args: RunArgs) -> ExitCode {
-    super::bad_input(format!("unknown session kind '{}'", args.kind))
+/// Session kinds that end by themselves (a headless run waits for them): all but teleop.
+fn headless_kinds() -> Vec<&'static str> {
+    mantis_engine::SESSION_KINDS
+        .iter()
+        .copied()
+        .filter(|k| *k != "teleop")
+        .collect()
+}
+
+pub fn run(global: &GlobalArgs, args: RunArgs) -> ExitCode {
+    let kinds = headless_kinds();
+    if !kinds.contains(&args.kind.as_str()) {
+        return super::bad_input(format!(
+            "unknown session kind '{}' for `mantis run` (valid: {})",
+            args.kind,
+            kinds.join(", ")
+        ));
+    }
+    let sink_spec = match SinkSpec::from_str(&global.rerun) {
+        Ok(s) => s,
+        Err(e) => return super::bad_input(e),
+    };
+    let runtime = match tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+    {
+        Ok(rt) => rt,
+        Err(e) => return super::failure(format!("cannot start the async runtime: {e}")),
+    };
+    let telemetry = match mantis_telemetry::open_sink(&sink_spec, mantis_engine::TELEMETRY_APP_ID) {
+        Ok(t) => t,
+        Err(e) => return super::failure(e),
+    };
+    let spec = SessionSpec {
+        kind: args.kind.clone(),
+        robot: args.robot.clone(),
+        scene: args.scene.clone(),
+        object: args.object.clone(),
+        seed: args.seed,
+        trials: args.trials,
+    };
+    let outcome = runtime.block_on(async {
+        let engine = Engine::new(EngineConfig {
+            telemetry: telemetry.clone(),
+            max_sessions: 1,
+        });
+        let Outcome::Session(info) = engine.execute(Action::StartSession(spec)).await? else {
+            return Err(EngineError::InvalidArgument {
+                field: "start_session".into(),
+                reason: "the engine did not answer with a session".into(),
+            });
+        };
+        engine.wait_finished(&info.id).await
+    });
+    let flushed = telemetry.flush();
+    let info = match outcome {
+        Ok(info) => info,
+        Err(e) if e.is_bad_input() => return super::bad_input(e),
+        Err(e) => return super::failure(one_line(&e)),
+    };
+    if let Err(e) = flushed {
+        eprintln!("mantis: telemetry: {e}");
+    }
+    if info.status == SessionStatus::Failed {
+        return super::failure(info.message.unwrap_or_else(|| "session failed".into()));
+    }
+    let Some(result) = info.result else {
+        return super::failure(format!("session ended {} without a result", info.status));
+    };
+    if args.format == "json" {
+        println!("{result}");
+    } else {
+        print_reach_table(&result);
+    }
+    ExitCode::SUCCESS
+}
+
+fn one_line(e: &EngineError) -> String {
+    e.to_string().lines().collect::<Vec<_>>().join(" ")
+}
+
+fn print_reach_table(result: &serde_json::Value) {
+    let robot = result["robot"].as_str().unwrap_or("?");
+    let scene = result["scene"].as_str().unwrap_or("?");
+    println!("reach: {robot} in {scene}");
+    println!(
+        "{:<22} {:<8} {:>12}  {:<6} note",
+        "object", "reached", "distance_m", "arm"
+    );
+    let empty = Vec::new();
+    let objects = result["objects"].as_array().unwrap_or(&empty);
+    for o in objects {
+        println!(
+            "{:<22} {:<8} {:>12.4}  {:<6} {}",
+            o["object"].as_str().unwrap_or("?"),
+            if o["reached"] == true { "yes" } else { "no" },
+            o["distance_m"].as_f64().unwrap_or(f64::NAN),
+            o["arm"].as_str().unwrap_or("-"),
+            o["note"].as_str().unwrap_or("")
+        );
+    }
+    let reached = objects.iter().filter(|o| o["reached"] == true).count();
+    println!(
+        "{reached}/{} reached (tolerance {} m)",
+        objects.len(),
+        mantis_engine::REACHED_TOLERANCE_M
+    );
 }

@@ -1,10 +1,15 @@
-//! `mantis tui`.
+//! `mantis tui`: the operator console, serving the HTTP API from the same engine so
+//! sessions started over HTTP show up in the console and the other way round.
 
 use std::process::ExitCode;
+use std::sync::Arc;
 
 use clap::Args;
+use mantis_tui::{RunOptions, ServeStatus};
+use tokio::sync::mpsc;
 
 use super::GlobalArgs;
+use super::serve::{new_engine, stop_all};
 
 #[derive(Args, Debug)]
 pub struct TuiArgs {
@@ -12,8 +17,81 @@ pub struct TuiArgs {
     pub robot: String,
     #[arg(long, default_value = "kitchen")]
     pub scene: String,
+    /// Also serve the HTTP API on this address (a busy port is logged, not fatal).
+    #[arg(long, default_value = "127.0.0.1:7878", value_name = "ADDR")]
+    pub serve: String,
+    /// Do not serve the HTTP API.
+    #[arg(long)]
+    pub no_serve: bool,
+    /// Screen redraws per second.
+    #[arg(long, default_value_t = 25.0)]
+    pub redraw_hz: f64,
 }
 
-pub fn run(_global: &GlobalArgs, _args: TuiArgs) -> ExitCode {
-    super::failure("tui: under construction")
+pub fn run(global: &GlobalArgs, args: TuiArgs) -> ExitCode {
+    if !mantis_backends::robots().contains(&args.robot.as_str()) {
+        return super::bad_input(format!(
+            "--robot: unknown robot '{}' (valid: {})",
+            args.robot,
+            mantis_backends::robots().join(", ")
+        ));
+    }
+    if !mantis_backends::scenes().contains(&args.scene.as_str()) {
+        return super::bad_input(format!(
+            "--scene: unknown scene '{}' (valid: {})",
+            args.scene,
+            mantis_backends::scenes().join(", ")
+        ));
+    }
+    if !(args.redraw_hz.is_finite() && (1.0..=240.0).contains(&args.redraw_hz)) {
+        return super::bad_input(format!("--redraw-hz: {} is not in 1..=240", args.redraw_hz));
+    }
+    let rt = match tokio::runtime::Builder::new_multi_thread().enable_all().build() {
+        Ok(rt) => rt,
+        Err(e) => return super::failure(format!("tui: cannot start the async runtime: {e}")),
+    };
+    rt.block_on(async move {
+        let engine = match new_engine(global, 8).await {
+            Ok(engine) => engine,
+            Err(code) => return code,
+        };
+        let mut opts = RunOptions::new(&args.robot, &args.scene);
+        opts.redraw_hz = args.redraw_hz;
+        let (shutdown_tx, shutdown_rx) = tokio::sync::oneshot::channel::<()>();
+        let server = if args.no_serve {
+            None
+        } else {
+            match tokio::net::TcpListener::bind(&args.serve).await {
+                Ok(listener) => {
+                    let addr = listener
+                        .local_addr()
+                        .map_or_else(|_| args.serve.clone(), |a| a.to_string());
+                    let (log_tx, log_rx) = mpsc::unbounded_channel();
+                    let log: mantis_server::LogFn = Arc::new(move |line| {
+                        let _ = log_tx.send(format!("http: {line}"));
+                    });
+                    let router = mantis_server::app_with_log(engine.clone(), log);
+                    opts.serve = ServeStatus::Listening(addr);
+                    opts.extra_log = Some(log_rx);
+                    Some(tokio::spawn(mantis_server::serve(listener, router, async {
+                        let _ = shutdown_rx.await;
+                    })))
+                }
+                Err(e) => {
+                    opts.serve = ServeStatus::Failed(format!("cannot listen on {}: {e}", args.serve));
+                    None
+                }
+            }
+        };
+        let result = mantis_tui::run_terminal(engine.clone(), opts).await;
+        let _ = shutdown_tx.send(());
+        if let Some(server) = server {
+            let _ = server.await;
+        }
+        stop_all(&engine).await;
+        match result {
+            Ok(_) => ExitCode::SUCCESS,
+            Err(e) => super::failure(format!("tui: {e}")),
+        }
+    })
 }

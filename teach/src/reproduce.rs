@@ -41,12 +41,20 @@ impl Gaussian {
                 got: cov.nrows().max(cov.ncols()),
             });
         }
-        if mean.iter().chain(cov.iter()).any(|v| !v.is_finite()) {
+        if let Some((dim, &value)) = mean.iter().enumerate().find(|(_, v)| !v.is_finite()) {
             return Err(TeachError::NonFiniteValue {
-                what: "Gaussian",
+                what: "Gaussian mean",
                 index: 0,
-                dim: 0,
-                value: f64::NAN,
+                dim,
+                value,
+            });
+        }
+        if let Some((idx, &value)) = cov.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(TeachError::NonFiniteValue {
+                what: "Gaussian covariance (index = row, dim = column)",
+                index: idx % mean.len(),
+                dim: idx / mean.len(),
+                value,
             });
         }
         let scale = cov.amax().max(f64::MIN_POSITIVE);
@@ -159,12 +167,12 @@ fn check_jacobian(jacobian: &DMatrix<f64>, task_dim: usize) -> Result<()> {
             got: jacobian.nrows(),
         });
     }
-    if jacobian.iter().any(|v| !v.is_finite()) {
+    if let Some((idx, &value)) = jacobian.iter().enumerate().find(|(_, v)| !v.is_finite()) {
         return Err(TeachError::NonFiniteValue {
-            what: "Jacobian",
-            index: 0,
-            dim: 0,
-            value: f64::NAN,
+            what: "Jacobian (index = row, dim = column)",
+            index: idx % jacobian.nrows(),
+            dim: idx / jacobian.nrows(),
+            value,
         });
     }
     Ok(())

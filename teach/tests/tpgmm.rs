@@ -132,6 +132,17 @@ fn tpgmm_demonstrations_align_and_yield_frame_constraints() {
         aligned < unaligned,
         "aligned {aligned} vs unaligned {unaligned}"
     );
+    // For comparison only: DDTW plus a value term (not the thesis's method).
+    let hybrid = DtwConfig {
+        value_weight: 100.0,
+        ..config.dtw.clone()
+    };
+    let hybrid =
+        mantis_teach::align_demonstrations(&demos, ReferenceChoice::Medoid, &hybrid).unwrap();
+    eprintln!(
+        "spread with value term (weight 100): {:.4} m",
+        mean_spread(&hybrid.aligned)
+    );
 
     // Paths span both recordings; the recovered warps are monotone.
     for (path, w) in alignment.paths.iter().zip(&alignment.warped_time_s) {

@@ -15,3 +15,8 @@ pub mod ui;
 
 pub use app::{App, Effect, Mode, Reply, ServeStatus};
 pub use run::{RunOptions, RunStats, TuiError, run, run_terminal};
+
+// Re-exported so callers (and the end-to-end tests of the root package) name the same
+// versions the console is built with.
+pub use crossterm;
+pub use ratatui;

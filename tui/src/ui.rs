@@ -179,7 +179,8 @@ fn draw_robot(f: &mut UiFrame<'_>, area: Rect, app: &App, selected: Option<&Sess
             .label(format!("{:<22.22} {q:+7.3} {limits:<13}", name))
             .filled_style(Style::new().fg(color))
             .unfilled_style(Style::new().fg(Color::DarkGray))
-            .line_set(symbols::line::THICK);
+            .filled_symbol(symbols::line::THICK.horizontal)
+            .unfilled_symbol(symbols::line::NORMAL.horizontal);
         f.render_widget(gauge, rect);
     }
     let mut more: Vec<Line> = Vec::new();

@@ -407,7 +407,6 @@ fn fit_helical(
     rng: &mut StdRng,
     revolute: Option<&LinkModel>,
 ) -> Option<LinkModel> {
-    let n = obs.len();
     // Start from the revolute fit with the least-squares pitch of the travel along its axis.
     let from_revolute = revolute.and_then(|m| match m {
         LinkModel::Revolute(s) => {

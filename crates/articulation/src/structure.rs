@@ -1,0 +1,363 @@
+//! Kinematic structure of multi-part objects (sec. 4.1.3, 4.2): link models for every pair of
+//! parts, the minimum spanning tree over −log posterior ≈ BIC (eq. 4.36-4.40), and the DOFs of
+//! the object by PCA over the stacked link configurations (eq. 4.55-4.56), scored with the
+//! whole-object likelihood n^−D·Π p(y | G, q̂) (eq. 4.52-4.54).
+
+use nalgebra::{DMatrix, DVector, SymmetricEigen};
+use serde::Serialize;
+
+use crate::config::FitConfig;
+use crate::fit::{FittedModel, fit_and_select};
+use crate::likelihood::{em_outlier_ratio, mixture_ll};
+use crate::model::{MAX_DOFS, ModelParams};
+use crate::pose::{Observation, Pose};
+use crate::FitError;
+
+/// Observations of all parts, frame by frame (rows with the same time form one frame).
+#[derive(Clone, Debug, Default)]
+pub struct MultiTrack {
+    pub parts: Vec<String>,
+    pub times_s: Vec<f64>,
+    /// `frames[t][part]`; a part may be missing in a frame.
+    pub frames: Vec<Vec<Option<Observation>>>,
+}
+
+impl MultiTrack {
+    /// Group `(t, part, observation)` rows; parts are numbered in order of appearance.
+    pub fn from_rows(rows: impl IntoIterator<Item = (f64, String, Observation)>) -> Self {
+        let mut mt = MultiTrack::default();
+        let mut frame_of: Vec<(u64, usize)> = Vec::new();
+        for (t, part, obs) in rows {
+            let pi = match mt.parts.iter().position(|p| *p == part) {
+                Some(i) => i,
+                None => {
+                    mt.parts.push(part);
+                    for f in &mut mt.frames {
+                        f.push(None);
+                    }
+                    mt.parts.len() - 1
+                }
+            };
+            let key = t.to_bits();
+            let fi = match frame_of.iter().rev().find(|(k, _)| *k == key) {
+                Some(&(_, i)) => i,
+                None => {
+                    mt.times_s.push(t);
+                    mt.frames.push(vec![None; mt.parts.len()]);
+                    frame_of.push((key, mt.frames.len() - 1));
+                    mt.frames.len() - 1
+                }
+            };
+            mt.frames[fi][pi] = Some(obs);
+        }
+        mt
+    }
+
+    /// Relative observations z_ij = y_i ⊖ y_j at the frames where both parts are seen, and
+    /// those frames' indices. Without orientation of part i, the relative position is taken in
+    /// the world frame.
+    pub fn relative(&self, i: usize, j: usize) -> (Vec<Observation>, Vec<usize>) {
+        let mut out = Vec::new();
+        let mut idx = Vec::new();
+        for (fi, f) in self.frames.iter().enumerate() {
+            if let (Some(a), Some(b)) = (&f[i], &f[j]) {
+                out.push(relative_observation(a, b));
+                idx.push(fi);
+            }
+        }
+        (out, idx)
+    }
+}
+
+pub fn relative_observation(a: &Observation, b: &Observation) -> Observation {
+    match (a.rotation, b.rotation) {
+        (Some(ra), Some(rb)) => {
+            Observation::pose(&Pose::new(a.position_m, ra).between(&Pose::new(b.position_m, rb)))
+        }
+        (Some(ra), None) => Observation::position(ra.inverse() * (b.position_m - a.position_m)),
+        _ => Observation::position(b.position_m - a.position_m),
+    }
+}
+
+/// Kruskal's minimum spanning tree over `(i, j, cost)` edges of a graph with `p` vertices.
+/// Returns the chosen edges (as indices into `edges`); fewer than p−1 when disconnected.
+pub fn minimum_spanning_tree(p: usize, edges: &[(usize, usize, f64)]) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..edges.len()).collect();
+    order.sort_by(|&a, &b| edges[a].2.total_cmp(&edges[b].2));
+    let mut parent: Vec<usize> = (0..p).collect();
+    fn find(parent: &mut [usize], x: usize) -> usize {
+        let mut r = x;
+        while parent[r] != r {
+            r = parent[r];
+        }
+        let mut c = x;
+        while parent[c] != r {
+            let n = parent[c];
+            parent[c] = r;
+            c = n;
+        }
+        r
+    }
+    let mut chosen = Vec::new();
+    for e in order {
+        let (a, b, _) = edges[e];
+        let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
+        if ra != rb {
+            parent[ra] = rb;
+            chosen.push(e);
+        }
+    }
+    chosen
+}
+
+/// Exhaustive search over all (p−1)-edge subsets that span the graph (for tests, small p).
+pub fn brute_force_spanning_tree(p: usize, edges: &[(usize, usize, f64)]) -> Option<(Vec<usize>, f64)> {
+    let m = edges.len();
+    let k = p.saturating_sub(1);
+    let mut best: Option<(Vec<usize>, f64)> = None;
+    let mut subset: Vec<usize> = (0..k).collect();
+    if k > m {
+        return None;
+    }
+    loop {
+        let mut parent: Vec<usize> = (0..p).collect();
+        let mut ok = true;
+        for &e in &subset {
+            let (mut a, mut b) = (edges[e].0, edges[e].1);
+            while parent[a] != a {
+                a = parent[a];
+            }
+            while parent[b] != b {
+                b = parent[b];
+            }
+            if a == b {
+                ok = false;
+                break;
+            }
+            parent[a] = b;
+        }
+        if ok {
+            let cost: f64 = subset.iter().map(|&e| edges[e].2).sum();
+            if best.as_ref().is_none_or(|b| cost < b.1) {
+                best = Some((subset.clone(), cost));
+            }
+        }
+        // Next combination.
+        let mut i = k;
+        loop {
+            if i == 0 {
+                return best;
+            }
+            i -= 1;
+            if subset[i] < m - k + i {
+                subset[i] += 1;
+                for j in i + 1..k {
+                    subset[j] = subset[j - 1] + 1;
+                }
+                break;
+            }
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct StructureEdge {
+    pub parent: usize,
+    pub child: usize,
+    pub model: FittedModel,
+}
+
+#[derive(Clone, Debug)]
+pub struct Structure {
+    pub parts: Vec<String>,
+    pub edges: Vec<StructureEdge>,
+    /// DOFs of the object (after PCA over the link configurations).
+    pub dofs: usize,
+    /// Sum of the DOFs of the links.
+    pub link_dofs: usize,
+    pub is_loop: bool,
+    /// BIC of each candidate object DOF count D = 0..=link_dofs (eq. 4.54 + k_PCA).
+    pub dof_bics: Vec<f64>,
+}
+
+/// Fit every pair, take the minimum spanning tree over BIC, orient it from the first part,
+/// and estimate the object's DOFs.
+pub fn estimate_structure(track: &MultiTrack, cfg: &FitConfig) -> Result<Structure, FitError> {
+    cfg.validate()?;
+    let p = track.parts.len();
+    if p < 2 {
+        return Err(FitError::BadStructure(format!("need at least 2 parts, got {p}")));
+    }
+    let mut costs = Vec::new();
+    let mut models: Vec<FittedModel> = Vec::new();
+    for i in 0..p {
+        for j in i + 1..p {
+            let (z, _) = track.relative(i, j);
+            if z.len() < 2 {
+                continue;
+            }
+            let (best, _) = fit_and_select(&z, cfg)?;
+            costs.push((i, j, best.bic));
+            models.push(best);
+        }
+    }
+    let tree = minimum_spanning_tree(p, &costs);
+    if tree.len() + 1 < p {
+        return Err(FitError::BadStructure(
+            "the parts are not all observed together: no spanning tree".into(),
+        ));
+    }
+    // Orient edges away from part 0 (breadth first).
+    let mut edges = Vec::new();
+    let mut seen = vec![false; p];
+    seen[0] = true;
+    let mut frontier = vec![0usize];
+    while let Some(u) = frontier.pop() {
+        for &e in &tree {
+            let (a, b, _) = costs[e];
+            let (parent, child) = if a == u && !seen[b] {
+                (a, b)
+            } else if b == u && !seen[a] {
+                (b, a)
+            } else {
+                continue;
+            };
+            seen[child] = true;
+            frontier.push(child);
+            let model = if parent == a {
+                models[e].clone()
+            } else {
+                // Refit in the parent's frame.
+                let (z, _) = track.relative(parent, child);
+                fit_and_select(&z, cfg)?.0
+            };
+            edges.push(StructureEdge { parent, child, model });
+        }
+    }
+    let (dofs, link_dofs, dof_bics) = estimate_dofs(track, &edges);
+    Ok(Structure { parts: track.parts.clone(), edges, dofs, link_dofs, is_loop: false, dof_bics })
+}
+
+/// PCA over the stacked link configurations; the object DOF count D minimises
+/// −2·[Σ log p(z | f(q̂)) − n·D·log n] + D·D_links·log n over the frames where all links are seen.
+pub fn estimate_dofs(track: &MultiTrack, edges: &[StructureEdge]) -> (usize, usize, Vec<f64>) {
+    let link_dofs: usize = edges.iter().map(|e| e.model.dofs()).sum();
+    if link_dofs == 0 {
+        return (0, 0, vec![]);
+    }
+    // Frames where every edge is observed.
+    let frames: Vec<usize> = (0..track.frames.len())
+        .filter(|&f| edges.iter().all(|e| track.frames[f][e.parent].is_some() && track.frames[f][e.child].is_some()))
+        .collect();
+    let n = frames.len();
+    if n < 3 {
+        return (link_dofs, link_dofs, vec![]);
+    }
+    let z_of = |f: usize, e: &StructureEdge| {
+        relative_observation(
+            track.frames[f][e.parent].as_ref().expect("filtered"),
+            track.frames[f][e.child].as_ref().expect("filtered"),
+        )
+    };
+    let mut q = DMatrix::<f64>::zeros(n, link_dofs);
+    for (r, &f) in frames.iter().enumerate() {
+        let mut c = 0;
+        for e in edges {
+            let d = e.model.dofs();
+            let qe = e.model.model.inverse(&z_of(f, e), &e.model.noise);
+            for j in 0..d {
+                q[(r, c + j)] = qe[j];
+            }
+            c += d;
+        }
+    }
+    let mean = DVector::from_fn(link_dofs, |j, _| q.column(j).mean());
+    let centered = DMatrix::from_fn(n, link_dofs, |r, c| q[(r, c)] - mean[c]);
+    let cov = centered.transpose() * &centered / n as f64;
+    let eig: SymmetricEigen<f64, nalgebra::Dyn> = SymmetricEigen::new(cov);
+    let mut order: Vec<usize> = (0..link_dofs).collect();
+    order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
+    let nf = n as f64;
+    let mut bics = Vec::with_capacity(link_dofs + 1);
+    for d_obj in 0..=link_dofs {
+        let basis = DMatrix::from_fn(link_dofs, d_obj, |r, c| eig.eigenvectors[(r, order[c])]);
+        let mut ll = 0.0;
+        let mut col = 0;
+        for e in edges {
+            let d = e.model.dofs();
+            let mut a = Vec::with_capacity(n);
+            for (r, &f) in frames.iter().enumerate() {
+                let row = centered.row(r).transpose();
+                let qhat = &mean + &basis * (basis.transpose() * row);
+                let mut qe = [0.0; MAX_DOFS];
+                for j in 0..d {
+                    qe[j] = qhat[col + j];
+                }
+                let z = z_of(f, e);
+                let pose = e.model.model.forward(&qe);
+                let ep = (z.position_m - pose.translation_m).norm();
+                let er = match (z.rotation, e.model.noise.with_rotation) {
+                    (Some(rz), true) => crate::pose::rotation_angle_between(&rz, &pose.rotation),
+                    _ => 0.0,
+                };
+                a.push(e.model.noise.log_ratio(ep, er));
+            }
+            let gamma = em_outlier_ratio(&a, e.model.score.gamma.max(0.01), 20);
+            ll += mixture_ll(&a, e.model.noise.outlier_ll(), gamma);
+            col += d;
+        }
+        let score = ll - nf * d_obj as f64 * nf.ln();
+        let k_pca = if d_obj == link_dofs { 0 } else { d_obj * link_dofs };
+        bics.push(-2.0 * score + k_pca as f64 * nf.ln());
+    }
+    let best = bics.iter().enumerate().min_by(|a, b| a.1.total_cmp(b.1)).map(|x| x.0).unwrap_or(link_dofs);
+    (best, link_dofs, bics)
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct EdgeReport {
+    pub parent: String,
+    pub child: String,
+    pub model: &'static str,
+    pub bic: f64,
+    pub params: ModelParams,
+    pub config_range: [f64; 2],
+    pub pos_error_m: f64,
+    pub outlier_ratio: f64,
+}
+
+/// The `structure` JSON of CONTRACT.md.
+#[derive(Clone, Debug, Serialize)]
+pub struct StructureReport {
+    pub edges: Vec<EdgeReport>,
+    pub dofs: usize,
+    #[serde(rename = "loop")]
+    pub is_loop: bool,
+    pub link_dofs: usize,
+    pub parts: Vec<String>,
+}
+
+impl From<&Structure> for StructureReport {
+    fn from(s: &Structure) -> Self {
+        Self {
+            edges: s
+                .edges
+                .iter()
+                .map(|e| EdgeReport {
+                    parent: s.parts[e.parent].clone(),
+                    child: s.parts[e.child].clone(),
+                    model: e.model.kind().name(),
+                    bic: e.model.bic,
+                    params: e.model.model.params(),
+                    config_range: e.model.config_range.first().copied().filter(|r| r[0] <= r[1]).unwrap_or([0.0, 0.0]),
+                    pos_error_m: e.model.pos_error_m,
+                    outlier_ratio: e.model.score.gamma,
+                })
+                .collect(),
+            dofs: s.dofs,
+            is_loop: s.is_loop,
+            link_dofs: s.link_dofs,
+            parts: s.parts.clone(),
+        }
+    }
+}

@@ -480,7 +480,10 @@ mod tests {
         assert_eq!(spec.object.as_deref(), Some("drawer"));
         assert_eq!(spec.trials, 1);
         let spec: SessionSpec = serde_json::from_str(r#"{"kind":"reach"}"#).unwrap();
-        assert_eq!((spec.robot.as_str(), spec.scene.as_str()), ("pr2", "kitchen"));
+        assert_eq!(
+            (spec.robot.as_str(), spec.scene.as_str()),
+            ("pr2", "kitchen")
+        );
     }
 
     #[test]

@@ -12,8 +12,8 @@ use mantis_telemetry::{NoopTelemetry, SinkSpec, Telemetry};
 use tokio::sync::broadcast;
 
 use crate::action::{
-    Action, EngineEvent, EngineSnapshot, Outcome, SESSION_KINDS, SessionInfo,
-    SessionSpec, SessionStatus,
+    Action, EngineEvent, EngineSnapshot, Outcome, SESSION_KINDS, SessionInfo, SessionSpec,
+    SessionStatus,
 };
 use crate::error::EngineError;
 use crate::session::{BaseDrive, Jog, SessionCtx, SessionEnd, TelemetrySlot, lock};
@@ -125,9 +125,9 @@ impl Engine {
         match action {
             Action::ListRobots => Ok(Outcome::Robots(owned(mantis_backends::robots()))),
             Action::ListScenes => Ok(Outcome::Scenes(owned(mantis_backends::scenes()))),
-            Action::ListObjects { scene } => Ok(Outcome::Objects(mantis_backends::scene_objects(
-                &scene,
-            )?)),
+            Action::ListObjects { scene } => {
+                Ok(Outcome::Objects(mantis_backends::scene_objects(&scene)?))
+            }
             Action::ListKinds => Ok(Outcome::Kinds(owned(SESSION_KINDS))),
             Action::StartSession(spec) => self.start(spec).await.map(Outcome::Session),
             Action::PauseSession { session } => {
@@ -289,10 +289,11 @@ impl Engine {
                 })))
             }
             Action::SetStream { target } => {
-                let spec = SinkSpec::from_str(&target).map_err(|e| EngineError::InvalidArgument {
-                    field: "target".into(),
-                    reason: e.to_string(),
-                })?;
+                let spec =
+                    SinkSpec::from_str(&target).map_err(|e| EngineError::InvalidArgument {
+                        field: "target".into(),
+                        reason: e.to_string(),
+                    })?;
                 // Spawning a viewer or connecting can take seconds.
                 let sink = tokio::task::spawn_blocking(move || {
                     mantis_telemetry::open_sink(&spec, TELEMETRY_APP_ID)
@@ -564,11 +565,13 @@ async fn run_session(ctx: Arc<SessionCtx>) {
 }
 
 /// The arm's tool frame in a state, if reported.
-pub(crate) fn ee_pose<'a>(state: &'a mantis_backends::api::RobotState, arm: &str) -> Option<&'a Pose> {
+pub(crate) fn ee_pose<'a>(
+    state: &'a mantis_backends::api::RobotState,
+    arm: &str,
+) -> Option<&'a Pose> {
     state
         .world_from_ee
         .iter()
         .find(|(a, _)| a == arm)
         .map(|(_, p)| p)
 }
-

@@ -138,7 +138,10 @@ mod tests {
             name: "fly".into(),
             valid: vec!["teleop".into(), "reach".into()],
         };
-        assert_eq!(e.to_string(), "unknown session kind 'fly' (valid: teleop, reach)");
+        assert_eq!(
+            e.to_string(),
+            "unknown session kind 'fly' (valid: teleop, reach)"
+        );
         assert_eq!((e.code(), e.http_status()), ("unknown_kind", 422));
         assert!(e.is_bad_input());
         let e = EngineError::UnknownSession {

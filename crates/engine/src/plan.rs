@@ -88,10 +88,9 @@ pub fn outward_direction(handle_world: &Point3<f64>, geoms: &[PlacedGeom]) -> Op
     if geoms.is_empty() {
         return None;
     }
-    let centre = geoms
-        .iter()
-        .fold(Vector3::zeros(), |acc, g| acc + g.world_from_geom.translation.vector)
-        / geoms.len() as f64;
+    let centre = geoms.iter().fold(Vector3::zeros(), |acc, g| {
+        acc + g.world_from_geom.translation.vector
+    }) / geoms.len() as f64;
     horizontal(&(handle_world.coords - centre))
 }
 

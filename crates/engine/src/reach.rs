@@ -27,6 +27,12 @@ const SETTLE_MIN_S: f64 = 0.3;
 const SETTLE_QD: f64 = 0.01;
 /// Stepping chunk while settling (telemetry gets >= 30 Hz of simulated time).
 const CHUNK_S: f64 = 1.0 / 30.0;
+/// While the base moves, the tool waits this far ahead of the base centre (metres).
+const RETRACT_AHEAD_M: f64 = 0.35;
+/// Joint speeds of the commanded ramps (rad/s, m/s): position servos given a step would
+/// swing the arm hard enough to shove the base.
+const RAMP_SPEED_REVOLUTE: f64 = 0.8;
+const RAMP_SPEED_PRISMATIC: f64 = 0.1;
 /// Closed-loop corrections of the touch target by the measured tool error.
 const CORRECTIONS: usize = 3;
 
@@ -47,6 +53,8 @@ struct Plan {
     base: BasePose,
     world_from_base: Isometry3<f64>,
     approach: Approach,
+    /// Tool pulled back towards the base (same orientation): safe while the base is moved.
+    q_retract: Vec<f64>,
     q_pre: Vec<f64>,
     q_touch: Vec<f64>,
     world_from_pre: Isometry3<f64>,
@@ -177,7 +185,12 @@ fn ik_config(seed: u64) -> IkConfig {
     }
 }
 
-fn solve(chain: &KinematicChain, target: &IkTarget, seed_q: &[f64], seed: u64) -> Result<IkSolution, IkSolution> {
+fn solve(
+    chain: &KinematicChain,
+    target: &IkTarget,
+    seed_q: &[f64],
+    seed: u64,
+) -> Result<IkSolution, IkSolution> {
     match mantis_math::solve_ik(chain, target, seed_q, &ik_config(seed)) {
         Ok(s) => Ok(s),
         Err(IkError::NotConverged { best, .. }) => Err(best),
@@ -246,19 +259,31 @@ fn plan_reach(
                     plan::tool_pose_toward(&handle_p, &into, &up, PRE_GRASP_BACK_OFF_M);
                 let inv = world_from_base.inverse();
                 let pre_target = ik_target(approach, &(inv * world_from_pre));
-                let Ok(pre) = solve(&arm.chain, &pre_target, &q_home, seed) else {
+                let pre = match solve(&arm.chain, &pre_target, &q_home, seed) { Ok(p) => p, Err(b) => {
+                    eprintln!("DEBUG {} {:?} ahead {ahead} left {left:.3}: pre fails {:.3} {:.3} target {:?}", arm.arm, approach, b.pos_error_m, b.orient_error_rad, (inv * world_from_pre).translation.vector);
                     continue;
+                }};
+                let world_from_retract =
+                    plan::tool_pose_toward(&handle_p, &into, &up, ahead - RETRACT_AHEAD_M);
+                let retract_target = ik_target(approach, &(inv * world_from_retract));
+                let q_retract = match solve(&arm.chain, &retract_target, &pre.q, seed) {
+                    Ok(s) => s.q,
+                    Err(b) => { eprintln!("DEBUG {} retract fails {:.3}", arm.arm, b.pos_error_m); continue },
                 };
                 let touch_target = ik_target(approach, &(inv * world_from_touch));
                 let touch = match solve(&arm.chain, &touch_target, &pre.q, seed) {
                     Ok(t) => t,
                     Err(t) => {
-                        if best.as_ref().is_none_or(|b| t.pos_error_m < b.ik_pos_error_m) {
+                        if best
+                            .as_ref()
+                            .is_none_or(|b| t.pos_error_m < b.ik_pos_error_m)
+                        {
                             best = Some(Plan {
                                 arm: arm.arm.clone(),
                                 base,
                                 world_from_base,
                                 approach,
+                                q_retract: q_retract.clone(),
                                 q_pre: pre.q.clone(),
                                 q_touch: t.q.clone(),
                                 world_from_pre,
@@ -275,6 +300,7 @@ fn plan_reach(
                     base,
                     world_from_base,
                     approach,
+                    q_retract,
                     q_pre: pre.q,
                     q_touch: touch.q,
                     world_from_pre,
@@ -300,7 +326,8 @@ impl Runner<'_> {
         self.ctx.checkpoint().await?;
         let s = self.sim.step(duration_s).wait_async().await?;
         let s = self.ctx.publish_state(s, true);
-        self.logger.maybe_log(&self.ctx.telemetry, &self.d, &s, false);
+        self.logger
+            .maybe_log(&self.ctx.telemetry, &self.d, &s, false);
         Ok(s)
     }
 
@@ -324,23 +351,67 @@ impl Runner<'_> {
     async fn command(&mut self, arm: &ArmModel, q: &[f64]) -> Result<(), SessionEnd> {
         self.ctx.checkpoint().await?;
         let _gate = self.ctx.motion_gate.lock().await;
-        self.sim.set_joint_targets(targets(arm, q)).wait_async().await?;
+        self.sim
+            .set_joint_targets(targets(arm, q))
+            .wait_async()
+            .await?;
         Ok(())
+    }
+
+    /// Ramps the joint targets from the current configuration to `q` at bounded joint
+    /// speeds, then settles.
+    async fn move_to(&mut self, arm: &ArmModel, q: &[f64]) -> Result<std::sync::Arc<RobotState>, SessionEnd> {
+        let start = match self.ctx.latest_state() {
+            Some(s) => chain_q(arm, &s),
+            None => q.to_vec(),
+        };
+        let duration_s = arm
+            .chain
+            .joints
+            .iter()
+            .zip(start.iter().zip(q))
+            .map(|(j, (a, b))| {
+                let speed = match j.kind {
+                    mantis_math::JointKind::Revolute => RAMP_SPEED_REVOLUTE,
+                    mantis_math::JointKind::Prismatic => RAMP_SPEED_PRISMATIC,
+                };
+                (b - a).abs() / speed
+            })
+            .fold(0.1, f64::max);
+        let n = (duration_s / CHUNK_S).ceil() as usize;
+        for k in 1..=n {
+            let s = k as f64 / n as f64;
+            // Smoothstep: zero velocity at both ends.
+            let w = s * s * (3.0 - 2.0 * s);
+            let qk: Vec<f64> = start.iter().zip(q).map(|(a, b)| a + (b - a) * w).collect();
+            self.command(arm, &qk).await?;
+            self.step(CHUNK_S).await?;
+        }
+        self.settle(arm).await
     }
 
     /// Teleports the arm to `q` and holds it there.
     async fn place_arm(&mut self, arm: &ArmModel, q: &[f64]) -> Result<(), SessionEnd> {
         self.ctx.checkpoint().await?;
         let _gate = self.ctx.motion_gate.lock().await;
-        self.sim.set_joint_positions(targets(arm, q)).wait_async().await?;
-        self.sim.set_joint_targets(targets(arm, q)).wait_async().await?;
+        self.sim
+            .set_joint_positions(targets(arm, q))
+            .wait_async()
+            .await?;
+        self.sim
+            .set_joint_targets(targets(arm, q))
+            .wait_async()
+            .await?;
         Ok(())
     }
 
     async fn place_base(&mut self, base: BasePose) -> Result<(), SessionEnd> {
         self.ctx.checkpoint().await?;
         let _gate = self.ctx.motion_gate.lock().await;
-        self.sim.set_base_velocity(0.0, 0.0, 0.0).wait_async().await?;
+        self.sim
+            .set_base_velocity(0.0, 0.0, 0.0)
+            .wait_async()
+            .await?;
         self.sim.set_base_pose(base).wait_async().await?;
         Ok(())
     }
@@ -357,7 +428,10 @@ fn distance(state: &RobotState, arm: &str, obj: &ObjectInfo) -> (f64, Vector3<f6
     }
 }
 
-pub(crate) async fn run(ctx: &SessionCtx, sim: &SimHandle) -> Result<serde_json::Value, SessionEnd> {
+pub(crate) async fn run(
+    ctx: &SessionCtx,
+    sim: &SimHandle,
+) -> Result<serde_json::Value, SessionEnd> {
     let d = sim.description().clone();
     let arms = arm_models(&d)?;
     let objects: Vec<ObjectInfo> = d
@@ -373,11 +447,13 @@ pub(crate) async fn run(ctx: &SessionCtx, sim: &SimHandle) -> Result<serde_json:
         logger: StateLogger::new(CHUNK_S),
     };
     let start = runner.step(CHUNK_S).await?;
-    let home_q: HashMap<String, Vec<f64>> =
-        arms.iter().map(|a| (a.arm.clone(), chain_q(a, &start))).collect();
+    let home_q: HashMap<String, Vec<f64>> = arms
+        .iter()
+        .map(|a| (a.arm.clone(), chain_q(a, &start)))
+        .collect();
     // base_link relative to the planar base pose (its height above the floor).
-    let base_link_offset = plan::world_from_base(&start.base).inverse()
-        * crate::teleop::world_from_base(&start);
+    let base_link_offset =
+        plan::world_from_base(&start.base).inverse() * crate::teleop::world_from_base(&start);
     model_check(ctx, &arms, &start, &base_link_offset);
 
     let mut results = Vec::new();
@@ -390,9 +466,16 @@ pub(crate) async fn run(ctx: &SessionCtx, sim: &SimHandle) -> Result<serde_json:
         ctx.log_line(format!(
             "{}: {} ({:.4} m{})",
             obj.name,
-            if r["reached"] == true { "reached" } else { "NOT reached" },
+            if r["reached"] == true {
+                "reached"
+            } else {
+                "NOT reached"
+            },
             r["distance_m"].as_f64().unwrap_or(f64::NAN),
-            r["note"].as_str().map(|n| format!(", {n}")).unwrap_or_default()
+            r["note"]
+                .as_str()
+                .map(|n| format!(", {n}"))
+                .unwrap_or_default()
         ));
         results.push(r);
     }
@@ -410,15 +493,24 @@ pub(crate) async fn run(ctx: &SessionCtx, sim: &SimHandle) -> Result<serde_json:
 
 /// Logs how far the arm chains' forward kinematics are from the simulated tool frames:
 /// the robot's own model and the simulation should agree before anything is reached.
-fn model_check(ctx: &SessionCtx, arms: &[ArmModel], state: &RobotState, base_link_offset: &Isometry3<f64>) {
+fn model_check(
+    ctx: &SessionCtx,
+    arms: &[ArmModel],
+    state: &RobotState,
+    base_link_offset: &Isometry3<f64>,
+) {
     let world_from_base = plan::world_from_base(&state.base) * base_link_offset;
     for arm in arms {
         let q = chain_q(arm, state);
         let (Ok(b_t), Some(sim)) = (arm.chain.fk(&q), ee_pose(state, &arm.arm)) else {
             continue;
         };
-        let err = ((world_from_base * b_t).translation.vector - Vector3::from(sim.position_m)).norm();
-        ctx.log_line(format!("{}: model vs simulation tool frame {:.4} m", arm.arm, err));
+        let err =
+            ((world_from_base * b_t).translation.vector - Vector3::from(sim.position_m)).norm();
+        ctx.log_line(format!(
+            "{}: model vs simulation tool frame {:.4} m",
+            arm.arm, err
+        ));
     }
 }
 
@@ -446,7 +538,15 @@ async fn reach_object(
         for (k, &i) in arm.joint_index.iter().enumerate() {
             seeded.q[i] = home[k];
         }
-        let Some(plan) = plan_reach(arm, &seeded, base_link_offset, &handle, &outward, bar, r.ctx.spec.seed) else {
+        let Some(plan) = plan_reach(
+            arm,
+            &seeded,
+            base_link_offset,
+            &handle,
+            &outward,
+            bar,
+            r.ctx.spec.seed,
+        ) else {
             continue;
         };
         let (distance_m, ik_err) = execute_plan(r, arm, home, &plan, obj).await?;
@@ -467,7 +567,8 @@ async fn reach_object(
                 plan.ik_pos_error_m
             ));
         } else if !reached {
-            v["note"] = json!("IK solved but the simulated arm stopped short (contact or servo error)");
+            v["note"] =
+                json!("IK solved but the simulated arm stopped short (contact or servo error)");
         }
         if reached {
             return Ok(v);
@@ -496,7 +597,9 @@ async fn execute_plan(
     plan: &Plan,
     obj: &ObjectInfo,
 ) -> Result<(f64, f64), SessionEnd> {
-    r.place_arm(arm, home).await?;
+    let _ = home;
+    // Pull the arm in where it is, move the base, then approach.
+    r.move_to(arm, &plan.q_retract).await?;
     r.place_base(plan.base).await?;
     if arm.tool == "gripper" {
         // Open so the handle bar fits between the fingers; a robot without a gripper
@@ -504,11 +607,17 @@ async fn execute_plan(
         let _ = r.sim.set_gripper(&arm.arm, 0.08).wait_async().await;
     }
     r.step(0.2).await?;
-    r.command(arm, &plan.q_pre).await?;
-    r.settle(arm).await?;
-    r.command(arm, &plan.q_touch).await?;
-    let mut state = r.settle(arm).await?;
+    r.move_to(arm, &plan.q_pre).await?;
+    let mut state = r.move_to(arm, &plan.q_touch).await?;
     let (mut dist, _) = distance(&state, &arm.arm, obj);
+    {
+        let q_now = chain_q(arm, &state);
+        let dq: Vec<String> = q_now.iter().zip(&plan.q_touch).map(|(a, b)| format!("{:.3}", a - b)).collect();
+        r.ctx.log_line(format!(
+            "debug {}: base planned ({:.3},{:.3},{:.3}) now ({:.3},{:.3},{:.3}); q - q_touch = [{}]; dist {:.3}",
+            obj.name, plan.base.x_m, plan.base.y_m, plan.base.yaw_rad, state.base.x_m, state.base.y_m, state.base.yaw_rad, dq.join(", "), dist
+        ));
+    }
     let mut ik_err = plan.ik_pos_error_m;
     let mut target = plan.target.clone();
     let mut q = plan.q_touch.clone();
@@ -526,8 +635,7 @@ async fn execute_plan(
         };
         ik_err = sol.pos_error_m;
         q = sol.q;
-        r.command(arm, &q).await?;
-        state = r.settle(arm).await?;
+        state = r.move_to(arm, &q).await?;
         let (d, _) = distance(&state, &arm.arm, obj);
         if d >= dist {
             dist = dist.min(d);
@@ -537,8 +645,8 @@ async fn execute_plan(
     }
     let _ = (&plan.world_from_pre, &plan.world_from_touch);
     // Back off so the next placement does not drag this object along.
-    r.command(arm, &plan.q_pre).await?;
-    r.settle(arm).await?;
+    r.move_to(arm, &plan.q_pre).await?;
+    r.move_to(arm, &plan.q_retract).await?;
     Ok((dist, ik_err))
 }
 

@@ -43,7 +43,10 @@ impl TelemetrySlot {
         self.epoch.load(Ordering::Acquire)
     }
     pub fn swap(&self, new: Arc<dyn Telemetry>) -> Arc<dyn Telemetry> {
-        let old = std::mem::replace(&mut *self.sink.write().unwrap_or_else(|p| p.into_inner()), new);
+        let old = std::mem::replace(
+            &mut *self.sink.write().unwrap_or_else(|p| p.into_inner()),
+            new,
+        );
         self.epoch.fetch_add(1, Ordering::AcqRel);
         old
     }
@@ -306,10 +309,12 @@ impl SessionCtx {
 
     /// A clone of the session's simulation handle, while it has one.
     pub fn sim(&self) -> Result<SimHandle, EngineError> {
-        lock(&self.sim).clone().ok_or_else(|| EngineError::NotRunning {
-            session: self.id.clone(),
-            status: self.status(),
-        })
+        lock(&self.sim)
+            .clone()
+            .ok_or_else(|| EngineError::NotRunning {
+                session: self.id.clone(),
+                status: self.status(),
+            })
     }
 
     pub fn estopped(&self) -> bool {

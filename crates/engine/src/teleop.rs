@@ -68,7 +68,10 @@ pub(crate) fn integrate_jog(
     Isometry3::from_parts(Translation3::from(translation), rotation)
 }
 
-pub(crate) async fn run(ctx: &SessionCtx, sim: &SimHandle) -> Result<serde_json::Value, SessionEnd> {
+pub(crate) async fn run(
+    ctx: &SessionCtx,
+    sim: &SimHandle,
+) -> Result<serde_json::Value, SessionEnd> {
     let d = sim.description().clone();
     let mut state = match ctx.latest_state() {
         Some(s) => s,
@@ -218,7 +221,12 @@ mod tests {
             Translation3::new(0.5, 0.0, 1.0),
             UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -FRAC_PI_2),
         );
-        let d = |frame, v| integrate_jog(&b_t, &w_b, frame, v, [0.0; 3], 0.5).translation.vector - b_t.translation.vector;
+        let d = |frame, v| {
+            integrate_jog(&b_t, &w_b, frame, v, [0.0; 3], 0.5)
+                .translation
+                .vector
+                - b_t.translation.vector
+        };
         assert!((d(Frame::World, [0.2, 0.0, 0.0]) - Vector3::new(0.0, -0.1, 0.0)).norm() < 1e-12);
         assert!((d(Frame::Base, [0.2, 0.0, 0.0]) - Vector3::new(0.1, 0.0, 0.0)).norm() < 1e-12);
         assert!((d(Frame::Tool, [0.2, 0.0, 0.0]) - Vector3::new(0.0, 0.0, 0.1)).norm() < 1e-12);

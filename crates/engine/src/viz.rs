@@ -9,7 +9,13 @@ use mantis_telemetry::{Shape, Telemetry, TelemetryEvent};
 pub(crate) fn segment(name: &str) -> String {
     let s: String = name
         .chars()
-        .map(|c| if c == '/' || c.is_whitespace() { '_' } else { c })
+        .map(|c| {
+            if c == '/' || c.is_whitespace() {
+                '_'
+            } else {
+                c
+            }
+        })
         .collect();
     if s.is_empty() { "_".to_owned() } else { s }
 }

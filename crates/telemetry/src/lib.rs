@@ -68,6 +68,9 @@ pub enum TelemetryEvent {
     /// Static geometry attached to `entity`, placed by the local pose inside the entity's
     /// frame (a link whose collision box is not centred on the joint, for example).
     /// Build it with [`TelemetryEvent::primitive`] when there is no local offset.
+    /// One entity shows one primitive: a second primitive of the same kind logged to the
+    /// same path replaces the first, so give each geom its own child path
+    /// (`world/pr2/r_forearm_link/geom_0`), which then moves with the link's transform.
     Primitive {
         entity: String,
         shape: Shape,

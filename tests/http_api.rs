@@ -1,0 +1,189 @@
+//! The HTTP API end to end: the `mantis` binary serving on a free loopback port, driven by
+//! a real HTTP client (ureq), with real MuJoCo sessions behind it.
+
+mod surfaces_support;
+
+use std::time::{Duration, Instant};
+
+use mantis_engine::ActionKind;
+use serde_json::{Value, json};
+use surfaces_support::{Client, Server};
+
+fn start_teleop(c: &Client, robot: &str) -> String {
+    let (s, v) = c.post("/api/v1/sessions", &json!({"kind": "teleop", "robot": robot, "scene": "kitchen"}));
+    assert_eq!(s, 201, "{v}");
+    let id = v["id"].as_str().expect("id").to_owned();
+    c.wait_for(&format!("/api/v1/sessions/{id}"), Duration::from_secs(60), |v| v["status"] == "running");
+    id
+}
+
+fn base_of(c: &Client, id: &str) -> [f64; 3] {
+    let (s, v) = c.get(&format!("/api/v1/sessions/{id}/state"));
+    assert_eq!(s, 200, "{v}");
+    let b = &v["base"];
+    [b["x_m"].as_f64().unwrap(), b["y_m"].as_f64().unwrap(), b["yaw_rad"].as_f64().unwrap()]
+}
+
+#[test]
+fn health_and_the_document_of_every_route() {
+    let server = Server::start();
+    let c = Client::new(&server);
+    let (s, v) = c.get("/api/v1/health");
+    assert_eq!((s, v["status"].as_str()), (200, Some("ok")));
+    assert!(v["version"].is_string());
+    let (s, doc) = c.get("/api/v1/openapi.json");
+    assert_eq!(s, 200);
+    assert!(doc["openapi"].as_str().unwrap().starts_with("3."));
+    for k in ActionKind::ALL {
+        let (method, path) = mantis_server::route_of(*k);
+        assert!(doc["paths"][path][method].is_object(), "{k}: {method} {path} not documented");
+    }
+    assert!(doc["paths"]["/api/v1/articulation/fit"]["post"].is_object());
+}
+
+#[test]
+fn errors_have_one_shape() {
+    let server = Server::start();
+    let c = Client::new(&server);
+    let (s, v) = c.post_raw("/api/v1/sessions", "{\"kind\": ");
+    assert_eq!(s, 400, "{v}");
+    assert_eq!(v["error"]["code"], "invalid_json");
+    let (s, v) = c.post("/api/v1/sessions", &json!({"kind": "teleop", "robot": "r2d2"}));
+    assert_eq!(s, 422, "{v}");
+    assert_eq!(v["error"]["code"], "unknown_robot");
+    let msg = v["error"]["message"].as_str().unwrap();
+    assert!(msg.contains("pr2") && msg.contains("cody") && msg.contains("zora"), "{msg}");
+    let (s, v) = c.get("/api/v1/sessions/s77/state");
+    assert_eq!((s, v["error"]["code"].as_str()), (404, Some("unknown_session")));
+    let (s, v) = c.get("/api/v1/no/such/route");
+    assert_eq!((s, v["error"]["code"].as_str()), (404, Some("not_found")));
+}
+
+/// Two clients on two threads, each driving its own session at the same time: each
+/// sees its own robot move, and only its own.
+#[test]
+fn two_clients_drive_two_sessions_at_once() {
+    let server = Server::start();
+    let base = server.base.clone();
+    let drive = |robot: &'static str, body: Value| {
+        let base = base.clone();
+        std::thread::spawn(move || {
+            let c = Client::for_base(&base);
+            let id = start_teleop(&c, robot);
+            let before = base_of(&c, &id);
+            let (s, v) = c.post(&format!("/api/v1/sessions/{id}/base"), &body);
+            assert_eq!(s, 200, "{v}");
+            std::thread::sleep(Duration::from_millis(1500));
+            let after = base_of(&c, &id);
+            (c, id, before, after)
+        })
+    };
+    let forward = drive("pr2", json!({"vx_m_s": 0.3, "duration_s": 1.0}));
+    let turning = drive("cody", json!({"wz_rad_s": 0.5, "duration_s": 1.0}));
+    let (c1, id1, b1, a1) = forward.join().unwrap();
+    let (c2, id2, b2, a2) = turning.join().unwrap();
+    assert_ne!(id1, id2);
+    // pr2 drove forward (its heading is along +x at start) and did not turn.
+    let moved1 = ((a1[0] - b1[0]).powi(2) + (a1[1] - b1[1]).powi(2)).sqrt();
+    assert!(moved1 > 0.1, "pr2 moved {moved1} m: {b1:?} -> {a1:?}");
+    assert!((a1[2] - b1[2]).abs() < 0.1, "pr2 turned: {b1:?} -> {a1:?}");
+    // cody turned in place.
+    assert!(a2[2] - b2[2] > 0.2, "cody did not turn: {b2:?} -> {a2:?}");
+    let moved2 = ((a2[0] - b2[0]).powi(2) + (a2[1] - b2[1]).powi(2)).sqrt();
+    assert!(moved2 < 0.05, "cody drifted {moved2} m");
+    let (_, list) = c1.get("/api/v1/sessions");
+    let ids: Vec<&str> = list["sessions"].as_array().unwrap().iter().map(|s| s["id"].as_str().unwrap()).collect();
+    assert!(ids.contains(&id1.as_str()) && ids.contains(&id2.as_str()), "{list}");
+    for (c, id) in [(&c1, &id1), (&c2, &id2)] {
+        let (s, v) = c.post(&format!("/api/v1/sessions/{id}/stop"), &json!({}));
+        assert_eq!((s, v["status"].as_str()), (200, Some("stopped")), "{v}");
+    }
+}
+
+/// E-stop freezes motion commands until released; faults and state work on the way.
+#[test]
+fn emergency_stop_refuses_motion_until_released() {
+    let server = Server::start();
+    let c = Client::new(&server);
+    let id = start_teleop(&c, "pr2");
+    let jog = json!({"arm": "r_arm", "frame": "base", "linear_m_s": [0.0, 0.0, 0.05], "duration_s": 0.2});
+    let jog_path = format!("/api/v1/sessions/{id}/jog");
+    assert_eq!(c.post(&jog_path, &jog).0, 200);
+    let (s, v) = c.post("/api/v1/estop", &json!({}));
+    assert_eq!(s, 200, "{v}");
+    assert!(v["sessions"].as_array().unwrap().iter().all(|s| s["estopped"] == true), "{v}");
+    let (s, v) = c.post(&jog_path, &jog);
+    assert_eq!((s, v["error"]["code"].as_str()), (409, Some("emergency_stopped")), "{v}");
+    let (s, v) = c.post(&format!("/api/v1/sessions/{id}/release"), &json!({}));
+    assert_eq!((s, v["estopped"].as_bool()), (200, Some(false)), "{v}");
+    assert_eq!(c.post(&jog_path, &jog).0, 200);
+    let (s, v) = c.post(
+        &format!("/api/v1/sessions/{id}/faults"),
+        &json!({"fault": "block_joint", "joint": "r_elbow_flex_joint"}),
+    );
+    assert_eq!(s, 200, "{v}");
+    assert_eq!(c.delete(&format!("/api/v1/sessions/{id}/faults")).0, 200);
+    let (s, v) = c.post(&format!("/api/v1/sessions/{id}/gripper"), &json!({"arm": "r_arm", "opening_m": 0.05}));
+    assert_eq!(s, 200, "{v}");
+    let (s, v) = c.get(&format!("/api/v1/sessions/{id}/models"));
+    assert_eq!(s, 200, "{v}");
+    let (s, v) = c.post("/api/v1/actions", &json!({"action": "get_session", "session": id}));
+    assert_eq!((s, v["outcome"].as_str()), (200, Some("session")), "{v}");
+}
+
+/// A reach session over HTTP runs to completion and reports the contract's result.
+#[test]
+fn reach_session_completes_with_a_result() {
+    let server = Server::start();
+    let c = Client::new(&server);
+    let (s, v) = c.post("/api/v1/sessions", &json!({"kind": "reach", "robot": "pr2", "scene": "kitchen", "object": "drawer"}));
+    assert_eq!(s, 201, "{v}");
+    let id = v["id"].as_str().unwrap().to_owned();
+    let done = c.wait_for(&format!("/api/v1/sessions/{id}"), Duration::from_secs(120), |v| {
+        v["status"] == "completed" || v["status"] == "failed"
+    });
+    assert_eq!(done["status"], "completed", "{done}");
+    assert_eq!(done["progress"].as_f64(), Some(1.0), "{done}");
+    let result = &done["result"];
+    assert_eq!(result["kind"], "reach", "{done}");
+    let objects = result["objects"].as_array().unwrap();
+    assert_eq!(objects[0]["object"], "drawer", "{done}");
+    assert!(objects[0]["distance_m"].is_number(), "{done}");
+}
+
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    sorted[((sorted.len() - 1) as f64 * p).round() as usize]
+}
+
+/// Latency of the API while a teleop session runs (its sim advancing in real time):
+/// `cargo test --test http_api -- --ignored --nocapture api_latency`.
+#[test]
+#[ignore = "benchmark: prints numbers"]
+fn api_latency_under_a_running_session() {
+    let server = Server::start();
+    let c = Client::new(&server);
+    let id = start_teleop(&c, "pr2");
+    let mut measure = |name: &str, f: &dyn Fn() -> u16| {
+        let mut ms = Vec::new();
+        for _ in 0..300 {
+            let t = Instant::now();
+            assert_eq!(f(), 200);
+            ms.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+        ms.sort_by(f64::total_cmp);
+        println!(
+            "{name:<28} n={} p50={:.2} ms p95={:.2} ms max={:.2} ms",
+            ms.len(),
+            percentile(&ms, 0.5),
+            percentile(&ms, 0.95),
+            ms[ms.len() - 1]
+        );
+    };
+    measure("GET /health", &|| c.get("/api/v1/health").0);
+    measure("GET /sessions/{id}", &|| c.get(&format!("/api/v1/sessions/{id}")).0);
+    measure("GET /sessions/{id}/state", &|| c.get(&format!("/api/v1/sessions/{id}/state")).0);
+    let jog = json!({"arm": "r_arm", "linear_m_s": [0.0, 0.0, 0.01], "duration_s": 0.1});
+    measure("POST /sessions/{id}/jog", &|| c.post(&format!("/api/v1/sessions/{id}/jog"), &jog).0);
+    let gripper = json!({"arm": "r_arm", "opening_m": 0.05});
+    measure("POST /sessions/{id}/gripper", &|| c.post(&format!("/api/v1/sessions/{id}/gripper"), &gripper).0);
+}

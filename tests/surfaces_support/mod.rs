@@ -1,0 +1,130 @@
+//! Shared by the end-to-end tests of the HTTP API and the console: a `mantis serve`
+//! process on a free loopback port and a JSON client for it.
+
+#![allow(dead_code)] // each test binary uses a different part
+
+use std::io::{BufRead, BufReader};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+
+/// A `mantis serve --bind 127.0.0.1:0` child, killed on drop.
+pub struct Server {
+    child: Child,
+    pub base: String,
+}
+
+impl Server {
+    pub fn start() -> Server {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_mantis"))
+            .args(["serve", "--bind", "127.0.0.1:0"])
+            .env("MUJOCO_GL", "egl")
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .expect("start mantis serve");
+        let mut line = String::new();
+        BufReader::new(child.stdout.take().unwrap())
+            .read_line(&mut line)
+            .expect("read the address line");
+        let url = line
+            .split_whitespace()
+            .find(|w| w.starts_with("http://"))
+            .unwrap_or_else(|| panic!("no address in {line:?}"));
+        let base = url.trim_end_matches("/api/v1").to_owned();
+        Server { child, base }
+    }
+
+    pub fn url(&self, path: &str) -> String {
+        format!("{}{path}", self.base)
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// A client that returns every status as data (4xx/5xx are what several tests check).
+pub struct Client {
+    agent: ureq::Agent,
+    base: String,
+}
+
+impl Client {
+    pub fn new(server: &Server) -> Client {
+        Client::for_base(&server.base)
+    }
+
+    pub fn for_base(base: &str) -> Client {
+        let config = ureq::Agent::config_builder()
+            .http_status_as_error(false)
+            .timeout_global(Some(Duration::from_secs(60)))
+            .build();
+        Client {
+            agent: ureq::Agent::new_with_config(config),
+            base: base.to_owned(),
+        }
+    }
+
+    fn finish(resp: Result<ureq::http::Response<ureq::Body>, ureq::Error>, what: &str) -> (u16, Value) {
+        let mut resp = resp.unwrap_or_else(|e| panic!("{what}: {e}"));
+        let status = resp.status().as_u16();
+        let text = resp.body_mut().read_to_string().unwrap_or_default();
+        let value = serde_json::from_str(&text).unwrap_or_else(|e| panic!("{what}: {status} body is not JSON ({e}): {text}"));
+        (status, value)
+    }
+
+    pub fn get(&self, path: &str) -> (u16, Value) {
+        Self::finish(self.agent.get(format!("{}{path}", self.base)).call(), path)
+    }
+
+    pub fn delete(&self, path: &str) -> (u16, Value) {
+        Self::finish(self.agent.delete(format!("{}{path}", self.base)).call(), path)
+    }
+
+    pub fn post(&self, path: &str, body: &Value) -> (u16, Value) {
+        Self::finish(self.agent.post(format!("{}{path}", self.base)).send_json(body), path)
+    }
+
+    pub fn put(&self, path: &str, body: &Value) -> (u16, Value) {
+        Self::finish(self.agent.put(format!("{}{path}", self.base)).send_json(body), path)
+    }
+
+    /// Sends `raw` as the body, as is (for malformed JSON).
+    pub fn post_raw(&self, path: &str, raw: &str) -> (u16, Value) {
+        Self::finish(
+            self.agent
+                .post(format!("{}{path}", self.base))
+                .header("content-type", "application/json")
+                .send(raw),
+            path,
+        )
+    }
+
+    pub fn send(&self, method: &str, path: &str, body: &Value) -> (u16, Value) {
+        match method {
+            "get" => self.get(path),
+            "delete" => self.delete(path),
+            "put" => self.put(path, body),
+            "post" => self.post(path, body),
+            other => panic!("method {other}"),
+        }
+    }
+
+    /// Polls `GET path` until `done` holds, or panics after `timeout`.
+    pub fn wait_for(&self, path: &str, timeout: Duration, done: impl Fn(&Value) -> bool) -> Value {
+        let start = Instant::now();
+        loop {
+            let (status, v) = self.get(path);
+            if status == 200 && done(&v) {
+                return v;
+            }
+            assert!(start.elapsed() < timeout, "{path}: still {status} {v} after {timeout:?}");
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+}

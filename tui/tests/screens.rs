@@ -1,0 +1,244 @@
+//! The console's screens rendered into a `TestBackend` and compared with committed
+//! snapshots (insta). The engine snapshot is built by hand, so every number is fixed and
+//! the layout is what is under test; `live.rs` renders a real engine's session.
+
+use std::sync::Arc;
+
+use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
+use mantis_backends::api::{
+    BaseKind, BasePose, EndEffectorInfo, JointInfo, JointKind, ObjectInfo, ObjectState, Pose,
+    SensorInfo, SensorKind,
+};
+use mantis_engine::{
+    EngineSnapshot, RobotDescription, RobotState, SessionInfo, SessionSpec, SessionStatus,
+    SessionView,
+};
+use mantis_tui::{App, ServeStatus, ui};
+use ratatui::Terminal;
+use ratatui::backend::TestBackend;
+
+fn joint(name: &str, group: &str, limits: Option<[f64; 2]>) -> JointInfo {
+    JointInfo {
+        name: name.into(),
+        kind: JointKind::Revolute,
+        group: group.into(),
+        limits,
+        max_velocity: Some(1.0),
+        max_effort: Some(10.0),
+    }
+}
+
+fn description() -> RobotDescription {
+    let arm = [
+        ("r_shoulder_pan_joint", Some([-2.28, 0.71])),
+        ("r_shoulder_lift_joint", Some([-0.52, 1.39])),
+        ("r_upper_arm_roll_joint", Some([-3.9, 0.8])),
+        ("r_elbow_flex_joint", Some([-2.32, 0.0])),
+        ("r_forearm_roll_joint", None),
+        ("r_wrist_flex_joint", Some([-2.18, 0.0])),
+        ("r_wrist_roll_joint", None),
+    ];
+    let mut joints: Vec<JointInfo> = arm.iter().map(|(n, l)| joint(n, "r_arm", *l)).collect();
+    joints.push(JointInfo {
+        kind: JointKind::Prismatic,
+        ..joint("r_gripper_joint", "r_gripper", Some([0.0, 0.09]))
+    });
+    joints.push(JointInfo {
+        kind: JointKind::Prismatic,
+        ..joint("torso_lift_joint", "torso", Some([0.0, 0.33]))
+    });
+    RobotDescription {
+        robot: "pr2".into(),
+        scene: "kitchen".into(),
+        base: BaseKind::Holonomic,
+        end_effectors: vec![
+            EndEffectorInfo {
+                arm: "r_arm".into(),
+                tool: "gripper".into(),
+                chain_joints: arm.iter().map(|(n, _)| (*n).to_owned()).collect(),
+            },
+            EndEffectorInfo {
+                arm: "l_arm".into(),
+                tool: "gripper".into(),
+                chain_joints: vec![],
+            },
+        ],
+        joints,
+        links: vec!["base_link".into(), "torso_lift_link".into()],
+        sensors: vec![
+            SensorInfo {
+                name: "head_camera".into(),
+                kind: SensorKind::RgbCamera,
+                shape: vec![480, 640, 3],
+                units: "u8 rgb".into(),
+            },
+            SensorInfo {
+                name: "r_gripper_accel".into(),
+                kind: SensorKind::Accelerometer,
+                shape: vec![3],
+                units: "m/s^2".into(),
+            },
+        ],
+        objects: vec![ObjectInfo {
+            name: "drawer".into(),
+            kind: JointKind::Prismatic,
+            limits: [0.0, 0.4],
+            world_from_handle: Pose::IDENTITY,
+        }],
+        geoms: vec![],
+        timestep_s: 0.002,
+    }
+}
+
+fn state() -> RobotState {
+    RobotState {
+        sim_time_s: 12.5,
+        q: vec![-0.5, 0.3, -1.0, -1.2, 0.4, -0.1, 2.0, 0.045, 0.1],
+        qd: vec![0.0; 9],
+        effort: vec![0.0; 9],
+        base: BasePose {
+            x_m: 0.25,
+            y_m: -0.5,
+            yaw_rad: 0.1,
+        },
+        world_from_links: vec![],
+        world_from_bodies: vec![],
+        world_from_ee: vec![(
+            "r_arm".into(),
+            Pose {
+                position_m: [0.6, -0.2, 0.9],
+                orientation_xyzw: [0.0, 0.0, 0.0, 1.0],
+            },
+        )],
+        objects: vec![ObjectState {
+            name: "drawer".into(),
+            q: 0.12,
+            world_from_handle: Pose::IDENTITY,
+        }],
+    }
+}
+
+fn info(id: &str, kind: &str, status: SessionStatus, progress: f64) -> SessionInfo {
+    SessionInfo {
+        id: id.into(),
+        spec: SessionSpec::new(kind, "pr2", "kitchen"),
+        status,
+        progress,
+        message: None,
+        estopped: false,
+        result: None,
+        started_at_sim_s: 0.0,
+        sim_time_s: 12.5,
+        wall_elapsed_s: 13.0,
+    }
+}
+
+fn snapshot(estopped: bool) -> EngineSnapshot {
+    let mut teleop = info("s1", "teleop", SessionStatus::Running, 0.0);
+    teleop.estopped = estopped;
+    let mut reach = info("s2", "reach", SessionStatus::Completed, 1.0);
+    reach.message = Some("done".into());
+    reach.result = Some(serde_json::json!({"kind": "reach", "objects": [
+        {"object": "drawer", "reached": true, "distance_m": 0.004}
+    ]}));
+    let d = Arc::new(description());
+    EngineSnapshot {
+        sessions: vec![
+            SessionView {
+                info: teleop,
+                state: Some(Arc::new(state())),
+                description: Some(d.clone()),
+                log: vec![],
+            },
+            SessionView {
+                info: reach,
+                state: Some(Arc::new(state())),
+                description: Some(d),
+                log: vec![],
+            },
+        ],
+        stream: "off".into(),
+        log: vec![],
+    }
+}
+
+fn app(snap: &EngineSnapshot) -> App {
+    let mut app = App::new("pr2", "kitchen");
+    app.serve = ServeStatus::Listening("127.0.0.1:7878".into());
+    app.redraw_hz = 25.0;
+    app.sync(snap);
+    app.selected = Some("s1".into());
+    app.sync(snap);
+    app.push_log("teleop s1 on pr2: running");
+    app.push_log("[s2] reach drawer: 0.004 m");
+    app
+}
+
+fn render(app: &App, snap: &EngineSnapshot) -> String {
+    let mut terminal = Terminal::new(TestBackend::new(120, 36)).unwrap();
+    terminal.draw(|f| ui::draw(f, app, snap)).unwrap();
+    let buf = terminal.backend().buffer().clone();
+    let mut out = String::new();
+    for y in 0..buf.area.height {
+        let row: String = (0..buf.area.width).map(|x| buf[(x, y)].symbol()).collect();
+        out.push_str(row.trim_end());
+        out.push('\n');
+    }
+    out
+}
+
+fn key(c: char) -> KeyEvent {
+    KeyEvent::new(KeyCode::Char(c), KeyModifiers::NONE)
+}
+
+#[test]
+fn main_screen() {
+    let snap = snapshot(false);
+    let app = app(&snap);
+    let screen = render(&app, &snap);
+    assert!(screen.contains("r_elbow_flex_joint"), "{screen}");
+    assert!(!screen.contains("E-STOP"));
+    insta::assert_snapshot!("main", screen);
+}
+
+#[test]
+fn estop_banner_after_space() {
+    let snap = snapshot(true);
+    let mut app = app(&snap);
+    let effects = app.handle_key(&key(' '));
+    assert_eq!(
+        effects,
+        vec![mantis_tui::Effect::Execute(mantis_engine::Action::EmergencyStop { session: None })]
+    );
+    let screen = render(&app, &snap);
+    assert!(screen.contains("E-STOP"), "{screen}");
+    insta::assert_snapshot!("estop", screen);
+}
+
+#[test]
+fn help_overlay_lists_every_key() {
+    let snap = snapshot(false);
+    let mut app = app(&snap);
+    app.handle_key(&key('?'));
+    let screen = render(&app, &snap);
+    for b in mantis_tui::keymap::BINDINGS.iter().filter(|b| !b.label.is_empty()) {
+        assert!(screen.contains(b.help), "help lacks '{}'\n{screen}", b.help);
+    }
+    insta::assert_snapshot!("help", screen);
+}
+
+#[test]
+fn prompt_and_release_confirmation() {
+    let snap = snapshot(true);
+    let mut app = app(&snap);
+    app.handle_key(&key(':'));
+    for c in "start reach cody".chars() {
+        app.handle_key(&key(c));
+    }
+    insta::assert_snapshot!("prompt", render(&app, &snap));
+    app.handle_key(&KeyEvent::new(KeyCode::Esc, KeyModifiers::NONE));
+    app.handle_key(&key('x'));
+    let screen = render(&app, &snap);
+    assert!(screen.contains("Release the emergency stop?"), "{screen}");
+    insta::assert_snapshot!("confirm_release", screen);
+}
