@@ -4,8 +4,8 @@
 
 mod surfaces_support;
 
-use mantis_tui::crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
 use mantis_engine::{Action, ActionKind, Fault, Frame, SessionSpec};
+use mantis_tui::crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
 use mantis_tui::{App, Effect};
 use serde_json::{Value, json};
 use surfaces_support::{Client, Server};
@@ -70,7 +70,12 @@ fn every_action_is_reachable_from_the_console() {
                 Effect::Quit => None,
             })
             .collect();
-        assert_eq!(kinds, vec![*kind], "{kind}: the console produced {effects:?}; log {:?}", app.log);
+        assert_eq!(
+            kinds,
+            vec![*kind],
+            "{kind}: the console produced {effects:?}; log {:?}",
+            app.log
+        );
     }
 }
 
@@ -81,9 +86,13 @@ fn sample(kind: ActionKind) -> Action {
     match kind {
         ActionKind::ListRobots => Action::ListRobots,
         ActionKind::ListScenes => Action::ListScenes,
-        ActionKind::ListObjects => Action::ListObjects { scene: "kitchen".into() },
+        ActionKind::ListObjects => Action::ListObjects {
+            scene: "kitchen".into(),
+        },
         ActionKind::ListKinds => Action::ListKinds,
-        ActionKind::StartSession => Action::StartSession(SessionSpec::new("reach", "r2d2", "kitchen")),
+        ActionKind::StartSession => {
+            Action::StartSession(SessionSpec::new("reach", "r2d2", "kitchen"))
+        }
         ActionKind::PauseSession => Action::PauseSession { session },
         ActionKind::ResumeSession => Action::ResumeSession { session },
         ActionKind::StopSession => Action::StopSession { session },
@@ -98,25 +107,38 @@ fn sample(kind: ActionKind) -> Action {
             angular_rad_s: [0.0; 3],
             duration_s: 0.1,
         },
-        ActionKind::SetGripper => Action::SetGripper { session, arm: "r_arm".into(), opening_m: 0.02 },
-        ActionKind::DriveBase => Action::DriveBase { session, vx_m_s: 0.1, vy_m_s: 0.0, wz_rad_s: 0.0, duration_s: 0.1 },
+        ActionKind::SetGripper => Action::SetGripper {
+            session,
+            arm: "r_arm".into(),
+            opening_m: 0.02,
+        },
+        ActionKind::DriveBase => Action::DriveBase {
+            session,
+            vx_m_s: 0.1,
+            vy_m_s: 0.0,
+            wz_rad_s: 0.0,
+            duration_s: 0.1,
+        },
         ActionKind::EmergencyStop => Action::EmergencyStop { session: None },
         ActionKind::ReleaseStop => Action::ReleaseStop { session: None },
         ActionKind::InjectFault => Action::InjectFault {
             session,
-            fault: Fault::BlockJoint { joint: "r_elbow_flex_joint".into() },
+            fault: Fault::BlockJoint {
+                joint: "r_elbow_flex_joint".into(),
+            },
         },
         ActionKind::ClearFaults => Action::ClearFaults { session },
         ActionKind::GetModels => Action::GetModels { session },
-        ActionKind::SetStream => Action::SetStream { target: "off".into() },
+        ActionKind::SetStream => Action::SetStream {
+            target: "off".into(),
+        },
     }
 }
 
 /// The engine answered (success, or one of its own errors), not the router.
 fn engine_answered(status: u16, v: &Value) -> bool {
     let code = v["error"]["code"].as_str().unwrap_or("");
-    status < 300
-        || matches!(code, "unknown_session" | "unknown_robot")
+    status < 300 || matches!(code, "unknown_session" | "unknown_robot")
 }
 
 #[test]
@@ -127,7 +149,10 @@ fn every_action_is_reachable_over_http() {
         let action = sample(*kind);
         let json = serde_json::to_value(&action).unwrap();
         let (status, v) = c.post("/api/v1/actions", &json);
-        assert!(engine_answered(status, &v), "{kind} via /actions: {status} {v}");
+        assert!(
+            engine_answered(status, &v),
+            "{kind} via /actions: {status} {v}"
+        );
 
         let (method, path) = mantis_server::route_of(*kind);
         let path = path.replace("{id}", "s404").replace("{scene}", "kitchen");
@@ -140,7 +165,10 @@ fn every_action_is_reachable_over_http() {
             body = json["fault"].clone();
         }
         let (status, v) = c.send(method, &path, &body);
-        assert!(engine_answered(status, &v), "{kind} via {method} {path}: {status} {v}");
+        assert!(
+            engine_answered(status, &v),
+            "{kind} via {method} {path}: {status} {v}"
+        );
     }
     let (_, v) = c.get("/api/v1/sessions");
     assert_eq!(v, json!({"sessions": []}), "no sample may start a session");

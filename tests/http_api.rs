@@ -10,10 +10,17 @@ use serde_json::{Value, json};
 use surfaces_support::{Client, Server};
 
 fn start_teleop(c: &Client, robot: &str) -> String {
-    let (s, v) = c.post("/api/v1/sessions", &json!({"kind": "teleop", "robot": robot, "scene": "kitchen"}));
+    let (s, v) = c.post(
+        "/api/v1/sessions",
+        &json!({"kind": "teleop", "robot": robot, "scene": "kitchen"}),
+    );
     assert_eq!(s, 201, "{v}");
     let id = v["id"].as_str().expect("id").to_owned();
-    c.wait_for(&format!("/api/v1/sessions/{id}"), Duration::from_secs(60), |v| v["status"] == "running");
+    c.wait_for(
+        &format!("/api/v1/sessions/{id}"),
+        Duration::from_secs(60),
+        |v| v["status"] == "running",
+    );
     id
 }
 
@@ -21,7 +28,11 @@ fn base_of(c: &Client, id: &str) -> [f64; 3] {
     let (s, v) = c.get(&format!("/api/v1/sessions/{id}/state"));
     assert_eq!(s, 200, "{v}");
     let b = &v["base"];
-    [b["x_m"].as_f64().unwrap(), b["y_m"].as_f64().unwrap(), b["yaw_rad"].as_f64().unwrap()]
+    [
+        b["x_m"].as_f64().unwrap(),
+        b["y_m"].as_f64().unwrap(),
+        b["yaw_rad"].as_f64().unwrap(),
+    ]
 }
 
 #[test]
@@ -36,7 +47,10 @@ fn health_and_the_document_of_every_route() {
     assert!(doc["openapi"].as_str().unwrap().starts_with("3."));
     for k in ActionKind::ALL {
         let (method, path) = mantis_server::route_of(*k);
-        assert!(doc["paths"][path][method].is_object(), "{k}: {method} {path} not documented");
+        assert!(
+            doc["paths"][path][method].is_object(),
+            "{k}: {method} {path} not documented"
+        );
     }
     assert!(doc["paths"]["/api/v1/articulation/fit"]["post"].is_object());
 }
@@ -48,13 +62,22 @@ fn errors_have_one_shape() {
     let (s, v) = c.post_raw("/api/v1/sessions", "{\"kind\": ");
     assert_eq!(s, 400, "{v}");
     assert_eq!(v["error"]["code"], "invalid_json");
-    let (s, v) = c.post("/api/v1/sessions", &json!({"kind": "teleop", "robot": "r2d2"}));
+    let (s, v) = c.post(
+        "/api/v1/sessions",
+        &json!({"kind": "teleop", "robot": "r2d2"}),
+    );
     assert_eq!(s, 422, "{v}");
     assert_eq!(v["error"]["code"], "unknown_robot");
     let msg = v["error"]["message"].as_str().unwrap();
-    assert!(msg.contains("pr2") && msg.contains("cody") && msg.contains("zora"), "{msg}");
+    assert!(
+        msg.contains("pr2") && msg.contains("cody") && msg.contains("zora"),
+        "{msg}"
+    );
     let (s, v) = c.get("/api/v1/sessions/s77/state");
-    assert_eq!((s, v["error"]["code"].as_str()), (404, Some("unknown_session")));
+    assert_eq!(
+        (s, v["error"]["code"].as_str()),
+        (404, Some("unknown_session"))
+    );
     let (s, v) = c.get("/api/v1/no/such/route");
     assert_eq!((s, v["error"]["code"].as_str()), (404, Some("not_found")));
 }
@@ -92,8 +115,16 @@ fn two_clients_drive_two_sessions_at_once() {
     let moved2 = ((a2[0] - b2[0]).powi(2) + (a2[1] - b2[1]).powi(2)).sqrt();
     assert!(moved2 < 0.05, "cody drifted {moved2} m");
     let (_, list) = c1.get("/api/v1/sessions");
-    let ids: Vec<&str> = list["sessions"].as_array().unwrap().iter().map(|s| s["id"].as_str().unwrap()).collect();
-    assert!(ids.contains(&id1.as_str()) && ids.contains(&id2.as_str()), "{list}");
+    let ids: Vec<&str> = list["sessions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["id"].as_str().unwrap())
+        .collect();
+    assert!(
+        ids.contains(&id1.as_str()) && ids.contains(&id2.as_str()),
+        "{list}"
+    );
     for (c, id) in [(&c1, &id1), (&c2, &id2)] {
         let (s, v) = c.post(&format!("/api/v1/sessions/{id}/stop"), &json!({}));
         assert_eq!((s, v["status"].as_str()), (200, Some("stopped")), "{v}");
@@ -106,14 +137,26 @@ fn emergency_stop_refuses_motion_until_released() {
     let server = Server::start();
     let c = Client::new(&server);
     let id = start_teleop(&c, "pr2");
-    let jog = json!({"arm": "r_arm", "frame": "base", "linear_m_s": [0.0, 0.0, 0.05], "duration_s": 0.2});
+    let jog =
+        json!({"arm": "r_arm", "frame": "base", "linear_m_s": [0.0, 0.0, 0.05], "duration_s": 0.2});
     let jog_path = format!("/api/v1/sessions/{id}/jog");
     assert_eq!(c.post(&jog_path, &jog).0, 200);
     let (s, v) = c.post("/api/v1/estop", &json!({}));
     assert_eq!(s, 200, "{v}");
-    assert!(v["sessions"].as_array().unwrap().iter().all(|s| s["estopped"] == true), "{v}");
+    assert!(
+        v["sessions"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|s| s["estopped"] == true),
+        "{v}"
+    );
     let (s, v) = c.post(&jog_path, &jog);
-    assert_eq!((s, v["error"]["code"].as_str()), (409, Some("emergency_stopped")), "{v}");
+    assert_eq!(
+        (s, v["error"]["code"].as_str()),
+        (409, Some("emergency_stopped")),
+        "{v}"
+    );
     let (s, v) = c.post(&format!("/api/v1/sessions/{id}/release"), &json!({}));
     assert_eq!((s, v["estopped"].as_bool()), (200, Some(false)), "{v}");
     assert_eq!(c.post(&jog_path, &jog).0, 200);
@@ -123,11 +166,17 @@ fn emergency_stop_refuses_motion_until_released() {
     );
     assert_eq!(s, 200, "{v}");
     assert_eq!(c.delete(&format!("/api/v1/sessions/{id}/faults")).0, 200);
-    let (s, v) = c.post(&format!("/api/v1/sessions/{id}/gripper"), &json!({"arm": "r_arm", "opening_m": 0.05}));
+    let (s, v) = c.post(
+        &format!("/api/v1/sessions/{id}/gripper"),
+        &json!({"arm": "r_arm", "opening_m": 0.05}),
+    );
     assert_eq!(s, 200, "{v}");
     let (s, v) = c.get(&format!("/api/v1/sessions/{id}/models"));
     assert_eq!(s, 200, "{v}");
-    let (s, v) = c.post("/api/v1/actions", &json!({"action": "get_session", "session": id}));
+    let (s, v) = c.post(
+        "/api/v1/actions",
+        &json!({"action": "get_session", "session": id}),
+    );
     assert_eq!((s, v["outcome"].as_str()), (200, Some("session")), "{v}");
 }
 
@@ -136,12 +185,17 @@ fn emergency_stop_refuses_motion_until_released() {
 fn reach_session_completes_with_a_result() {
     let server = Server::start();
     let c = Client::new(&server);
-    let (s, v) = c.post("/api/v1/sessions", &json!({"kind": "reach", "robot": "pr2", "scene": "kitchen", "object": "drawer"}));
+    let (s, v) = c.post(
+        "/api/v1/sessions",
+        &json!({"kind": "reach", "robot": "pr2", "scene": "kitchen", "object": "drawer"}),
+    );
     assert_eq!(s, 201, "{v}");
     let id = v["id"].as_str().unwrap().to_owned();
-    let done = c.wait_for(&format!("/api/v1/sessions/{id}"), Duration::from_secs(120), |v| {
-        v["status"] == "completed" || v["status"] == "failed"
-    });
+    let done = c.wait_for(
+        &format!("/api/v1/sessions/{id}"),
+        Duration::from_secs(120),
+        |v| v["status"] == "completed" || v["status"] == "failed",
+    );
     assert_eq!(done["status"], "completed", "{done}");
     assert_eq!(done["progress"].as_f64(), Some(1.0), "{done}");
     let result = &done["result"];
@@ -180,10 +234,19 @@ fn api_latency_under_a_running_session() {
         );
     };
     measure("GET /health", &|| c.get("/api/v1/health").0);
-    measure("GET /sessions/{id}", &|| c.get(&format!("/api/v1/sessions/{id}")).0);
-    measure("GET /sessions/{id}/state", &|| c.get(&format!("/api/v1/sessions/{id}/state")).0);
+    measure("GET /sessions/{id}", &|| {
+        c.get(&format!("/api/v1/sessions/{id}")).0
+    });
+    measure("GET /sessions/{id}/state", &|| {
+        c.get(&format!("/api/v1/sessions/{id}/state")).0
+    });
     let jog = json!({"arm": "r_arm", "linear_m_s": [0.0, 0.0, 0.01], "duration_s": 0.1});
-    measure("POST /sessions/{id}/jog", &|| c.post(&format!("/api/v1/sessions/{id}/jog"), &jog).0);
+    measure("POST /sessions/{id}/jog", &|| {
+        c.post(&format!("/api/v1/sessions/{id}/jog"), &jog).0
+    });
     let gripper = json!({"arm": "r_arm", "opening_m": 0.05});
-    measure("POST /sessions/{id}/gripper", &|| c.post(&format!("/api/v1/sessions/{id}/gripper"), &gripper).0);
+    measure("POST /sessions/{id}/gripper", &|| {
+        c.post(&format!("/api/v1/sessions/{id}/gripper"), &gripper)
+            .0
+    });
 }

@@ -18,7 +18,17 @@ impl Tmux {
     fn start(command: &str) -> Tmux {
         let name = format!("mantis-tui-test-{}", std::process::id());
         let status = Command::new("tmux")
-            .args(["new-session", "-d", "-s", &name, "-x", "200", "-y", "50", command])
+            .args([
+                "new-session",
+                "-d",
+                "-s",
+                &name,
+                "-x",
+                "200",
+                "-y",
+                "50",
+                command,
+            ])
             .env("MUJOCO_GL", "egl")
             .status()
             .expect("run tmux");
@@ -29,7 +39,10 @@ impl Tmux {
     fn keys(&self, keys: &[&str]) {
         let mut args = vec!["send-keys", "-t", &self.name];
         args.extend_from_slice(keys);
-        let status = Command::new("tmux").args(&args).status().expect("send-keys");
+        let status = Command::new("tmux")
+            .args(&args)
+            .status()
+            .expect("send-keys");
         assert!(status.success());
     }
 
@@ -48,7 +61,10 @@ impl Tmux {
             if ok(&s) {
                 return s;
             }
-            assert!(start.elapsed() < timeout, "waited {timeout:?} for {what}; screen:\n{s}");
+            assert!(
+                start.elapsed() < timeout,
+                "waited {timeout:?} for {what}; screen:\n{s}"
+            );
             std::thread::sleep(Duration::from_millis(100));
         }
     }
@@ -56,7 +72,9 @@ impl Tmux {
 
 impl Drop for Tmux {
     fn drop(&mut self) {
-        let _ = Command::new("tmux").args(["kill-session", "-t", &self.name]).status();
+        let _ = Command::new("tmux")
+            .args(["kill-session", "-t", &self.name])
+            .status();
     }
 }
 
@@ -109,18 +127,28 @@ fn console_teleop_http_estop_and_quit_in_a_real_terminal() {
         .zip(&after)
         .filter(|((na, a), (nb, b))| na == nb && (a - b).abs() > 0.005)
         .collect();
-    assert!(!changed.is_empty(), "no joint moved:\nbefore {before:?}\nafter {after:?}");
+    assert!(
+        !changed.is_empty(),
+        "no joint moved:\nbefore {before:?}\nafter {after:?}"
+    );
 
     // A session started over the console's own HTTP listener appears on its screen.
     let screen = tmux.screen();
-    let addr = field_after(&screen, "| api ").expect("api address in the header").to_owned();
+    let addr = field_after(&screen, "| api ")
+        .expect("api address in the header")
+        .to_owned();
     let client = Client::for_base(&format!("http://{addr}"));
-    let (s, v) = client.post("/api/v1/sessions", &json!({"kind": "reach", "robot": "pr2", "object": "drawer"}));
+    let (s, v) = client.post(
+        "/api/v1/sessions",
+        &json!({"kind": "reach", "robot": "pr2", "object": "drawer"}),
+    );
     assert_eq!(s, 201, "{v}");
     let id = v["id"].as_str().unwrap().to_owned();
-    tmux.wait_for("the HTTP session in the sessions pane", Duration::from_secs(30), |s| {
-        s.lines().any(|l| l.contains(&id) && l.contains("reach"))
-    });
+    tmux.wait_for(
+        "the HTTP session in the sessions pane",
+        Duration::from_secs(30),
+        |s| s.lines().any(|l| l.contains(&id) && l.contains("reach")),
+    );
 
     let hz: f64 = field_after(&tmux.screen(), "| ui ")
         .and_then(|v| v.parse().ok())
@@ -129,12 +157,16 @@ fn console_teleop_http_estop_and_quit_in_a_real_terminal() {
     assert!(hz >= 15.0, "redraws at {hz} Hz");
 
     tmux.keys(&["Space"]);
-    tmux.wait_for("the E-STOP banner", Duration::from_secs(10), |s| s.contains("E-STOP"));
+    tmux.wait_for("the E-STOP banner", Duration::from_secs(10), |s| {
+        s.contains("E-STOP")
+    });
     let (_, v) = client.get("/api/v1/sessions/s1");
     assert_eq!(v["estopped"], true, "{v}");
     // Motion keys are refused while stopped; the log says why.
     tmux.keys(&["w"]);
-    tmux.wait_for("the refusal in the log", Duration::from_secs(10), |s| s.contains("emergency_stopped"));
+    tmux.wait_for("the refusal in the log", Duration::from_secs(10), |s| {
+        s.contains("emergency_stopped")
+    });
     tmux.keys(&["x"]);
     tmux.wait_for("the release confirmation", Duration::from_secs(10), |s| {
         s.contains("Release the emergency stop?")
@@ -145,8 +177,12 @@ fn console_teleop_http_estop_and_quit_in_a_real_terminal() {
     });
 
     tmux.keys(&["?"]);
-    tmux.wait_for("the help overlay", Duration::from_secs(10), |s| s.contains("EMERGENCY STOP every session"));
+    tmux.wait_for("the help overlay", Duration::from_secs(10), |s| {
+        s.contains("EMERGENCY STOP every session")
+    });
     tmux.keys(&["Enter"]);
     tmux.keys(&["q"]);
-    tmux.wait_for("the process to exit", Duration::from_secs(30), |s| s.contains("mantis exited 0"));
+    tmux.wait_for("the process to exit", Duration::from_secs(30), |s| {
+        s.contains("mantis exited 0")
+    });
 }

@@ -254,7 +254,7 @@ def hold_pose(robot, q_init, duration_s=5.0):
     base_dev = max(abs(d.qpos[m.joint(n).qposadr[0]] - q0[m.joint(n).qposadr[0]]) for n in ["base_x", "base_y", "base_yaw"])
     obj_dev = max(abs(d.qpos[m.joint(o + "_joint").qposadr[0]]) for o in OBJECTS)
     ok = not bad and robot_dev < 0.01 and base_dev < 1e-3 and obj_dev < 1e-3 and np.abs(d.qvel).max() < 1e-2
-    print(f"hold       {robot:5s}: 5 s: max joint drift {robot_dev:.2e}, base drift {base_dev:.2e}, "
+    print(f"hold       {robot:5s}: {'home' if q_init else 'q=0 '} 5 s: max joint drift {robot_dev:.2e}, base drift {base_dev:.2e}, "
           f"object drift {obj_dev:.2e}, max |qvel| {np.abs(d.qvel).max():.2e}, contacts {max_con}  {'ok' if ok else 'FAIL'}")
     if not ok:
         fail(f"{robot} hold")
@@ -264,7 +264,7 @@ HOME = {  # a comfortable start pose: arms forward-down, clear of the base
     "pr2": {"r_shoulder_lift_joint": 0.5, "l_shoulder_lift_joint": 0.5, "r_elbow_flex_joint": -1.0,
             "l_elbow_flex_joint": -1.0, "r_wrist_flex_joint": -0.5, "l_wrist_flex_joint": -0.5},
     "cody": {"r_arm_j0": 0.6, "l_arm_j0": 0.6, "r_arm_j3": 1.2, "l_arm_j3": 1.2},
-    "zora": {"arm_2": 0.6, "arm_4": 1.2, "arm_6": 0.6},
+    "zora": {"arm_2": -0.6, "arm_4": -1.2, "arm_6": -0.6},
 }
 
 
@@ -423,20 +423,64 @@ def check_reach():
 
 
 def check_tactile():
-    """Press a box onto Zora's left pad and PR2's pad: the tactile arrays must respond."""
-    for robot, sensor, pad_body in [("zora", "l_finger_tactile", "gripper_l_finger_link"),
-                                     ("pr2", "r_gripper_l_finger_tactile", "r_gripper_l_finger_link")]:
+    """Close each gripper on a fixed 4 cm box placed at its tool frame: the tactile arrays of
+    both pads must respond (Zora: exactly 84 taxels per pad)."""
+    cases = [("zora", "gripper_tool_frame", "gripper_pos", ["l_finger_tactile", "r_finger_tactile"]),
+             ("pr2", "r_gripper_tool_frame", "r_gripper_pos",
+              ["r_gripper_l_finger_tactile", "r_gripper_r_finger_tactile"])]
+    for robot, site, act, sensors in cases:
         m, d = load(robot, None)
-        adr, dim = m.sensor(sensor).adr[0], m.sensor(sensor).dim[0]
-        print(f"tactile    {robot:5s}: {sensor} has {dim // 3} taxels (depth + 2 slip speeds each)")
-        if robot == "zora" and dim != 3 * 84:
-            fail("zora tactile is not 84 taxels")
+        for n, v in HOME[robot].items():
+            set_joint(m, d, n, v)
+        mujoco.mj_forward(m, d)
+        T = site_T(d, site)
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, T[:3, :3].flatten())
+        # The box is 4 cm across the closing direction (tool y for PR2, tool... see README).
+        scene = (f'<mujoco><worldbody><body name="probe" pos="{T[0, 3]} {T[1, 3]} {T[2, 3]}" '
+                 f'quat="{quat[0]} {quat[1]} {quat[2]} {quat[3]}"><geom name="probe" type="box" '
+                 f'size="0.015 0.02 0.02" contype="1" conaffinity="3"/></body></worldbody></mujoco>')
+        files = {f"robots/{robot}.xml": open(os.path.join(HERE, f"robots/{robot}.xml"), "rb").read(),
+                 "scenes/probe.xml": scene.encode()}
+        top = f'<mujoco><include file="robots/{robot}.xml"/><include file="scenes/probe.xml"/></mujoco>'
+        m = mujoco.MjModel.from_xml_string(top, files)
+        d = mujoco.MjData(m)
+        for n, v in HOME[robot].items():
+            set_joint(m, d, n, v)
+        prefix = "r_" if robot == "pr2" else ""
+        for fj in ("l", "r"):  # start open, then close on the box
+            set_joint(m, d, f"{prefix}gripper_{fj}_finger_joint", 0.034 if robot == "zora" else 0.045)
+        mujoco.mj_forward(m, d)
+        for a, jn in actuated_joint_targets(m).items():
+            d.ctrl[a] = d.qpos[m.joint(jn).qposadr[0]]
+        d.ctrl[m.actuator(act).id] = 0.0
+        for _ in range(1000):
+            mujoco.mj_step(m, d)
+        msg = []
+        ok = np.all(np.isfinite(d.qpos))
+        for sname in sensors:
+            sen = m.sensor(sname)
+            n_tax = sen.dim[0] // 3
+            depth = d.sensordata[sen.adr[0]:sen.adr[0] + n_tax]
+            active = int((depth > 0).sum())
+            msg.append(f"{sname}: {n_tax} taxels, {active} active, max depth {depth.max() * 1e3:.2f} mm")
+            ok &= active > 0
+            if robot == "zora":
+                ok &= n_tax == 84
+        opening = sum(d.qpos[m.joint(j).qposadr[0]] for j in
+                      ([f"{robot == 'pr2' and 'r_' or ''}gripper_l_finger_joint",
+                        f"{robot == 'pr2' and 'r_' or ''}gripper_r_finger_joint"]))
+        print(f"tactile    {robot:5s}: closed on a 4 cm box (opening {opening * 1e3:.1f} mm): " + "; ".join(msg)
+              + f"  {'ok' if ok else 'FAIL'}")
+        if not ok:
+            fail(f"{robot} tactile")
 
 
 def main():
     quick = "--quick" in sys.argv
     check_kinematics(20 if quick else 200)
     for robot in ROBOTS:
+        hold_pose(robot, {})  # q = 0, the compiled start pose
         hold_pose(robot, HOME[robot])
         check_tracking(robot, 2 if quick else 6)
     check_tactile()

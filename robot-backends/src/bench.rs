@@ -29,13 +29,51 @@ pub struct StepBench {
     pub control_loop_real_time_factor: f64,
 }
 
+impl std::fmt::Display for StepBench {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "{} + {}: {} steps of {} ms, medians of {} runs",
+            self.robot,
+            self.scene,
+            self.steps,
+            self.timestep_s * 1e3,
+            self.repeats
+        )?;
+        writeln!(
+            f,
+            "  SimHandle::step      {:>10.0} steps/s",
+            self.handle_steps_per_s
+        )?;
+        writeln!(
+            f,
+            "  Python mj_step loop  {:>10.0} steps/s",
+            self.python_steps_per_s
+        )?;
+        writeln!(
+            f,
+            "  ratio                {:>10.2}   (target >= 0.9)",
+            self.handle_over_python
+        )?;
+        write!(
+            f,
+            "  1 kHz control loop   {:>10.0} Hz = {:.1}x real time (target >= 10x)",
+            self.control_loop_hz, self.control_loop_real_time_factor
+        )
+    }
+}
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     let n = v.len();
     if n == 0 {
         return f64::NAN;
     }
-    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
 }
 
 /// Measures `robot` in `scene` for `steps` physics steps per repeat (5 repeats; the control

@@ -3,17 +3,21 @@
 use numpy::{PyArrayDyn, PyArrayMethods};
 use pyo3::prelude::*;
 
+use crate::BackendError;
 use crate::api::*;
 use crate::python::PyResultExt;
 use crate::robots;
 use crate::sim::{ArmSlot, JNT_HINGE, JNT_SLIDE, JointSlot, ObjectSlot, Sim, iso_from_xpos_xmat};
-use crate::BackendError;
 
 fn model_error(detail: String) -> BackendError {
     BackendError::invalid("robot model", detail)
 }
 
-fn f64s(np: &Bound<'_, PyModule>, m: &Bound<'_, PyAny>, name: &str) -> Result<Vec<f64>, BackendError> {
+fn f64s(
+    np: &Bound<'_, PyModule>,
+    m: &Bound<'_, PyAny>,
+    name: &str,
+) -> Result<Vec<f64>, BackendError> {
     let py = m.py();
     (|| -> PyResult<Vec<f64>> {
         let a = np.call_method1("ascontiguousarray", (m.getattr(name)?, "float64"))?;
@@ -24,7 +28,11 @@ fn f64s(np: &Bound<'_, PyModule>, m: &Bound<'_, PyAny>, name: &str) -> Result<Ve
     .py_err(py)
 }
 
-fn enum_value(mj: &Bound<'_, PyModule>, enum_name: &str, value: &str) -> Result<usize, BackendError> {
+fn enum_value(
+    mj: &Bound<'_, PyModule>,
+    enum_name: &str,
+    value: &str,
+) -> Result<usize, BackendError> {
     let py = mj.py();
     mj.getattr(enum_name)
         .and_then(|e| e.getattr(value))
@@ -62,13 +70,21 @@ pub(crate) fn describe(sim: &mut Sim<'_>, np: &Bound<'_, PyModule>) -> Result<()
             .unwrap_or_else(|| robots::group_of(&name));
         let max_effort = pos_act
             .filter(|a| act_forcelimited.get(*a).is_some_and(|v| *v != 0.0))
-            .map(|a| act_forcerange[2 * a].abs().max(act_forcerange[2 * a + 1].abs()));
+            .map(|a| {
+                act_forcerange[2 * a]
+                    .abs()
+                    .max(act_forcerange[2 * a + 1].abs())
+            });
         infos.push(JointInfo {
             name: name.clone(),
-            kind: if t == JNT_HINGE { JointKind::Revolute } else { JointKind::Prismatic },
+            kind: if t == JNT_HINGE {
+                JointKind::Revolute
+            } else {
+                JointKind::Prismatic
+            },
             group,
             limits: meta.jnt_limited[j].then_some(meta.jnt_range[j]),
-            max_velocity: None,
+            max_velocity: robots::max_velocity(&robot, &name),
             max_effort,
         });
         joints.push(JointSlot {
@@ -109,24 +125,43 @@ pub(crate) fn describe(sim: &mut Sim<'_>, np: &Bound<'_, PyModule>) -> Result<()
         Some(s) => s
             .arms
             .iter()
-            .map(|a| (a.arm.to_string(), a.tool_site.to_string(), a.tool.to_string()))
+            .map(|a| {
+                (
+                    a.arm.to_string(),
+                    a.tool_site.to_string(),
+                    a.tool.to_string(),
+                )
+            })
             .collect(),
         // Unknown (test) robots: one arm if there is a tool frame of the conventional name.
         None => meta
             .site("gripper_tool_frame")
-            .map(|_| vec![("arm".to_string(), "gripper_tool_frame".to_string(), "gripper".to_string())])
+            .map(|_| {
+                vec![(
+                    "arm".to_string(),
+                    "gripper_tool_frame".to_string(),
+                    "gripper".to_string(),
+                )]
+            })
             .unwrap_or_default(),
     };
     for (arm, site, tool) in arm_specs {
-        let tool_site = meta
-            .site(&site)
-            .ok_or_else(|| model_error(format!("robot `{robot}` has no tool site `{site}` for arm `{arm}`")))?;
-        let chain = chains.iter().find(|(a, _)| *a == arm).map(|(_, c)| c.clone());
+        let tool_site = meta.site(&site).ok_or_else(|| {
+            model_error(format!(
+                "robot `{robot}` has no tool site `{site}` for arm `{arm}`"
+            ))
+        })?;
+        let chain = chains
+            .iter()
+            .find(|(a, _)| *a == arm)
+            .map(|(_, c)| c.clone());
         let mut chain_slots = Vec::new();
         if let Some(c) = &chain {
             for jn in c.joint_names() {
                 let slot = joints.iter().position(|j| j.name == jn).ok_or_else(|| {
-                    model_error(format!("robot `{robot}` lacks joint `{jn}` of the `{arm}` chain"))
+                    model_error(format!(
+                        "robot `{robot}` lacks joint `{jn}` of the `{arm}` chain"
+                    ))
                 })?;
                 chain_slots.push(slot);
             }
@@ -175,14 +210,20 @@ pub(crate) fn describe(sim: &mut Sim<'_>, np: &Bound<'_, PyModule>) -> Result<()
             if name.is_empty() || meta.is_below(b, base_body) {
                 continue;
             }
-            let (Some(j), Some(s)) = (meta.joint(&format!("{name}_joint")), meta.site(&format!("{name}_handle")))
-            else {
+            let (Some(j), Some(s)) = (
+                meta.joint(&format!("{name}_joint")),
+                meta.site(&format!("{name}_handle")),
+            ) else {
                 continue;
             };
             let qadr = meta.jnt_qposadr[j];
             object_infos.push(ObjectInfo {
                 name: name.clone(),
-                kind: if meta.jnt_type[j] == JNT_HINGE { JointKind::Revolute } else { JointKind::Prismatic },
+                kind: if meta.jnt_type[j] == JNT_HINGE {
+                    JointKind::Revolute
+                } else {
+                    JointKind::Prismatic
+                },
                 limits: meta.jnt_range[j],
                 world_from_handle: Pose::from_isometry(&iso_from_xpos_xmat(
                     &sp[3 * s..3 * s + 3],
@@ -192,6 +233,7 @@ pub(crate) fn describe(sim: &mut Sim<'_>, np: &Bound<'_, PyModule>) -> Result<()
             objects.push(ObjectSlot {
                 name: name.clone(),
                 qadr,
+                dadr: meta.jnt_dofadr[j],
                 q_closed: qpos0[qadr],
                 handle_site: s,
             });
@@ -221,7 +263,13 @@ pub(crate) fn describe(sim: &mut Sim<'_>, np: &Bound<'_, PyModule>) -> Result<()
             sensors.push(SensorInfo {
                 name: cam.clone(),
                 kind: SensorKind::Markers,
-                shape: vec![meta.site_names.iter().filter(|s| s.starts_with("marker_")).count(), 7],
+                shape: vec![
+                    meta.site_names
+                        .iter()
+                        .filter(|s| s.starts_with("marker_"))
+                        .count(),
+                    7,
+                ],
                 units: "m, quaternion xyzw (camera frame)".into(),
             });
         }
@@ -273,7 +321,10 @@ pub(crate) fn describe(sim: &mut Sim<'_>, np: &Bound<'_, PyModule>) -> Result<()
 
     sim.desc.base = spec.map(|s| s.base).unwrap_or(BaseKind::Holonomic);
     sim.desc.joints = infos;
-    sim.desc.links = link_bodies.iter().map(|&b| meta.body_names[b].clone()).collect();
+    sim.desc.links = link_bodies
+        .iter()
+        .map(|&b| meta.body_names[b].clone())
+        .collect();
     sim.desc.end_effectors = end_effectors;
     sim.desc.sensors = sensors;
     sim.desc.objects = object_infos;
@@ -281,7 +332,14 @@ pub(crate) fn describe(sim: &mut Sim<'_>, np: &Bound<'_, PyModule>) -> Result<()
     sim.arms = arms;
     sim.objects = objects;
     sim.tactile = tactile;
-    sim.set_layout(joints, base_body, base_q, base_acts, link_bodies, named_bodies);
+    sim.set_layout(
+        joints,
+        base_body,
+        base_q,
+        base_acts,
+        link_bodies,
+        named_bodies,
+    );
     Ok(())
 }
 
@@ -318,13 +376,22 @@ fn read_geoms(sim: &Sim<'_>, np: &Bound<'_, PyModule>) -> Result<Vec<GeomInfo>, 
             continue;
         }
         let body = meta.body_names[meta.geom_bodyid[g]].clone();
-        let body = if body.is_empty() { "world".to_string() } else { body };
+        let body = if body.is_empty() {
+            "world".to_string()
+        } else {
+            body
+        };
         out.push(GeomInfo {
-            name: names[g].clone().unwrap_or_else(|| format!("{body}_geom{g}")),
+            name: names[g]
+                .clone()
+                .unwrap_or_else(|| format!("{body}_geom{g}")),
             body,
             shape,
             size_m: [size[3 * g], size[3 * g + 1], size[3 * g + 2]],
-            body_from_geom: crate::sim::pose_from_xpos_xquat(&pos[3 * g..3 * g + 3], &quat[4 * g..4 * g + 4]),
+            body_from_geom: crate::sim::pose_from_xpos_xquat(
+                &pos[3 * g..3 * g + 3],
+                &quat[4 * g..4 * g + 4],
+            ),
             rgba: c,
         });
     }

@@ -19,7 +19,7 @@ pub enum BackendError {
     InvalidArgument { what: String, reason: String },
     #[error("simulation diverged at t = {sim_time_s:.4} s: {detail}; reset the simulation")]
     Diverged { sim_time_s: f64, detail: String },
-    #[error("Python error: {message}")]
+    #[error("Python error: {}", one_line(.message))]
     Python { message: String, traceback: String },
     #[error("Python environment not usable ({detail}); run `{fix}` to repair it")]
     PythonEnvironment { detail: String, fix: String },
@@ -27,6 +27,16 @@ pub enum BackendError {
     Stopped,
     #[error("timed out waiting for {what}")]
     Timeout { what: String },
+}
+
+/// Multi-line Python messages (MuJoCo's XML errors) squeezed onto one line for Display;
+/// the full text stays in the fields.
+fn one_line(s: &str) -> String {
+    s.lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .collect::<Vec<_>>()
+        .join("; ")
 }
 
 impl BackendError {
@@ -39,7 +49,11 @@ impl BackendError {
 
     /// The environment error, with `detail` squeezed onto one line.
     pub(crate) fn environment(detail: impl AsRef<str>) -> Self {
-        let detail = detail.as_ref().split_whitespace().collect::<Vec<_>>().join(" ");
+        let detail = detail
+            .as_ref()
+            .split_whitespace()
+            .collect::<Vec<_>>()
+            .join(" ");
         BackendError::PythonEnvironment {
             detail,
             fix: "scripts/dev setup".to_string(),

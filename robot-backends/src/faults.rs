@@ -24,10 +24,17 @@ impl<'py> Sim<'py> {
     }
 
     /// Remembers `array[index..index+len]` (once per fault) and overwrites it with `values`.
-    fn patch(&mut self, array: &'static str, index: usize, values: &[f64]) -> Result<(), BackendError> {
+    fn patch(
+        &mut self,
+        array: &'static str,
+        index: usize,
+        values: &[f64],
+    ) -> Result<(), BackendError> {
         let a = self.model_array(array)?;
         let mut rw = a.readwrite();
-        let s = rw.as_slice_mut().map_err(|e| BackendError::invalid(array, e.to_string()))?;
+        let s = rw
+            .as_slice_mut()
+            .map_err(|e| BackendError::invalid(array, e.to_string()))?;
         self.saved.push(Saved {
             array,
             index,
@@ -37,10 +44,17 @@ impl<'py> Sim<'py> {
         Ok(())
     }
 
-    fn model_values(&self, array: &str, index: usize, len: usize) -> Result<Vec<f64>, BackendError> {
+    fn model_values(
+        &self,
+        array: &str,
+        index: usize,
+        len: usize,
+    ) -> Result<Vec<f64>, BackendError> {
         let a = self.model_array(array)?;
         let ro = a.readonly();
-        let s = ro.as_slice().map_err(|e| BackendError::invalid(array.to_string(), e.to_string()))?;
+        let s = ro
+            .as_slice()
+            .map_err(|e| BackendError::invalid(array.to_string(), e.to_string()))?;
         Ok(s[index..index + len].to_vec())
     }
 
@@ -62,7 +76,10 @@ impl<'py> Sim<'py> {
             Fault::BendLink { joint, angle_rad } => {
                 let slot = self.joint_slot(joint)?;
                 if !angle_rad.is_finite() {
-                    return Err(BackendError::invalid("bend angle", format!("{angle_rad} is not finite")));
+                    return Err(BackendError::invalid(
+                        "bend angle",
+                        format!("{angle_rad} is not finite"),
+                    ));
                 }
                 self.bend(slot, *angle_rad)?;
             }
@@ -74,7 +91,10 @@ impl<'py> Sim<'py> {
                     });
                 };
                 if !length_m.is_finite() {
-                    return Err(BackendError::invalid("tool length", format!("{length_m} is not finite")));
+                    return Err(BackendError::invalid(
+                        "tool length",
+                        format!("{length_m} is not finite"),
+                    ));
                 }
                 let site = self.arms[a].tool_site;
                 let pos = self.model_values("site_pos", 3 * site, 3)?;
@@ -133,7 +153,11 @@ impl<'py> Sim<'py> {
         let mut axis = link.cross(&axis_j);
         if link.norm() < 1e-6 || axis.norm() < 1e-6 * link.norm().max(1.0) {
             // Coincident joints: bend about an axis perpendicular to the joint axis.
-            let e = if axis_j.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+            let e = if axis_j.x.abs() < 0.9 {
+                Vector3::x()
+            } else {
+                Vector3::y()
+            };
             axis = axis_j.cross(&e);
         }
         let r = UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(axis), angle);
@@ -149,14 +173,20 @@ impl<'py> Sim<'py> {
         while let Some(s) = self.saved.pop() {
             let a = self.model_array(s.array)?;
             let mut rw = a.readwrite();
-            let v = rw.as_slice_mut().map_err(|e| BackendError::invalid(s.array, e.to_string()))?;
+            let v = rw
+                .as_slice_mut()
+                .map_err(|e| BackendError::invalid(s.array, e.to_string()))?;
             v[s.index..s.index + s.values.len()].copy_from_slice(&s.values);
         }
         self.blocked.clear();
         self.forward()
     }
 
-    pub(crate) fn set_ee_target(&mut self, arm: &str, world_from_ee: &Pose) -> Result<IkReport, BackendError> {
+    pub(crate) fn set_ee_target(
+        &mut self,
+        arm: &str,
+        world_from_ee: &Pose,
+    ) -> Result<IkReport, BackendError> {
         let Some(a) = self.arms.iter().position(|x| x.arm == arm) else {
             return Err(BackendError::UnknownSensor {
                 name: arm.to_string(),
@@ -175,7 +205,10 @@ impl<'py> Sim<'py> {
             .chain(world_from_ee.orientation_xyzw.iter())
             .all(|v| v.is_finite())
         {
-            return Err(BackendError::invalid("end-effector target", "pose is not finite"));
+            return Err(BackendError::invalid(
+                "end-effector target",
+                "pose is not finite",
+            ));
         }
         let target: Isometry3<f64> = self.base_iso().inverse() * world_from_ee.to_isometry();
         let qpos = self.read(&self.qpos)?;
@@ -183,14 +216,23 @@ impl<'py> Sim<'py> {
             .chain_slots
             .iter()
             .map(|&s| {
-                let j = &chain.joints[self.arms[a].chain_slots.iter().position(|x| *x == s).unwrap()];
+                let j = &chain.joints[self.arms[a]
+                    .chain_slots
+                    .iter()
+                    .position(|x| *x == s)
+                    .unwrap()];
                 let q = qpos[self.joints[s].qadr];
                 // Start inside the limits even if the sim drifted slightly past one.
                 j.limits.map_or(q, |[lo, hi]| q.clamp(lo, hi))
             })
             .collect();
         let config = mantis_math::IkConfig::default();
-        let (sol, converged) = match mantis_math::solve_ik(&chain, &mantis_math::IkTarget::Pose(target), &seed, &config) {
+        let (sol, converged) = match mantis_math::solve_ik(
+            &chain,
+            &mantis_math::IkTarget::Pose(target),
+            &seed,
+            &config,
+        ) {
             Ok(sol) => (sol, true),
             Err(mantis_math::IkError::NotConverged { best, .. }) => (best, false),
             Err(e) => return Err(BackendError::invalid("end-effector target", e.to_string())),

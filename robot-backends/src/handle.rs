@@ -14,6 +14,7 @@ pub(crate) enum Command {
     Step(f64, Reply<RobotState>),
     SetJointTargets(Vec<(String, f64)>, Reply<()>),
     SetJointPositions(Vec<(String, f64)>, Reply<()>),
+    SetObjectPositions(Vec<(String, f64)>, Reply<()>),
     SetBaseVelocity([f64; 3], Reply<()>),
     SetBasePose(BasePose, Reply<()>),
     SetGripper(String, f64, Reply<()>),
@@ -142,6 +143,12 @@ impl SimHandle {
     /// Teleports joints (velocities zeroed, servo targets set to the same positions).
     pub fn set_joint_positions(&self, q: Vec<(String, f64)>) -> Pending<()> {
         self.send(|r| Command::SetJointPositions(q, r))
+    }
+
+    /// Teleports scene objects' joints (`q` from the closed position, radians or metres;
+    /// velocities zeroed), e.g. to close every door between trials.
+    pub fn set_object_positions(&self, q: Vec<(String, f64)>) -> Pending<()> {
+        self.send(|r| Command::SetObjectPositions(q, r))
     }
 
     /// Base velocity in the base frame. A differential drive ignores `vy_m_s`.

@@ -1,12 +1,42 @@
 //! Robot backends: the MuJoCo simulator driven from Rust through pyo3.
 //!
-//! Each [`SimHandle`] owns one MuJoCo model and data on its own OS thread, which stays
-//! attached to the embedded Python interpreter for its whole life; callers send commands
-//! over a channel and get answers as [`Pending`] replies, so nothing outside
-//! [`Pending::wait`] ever blocks on the physics. Robot and scene MJCF files are embedded in
-//! the binary (see `models/`) and composed at load time. The interpreter is started once per
-//! process from the project's venv (baked at build time, overridable with `MANTIS_VENV`).
-//! Everything a caller sees is the plain data of [`api`].
+//! Each [`SimHandle`] owns one MuJoCo model and data on its own OS thread
+//! (`mantis-sim-<robot>`), which stays attached to the embedded Python interpreter for its
+//! whole life; callers send commands over a channel and get answers as [`Pending`] replies,
+//! so nothing outside [`Pending::wait`] ever blocks on the physics, and several handles run
+//! side by side (MuJoCo releases the GIL while it steps). Robot and scene MJCF files are
+//! embedded in the binary (see `models/`) and composed at load time. The interpreter is
+//! started once per process from the project's venv (baked in at build time, overridable
+//! with `MANTIS_VENV`); a missing venv or `mujoco` module is a
+//! [`BackendError::PythonEnvironment`] naming the repair command. Everything a caller sees
+//! is the plain data of [`api`].
+//!
+//! Names the models provide (see `RobotDescription` for the full lists):
+//!
+//! | robot | arms (tool) | cameras | other sensors |
+//! |---|---|---|---|
+//! | `pr2` | `r_arm`, `l_arm` (gripper) | `head_camera` | accelerometers `r_gripper_accel`, `l_gripper_accel`; tactile `{r,l}_gripper_{l,r}_finger_tactile` (5x3); grippers `r_arm`, `l_arm` |
+//! | `cody` | `r_arm` (hook), `l_arm` (stub) | - | force-torque `r_wrist_ft` |
+//! | `zora` | `arm` (gripper) | `external_camera` (also sees the `marker_*` sites) | tactile `l_finger_tactile`, `r_finger_tactile` (6x14); gripper `arm` |
+//!
+//! Conventions:
+//! - Freshly loaded, every servo holds the pose the model starts in.
+//! - `step` rounds to whole physics steps and carries the remainder to the next call.
+//! - A NaN/inf state or a MuJoCo instability warning ends in [`BackendError::Diverged`];
+//!   the handle then refuses to step until [`SimHandle::reset`].
+//! - Marker poses are in MuJoCo's camera frame (x right, y up, looking along -z).
+//!   Position noise is N(0, σ) per axis; orientation noise is a rotation vector with
+//!   N(0, σ) per component, applied on the world side; outliers are uniform over the view
+//!   volume 0.3-3 m deep and over rotations.
+//! - Depth images are linear metres; pixels that see nothing read the far clipping plane.
+//! - Tactile forces: the pad's touch-sensor force shared among taxels in proportion to how
+//!   deep MuJoCo's tactile sensor says each is pressed.
+//! - Gripper opening is the sum of the finger joints (the distance the pads moved apart).
+//! - Faults: `BlockJoint` jams the joint (motor off, huge damping and friction);
+//!   `BendLink` rotates whatever follows the joint's link about an axis perpendicular to
+//!   it; `SwapTool { length_m }` moves the tool frame `length_m` further along its x
+//!   (approach) axis (negative: a shorter tool). The robots' own chains (mantis-math, used by
+//!   `set_ee_target`) do not know about faults: noticing them is the learner's job.
 
 pub mod api;
 pub mod bench;

@@ -8,7 +8,10 @@ use crate::BackendError;
 include!(concat!(env!("OUT_DIR"), "/model_files.rs"));
 
 fn file(path: &str) -> Option<&'static str> {
-    MODEL_FILES.iter().find(|(p, _)| *p == path).map(|(_, c)| *c)
+    MODEL_FILES
+        .iter()
+        .find(|(p, _)| *p == path)
+        .map(|(_, c)| *c)
 }
 
 pub(crate) fn scene_names() -> &'static [&'static str] {
@@ -87,7 +90,9 @@ pub(crate) fn compose(
     if !assets.contains_key(&robot_file) {
         let mut valid: Vec<String> = crate::robots().iter().map(|s| s.to_string()).collect();
         for p in assets.keys() {
-            if let Some(n) = p.strip_prefix("robots/").and_then(|n| n.strip_suffix(".xml"))
+            if let Some(n) = p
+                .strip_prefix("robots/")
+                .and_then(|n| n.strip_suffix(".xml"))
                 && !valid.iter().any(|v| v == n)
                 && !n.contains('/')
             {

@@ -6,6 +6,8 @@ use tokio::sync::oneshot;
 
 use crate::BackendError;
 
+const YIELDS: usize = 20;
+
 pub(crate) type Reply<T> = oneshot::Sender<Result<T, BackendError>>;
 
 /// A reply that has not arrived yet. Dropping it discards the answer, not the command:
@@ -28,8 +30,16 @@ impl<T> Pending<T> {
 
     /// Blocks until the reply arrives. Do not call from inside a tokio runtime thread; use
     /// [`Pending::wait_async`] there.
-    pub fn wait(self) -> Result<T, BackendError> {
-        // No spinning first: on a machine with few, busy cores it slows the sim thread down.
+    pub fn wait(mut self) -> Result<T, BackendError> {
+        // Short replies come back within microseconds: offer the core to the simulation
+        // thread a few times before paying for a park/unpark.
+        for _ in 0..YIELDS {
+            match self.0.try_recv() {
+                Ok(result) => return result,
+                Err(oneshot::error::TryRecvError::Closed) => return Err(BackendError::Stopped),
+                Err(oneshot::error::TryRecvError::Empty) => std::thread::yield_now(),
+            }
+        }
         self.0.blocking_recv().unwrap_or(Err(BackendError::Stopped))
     }
 

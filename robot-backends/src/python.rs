@@ -139,7 +139,8 @@ fn status_message(status: &pyo3::ffi::PyStatus) -> String {
 
 /// Runs a snippet in a fresh namespace.
 pub(crate) fn run(py: Python<'_>, code: &str) -> PyResult<()> {
-    let code = CString::new(code).map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?;
+    let code =
+        CString::new(code).map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?;
     py.run(&code, None, None)
 }
 

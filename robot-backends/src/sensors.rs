@@ -6,10 +6,10 @@ use pyo3::prelude::*;
 use rand::RngExt;
 use rand_distr::{Distribution, Normal};
 
+use crate::BackendError;
 use crate::api::*;
 use crate::python::PyResultExt;
 use crate::sim::{IMAGE_HEIGHT, IMAGE_WIDTH, Sim, iso_from_xpos_xmat};
-use crate::BackendError;
 
 /// A MuJoCo `tactile` sensor: depth per taxel, turned into forces with the contact force
 /// on the pad's body.
@@ -24,7 +24,10 @@ pub(crate) struct TactileSlot {
     pub touch_adr: Option<usize>,
 }
 
-pub(crate) fn discover_tactile(sim: &Sim<'_>, np: &Bound<'_, PyModule>) -> Result<Vec<TactileSlot>, BackendError> {
+pub(crate) fn discover_tactile(
+    sim: &Sim<'_>,
+    np: &Bound<'_, PyModule>,
+) -> Result<Vec<TactileSlot>, BackendError> {
     let py = sim.py;
     let m = &sim.m;
     let tactile_type: usize = sim
@@ -62,7 +65,11 @@ pub(crate) fn discover_tactile(sim: &Sim<'_>, np: &Bound<'_, PyModule>) -> Resul
         // that share the coordinate vertices 0 and 1 have in common.
         let cols = (0..3)
             .filter(|&c| vn > 1 && (v(0, c) - v(1, c)).abs() < 1e-12)
-            .map(|c| (1..vn).find(|&k| (v(k, c) - v(0, c)).abs() > 1e-12).unwrap_or(vn))
+            .map(|c| {
+                (1..vn)
+                    .find(|&k| (v(k, c) - v(0, c)).abs() > 1e-12)
+                    .unwrap_or(vn)
+            })
             .min()
             .unwrap_or(vn)
             .max(1);
@@ -114,10 +121,18 @@ impl<'py> Sim<'py> {
     }
 
     fn camera_id(&self, camera: &str) -> Result<usize, BackendError> {
-        self.meta.camera(camera).ok_or_else(|| BackendError::UnknownSensor {
-            name: camera.to_string(),
-            valid: self.meta.cam_names.iter().filter(|n| !n.is_empty()).cloned().collect(),
-        })
+        self.meta
+            .camera(camera)
+            .ok_or_else(|| BackendError::UnknownSensor {
+                name: camera.to_string(),
+                valid: self
+                    .meta
+                    .cam_names
+                    .iter()
+                    .filter(|n| !n.is_empty())
+                    .cloned()
+                    .collect(),
+            })
     }
 
     fn renderer(&mut self) -> Result<Bound<'py, PyAny>, BackendError> {
@@ -187,7 +202,10 @@ impl<'py> Sim<'py> {
     pub(crate) fn world_from_camera(&self, cam: usize) -> Result<Isometry3<f64>, BackendError> {
         let p = self.read(&self.cam_xpos)?;
         let r = self.read(&self.cam_xmat)?;
-        Ok(iso_from_xpos_xmat(&p[3 * cam..3 * cam + 3], &r[9 * cam..9 * cam + 9]))
+        Ok(iso_from_xpos_xmat(
+            &p[3 * cam..3 * cam + 3],
+            &r[9 * cam..9 * cam + 9],
+        ))
     }
 
     pub(crate) fn markers(
@@ -196,9 +214,15 @@ impl<'py> Sim<'py> {
         noise: &MarkerNoise,
     ) -> Result<Vec<MarkerObservation>, BackendError> {
         let cam = self.camera_id(camera)?;
-        for (what, v) in [("sigma_pos_m", noise.sigma_pos_m), ("sigma_orient_rad", noise.sigma_orient_rad)] {
+        for (what, v) in [
+            ("sigma_pos_m", noise.sigma_pos_m),
+            ("sigma_orient_rad", noise.sigma_orient_rad),
+        ] {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(BackendError::invalid(format!("marker noise {what}"), format!("{v} (must be >= 0)")));
+                return Err(BackendError::invalid(
+                    format!("marker noise {what}"),
+                    format!("{v} (must be >= 0)"),
+                ));
             }
         }
         if !(0.0..=1.0).contains(&noise.outlier_ratio) {
@@ -214,9 +238,10 @@ impl<'py> Sim<'py> {
         let sp = self.read(&self.site_xpos)?;
         let sm = self.read(&self.site_xmat)?;
         let cam_body = self.meta.cam_bodyid[cam];
-        let pos_noise = Normal::new(0.0, noise.sigma_pos_m).map_err(|e| BackendError::invalid("sigma_pos_m", e.to_string()))?;
-        let rot_noise =
-            Normal::new(0.0, noise.sigma_orient_rad).map_err(|e| BackendError::invalid("sigma_orient_rad", e.to_string()))?;
+        let pos_noise = Normal::new(0.0, noise.sigma_pos_m)
+            .map_err(|e| BackendError::invalid("sigma_pos_m", e.to_string()))?;
+        let rot_noise = Normal::new(0.0, noise.sigma_orient_rad)
+            .map_err(|e| BackendError::invalid("sigma_orient_rad", e.to_string()))?;
         let mut out = Vec::new();
         let marker_sites: Vec<(usize, String)> = self
             .meta
@@ -226,17 +251,26 @@ impl<'py> Sim<'py> {
             .filter_map(|(s, n)| Some((s, n.strip_prefix("marker_")?.to_string())))
             .collect();
         for (s, link) in marker_sites {
-            let world_from_marker = iso_from_xpos_xmat(&sp[3 * s..3 * s + 3], &sm[9 * s..9 * s + 9]);
+            let world_from_marker =
+                iso_from_xpos_xmat(&sp[3 * s..3 * s + 3], &sm[9 * s..9 * s + 9]);
             let cam_from_marker = cam_from_world * world_from_marker;
             let p = cam_from_marker.translation.vector;
             let depth = -p.z;
             if depth <= 0.01 || (p.x / depth).abs() > tan_x || (p.y / depth).abs() > tan_y {
                 continue;
             }
-            if noise.occlusion && self.occluded(world_from_marker.translation.vector, world_from_cam.translation.vector, self.meta.site_bodyid[s], cam_body)? {
+            if noise.occlusion
+                && self.occluded(
+                    world_from_marker.translation.vector,
+                    world_from_cam.translation.vector,
+                    self.meta.site_bodyid[s],
+                    cam_body,
+                )?
+            {
                 continue;
             }
-            let outlier = noise.outlier_ratio > 0.0 && self.rng.random::<f64>() < noise.outlier_ratio;
+            let outlier =
+                noise.outlier_ratio > 0.0 && self.rng.random::<f64>() < noise.outlier_ratio;
             let observed = if outlier {
                 // Uniform over the camera's view volume (0.3-3 m deep) and over rotations.
                 let z = self.rng.random_range(0.3..3.0);
@@ -270,7 +304,8 @@ impl<'py> Sim<'py> {
 
     fn uniform_rotation(&mut self) -> UnitQuaternion<f64> {
         // Shoemake's method.
-        let (u1, u2, u3): (f64, f64, f64) = (self.rng.random(), self.rng.random(), self.rng.random());
+        let (u1, u2, u3): (f64, f64, f64) =
+            (self.rng.random(), self.rng.random(), self.rng.random());
         let tau = std::f64::consts::TAU;
         let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
         UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
@@ -283,7 +318,13 @@ impl<'py> Sim<'py> {
 
     /// Is the straight line from a marker to the camera blocked by any geom other than
     /// those of the marker's and the camera's bodies?
-    fn occluded(&self, marker: Vector3<f64>, camera: Vector3<f64>, marker_body: usize, cam_body: usize) -> Result<bool, BackendError> {
+    fn occluded(
+        &self,
+        marker: Vector3<f64>,
+        camera: Vector3<f64>,
+        marker_body: usize,
+        cam_body: usize,
+    ) -> Result<bool, BackendError> {
         let py = self.py;
         let pnt = PyArray1::from_slice(py, marker.as_slice());
         let dir = camera - marker;
@@ -291,20 +332,37 @@ impl<'py> Sim<'py> {
         let geomid = PyArray1::<i32>::zeros(py, 1, false);
         let x: f64 = self
             .mj
-            .call_method1("mj_ray", (&self.m, &self.d, pnt, vec, py.None(), true, marker_body as i32, &geomid))
+            .call_method1(
+                "mj_ray",
+                (
+                    &self.m,
+                    &self.d,
+                    pnt,
+                    vec,
+                    py.None(),
+                    true,
+                    marker_body as i32,
+                    &geomid,
+                ),
+            )
             .and_then(|x| x.extract())
             .py_err(py)?;
         if !(0.0..1.0 - 1e-6).contains(&x) {
             return Ok(false);
         }
         let g = geomid.readonly().as_slice().map(|s| s[0]).unwrap_or(-1);
-        let hit_body = usize::try_from(g).ok().and_then(|g| self.meta.geom_bodyid.get(g).copied());
+        let hit_body = usize::try_from(g)
+            .ok()
+            .and_then(|g| self.meta.geom_bodyid.get(g).copied());
         Ok(hit_body != Some(cam_body))
     }
 
     pub(crate) fn wrench(&self, sensor: &str) -> Result<Wrench, BackendError> {
         let base = sensor.strip_suffix("_force").unwrap_or(sensor);
-        let (Some(f), Some(t)) = (self.meta.sensor(&format!("{base}_force")), self.meta.sensor(&format!("{base}_torque"))) else {
+        let (Some(f), Some(t)) = (
+            self.meta.sensor(&format!("{base}_force")),
+            self.meta.sensor(&format!("{base}_torque")),
+        ) else {
             return Err(BackendError::UnknownSensor {
                 name: sensor.to_string(),
                 valid: self.sensor_names_of(SensorKind::ForceTorque),
@@ -320,7 +378,12 @@ impl<'py> Sim<'py> {
 
     pub(crate) fn accelerometer(&self, sensor: &str) -> Result<[f64; 3], BackendError> {
         let valid = self.sensor_names_of(SensorKind::Accelerometer);
-        let Some(s) = valid.iter().any(|v| v == sensor).then(|| self.meta.sensor(sensor)).flatten() else {
+        let Some(s) = valid
+            .iter()
+            .any(|v| v == sensor)
+            .then(|| self.meta.sensor(sensor))
+            .flatten()
+        else {
             return Err(BackendError::UnknownSensor {
                 name: sensor.to_string(),
                 valid,
@@ -363,7 +426,13 @@ impl<'py> Sim<'py> {
             let sum: f64 = depth.iter().map(|d| d.max(0.0)).sum();
             let force_n = depth
                 .iter()
-                .map(|d| if sum > 0.0 { total_n * d.max(0.0) / sum } else { 0.0 })
+                .map(|d| {
+                    if sum > 0.0 {
+                        total_n * d.max(0.0) / sum
+                    } else {
+                        0.0
+                    }
+                })
                 .collect();
             out.push(TactileArray {
                 name: t.name.clone(),
@@ -376,10 +445,13 @@ impl<'py> Sim<'py> {
     }
 
     fn arm_index(&self, arm: &str) -> Result<usize, BackendError> {
-        self.arms.iter().position(|a| a.arm == arm).ok_or_else(|| BackendError::UnknownSensor {
-            name: arm.to_string(),
-            valid: self.arms.iter().map(|a| a.arm.clone()).collect(),
-        })
+        self.arms
+            .iter()
+            .position(|a| a.arm == arm)
+            .ok_or_else(|| BackendError::UnknownSensor {
+                name: arm.to_string(),
+                valid: self.arms.iter().map(|a| a.arm.clone()).collect(),
+            })
     }
 
     fn gripper_arm(&self, arm: &str) -> Result<usize, BackendError> {
@@ -413,7 +485,10 @@ impl<'py> Sim<'py> {
     pub(crate) fn set_gripper(&mut self, arm: &str, opening_m: f64) -> Result<(), BackendError> {
         let i = self.gripper_arm(arm)?;
         if !opening_m.is_finite() {
-            return Err(BackendError::invalid("gripper opening", format!("{opening_m} is not finite")));
+            return Err(BackendError::invalid(
+                "gripper opening",
+                format!("{opening_m} is not finite"),
+            ));
         }
         let [lo, hi] = self.opening_range(i);
         let opening = opening_m.clamp(lo, hi);
@@ -438,9 +513,13 @@ impl<'py> Sim<'py> {
         let opening_m = a.fingers.iter().map(|&f| qpos[self.joints[f].qadr]).sum();
         let velocity_m_s = a.fingers.iter().map(|&f| qvel[self.joints[f].dadr]).sum();
         let force = self.d.getattr("actuator_force").py_err(self.py)?;
-        let force = force.cast_into::<PyArrayDyn<f64>>().map_err(|e| BackendError::invalid("actuator_force", e.to_string()))?;
+        let force = force
+            .cast_into::<PyArrayDyn<f64>>()
+            .map_err(|e| BackendError::invalid("actuator_force", e.to_string()))?;
         let ro = force.readonly();
-        let f = ro.as_slice().map_err(|e| BackendError::invalid("actuator_force", e.to_string()))?;
+        let f = ro
+            .as_slice()
+            .map_err(|e| BackendError::invalid("actuator_force", e.to_string()))?;
         // Squeezing drives the fingers inward: the grip force is the servo force toward closing.
         let force_n = a
             .gripper_act

@@ -158,6 +158,7 @@ pub(crate) struct ArmSlot {
 pub(crate) struct ObjectSlot {
     pub name: String,
     pub qadr: usize,
+    pub dadr: usize,
     pub q_closed: f64,
     pub handle_site: usize,
 }
@@ -230,11 +231,16 @@ fn vec_f64(np: &Bound<'_, PyModule>, obj: &Bound<'_, PyAny>, name: &str) -> PyRe
 }
 
 fn vec_usize(np: &Bound<'_, PyModule>, obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<usize>> {
-    Ok(vec_f64(np, obj, name)?.into_iter().map(|v| v.max(0.0) as usize).collect())
+    Ok(vec_f64(np, obj, name)?
+        .into_iter()
+        .map(|v| v.max(0.0) as usize)
+        .collect())
 }
 
 fn chunks<const N: usize>(v: &[f64]) -> Vec<[f64; N]> {
-    v.chunks_exact(N).map(|c| std::array::from_fn(|i| c[i])).collect()
+    v.chunks_exact(N)
+        .map(|c| std::array::from_fn(|i| c[i]))
+        .collect()
 }
 
 pub(crate) fn pose_from_xpos_xquat(p: &[f64], q_wxyz: &[f64]) -> Pose {
@@ -260,12 +266,18 @@ pub(crate) fn iso_from_xpos_xquat(p: &[f64], q: &[f64]) -> Isometry3<f64> {
 }
 
 impl<'py> Sim<'py> {
-    fn load(py: Python<'py>, cfg: &SimConfig, composed: &ComposedModel) -> Result<Self, BackendError> {
+    fn load(
+        py: Python<'py>,
+        cfg: &SimConfig,
+        composed: &ComposedModel,
+    ) -> Result<Self, BackendError> {
         let mj = py.import("mujoco").py_err(py)?;
         let np = py.import("numpy").py_err(py)?;
         let assets = PyDict::new(py);
         for (k, v) in &composed.assets {
-            assets.set_item(k, PyBytes::new(py, v.as_bytes())).py_err(py)?;
+            assets
+                .set_item(k, PyBytes::new(py, v.as_bytes()))
+                .py_err(py)?;
         }
         let model_cls = mj.getattr("MjModel").py_err(py)?;
         let m = model_cls
@@ -276,21 +288,28 @@ impl<'py> Sim<'py> {
         (|| -> PyResult<()> {
             let opt = m.getattr("opt")?;
             let flags: i64 = opt.getattr("disableflags")?.extract()?;
-            let bit: i64 = mj.getattr("mjtDisableBit")?.getattr("mjDSBL_AUTORESET")?.call_method0("__int__")?.extract()?;
+            let bit: i64 = mj
+                .getattr("mjtDisableBit")?
+                .getattr("mjDSBL_AUTORESET")?
+                .call_method0("__int__")?
+                .extract()?;
             opt.setattr("disableflags", flags | bit)?;
             let glob = m.getattr("vis")?.getattr("global_")?;
             let w: i64 = glob.getattr("offwidth")?.extract()?;
             let h: i64 = glob.getattr("offheight")?.extract()?;
             glob.setattr("offwidth", w.max(IMAGE_WIDTH as i64))?;
             glob.setattr("offheight", h.max(IMAGE_HEIGHT as i64))?;
-            m.getattr("vis")?.getattr("quality")?.setattr("offsamples", 0)?;
+            m.getattr("vis")?
+                .getattr("quality")?
+                .setattr("offsamples", 0)?;
             Ok(())
         })()
         .py_err(py)?;
         let d = mj.getattr("MjData").py_err(py)?.call1((&m,)).py_err(py)?;
         let nkey: usize = m.getattr("nkey").py_err(py)?.extract().py_err(py)?;
         if nkey > 0 {
-            mj.call_method1("mj_resetDataKeyframe", (&m, &d, 0)).py_err(py)?;
+            mj.call_method1("mj_resetDataKeyframe", (&m, &d, 0))
+                .py_err(py)?;
         }
         mj.call_method1("mj_forward", (&m, &d)).py_err(py)?;
 
@@ -305,7 +324,10 @@ impl<'py> Sim<'py> {
         let bad_warnings = ["mjWARN_BADQACC", "mjWARN_BADQVEL", "mjWARN_BADQPOS"]
             .iter()
             .map(|w| -> PyResult<(&'static str, Bound<'py, PyAny>)> {
-                let i = mj.getattr("mjtWarning")?.getattr(*w)?.call_method0("__int__")?;
+                let i = mj
+                    .getattr("mjtWarning")?
+                    .getattr(*w)?
+                    .call_method0("__int__")?;
                 Ok((*w, d.getattr("warning")?.get_item(i)?))
             })
             .collect::<PyResult<Vec<_>>>()
@@ -364,9 +386,36 @@ impl<'py> Sim<'py> {
             time_carry_s: 0.0,
         };
         crate::describe::describe(&mut sim, &np)?;
+        if nkey == 0 {
+            sim.hold_current_pose()?;
+        }
         sim.initial_qpos = sim.read(&sim.qpos)?;
         sim.initial_ctrl = sim.read(&sim.ctrl)?;
         Ok(sim)
+    }
+
+    /// Servo targets = the current joint positions (and gripper openings), so a freshly
+    /// loaded robot stays where the model put it instead of flopping to zero.
+    fn hold_current_pose(&mut self) -> Result<(), BackendError> {
+        let qpos = self.read(&self.qpos)?;
+        let mut targets: Vec<(usize, f64)> = self
+            .joints
+            .iter()
+            .filter_map(|j| j.pos_act.map(|a| (a, qpos[j.qadr])))
+            .collect();
+        for arm in &self.arms {
+            if let Some(a) = arm.gripper_act {
+                targets.push((
+                    a,
+                    arm.fingers.iter().map(|&f| qpos[self.joints[f].qadr]).sum(),
+                ));
+            }
+        }
+        self.write(&self.ctrl, |ctrl| {
+            for (a, v) in targets {
+                ctrl[a] = v;
+            }
+        })
     }
 
     fn close(&mut self) {
@@ -377,7 +426,10 @@ impl<'py> Sim<'py> {
 
     /// A MuJoCo array without numpy's dynamic borrow tracking, which costs about as much as
     /// building a whole `RobotState`.
-    pub fn view<'a>(&'a self, a: &'a Bound<'py, PyArrayDyn<f64>>) -> Result<&'a [f64], BackendError> {
+    pub fn view<'a>(
+        &'a self,
+        a: &'a Bound<'py, PyArrayDyn<f64>>,
+    ) -> Result<&'a [f64], BackendError> {
         // SAFETY: the arrays are views into this thread's MjModel/MjData, which live as long
         // as `self`, and only this thread touches them. Nothing writes them while a returned
         // slice is alive: slices are used within one read-only query (a state snapshot, a
@@ -411,7 +463,10 @@ impl<'py> Sim<'py> {
     }
 
     pub fn sim_time(&self) -> f64 {
-        self.d.getattr("time").and_then(|t| t.extract()).unwrap_or(f64::NAN)
+        self.d
+            .getattr("time")
+            .and_then(|t| t.extract())
+            .unwrap_or(f64::NAN)
     }
 
     /// Executes one command; false when the thread should stop.
@@ -421,6 +476,7 @@ impl<'py> Sim<'py> {
             Command::Step(dt, r) => drop(r.send(self.step(dt))),
             Command::SetJointTargets(t, r) => drop(r.send(self.set_joint_targets(&t))),
             Command::SetJointPositions(q, r) => drop(r.send(self.set_joint_positions(&q))),
+            Command::SetObjectPositions(q, r) => drop(r.send(self.set_object_positions(&q))),
             Command::SetBaseVelocity(v, r) => drop(r.send(self.set_base_velocity(v))),
             Command::SetBasePose(p, r) => drop(r.send(self.set_base_pose(p))),
             Command::SetGripper(arm, o, r) => drop(r.send(self.set_gripper(&arm, o))),
@@ -442,11 +498,18 @@ impl<'py> Sim<'py> {
     }
 
     pub fn state(&self) -> Result<RobotState, BackendError> {
-        let (qpos, qvel, qfrc) = (self.view(&self.qpos)?, self.view(&self.qvel)?, self.view(&self.qfrc_actuator)?);
+        let (qpos, qvel, qfrc) = (
+            self.view(&self.qpos)?,
+            self.view(&self.qvel)?,
+            self.view(&self.qfrc_actuator)?,
+        );
         let (xpos, xquat) = (self.view(&self.xpos)?, self.view(&self.xquat)?);
         let (site_xpos, site_xmat) = (self.view(&self.site_xpos)?, self.view(&self.site_xmat)?);
-        let body_pose = |b: usize| pose_from_xpos_xquat(&xpos[3 * b..3 * b + 3], &xquat[4 * b..4 * b + 4]);
-        let site_iso = |s: usize| iso_from_xpos_xmat(&site_xpos[3 * s..3 * s + 3], &site_xmat[9 * s..9 * s + 9]);
+        let body_pose =
+            |b: usize| pose_from_xpos_xquat(&xpos[3 * b..3 * b + 3], &xquat[4 * b..4 * b + 4]);
+        let site_iso = |s: usize| {
+            iso_from_xpos_xmat(&site_xpos[3 * s..3 * s + 3], &site_xmat[9 * s..9 * s + 9])
+        };
         let base = match self.base_q {
             Some([x, y, yaw]) => BasePose {
                 x_m: qpos[x],
@@ -496,7 +559,11 @@ impl<'py> Sim<'py> {
         let mut remaining = (total / self.timestep_s + 1e-9).floor() as usize;
         self.time_carry_s = (total - remaining as f64 * self.timestep_s).max(0.0);
         let base_moving = self.base_cmd.iter().any(|v| *v != 0.0);
-        let chunk = if base_moving { BASE_UPDATE_STEPS } else { CHECK_EVERY_STEPS };
+        let chunk = if base_moving {
+            BASE_UPDATE_STEPS
+        } else {
+            CHECK_EVERY_STEPS
+        };
         while remaining > 0 {
             let n = remaining.min(chunk);
             if base_moving {
@@ -510,7 +577,11 @@ impl<'py> Sim<'py> {
     }
 
     fn check_divergence(&mut self) -> Result<(), BackendError> {
-        let finite = |a: &Bound<'py, PyArrayDyn<f64>>| self.view(a).map(|s| s.iter().all(|v| v.is_finite())).unwrap_or(false);
+        let finite = |a: &Bound<'py, PyArrayDyn<f64>>| {
+            self.view(a)
+                .map(|s| s.iter().all(|v| v.is_finite()))
+                .unwrap_or(false)
+        };
         let detail = if !finite(&self.qpos) {
             Some("joint positions are not finite".to_string())
         } else if !finite(&self.qvel) {
@@ -562,7 +633,10 @@ impl<'py> Sim<'py> {
                 });
             };
             if !v.is_finite() {
-                return Err(BackendError::invalid(format!("target of {name}"), format!("{v} is not finite")));
+                return Err(BackendError::invalid(
+                    format!("target of {name}"),
+                    format!("{v} is not finite"),
+                ));
             }
             acts.push((a, *v));
         }
@@ -578,7 +652,10 @@ impl<'py> Sim<'py> {
         for (name, v) in q {
             let slot = self.joint_slot(name)?;
             if !v.is_finite() {
-                return Err(BackendError::invalid(format!("position of {name}"), format!("{v} is not finite")));
+                return Err(BackendError::invalid(
+                    format!("position of {name}"),
+                    format!("{v} is not finite"),
+                ));
             }
             slots.push((slot, *v));
         }
@@ -602,9 +679,44 @@ impl<'py> Sim<'py> {
         self.forward()
     }
 
+    fn set_object_positions(&mut self, q: &[(String, f64)]) -> Result<(), BackendError> {
+        let mut moves = Vec::with_capacity(q.len());
+        for (name, v) in q {
+            let Some(o) = self.objects.iter().position(|o| o.name == *name) else {
+                return Err(BackendError::UnknownObject {
+                    name: name.clone(),
+                    valid: self.objects.iter().map(|o| o.name.clone()).collect(),
+                });
+            };
+            if !v.is_finite() {
+                return Err(BackendError::invalid(
+                    format!("position of {name}"),
+                    format!("{v} is not finite"),
+                ));
+            }
+            moves.push((o, *v));
+        }
+        let dofs: Vec<usize> = moves.iter().map(|(o, _)| self.objects[*o].dadr).collect();
+        self.write(&self.qpos, |qpos| {
+            for &(o, v) in &moves {
+                let obj = &self.objects[o];
+                qpos[obj.qadr] = obj.q_closed + v;
+            }
+        })?;
+        self.write(&self.qvel, |qvel| {
+            for d in dofs {
+                qvel[d] = 0.0;
+            }
+        })?;
+        self.forward()
+    }
+
     fn set_base_velocity(&mut self, v: [f64; 3]) -> Result<(), BackendError> {
         if v.iter().any(|x| !x.is_finite()) {
-            return Err(BackendError::invalid("base velocity", format!("{v:?} is not finite")));
+            return Err(BackendError::invalid(
+                "base velocity",
+                format!("{v:?} is not finite"),
+            ));
         }
         self.base_cmd = v;
         if self.desc.base == BaseKind::DifferentialDrive {
@@ -634,16 +746,26 @@ impl<'py> Sim<'py> {
 
     fn set_base_pose(&mut self, p: BasePose) -> Result<(), BackendError> {
         let Some(adrs) = self.base_q else {
-            return Err(BackendError::invalid("base pose", "this robot has no mobile base joints"));
+            return Err(BackendError::invalid(
+                "base pose",
+                "this robot has no mobile base joints",
+            ));
         };
         if ![p.x_m, p.y_m, p.yaw_rad].iter().all(|v| v.is_finite()) {
-            return Err(BackendError::invalid("base pose", format!("{p:?} is not finite")));
+            return Err(BackendError::invalid(
+                "base pose",
+                format!("{p:?} is not finite"),
+            ));
         }
         let names: Vec<(String, f64)> = adrs
             .iter()
             .zip([p.x_m, p.y_m, p.yaw_rad])
             .map(|(adr, v)| {
-                let j = self.joints.iter().find(|j| j.qadr == *adr).expect("base joints are robot joints");
+                let j = self
+                    .joints
+                    .iter()
+                    .find(|j| j.qadr == *adr)
+                    .expect("base joints are robot joints");
                 (j.name.clone(), v)
             })
             .collect();
@@ -652,7 +774,9 @@ impl<'py> Sim<'py> {
 
     fn reset(&mut self, seed: u64) -> Result<RobotState, BackendError> {
         self.clear_faults()?;
-        self.mj.call_method1("mj_resetData", (&self.m, &self.d)).py_err(self.py)?;
+        self.mj
+            .call_method1("mj_resetData", (&self.m, &self.d))
+            .py_err(self.py)?;
         let (q0, c0) = (self.initial_qpos.clone(), self.initial_ctrl.clone());
         self.write(&self.qpos, |q| q.copy_from_slice(&q0))?;
         self.write(&self.ctrl, |c| c.copy_from_slice(&c0))?;
@@ -700,11 +824,20 @@ impl<'py> Sim<'py> {
     }
 }
 
-fn names(mj: &Bound<'_, PyModule>, m: &Bound<'_, PyAny>, obj: i32, count: &str) -> PyResult<Vec<String>> {
+fn names(
+    mj: &Bound<'_, PyModule>,
+    m: &Bound<'_, PyAny>,
+    obj: i32,
+    count: &str,
+) -> PyResult<Vec<String>> {
     let n: usize = m.getattr(count)?.extract()?;
     let f = mj.getattr("mj_id2name")?;
     (0..n)
-        .map(|i| Ok(f.call1((m, obj, i))?.extract::<Option<String>>()?.unwrap_or_default()))
+        .map(|i| {
+            Ok(f.call1((m, obj, i))?
+                .extract::<Option<String>>()?
+                .unwrap_or_default())
+        })
         .collect()
 }
 
@@ -723,7 +856,10 @@ fn read_meta(
         jnt_dofadr: vec_usize(np, m, "jnt_dofadr")?,
         jnt_bodyid: vec_usize(np, m, "jnt_bodyid")?,
         jnt_range: chunks::<2>(&vec_f64(np, m, "jnt_range")?),
-        jnt_limited: vec_f64(np, m, "jnt_limited")?.into_iter().map(|v| v != 0.0).collect(),
+        jnt_limited: vec_f64(np, m, "jnt_limited")?
+            .into_iter()
+            .map(|v| v != 0.0)
+            .collect(),
         jnt_axis: chunks::<3>(&vec_f64(np, m, "jnt_axis")?),
         act_names: names(mj, m, OBJ_ACTUATOR, "nu")?,
         site_names: names(mj, m, OBJ_SITE, "nsite")?,
@@ -736,7 +872,6 @@ fn read_meta(
         geom_bodyid: vec_usize(np, m, "geom_bodyid")?,
     })
 }
-
 
 /// Used by `describe` to fill the slots it discovers.
 impl<'py> Sim<'py> {
@@ -767,5 +902,4 @@ impl<'py> Sim<'py> {
         }
         iso_from_xpos_xquat(&p[3 * b..3 * b + 3], &q[4 * b..4 * b + 4])
     }
-
 }

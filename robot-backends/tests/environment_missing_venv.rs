@@ -16,7 +16,10 @@ fn a_missing_venv_names_the_repair_command() {
         other => panic!("{other:?}"),
     }
     let msg = e.to_string();
-    assert!(!msg.contains('\n') && msg.contains("run `scripts/dev setup`"), "{msg}");
+    assert!(
+        !msg.contains('\n') && msg.contains("run `scripts/dev setup`"),
+        "{msg}"
+    );
     // Asking again gives the same answer, not a crash.
     assert_eq!(SimHandle::spawn(SimConfig::default()).unwrap_err(), e);
 }

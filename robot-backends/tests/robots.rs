@@ -36,6 +36,17 @@ fn kinematics_match_the_robots_own_chains() {
         let sim = spawn(robot);
         let desc = sim.description().clone();
         let arms = mantis_math::robots::arms(robot).unwrap();
+        if *robot != "cody" {
+            let arm_joint = desc
+                .joints
+                .iter()
+                .find(|j| j.group.ends_with("arm"))
+                .unwrap();
+            assert!(
+                arm_joint.max_velocity.is_some_and(|v| v > 1.0),
+                "{arm_joint:?}"
+            );
+        }
         assert_eq!(desc.end_effectors.len(), arms.len(), "{robot}");
         for (arm, chain) in &arms {
             let ee = desc.end_effectors.iter().find(|e| e.arm == *arm).unwrap();
@@ -48,8 +59,12 @@ fn kinematics_match_the_robots_own_chains() {
                     yaw_rad: rand::RngExt::random_range(&mut rng, -3.0..3.0),
                 };
                 sim.set_base_pose(base).wait().unwrap();
-                let named: Vec<(String, f64)> =
-                    chain.joint_names().iter().map(|n| n.to_string()).zip(q.iter().copied()).collect();
+                let named: Vec<(String, f64)> = chain
+                    .joint_names()
+                    .iter()
+                    .map(|n| n.to_string())
+                    .zip(q.iter().copied())
+                    .collect();
                 sim.set_joint_positions(named).wait().unwrap();
                 let s = sim.state().wait().unwrap();
                 let world_from_base = pose_of(&s.world_from_links, "base_link").to_isometry();
@@ -58,13 +73,20 @@ fn kinematics_match_the_robots_own_chains() {
                     let model = world_from_base * base_from_link;
                     let dp = (sim_link.translation.vector - model.translation.vector).norm();
                     let da = angle(&sim_link.rotation, &model.rotation);
-                    assert!(dp < 1e-3 && da < 0.1f64.to_radians(), "{robot} {} at {q:?}: {dp} m, {da} rad", joint.child_link);
+                    assert!(
+                        dp < 1e-3 && da < 0.1f64.to_radians(),
+                        "{robot} {} at {q:?}: {dp} m, {da} rad",
+                        joint.child_link
+                    );
                 }
                 let sim_tool = pose_of(&s.world_from_ee, arm).to_isometry();
                 let model = world_from_base * chain.fk(&q).unwrap();
                 let dp = (sim_tool.translation.vector - model.translation.vector).norm();
                 let da = angle(&sim_tool.rotation, &model.rotation);
-                assert!(dp < 1e-3 && da < 0.1f64.to_radians(), "{robot} {arm} tool: {dp} m, {da} rad");
+                assert!(
+                    dp < 1e-3 && da < 0.1f64.to_radians(),
+                    "{robot} {arm} tool: {dp} m, {da} rad"
+                );
                 checked += 1;
             }
         }
@@ -74,7 +96,10 @@ fn kinematics_match_the_robots_own_chains() {
 
 #[test]
 fn zora_chain_matches_the_schunk_joint_table() {
-    let path = format!("{}/../../shared/data/robots/schunk_lwa_joint_table.txt", env!("CARGO_MANIFEST_DIR"));
+    let path = format!(
+        "{}/../../shared/data/robots/schunk_lwa_joint_table.txt",
+        env!("CARGO_MANIFEST_DIR")
+    );
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("cannot read {path}: {e}"));
     let rows = mantis_math::joint_table::parse_schunk_table(&text).unwrap();
     let chain = mantis_math::robots::zora_arm();
@@ -82,8 +107,16 @@ fn zora_chain_matches_the_schunk_joint_table() {
     for (row, j) in rows.iter().zip(&chain.joints) {
         assert_eq!(row.name, j.name);
         let table = mantis_math::se3::iso_from_xyz_rpy(row.xyz_m, row.rpy_rad);
-        assert!((table.translation.vector - j.parent_from_joint.translation.vector).norm() < 1e-9, "{}", j.name);
-        assert!(table.rotation.angle_to(&j.parent_from_joint.rotation) < 1e-9, "{}", j.name);
+        assert!(
+            (table.translation.vector - j.parent_from_joint.translation.vector).norm() < 1e-9,
+            "{}",
+            j.name
+        );
+        assert!(
+            table.rotation.angle_to(&j.parent_from_joint.rotation) < 1e-9,
+            "{}",
+            j.name
+        );
         assert_eq!(Some(row.limits), j.limits);
         assert!((j.axis.into_inner() - Vector3::z()).norm() < 1e-12);
     }
@@ -102,23 +135,36 @@ fn kitchen_objects_are_listed_without_a_sim() {
         "dishwasher_tray",
         "microwave_door",
     ] {
-        assert!(objects.iter().any(|x| x == o), "{o} missing from {objects:?}");
+        assert!(
+            objects.iter().any(|x| x == o),
+            "{o} missing from {objects:?}"
+        );
     }
     assert!(scenes().contains(&"kitchen"));
 }
 
 /// The Gaussian noise the marker camera adds, estimated from many draws of one marker.
 fn noise_stats(sim: &SimHandle, noise: &MarkerNoise, draws: usize) -> (f64, f64, usize) {
-    let truth = sim.markers("external_camera", MarkerNoise::default()).wait().unwrap();
+    let truth = sim
+        .markers("external_camera", MarkerNoise::default())
+        .wait()
+        .unwrap();
     let (mut sp, mut so, mut n, mut outliers) = (0.0, 0.0, 0usize, 0usize);
     for _ in 0..draws {
-        for obs in sim.markers("external_camera", noise.clone()).wait().unwrap() {
+        for obs in sim
+            .markers("external_camera", noise.clone())
+            .wait()
+            .unwrap()
+        {
             if obs.outlier {
                 outliers += 1;
                 continue;
             }
             let t = truth.iter().find(|t| t.link == obs.link).unwrap();
-            let (a, b) = (obs.camera_from_marker.to_isometry(), t.camera_from_marker.to_isometry());
+            let (a, b) = (
+                obs.camera_from_marker.to_isometry(),
+                t.camera_from_marker.to_isometry(),
+            );
             let dp = a.translation.vector - b.translation.vector;
             let dr = (a.rotation * b.rotation.inverse()).scaled_axis();
             sp += dp.norm_squared();
@@ -134,43 +180,119 @@ fn zora_sensors_cameras_markers_tactile_gripper() {
     let sim = spawn("zora");
     let d = sim.description().clone();
     assert_eq!(d.base, BaseKind::DifferentialDrive);
-    let tactile_infos: Vec<&SensorInfo> = d.sensors.iter().filter(|s| s.kind == SensorKind::Tactile).collect();
+    // A differential drive ignores sideways commands and drives along its heading.
+    sim.set_base_pose(BasePose {
+        x_m: 0.0,
+        y_m: 0.0,
+        yaw_rad: 0.5,
+    })
+    .wait()
+    .unwrap();
+    sim.set_base_velocity(0.0, 0.5, 0.0).wait().unwrap();
+    let s = sim.step(0.5).wait().unwrap();
+    assert!(s.base.x_m.hypot(s.base.y_m) < 0.01, "{:?}", s.base);
+    sim.set_base_velocity(0.4, 0.0, 0.0).wait().unwrap();
+    let s = sim.step(1.0).wait().unwrap();
+    sim.set_base_velocity(0.0, 0.0, 0.0).wait().unwrap();
+    assert!(s.base.x_m.hypot(s.base.y_m) > 0.3, "{:?}", s.base);
+    assert!(
+        (s.base.y_m.atan2(s.base.x_m) - 0.5).abs() < 0.05,
+        "{:?}",
+        s.base
+    );
+    sim.reset(7).wait().unwrap();
+    let tactile_infos: Vec<&SensorInfo> = d
+        .sensors
+        .iter()
+        .filter(|s| s.kind == SensorKind::Tactile)
+        .collect();
     assert_eq!(tactile_infos.len(), 2);
-    assert!(tactile_infos.iter().all(|s| s.shape == [6, 14] && s.units == "N"));
+    assert!(
+        tactile_infos
+            .iter()
+            .all(|s| s.shape == [6, 14] && s.units == "N")
+    );
 
-    let Image::Rgb { width, height, data } = sim.render("external_camera", ImageKind::Rgb).wait().unwrap() else {
+    let Image::Rgb {
+        width,
+        height,
+        data,
+    } = sim
+        .render("external_camera", ImageKind::Rgb)
+        .wait()
+        .unwrap()
+    else {
         panic!("not rgb")
     };
     assert_eq!((width, height, data.len()), (640, 480, 640 * 480 * 3));
     let bright = data.iter().filter(|&&v| v > 30).count();
     assert!(bright > data.len() / 10, "image mostly black: {bright}");
-    let Image::Depth { data_m, .. } = sim.render("external_camera", ImageKind::Depth).wait().unwrap() else {
+    let Image::Depth { data_m, .. } = sim
+        .render("external_camera", ImageKind::Depth)
+        .wait()
+        .unwrap()
+    else {
         panic!("not depth")
     };
     assert_eq!(data_m.len(), 640 * 480);
     // Pixels that see nothing read the far clipping plane (zfar x model extent, ~325 m here).
-    assert!(data_m.iter().all(|v| v.is_finite() && *v > 0.01 && *v < 1000.0));
+    assert!(
+        data_m
+            .iter()
+            .all(|v| v.is_finite() && *v > 0.01 && *v < 1000.0)
+    );
     assert!(data_m.iter().filter(|v| **v < 10.0).count() > data_m.len() / 10);
     // The arm is 1.5-3 m from the camera; the centre of the image sees it or the kitchen behind.
     let centre = data_m[240 * 640 + 320];
     assert!((0.5..15.0).contains(&centre), "{centre}");
 
-    let truth = sim.markers("external_camera", MarkerNoise::default()).wait().unwrap();
+    let truth = sim
+        .markers("external_camera", MarkerNoise::default())
+        .wait()
+        .unwrap();
     assert!(truth.len() >= 3, "{truth:?}");
-    assert!(truth.iter().all(|m| !m.outlier && m.camera_from_marker.position_m[2] < 0.0));
+    assert!(
+        truth
+            .iter()
+            .all(|m| !m.outlier && m.camera_from_marker.position_m[2] < 0.0)
+    );
     // Noise-free markers are exactly where the links put them.
-    let noise = MarkerNoise { sigma_pos_m: 0.01, sigma_orient_rad: 0.02, outlier_ratio: 0.0, occlusion: true };
+    let noise = MarkerNoise {
+        sigma_pos_m: 0.01,
+        sigma_orient_rad: 0.02,
+        outlier_ratio: 0.0,
+        occlusion: true,
+    };
     let (sp, so, _) = noise_stats(&sim, &noise, 200);
     assert!((sp - 0.01).abs() < 0.001, "position sigma {sp}");
     assert!((so - 0.02).abs() < 0.002, "orientation sigma {so}");
-    let with_outliers = MarkerNoise { outlier_ratio: 0.3, ..noise };
+    let with_outliers = MarkerNoise {
+        outlier_ratio: 0.3,
+        ..noise
+    };
     let (_, _, outliers) = noise_stats(&sim, &with_outliers, 100);
     let rate = outliers as f64 / (100 * truth.len()) as f64;
     assert!((rate - 0.3).abs() < 0.06, "outlier rate {rate}");
 
     // Same seed, same draws.
-    let a = sim.reset(3).wait().map(|_| sim.markers("external_camera", noise.clone()).wait().unwrap()).unwrap();
-    let b = sim.reset(3).wait().map(|_| sim.markers("external_camera", noise.clone()).wait().unwrap()).unwrap();
+    let a = sim
+        .reset(3)
+        .wait()
+        .map(|_| {
+            sim.markers("external_camera", noise.clone())
+                .wait()
+                .unwrap()
+        })
+        .unwrap();
+    let b = sim
+        .reset(3)
+        .wait()
+        .map(|_| {
+            sim.markers("external_camera", noise.clone())
+                .wait()
+                .unwrap()
+        })
+        .unwrap();
     assert_eq!(a, b);
 
     // Gripper opening follows the command.
@@ -181,8 +303,14 @@ fn zora_sensors_cameras_markers_tactile_gripper() {
     assert!(g.velocity_m_s.abs() < 0.01);
     let t = sim.tactile().wait().unwrap();
     assert_eq!(t.len(), 2);
-    assert!(t.iter().all(|a| a.rows == 6 && a.cols == 14 && a.force_n.len() == 84));
-    assert!(t.iter().all(|a| a.force_n.iter().all(|f| *f == 0.0)), "touching nothing");
+    assert!(
+        t.iter()
+            .all(|a| a.rows == 6 && a.cols == 14 && a.force_n.len() == 84)
+    );
+    assert!(
+        t.iter().all(|a| a.force_n.iter().all(|f| *f == 0.0)),
+        "touching nothing"
+    );
 }
 
 #[test]
@@ -202,22 +330,41 @@ fn zora_tactile_reacts_to_a_squeeze() {
         p.x, p.y, p.z, q.w, q.i, q.j, q.k
     );
     let sim = SimHandle::spawn_with_models(
-        SimConfig { robot: "zora".into(), scene: "squeeze".into(), seed: 0 },
+        SimConfig {
+            robot: "zora".into(),
+            scene: "squeeze".into(),
+            seed: 0,
+        },
         vec![("scenes/squeeze.xml".into(), scene)],
     )
     .unwrap();
     sim.set_gripper("arm", 0.06).wait().unwrap();
     sim.step(1.0).wait().unwrap();
-    let open: f64 = sim.tactile().wait().unwrap().iter().flat_map(|a| a.force_n.clone()).sum();
+    let open: f64 = sim
+        .tactile()
+        .wait()
+        .unwrap()
+        .iter()
+        .flat_map(|a| a.force_n.clone())
+        .sum();
     sim.set_gripper("arm", 0.0).wait().unwrap();
     sim.step(1.0).wait().unwrap();
     let t = sim.tactile().wait().unwrap();
     let per_pad: Vec<f64> = t.iter().map(|a| a.force_n.iter().sum()).collect();
     let g = sim.gripper_state("arm").wait().unwrap();
     assert!(open < 1e-6, "open gripper feels {open} N");
-    assert!(per_pad.iter().all(|f| *f > 1.0), "squeeze not felt: {per_pad:?}");
-    assert!(t.iter().all(|a| a.force_n.iter().filter(|f| **f > 0.0).count() >= 4));
-    assert!((g.opening_m - 0.024).abs() < 0.004 && g.force_n > 1.0, "{g:?}");
+    assert!(
+        per_pad.iter().all(|f| *f > 1.0),
+        "squeeze not felt: {per_pad:?}"
+    );
+    assert!(
+        t.iter()
+            .all(|a| a.force_n.iter().filter(|f| **f > 0.0).count() >= 4)
+    );
+    assert!(
+        (g.opening_m - 0.024).abs() < 0.004 && g.force_n > 1.0,
+        "{g:?}"
+    );
 }
 
 #[test]
@@ -231,21 +378,33 @@ fn pr2_and_cody_sensors() {
         let n = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
         assert!((n - 9.81).abs() < 0.2, "{s}: {a:?}");
     }
-    let Image::Rgb { data, .. } = pr2.render("head_camera", ImageKind::Rgb).wait().unwrap() else { panic!() };
+    let Image::Rgb { data, .. } = pr2.render("head_camera", ImageKind::Rgb).wait().unwrap() else {
+        panic!()
+    };
     assert!(data.iter().any(|v| *v > 30));
     let t = pr2.tactile().wait().unwrap();
     assert_eq!(t.len(), 4);
-    assert!(t.iter().all(|a| a.rows * a.cols == a.force_n.len() && a.rows >= 3 && a.cols >= 3), "{:?}",
-        t.iter().map(|a| (a.rows, a.cols)).collect::<Vec<_>>());
+    assert!(
+        t.iter()
+            .all(|a| a.rows * a.cols == a.force_n.len() && a.rows >= 3 && a.cols >= 3),
+        "{:?}",
+        t.iter().map(|a| (a.rows, a.cols)).collect::<Vec<_>>()
+    );
     let g = pr2.gripper_state("r_arm").wait().unwrap();
     assert!(g.opening_m.is_finite());
 
     cody.step(0.5).wait().unwrap();
     let w = cody.wrench("r_wrist_ft").wait().unwrap();
     let f = Vector3::from(w.force_n).norm();
-    assert!(f > 0.1 && f < 100.0, "hook weight through the FT sensor: {w:?}");
+    assert!(
+        f > 0.1 && f < 100.0,
+        "hook weight through the FT sensor: {w:?}"
+    );
     assert_eq!(cody.wrench("r_wrist_ft_force").wait().unwrap(), w);
-    assert!(matches!(cody.gripper_state("r_arm").wait(), Err(BackendError::UnknownSensor { .. })));
+    assert!(matches!(
+        cody.gripper_state("r_arm").wait(),
+        Err(BackendError::UnknownSensor { .. })
+    ));
 }
 
 fn tool(sim: &SimHandle, arm: &str) -> Isometry3<f64> {
@@ -256,25 +415,61 @@ fn tool(sim: &SimHandle, arm: &str) -> Isometry3<f64> {
 fn zora_faults_and_ik() {
     let sim = spawn("zora");
     let s0 = sim.step(0.2).wait().unwrap();
-    let idx = |n: &str| sim.description().joints.iter().position(|j| j.name == n).unwrap();
+    let idx = |n: &str| {
+        sim.description()
+            .joints
+            .iter()
+            .position(|j| j.name == n)
+            .unwrap()
+    };
     let (i2, i4) = (idx("arm_2"), idx("arm_4"));
 
     // Blocked joint: commanded, does not move; the others still do.
-    sim.inject_fault(Fault::BlockJoint { joint: "arm_2".into() }).wait().unwrap();
-    sim.set_joint_targets(vec![("arm_2".into(), s0.q[i2] + 0.5), ("arm_4".into(), s0.q[i4] + 0.5)]).wait().unwrap();
+    sim.inject_fault(Fault::BlockJoint {
+        joint: "arm_2".into(),
+    })
+    .wait()
+    .unwrap();
+    sim.set_joint_targets(vec![
+        ("arm_2".into(), s0.q[i2] + 0.5),
+        ("arm_4".into(), s0.q[i4] + 0.5),
+    ])
+    .wait()
+    .unwrap();
     let s1 = sim.step(1.5).wait().unwrap();
-    assert!((s1.q[i2] - s0.q[i2]).abs() < 0.01, "blocked joint moved {}", s1.q[i2] - s0.q[i2]);
-    assert!((s1.q[i4] - s0.q[i4] - 0.5).abs() < 0.03, "free joint did not follow");
+    assert!(
+        (s1.q[i2] - s0.q[i2]).abs() < 0.01,
+        "blocked joint moved {}",
+        s1.q[i2] - s0.q[i2]
+    );
+    assert!(
+        (s1.q[i4] - s0.q[i4] - 0.5).abs() < 0.03,
+        "free joint did not follow"
+    );
     sim.clear_faults().wait().unwrap();
     let s2 = sim.step(2.0).wait().unwrap();
-    assert!((s2.q[i2] - s0.q[i2] - 0.5).abs() < 0.03, "cleared joint did not follow {}", s2.q[i2] - s0.q[i2]);
+    assert!(
+        (s2.q[i2] - s0.q[i2] - 0.5).abs() < 0.03,
+        "cleared joint did not follow {}",
+        s2.q[i2] - s0.q[i2]
+    );
 
     // Bent link: same joints, the tool turns by the bend angle; clear restores it.
-    let q_now: Vec<(String, f64)> =
-        sim.description().joints.iter().zip(&s2.q).map(|(j, q)| (j.name.clone(), *q)).collect();
+    let q_now: Vec<(String, f64)> = sim
+        .description()
+        .joints
+        .iter()
+        .zip(&s2.q)
+        .map(|(j, q)| (j.name.clone(), *q))
+        .collect();
     sim.set_joint_positions(q_now.clone()).wait().unwrap();
     let before = tool(&sim, "arm");
-    sim.inject_fault(Fault::BendLink { joint: "arm_4".into(), angle_rad: 0.1 }).wait().unwrap();
+    sim.inject_fault(Fault::BendLink {
+        joint: "arm_4".into(),
+        angle_rad: 0.1,
+    })
+    .wait()
+    .unwrap();
     sim.set_joint_positions(q_now.clone()).wait().unwrap();
     let bent = tool(&sim, "arm");
     assert!((before.rotation.angle_to(&bent.rotation) - 0.1).abs() < 1e-6);
@@ -285,21 +480,44 @@ fn zora_faults_and_ik() {
     assert!((before.translation.vector - restored.translation.vector).norm() < 1e-9);
 
     // Swapped tool: the tool frame moves along its own x (approach) axis.
-    sim.inject_fault(Fault::SwapTool { arm: "arm".into(), length_m: 0.05 }).wait().unwrap();
+    sim.inject_fault(Fault::SwapTool {
+        arm: "arm".into(),
+        length_m: 0.05,
+    })
+    .wait()
+    .unwrap();
     let longer = tool(&sim, "arm");
-    let shift = before.inverse_transform_vector(&(longer.translation.vector - before.translation.vector));
-    assert!((shift - Vector3::new(0.05, 0.0, 0.0)).norm() < 1e-9, "{shift:?}");
+    let shift =
+        before.inverse_transform_vector(&(longer.translation.vector - before.translation.vector));
+    assert!(
+        (shift - Vector3::new(0.05, 0.0, 0.0)).norm() < 1e-9,
+        "{shift:?}"
+    );
     sim.reset(0).wait().unwrap();
     let s = sim.state().wait().unwrap();
-    assert!((pose_of(&s.world_from_ee, "arm").to_isometry().translation.vector
-        - pose_of(&s0.world_from_ee, "arm").to_isometry().translation.vector)
-        .norm()
-        < 0.01);
+    assert!(
+        (pose_of(&s.world_from_ee, "arm")
+            .to_isometry()
+            .translation
+            .vector
+            - pose_of(&s0.world_from_ee, "arm")
+                .to_isometry()
+                .translation
+                .vector)
+            .norm()
+            < 0.01
+    );
 
     // IK on the robot's own chain: 5 cm to the side and down, same orientation.
     let start = tool(&sim, "arm");
-    let goal = Isometry3::from_parts((start.translation.vector + Vector3::new(0.0, 0.05, -0.05)).into(), start.rotation);
-    let report = sim.set_ee_target("arm", Pose::from_isometry(&goal)).wait().unwrap();
+    let goal = Isometry3::from_parts(
+        (start.translation.vector + Vector3::new(0.0, 0.05, -0.05)).into(),
+        start.rotation,
+    );
+    let report = sim
+        .set_ee_target("arm", Pose::from_isometry(&goal))
+        .wait()
+        .unwrap();
     assert!(report.converged && report.pos_error_m < 1e-3, "{report:?}");
     assert_eq!(report.q_target.len(), 7);
     sim.step(3.0).wait().unwrap();

@@ -5,12 +5,12 @@
 //! fallbacks here. A 5xx never shows its cause to the client: the cause goes to the
 //! server's log and the client sees a generic message.
 
+use axum::body::Bytes;
 use axum::extract::rejection::BytesRejection;
 use axum::extract::{FromRequest, FromRequestParts, Request};
 use axum::http::StatusCode;
 use axum::http::request::Parts;
 use axum::response::{IntoResponse, Response};
-use axum::body::Bytes;
 use mantis_engine::EngineError;
 use serde::Serialize;
 use serde::de::DeserializeOwned;
@@ -84,7 +84,8 @@ impl ApiError {
 
 impl From<EngineError> for ApiError {
     fn from(e: EngineError) -> Self {
-        let status = StatusCode::from_u16(e.http_status()).unwrap_or(StatusCode::INTERNAL_SERVER_ERROR);
+        let status =
+            StatusCode::from_u16(e.http_status()).unwrap_or(StatusCode::INTERNAL_SERVER_ERROR);
         if status.is_server_error() {
             // The engine's message may hold Python tracebacks or file paths.
             ApiError {
@@ -142,7 +143,9 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for ApiJson<T> {
 pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
     use serde_json::error::Category;
     serde_json::from_slice(bytes).map_err(|e| match e.classify() {
-        Category::Data => ApiError::unprocessable("invalid_body", format!("invalid request body: {e}")),
+        Category::Data => {
+            ApiError::unprocessable("invalid_body", format!("invalid request body: {e}"))
+        }
         Category::Syntax | Category::Eof | Category::Io => {
             ApiError::bad_request("invalid_json", format!("malformed JSON: {e}"))
         }

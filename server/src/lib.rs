@@ -107,13 +107,19 @@ fn api_router() -> OpenApiRouter<AppState> {
         .routes(routes!(routes::teleop::jog))
         .routes(routes!(routes::teleop::gripper))
         .routes(routes!(routes::teleop::base))
-        .routes(routes!(routes::teleop::inject_fault, routes::teleop::clear_faults))
+        .routes(routes!(
+            routes::teleop::inject_fault,
+            routes::teleop::clear_faults
+        ))
         .routes(routes!(routes::safety::estop_session))
         .routes(routes!(routes::safety::release_session))
         .routes(routes!(routes::safety::estop_all))
         .routes(routes!(routes::safety::release_all))
         .routes(routes!(routes::actions::stream))
-        .routes(routes!(routes::actions::execute, routes::actions::list_kinds))
+        .routes(routes!(
+            routes::actions::execute,
+            routes::actions::list_kinds
+        ))
         .routes(routes!(routes::articulation::fit))
 }
 

@@ -14,25 +14,39 @@ fn engine() -> Arc<Engine> {
     Engine::new(EngineConfig::default())
 }
 
-async fn call(engine: &Arc<Engine>, method: &str, uri: &str, body: Option<&str>) -> (StatusCode, Value) {
+async fn call(
+    engine: &Arc<Engine>,
+    method: &str,
+    uri: &str,
+    body: Option<&str>,
+) -> (StatusCode, Value) {
     let req = Request::builder()
         .method(method)
         .uri(uri)
         .header("content-type", "application/json")
         .body(body.map_or_else(Body::empty, |b| Body::from(b.to_owned())))
         .unwrap();
-    let resp = mantis_server::app(engine.clone()).oneshot(req).await.unwrap();
+    let resp = mantis_server::app(engine.clone())
+        .oneshot(req)
+        .await
+        .unwrap();
     let status = resp.status();
     let bytes = resp.into_body().collect().await.unwrap().to_bytes();
     let value = serde_json::from_slice(&bytes).unwrap_or_else(|e| {
-        panic!("{method} {uri}: body is not JSON ({e}): {}", String::from_utf8_lossy(&bytes))
+        panic!(
+            "{method} {uri}: body is not JSON ({e}): {}",
+            String::from_utf8_lossy(&bytes)
+        )
     });
     (status, value)
 }
 
 fn assert_error(v: &Value, code: &str) -> String {
     assert_eq!(v["error"]["code"], code, "{v}");
-    let msg = v["error"]["message"].as_str().unwrap_or_default().to_owned();
+    let msg = v["error"]["message"]
+        .as_str()
+        .unwrap_or_default()
+        .to_owned();
     assert!(!msg.is_empty(), "{v}");
     msg
 }
@@ -57,7 +71,10 @@ async fn catalog_lists_robots_scenes_objects_and_kinds() {
     let (s, v) = call(&e, "GET", "/api/v1/scenes/kitchen/objects", None).await;
     assert_eq!(s, StatusCode::OK);
     for o in ["cabinet_door_left", "drawer", "sliding_door", "fridge_door"] {
-        assert!(v["objects"].as_array().unwrap().contains(&json!(o)), "{o} in {v}");
+        assert!(
+            v["objects"].as_array().unwrap().contains(&json!(o)),
+            "{o} in {v}"
+        );
     }
     let (s, v) = call(&e, "GET", "/api/v1/scenes/moon/objects", None).await;
     assert!(s.is_client_error(), "{s}");
@@ -70,7 +87,13 @@ async fn catalog_lists_robots_scenes_objects_and_kinds() {
 #[tokio::test]
 async fn bad_requests_answer_in_the_error_shape() {
     let e = engine();
-    let (s, v) = call(&e, "POST", "/api/v1/sessions", Some("{\"kind\": \"reach\", ")).await;
+    let (s, v) = call(
+        &e,
+        "POST",
+        "/api/v1/sessions",
+        Some("{\"kind\": \"reach\", "),
+    )
+    .await;
     assert_eq!(s, StatusCode::BAD_REQUEST);
     assert_error(&v, "invalid_json");
 
@@ -78,7 +101,13 @@ async fn bad_requests_answer_in_the_error_shape() {
     assert_eq!(s, StatusCode::UNPROCESSABLE_ENTITY);
     assert!(assert_error(&v, "invalid_body").contains("kind"));
 
-    let (s, v) = call(&e, "POST", "/api/v1/sessions", Some(r#"{"kind": "reach", "robot": "r2d2"}"#)).await;
+    let (s, v) = call(
+        &e,
+        "POST",
+        "/api/v1/sessions",
+        Some(r#"{"kind": "reach", "robot": "r2d2"}"#),
+    )
+    .await;
     assert_eq!(s, StatusCode::UNPROCESSABLE_ENTITY);
     let msg = assert_error(&v, "unknown_robot");
     for r in ["pr2", "cody", "zora"] {
@@ -101,7 +130,13 @@ async fn bad_requests_answer_in_the_error_shape() {
     assert_eq!(s, StatusCode::METHOD_NOT_ALLOWED);
     assert_error(&v, "method_not_allowed");
 
-    let (s, v) = call(&e, "POST", "/api/v1/sessions/s1/faults", Some(r#"{"fault": "melt"}"#)).await;
+    let (s, v) = call(
+        &e,
+        "POST",
+        "/api/v1/sessions/s1/faults",
+        Some(r#"{"fault": "melt"}"#),
+    )
+    .await;
     assert_eq!(s, StatusCode::UNPROCESSABLE_ENTITY);
     assert!(assert_error(&v, "invalid_body").contains("block_joint"));
 
@@ -109,7 +144,13 @@ async fn bad_requests_answer_in_the_error_shape() {
     assert_eq!(s, StatusCode::UNPROCESSABLE_ENTITY);
     assert!(assert_error(&v, "unknown_action").contains("jog_end_effector"));
 
-    let (s, v) = call(&e, "PUT", "/api/v1/stream", Some(r#"{"target": "carrier-pigeon"}"#)).await;
+    let (s, v) = call(
+        &e,
+        "PUT",
+        "/api/v1/stream",
+        Some(r#"{"target": "carrier-pigeon"}"#),
+    )
+    .await;
     assert_eq!(s, StatusCode::UNPROCESSABLE_ENTITY);
     assert_error(&v, "invalid_argument");
 }
@@ -117,14 +158,34 @@ async fn bad_requests_answer_in_the_error_shape() {
 #[tokio::test]
 async fn the_generic_endpoint_runs_any_action() {
     let e = engine();
-    let (s, v) = call(&e, "POST", "/api/v1/actions", Some(r#"{"action": "list_robots"}"#)).await;
+    let (s, v) = call(
+        &e,
+        "POST",
+        "/api/v1/actions",
+        Some(r#"{"action": "list_robots"}"#),
+    )
+    .await;
     assert_eq!(s, StatusCode::OK);
-    assert_eq!(v, json!({"outcome": "robots", "data": mantis_backends::robots()}));
-    let (s, v) = call(&e, "POST", "/api/v1/actions", Some(r#"{"action": "emergency_stop"}"#)).await;
+    assert_eq!(
+        v,
+        json!({"outcome": "robots", "data": mantis_backends::robots()})
+    );
+    let (s, v) = call(
+        &e,
+        "POST",
+        "/api/v1/actions",
+        Some(r#"{"action": "emergency_stop"}"#),
+    )
+    .await;
     assert_eq!(s, StatusCode::OK);
     assert_eq!(v, json!({"outcome": "sessions", "data": []}));
     let (_, v) = call(&e, "GET", "/api/v1/actions", None).await;
-    let listed: Vec<&str> = v["actions"].as_array().unwrap().iter().map(|a| a["action"].as_str().unwrap()).collect();
+    let listed: Vec<&str> = v["actions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| a["action"].as_str().unwrap())
+        .collect();
     let all: Vec<&str> = ActionKind::ALL.iter().map(|k| k.as_str()).collect();
     assert_eq!(listed, all);
 }
@@ -134,12 +195,19 @@ async fn openapi_documents_every_route_and_every_action() {
     let e = engine();
     let (s, doc) = call(&e, "GET", "/api/v1/openapi.json", None).await;
     assert_eq!(s, StatusCode::OK);
-    assert!(doc["openapi"].as_str().unwrap().starts_with("3."), "{}", doc["openapi"]);
+    assert!(
+        doc["openapi"].as_str().unwrap().starts_with("3."),
+        "{}",
+        doc["openapi"]
+    );
     let paths = doc["paths"].as_object().unwrap();
     let has = |method: &str, path: &str| paths.get(path).is_some_and(|p| p.get(method).is_some());
     for k in ActionKind::ALL {
         let (method, path) = mantis_server::route_of(*k);
-        assert!(has(method, path), "{k}: {method} {path} missing from the document");
+        assert!(
+            has(method, path),
+            "{k}: {method} {path} missing from the document"
+        );
     }
     for (method, path) in [
         ("get", "/api/v1/health"),
@@ -150,7 +218,10 @@ async fn openapi_documents_every_route_and_every_action() {
         ("post", "/api/v1/sessions/{id}/estop"),
         ("post", "/api/v1/sessions/{id}/release"),
     ] {
-        assert!(has(method, path), "{method} {path} missing from the document");
+        assert!(
+            has(method, path),
+            "{method} {path} missing from the document"
+        );
     }
     // Every documented operation is routed: none answers `not_found`/`method_not_allowed`.
     for (path, item) in paths {
@@ -183,12 +254,23 @@ async fn articulation_fit_selects_prismatic_for_a_straight_track() {
     let (s, v) = call(&e, "POST", "/api/v1/articulation/fit", Some(&body)).await;
     assert_eq!(s, StatusCode::OK, "{v}");
     assert_eq!(v["selected"], "prismatic", "{v}");
-    let dir: Vec<f64> = v["params"]["axis_dir"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    let dir: Vec<f64> = v["params"]["axis_dir"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
     let dot = (dir[0] * 0.6 + dir[1] * 0.8).abs();
     assert!((dot - 1.0).abs() < 1e-3, "axis {dir:?}");
     assert!(v["candidates"].as_array().unwrap().len() >= 3);
 
-    let (s, v) = call(&e, "POST", "/api/v1/articulation/fit", Some(r#"{"poses": [[1, 2]]}"#)).await;
+    let (s, v) = call(
+        &e,
+        "POST",
+        "/api/v1/articulation/fit",
+        Some(r#"{"poses": [[1, 2]]}"#),
+    )
+    .await;
     assert_eq!(s, StatusCode::UNPROCESSABLE_ENTITY);
     assert!(assert_error(&v, "invalid_pose").contains("poses[0]"));
 }

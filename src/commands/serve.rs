@@ -20,7 +20,10 @@ pub struct ServeArgs {
 }
 
 pub fn run(global: &GlobalArgs, args: ServeArgs) -> ExitCode {
-    let rt = match tokio::runtime::Builder::new_multi_thread().enable_all().build() {
+    let rt = match tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+    {
         Ok(rt) => rt,
         Err(e) => return super::failure(format!("serve: cannot start the async runtime: {e}")),
     };
@@ -54,7 +57,10 @@ pub fn run(global: &GlobalArgs, args: ServeArgs) -> ExitCode {
 }
 
 /// An engine whose telemetry goes where `--rerun` says.
-pub(crate) async fn new_engine(global: &GlobalArgs, max_sessions: usize) -> Result<Arc<Engine>, ExitCode> {
+pub(crate) async fn new_engine(
+    global: &GlobalArgs,
+    max_sessions: usize,
+) -> Result<Arc<Engine>, ExitCode> {
     let engine = Engine::new(EngineConfig {
         max_sessions,
         ..EngineConfig::default()

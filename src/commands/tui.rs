@@ -46,7 +46,10 @@ pub fn run(global: &GlobalArgs, args: TuiArgs) -> ExitCode {
     if !(args.redraw_hz.is_finite() && (1.0..=240.0).contains(&args.redraw_hz)) {
         return super::bad_input(format!("--redraw-hz: {} is not in 1..=240", args.redraw_hz));
     }
-    let rt = match tokio::runtime::Builder::new_multi_thread().enable_all().build() {
+    let rt = match tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+    {
         Ok(rt) => rt,
         Err(e) => return super::failure(format!("tui: cannot start the async runtime: {e}")),
     };
@@ -73,12 +76,17 @@ pub fn run(global: &GlobalArgs, args: TuiArgs) -> ExitCode {
                     let router = mantis_server::app_with_log(engine.clone(), log);
                     opts.serve = ServeStatus::Listening(addr);
                     opts.extra_log = Some(log_rx);
-                    Some(tokio::spawn(mantis_server::serve(listener, router, async {
-                        let _ = shutdown_rx.await;
-                    })))
+                    Some(tokio::spawn(mantis_server::serve(
+                        listener,
+                        router,
+                        async {
+                            let _ = shutdown_rx.await;
+                        },
+                    )))
                 }
                 Err(e) => {
-                    opts.serve = ServeStatus::Failed(format!("cannot listen on {}: {e}", args.serve));
+                    opts.serve =
+                        ServeStatus::Failed(format!("cannot listen on {}: {e}", args.serve));
                     None
                 }
             }

@@ -70,11 +70,15 @@ impl Client {
         }
     }
 
-    fn finish(resp: Result<ureq::http::Response<ureq::Body>, ureq::Error>, what: &str) -> (u16, Value) {
+    fn finish(
+        resp: Result<ureq::http::Response<ureq::Body>, ureq::Error>,
+        what: &str,
+    ) -> (u16, Value) {
         let mut resp = resp.unwrap_or_else(|e| panic!("{what}: {e}"));
         let status = resp.status().as_u16();
         let text = resp.body_mut().read_to_string().unwrap_or_default();
-        let value = serde_json::from_str(&text).unwrap_or_else(|e| panic!("{what}: {status} body is not JSON ({e}): {text}"));
+        let value = serde_json::from_str(&text)
+            .unwrap_or_else(|e| panic!("{what}: {status} body is not JSON ({e}): {text}"));
         (status, value)
     }
 
@@ -83,15 +87,28 @@ impl Client {
     }
 
     pub fn delete(&self, path: &str) -> (u16, Value) {
-        Self::finish(self.agent.delete(format!("{}{path}", self.base)).call(), path)
+        Self::finish(
+            self.agent.delete(format!("{}{path}", self.base)).call(),
+            path,
+        )
     }
 
     pub fn post(&self, path: &str, body: &Value) -> (u16, Value) {
-        Self::finish(self.agent.post(format!("{}{path}", self.base)).send_json(body), path)
+        Self::finish(
+            self.agent
+                .post(format!("{}{path}", self.base))
+                .send_json(body),
+            path,
+        )
     }
 
     pub fn put(&self, path: &str, body: &Value) -> (u16, Value) {
-        Self::finish(self.agent.put(format!("{}{path}", self.base)).send_json(body), path)
+        Self::finish(
+            self.agent
+                .put(format!("{}{path}", self.base))
+                .send_json(body),
+            path,
+        )
     }
 
     /// Sends `raw` as the body, as is (for malformed JSON).
@@ -123,7 +140,10 @@ impl Client {
             if status == 200 && done(&v) {
                 return v;
             }
-            assert!(start.elapsed() < timeout, "{path}: still {status} {v} after {timeout:?}");
+            assert!(
+                start.elapsed() < timeout,
+                "{path}: still {status} {v} after {timeout:?}"
+            );
             std::thread::sleep(Duration::from_millis(50));
         }
     }

@@ -84,6 +84,8 @@ pub struct App {
     pub session_ids: Vec<SessionId>,
     /// Status of the selected session in the latest snapshot (`p` toggles on it).
     pub selected_status: Option<SessionStatus>,
+    /// Kind of the selected session in the latest snapshot.
+    pub selected_kind: Option<String>,
     pub pending: usize,
     pub quit: bool,
 }
@@ -106,6 +108,7 @@ impl App {
             redraw_hz: 0.0,
             session_ids: Vec::new(),
             selected_status: None,
+            selected_kind: None,
             pending: 0,
             quit: false,
         }
@@ -113,7 +116,10 @@ impl App {
 
     /// The first effects: open the console's teleop session.
     pub fn startup(&mut self) -> Vec<Effect> {
-        self.push_log(format!("opening a teleop session on {} in {}", self.robot, self.scene));
+        self.push_log(format!(
+            "opening a teleop session on {} in {}",
+            self.robot, self.scene
+        ));
         vec![self.execute(Action::StartSession(SessionSpec::new(
             "teleop",
             &self.robot,
@@ -163,6 +169,7 @@ impl App {
             .as_ref()
             .and_then(|id| snap.sessions.iter().find(|s| &s.info.id == id));
         self.selected_status = view.map(|v| v.info.status);
+        self.selected_kind = view.map(|v| v.info.spec.kind.clone());
         let arms: Vec<String> = view
             .and_then(|s| s.description.as_ref())
             .map(|d| d.end_effectors.iter().map(|e| e.arm.clone()).collect())
@@ -282,6 +289,20 @@ impl App {
         self.selected.clone()
     }
 
+    /// Motion keys move the selected session's robot when it is a teleop session, else
+    /// the console's own teleop robot (so watching a reach session does not take the
+    /// controls away).
+    fn motion_session_or_log(&mut self) -> Option<SessionId> {
+        let selected_is_teleop = self.selected_kind.as_deref().is_none_or(|k| k == "teleop");
+        if !selected_is_teleop
+            && let Some(own) = self.own_sessions.first()
+            && self.session_ids.contains(own)
+        {
+            return Some(own.clone());
+        }
+        self.selected_or_log()
+    }
+
     fn arm_or_log(&mut self) -> Option<String> {
         let arm = self.arm().map(str::to_owned);
         if arm.is_none() {
@@ -307,7 +328,8 @@ impl App {
                 Vec::new()
             }
             Intent::Jog { axis, sign } => {
-                let (Some(session), Some(arm)) = (self.selected_or_log(), self.arm_or_log()) else {
+                let (Some(session), Some(arm)) = (self.motion_session_or_log(), self.arm_or_log())
+                else {
                     return Vec::new();
                 };
                 let mut linear_m_s = [0.0; 3];
@@ -342,7 +364,8 @@ impl App {
                 Vec::new()
             }
             Intent::GripperOpen | Intent::GripperClose => {
-                let (Some(session), Some(arm)) = (self.selected_or_log(), self.arm_or_log()) else {
+                let (Some(session), Some(arm)) = (self.motion_session_or_log(), self.arm_or_log())
+                else {
                     return Vec::new();
                 };
                 let opening_m = if intent == Intent::GripperOpen {
@@ -356,7 +379,7 @@ impl App {
                     opening_m,
                 })]
             }
-            Intent::Drive { vx, vy, wz } => match self.selected_or_log() {
+            Intent::Drive { vx, vy, wz } => match self.motion_session_or_log() {
                 Some(session) => vec![self.execute(Action::DriveBase {
                     session,
                     vx_m_s: vx * BASE_LINEAR_M_S * scale,
@@ -384,8 +407,15 @@ impl App {
                 Vec::new()
             }
             Intent::StartReach | Intent::StartTeleop => {
-                let kind = if intent == Intent::StartReach { "reach" } else { "teleop" };
-                self.push_log(format!("starting {kind} on {} in {}", self.robot, self.scene));
+                let kind = if intent == Intent::StartReach {
+                    "reach"
+                } else {
+                    "teleop"
+                };
+                self.push_log(format!(
+                    "starting {kind} on {} in {}",
+                    self.robot, self.scene
+                ));
                 vec![self.execute(Action::StartSession(SessionSpec::new(
                     kind,
                     &self.robot,
@@ -525,5 +555,154 @@ impl App {
             }
             _ => {}
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crossterm::event::KeyModifiers;
+
+    use super::*;
+
+    fn app() -> App {
+        let mut app = App::new("pr2", "kitchen");
+        app.session_ids = vec!["s1".into(), "s2".into()];
+        app.selected = Some("s1".into());
+        app.arms = vec!["r_arm".into(), "l_arm".into()];
+        app
+    }
+
+    fn press(app: &mut App, code: KeyCode) -> Vec<Effect> {
+        app.handle_key(&KeyEvent::new(code, KeyModifiers::NONE))
+    }
+
+    fn jog_of(effects: &[Effect]) -> (String, Frame, [f64; 3], [f64; 3]) {
+        match effects {
+            [
+                Effect::Execute(Action::JogEndEffector {
+                    arm,
+                    frame,
+                    linear_m_s,
+                    angular_rad_s,
+                    ..
+                }),
+            ] => (arm.clone(), *frame, *linear_m_s, *angular_rad_s),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn jog_keys_scale_with_speed_and_follow_arm_and_frame() {
+        let mut app = app();
+        let (arm, frame, lin, _) = jog_of(&press(&mut app, KeyCode::Char('w')));
+        assert_eq!((arm.as_str(), frame), ("r_arm", Frame::Base));
+        assert_eq!(lin, [JOG_LINEAR_M_S, 0.0, 0.0]);
+        press(&mut app, KeyCode::Char('+'));
+        press(&mut app, KeyCode::Tab);
+        press(&mut app, KeyCode::Char('t'));
+        let (arm, frame, lin, _) = jog_of(&press(&mut app, KeyCode::Char('f')));
+        assert_eq!((arm.as_str(), frame), ("l_arm", Frame::Tool));
+        assert_eq!(lin, [0.0, 0.0, -2.0 * JOG_LINEAR_M_S]);
+        let (_, _, lin, ang) = jog_of(&press(&mut app, KeyCode::Char('j')));
+        assert_eq!((lin, ang), ([0.0; 3], [0.0, 0.0, 2.0 * JOG_ANGULAR_RAD_S]));
+        for _ in 0..10 {
+            press(&mut app, KeyCode::Char('-'));
+        }
+        assert_eq!(app.speed_scale(), SPEED_SCALES[0]);
+    }
+
+    #[test]
+    fn space_stops_from_every_screen_but_types_in_the_prompt() {
+        let estop = vec![Effect::Execute(Action::EmergencyStop { session: None })];
+        for mode in [Mode::Normal, Mode::Help, Mode::ConfirmRelease] {
+            let mut app = app();
+            app.mode = mode.clone();
+            assert_eq!(press(&mut app, KeyCode::Char(' ')), estop, "{mode:?}");
+        }
+        let mut app = app();
+        press(&mut app, KeyCode::Char(':'));
+        assert!(press(&mut app, KeyCode::Char(' ')).is_empty());
+        assert_eq!(app.mode, Mode::Prompt(" ".into()));
+        let ctrl_space = KeyEvent::new(KeyCode::Char(' '), KeyModifiers::CONTROL);
+        assert_eq!(app.handle_key(&ctrl_space), estop);
+    }
+
+    #[test]
+    fn release_needs_confirmation() {
+        let mut app = app();
+        assert!(press(&mut app, KeyCode::Char('x')).is_empty());
+        assert_eq!(app.mode, Mode::ConfirmRelease);
+        assert!(press(&mut app, KeyCode::Char('n')).is_empty());
+        assert_eq!(app.mode, Mode::Normal);
+        press(&mut app, KeyCode::Char('x'));
+        assert_eq!(
+            press(&mut app, KeyCode::Enter),
+            vec![Effect::Execute(Action::ReleaseStop { session: None })]
+        );
+    }
+
+    #[test]
+    fn motion_goes_to_the_console_teleop_while_a_reach_session_is_selected() {
+        let mut app = app();
+        app.own_sessions = vec!["s1".into()];
+        app.selected = Some("s2".into());
+        app.selected_kind = Some("reach".into());
+        match press(&mut app, KeyCode::Up).as_slice() {
+            [
+                Effect::Execute(Action::DriveBase {
+                    session, vx_m_s, ..
+                }),
+            ] => {
+                assert_eq!((session.as_str(), *vx_m_s), ("s1", BASE_LINEAR_M_S));
+            }
+            other => panic!("{other:?}"),
+        }
+        // Session actions still address the selection.
+        assert_eq!(
+            press(&mut app, KeyCode::Char('S')),
+            vec![Effect::Execute(Action::StopSession {
+                session: "s2".into()
+            })]
+        );
+    }
+
+    #[test]
+    fn p_toggles_pause_and_resume() {
+        let mut app = app();
+        app.selected_status = Some(SessionStatus::Running);
+        assert_eq!(
+            press(&mut app, KeyCode::Char('p')),
+            vec![Effect::Execute(Action::PauseSession {
+                session: "s1".into()
+            })]
+        );
+        app.selected_status = Some(SessionStatus::Paused);
+        assert_eq!(
+            press(&mut app, KeyCode::Char('p')),
+            vec![Effect::Execute(Action::ResumeSession {
+                session: "s1".into()
+            })]
+        );
+    }
+
+    #[test]
+    fn errors_are_logged_once_per_burst() {
+        let mut app = app();
+        for _ in 0..5 {
+            app.on_reply(Reply {
+                action: Action::DriveBase {
+                    session: "s1".into(),
+                    vx_m_s: 0.1,
+                    vy_m_s: 0.0,
+                    wz_rad_s: 0.0,
+                    duration_s: 0.3,
+                },
+                result: Err(EngineError::EmergencyStopped {
+                    session: "s1".into(),
+                }),
+            });
+        }
+        assert_eq!(app.log.len(), 1, "{:?}", app.log);
+        assert!(app.log[0].contains("emergency_stopped"));
     }
 }

@@ -7,14 +7,21 @@ use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Intent {
     /// Jog the tool: axis 0..3 linear x/y/z, 3..6 angular roll/pitch/yaw; sign ±1.
-    Jog { axis: usize, sign: f64 },
+    Jog {
+        axis: usize,
+        sign: f64,
+    },
     ToggleFrame,
     SpeedUp,
     SpeedDown,
     GripperOpen,
     GripperClose,
     /// Drive the base: signs of forward, left, counter-clockwise.
-    Drive { vx: f64, vy: f64, wz: f64 },
+    Drive {
+        vx: f64,
+        vy: f64,
+        wz: f64,
+    },
     NextArm,
     NextSession,
     StartReach,
@@ -61,15 +68,37 @@ const fn jog(c: char, label: &'static str, help: &'static str, axis: usize, sign
     ch(c, label, help, Intent::Jog { axis, sign })
 }
 
-const fn drive(code: KeyCode, label: &'static str, help: &'static str, vx: f64, vy: f64, wz: f64) -> Binding {
+const fn drive(
+    code: KeyCode,
+    label: &'static str,
+    help: &'static str,
+    vx: f64,
+    vy: f64,
+    wz: f64,
+) -> Binding {
     key(code, label, help, Intent::Drive { vx, vy, wz })
 }
 
 /// Every key of the console, in the order the help overlay shows them.
 pub const BINDINGS: &[Binding] = &[
-    key(KeyCode::Char(' '), "SPACE", "EMERGENCY STOP every session (any screen)", Intent::EmergencyStop),
-    ch('e', "e", "emergency stop the selected session only", Intent::EmergencyStopSession),
-    ch('x', "x", "release the emergency stop (asks to confirm)", Intent::AskRelease),
+    key(
+        KeyCode::Char(' '),
+        "SPACE",
+        "EMERGENCY STOP every session (any screen)",
+        Intent::EmergencyStop,
+    ),
+    ch(
+        'e',
+        "e",
+        "emergency stop the selected session only",
+        Intent::EmergencyStopSession,
+    ),
+    ch(
+        'x',
+        "x",
+        "release the emergency stop (asks to confirm)",
+        Intent::AskRelease,
+    ),
     jog('w', "w / s", "jog tool +x / -x", 0, 1.0),
     jog('s', "", "", 0, -1.0),
     jog('a', "a / d", "jog tool +y / -y", 1, 1.0),
@@ -82,30 +111,96 @@ pub const BINDINGS: &[Binding] = &[
     jog('k', "", "", 4, -1.0),
     jog('j', "j / l", "rotate tool about z (yaw) + / -", 5, 1.0),
     jog('l', "", "", 5, -1.0),
-    ch('t', "t", "toggle the jog frame: base / tool", Intent::ToggleFrame),
+    ch(
+        't',
+        "t",
+        "toggle the jog frame: base / tool",
+        Intent::ToggleFrame,
+    ),
     ch('+', "+ / -", "speed scale up / down", Intent::SpeedUp),
     ch('=', "", "", Intent::SpeedUp),
     ch('-', "", "", Intent::SpeedDown),
     ch('g', "g / h", "gripper open / close", Intent::GripperOpen),
     ch('h', "", "", Intent::GripperClose),
-    drive(KeyCode::Up, "Up / Down", "drive the base forward / back", 1.0, 0.0, 0.0),
+    drive(
+        KeyCode::Up,
+        "Up / Down",
+        "drive the base forward / back",
+        1.0,
+        0.0,
+        0.0,
+    ),
     drive(KeyCode::Down, "", "", -1.0, 0.0, 0.0),
-    drive(KeyCode::Left, "Left / Right", "turn the base left / right", 0.0, 0.0, 1.0),
+    drive(
+        KeyCode::Left,
+        "Left / Right",
+        "turn the base left / right",
+        0.0,
+        0.0,
+        1.0,
+    ),
     drive(KeyCode::Right, "", "", 0.0, 0.0, -1.0),
-    drive(KeyCode::Char('['), "[ / ]", "strafe the base left / right (holonomic bases)", 0.0, 1.0, 0.0),
+    drive(
+        KeyCode::Char('['),
+        "[ / ]",
+        "strafe the base left / right (holonomic bases)",
+        0.0,
+        1.0,
+        0.0,
+    ),
     drive(KeyCode::Char(']'), "", "", 0.0, -1.0, 0.0),
     key(KeyCode::Tab, "Tab", "next arm", Intent::NextArm),
-    key(KeyCode::BackTab, "Shift-Tab", "next session", Intent::NextSession),
-    ch('n', "n", "start a reach session (robot and scene of the console)", Intent::StartReach),
-    ch('T', "T", "start another teleop session", Intent::StartTeleop),
-    ch('p', "p", "pause / resume the selected session", Intent::PauseResume),
+    key(
+        KeyCode::BackTab,
+        "Shift-Tab",
+        "next session",
+        Intent::NextSession,
+    ),
+    ch(
+        'n',
+        "n",
+        "start a reach session (robot and scene of the console)",
+        Intent::StartReach,
+    ),
+    ch(
+        'T',
+        "T",
+        "start another teleop session",
+        Intent::StartTeleop,
+    ),
+    ch(
+        'p',
+        "p",
+        "pause / resume the selected session",
+        Intent::PauseResume,
+    ),
     ch('S', "S", "stop the selected session", Intent::StopSession),
-    ch('c', "c", "clear the injected faults of the selected session", Intent::ClearFaults),
-    ch('m', "m", "fetch the learned models of the selected session", Intent::RefreshModels),
-    ch('v', "v", "fetch the selected session's state now", Intent::RefreshState),
+    ch(
+        'c',
+        "c",
+        "clear the injected faults of the selected session",
+        Intent::ClearFaults,
+    ),
+    ch(
+        'm',
+        "m",
+        "fetch the learned models of the selected session",
+        Intent::RefreshModels,
+    ),
+    ch(
+        'v',
+        "v",
+        "fetch the selected session's state now",
+        Intent::RefreshState,
+    ),
     ch(':', ":", "command prompt (see below)", Intent::OpenPrompt),
     ch('?', "?", "this help", Intent::Help),
-    ch('q', "q", "quit (stops the console's sessions)", Intent::Quit),
+    ch(
+        'q',
+        "q",
+        "quit (stops the console's sessions)",
+        Intent::Quit,
+    ),
 ];
 
 /// Ctrl-C quits too, and Ctrl-Space stops everything even while typing in the prompt.
@@ -148,23 +243,47 @@ pub fn ctrl_intent_of(ev: &KeyEvent) -> Option<Intent> {
         KeyCode::Char('@') => KeyCode::Char(' '),
         c => c,
     };
-    CTRL_BINDINGS.iter().find(|b| b.code == code).map(|b| b.intent)
+    CTRL_BINDINGS
+        .iter()
+        .find(|b| b.code == code)
+        .map(|b| b.intent)
 }
 
 /// The prompt's commands, for the help overlay and the prompt's error messages.
 pub const PROMPT_HELP: &[(&str, &str)] = &[
-    ("start KIND [ROBOT] [SCENE] [OBJECT] [seed=N] [trials=N]", "start a session (teleop, reach, ...)"),
+    (
+        "start KIND [ROBOT] [SCENE] [OBJECT] [seed=N] [trials=N]",
+        "start a session (teleop, reach, ...)",
+    ),
     ("pause|resume|stop [ID]", "the selected session, or ID"),
     ("select ID", "select a session"),
-    ("sessions | session [ID] | state [ID] | models [ID]", "show sessions, one session, its state, its models"),
-    ("robots | scenes | kinds | objects [SCENE]", "what can be started"),
-    ("jog [arm=A] [frame=world|base|tool] [x= y= z= rx= ry= rz=] [dur=S]", "jog the tool (m/s, rad/s)"),
+    (
+        "sessions | session [ID] | state [ID] | models [ID]",
+        "show sessions, one session, its state, its models",
+    ),
+    (
+        "robots | scenes | kinds | objects [SCENE]",
+        "what can be started",
+    ),
+    (
+        "jog [arm=A] [frame=world|base|tool] [x= y= z= rx= ry= rz=] [dur=S]",
+        "jog the tool (m/s, rad/s)",
+    ),
     ("gripper [ARM] OPENING_M", "set a gripper opening"),
     ("base VX VY WZ [DURATION_S]", "drive the base"),
-    ("estop [ID|all] | release [ID|all]", "emergency stop and its release"),
-    ("fault block_joint J | bend_link J ANGLE_RAD | swap_tool ARM LENGTH_M", "inject a fault"),
+    (
+        "estop [ID|all] | release [ID|all]",
+        "emergency stop and its release",
+    ),
+    (
+        "fault block_joint J | bend_link J ANGLE_RAD | swap_tool ARM LENGTH_M",
+        "inject a fault",
+    ),
     ("clear", "clear injected faults"),
-    ("stream off|spawn|connect[=URL]|save=FILE.rrd", "where the live stream goes"),
+    (
+        "stream off|spawn|connect[=URL]|save=FILE.rrd",
+        "where the live stream goes",
+    ),
     ("action {JSON}", "any engine action as JSON"),
     ("help | quit", ""),
 ];

@@ -50,14 +50,28 @@ pub fn parse(line: &str, ctx: &PromptContext<'_>) -> Result<PromptCommand, Strin
             scene: args.first().copied().unwrap_or(ctx.scene).to_owned(),
         }),
         "start" => run(Action::StartSession(parse_spec(&args, ctx)?)),
-        "pause" => run(Action::PauseSession { session: session(0)? }),
-        "resume" => run(Action::ResumeSession { session: session(0)? }),
-        "stop" => run(Action::StopSession { session: session(0)? }),
+        "pause" => run(Action::PauseSession {
+            session: session(0)?,
+        }),
+        "resume" => run(Action::ResumeSession {
+            session: session(0)?,
+        }),
+        "stop" => run(Action::StopSession {
+            session: session(0)?,
+        }),
         "sessions" => run(Action::ListSessions),
-        "session" | "info" => run(Action::GetSession { session: session(0)? }),
-        "state" => run(Action::GetState { session: session(0)? }),
-        "models" => run(Action::GetModels { session: session(0)? }),
-        "clear" | "clear_faults" => run(Action::ClearFaults { session: session(0)? }),
+        "session" | "info" => run(Action::GetSession {
+            session: session(0)?,
+        }),
+        "state" => run(Action::GetState {
+            session: session(0)?,
+        }),
+        "models" => run(Action::GetModels {
+            session: session(0)?,
+        }),
+        "clear" | "clear_faults" => run(Action::ClearFaults {
+            session: session(0)?,
+        }),
         "estop" => run(Action::EmergencyStop {
             session: all_or_one(args.first().copied()),
         }),
@@ -144,12 +158,24 @@ fn parse_spec(args: &[&str], ctx: &PromptContext<'_>) -> Result<SessionSpec, Str
     let mut spec = SessionSpec::new("", ctx.robot, ctx.scene);
     for a in args {
         match a.split_once('=') {
-            Some(("seed", v)) => spec.seed = v.parse().map_err(|_| format!("seed: '{v}' is not an integer"))?,
-            Some(("trials", v)) => spec.trials = v.parse().map_err(|_| format!("trials: '{v}' is not an integer"))?,
+            Some(("seed", v)) => {
+                spec.seed = v
+                    .parse()
+                    .map_err(|_| format!("seed: '{v}' is not an integer"))?
+            }
+            Some(("trials", v)) => {
+                spec.trials = v
+                    .parse()
+                    .map_err(|_| format!("trials: '{v}' is not an integer"))?
+            }
             Some(("object", v)) => spec.object = Some(v.to_owned()),
             Some(("robot", v)) => spec.robot = v.to_owned(),
             Some(("scene", v)) => spec.scene = v.to_owned(),
-            Some((k, _)) => return Err(format!("start: unknown option '{k}' (valid: seed, trials, object, robot, scene)")),
+            Some((k, _)) => {
+                return Err(format!(
+                    "start: unknown option '{k}' (valid: seed, trials, object, robot, scene)"
+                ));
+            }
             None => positional.push(*a),
         }
     }
@@ -207,9 +233,9 @@ fn parse_jog(args: &[&str], ctx: &PromptContext<'_>, session: String) -> Result<
     let mut angular = [0.0; 3];
     let mut duration_s = 0.5;
     for a in args {
-        let (k, v) = a
-            .split_once('=')
-            .ok_or_else(|| format!("jog: '{a}' is not key=value (keys: arm, frame, x, y, z, rx, ry, rz, dur)"))?;
+        let (k, v) = a.split_once('=').ok_or_else(|| {
+            format!("jog: '{a}' is not key=value (keys: arm, frame, x, y, z, rx, ry, rz, dur)")
+        })?;
         match k {
             "arm" => arm = Some(v.to_owned()),
             "frame" => frame = parse_frame(v)?,
@@ -220,7 +246,11 @@ fn parse_jog(args: &[&str], ctx: &PromptContext<'_>, session: String) -> Result<
             "ry" => angular[1] = number(k, v)?,
             "rz" => angular[2] = number(k, v)?,
             "dur" | "duration" => duration_s = number(k, v)?,
-            other => return Err(format!("jog: unknown key '{other}' (keys: arm, frame, x, y, z, rx, ry, rz, dur)")),
+            other => {
+                return Err(format!(
+                    "jog: unknown key '{other}' (keys: arm, frame, x, y, z, rx, ry, rz, dur)"
+                ));
+            }
         }
     }
     Ok(Action::JogEndEffector {
@@ -259,7 +289,10 @@ mod tests {
         let Action::StartSession(spec) = action("start reach cody kitchen") else {
             panic!()
         };
-        assert_eq!((spec.kind.as_str(), spec.robot.as_str(), spec.scene.as_str()), ("reach", "cody", "kitchen"));
+        assert_eq!(
+            (spec.kind.as_str(), spec.robot.as_str(), spec.scene.as_str()),
+            ("reach", "cody", "kitchen")
+        );
         assert_eq!(
             action("fault block_joint r_elbow_flex_joint"),
             Action::InjectFault {
@@ -285,14 +318,39 @@ mod tests {
         assert_eq!(spec.robot, "pr2");
         assert_eq!(spec.object.as_deref(), Some("drawer"));
         assert_eq!((spec.seed, spec.trials), (7, 3));
-        assert_eq!(action("pause"), Action::PauseSession { session: "s1".into() });
-        assert_eq!(action("stop s4"), Action::StopSession { session: "s4".into() });
+        assert_eq!(
+            action("pause"),
+            Action::PauseSession {
+                session: "s1".into()
+            }
+        );
+        assert_eq!(
+            action("stop s4"),
+            Action::StopSession {
+                session: "s4".into()
+            }
+        );
         assert_eq!(action("estop"), Action::EmergencyStop { session: None });
-        assert_eq!(action("release s2"), Action::ReleaseStop { session: Some("s2".into()) });
-        let Action::JogEndEffector { frame, linear_m_s, duration_s, arm, .. } = action("jog z=0.1 dur=2") else {
+        assert_eq!(
+            action("release s2"),
+            Action::ReleaseStop {
+                session: Some("s2".into())
+            }
+        );
+        let Action::JogEndEffector {
+            frame,
+            linear_m_s,
+            duration_s,
+            arm,
+            ..
+        } = action("jog z=0.1 dur=2")
+        else {
             panic!()
         };
-        assert_eq!((frame, linear_m_s, duration_s, arm.as_str()), (Frame::Base, [0.0, 0.0, 0.1], 2.0, "r_arm"));
+        assert_eq!(
+            (frame, linear_m_s, duration_s, arm.as_str()),
+            (Frame::Base, [0.0, 0.0, 0.1], 2.0, "r_arm")
+        );
     }
 
     #[test]
@@ -303,13 +361,23 @@ mod tests {
         assert!(err.contains("world, base, tool"), "{err}");
         let err = parse("base 1 x 0", &ctx()).unwrap_err();
         assert!(err.contains("not a number"), "{err}");
-        let no_session = PromptContext { session: None, ..ctx() };
-        assert!(parse("pause", &no_session).unwrap_err().contains("no session"));
+        let no_session = PromptContext {
+            session: None,
+            ..ctx()
+        };
+        assert!(
+            parse("pause", &no_session)
+                .unwrap_err()
+                .contains("no session")
+        );
     }
 
     #[test]
     fn raw_action_json_reaches_anything() {
-        assert_eq!(action(r#"action {"action":"list_kinds"}"#), Action::ListKinds);
+        assert_eq!(
+            action(r#"action {"action":"list_kinds"}"#),
+            Action::ListKinds
+        );
         assert!(parse(r#"action {"action":"fly"}"#, &ctx()).is_err());
     }
 }

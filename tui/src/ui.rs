@@ -106,7 +106,10 @@ fn draw_robot(f: &mut UiFrame<'_>, area: Rect, app: &App, selected: Option<&Sess
         return;
     };
     let (Some(desc), Some(state)) = (view.description.as_deref(), view.state.as_deref()) else {
-        f.render_widget(Paragraph::new(format!("{}: waiting for the simulation…", view.info.status)), inner);
+        f.render_widget(
+            Paragraph::new(format!("{}: waiting for the simulation…", view.info.status)),
+            inner,
+        );
         return;
     };
     // The joints of the selected arm's chain first: those are the ones the keys move.
@@ -165,14 +168,21 @@ fn draw_robot(f: &mut UiFrame<'_>, area: Rect, app: &App, selected: Option<&Sess
         };
         let q = state.q.get(i).copied().unwrap_or(f64::NAN);
         let (ratio, limits) = match desc.joints[i].limits {
-            Some([lo, hi]) if hi > lo => (((q - lo) / (hi - lo)).clamp(0.0, 1.0), format!("[{lo:+.2},{hi:+.2}]")),
+            Some([lo, hi]) if hi > lo => (
+                ((q - lo) / (hi - lo)).clamp(0.0, 1.0),
+                format!("[{lo:+.2},{hi:+.2}]"),
+            ),
             _ => {
                 let wrapped = (q + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU);
                 (wrapped / std::f64::consts::TAU, "continuous".to_owned())
             }
         };
         let near_limit = !(0.02..=0.98).contains(&ratio) && limits != "continuous";
-        let color = if near_limit { Color::Yellow } else { Color::Cyan };
+        let color = if near_limit {
+            Color::Yellow
+        } else {
+            Color::Cyan
+        };
         let rect = Rect::new(gauges.x, gauges.y + row, gauges.width, 1);
         let gauge = LineGauge::default()
             .ratio(ratio)
@@ -226,7 +236,11 @@ fn draw_sessions(f: &mut UiFrame<'_>, area: Rect, app: &App, snap: &EngineSnapsh
         .iter()
         .map(|s| {
             let i = &s.info;
-            let mark = if app.selected.as_ref() == Some(&i.id) { ">" } else { " " };
+            let mark = if app.selected.as_ref() == Some(&i.id) {
+                ">"
+            } else {
+                " "
+            };
             let status = if i.estopped && !i.status.is_final() {
                 format!("{} E-STOP", i.status)
             } else {
@@ -256,7 +270,10 @@ fn draw_sessions(f: &mut UiFrame<'_>, area: Rect, app: &App, snap: &EngineSnapsh
             Constraint::Min(4),
         ],
     )
-    .header(Row::new(vec!["id", "kind", "robot", "status", "progress", "note"]).style(Style::new().bold()))
+    .header(
+        Row::new(vec!["id", "kind", "robot", "status", "progress", "note"])
+            .style(Style::new().bold()),
+    )
     .block(Block::bordered().title(" Sessions (Shift-Tab selects) "));
     f.render_widget(table, area);
 }
@@ -274,7 +291,9 @@ fn draw_models(f: &mut UiFrame<'_>, area: Rect, app: &App, selected: Option<&Ses
             lines.push(Line::from(format!("models of {id}:").bold()));
             lines.extend(summarize(models, 0));
         }
-        _ => lines.push(Line::from("models: m fetches the selected session's models".dark_gray())),
+        _ => lines.push(Line::from(
+            "models: m fetches the selected session's models".dark_gray(),
+        )),
     }
     f.render_widget(
         Paragraph::new(lines)
@@ -290,7 +309,11 @@ fn summarize(v: &serde_json::Value, depth: usize) -> Vec<Line<'static>> {
     let pad = "  ".repeat(depth);
     let scalar = |v: &Value| match v {
         Value::Number(n) => n.as_f64().map_or(n.to_string(), |x| {
-            if x.fract() == 0.0 { format!("{x:.0}") } else { format!("{x:.4}") }
+            if x.fract() == 0.0 {
+                format!("{x:.0}")
+            } else {
+                format!("{x:.4}")
+            }
         }),
         Value::String(s) => s.clone(),
         other => other.to_string(),
@@ -312,8 +335,10 @@ fn summarize(v: &serde_json::Value, depth: usize) -> Vec<Line<'static>> {
             for item in items {
                 match item {
                     Value::Object(map) => {
-                        let parts: Vec<String> =
-                            map.iter().map(|(k, v)| format!("{k}={}", scalar(v))).collect();
+                        let parts: Vec<String> = map
+                            .iter()
+                            .map(|(k, v)| format!("{k}={}", scalar(v)))
+                            .collect();
                         out.push(Line::from(format!("{pad}- {}", parts.join(" "))));
                     }
                     other => out.push(Line::from(format!("{pad}- {}", scalar(other)))),
@@ -333,7 +358,10 @@ fn draw_log(f: &mut UiFrame<'_>, area: Rect, app: &App) {
         .skip(app.log.len().saturating_sub(height))
         .map(|l| Line::from(l.clone()))
         .collect();
-    f.render_widget(Paragraph::new(lines).block(Block::bordered().title(" Log ")), area);
+    f.render_widget(
+        Paragraph::new(lines).block(Block::bordered().title(" Log ")),
+        area,
+    );
 }
 
 fn draw_bottom(f: &mut UiFrame<'_>, area: Rect, app: &App) {
@@ -344,8 +372,13 @@ fn draw_bottom(f: &mut UiFrame<'_>, area: Rect, app: &App) {
             Span::styled("█", Style::new().add_modifier(Modifier::SLOW_BLINK)),
         ]),
         _ => Line::from(vec![
-            Span::styled(" SPACE ", Style::new().bold().fg(Color::White).bg(Color::Red)),
-            Span::raw(" e-stop  x release  wasdrf/uoikjl jog  g/h grip  arrows base  : prompt  ? help  q quit"),
+            Span::styled(
+                " SPACE ",
+                Style::new().bold().fg(Color::White).bg(Color::Red),
+            ),
+            Span::raw(
+                " e-stop  x release  wasdrf/uoikjl jog  g/h grip  arrows base  : prompt  ? help  q quit",
+            ),
             Span::raw(if app.pending > 0 {
                 format!("  ({} pending)", app.pending)
             } else {
@@ -359,12 +392,21 @@ fn draw_bottom(f: &mut UiFrame<'_>, area: Rect, app: &App) {
 fn centered(area: Rect, width: u16, height: u16) -> Rect {
     let w = width.min(area.width);
     let h = height.min(area.height);
-    Rect::new(area.x + (area.width - w) / 2, area.y + (area.height - h) / 2, w, h)
+    Rect::new(
+        area.x + (area.width - w) / 2,
+        area.y + (area.height - h) / 2,
+        w,
+        h,
+    )
 }
 
 fn draw_help(f: &mut UiFrame<'_>, area: Rect) {
     let mut lines: Vec<Line> = Vec::new();
-    for b in BINDINGS.iter().chain(CTRL_BINDINGS).filter(|b| !b.label.is_empty()) {
+    for b in BINDINGS
+        .iter()
+        .chain(CTRL_BINDINGS)
+        .filter(|b| !b.label.is_empty())
+    {
         lines.push(Line::from(vec![
             Span::styled(format!("{:>13}  ", b.label), Style::new().bold()),
             Span::raw(b.help),
@@ -373,11 +415,17 @@ fn draw_help(f: &mut UiFrame<'_>, area: Rect) {
     lines.push(Line::from(""));
     lines.push(Line::from("prompt commands (after :)".bold()));
     for (cmd, what) in PROMPT_HELP {
-        let what = if what.is_empty() { String::new() } else { format!("  — {what}") };
+        let what = if what.is_empty() {
+            String::new()
+        } else {
+            format!("  — {what}")
+        };
         lines.push(Line::from(format!("  {cmd}{what}")));
     }
     lines.push(Line::from(""));
-    lines.push(Line::from("any key closes this help (SPACE still stops)".dark_gray()));
+    lines.push(Line::from(
+        "any key closes this help (SPACE still stops)".dark_gray(),
+    ));
     let rect = centered(area, 100, lines.len() as u16 + 2);
     f.render_widget(Clear, rect);
     f.render_widget(
@@ -397,7 +445,11 @@ fn draw_confirm(f: &mut UiFrame<'_>, area: Rect, snap: &EngineSnapshot) {
         Line::from("Release the emergency stop?".bold()),
         Line::from(format!(
             "stopped sessions: {}",
-            if stopped.is_empty() { "none".to_owned() } else { stopped.join(", ") }
+            if stopped.is_empty() {
+                "none".to_owned()
+            } else {
+                stopped.join(", ")
+            }
         )),
         Line::from(""),
         Line::from("Enter / y: release    any other key: cancel"),

@@ -15,14 +15,21 @@ fn key(c: char) -> Event {
     Event::Key(KeyEvent::new(KeyCode::Char(c), KeyModifiers::NONE))
 }
 
-async fn wait_until(engine: &Engine, what: &str, ok: impl Fn(&EngineSnapshot) -> bool) -> EngineSnapshot {
+async fn wait_until(
+    engine: &Engine,
+    what: &str,
+    ok: impl Fn(&EngineSnapshot) -> bool,
+) -> EngineSnapshot {
     let start = Instant::now();
     loop {
         let snap = engine.snapshot();
         if ok(&snap) {
             return snap;
         }
-        assert!(start.elapsed() < Duration::from_secs(60), "timed out waiting for {what}");
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "timed out waiting for {what}"
+        );
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
 }
@@ -48,11 +55,19 @@ async fn keys_move_the_robot_space_stops_it_q_quits() {
     let loop_engine = engine.clone();
     let console = tokio::spawn(async move {
         let mut terminal = Terminal::new(TestBackend::new(140, 40)).unwrap();
-        let out = run(&mut terminal, loop_engine, RunOptions::new("pr2", "kitchen"), input).await;
+        let out = run(
+            &mut terminal,
+            loop_engine,
+            RunOptions::new("pr2", "kitchen"),
+            input,
+        )
+        .await;
         (terminal, out)
     });
     let snap = wait_until(&engine, "the teleop session", |s| {
-        s.sessions.first().is_some_and(|v| v.info.status == SessionStatus::Running && v.state.is_some())
+        s.sessions
+            .first()
+            .is_some_and(|v| v.info.status == SessionStatus::Running && v.state.is_some())
     })
     .await;
     let z0 = tool_z(&snap);
@@ -70,7 +85,10 @@ async fn keys_move_the_robot_space_stops_it_q_quits() {
     tx.send(key('r')).unwrap();
     tokio::time::sleep(Duration::from_millis(500)).await;
     let z_after = tool_z(&engine.snapshot());
-    assert!((z_after - z_stop).abs() < 0.005, "moved while stopped: {z_stop} -> {z_after}");
+    assert!(
+        (z_after - z_stop).abs() < 0.005,
+        "moved while stopped: {z_stop} -> {z_after}"
+    );
 
     tx.send(key('q')).unwrap();
     let (terminal, out) = tokio::time::timeout(Duration::from_secs(20), console)
@@ -84,7 +102,11 @@ async fn keys_move_the_robot_space_stops_it_q_quits() {
     assert!(header.contains("E-STOP"), "{header}");
     assert!(stats.frames > 10 && stats.elapsed_s > 0.0, "{stats:?}");
     let snap = engine.snapshot();
-    assert_eq!(snap.sessions[0].info.status, SessionStatus::Stopped, "quit stops the console's session");
+    assert_eq!(
+        snap.sessions[0].info.status,
+        SessionStatus::Stopped,
+        "quit stops the console's session"
+    );
     println!(
         "redraw: {:.1} Hz over {:.1} s, draw mean {:.2} ms max {:.2} ms",
         stats.frames as f64 / stats.elapsed_s,

@@ -208,7 +208,9 @@ fn estop_banner_after_space() {
     let effects = app.handle_key(&key(' '));
     assert_eq!(
         effects,
-        vec![mantis_tui::Effect::Execute(mantis_engine::Action::EmergencyStop { session: None })]
+        vec![mantis_tui::Effect::Execute(
+            mantis_engine::Action::EmergencyStop { session: None }
+        )]
     );
     let screen = render(&app, &snap);
     assert!(screen.contains("E-STOP"), "{screen}");
@@ -221,7 +223,10 @@ fn help_overlay_lists_every_key() {
     let mut app = app(&snap);
     app.handle_key(&key('?'));
     let screen = render(&app, &snap);
-    for b in mantis_tui::keymap::BINDINGS.iter().filter(|b| !b.label.is_empty()) {
+    for b in mantis_tui::keymap::BINDINGS
+        .iter()
+        .filter(|b| !b.label.is_empty())
+    {
         assert!(screen.contains(b.help), "help lacks '{}'\n{screen}", b.help);
     }
     insta::assert_snapshot!("help", screen);

@@ -60,7 +60,7 @@ impl Engine {
         Arc::new(Engine {
             max_sessions: cfg.max_sessions.max(1),
             telemetry: Arc::new(TelemetrySlot::new(cfg.telemetry)),
-            stream: Mutex::new("custom".to_owned()),
+            stream: Mutex::new("as configured".to_owned()),
             sessions: Mutex::new(Vec::new()),
             next_id: AtomicU64::new(1),
             events,
@@ -80,6 +80,12 @@ impl Engine {
             stream: lock(&self.stream).clone(),
             log: lock(&self.log).iter().cloned().collect(),
         }
+    }
+
+    /// What the snapshot shows as the stream target until the first `SetStream` (e.g. the
+    /// `--rerun` value the sink was opened from).
+    pub fn set_stream_label(&self, label: impl Into<String>) {
+        *lock(&self.stream) = label.into();
     }
 
     /// The telemetry sink sessions log to now.

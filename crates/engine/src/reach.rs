@@ -31,6 +31,9 @@ const CHUNK_S: f64 = 1.0 / 30.0;
 const RETRACT_AHEAD_M: f64 = 0.35;
 /// Joint speeds of the commanded ramps (rad/s, m/s): position servos given a step would
 /// swing the arm hard enough to shove the base.
+/// Retract back-offs from the handle to try, metres (NaN: the one that puts the tool
+/// `RETRACT_AHEAD_M` ahead of the base centre).
+const RETRACT_BACK_OFFS_M: [f64; 4] = [f64::NAN, 0.30, 0.25, 0.20];
 const RAMP_SPEED_REVOLUTE: f64 = 0.8;
 const RAMP_SPEED_PRISMATIC: f64 = 0.1;
 /// Closed-loop corrections of the touch target by the measured tool error.
@@ -57,8 +60,6 @@ struct Plan {
     q_retract: Vec<f64>,
     q_pre: Vec<f64>,
     q_touch: Vec<f64>,
-    world_from_pre: Isometry3<f64>,
-    world_from_touch: Isometry3<f64>,
     /// The chain's touch target in the base frame, kept for corrections.
     target: IkTarget,
     ik_pos_error_m: f64,
@@ -259,17 +260,26 @@ fn plan_reach(
                     plan::tool_pose_toward(&handle_p, &into, &up, PRE_GRASP_BACK_OFF_M);
                 let inv = world_from_base.inverse();
                 let pre_target = ik_target(approach, &(inv * world_from_pre));
-                let pre = match solve(&arm.chain, &pre_target, &q_home, seed) { Ok(p) => p, Err(b) => {
-                    eprintln!("DEBUG {} {:?} ahead {ahead} left {left:.3}: pre fails {:.3} {:.3} target {:?}", arm.arm, approach, b.pos_error_m, b.orient_error_rad, (inv * world_from_pre).translation.vector);
+                let Ok(pre) = solve(&arm.chain, &pre_target, &q_home, seed) else {
                     continue;
-                }};
-                let world_from_retract =
-                    plan::tool_pose_toward(&handle_p, &into, &up, ahead - RETRACT_AHEAD_M);
-                let retract_target = ik_target(approach, &(inv * world_from_retract));
-                let q_retract = match solve(&arm.chain, &retract_target, &pre.q, seed) {
-                    Ok(s) => s.q,
-                    Err(b) => { eprintln!("DEBUG {} retract fails {:.3}", arm.arm, b.pos_error_m); continue },
                 };
+                // The farthest pulled-back pose the arm can hold; the base moves with it.
+                let q_retract = RETRACT_BACK_OFFS_M
+                    .iter()
+                    .map(|&back| {
+                        if back.is_nan() {
+                            ahead - RETRACT_AHEAD_M
+                        } else {
+                            back
+                        }
+                    })
+                    .filter(|&back| back > PRE_GRASP_BACK_OFF_M)
+                    .find_map(|back| {
+                        let w_r = plan::tool_pose_toward(&handle_p, &into, &up, back);
+                        solve(&arm.chain, &ik_target(approach, &(inv * w_r)), &pre.q, seed).ok()
+                    })
+                    .map(|s| s.q)
+                    .unwrap_or_else(|| pre.q.clone());
                 let touch_target = ik_target(approach, &(inv * world_from_touch));
                 let touch = match solve(&arm.chain, &touch_target, &pre.q, seed) {
                     Ok(t) => t,
@@ -286,8 +296,6 @@ fn plan_reach(
                                 q_retract: q_retract.clone(),
                                 q_pre: pre.q.clone(),
                                 q_touch: t.q.clone(),
-                                world_from_pre,
-                                world_from_touch,
                                 target: touch_target,
                                 ik_pos_error_m: t.pos_error_m,
                             });
@@ -303,8 +311,6 @@ fn plan_reach(
                     q_retract,
                     q_pre: pre.q,
                     q_touch: touch.q,
-                    world_from_pre,
-                    world_from_touch,
                     target: touch_target,
                     ik_pos_error_m: touch.pos_error_m,
                 });
@@ -360,7 +366,11 @@ impl Runner<'_> {
 
     /// Ramps the joint targets from the current configuration to `q` at bounded joint
     /// speeds, then settles.
-    async fn move_to(&mut self, arm: &ArmModel, q: &[f64]) -> Result<std::sync::Arc<RobotState>, SessionEnd> {
+    async fn move_to(
+        &mut self,
+        arm: &ArmModel,
+        q: &[f64],
+    ) -> Result<std::sync::Arc<RobotState>, SessionEnd> {
         let start = match self.ctx.latest_state() {
             Some(s) => chain_q(arm, &s),
             None => q.to_vec(),
@@ -388,21 +398,6 @@ impl Runner<'_> {
             self.step(CHUNK_S).await?;
         }
         self.settle(arm).await
-    }
-
-    /// Teleports the arm to `q` and holds it there.
-    async fn place_arm(&mut self, arm: &ArmModel, q: &[f64]) -> Result<(), SessionEnd> {
-        self.ctx.checkpoint().await?;
-        let _gate = self.ctx.motion_gate.lock().await;
-        self.sim
-            .set_joint_positions(targets(arm, q))
-            .wait_async()
-            .await?;
-        self.sim
-            .set_joint_targets(targets(arm, q))
-            .wait_async()
-            .await?;
-        Ok(())
     }
 
     async fn place_base(&mut self, base: BasePose) -> Result<(), SessionEnd> {
@@ -549,7 +544,7 @@ async fn reach_object(
         ) else {
             continue;
         };
-        let (distance_m, ik_err) = execute_plan(r, arm, home, &plan, obj).await?;
+        let (distance_m, ik_err) = execute_plan(r, arm, &plan, obj).await?;
         let reached = distance_m <= REACHED_TOLERANCE_M;
         let mut v = json!({
             "object": obj.name,
@@ -593,11 +588,9 @@ async fn reach_object(
 async fn execute_plan(
     r: &mut Runner<'_>,
     arm: &ArmModel,
-    home: &[f64],
     plan: &Plan,
     obj: &ObjectInfo,
 ) -> Result<(f64, f64), SessionEnd> {
-    let _ = home;
     // Pull the arm in where it is, move the base, then approach.
     r.move_to(arm, &plan.q_retract).await?;
     r.place_base(plan.base).await?;
@@ -610,14 +603,6 @@ async fn execute_plan(
     r.move_to(arm, &plan.q_pre).await?;
     let mut state = r.move_to(arm, &plan.q_touch).await?;
     let (mut dist, _) = distance(&state, &arm.arm, obj);
-    {
-        let q_now = chain_q(arm, &state);
-        let dq: Vec<String> = q_now.iter().zip(&plan.q_touch).map(|(a, b)| format!("{:.3}", a - b)).collect();
-        r.ctx.log_line(format!(
-            "debug {}: base planned ({:.3},{:.3},{:.3}) now ({:.3},{:.3},{:.3}); q - q_touch = [{}]; dist {:.3}",
-            obj.name, plan.base.x_m, plan.base.y_m, plan.base.yaw_rad, state.base.x_m, state.base.y_m, state.base.yaw_rad, dq.join(", "), dist
-        ));
-    }
     let mut ik_err = plan.ik_pos_error_m;
     let mut target = plan.target.clone();
     let mut q = plan.q_touch.clone();
@@ -643,7 +628,6 @@ async fn execute_plan(
         }
         dist = d;
     }
-    let _ = (&plan.world_from_pre, &plan.world_from_touch);
     // Back off so the next placement does not drag this object along.
     r.move_to(arm, &plan.q_pre).await?;
     r.move_to(arm, &plan.q_retract).await?;

@@ -1,26 +1,28 @@
-//! The reach session on the real simulator: every kitchen handle, touched by the robot's
-//! own arm model.
+//! The reach session on the real simulator: a kitchen handle touched by the robot's own
+//! arm model (the full sweep of every object runs in the root package's `run_reach` tests).
 
 use mantis_engine::{Action, Engine, EngineConfig, Outcome, SessionSpec, SessionStatus};
 
-async fn reach(robot: &str, object: Option<&str>) -> serde_json::Value {
+async fn reach(robot: &str, object: &str) -> serde_json::Value {
     let engine = Engine::new(EngineConfig::default());
     let mut spec = SessionSpec::new("reach", robot, "kitchen");
-    spec.object = object.map(str::to_owned);
+    spec.object = Some(object.to_owned());
     let Outcome::Session(info) = engine.execute(Action::StartSession(spec)).await.unwrap() else {
         panic!("not a session")
     };
     let info = engine.wait_finished(&info.id).await.unwrap();
     assert_eq!(info.status, SessionStatus::Completed, "{:?}", info.message);
-    let snap = engine.snapshot();
-    for line in &snap.sessions[0].log {
-        eprintln!("{line}");
-    }
+    assert_eq!(info.progress, 1.0);
     info.result.unwrap()
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn pr2_reaches_one_handle() {
-    let r = reach(&std::env::var("REACH_ROBOT").unwrap_or("pr2".into()), std::env::var("REACH_OBJECT").ok().as_deref()).await;
-    eprintln!("{}", serde_json::to_string_pretty(&r).unwrap());
+async fn pr2_touches_the_drawer_handle() {
+    let r = reach("pr2", "drawer").await;
+    assert_eq!(r["kind"], "reach");
+    let objects = r["objects"].as_array().unwrap();
+    assert_eq!(objects.len(), 1, "{r}");
+    assert_eq!(objects[0]["object"], "drawer");
+    assert_eq!(objects[0]["reached"], true, "{r}");
+    assert!(objects[0]["distance_m"].as_f64().unwrap() <= 0.02, "{r}");
 }

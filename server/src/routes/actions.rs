@@ -69,13 +69,15 @@ fn parse_action(body: Value) -> Result<Action, ApiError> {
         _ => {
             return Err(ApiError::unprocessable(
                 "invalid_body",
-                format!("the body needs a string field \"action\" (valid: {})", valid()),
+                format!(
+                    "the body needs a string field \"action\" (valid: {})",
+                    valid()
+                ),
             ));
         }
     }
-    serde_json::from_value(body).map_err(|e| {
-        ApiError::unprocessable("invalid_body", format!("invalid action: {e}"))
-    })
+    serde_json::from_value(body)
+        .map_err(|e| ApiError::unprocessable("invalid_body", format!("invalid action: {e}")))
 }
 
 /// Every action the engine offers, with its dedicated route.
@@ -112,5 +114,7 @@ pub async fn stream(
     ApiJson(b): ApiJson<StreamBody>,
 ) -> Result<Json<Value>, ApiError> {
     run(&state, Action::SetStream { target: b.target }).await?;
-    Ok(Json(json!({ "ok": true, "stream": state.engine.snapshot().stream })))
+    Ok(Json(
+        json!({ "ok": true, "stream": state.engine.snapshot().stream }),
+    ))
 }

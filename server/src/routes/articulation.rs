@@ -53,18 +53,16 @@ pub async fn fit(ApiJson(body): ApiJson<FitBody>) -> Result<Json<Value>, ApiErro
         .iter()
         .enumerate()
         .map(|(i, p)| {
-            Observation::from_slice(p).map_err(|e| {
-                ApiError::unprocessable("invalid_pose", format!("poses[{i}]: {e}"))
-            })
+            Observation::from_slice(p)
+                .map_err(|e| ApiError::unprocessable("invalid_pose", format!("poses[{i}]: {e}")))
         })
         .collect::<Result<Vec<_>, _>>()?;
     // Fitting takes up to seconds of CPU; keep it off the async workers.
-    let report = tokio::task::spawn_blocking(move || {
-        mantis_articulation::fit_report(&observations, &cfg)
-    })
-    .await
-    .map_err(|e| ApiError::internal(format!("fit task: {e}")))?
-    .map_err(fit_error)?;
+    let report =
+        tokio::task::spawn_blocking(move || mantis_articulation::fit_report(&observations, &cfg))
+            .await
+            .map_err(|e| ApiError::internal(format!("fit task: {e}")))?
+            .map_err(fit_error)?;
     serde_json::to_value(&report)
         .map(Json)
         .map_err(|e| ApiError::internal(format!("fit report: {e}")))
@@ -75,7 +73,9 @@ fn fit_error(e: FitError) -> ApiError {
         FitError::BadConfig(_) => "invalid_config",
         FitError::BadObservation(_) => "invalid_pose",
         FitError::NoObservations => "no_observations",
-        FitError::NotApplicable { .. } | FitError::NoApplicableModel { .. } => "no_applicable_model",
+        FitError::NotApplicable { .. } | FitError::NoApplicableModel { .. } => {
+            "no_applicable_model"
+        }
         #[allow(unreachable_patterns)] // a variant added later still answers 422
         _ => "invalid_body",
     };

@@ -35,11 +35,17 @@ pub async fn objects(
     State(state): State<AppState>,
     ApiPath(scene): ApiPath<String>,
 ) -> Result<Json<Value>, ApiError> {
-    let outcome = run(&state, Action::ListObjects { scene: scene.clone() }).await?;
+    let outcome = run(
+        &state,
+        Action::ListObjects {
+            scene: scene.clone(),
+        },
+    )
+    .await?;
     match outcome {
-        mantis_engine::Outcome::Objects(objects) => {
-            Ok(Json(serde_json::json!({ "scene": scene, "objects": objects })))
-        }
+        mantis_engine::Outcome::Objects(objects) => Ok(Json(
+            serde_json::json!({ "scene": scene, "objects": objects }),
+        )),
         other => Err(unexpected("list_objects", &other)),
     }
 }
