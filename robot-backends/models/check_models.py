@@ -476,6 +476,34 @@ def check_tactile():
             fail(f"{robot} tactile")
 
 
+def check_objects():
+    """Push every object open with a constant joint force: it must travel (nearly) to its open
+    limit without touching anything but the robot-free scene's own limits."""
+    m, d = load("pr2")
+    for o in OBJECTS:
+        mujoco.mj_resetData(m, d)
+        j = m.joint(o + "_joint")
+        lo, hi = j.range
+        push = 8.0 if j.type[0] == mujoco.mjtJoint.mjJNT_HINGE else 30.0  # N m or N
+        if o == "dishwasher_door":
+            push = 4.0  # gravity helps once it is open
+        steps = int(6.0 / m.opt.timestep)
+        touched = set()
+        for _ in range(steps):
+            d.qfrc_applied[j.dofadr[0]] = push
+            mujoco.mj_step(m, d)
+            for c in d.contact[:d.ncon]:
+                b1, b2 = m.body(m.geom_bodyid[c.geom1]).name, m.body(m.geom_bodyid[c.geom2]).name
+                if o in (b1, b2) and c.dist < -1e-3:
+                    touched.add(b2 if b1 == o else b1)
+        q = d.qpos[j.qposadr[0]]
+        ok = q > lo + 0.9 * (hi - lo) and np.isfinite(q) and not touched
+        print(f"object     {o:19s}: pushed with {push:g}, reached {q:.3f} of [{lo:.3f}, {hi:.3f}]"
+              f"{', touched ' + ','.join(sorted(touched)) if touched else ''}  {'ok' if ok else 'FAIL'}")
+        if not ok:
+            fail(f"object {o}")
+
+
 def main():
     quick = "--quick" in sys.argv
     check_kinematics(20 if quick else 200)
@@ -484,6 +512,7 @@ def main():
         hold_pose(robot, HOME[robot])
         check_tracking(robot, 2 if quick else 6)
     check_tactile()
+    check_objects()
     check_reach()
     print("ALL OK" if not FAILURES else f"{len(FAILURES)} FAILURES")
     sys.exit(1 if FAILURES else 0)

@@ -212,17 +212,13 @@ impl<'py> Sim<'py> {
         }
         let target: Isometry3<f64> = self.base_iso().inverse() * world_from_ee.to_isometry();
         let qpos = self.read(&self.qpos)?;
-        let seed: Vec<f64> = self.arms[a]
-            .chain_slots
+        // Start inside the limits even if the sim drifted slightly past one.
+        let seed: Vec<f64> = chain
+            .joints
             .iter()
-            .map(|&s| {
-                let j = &chain.joints[self.arms[a]
-                    .chain_slots
-                    .iter()
-                    .position(|x| *x == s)
-                    .unwrap()];
+            .zip(&self.arms[a].chain_slots)
+            .map(|(j, &s)| {
                 let q = qpos[self.joints[s].qadr];
-                // Start inside the limits even if the sim drifted slightly past one.
                 j.limits.map_or(q, |[lo, hi]| q.clamp(lo, hi))
             })
             .collect();

@@ -18,6 +18,8 @@ use crate::{BackendError, SimConfig};
 pub(crate) const IMAGE_WIDTH: usize = 640;
 pub(crate) const IMAGE_HEIGHT: usize = 480;
 
+/// Yields before the idle simulation thread parks.
+const YIELDS: usize = 20;
 /// Physics steps between two divergence checks (a check costs a few µs).
 const CHECK_EVERY_STEPS: usize = 100;
 /// While the base moves, its base-frame velocity command is re-rotated into the world
@@ -59,7 +61,20 @@ pub(crate) fn run_thread(
             let (cmd, back) = match rx.try_recv() {
                 Ok(cmd) => (Ok(cmd), rx),
                 Err(mpsc::TryRecvError::Disconnected) => (Err(mpsc::RecvError), rx),
-                Err(mpsc::TryRecvError::Empty) => py.detach(move || (rx.recv(), rx)),
+                Err(mpsc::TryRecvError::Empty) => py.detach(move || {
+                    // Control loops send the next command right after a reply: offer the core
+                    // a few times before parking (cheap when idle, no busy spinning).
+                    for _ in 0..YIELDS {
+                        match rx.try_recv() {
+                            Ok(cmd) => return (Ok(cmd), rx),
+                            Err(mpsc::TryRecvError::Disconnected) => {
+                                return (Err(mpsc::RecvError), rx);
+                            }
+                            Err(mpsc::TryRecvError::Empty) => std::thread::yield_now(),
+                        }
+                    }
+                    (rx.recv(), rx)
+                }),
             };
             rx = back;
             let Ok(cmd) = cmd else { break };

@@ -100,13 +100,17 @@ pub(crate) async fn run(
                 apply_commands(ctx, sim, &state, dt_s).await?;
             }
         }
-        let next = sim.step(dt_s).wait_async().await?;
-        let broadcast = last_broadcast.elapsed() >= BROADCAST_PERIOD;
-        if broadcast {
-            last_broadcast = Instant::now();
+        // A late tick is split so telemetry still sees every period of simulated time.
+        let pieces = (dt_s / TELEMETRY_PERIOD_S).ceil().max(1.0);
+        for _ in 0..pieces as usize {
+            let next = sim.step(dt_s / pieces).wait_async().await?;
+            let broadcast = last_broadcast.elapsed() >= BROADCAST_PERIOD;
+            if broadcast {
+                last_broadcast = Instant::now();
+            }
+            state = ctx.publish_state(next, broadcast);
+            logger.maybe_log(&ctx.telemetry, &d, &state, false);
         }
-        state = ctx.publish_state(next, broadcast);
-        logger.maybe_log(&ctx.telemetry, &d, &state, false);
     }
 }
 

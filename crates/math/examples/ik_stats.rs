@@ -44,7 +44,9 @@ fn main() {
                             first_try += 1;
                         }
                     }
-                    Err(mantis_math::IkError::NotConverged { best, .. }) => worst = worst.max(best.pos_error_m),
+                    Err(mantis_math::IkError::NotConverged { best, .. }) => {
+                        worst = worst.max(best.pos_error_m)
+                    }
                     Err(e) => panic!("{e}"),
                 }
             }

@@ -45,9 +45,10 @@ impl ChainJoint {
                 Translation3::identity(),
                 UnitQuaternion::from_axis_angle(&self.axis, q),
             ),
-            JointKind::Prismatic => {
-                Isometry3::from_parts(Translation3::from(self.axis.into_inner() * q), UnitQuaternion::identity())
-            }
+            JointKind::Prismatic => Isometry3::from_parts(
+                Translation3::from(self.axis.into_inner() * q),
+                UnitQuaternion::identity(),
+            ),
         }
     }
 
@@ -60,9 +61,17 @@ impl ChainJoint {
 #[derive(thiserror::Error, Debug, Clone, PartialEq)]
 pub enum ChainError {
     #[error("chain `{chain}` has {expected} joints but {got} joint values were given")]
-    DimensionMismatch { chain: String, expected: usize, got: usize },
+    DimensionMismatch {
+        chain: String,
+        expected: usize,
+        got: usize,
+    },
     #[error("joint value {index} (`{joint}`) is not finite: {value}")]
-    NonFinite { index: usize, joint: String, value: f64 },
+    NonFinite {
+        index: usize,
+        joint: String,
+        value: f64,
+    },
 }
 
 /// A serial chain from a mount on the robot base to a tool frame.
@@ -109,7 +118,11 @@ impl KinematicChain {
             });
         }
         if let Some((index, value)) = q.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(ChainError::NonFinite { index, joint: self.joints[index].name.clone(), value: *value });
+            return Err(ChainError::NonFinite {
+                index,
+                joint: self.joints[index].name.clone(),
+                value: *value,
+            });
         }
         Ok(())
     }
@@ -195,7 +208,10 @@ impl KinematicChain {
 
     /// The middle of each joint's range; 0 for continuous joints.
     pub fn mid_range(&self) -> Vec<f64> {
-        self.joints.iter().map(|j| j.limits.map_or(0.0, |[lo, hi]| 0.5 * (lo + hi))).collect()
+        self.joints
+            .iter()
+            .map(|j| j.limits.map_or(0.0, |[lo, hi]| 0.5 * (lo + hi)))
+            .collect()
     }
 
     /// Clamps every limited joint into its range, in place.
@@ -276,8 +292,18 @@ mod tests {
     #[test]
     fn errors_on_bad_input() {
         let chain = planar_two_link();
-        assert!(matches!(chain.fk(&[0.0]), Err(ChainError::DimensionMismatch { expected: 2, got: 1, .. })));
-        assert!(matches!(chain.fk(&[0.0, f64::NAN]), Err(ChainError::NonFinite { index: 1, .. })));
+        assert!(matches!(
+            chain.fk(&[0.0]),
+            Err(ChainError::DimensionMismatch {
+                expected: 2,
+                got: 1,
+                ..
+            })
+        ));
+        assert!(matches!(
+            chain.fk(&[0.0, f64::NAN]),
+            Err(ChainError::NonFinite { index: 1, .. })
+        ));
     }
 
     #[test]

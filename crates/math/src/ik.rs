@@ -32,9 +32,18 @@ pub enum IkTarget {
 impl IkTarget {
     fn is_finite(&self) -> bool {
         match self {
-            IkTarget::Pose(p) => p.translation.vector.iter().chain(p.rotation.coords.iter()).all(|v| v.is_finite()),
+            IkTarget::Pose(p) => p
+                .translation
+                .vector
+                .iter()
+                .chain(p.rotation.coords.iter())
+                .all(|v| v.is_finite()),
             IkTarget::Position(p) => p.iter().all(|v| v.is_finite()),
-            IkTarget::PositionAxis { position, tool_axis, direction } => position
+            IkTarget::PositionAxis {
+                position,
+                tool_axis,
+                direction,
+            } => position
                 .iter()
                 .chain(tool_axis.iter())
                 .chain(direction.iter())
@@ -86,7 +95,10 @@ impl IkConfig {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(IkError::InvalidConfig { field, reason: format!("must be finite and > 0, got {v}") })
+                Err(IkError::InvalidConfig {
+                    field,
+                    reason: format!("must be finite and > 0, got {v}"),
+                })
             }
         };
         positive("pos_tolerance_m", self.pos_tolerance_m)?;
@@ -100,7 +112,10 @@ impl IkConfig {
             });
         }
         if self.max_iterations == 0 {
-            return Err(IkError::InvalidConfig { field: "max_iterations", reason: "must be >= 1".into() });
+            return Err(IkError::InvalidConfig {
+                field: "max_iterations",
+                reason: "must be >= 1".into(),
+            });
         }
         Ok(())
     }
@@ -149,10 +164,15 @@ pub fn solve(
     let mut best: Option<(f64, IkSolution)> = None;
     let mut iterations = 0;
     for attempt in 0..=config.restarts {
-        let start = if attempt == 0 { q_seed.to_vec() } else { chain.random_config(&mut rng) };
+        let start = if attempt == 0 {
+            q_seed.to_vec()
+        } else {
+            chain.random_config(&mut rng)
+        };
         let (sol, converged) = attempt_solve(chain, target, start, config);
         iterations += sol.iterations;
-        let cost = sol.pos_error_m / config.pos_tolerance_m + sol.orient_error_rad / config.orient_tolerance_rad;
+        let cost = sol.pos_error_m / config.pos_tolerance_m
+            + sol.orient_error_rad / config.orient_tolerance_rad;
         if converged {
             return Ok(IkSolution { iterations, ..sol });
         }
@@ -161,7 +181,10 @@ pub fn solve(
         }
     }
     let (_, best) = best.expect("at least one attempt runs");
-    Err(IkError::NotConverged { best: IkSolution { iterations, ..best }, attempts: config.restarts + 1 })
+    Err(IkError::NotConverged {
+        best: IkSolution { iterations, ..best },
+        attempts: config.restarts + 1,
+    })
 }
 
 /// Tool pose and geometric Jacobian columns (linear, angular in the base frame) without
@@ -196,7 +219,12 @@ fn fk_and_jacobian(chain: &KinematicChain, q: &[f64], cols: &mut [Vector6<f64>])
 
 /// Task error (6 rows; unused rows are zero) with the Jacobian columns rewritten to the task
 /// rows in place, and the (position, orientation) residuals.
-fn task(chain: &KinematicChain, target: &IkTarget, q: &[f64], cols: &mut [Vector6<f64>]) -> (Vector6<f64>, f64, f64) {
+fn task(
+    chain: &KinematicChain,
+    target: &IkTarget,
+    q: &[f64],
+    cols: &mut [Vector6<f64>],
+) -> (Vector6<f64>, f64, f64) {
     let tool = fk_and_jacobian(chain, q, cols);
     let p = tool.translation.vector;
     match target {
@@ -210,9 +238,17 @@ fn task(chain: &KinematicChain, target: &IkTarget, q: &[f64], cols: &mut [Vector
         IkTarget::Pose(goal) => {
             let dp = goal.translation.vector - p;
             let dw = log_so3(&(goal.rotation * tool.rotation.inverse()));
-            (Vector6::new(dp.x, dp.y, dp.z, dw.x, dw.y, dw.z), dp.norm(), dw.norm())
+            (
+                Vector6::new(dp.x, dp.y, dp.z, dw.x, dw.y, dw.z),
+                dp.norm(),
+                dw.norm(),
+            )
         }
-        IkTarget::PositionAxis { position, tool_axis, direction } => {
+        IkTarget::PositionAxis {
+            position,
+            tool_axis,
+            direction,
+        } => {
             let dp = position - p;
             let a = tool.rotation * tool_axis.into_inner();
             let d = direction.into_inner();
@@ -222,7 +258,13 @@ fn task(chain: &KinematicChain, target: &IkTarget, q: &[f64], cols: &mut [Vector
                 c.normalize() * angle
             } else if angle > 1.0 {
                 // Antiparallel: any axis perpendicular to `a` turns it toward `d`.
-                a.cross(&if a.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() }).normalize() * angle
+                a.cross(&if a.x.abs() < 0.9 {
+                    Vector3::x()
+                } else {
+                    Vector3::y()
+                })
+                .normalize()
+                    * angle
             } else {
                 Vector3::zeros()
             };
@@ -232,12 +274,21 @@ fn task(chain: &KinematicChain, target: &IkTarget, q: &[f64], cols: &mut [Vector
                 let ang = proj * Vector3::new(col[3], col[4], col[5]);
                 col.fixed_rows_mut::<3>(3).copy_from(&ang);
             }
-            (Vector6::new(dp.x, dp.y, dp.z, w.x, w.y, w.z), dp.norm(), angle)
+            (
+                Vector6::new(dp.x, dp.y, dp.z, w.x, w.y, w.z),
+                dp.norm(),
+                angle,
+            )
         }
     }
 }
 
-fn attempt_solve(chain: &KinematicChain, target: &IkTarget, mut q: Vec<f64>, config: &IkConfig) -> (IkSolution, bool) {
+fn attempt_solve(
+    chain: &KinematicChain,
+    target: &IkTarget,
+    mut q: Vec<f64>,
+    config: &IkConfig,
+) -> (IkSolution, bool) {
     chain.clamp_to_limits(&mut q);
     let n = q.len();
     let mid = chain.mid_range();
@@ -285,7 +336,11 @@ fn attempt_solve(chain: &KinematicChain, target: &IkTarget, mut q: Vec<f64>, con
             if pull {
                 let mut jz = Vector6::zeros();
                 for i in 0..n {
-                    z[i] = if free[i] && limits[i].is_some() { config.null_space_gain * (mid[i] - q[i]) } else { 0.0 };
+                    z[i] = if free[i] && limits[i].is_some() {
+                        config.null_space_gain * (mid[i] - q[i])
+                    } else {
+                        0.0
+                    };
                     jz += cols[i] * z[i];
                 }
                 let yz = chol.solve(&jz);
@@ -297,11 +352,11 @@ fn attempt_solve(chain: &KinematicChain, target: &IkTarget, mut q: Vec<f64>, con
             }
             let mut changed = false;
             for i in 0..n {
-                if let (true, Some([lo, hi])) = (free[i], limits[i]) {
-                    if (q[i] <= lo && dq[i] < 0.0) || (q[i] >= hi && dq[i] > 0.0) {
-                        free[i] = false;
-                        changed = true;
-                    }
+                if let (true, Some([lo, hi])) = (free[i], limits[i])
+                    && ((q[i] <= lo && dq[i] < 0.0) || (q[i] >= hi && dq[i] > 0.0))
+                {
+                    free[i] = false;
+                    changed = true;
                 }
             }
             if !changed {
@@ -309,7 +364,11 @@ fn attempt_solve(chain: &KinematicChain, target: &IkTarget, mut q: Vec<f64>, con
             }
         }
         let largest = dq.iter().fold(0.0f64, |m, d| m.max(d.abs()));
-        let scale = if largest > config.max_step { config.max_step / largest } else { 1.0 };
+        let scale = if largest > config.max_step {
+            config.max_step / largest
+        } else {
+            1.0
+        };
         for (qi, d) in q.iter_mut().zip(&dq) {
             *qi += d * scale;
         }
@@ -317,7 +376,12 @@ fn attempt_solve(chain: &KinematicChain, target: &IkTarget, mut q: Vec<f64>, con
     }
     let converged = best.0 <= config.pos_tolerance_m && best.1 <= config.orient_tolerance_rad;
     (
-        IkSolution { q: best_q, pos_error_m: best.0, orient_error_rad: best.1, iterations: iterations.max(1) },
+        IkSolution {
+            q: best_q,
+            pos_error_m: best.0,
+            orient_error_rad: best.1,
+            iterations: iterations.max(1),
+        },
         converged,
     )
 }

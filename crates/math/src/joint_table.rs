@@ -14,18 +14,32 @@ pub struct ParseError {
 }
 
 fn err(line: usize, text: &str, reason: impl Into<String>) -> ParseError {
-    ParseError { line, reason: reason.into(), text: text.to_string() }
+    ParseError {
+        line,
+        reason: reason.into(),
+        text: text.to_string(),
+    }
 }
 
 fn parse_f64(s: &str, line: usize, text: &str) -> Result<f64, ParseError> {
-    s.trim().parse::<f64>().map_err(|_| err(line, text, format!("`{s}` is not a number")))
+    s.trim()
+        .parse::<f64>()
+        .map_err(|_| err(line, text, format!("`{s}` is not a number")))
 }
 
 fn parse_vec3(parts: &[&str], line: usize, text: &str) -> Result<[f64; 3], ParseError> {
     if parts.len() != 3 {
-        return Err(err(line, text, format!("expected 3 numbers, got {}", parts.len())));
+        return Err(err(
+            line,
+            text,
+            format!("expected 3 numbers, got {}", parts.len()),
+        ));
     }
-    Ok([parse_f64(parts[0], line, text)?, parse_f64(parts[1], line, text)?, parse_f64(parts[2], line, text)?])
+    Ok([
+        parse_f64(parts[0], line, text)?,
+        parse_f64(parts[1], line, text)?,
+        parse_f64(parts[2], line, text)?,
+    ])
 }
 
 /// URDF joint type as written in the PR2 table.
@@ -66,7 +80,8 @@ pub fn parse_pr2_table(text: &str) -> Result<Vec<Pr2JointRow>, ParseError> {
             continue;
         }
         let mut head = line.split_whitespace();
-        let (Some(name), Some(kind), Some(link_pair)) = (head.next(), head.next(), head.next()) else {
+        let (Some(name), Some(kind), Some(link_pair)) = (head.next(), head.next(), head.next())
+        else {
             return Err(err(line_no, raw, "expected `name type parent->child ...`"));
         };
         let joint_type = match kind {
@@ -76,11 +91,14 @@ pub fn parse_pr2_table(text: &str) -> Result<Vec<Pr2JointRow>, ParseError> {
             "fixed" => Pr2JointType::Fixed,
             other => return Err(err(line_no, raw, format!("unknown joint type `{other}`"))),
         };
-        let (parent, child) =
-            link_pair.split_once("->").ok_or_else(|| err(line_no, raw, "expected `parent->child`"))?;
+        let (parent, child) = link_pair
+            .split_once("->")
+            .ok_or_else(|| err(line_no, raw, "expected `parent->child`"))?;
         // Values follow `key=`; a value runs until the next `key=`.
         let field = |key: &str| -> Result<String, ParseError> {
-            let start = line.find(&format!(" {key}=")).ok_or_else(|| err(line_no, raw, format!("missing `{key}=`")))?
+            let start = line
+                .find(&format!(" {key}="))
+                .ok_or_else(|| err(line_no, raw, format!("missing `{key}=`")))?
                 + key.len()
                 + 2;
             let rest = &line[start..];
@@ -102,18 +120,30 @@ pub fn parse_pr2_table(text: &str) -> Result<Vec<Pr2JointRow>, ParseError> {
         let axis = if axis == "-" {
             None
         } else {
-            Some(parse_vec3(&axis.split_whitespace().collect::<Vec<_>>(), line_no, raw)?)
+            Some(parse_vec3(
+                &axis.split_whitespace().collect::<Vec<_>>(),
+                line_no,
+                raw,
+            )?)
         };
         let lim_inner = lim
             .strip_prefix('[')
             .and_then(|s| s.strip_suffix(']'))
             .ok_or_else(|| err(line_no, raw, "expected `lim=[lo,hi]`"))?;
-        let (lo, hi) = lim_inner.split_once(',').ok_or_else(|| err(line_no, raw, "expected `lim=[lo,hi]`"))?;
+        let (lo, hi) = lim_inner
+            .split_once(',')
+            .ok_or_else(|| err(line_no, raw, "expected `lim=[lo,hi]`"))?;
         let limits = match (lo.trim(), hi.trim()) {
             ("None", "None") | ("", "") => None,
             (lo, hi) => Some([parse_f64(lo, line_no, raw)?, parse_f64(hi, line_no, raw)?]),
         };
-        let opt = |s: &str| if s.is_empty() { Ok(None) } else { parse_f64(s, line_no, raw).map(Some) };
+        let opt = |s: &str| {
+            if s.is_empty() {
+                Ok(None)
+            } else {
+                parse_f64(s, line_no, raw).map(Some)
+            }
+        };
         rows.push(Pr2JointRow {
             name: name.to_string(),
             joint_type,
@@ -173,7 +203,9 @@ pub struct CodyTable {
 /// Parses `cody_arm_joint_table.txt`: `seg RotA (x, y, z) (x, y, z) [with L_ee = ... = v]`
 /// rows and `# right max: ...` style limit comments.
 pub fn parse_cody_table(text: &str) -> Result<CodyTable, ParseError> {
-    let mut raw_segments: Vec<(usize, KdlAxis, [String; 3], [String; 3], usize, String)> = Vec::new();
+    // (segment, axis, right tuple, left tuple, line number, line) until L_ee is known.
+    type RawSegment = (usize, KdlAxis, [String; 3], [String; 3], usize, String);
+    let mut raw_segments: Vec<RawSegment> = Vec::new();
     let mut l_ee_m = None;
     let mut limits: [Option<Vec<f64>>; 4] = [None, None, None, None];
     for (i, raw) in text.lines().enumerate() {
@@ -184,7 +216,10 @@ pub fn parse_cody_table(text: &str) -> Result<CodyTable, ParseError> {
         }
         if let Some(comment) = line.strip_prefix('#') {
             let comment = comment.trim();
-            for (k, key) in ["right max:", "right min:", "left  max:", "left  min:"].iter().enumerate() {
+            for (k, key) in ["right max:", "right min:", "left  max:", "left  min:"]
+                .iter()
+                .enumerate()
+            {
                 if let Some(vals) = comment.strip_prefix(key) {
                     let v: Result<Vec<f64>, _> = vals
                         .split_whitespace()
@@ -195,10 +230,16 @@ pub fn parse_cody_table(text: &str) -> Result<CodyTable, ParseError> {
             }
             continue;
         }
-        let (seg, rest) = line.split_once(char::is_whitespace).ok_or_else(|| err(line_no, raw, "expected a segment row"))?;
-        let segment: usize = seg.parse().map_err(|_| err(line_no, raw, "segment number expected"))?;
+        let (seg, rest) = line
+            .split_once(char::is_whitespace)
+            .ok_or_else(|| err(line_no, raw, "expected a segment row"))?;
+        let segment: usize = seg
+            .parse()
+            .map_err(|_| err(line_no, raw, "segment number expected"))?;
         let rest = rest.trim();
-        let (axis, rest) = rest.split_once(char::is_whitespace).ok_or_else(|| err(line_no, raw, "axis expected"))?;
+        let (axis, rest) = rest
+            .split_once(char::is_whitespace)
+            .ok_or_else(|| err(line_no, raw, "axis expected"))?;
         let kdl_axis = match axis {
             "RotX" => KdlAxis::RotX,
             "RotY" => KdlAxis::RotY,
@@ -208,9 +249,17 @@ pub fn parse_cody_table(text: &str) -> Result<CodyTable, ParseError> {
         let mut tuples = Vec::new();
         let mut s = rest;
         while tuples.len() < 2 {
-            let open = s.find('(').ok_or_else(|| err(line_no, raw, "two (x, y, z) tuples expected"))?;
-            let close = s[open..].find(')').ok_or_else(|| err(line_no, raw, "unclosed tuple"))? + open;
-            let parts: Vec<String> = s[open + 1..close].split(',').map(|p| p.trim().to_string()).collect();
+            let open = s
+                .find('(')
+                .ok_or_else(|| err(line_no, raw, "two (x, y, z) tuples expected"))?;
+            let close = s[open..]
+                .find(')')
+                .ok_or_else(|| err(line_no, raw, "unclosed tuple"))?
+                + open;
+            let parts: Vec<String> = s[open + 1..close]
+                .split(',')
+                .map(|p| p.trim().to_string())
+                .collect();
             if parts.len() != 3 {
                 return Err(err(line_no, raw, "tuple of 3 expected"));
             }
@@ -218,7 +267,13 @@ pub fn parse_cody_table(text: &str) -> Result<CodyTable, ParseError> {
             s = &s[close + 1..];
         }
         if let Some(pos) = s.find("L_ee") {
-            let value = s[pos..].rsplit('=').next().unwrap_or("").split_whitespace().next().unwrap_or("");
+            let value = s[pos..]
+                .rsplit('=')
+                .next()
+                .unwrap_or("")
+                .split_whitespace()
+                .next()
+                .unwrap_or("");
             l_ee_m = Some(parse_f64(value, line_no, raw)?);
         }
         let [right, left]: [[String; 3]; 2] = tuples.try_into().expect("two tuples");
@@ -228,14 +283,20 @@ pub fn parse_cody_table(text: &str) -> Result<CodyTable, ParseError> {
     let resolve = |tok: &str, line_no: usize, raw: &str| -> Result<f64, ParseError> {
         match tok {
             "L_ee" => l_ee.ok_or_else(|| err(line_no, raw, "L_ee used but never defined")),
-            "-L_ee" => l_ee.map(|v| -v).ok_or_else(|| err(line_no, raw, "L_ee used but never defined")),
+            "-L_ee" => l_ee
+                .map(|v| -v)
+                .ok_or_else(|| err(line_no, raw, "L_ee used but never defined")),
             t => parse_f64(t, line_no, raw),
         }
     };
     let mut segments = Vec::new();
     for (segment, kdl_axis, right, left, line_no, raw) in raw_segments {
         let conv = |t: &[String; 3]| -> Result<[f64; 3], ParseError> {
-            Ok([resolve(&t[0], line_no, &raw)?, resolve(&t[1], line_no, &raw)?, resolve(&t[2], line_no, &raw)?])
+            Ok([
+                resolve(&t[0], line_no, &raw)?,
+                resolve(&t[1], line_no, &raw)?,
+                resolve(&t[2], line_no, &raw)?,
+            ])
         };
         segments.push(CodySegmentRow {
             segment,
@@ -278,7 +339,11 @@ pub fn parse_schunk_table(text: &str) -> Result<Vec<SchunkJointRow>, ParseError>
         }
         let t: Vec<&str> = line.split_whitespace().collect();
         if t.len() != 11 {
-            return Err(err(line_no, raw, format!("expected 11 columns, got {}", t.len())));
+            return Err(err(
+                line_no,
+                raw,
+                format!("expected 11 columns, got {}", t.len()),
+            ));
         }
         let n: Result<Vec<f64>, _> = t[1..].iter().map(|s| parse_f64(s, line_no, raw)).collect();
         let n = n?;

@@ -6,6 +6,10 @@
 //! Tool frames: x is the approach / pointing direction of the tool for every robot (PR2's
 //! own `*_gripper_tool_frame` convention).
 
+// The tables' numbers are kept verbatim (e.g. 3.1415926, 0.5236), not replaced by exact π
+// constants: the chains must equal the robots' own descriptions, rounding included.
+#![allow(clippy::approx_constant)]
+
 use crate::chain::{ChainJoint, JointKind, KinematicChain};
 use crate::se3::{iso_from_xyz, iso_from_xyz_rpy};
 use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
@@ -217,7 +221,11 @@ pub fn cody_arm(side: Side) -> KinematicChain {
     };
     let joints = (0..7)
         .map(|i| {
-            let origin = if i == 0 { Isometry3::identity() } else { iso_from_xyz(trans(i - 1)) };
+            let origin = if i == 0 {
+                Isometry3::identity()
+            } else {
+                iso_from_xyz(trans(i - 1))
+            };
             joint(
                 format!("{s}_arm_j{i}"),
                 JointKind::Revolute,
@@ -236,7 +244,10 @@ pub fn cody_arm(side: Side) -> KinematicChain {
         name: format!("cody_{s}_arm"),
         base_from_root: iso_from_xyz([0.0, 0.0, CODY_TORSO_HEIGHT_M]),
         joints,
-        last_from_tool: Isometry3::from_parts(Translation3::new(0.0, 0.0, -tool_len), x_along_minus_z()),
+        last_from_tool: Isometry3::from_parts(
+            Translation3::new(0.0, 0.0, -tool_len),
+            x_along_minus_z(),
+        ),
     }
 }
 
@@ -249,14 +260,40 @@ pub const ZORA_MOUNT_RPY_RAD: [f64; 3] = [PI, 0.0, 0.0];
 pub const ZORA_TOOL_OFFSET_M: f64 = 0.16;
 
 /// Schunk LWA rows: name, origin xyz, origin rpy, lower, upper (the table; axes all +z).
-const SCHUNK_ROWS: [(&str, [f64; 3], [f64; 3], f64, f64); 7] = [
-    ("arm_1", [0.0, 0.0, -0.250], [0.0, 0.0, 3.1415926], -3.1415, 3.1415),
+/// name, origin xyz, origin rpy, lower, upper.
+type SchunkRow = (&'static str, [f64; 3], [f64; 3], f64, f64);
+const SCHUNK_ROWS: [SchunkRow; 7] = [
+    (
+        "arm_1",
+        [0.0, 0.0, -0.250],
+        [0.0, 0.0, 3.1415926],
+        -3.1415,
+        3.1415,
+    ),
     ("arm_2", [0.0, 0.0, 0.0], [1.5708, 0.0, 0.0], -1.97, 1.97),
-    ("arm_3", [0.0, -0.408, 0.0], [-1.5708, 0.0, 0.0], -3.1415, 3.1415),
+    (
+        "arm_3",
+        [0.0, -0.408, 0.0],
+        [-1.5708, 0.0, 0.0],
+        -3.1415,
+        3.1415,
+    ),
     ("arm_4", [0.0, 0.0, 0.0], [1.5708, 0.0, 0.0], -1.97, 1.97),
-    ("arm_5", [0.0, -0.3165, 0.0], [-1.5708, 0.0, 0.0], -3.1415, 3.1415),
+    (
+        "arm_5",
+        [0.0, -0.3165, 0.0],
+        [-1.5708, 0.0, 0.0],
+        -3.1415,
+        3.1415,
+    ),
     ("arm_6", [0.0, 0.0, 0.0], [1.5708, 0.0, 0.0], -1.97, 1.97),
-    ("arm_7", [0.0, -0.1927, 0.0], [-1.5708, 0.0, 0.0], -3.1415, 3.1415),
+    (
+        "arm_7",
+        [0.0, -0.1927, 0.0],
+        [-1.5708, 0.0, 0.0],
+        -3.1415,
+        3.1415,
+    ),
 ];
 
 /// Zora's 7-DOF Schunk LWA, joints `arm_1..arm_7`, links `arm_1_link..arm_7_link`, tool
@@ -289,8 +326,14 @@ pub fn zora_arm() -> KinematicChain {
 /// Every arm chain of a robot (`pr2`, `cody`, `zora`) with its arm group name.
 pub fn arms(robot: &str) -> Option<Vec<(&'static str, KinematicChain)>> {
     match robot {
-        "pr2" => Some(vec![("r_arm", pr2_arm(Side::Right)), ("l_arm", pr2_arm(Side::Left))]),
-        "cody" => Some(vec![("r_arm", cody_arm(Side::Right)), ("l_arm", cody_arm(Side::Left))]),
+        "pr2" => Some(vec![
+            ("r_arm", pr2_arm(Side::Right)),
+            ("l_arm", pr2_arm(Side::Left)),
+        ]),
+        "cody" => Some(vec![
+            ("r_arm", cody_arm(Side::Right)),
+            ("l_arm", cody_arm(Side::Left)),
+        ]),
         "zora" => Some(vec![("arm", zora_arm())]),
         _ => None,
     }

@@ -114,7 +114,11 @@ mod tests {
         let expected = rz * ry * rx * v;
         assert!((iso.rotation * v - expected).norm() < 1e-12);
         let back = rpy_from_rotation(&iso.rotation);
-        assert!((back[0] - r).abs() < 1e-12 && (back[1] - p).abs() < 1e-12 && (back[2] - y).abs() < 1e-12);
+        assert!(
+            (back[0] - r).abs() < 1e-12
+                && (back[1] - p).abs() < 1e-12
+                && (back[2] - y).abs() < 1e-12
+        );
     }
 
     #[test]

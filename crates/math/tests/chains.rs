@@ -1,7 +1,9 @@
 //! Invariants of the robot chains: Jacobian = finite differences, FK/IK round trips within
 //! limits, and the embedded chains equal the joint tables in `shared/data/robots/`.
 
-use mantis_math::joint_table::{Pr2JointType, parse_cody_table, parse_pr2_table, parse_schunk_table};
+use mantis_math::joint_table::{
+    Pr2JointType, parse_cody_table, parse_pr2_table, parse_schunk_table,
+};
 use mantis_math::robots::{self, Side};
 use mantis_math::se3::{angle_between, iso_from_xyz, iso_from_xyz_rpy};
 use mantis_math::{IkConfig, IkError, IkTarget, JointKind, KinematicChain, solve_ik};
@@ -20,12 +22,16 @@ fn all_chains() -> Vec<KinematicChain> {
 }
 
 fn table(name: &str) -> String {
-    let path = format!("{}/../../../shared/data/robots/{name}", env!("CARGO_MANIFEST_DIR"));
+    let path = format!(
+        "{}/../../../shared/data/robots/{name}",
+        env!("CARGO_MANIFEST_DIR")
+    );
     std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("cannot read {path}: {e}"))
 }
 
 fn iso_close(a: &Isometry3<f64>, b: &Isometry3<f64>, tol: f64) -> bool {
-    (a.translation.vector - b.translation.vector).norm() < tol && angle_between(&a.rotation, &b.rotation) < tol
+    (a.translation.vector - b.translation.vector).norm() < tol
+        && angle_between(&a.rotation, &b.rotation) < tol
 }
 
 #[test]
@@ -44,8 +50,16 @@ fn jacobian_matches_finite_differences() {
                 let lin = (t1.translation.vector - t0.translation.vector) / h;
                 let ang = (t1.rotation * t0.rotation.inverse()).scaled_axis() / h;
                 let col = jac.column(i);
-                assert!((col.fixed_rows::<3>(0) - lin).norm() < 1e-5, "{} col {i} linear", chain.name);
-                assert!((col.fixed_rows::<3>(3) - ang).norm() < 1e-5, "{} col {i} angular", chain.name);
+                assert!(
+                    (col.fixed_rows::<3>(0) - lin).norm() < 1e-5,
+                    "{} col {i} linear",
+                    chain.name
+                );
+                assert!(
+                    (col.fixed_rows::<3>(3) - ang).norm() < 1e-5,
+                    "{} col {i} angular",
+                    chain.name
+                );
             }
         }
     }
@@ -75,13 +89,24 @@ fn round_trip(make_target: impl Fn(&Isometry3<f64>) -> IkTarget, label: &str) {
             let goal = chain.fk(&q_true).unwrap();
             match solve_ik(&chain, &make_target(&goal), &seed_q, &config) {
                 Ok(sol) => {
-                    assert!(chain.within_limits(&sol.q, 1e-12), "{} {label}: limits violated", chain.name);
+                    assert!(
+                        chain.within_limits(&sol.q, 1e-12),
+                        "{} {label}: limits violated",
+                        chain.name
+                    );
                     let reached = chain.fk(&sol.q).unwrap();
                     let pos_err = (reached.translation.vector - goal.translation.vector).norm();
-                    assert!(pos_err <= config.pos_tolerance_m * 1.0001, "{} {label}: {pos_err}", chain.name);
+                    assert!(
+                        pos_err <= config.pos_tolerance_m * 1.0001,
+                        "{} {label}: {pos_err}",
+                        chain.name
+                    );
                     assert!((sol.pos_error_m - pos_err).abs() < 1e-9);
                     if let IkTarget::Pose(_) = make_target(&goal) {
-                        assert!(angle_between(&reached.rotation, &goal.rotation) <= config.orient_tolerance_rad * 1.0001);
+                        assert!(
+                            angle_between(&reached.rotation, &goal.rotation)
+                                <= config.orient_tolerance_rad * 1.0001
+                        );
                     }
                 }
                 Err(IkError::NotConverged { best, .. }) => {
@@ -93,7 +118,11 @@ fn round_trip(make_target: impl Fn(&Isometry3<f64>) -> IkTarget, label: &str) {
         }
         // Targets come from in-limit configurations, so they are reachable; the restarts must
         // find nearly all of them.
-        assert!(failures <= 1, "{} {label}: {failures}/{trials} failed", chain.name);
+        assert!(
+            failures <= 1,
+            "{} {label}: {failures}/{trials} failed",
+            chain.name
+        );
     }
 }
 
@@ -123,13 +152,20 @@ fn ik_round_trip_position_and_axis() {
 fn unreachable_target_reports_best_residual_within_limits() {
     let chain = robots::pr2_arm(Side::Right);
     let far = IkTarget::Position(Vector3::new(3.0, 0.0, 1.0));
-    let config = IkConfig { restarts: 2, ..IkConfig::default() };
+    let config = IkConfig {
+        restarts: 2,
+        ..IkConfig::default()
+    };
     match solve_ik(&chain, &far, &chain.mid_range(), &config) {
         Err(IkError::NotConverged { best, attempts }) => {
             assert_eq!(attempts, 3);
             assert!(chain.within_limits(&best.q, 1e-12));
             // Shoulder at x ≈ 0.05, reach ≈ 0.4 + 0.321 + 0.18: best is ~2 m short.
-            assert!(best.pos_error_m > 1.5 && best.pos_error_m < 2.5, "{}", best.pos_error_m);
+            assert!(
+                best.pos_error_m > 1.5 && best.pos_error_m < 2.5,
+                "{}",
+                best.pos_error_m
+            );
         }
         other => panic!("expected NotConverged, got {other:?}"),
     }
@@ -137,8 +173,22 @@ fn unreachable_target_reports_best_residual_within_limits() {
         solve_ik(&chain, &far, &[0.0; 3], &config),
         Err(IkError::Chain(_))
     ));
-    assert!(IkConfig { damping: 0.0, ..IkConfig::default() }.validate().is_err());
-    assert!(IkConfig { max_iterations: 0, ..IkConfig::default() }.validate().is_err());
+    assert!(
+        IkConfig {
+            damping: 0.0,
+            ..IkConfig::default()
+        }
+        .validate()
+        .is_err()
+    );
+    assert!(
+        IkConfig {
+            max_iterations: 0,
+            ..IkConfig::default()
+        }
+        .validate()
+        .is_err()
+    );
 }
 
 #[test]
@@ -149,15 +199,32 @@ fn pr2_chain_equals_table() {
         let chain = robots::pr2_arm(side);
         let mut parent = "base_link".to_string();
         for j in &chain.joints {
-            let row = rows.iter().find(|r| r.name == j.name).unwrap_or_else(|| panic!("{} not in table", j.name));
+            let row = rows
+                .iter()
+                .find(|r| r.name == j.name)
+                .unwrap_or_else(|| panic!("{} not in table", j.name));
             // The URDF's fixed `*_upper_arm_joint` / `*_forearm_joint` are identities, so the
             // table's parent `*_upper_arm_link` / `*_forearm_link` coincides with the roll link.
-            let expected_parent = parent.replace("upper_arm_roll_link", "upper_arm_link").replace("forearm_roll_link", "forearm_link");
+            let expected_parent = parent
+                .replace("upper_arm_roll_link", "upper_arm_link")
+                .replace("forearm_roll_link", "forearm_link");
             assert_eq!(row.parent, expected_parent, "{}", j.name);
             assert_eq!(row.child, j.child_link);
-            assert!(iso_close(&j.parent_from_joint, &iso_from_xyz_rpy(row.xyz_m, row.rpy_rad), 1e-12), "{}", j.name);
+            assert!(
+                iso_close(
+                    &j.parent_from_joint,
+                    &iso_from_xyz_rpy(row.xyz_m, row.rpy_rad),
+                    1e-12
+                ),
+                "{}",
+                j.name
+            );
             let axis = row.axis.unwrap();
-            assert!((j.axis.into_inner() - Vector3::from(axis)).norm() < 1e-12, "{}", j.name);
+            assert!(
+                (j.axis.into_inner() - Vector3::from(axis)).norm() < 1e-12,
+                "{}",
+                j.name
+            );
             match row.joint_type {
                 Pr2JointType::Continuous => assert_eq!(j.limits, None, "{}", j.name),
                 Pr2JointType::Prismatic => {
@@ -174,10 +241,17 @@ fn pr2_chain_equals_table() {
         }
         // Tool: palm joint then tool joint (both fixed).
         let s = side.prefix();
-        let palm = rows.iter().find(|r| r.name == format!("{s}_gripper_palm_joint")).unwrap();
-        let tool = rows.iter().find(|r| r.name == format!("{s}_gripper_tool_joint")).unwrap();
+        let palm = rows
+            .iter()
+            .find(|r| r.name == format!("{s}_gripper_palm_joint"))
+            .unwrap();
+        let tool = rows
+            .iter()
+            .find(|r| r.name == format!("{s}_gripper_tool_joint"))
+            .unwrap();
         assert_eq!(palm.parent, parent);
-        let expected = iso_from_xyz_rpy(palm.xyz_m, palm.rpy_rad) * iso_from_xyz_rpy(tool.xyz_m, tool.rpy_rad);
+        let expected =
+            iso_from_xyz_rpy(palm.xyz_m, palm.rpy_rad) * iso_from_xyz_rpy(tool.xyz_m, tool.rpy_rad);
         assert!(iso_close(&chain.last_from_tool, &expected, 1e-12));
     }
 }
@@ -201,10 +275,22 @@ fn cody_chain_equals_table() {
             let kdl = Vector3::from(t.segments[i].kdl_axis.unit());
             // Meka convention: axis = -KDL axis.
             assert!((j.axis.into_inner() + kdl).norm() < 1e-12, "{}", j.name);
-            let origin = if i == 0 { Isometry3::identity() } else { iso_from_xyz(trans(i - 1)) };
-            assert!(iso_close(&j.parent_from_joint, &origin, 1e-12), "{}", j.name);
+            let origin = if i == 0 {
+                Isometry3::identity()
+            } else {
+                iso_from_xyz(trans(i - 1))
+            };
+            assert!(
+                iso_close(&j.parent_from_joint, &origin, 1e-12),
+                "{}",
+                j.name
+            );
             let [l, h] = j.limits.unwrap();
-            assert!((l - lo[i].to_radians()).abs() < 1e-12 && (h - hi[i].to_radians()).abs() < 1e-12, "{}", j.name);
+            assert!(
+                (l - lo[i].to_radians()).abs() < 1e-12 && (h - hi[i].to_radians()).abs() < 1e-12,
+                "{}",
+                j.name
+            );
         }
         // The tool frame sits on the last segment's translation (wrist stub), then the hook.
         let stub = Vector3::from(trans(6));
@@ -236,7 +322,11 @@ fn zora_chain_equals_table() {
     for (row, j) in rows.iter().zip(&chain.joints) {
         assert_eq!(row.name, j.name);
         assert_eq!(j.child_link, format!("{}_link", row.name));
-        assert!(iso_close(&j.parent_from_joint, &iso_from_xyz_rpy(row.xyz_m, row.rpy_rad), 1e-12));
+        assert!(iso_close(
+            &j.parent_from_joint,
+            &iso_from_xyz_rpy(row.xyz_m, row.rpy_rad),
+            1e-12
+        ));
         assert!((j.axis.into_inner() - Vector3::z()).norm() < 1e-12);
         assert_eq!(j.limits, Some(row.limits));
     }
@@ -247,6 +337,8 @@ fn parsers_report_bad_lines() {
     let bad = "arm_1 0 0 x 0 0 0 -1 1 2 3\n";
     let e = parse_schunk_table(bad).unwrap_err();
     assert_eq!(e.line, 1);
-    assert!(parse_pr2_table("j bogus a->b xyz=0 0 0 rpy=0 0 0 axis=- lim=[,] eff= vel=\n").is_err());
+    assert!(
+        parse_pr2_table("j bogus a->b xyz=0 0 0 rpy=0 0 0 axis=- lim=[,] eff= vel=\n").is_err()
+    );
     assert!(parse_cody_table("1 RotQ (0, 0, 0) (0, 0, 0)\n").is_err());
 }

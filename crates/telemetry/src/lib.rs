@@ -13,7 +13,20 @@
 //! rule, or whose payload size does not match its declared dimensions, is a bug in the
 //! caller: every sink panics on it in debug builds (so tests catch it) and, in release
 //! builds, drops it and counts it in [`Telemetry::rejected_events`] instead of taking the
-//! application down.
+//! application down. The same rule covers a negative or non-finite `sim_time_s`.
+//!
+//! The Rerun sink (`RerunTelemetry`, feature `rerun`): `log` validates and enqueues (a
+//! bounded queue; a full queue drops and counts in [`Telemetry::dropped_events`], it never
+//! blocks the simulation); one worker thread logs to the Rerun SDK on the `sim_time`
+//! timeline (a duration in seconds) plus the SDK's wall-clock `log_time`. Mapping:
+//! transform → `Transform3D` (translation + quaternion), primitives → static `Boxes3D` /
+//! `Ellipsoids3D` / `Capsules3D` / `Cylinders3D` (a plane is a flat box), RGB → `Image`,
+//! depth → `DepthImage` (meter = 1), tactile → a `row × col` `Tensor`, scalar → `Scalars`,
+//! points → `Points3D`, text → `TextLog`. `connect` first probes the viewer's TCP port
+//! (1.5 s at most) and fails with [`TelemetryError::NoViewer`], which says how to start
+//! one; `spawn` starts `MANTIS_RERUN_BIN`, else the `rerun` binary of the project venv
+//! (`MANTIS_VENV`, default `<workspace>/.venv`), else `rerun` on `PATH`, on port 9876
+//! (reusing a viewer already there), and refuses early on a machine with no display.
 
 use std::fmt;
 use std::path::PathBuf;
@@ -50,6 +63,12 @@ pub trait Telemetry: Send + Sync {
     /// How many events were dropped because they broke the entity-root or payload-size
     /// rules (only ever non-zero in release builds; debug builds panic instead).
     fn rejected_events(&self) -> u64 {
+        0
+    }
+
+    /// How many valid events were dropped because the sink could not keep up (a full
+    /// queue in front of a slow viewer).
+    fn dropped_events(&self) -> u64 {
         0
     }
 }
@@ -381,6 +400,9 @@ impl<T: Telemetry + ?Sized> Telemetry for Arc<T> {
     }
     fn rejected_events(&self) -> u64 {
         (**self).rejected_events()
+    }
+    fn dropped_events(&self) -> u64 {
+        (**self).dropped_events()
     }
 }
 

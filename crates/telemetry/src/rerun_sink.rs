@@ -3,8 +3,8 @@
 
 use std::net::{TcpStream, ToSocketAddrs};
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, mpsc};
 use std::time::{Duration, Instant};
 
 use rerun::{RecordingStream, RecordingStreamBuilder};
@@ -23,24 +23,59 @@ const FLUSH_TIMEOUT: Duration = Duration::from_secs(5);
 /// Port the spawned viewer listens on (Rerun's default, so `rerun` users find it).
 const SPAWN_PORT: u16 = 9876;
 
-/// Streams telemetry to Rerun. Logging never blocks on the viewer: the SDK batches in a
-/// background thread. Times go on the `sim_time` timeline (a duration in seconds); the
-/// SDK adds the wall-clock `log_time` timeline itself.
+/// Streams telemetry to Rerun. Times go on the `sim_time` timeline (a duration in
+/// seconds); the SDK adds the wall-clock `log_time` timeline itself.
+///
+/// [`Telemetry::log`] only validates the event and hands it to a bounded queue: one
+/// worker thread converts events to Rerun archetypes and logs them, in order, so the
+/// simulation thread never pays for serialisation and never blocks on a slow viewer. When
+/// the queue is full the event is dropped and counted ([`Telemetry::dropped_events`]).
+/// Dropping the sink drains the queue and closes the stream (an `.rrd` file is complete
+/// when `drop` returns).
 pub struct RerunTelemetry {
     rec: RecordingStream,
+    tx: Option<mpsc::SyncSender<Command>>,
+    worker: Option<std::thread::JoinHandle<()>>,
     gate: Gate,
     /// Where the stream goes, for error messages.
     target: String,
+    shared: Arc<Shared>,
+    overflowed: AtomicU64,
+}
+
+/// Events waiting for the worker; at 1 kHz of link transforms this is seconds of slack.
+const QUEUE_CAPACITY: usize = 8192;
+
+enum Command {
+    Event(TelemetryEvent),
+    Flush(mpsc::Sender<Result<(), String>>),
+}
+
+#[derive(Default)]
+struct Shared {
     sink_errors: AtomicU64,
     last_sink_error: Mutex<Option<String>>,
+}
+
+impl Shared {
+    fn record(&self, entity: &str, err: &rerun::RecordingStreamError) {
+        self.sink_errors.fetch_add(1, Ordering::Relaxed);
+        *self
+            .last_sink_error
+            .lock()
+            .unwrap_or_else(|p| p.into_inner()) = Some(format!("{entity}: {err}"));
+    }
 }
 
 impl RerunTelemetry {
     /// Opens the Rerun destination `spec` names. `SinkSpec::Off` gives a disabled stream
     /// (prefer [`crate::NoopTelemetry`], which is cheaper).
     pub fn open(spec: &SinkSpec, app_id: &str) -> Result<Self, TelemetryError> {
+        let app = rerun::ApplicationId::try_new(app_id).map_err(|e| TelemetryError::Sink {
+            detail: format!("invalid application id {app_id:?}: {e}"),
+        })?;
         // A stray RERUN=off in the environment must not silently swallow an explicit --rerun.
-        let builder = RecordingStreamBuilder::new(app_id).enabled(!matches!(spec, SinkSpec::Off));
+        let builder = RecordingStreamBuilder::new(app).enabled(!matches!(spec, SinkSpec::Off));
         let (rec, target) = match spec {
             SinkSpec::Off => (RecordingStream::disabled(), "off".to_owned()),
             SinkSpec::Save(path) => {
@@ -74,135 +109,162 @@ impl RerunTelemetry {
                 (rec, format!("spawned viewer at {url}"))
             }
         };
-        Ok(Self::from_stream(rec, target))
+        Self::from_stream(rec, target)
     }
 
     /// Wraps a stream the caller configured itself (several sinks, a memory sink, ...).
-    pub fn from_stream(rec: RecordingStream, target: impl Into<String>) -> Self {
-        RerunTelemetry {
+    pub fn from_stream(
+        rec: RecordingStream,
+        target: impl Into<String>,
+    ) -> Result<Self, TelemetryError> {
+        let (tx, rx) = mpsc::sync_channel(QUEUE_CAPACITY);
+        let shared = Arc::new(Shared::default());
+        let worker = {
+            let rec = rec.clone();
+            let shared = shared.clone();
+            std::thread::Builder::new()
+                .name("mantis-rerun".into())
+                .spawn(move || run_worker(rec, rx, &shared))
+                .map_err(|e| TelemetryError::Sink {
+                    detail: format!("cannot start the logging thread: {e}"),
+                })?
+        };
+        Ok(RerunTelemetry {
             rec,
+            tx: Some(tx),
+            worker: Some(worker),
             gate: Gate::new(RejectPolicy::DebugPanic),
             target: target.into(),
-            sink_errors: AtomicU64::new(0),
-            last_sink_error: Mutex::new(None),
-        }
+            shared,
+            overflowed: AtomicU64::new(0),
+        })
     }
 
     /// The underlying stream, for Rerun features this crate does not wrap (blueprints).
+    /// Data logged here bypasses the queue, so it may overtake queued events.
     pub fn recording(&self) -> &RecordingStream {
         &self.rec
     }
 
     /// How many admitted events the SDK failed to serialise.
     pub fn sink_errors(&self) -> u64 {
-        self.sink_errors.load(Ordering::Relaxed)
+        self.shared.sink_errors.load(Ordering::Relaxed)
     }
+}
 
-    fn record_sink_error(&self, entity: &str, err: &rerun::RecordingStreamError) {
-        self.sink_errors.fetch_add(1, Ordering::Relaxed);
-        let mut last = self
-            .last_sink_error
-            .lock()
-            .unwrap_or_else(|p| p.into_inner());
-        *last = Some(format!("{entity}: {err}"));
-    }
-
-    fn log_admitted(
-        &self,
-        event: TelemetryEvent,
-    ) -> Result<(), (String, rerun::RecordingStreamError)> {
-        let rec = &self.rec;
-        if let Some(t) = event.sim_time_s() {
-            // Thread-local in the SDK: concurrent producers do not race on the time cursor.
-            rec.set_duration_secs(SIM_TIME_TIMELINE, t);
+fn run_worker(rec: RecordingStream, rx: mpsc::Receiver<Command>, shared: &Shared) {
+    for command in rx {
+        match command {
+            Command::Event(event) => {
+                if let Err((entity, err)) = log_event(&rec, event) {
+                    shared.record(&entity, &err);
+                }
+            }
+            Command::Flush(reply) => {
+                let result = rec
+                    .flush_with_timeout(FLUSH_TIMEOUT)
+                    .map_err(|e| e.to_string());
+                let _ = reply.send(result);
+            }
         }
-        let result = match &event {
-            TelemetryEvent::Transform {
-                entity,
-                translation_m,
-                rotation_xyzw,
-                ..
-            } => rec.log(
-                entity.as_str(),
-                &rerun::Transform3D::from_translation_rotation(
-                    f32x3(translation_m),
-                    rerun::Quaternion::from_xyzw(f32x4(rotation_xyzw)),
-                ),
-            ),
-            TelemetryEvent::Primitive {
-                entity,
-                shape,
-                rgba,
-                local_translation_m,
-                local_rotation_xyzw,
-            } => log_primitive(
-                rec,
-                entity,
-                shape,
-                rgba,
-                local_translation_m,
-                local_rotation_xyzw,
-            ),
-            TelemetryEvent::Scalar { entity, value, .. } => {
-                rec.log(entity.as_str(), &rerun::Scalars::single(*value))
-            }
-            TelemetryEvent::ImageRgb {
-                entity,
-                width,
-                height,
-                data,
-                ..
-            } => rec.log(
-                entity.as_str(),
-                &rerun::Image::from_rgb24(data.clone(), [*width as u32, *height as u32]),
-            ),
-            TelemetryEvent::Depth {
-                entity,
-                width,
-                height,
-                data_m,
-                ..
-            } => {
-                let bytes: Vec<u8> = data_m.iter().flat_map(|d| d.to_le_bytes()).collect();
-                rec.log(
-                    entity.as_str(),
-                    &rerun::DepthImage::from_data_type_and_bytes(
-                        bytes,
-                        [*width as u32, *height as u32],
-                        rerun::ChannelDatatype::F32,
-                    )
-                    .with_meter(1.0),
-                )
-            }
-            TelemetryEvent::Tactile {
-                entity,
-                rows,
-                cols,
-                values,
-                ..
-            } => {
-                let data = rerun::TensorData::new(
-                    vec![*rows as u64, *cols as u64],
-                    rerun::TensorBuffer::F64(values.clone().into()),
-                )
-                .with_dim_names(["row", "col"]);
-                rec.log(entity.as_str(), &rerun::Tensor::new(data))
-            }
-            TelemetryEvent::Points {
-                entity,
-                points_m,
-                radius_m,
-                ..
-            } => rec.log(
-                entity.as_str(),
-                &rerun::Points3D::new(points_m.iter().map(f32x3)).with_radii([*radius_m]),
-            ),
-            TelemetryEvent::Text { entity, text, .. } => {
-                rec.log(entity.as_str(), &rerun::TextLog::new(text.as_str()))
-            }
-        };
-        result.map_err(|e| (event.entity().to_owned(), e))
     }
+    // Last handle of the worker: dropping it flushes the batcher into the sink.
+    drop(rec);
+}
+
+fn log_event(
+    rec: &RecordingStream,
+    event: TelemetryEvent,
+) -> Result<(), (String, rerun::RecordingStreamError)> {
+    if let Some(t) = event.sim_time_s() {
+        rec.set_duration_secs(SIM_TIME_TIMELINE, t);
+    }
+    let result = match &event {
+        TelemetryEvent::Transform {
+            entity,
+            translation_m,
+            rotation_xyzw,
+            ..
+        } => rec.log(
+            entity.as_str(),
+            &rerun::Transform3D::from_translation_rotation(
+                f32x3(translation_m),
+                rerun::Quaternion::from_xyzw(f32x4(rotation_xyzw)),
+            ),
+        ),
+        TelemetryEvent::Primitive {
+            entity,
+            shape,
+            rgba,
+            local_translation_m,
+            local_rotation_xyzw,
+        } => log_primitive(
+            rec,
+            entity,
+            shape,
+            rgba,
+            local_translation_m,
+            local_rotation_xyzw,
+        ),
+        TelemetryEvent::Scalar { entity, value, .. } => {
+            rec.log(entity.as_str(), &rerun::Scalars::single(*value))
+        }
+        TelemetryEvent::ImageRgb {
+            entity,
+            width,
+            height,
+            data,
+            ..
+        } => rec.log(
+            entity.as_str(),
+            &rerun::Image::from_rgb24(data.clone(), [*width as u32, *height as u32]),
+        ),
+        TelemetryEvent::Depth {
+            entity,
+            width,
+            height,
+            data_m,
+            ..
+        } => {
+            let bytes: Vec<u8> = data_m.iter().flat_map(|d| d.to_le_bytes()).collect();
+            rec.log(
+                entity.as_str(),
+                &rerun::DepthImage::from_data_type_and_bytes(
+                    bytes,
+                    [*width as u32, *height as u32],
+                    rerun::ChannelDatatype::F32,
+                )
+                .with_meter(1.0),
+            )
+        }
+        TelemetryEvent::Tactile {
+            entity,
+            rows,
+            cols,
+            values,
+            ..
+        } => {
+            let data = rerun::TensorData::new(
+                vec![*rows as u64, *cols as u64],
+                rerun::TensorBuffer::F64(values.clone().into()),
+            )
+            .with_dim_names(["row", "col"]);
+            rec.log(entity.as_str(), &rerun::Tensor::new(data))
+        }
+        TelemetryEvent::Points {
+            entity,
+            points_m,
+            radius_m,
+            ..
+        } => rec.log(
+            entity.as_str(),
+            &rerun::Points3D::new(points_m.iter().map(f32x3)).with_radii([*radius_m]),
+        ),
+        TelemetryEvent::Text { entity, text, .. } => {
+            rec.log(entity.as_str(), &rerun::TextLog::new(text.as_str()))
+        }
+    };
+    result.map_err(|e| (event.entity().to_owned(), e))
 }
 
 impl Telemetry for RerunTelemetry {
@@ -210,25 +272,36 @@ impl Telemetry for RerunTelemetry {
         if !self.gate.admit(&event) {
             return;
         }
-        if let Err((entity, err)) = self.log_admitted(event) {
-            self.record_sink_error(&entity, &err);
+        let Some(tx) = &self.tx else { return };
+        // Full or gone: never block the producer; count instead.
+        if tx.try_send(Command::Event(event)).is_err() {
+            self.overflowed.fetch_add(1, Ordering::Relaxed);
         }
     }
 
     fn flush(&self) -> Result<(), TelemetryError> {
+        let failed = |detail: String| TelemetryError::Sink {
+            detail: format!("flushing to {} failed: {detail}", self.target),
+        };
+        let tx = self
+            .tx
+            .as_ref()
+            .ok_or_else(|| failed("the sink is closed".into()))?;
+        let (reply_tx, reply_rx) = mpsc::channel();
+        // Blocking send: the worker only ever waits on the SDK, which does not block on I/O.
+        tx.send(Command::Flush(reply_tx))
+            .map_err(|_| failed("the logging thread is gone".into()))?;
+        match reply_rx.recv_timeout(2 * FLUSH_TIMEOUT) {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => return Err(failed(e)),
+            Err(_) => return Err(failed(format!("no answer within {:?}", 2 * FLUSH_TIMEOUT))),
+        }
         let last = self
+            .shared
             .last_sink_error
             .lock()
             .unwrap_or_else(|p| p.into_inner())
             .take();
-        self.rec
-            .flush_with_timeout(FLUSH_TIMEOUT)
-            .map_err(|e| TelemetryError::Sink {
-                detail: format!(
-                    "flushing to {} failed within {FLUSH_TIMEOUT:?}: {e}",
-                    self.target
-                ),
-            })?;
         match last {
             Some(detail) => Err(TelemetryError::Sink {
                 detail: format!(
@@ -242,6 +315,20 @@ impl Telemetry for RerunTelemetry {
 
     fn rejected_events(&self) -> u64 {
         self.gate.rejected()
+    }
+
+    fn dropped_events(&self) -> u64 {
+        self.overflowed.load(Ordering::Relaxed)
+    }
+}
+
+impl Drop for RerunTelemetry {
+    fn drop(&mut self) {
+        // Closing the queue ends the worker once it has logged everything queued.
+        drop(self.tx.take());
+        if let Some(worker) = self.worker.take() {
+            let _ = worker.join();
+        }
     }
 }
 

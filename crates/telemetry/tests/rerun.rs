@@ -11,6 +11,14 @@ use mantis_telemetry::{RerunTelemetry, SinkSpec, Telemetry, TelemetryError, open
 
 mod common;
 
+/// Held while a test chooses a port and until it is taken, so that a test wanting a port
+/// nobody listens on cannot be handed the port a viewer of another test is about to bind.
+static PORT_CHOICE: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn port_lock() -> std::sync::MutexGuard<'static, ()> {
+    PORT_CHOICE.lock().unwrap_or_else(|p| p.into_inner())
+}
+
 #[test]
 fn save_writes_an_rrd_the_python_sdk_reads_back() {
     let dir = common::scratch_dir("save");
@@ -40,6 +48,7 @@ fn save_into_a_missing_folder_fails_clearly() {
 /// A `rerun --port P --save FILE` server, killed when dropped.
 struct Viewer {
     child: Child,
+    save: std::path::PathBuf,
 }
 
 impl Viewer {
@@ -47,12 +56,17 @@ impl Viewer {
         let child = Command::new(common::rerun_cli())
             .args(["--port", &port.to_string(), "--save"])
             .arg(save)
+            // The pip binary's usage analytics stay off for test runs.
+            .env("CI", "1")
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(Stdio::inherit())
             .spawn()
             .expect("start the rerun binary of the venv");
-        let viewer = Viewer { child };
+        let viewer = Viewer {
+            child,
+            save: save.to_owned(),
+        };
         let addr = std::net::SocketAddr::from(([127, 0, 0, 1], port));
         let start = Instant::now();
         // Generous: the binary starts in ~1 s, but CI machines are shared.
@@ -66,8 +80,22 @@ impl Viewer {
         viewer
     }
 
-    /// Asks the server to stop (SIGTERM, so it can finish its file) and waits.
+    /// Waits until the server has written what it received (its file stops growing),
+    /// then asks it to stop (SIGTERM, so it can finish the file) and waits for it.
     fn stop(mut self) {
+        let mut last_len = None;
+        let mut stable_since = Instant::now();
+        let start = Instant::now();
+        while start.elapsed() < Duration::from_secs(20) {
+            let len = std::fs::metadata(&self.save).map(|m| m.len()).ok();
+            if len != last_len {
+                last_len = len;
+                stable_since = Instant::now();
+            } else if len.is_some() && stable_since.elapsed() > Duration::from_millis(500) {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
         let _ = Command::new("kill")
             .args(["-TERM", &self.child.id().to_string()])
             .status();
@@ -95,8 +123,10 @@ impl Drop for Viewer {
 fn connect_streams_to_a_live_viewer_over_grpc() {
     let dir = common::scratch_dir("grpc");
     let recv = dir.join("recv.rrd");
+    let viewer_lock = port_lock();
     let port = common::free_port();
     let viewer = Viewer::start(port, &recv);
+    drop(viewer_lock);
     let spec: SinkSpec = format!("connect=rerun+http://127.0.0.1:{port}/proxy")
         .parse()
         .unwrap();
@@ -113,6 +143,7 @@ fn connect_streams_to_a_live_viewer_over_grpc() {
 
 #[test]
 fn connect_without_a_viewer_fails_quickly_and_says_what_to_do() {
+    let _port_lock = port_lock();
     let port = common::free_port();
     let url = format!("rerun+http://127.0.0.1:{port}/proxy");
     let start = Instant::now();
@@ -167,4 +198,59 @@ fn spawn_without_a_display_fails_clearly() {
         .expect("no display, no viewer");
     assert!(matches!(err, TelemetryError::SpawnFailed { .. }), "{err:?}");
     assert!(err.to_string().contains("no graphical display"), "{err}");
+}
+
+#[test]
+fn a_burst_beyond_the_queue_never_blocks_and_every_kept_event_reaches_the_file() {
+    let dir = common::scratch_dir("burst");
+    let rrd = dir.join("burst.rrd");
+    let sink = open_sink(&SinkSpec::Save(rrd.clone()), "mantis-test").unwrap();
+    let n = 30_000;
+    for i in 0..n {
+        sink.log(mantis_telemetry::TelemetryEvent::Scalar {
+            entity: format!("metrics/burst/s{}", i % 3),
+            sim_time_s: i as f64 * 1e-3,
+            value: i as f64,
+        });
+    }
+    sink.flush().unwrap();
+    let dropped = sink.dropped_events();
+    drop(sink);
+    let summary = common::read_rrd(&rrd);
+    let rows: u64 = (0..3)
+        .map(|k| {
+            summary[format!("/metrics/burst/s{k}")]["rows"]
+                .as_u64()
+                .unwrap_or(0)
+        })
+        .sum();
+    assert_eq!(rows + dropped, n as u64, "kept {rows}, dropped {dropped}");
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn a_viewer_that_goes_away_makes_flush_fail_not_hang() {
+    let dir = common::scratch_dir("gone");
+    let lock = port_lock();
+    let port = common::free_port();
+    let viewer = Viewer::start(port, &dir.join("recv.rrd"));
+    drop(lock);
+    let url = format!("rerun+http://127.0.0.1:{port}/proxy");
+    let sink = open_sink(&SinkSpec::Connect(Some(url)), "mantis-test").unwrap();
+    for e in common::sample_events() {
+        sink.log(e);
+    }
+    sink.flush().unwrap();
+    viewer.stop();
+    let start = Instant::now();
+    for e in common::sample_events() {
+        sink.log(e);
+    }
+    let flushed = sink.flush();
+    drop(sink);
+    let elapsed = start.elapsed();
+    eprintln!("flush after the viewer left: {flushed:?} in {elapsed:?}");
+    // The SDK gives up after its flush timeout; what matters is that it does not hang.
+    assert!(elapsed < Duration::from_secs(15), "took {elapsed:?}");
+    std::fs::remove_dir_all(dir).ok();
 }

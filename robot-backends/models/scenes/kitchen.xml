@@ -98,7 +98,7 @@
         <geom name="dishwasher_top" class="kitchen_steel" type="box" pos="0 0 0.85" size="0.3 0.28 0.01"/>
       <body name="dishwasher_door" pos="-0.31 0 0.10">
         <!-- Axis -y: positive angle tips the top toward the robot. Spring + friction balance the door like a real one; springref below 0 keeps it pressed shut (a latch). -->
-        <joint name="dishwasher_door_joint" class="kitchen_hinge" axis="0 -1 0" range="0 1.5708" damping="2" frictionloss="2.5" stiffness="12" springref="-0.05"/>
+        <joint name="dishwasher_door_joint" class="kitchen_hinge" axis="0 -1 0" range="0 1.5708" damping="2" frictionloss="2.5" stiffness="6" springref="-0.05"/>
         <geom name="dishwasher_door_panel" class="kitchen_steel" type="box" pos="0 0 0.3" size="0.01 0.295 0.3"/>
         <geom name="dishwasher_door_handle_bar" class="kitchen_handle" type="capsule" fromto="-0.06 -0.175 0.54 -0.06 0.175 0.54" size="0.011"/>
         <geom name="dishwasher_door_handle_post0" class="kitchen_handle" type="capsule" fromto="-0.06 -0.16 0.54 -0.01 -0.16 0.54" size="0.007"/>
