@@ -10,7 +10,9 @@ Run:  /work/main/.venv/bin/python robot-backends/models/check_models.py [--quick
 2. hold: every robot + kitchen composition steps 5 s with the actuators holding the start
    pose: no NaN, no drift of the robot or of the kitchen objects;
 3. tracking: random in-limit arm targets are reached within 0.01 rad by the position servos;
-4. reach: for every kitchen handle, a base pose 0.4-0.7 m in front of it (facing it) from
+4. tactile: closing a gripper on a box activates taxels of both pads (Zora: 84 per pad);
+5. objects: every kitchen object pushed by a constant joint force opens to its limit freely;
+6. reach: for every kitchen handle, a base pose 0.4-0.7 m in front of it (facing it) from
    which IK on the table kinematics puts the tool on the handle; verified in MuJoCo.
 Exit status 1 if any check fails.
 """

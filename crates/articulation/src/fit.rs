@@ -65,7 +65,8 @@ fn log_ratios(model: &LinkModel, obs: &[Observation], noise: &NoiseModel, out: &
 /// Evaluate a model on a track: EM for γ, likelihood, BIC, errors and configuration range.
 pub fn evaluate(model: LinkModel, obs: &[Observation], noise: &NoiseModel, cfg: &FitConfig) -> FittedModel {
     let n = obs.len();
-    let residuals: Vec<_> = obs.iter().map(|z| model.residual(z, noise)).collect();
+    let residuals: Vec<_> =
+        obs.iter().enumerate().map(|(i, z)| model.training_residual(i, n, z, noise)).collect();
     let a: Vec<f64> = residuals.iter().map(|r| noise.log_ratio(r.e_pos_m, r.e_rot_rad)).collect();
     let gamma = em_outlier_ratio(&a, 0.5, 50);
     let sc = score(&a, noise, model.dofs(), cfg.outlier_prior_weight, gamma);
@@ -228,12 +229,23 @@ fn bfgs(make: impl Fn(&[f64]) -> LinkModel, dim: usize, obs: &[Observation], noi
     let eye: Vec<Vec<f64>> =
         (0..dim).map(|i| (0..dim).map(|j| if i == j { 1.0 } else { 0.0 }).collect()).collect();
     let linesearch = MoreThuenteLineSearch::new();
-    let solver = BFGS::new(linesearch).with_tolerance_grad(1e-3).ok()?.with_tolerance_cost(1e-6).ok()?;
+    let solver = BFGS::new(linesearch).with_tolerance_grad(1e-3).ok()?.with_tolerance_cost(0.0).ok()?;
     let res = Executor::new(problem, solver)
         .configure(|state| state.param(vec![0.0; dim]).inv_hessian(eye).max_iters(iters))
-        .run()
-        .ok()?;
+        .run();
+    let res = match res {
+        Ok(r) => r,
+        Err(e) => {
+            if std::env::var_os("MANTIS_DEBUG_BFGS").is_some() {
+                eprintln!("bfgs failed: {e}");
+            }
+            return None;
+        }
+    };
     let state = res.state();
+    if std::env::var_os("MANTIS_DEBUG_BFGS").is_some() {
+        eprintln!("bfgs {dim}: {f0:.3} -> {:.3} in {} iters ({:?})", state.get_best_cost(), state.get_iter(), state.get_termination_status());
+    }
     let best = state.get_best_param()?.clone();
     (state.get_best_cost() <= f0).then_some(best)
 }
@@ -245,43 +257,40 @@ fn refine(model: LinkModel, obs: &[Observation], noise: &NoiseModel, cfg: &FitCo
     let scales = Scales::new(noise, extent_m(obs));
     let wr = noise.with_rotation;
     let mut current = model;
+    let mut current_ll = data_ll(&current, obs, noise, cfg);
     let mut buf = Vec::new();
-    for _round in 0..2 {
+    // Rounds of BFGS at fixed γ, with γ re-estimated by EM in between; a round whose line
+    // search breaks down is retried with fewer iterations.
+    for _round in 0..4 {
         log_ratios(&current, obs, noise, &mut buf);
         let gamma = em_outlier_ratio(&buf, 0.5, 20);
-        let next = match &current {
-            LinkModel::Prismatic(p) => {
-                let base = p.clone();
-                bfgs(
-                    |d| LinkModel::Prismatic(base.perturbed(d, &scales, wr)),
-                    Prismatic::n_params(wr),
-                    obs,
-                    noise,
-                    gamma,
-                    cfg.refine_iterations,
-                )
-                .map(|d| LinkModel::Prismatic(base.perturbed(&d, &scales, wr)))
+        let step = |iters: u64| -> Option<LinkModel> {
+            match &current {
+                LinkModel::Prismatic(p) => {
+                    let base = p.clone();
+                    bfgs(|d| LinkModel::Prismatic(base.perturbed(d, &scales, wr)), Prismatic::n_params(wr), obs, noise, gamma, iters)
+                        .map(|d| LinkModel::Prismatic(base.perturbed(&d, &scales, wr)))
+                }
+                LinkModel::Revolute(s) | LinkModel::Helical(s) => {
+                    let helical = matches!(current, LinkModel::Helical(_));
+                    let base = s.clone();
+                    let wrap = move |m: Screw| if helical { LinkModel::Helical(m) } else { LinkModel::Revolute(m) };
+                    bfgs(|d| wrap(base.perturbed(d, &scales, wr, helical)), Screw::n_params(wr, helical), obs, noise, gamma, iters)
+                        .map(|d| wrap(base.perturbed(&d, &scales, wr, helical)))
+                }
+                _ => None,
             }
-            LinkModel::Revolute(s) | LinkModel::Helical(s) => {
-                let helical = matches!(current, LinkModel::Helical(_));
-                let base = s.clone();
-                let wrap = move |m: Screw| if helical { LinkModel::Helical(m) } else { LinkModel::Revolute(m) };
-                bfgs(
-                    |d| wrap(base.perturbed(d, &scales, wr, helical)),
-                    Screw::n_params(wr, helical),
-                    obs,
-                    noise,
-                    gamma,
-                    cfg.refine_iterations,
-                )
-                .map(|d| wrap(base.perturbed(&d, &scales, wr, helical)))
-            }
-            _ => None,
         };
-        match next {
-            Some(m) => current = m,
-            None => break,
+        let Some(next) = step(cfg.refine_iterations).or_else(|| step(3)) else { break };
+        let ll = data_ll(&next, obs, noise, cfg);
+        if ll <= current_ll + 1e-3 {
+            if ll > current_ll {
+                current = next;
+            }
+            break;
         }
+        current = next;
+        current_ll = ll;
     }
     current
 }
@@ -545,7 +554,7 @@ pub fn fit_all(obs: &[Observation], cfg: &FitConfig) -> Result<Vec<Candidate>, F
     let noise = noise_for(obs, cfg);
     let mut kinds = cfg.models.clone();
     kinds.sort();
-    let mut out = Vec::with_capacity(kinds.len());
+    let mut out: Vec<Candidate> = Vec::with_capacity(kinds.len());
     let mut revolute: Option<LinkModel> = None;
     for kind in kinds {
         let mut rng = StdRng::seed_from_u64(cfg.seed ^ (kind as u64).wrapping_mul(0x9e37_79b9));
@@ -553,6 +562,20 @@ pub fn fit_all(obs: &[Observation], cfg: &FitConfig) -> Result<Vec<Candidate>, F
             Ok(f) => {
                 if kind == ModelKind::Revolute {
                     revolute = Some(f.model.clone());
+                }
+                // The screw's estimate with zero pitch seeds the hinge too: each refinement
+                // only finds a local optimum, and the hinge must never lose to a screw merely
+                // for having started worse.
+                if let (ModelKind::Helical, LinkModel::Helical(s)) = (kind, &f.model)
+                    && let Some(Candidate::Fitted(rev)) =
+                        out.iter_mut().find(|c| c.kind() == ModelKind::Revolute)
+                {
+                    let seed = LinkModel::Revolute(Screw { pitch_m_per_rad: 0.0, ..s.clone() });
+                    let alt = normalise(refine(seed, obs, &noise, cfg), obs, &noise);
+                    let alt = evaluate(alt, obs, &noise, cfg);
+                    if alt.bic < rev.bic {
+                        **rev = alt;
+                    }
                 }
                 out.push(Candidate::Fitted(Box::new(f)));
             }

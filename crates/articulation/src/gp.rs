@@ -40,6 +40,10 @@ pub struct GpModel {
     mean_quat: Vector4<f64>,
     alpha_pos: DMatrix<f64>,
     alpha_rot: DMatrix<f64>,
+    /// Number of observations the model was fitted on, and for each the index of its stored
+    /// point (if stored) with the leave-one-out prediction there.
+    n_fit: usize,
+    loo: Vec<Option<Pose>>,
 }
 
 impl GpModel {
@@ -79,6 +83,15 @@ impl GpModel {
             s += t * t;
         }
         (-0.5 * s).exp()
+    }
+
+    /// The leave-one-out prediction for observation `i` of the `n` the model was fitted on:
+    /// scoring stored points by it keeps the GP from being rewarded for memorising noise.
+    pub fn loo_prediction(&self, i: usize, n: usize) -> Option<Pose> {
+        if n != self.n_fit {
+            return None;
+        }
+        self.loo.get(i).copied().flatten()
     }
 
     /// Inverse kinematics: the latent configuration of an observation.
@@ -366,15 +379,31 @@ fn fit_variant(
         length_scales[j] = p[1 + j].clamp(-15.0, 10.0).exp();
     }
     let kpos = se_gram(&latent.train_q, d, sf2_pos, &length_scales, noise2);
-    let alpha_pos = kpos.cholesky()?.solve(&ypos);
-    let (sf2_rot, alpha_rot) = if with_rotation {
+    let chol_pos = kpos.cholesky()?;
+    let alpha_pos = chol_pos.solve(&ypos);
+    let kinv_pos = chol_pos.inverse();
+    let (sf2_rot, alpha_rot, kinv_rot) = if with_rotation {
         let var_rot = (yrot.iter().map(|x| x * x).sum::<f64>() / (4 * m) as f64).max(1e-8);
         let nr2 = (0.5 * noise.sigma_orient_rad).powi(2);
         let k = se_gram(&latent.train_q, d, var_rot, &length_scales, nr2);
-        (var_rot, k.cholesky()?.solve(&yrot))
+        let ch = k.cholesky()?;
+        (var_rot, ch.solve(&yrot), Some(ch.inverse()))
     } else {
-        (0.0, DMatrix::zeros(m, 4))
+        (0.0, DMatrix::zeros(m, 4), None)
     };
+    // Leave-one-out means (Rasmussen & Williams eq. 5.12): y_i − [K⁻¹y]_i / [K⁻¹]_ii.
+    let mut loo = vec![None; obs.len()];
+    for (s_i, &oi) in idx.iter().enumerate() {
+        let pos = Vector3::from_fn(|c, _| mean_pos[c] + ypos[(s_i, c)] - alpha_pos[(s_i, c)] / kinv_pos[(s_i, s_i)]);
+        let rot = match &kinv_rot {
+            Some(kr) => {
+                let qv = Vector4::from_fn(|c, _| mean_quat[c] + yrot[(s_i, c)] - alpha_rot[(s_i, c)] / kr[(s_i, s_i)]);
+                if qv.norm() > 1e-9 { UnitQuaternion::from_quaternion(Quaternion::from(qv)) } else { UnitQuaternion::identity() }
+            }
+            None => UnitQuaternion::identity(),
+        };
+        loo[oi] = Some(Pose::new(pos, rot));
+    }
     Some(GpModel {
         method,
         d,
@@ -394,6 +423,8 @@ fn fit_variant(
         mean_quat,
         alpha_pos,
         alpha_rot,
+        n_fit: obs.len(),
+        loo,
     })
 }
 

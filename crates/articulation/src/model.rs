@@ -97,6 +97,23 @@ impl LinkModel {
             .collect()
     }
 
+    /// Residual of observation `i` of the `n` the model was fitted on: like [`Self::residual`],
+    /// but a GP scores its own stored points by leave-one-out prediction.
+    pub fn training_residual(&self, i: usize, n: usize, z: &Observation, noise: &NoiseModel) -> Residual {
+        if let LinkModel::Gp(g) = self
+            && let Some(p) = g.loo_prediction(i, n)
+        {
+            let q = g.inverse(z);
+            let e_pos_m = (z.position_m - p.translation_m).norm();
+            let e_rot_rad = match (z.rotation, noise.with_rotation) {
+                (Some(r), true) => rotation_angle_between(&r, &p.rotation),
+                _ => 0.0,
+            };
+            return Residual { q, e_pos_m, e_rot_rad };
+        }
+        self.residual(z, noise)
+    }
+
     pub fn residual(&self, z: &Observation, noise: &NoiseModel) -> Residual {
         let q = self.inverse(z, noise);
         let p = self.forward(&q);

@@ -333,11 +333,19 @@ impl Screw {
         if self.pitch_m_per_rad != 0.0 {
             let q_ax = u.dot(&(z.position_m - self.reference.translation_m)) / self.pitch_m_per_rad;
             let w_ax = self.pitch_m_per_rad * self.pitch_m_per_rad / sp2;
-            // Several turns: the travel along the axis tells which one.
-            if w_sum > 0.0 && self.pitch_m_per_rad.abs() * std::f64::consts::TAU > 3.0 * noise.sigma_pos_m {
+            // Several turns: the travel along the axis tells which one, but only when turns are
+            // far apart (6σ) compared with the noise; otherwise picking the turn per
+            // observation would fit the noise along the axis.
+            if w_sum > 0.0 && self.pitch_m_per_rad.abs() * std::f64::consts::TAU > 6.0 * noise.sigma_pos_m {
                 q = unwrap_near(q, q_ax);
             }
-            q = (w_sum * q + w_ax * q_ax) / (w_sum + w_ax);
+            else {
+                q = wrap_angle(q);
+            }
+            // Combine with the travel only near the chosen turn.
+            if (q - q_ax).abs() < std::f64::consts::PI {
+                q = (w_sum * q + w_ax * q_ax) / (w_sum + w_ax);
+            }
         } else {
             q = wrap_angle(q);
         }

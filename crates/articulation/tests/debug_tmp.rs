@@ -3,24 +3,20 @@ use mantis_articulation::synth::*;
 use rand::SeedableRng;
 #[test]
 fn dbg() {
-    let t = Truth::standard("planar").unwrap();
-    let mut rng = rand::rngs::StdRng::seed_from_u64(61);
-    let spec = SampleSpec { n: 80, sigma_pos_m: 0.005, ..SampleSpec::default() };
-    let obs = sample(&t, &spec, &mut rng);
-    let noise = NoiseModel::new(0.005, 1f64.to_radians(), true);
-    for m in [LatentMethod::Pca, LatentMethod::Lle] { for d in [1usize, 2] {
-        let cfg = FitConfig { sigma_pos_m: 0.005, sigma_orient_rad: 1f64.to_radians(), gp_latent_methods: vec![m], gp_max_latent_dims: d, ..FitConfig::default() };
-        let g = gp::fit_gp(&obs, &noise, &cfg).unwrap();
-        let f = evaluate(LinkModel::Gp(Box::new(g)), &obs, &noise, &cfg);
-        eprintln!("{m:?} d<={d}: dofs {} bic {:.0} g {:.2} e {:.4} {:?}", f.dofs(), f.bic, f.score.gamma, f.pos_error_m, f.model.params());
-    }}
     let t = Truth::standard("revolute").unwrap();
     let mut rng = rand::rngs::StdRng::seed_from_u64(3);
     let spec = SampleSpec { n: 60, ..SampleSpec::default() };
     let obs = sample(&t, &spec, &mut rng);
-    for it in [10u64, 30, 100] {
-        let cfg = FitConfig { sigma_pos_m: spec.sigma_pos_m, sigma_orient_rad: spec.sigma_orient_rad, refine_iterations: it, ..FitConfig::default() };
-        let (_, c) = fit_and_select(&obs, &cfg).unwrap();
-        for c in c.iter().filter_map(|c| c.fitted()) { eprintln!("it {it} {}: ll {:.2} bic {:.1}", c.kind().name(), c.score.log_likelihood, c.bic); }
+    let cfg = FitConfig { sigma_pos_m: spec.sigma_pos_m, sigma_orient_rad: spec.sigma_orient_rad, ..FitConfig::default() };
+    let noise = NoiseModel::new(spec.sigma_pos_m, spec.sigma_orient_rad, true);
+    let h = fit_model(ModelKind::Helical, &obs, &cfg).unwrap();
+    let LinkModel::Helical(s) = &h.model else { panic!() };
+    let r = evaluate(LinkModel::Revolute(parametric::Screw { pitch_m_per_rad: 0.0, ..s.clone() }), &obs, &noise, &cfg);
+    let Truth::Revolute(ts) = &t else { panic!() };
+    let tr = evaluate(LinkModel::Revolute(ts.clone()), &obs, &noise, &cfg);
+    eprintln!("helical ll {:.2} pitch {}, as revolute {:.2}, truth {:.2}", h.score.log_likelihood, s.pitch_m_per_rad, r.score.log_likelihood, tr.score.log_likelihood);
+    for (i, z) in obs.iter().enumerate().take(8) {
+        let a = h.model.residual(z, &noise); let b = r.model.residual(z, &noise); let c = tr.model.residual(z, &noise);
+        eprintln!("{i}: hel q {:.4} e {:.4}/{:.4} rev q {:.4} e {:.4}/{:.4} truth q {:.4} e {:.4}/{:.4}", a.q[0], a.e_pos_m, a.e_rot_rad, b.q[0], b.e_pos_m, b.e_rot_rad, c.q[0], c.e_pos_m, c.e_rot_rad);
     }
 }

@@ -113,7 +113,11 @@ async fn pr2_teleop_jogs_stops_pauses_and_takes_faults() {
         .unwrap();
     let s1 = run_for(&engine, &id, 1.0).await;
     let d = sub(tool(&s1, "r_arm"), tool(&s0, "r_arm"));
-    assert!(d[0] > 0.03, "tool moved {d:?}");
+    assert!(
+        d[0] > 0.03,
+        "tool moved {d:?}; log {:?}",
+        engine.snapshot().sessions[0].log
+    );
     assert!(
         d[1].abs() < 0.3 * d[0] && d[2].abs() < 0.3 * d[0],
         "tool moved {d:?}"
