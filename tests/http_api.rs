@@ -217,7 +217,7 @@ fn api_latency_under_a_running_session() {
     let server = Server::start();
     let c = Client::new(&server);
     let id = start_teleop(&c, "pr2");
-    let mut measure = |name: &str, f: &dyn Fn() -> u16| {
+    let measure = |name: &str, f: &dyn Fn() -> u16| {
         let mut ms = Vec::new();
         for _ in 0..300 {
             let t = Instant::now();

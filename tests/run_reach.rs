@@ -56,6 +56,11 @@ fn pr2_reaches_every_kitchen_handle() {
     assert_every_object_reached(&reach_json("pr2"), "pr2");
 }
 
+#[test]
+fn zora_reaches_every_kitchen_handle() {
+    assert_every_object_reached(&reach_json("zora"), "zora");
+}
+
 /// Blocked by the Cody model, not by the engine: `r_hook_tip` sits at the junction of the
 /// hook's shaft (capsule r 0.012 m) and curl (r 0.010 m), inside the hook's own geometry,
 /// and the crook (0.013 m) is narrower than every handle bar (0.018-0.026 m), so with

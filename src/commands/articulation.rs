@@ -27,6 +27,12 @@ pub enum OutputFormat {
     Json,
 }
 
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Align {
+    Start,
+    None,
+}
+
 #[derive(Args, Debug, Clone)]
 pub struct NoiseArgs {
     /// Standard deviation of the position noise, metres.
@@ -69,6 +75,10 @@ pub struct ClusterArgs {
     /// Candidate models, comma separated; default all.
     #[arg(long, value_name = "LIST")]
     pub models: Option<String>,
+    /// How tracks are aligned before clustering: `start` shifts each to start at the origin
+    /// (runs recorded from different robot positions then overlap), `none` keeps them as recorded.
+    #[arg(long, value_enum, default_value_t = Align::Start)]
+    pub align: Align,
     /// One-link track files, clustered in the order given.
     #[arg(required = true)]
     pub files: Vec<PathBuf>,
@@ -308,7 +318,10 @@ pub fn cluster(_global: &GlobalArgs, args: ClusterArgs) -> ExitCode {
     let mut names = Vec::with_capacity(args.files.len());
     for f in &args.files {
         match read_link_file(f) {
-            Ok((obs, _)) => tracks.push(obs),
+            Ok((obs, _)) => tracks.push(match args.align {
+                Align::Start => mantis_articulation::cluster::align_to_start(&obs),
+                Align::None => obs,
+            }),
             Err(e) => return super::bad_input(e),
         }
         names.push(f.display().to_string());

@@ -9,16 +9,41 @@ use super::GlobalArgs;
 
 #[derive(Args, Debug)]
 pub struct BenchArgs {
-    /// `sim` or `articulation`.
+    /// `sim` (backend stepping vs. a plain Python MuJoCo loop) or `articulation`.
     pub what: String,
-    /// Extra arguments for the benchmark.
+    /// Extra arguments for the benchmark (`sim`: [ROBOT [SCENE [STEPS]]]).
     #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
     pub rest: Vec<String>,
 }
 
 pub fn run(_global: &GlobalArgs, args: BenchArgs) -> ExitCode {
-    super::bad_input(format!(
-        "unknown benchmark '{}' (valid: sim, articulation)",
-        args.what
-    ))
+    match args.what.as_str() {
+        "articulation" => super::bench_articulation::run(&args.rest),
+        "sim" => sim(&args.rest),
+        other => super::bad_input(format!(
+            "unknown benchmark '{other}' (valid: sim, articulation)"
+        )),
+    }
+}
+
+fn sim(rest: &[String]) -> ExitCode {
+    let robot = rest.first().map_or("pr2", String::as_str);
+    let scene = rest.get(1).map_or("kitchen", String::as_str);
+    let steps = match rest.get(2).map(|s| s.parse::<usize>()) {
+        None => 20_000,
+        Some(Ok(n)) if n > 0 => n,
+        Some(_) => return super::bad_input("bench sim: STEPS must be a positive integer"),
+    };
+    match mantis_backends::bench::stepping(robot, scene, steps) {
+        Ok(report) => {
+            println!("{report}");
+            ExitCode::SUCCESS
+        }
+        Err(
+            e @ (mantis_backends::BackendError::UnknownRobot { .. }
+            | mantis_backends::BackendError::UnknownScene { .. }
+            | mantis_backends::BackendError::InvalidArgument { .. }),
+        ) => super::bad_input(e),
+        Err(e) => super::failure(e),
+    }
 }

@@ -159,7 +159,7 @@ pub const BINDINGS: &[Binding] = &[
     ch(
         'n',
         "n",
-        "start a reach session (robot and scene of the console)",
+        "start a reach session (console robot and scene)",
         Intent::StartReach,
     ),
     ch(
@@ -253,37 +253,27 @@ pub fn ctrl_intent_of(ev: &KeyEvent) -> Option<Intent> {
 pub const PROMPT_HELP: &[(&str, &str)] = &[
     (
         "start KIND [ROBOT] [SCENE] [OBJECT] [seed=N] [trials=N]",
-        "start a session (teleop, reach, ...)",
-    ),
-    ("pause|resume|stop [ID]", "the selected session, or ID"),
-    ("select ID", "select a session"),
-    (
-        "sessions | session [ID] | state [ID] | models [ID]",
-        "show sessions, one session, its state, its models",
+        "",
     ),
     (
-        "robots | scenes | kinds | objects [SCENE]",
-        "what can be started",
+        "pause|resume|stop|session|state|models [ID]",
+        "default: selected",
     ),
+    ("select ID | sessions", ""),
+    ("robots | scenes | kinds | objects [SCENE]", ""),
     (
-        "jog [arm=A] [frame=world|base|tool] [x= y= z= rx= ry= rz=] [dur=S]",
-        "jog the tool (m/s, rad/s)",
+        "jog [arm=A] [frame=F] [x= y= z= rx= ry= rz=] [dur=S]",
+        "m/s, rad/s",
     ),
-    ("gripper [ARM] OPENING_M", "set a gripper opening"),
-    ("base VX VY WZ [DURATION_S]", "drive the base"),
+    ("gripper [ARM] OPENING_M", ""),
+    ("base VX VY WZ [DURATION_S]", "m/s, rad/s"),
+    ("estop [ID|all] | release [ID|all]", ""),
     (
-        "estop [ID|all] | release [ID|all]",
-        "emergency stop and its release",
-    ),
-    (
-        "fault block_joint J | bend_link J ANGLE_RAD | swap_tool ARM LENGTH_M",
-        "inject a fault",
+        "fault block_joint J | bend_link J RAD | swap_tool ARM M",
+        "",
     ),
     ("clear", "clear injected faults"),
-    (
-        "stream off|spawn|connect[=URL]|save=FILE.rrd",
-        "where the live stream goes",
-    ),
+    ("stream off|spawn|connect[=URL]|save=FILE.rrd", ""),
     ("action {JSON}", "any engine action as JSON"),
     ("help | quit", ""),
 ];

@@ -59,7 +59,16 @@ fn draw_header(
     snap: &EngineSnapshot,
     selected: Option<&SessionView>,
 ) {
-    let mut spans = vec![Span::styled(" MANTIS ", Style::new().bold().reversed())];
+    // The stop banner comes first so no terminal width can hide it.
+    let mut spans = Vec::new();
+    if any_estopped(snap) {
+        spans.push(Span::styled(
+            " E-STOP (x releases) ",
+            Style::new().bold().fg(Color::White).bg(Color::Red),
+        ));
+        spans.push(Span::raw(" "));
+    }
+    spans.push(Span::styled(" MANTIS ", Style::new().bold().reversed()));
     let session = match selected {
         Some(s) => format!(
             " {} {} {}@{} {} ",
@@ -85,12 +94,6 @@ fn draw_header(
         },
         app.redraw_hz
     )));
-    if any_estopped(snap) {
-        spans.push(Span::styled(
-            " E-STOP (x releases) ",
-            Style::new().bold().fg(Color::White).bg(Color::Red),
-        ));
-    }
     f.render_widget(Line::from(spans), area);
 }
 
@@ -246,7 +249,7 @@ fn draw_sessions(f: &mut UiFrame<'_>, area: Rect, app: &App, snap: &EngineSnapsh
             } else {
                 i.status.to_string()
             };
-            let bar_len = 8usize;
+            let bar_len = 5usize;
             let filled = ((i.progress.clamp(0.0, 1.0) * bar_len as f64).round()) as usize;
             let bar = format!("{}{}", "█".repeat(filled), "░".repeat(bar_len - filled));
             Row::new(vec![
@@ -254,7 +257,7 @@ fn draw_sessions(f: &mut UiFrame<'_>, area: Rect, app: &App, snap: &EngineSnapsh
                 Cell::from(i.spec.kind.clone()),
                 Cell::from(i.spec.robot.clone()),
                 Cell::from(status).style(status_style(i.status)),
-                Cell::from(format!("{bar} {:>3.0}%", i.progress * 100.0)),
+                Cell::from(format!("{bar}{:>4.0}%", i.progress * 100.0)),
                 Cell::from(i.message.clone().unwrap_or_default()),
             ])
         })
@@ -263,11 +266,11 @@ fn draw_sessions(f: &mut UiFrame<'_>, area: Rect, app: &App, snap: &EngineSnapsh
         rows,
         [
             Constraint::Length(4),
-            Constraint::Length(7),
+            Constraint::Length(6),
             Constraint::Length(5),
-            Constraint::Length(16),
-            Constraint::Length(13),
-            Constraint::Min(4),
+            Constraint::Length(14),
+            Constraint::Length(10),
+            Constraint::Fill(1),
         ],
     )
     .header(
@@ -401,37 +404,39 @@ fn centered(area: Rect, width: u16, height: u16) -> Rect {
 }
 
 fn draw_help(f: &mut UiFrame<'_>, area: Rect) {
-    let mut lines: Vec<Line> = Vec::new();
-    for b in BINDINGS
+    let keys: Vec<Line> = BINDINGS
         .iter()
         .chain(CTRL_BINDINGS)
         .filter(|b| !b.label.is_empty())
-    {
-        lines.push(Line::from(vec![
-            Span::styled(format!("{:>13}  ", b.label), Style::new().bold()),
-            Span::raw(b.help),
-        ]));
-    }
-    lines.push(Line::from(""));
-    lines.push(Line::from("prompt commands (after :)".bold()));
+        .map(|b| {
+            Line::from(vec![
+                Span::styled(format!("{:>12} ", b.label), Style::new().bold()),
+                Span::raw(b.help),
+            ])
+        })
+        .collect();
+    let mut prompt: Vec<Line> = vec![Line::from("after : (Enter runs, Esc leaves)".bold())];
     for (cmd, what) in PROMPT_HELP {
-        let what = if what.is_empty() {
-            String::new()
-        } else {
-            format!("  — {what}")
-        };
-        lines.push(Line::from(format!("  {cmd}{what}")));
+        let mut spans = vec![Span::styled(format!(" {cmd}"), Style::new().bold())];
+        if !what.is_empty() {
+            spans.push(Span::styled(format!("  {what}"), Style::new().dark_gray()));
+        }
+        prompt.push(Line::from(spans));
     }
-    lines.push(Line::from(""));
-    lines.push(Line::from(
-        "any key closes this help (SPACE still stops)".dark_gray(),
+    prompt.push(Line::from(""));
+    prompt.push(Line::from(
+        "any key closes this help; SPACE still stops".dark_gray(),
     ));
-    let rect = centered(area, 100, lines.len() as u16 + 2);
+    let height = keys.len().max(prompt.len()) as u16 + 2;
+    let rect = centered(area, 118, height);
     f.render_widget(Clear, rect);
-    f.render_widget(
-        Paragraph::new(lines).block(Block::bordered().title(" Keys ")),
-        rect,
-    );
+    let block = Block::bordered().title(" Keys ");
+    let inner = block.inner(rect);
+    f.render_widget(block, rect);
+    let [left, right] =
+        Layout::horizontal([Constraint::Length(66), Constraint::Fill(1)]).areas(inner);
+    f.render_widget(Paragraph::new(keys), left);
+    f.render_widget(Paragraph::new(prompt).wrap(Wrap { trim: false }), right);
 }
 
 fn draw_confirm(f: &mut UiFrame<'_>, area: Rect, snap: &EngineSnapshot) {

@@ -72,6 +72,14 @@ pub fn add_trajectory(
     })
 }
 
+/// The track shifted so that it starts at the origin (the original stack's `.zero` logs):
+/// runs of one object recorded from different robot positions then overlap.
+pub fn align_to_start(track: &[Observation]) -> Vec<Observation> {
+    let Some(first) = track.first() else { return Vec::new() };
+    let origin = first.position_m;
+    track.iter().map(|o| Observation { position_m: o.position_m - origin, rotation: o.rotation }).collect()
+}
+
 /// Algorithm 2 over trajectories in the order given.
 pub fn cluster_trajectories(tracks: &[Vec<Observation>], cfg: &FitConfig) -> Result<Vec<Cluster>, FitError> {
     cfg.validate()?;

@@ -3,7 +3,8 @@
 //! selection (eq. 4.34).
 
 use argmin::core::{CostFunction, Executor, Gradient, State};
-use argmin::solver::linesearch::MoreThuenteLineSearch;
+use argmin::solver::linesearch::BacktrackingLineSearch;
+use argmin::solver::linesearch::condition::ArmijoCondition;
 use argmin::solver::quasinewton::BFGS;
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
@@ -222,13 +223,15 @@ impl<F: Fn(&[f64]) -> LinkModel> Gradient for Objective<'_, F> {
     }
 }
 
-/// BFGS (argmin, Moré–Thuente line search) from δ = 0; returns the best δ found.
+/// BFGS (argmin, backtracking line search) from δ = 0; returns the best δ found.
 fn bfgs(make: impl Fn(&[f64]) -> LinkModel, dim: usize, obs: &[Observation], noise: &NoiseModel, gamma: f64, iters: u64) -> Option<Vec<f64>> {
     let problem = Objective { make, obs, noise, gamma: gamma.clamp(1e-6, 1.0 - 1e-6) };
     let f0 = problem.value(&vec![0.0; dim]);
     let eye: Vec<Vec<f64>> =
         (0..dim).map(|i| (0..dim).map(|j| if i == j { 1.0 } else { 0.0 }).collect()).collect();
-    let linesearch = MoreThuenteLineSearch::new();
+    // Backtracking (Armijo) needs one gradient per iteration where Moré–Thuente needs one per
+    // trial step; with finite-difference gradients that is most of the cost.
+    let linesearch = BacktrackingLineSearch::new(ArmijoCondition::new(1e-4).ok()?);
     let solver = BFGS::new(linesearch).with_tolerance_grad(1e-3).ok()?.with_tolerance_cost(0.0).ok()?;
     let res = Executor::new(problem, solver)
         .configure(|state| state.param(vec![0.0; dim]).inv_hessian(eye).max_iters(iters))
@@ -261,7 +264,7 @@ fn refine(model: LinkModel, obs: &[Observation], noise: &NoiseModel, cfg: &FitCo
     let mut buf = Vec::new();
     // Rounds of BFGS at fixed γ, with γ re-estimated by EM in between; a round whose line
     // search breaks down is retried with fewer iterations.
-    for _round in 0..4 {
+    for _round in 0..2 {
         log_ratios(&current, obs, noise, &mut buf);
         let gamma = em_outlier_ratio(&buf, 0.5, 20);
         let step = |iters: u64| -> Option<LinkModel> {
@@ -542,7 +545,21 @@ fn fit_kind(
         }
         ModelKind::Gp => LinkModel::Gp(Box::new(gp::fit_gp(obs, noise, cfg)?)),
     };
-    Ok(evaluate(model, obs, noise, cfg))
+    let fitted = evaluate(model, obs, noise, cfg);
+    // A screw whose travel along its axis over the observed range is within the noise is a
+    // hinge fitted to noise: only the revolute model may claim it.
+    if let (LinkModel::Helical(s), Some(r)) = (&fitted.model, fitted.config_range.first()) {
+        let travel_m = s.pitch_m_per_rad.abs() * (r[1] - r[0]).abs();
+        if travel_m < 2.0 * noise.sigma_pos_m {
+            return Err(FitError::NotApplicable {
+                model: kind.name(),
+                reason: format!(
+                    "travel along the axis {travel_m:.4} m is below twice the position noise: a hinge"
+                ),
+            });
+        }
+    }
+    Ok(fitted)
 }
 
 /// Fit every candidate of `cfg.models`; candidates that cannot be fitted are reported as such.

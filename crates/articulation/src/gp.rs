@@ -431,17 +431,22 @@ fn fit_variant(
 /// Fit the GP candidate: every configured latent method and dimension 1..=max, keeping the
 /// variant with the lowest BIC.
 pub fn fit_gp(obs: &[Observation], noise: &NoiseModel, cfg: &FitConfig) -> Result<GpModel, FitError> {
-    let mut best: Option<(f64, GpModel)> = None;
+    let mut best: Option<(f64, GpModel, f64)> = None;
     let max_d = cfg.gp_max_latent_dims.min(noise.dims());
-    for &method in &cfg.gp_latent_methods {
-        for d in 1..=max_d {
-            if obs.len() < d + 2 {
-                continue;
-            }
+    for d in 1..=max_d {
+        // A higher-dimensional latent space is tried only when the lower one leaves
+        // observations unexplained (it pays n·log n per extra dimension in the likelihood).
+        if d > 1 && best.as_ref().is_some_and(|b| b.2 < 0.05) {
+            break;
+        }
+        if obs.len() < d + 2 {
+            break;
+        }
+        for &method in &cfg.gp_latent_methods {
             let Some(g) = fit_variant(obs, noise, cfg, method, d) else { continue };
             let ev = fit::evaluate(LinkModel::Gp(Box::new(g.clone())), obs, noise, cfg);
             if best.as_ref().is_none_or(|b| ev.bic < b.0) {
-                best = Some((ev.bic, g));
+                best = Some((ev.bic, g, ev.score.gamma));
             }
         }
     }

@@ -17,6 +17,10 @@ pub mod pose;
 pub mod structure;
 pub mod synth;
 
+/// Re-exported so callers (the CLI's benchmarks) use the same versions.
+pub use nalgebra;
+pub use rand;
+
 pub use config::{FitConfig, LatentMethod, ModelKind};
 pub use fit::{
     Candidate, CandidateReport, FitReport, FittedModel, evaluate, fit_all, fit_and_select,

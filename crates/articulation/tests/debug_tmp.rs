@@ -1,22 +1,30 @@
 use mantis_articulation::*;
 use mantis_articulation::synth::*;
+use nalgebra::{UnitQuaternion, Vector3};
 use rand::SeedableRng;
+fn yardstick(q: &[f64; 3], seg_m: f64) -> Vec<Pose> {
+    let half = Pose::new(Vector3::new(0.5 * seg_m, 0.0, 0.0), UnitQuaternion::identity());
+    let mut poses = vec![half];
+    let mut joint = Pose::identity();
+    for &qi in q {
+        joint = joint.compose(&Pose::new(Vector3::new(seg_m, 0.0, 0.0), UnitQuaternion::identity()))
+            .compose(&Pose::new(Vector3::zeros(), UnitQuaternion::from_axis_angle(&Vector3::z_axis(), qi)));
+        poses.push(joint.compose(&half));
+    }
+    poses
+}
 #[test]
 fn dbg() {
-    let t = Truth::standard("revolute").unwrap();
-    let mut rng = rand::rngs::StdRng::seed_from_u64(3);
-    let spec = SampleSpec { n: 60, ..SampleSpec::default() };
-    let obs = sample(&t, &spec, &mut rng);
-    let cfg = FitConfig { sigma_pos_m: spec.sigma_pos_m, sigma_orient_rad: spec.sigma_orient_rad, ..FitConfig::default() };
-    let noise = NoiseModel::new(spec.sigma_pos_m, spec.sigma_orient_rad, true);
-    let h = fit_model(ModelKind::Helical, &obs, &cfg).unwrap();
-    let LinkModel::Helical(s) = &h.model else { panic!() };
-    let r = evaluate(LinkModel::Revolute(parametric::Screw { pitch_m_per_rad: 0.0, ..s.clone() }), &obs, &noise, &cfg);
-    let Truth::Revolute(ts) = &t else { panic!() };
-    let tr = evaluate(LinkModel::Revolute(ts.clone()), &obs, &noise, &cfg);
-    eprintln!("helical ll {:.2} pitch {}, as revolute {:.2}, truth {:.2}", h.score.log_likelihood, s.pitch_m_per_rad, r.score.log_likelihood, tr.score.log_likelihood);
-    for (i, z) in obs.iter().enumerate().take(8) {
-        let a = h.model.residual(z, &noise); let b = r.model.residual(z, &noise); let c = tr.model.residual(z, &noise);
-        eprintln!("{i}: hel q {:.4} e {:.4}/{:.4} rev q {:.4} e {:.4}/{:.4} truth q {:.4} e {:.4}/{:.4}", a.q[0], a.e_pos_m, a.e_rot_rad, b.q[0], b.e_pos_m, b.e_rot_rad, c.q[0], c.e_pos_m, c.e_rot_rad);
+    let mut rng = rand::rngs::StdRng::seed_from_u64(91);
+    let mut obs = Vec::new();
+    for k in 0..90 {
+        let s = |a: usize| ((k as f64 - 30.0 * a as f64) / 30.0).clamp(0.0, 1.0) * 1.2;
+        let f = yardstick(&[s(0), s(1), s(2)], 0.2);
+        let a = perturb(&f[2], 0.002, 0.1f64.to_radians(), &mut rng);
+        let b = perturb(&f[3], 0.002, 0.1f64.to_radians(), &mut rng);
+        obs.push(Observation::pose(&a.between(&b)));
     }
+    let cfg = FitConfig { sigma_pos_m: 0.002, sigma_orient_rad: 1f64.to_radians(), ..FitConfig::default() };
+    let (_, c) = fit_and_select(&obs, &cfg).unwrap();
+    for c in c.iter().filter_map(|c| c.fitted()) { eprintln!("{}: ll {:.2} bic {:.1} g {:.3} e {:.4} {:?}", c.kind().name(), c.score.log_likelihood, c.bic, c.score.gamma, c.pos_error_m, c.model.params()); }
 }

@@ -215,20 +215,24 @@ fn cabinet_with_two_drawers_is_two_prismatic_links_from_the_body() {
     let mt = multi(&frames, &["body", "drawer_top", "drawer_low"], 0.003, &mut rng);
     let cfg = FitConfig { sigma_pos_m: 0.003, sigma_orient_rad: 1f64.to_radians(), ..FitConfig::default() };
     let s = estimate_structure(&mt, &cfg).unwrap();
-    let mut links: Vec<(usize, usize, ModelKind)> = s.edges.iter().map(|e| (e.parent, e.child, e.model.kind())).collect();
-    links.sort();
-    assert_eq!(links, vec![(0, 1, ModelKind::Prismatic), (0, 2, ModelKind::Prismatic)]);
+    // The drawers slide in parallel, so drawer→drawer is a prismatic link too and either
+    // tree explains the data; what must hold is two prismatic links and two DOFs.
+    assert_eq!(s.edges.len(), 2);
+    assert!(s.edges.iter().all(|e| e.model.kind() == ModelKind::Prismatic));
+    assert!(s.edges.iter().any(|e| e.parent == 0));
     assert_eq!(s.dofs, 2);
 }
 
+/// Markers sit in the middle of each segment; joint i is at the end of segment i.
 fn yardstick(q: &[f64; 3], seg_m: f64) -> Vec<Pose> {
-    let mut poses = vec![Pose::identity()];
-    let mut cur = Pose::identity();
+    let half = Pose::new(Vector3::new(0.5 * seg_m, 0.0, 0.0), UnitQuaternion::identity());
+    let mut poses = vec![half];
+    let mut joint = Pose::identity();
     for &qi in q {
-        cur = cur
+        joint = joint
             .compose(&Pose::new(Vector3::new(seg_m, 0.0, 0.0), UnitQuaternion::identity()))
             .compose(&Pose::new(Vector3::zeros(), UnitQuaternion::from_axis_angle(&Vector3::z_axis(), qi)));
-        poses.push(cur);
+        poses.push(joint.compose(&half));
     }
     poses
 }

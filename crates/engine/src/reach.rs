@@ -247,7 +247,7 @@ fn plan_reach(
     let into = -outward;
     let up = bar_axis.unwrap_or_else(Vector3::z);
     let up = if up.dot(&Vector3::z()) < 0.0 { -up } else { up };
-    let aheads = [0.55, 0.65, 0.45, 0.75, 0.35, 0.85];
+    let aheads = [0.55, 0.65, 0.45, 0.75, 0.35, 0.85, 0.95, 1.05];
     let laterals = [shoulder_y, shoulder_y * 0.5, shoulder_y * 1.6, 0.0];
     let mut best: Option<Plan> = None;
     for &approach in approaches {
@@ -562,8 +562,9 @@ async fn reach_object(
                 plan.ik_pos_error_m
             ));
         } else if !reached {
-            v["note"] =
-                json!("IK solved but the simulated arm stopped short (contact or servo error)");
+            v["note"] = json!(format!(
+                "IK solved; the tool stopped {distance_m:.3} m from the handle site (in contact with the handle or the scene)"
+            ));
         }
         if reached {
             return Ok(v);

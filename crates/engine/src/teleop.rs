@@ -73,10 +73,8 @@ pub(crate) async fn run(
     sim: &SimHandle,
 ) -> Result<serde_json::Value, SessionEnd> {
     let d = sim.description().clone();
-    let mut state = match ctx.latest_state() {
-        Some(s) => s,
-        None => ctx.publish_state(sim.state().wait_async().await?, true),
-    };
+    ready_pose(ctx, sim, &d).await?;
+    let mut state = ctx.publish_state(sim.state().wait_async().await?, true);
     let mut logger = StateLogger::new(TELEMETRY_PERIOD_S);
     logger.maybe_log(&ctx.telemetry, &d, &state, true);
     let mut interval = tokio::time::interval(TICK);
@@ -112,6 +110,56 @@ pub(crate) async fn run(
             logger.maybe_log(&ctx.telemetry, &d, &state, false);
         }
     }
+}
+
+/// Where each arm waits for the operator: the tool half a metre ahead of and a little
+/// below its shoulder, pointing forward, elbow bent. Models start at q = 0, which for the
+/// PR2 is the singular, fully stretched arm from which no forward jog is possible. The
+/// session has just started at the origin, clear of the scene, so the arm is teleported.
+async fn ready_pose(
+    ctx: &SessionCtx,
+    sim: &SimHandle,
+    d: &mantis_backends::api::RobotDescription,
+) -> Result<(), SessionEnd> {
+    let Some(chains) = mantis_math::robots::arms(&d.robot) else {
+        return Ok(());
+    };
+    let mut q_ready = Vec::new();
+    for (arm, chain) in chains {
+        let Some(shoulder) = chain
+            .joints
+            .iter()
+            .position(|j| j.kind == mantis_math::JointKind::Revolute)
+        else {
+            continue;
+        };
+        let mid = chain.mid_range();
+        let frames = chain.fk_all(&mid);
+        let base_from_tool = Isometry3::from_parts(
+            Translation3::from(
+                frames[shoulder].translation.vector + Vector3::new(0.45, 0.0, -0.15),
+            ),
+            UnitQuaternion::identity(),
+        );
+        let target = mantis_math::IkTarget::Pose(base_from_tool);
+        let config = mantis_math::IkConfig {
+            pos_tolerance_m: 1e-3,
+            orient_tolerance_rad: 1e-2,
+            seed: ctx.spec.seed,
+            ..mantis_math::IkConfig::default()
+        };
+        match mantis_math::solve_ik(&chain, &target, &mid, &config) {
+            Ok(sol) => q_ready.extend(chain.joints.iter().map(|j| j.name.clone()).zip(sol.q)),
+            Err(e) => ctx.log_line(format!("{arm}: no ready pose ({e}); left where it is")),
+        }
+    }
+    if !q_ready.is_empty() {
+        sim.set_joint_positions(q_ready.clone())
+            .wait_async()
+            .await?;
+        sim.set_joint_targets(q_ready).wait_async().await?;
+    }
+    Ok(())
 }
 
 /// Sends what the active jogs and base drive ask for during the next `dt_s`.

@@ -26,3 +26,19 @@ async fn pr2_touches_the_drawer_handle() {
     assert_eq!(objects[0]["reached"], true, "{r}");
     assert!(objects[0]["distance_m"].as_f64().unwrap() <= 0.02, "{r}");
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[ignore = "a report, not a check: run with --ignored --nocapture"]
+async fn reach_report() {
+    let robot = std::env::var("REACH_ROBOT").unwrap_or_else(|_| "zora".into());
+    let engine = Engine::new(EngineConfig::default());
+    let spec = SessionSpec::new("reach", &robot, "kitchen");
+    let Outcome::Session(info) = engine.execute(Action::StartSession(spec)).await.unwrap() else {
+        panic!("not a session")
+    };
+    let info = engine.wait_finished(&info.id).await.unwrap();
+    for line in &engine.snapshot().sessions[0].log {
+        eprintln!("{line}");
+    }
+    eprintln!("{}", serde_json::to_string(&info.result).unwrap());
+}

@@ -274,6 +274,23 @@ async fn pr2_teleop_jogs_stops_pauses_and_takes_faults() {
             .iter()
             .any(|e| e.entity().starts_with("metrics/objects/"))
     );
+    // Every primitive hangs under a body whose transform is logged.
+    let posed: std::collections::HashSet<&str> = events
+        .iter()
+        .filter_map(|e| match e {
+            TelemetryEvent::Transform { entity, .. } => Some(entity.as_str()),
+            _ => None,
+        })
+        .collect();
+    for e in &events {
+        if let TelemetryEvent::Primitive { entity, .. } = e {
+            let body = &entity[..entity.rfind('/').unwrap()];
+            assert!(
+                body == "world/world" || posed.contains(body),
+                "{entity} has no pose"
+            );
+        }
+    }
 
     let out = engine
         .execute(Action::StopSession {
@@ -405,4 +422,39 @@ async fn sessions_are_isolated_and_bad_names_are_listed() {
         panic!("not sessions")
     };
     assert!(all.iter().all(|s| s.status == SessionStatus::Stopped));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn stream_target_swaps_at_run_time_and_bad_targets_are_refused() {
+    let engine = Engine::new(EngineConfig::default());
+    engine
+        .execute(Action::SetStream {
+            target: "off".into(),
+        })
+        .await
+        .unwrap();
+    assert_eq!(engine.snapshot().stream, "off");
+    let err = engine
+        .execute(Action::SetStream {
+            target: "sideways".into(),
+        })
+        .await
+        .unwrap_err();
+    assert_eq!((err.code(), err.http_status()), ("invalid_argument", 422));
+    assert!(err.to_string().contains("save=FILE.rrd"), "{err}");
+    assert_eq!(engine.snapshot().stream, "off");
+    let Outcome::Robots(robots) = engine.execute(Action::ListRobots).await.unwrap() else {
+        panic!("not robots")
+    };
+    assert_eq!(robots, ["pr2", "cody", "zora"]);
+    let Outcome::Objects(objects) = engine
+        .execute(Action::ListObjects {
+            scene: "kitchen".into(),
+        })
+        .await
+        .unwrap()
+    else {
+        panic!("not objects")
+    };
+    assert!(objects.len() >= 8 && objects.iter().any(|o| o == "sliding_door"));
 }
