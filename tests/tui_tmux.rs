@@ -31,7 +31,7 @@ impl Tmux {
             ])
             .env("MUJOCO_GL", "egl")
             .status()
-            .expect("run tmux");
+            .expect("run tmux (the console test needs it: apt-get install tmux)");
         assert!(status.success(), "tmux new-session failed");
         Tmux { name }
     }

@@ -12,7 +12,8 @@ use clap::{Args, ValueEnum};
 use mantis_articulation::cluster::{ClusterReport, cluster_trajectories};
 use mantis_articulation::structure::{MultiTrack, StructureReport, estimate_structure};
 use mantis_articulation::{
-    CandidateReport, FitConfig, FitError, FitReport, ModelKind, ModelParams, Observation, fit_report,
+    CandidateReport, FitConfig, FitError, FitReport, ModelKind, ModelParams, Observation,
+    fit_report,
 };
 
 use super::GlobalArgs;
@@ -96,17 +97,25 @@ fn config(noise: &NoiseArgs, models: Option<&str>) -> Result<FitConfig, String> 
         cfg.helical_position_only = cfg.models.contains(&ModelKind::Helical);
     }
     if !(noise.sigma_pos.is_finite() && noise.sigma_pos > 0.0) {
-        return Err(format!("--sigma-pos must be a positive number of metres, got {}", noise.sigma_pos));
+        return Err(format!(
+            "--sigma-pos must be a positive number of metres, got {}",
+            noise.sigma_pos
+        ));
     }
     if !(noise.sigma_orient.is_finite() && noise.sigma_orient > 0.0) {
-        return Err(format!("--sigma-orient must be a positive number of degrees, got {}", noise.sigma_orient));
+        return Err(format!(
+            "--sigma-orient must be a positive number of degrees, got {}",
+            noise.sigma_orient
+        ));
     }
     cfg.validate().map_err(|e| e.to_string())?;
     Ok(cfg)
 }
 
 fn open(path: &Path) -> Result<BufReader<File>, String> {
-    File::open(path).map(BufReader::new).map_err(|e| format!("{}: cannot open: {e}", path.display()))
+    File::open(path)
+        .map(BufReader::new)
+        .map_err(|e| format!("{}: cannot open: {e}", path.display()))
 }
 
 /// Read a one-link track; errors are `FILE: line N, field F: reason`.
@@ -116,7 +125,8 @@ pub fn read_link_file(path: &Path) -> Result<(Vec<Observation>, usize), String> 
     let obs = records
         .iter()
         .map(|r| {
-            Observation::from_slice(&r.values()).map_err(|e| format!("{}: line {}: {e}", path.display(), r.line))
+            Observation::from_slice(&r.values())
+                .map_err(|e| format!("{}: line {}: {e}", path.display(), r.line))
         })
         .collect::<Result<Vec<_>, _>>()?;
     Ok((obs, total))
@@ -128,7 +138,10 @@ fn fmt3(v: &[f64; 3]) -> String {
 
 fn describe_params(p: &ModelParams) -> String {
     match p {
-        ModelParams::Rigid { position, orientation } => format!(
+        ModelParams::Rigid {
+            position,
+            orientation,
+        } => format!(
             "position {} m, orientation [{:.4}, {:.4}, {:.4}, {:.4}] (qx qy qz qw)",
             fmt3(position),
             orientation[0],
@@ -136,16 +149,29 @@ fn describe_params(p: &ModelParams) -> String {
             orientation[2],
             orientation[3]
         ),
-        ModelParams::Prismatic { origin, axis_dir, .. } => {
+        ModelParams::Prismatic {
+            origin, axis_dir, ..
+        } => {
             format!("origin {} m, axis {}", fmt3(origin), fmt3(axis_dir))
         }
-        ModelParams::Revolute { axis_point, axis_dir, radius, .. } => format!(
+        ModelParams::Revolute {
+            axis_point,
+            axis_dir,
+            radius,
+            ..
+        } => format!(
             "axis through {} m along {}, radius {:.4} m",
             fmt3(axis_point),
             fmt3(axis_dir),
             radius
         ),
-        ModelParams::Helical { axis_point, axis_dir, radius, pitch_m_per_rad, .. } => format!(
+        ModelParams::Helical {
+            axis_point,
+            axis_dir,
+            radius,
+            pitch_m_per_rad,
+            ..
+        } => format!(
             "axis through {} m along {}, radius {:.4} m, pitch {:.4} m/rad ({:.4} m per turn)",
             fmt3(axis_point),
             fmt3(axis_dir),
@@ -153,7 +179,13 @@ fn describe_params(p: &ModelParams) -> String {
             pitch_m_per_rad,
             pitch_m_per_rad * std::f64::consts::TAU
         ),
-        ModelParams::Gp { latent_dims, latent_method, stored_points, length_scales, signal_std } => format!(
+        ModelParams::Gp {
+            latent_dims,
+            latent_method,
+            stored_points,
+            length_scales,
+            signal_std,
+        } => format!(
             "{latent_dims}-D latent configuration by {latent_method:?}, {stored_points} stored points, \
              length scales {length_scales:.3?}, signal std {signal_std:.3} m"
         ),
@@ -177,9 +209,16 @@ fn range_text(model: &str, r: &[f64; 2]) -> String {
 
 fn candidate_line(c: &CandidateReport) -> String {
     if !c.applicable {
-        return format!("  {:<10} not applicable: {}", c.model, c.reason.as_deref().unwrap_or(""));
+        return format!(
+            "  {:<10} not applicable: {}",
+            c.model,
+            c.reason.as_deref().unwrap_or("")
+        );
     }
-    let orient = c.orient_error_deg.map(|d| format!("{d:.2} deg")).unwrap_or_else(|| "-".into());
+    let orient = c
+        .orient_error_deg
+        .map(|d| format!("{d:.2} deg"))
+        .unwrap_or_else(|| "-".into());
     format!(
         "  {:<10} BIC {:>12.1}  logL {:>12.1}  k {:>5}  outliers {:>5.1} %  pos err {:.4} m  orient err {}",
         c.model,
@@ -199,14 +238,26 @@ fn fit_text(path: &Path, r: &FitReport, total: usize) -> String {
         "{}: {} observations{} ({}), sigma_pos {} m, sigma_orient {} deg",
         path.display(),
         r.observations,
-        if total > r.observations { format!(" (thinned from {total})") } else { String::new() },
-        if r.with_orientation { "full poses" } else { "positions only" },
+        if total > r.observations {
+            format!(" (thinned from {total})")
+        } else {
+            String::new()
+        },
+        if r.with_orientation {
+            "full poses"
+        } else {
+            "positions only"
+        },
         r.sigma_pos_m,
         r.sigma_orient_deg
     );
     let _ = writeln!(s, "selected: {} ({} DOF)", r.selected, r.dofs);
     let _ = writeln!(s, "  {}", describe_params(&r.params));
-    let _ = writeln!(s, "  configuration range: {}", range_text(r.selected, &r.config_range));
+    let _ = writeln!(
+        s,
+        "  configuration range: {}",
+        range_text(r.selected, &r.config_range)
+    );
     let _ = writeln!(s, "candidates (lowest BIC wins):");
     for c in &r.candidates {
         let _ = writeln!(s, "{}", candidate_line(c));
@@ -278,7 +329,9 @@ pub fn structure(_global: &GlobalArgs, args: StructureArgs) -> ExitCode {
         }
         match Observation::from_slice(&v) {
             Ok(o) => rows.push((r.t_s, r.part, o)),
-            Err(e) => return super::bad_input(format!("{}: line {}: {e}", args.file.display(), r.line)),
+            Err(e) => {
+                return super::bad_input(format!("{}: line {}: {e}", args.file.display(), r.line));
+            }
         }
     }
     let track = MultiTrack::from_rows(rows);
@@ -297,12 +350,22 @@ pub fn structure(_global: &GlobalArgs, args: StructureArgs) -> ExitCode {
                 track.frames.len(),
                 report.dofs,
                 report.link_dofs,
-                if report.is_loop { "closed chain" } else { "kinematic tree" }
+                if report.is_loop {
+                    "closed chain"
+                } else {
+                    "kinematic tree"
+                }
             );
             for e in &report.edges {
-                println!("  {} -> {}: {} (BIC {:.1}, pos err {:.4} m)", e.parent, e.child, e.model, e.bic, e.pos_error_m);
+                println!(
+                    "  {} -> {}: {} (BIC {:.1}, pos err {:.4} m)",
+                    e.parent, e.child, e.model, e.bic, e.pos_error_m
+                );
                 println!("    {}", describe_params(&e.params));
-                println!("    configuration range: {}", range_text(e.model, &e.config_range));
+                println!(
+                    "    configuration range: {}",
+                    range_text(e.model, &e.config_range)
+                );
             }
             ExitCode::SUCCESS
         }
@@ -334,9 +397,16 @@ pub fn cluster(_global: &GlobalArgs, args: ClusterArgs) -> ExitCode {
     match args.noise.format {
         OutputFormat::Json => print_json(&report),
         OutputFormat::Text => {
-            println!("{} trajectories in {} clusters", tracks.len(), report.clusters.len());
+            println!(
+                "{} trajectories in {} clusters",
+                tracks.len(),
+                report.clusters.len()
+            );
             for (i, c) in report.clusters.iter().enumerate() {
-                println!("  cluster {i}: {} ({} observations, BIC {:.1})", c.model, c.observations, c.bic);
+                println!(
+                    "  cluster {i}: {} ({} observations, BIC {:.1})",
+                    c.model, c.observations, c.bic
+                );
                 println!("    {}", describe_params(&c.params));
                 for m in &c.members {
                     println!("    - {m}");

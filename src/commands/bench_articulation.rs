@@ -6,20 +6,28 @@
 use std::process::ExitCode;
 use std::time::Instant;
 
-use mantis_articulation::structure::{MultiTrack, estimate_structure};
-use mantis_articulation::synth::{SampleSpec, Truth, perturb, prediction_error, sample};
-use mantis_articulation::{FitConfig, ModelKind, Observation, Pose, fit_and_select, fit_model};
 use mantis_articulation::nalgebra::{UnitQuaternion, Vector3};
 use mantis_articulation::rand::SeedableRng;
 use mantis_articulation::rand::rngs::StdRng;
+use mantis_articulation::structure::{MultiTrack, estimate_structure};
+use mantis_articulation::synth::{SampleSpec, Truth, perturb, prediction_error, sample};
+use mantis_articulation::{FitConfig, ModelKind, Observation, Pose, fit_and_select, fit_model};
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
-    if v.is_empty() { f64::NAN } else { v[v.len() / 2] }
+    if v.is_empty() {
+        f64::NAN
+    } else {
+        v[v.len() / 2]
+    }
 }
 
 fn cfg_for(spec: &SampleSpec) -> FitConfig {
-    FitConfig { sigma_pos_m: spec.sigma_pos_m.max(1e-4), sigma_orient_rad: spec.sigma_orient_rad.max(1e-3), ..FitConfig::default() }
+    FitConfig {
+        sigma_pos_m: spec.sigma_pos_m.max(1e-4),
+        sigma_orient_rad: spec.sigma_orient_rad.max(1e-3),
+        ..FitConfig::default()
+    }
 }
 
 fn time_ms(runs: usize, mut f: impl FnMut()) -> f64 {
@@ -37,7 +45,14 @@ fn timings(runs: usize) {
     let mut rng = StdRng::seed_from_u64(1);
     let t = Truth::standard("revolute").unwrap();
     for n in [30usize, 200] {
-        let obs = sample(&t, &SampleSpec { n, ..SampleSpec::default() }, &mut rng);
+        let obs = sample(
+            &t,
+            &SampleSpec {
+                n,
+                ..SampleSpec::default()
+            },
+            &mut rng,
+        );
         let cfg = cfg_for(&SampleSpec::default());
         let ms = time_ms(runs, || {
             let _ = fit_and_select(&obs, &cfg);
@@ -49,21 +64,39 @@ fn timings(runs: usize) {
             });
             println!("  {} alone: {ms:.2} ms", kind.name());
         }
-        let pos: Vec<Observation> = obs.iter().map(|o| Observation::position(o.position_m)).collect();
+        let pos: Vec<Observation> = obs
+            .iter()
+            .map(|o| Observation::position(o.position_m))
+            .collect();
         let ms = time_ms(runs, || {
             let _ = fit_and_select(&pos, &cfg);
         });
         println!("fit+select all candidates, {n} obs (positions only): {ms:.2} ms");
     }
     let g = Truth::standard("rollup").unwrap();
-    let obs = sample(&g, &SampleSpec { n: 1000, sigma_pos_m: 0.01, ..SampleSpec::default() }, &mut rng);
-    let cfg = FitConfig { sigma_pos_m: 0.01, ..FitConfig::default() };
+    let obs = sample(
+        &g,
+        &SampleSpec {
+            n: 1000,
+            sigma_pos_m: 0.01,
+            ..SampleSpec::default()
+        },
+        &mut rng,
+    );
+    let cfg = FitConfig {
+        sigma_pos_m: 0.01,
+        ..FitConfig::default()
+    };
     let ms = time_ms(runs.min(5), || {
         let _ = fit_model(ModelKind::Gp, &obs, &cfg);
     });
     println!("gp on 1000 obs: {ms:.1} ms");
     let mt = yardstick_track(10, 100, &mut rng);
-    let cfg = FitConfig { sigma_pos_m: 0.002, sigma_orient_rad: 1f64.to_radians(), ..FitConfig::default() };
+    let cfg = FitConfig {
+        sigma_pos_m: 0.002,
+        sigma_orient_rad: 1f64.to_radians(),
+        ..FitConfig::default()
+    };
     let ms = time_ms(runs.min(3), || {
         let _ = estimate_structure(&mt, &cfg);
     });
@@ -77,12 +110,22 @@ fn yardstick_track(parts: usize, n: usize, rng: &mut StdRng) -> MultiTrack {
     let mut rows = Vec::new();
     for k in 0..n {
         let mut joint = Pose::identity();
-        rows.push((k as f64, "p0".to_string(), Observation::pose(&perturb(&half, 0.002, 0.002, rng))));
+        rows.push((
+            k as f64,
+            "p0".to_string(),
+            Observation::pose(&perturb(&half, 0.002, 0.002, rng)),
+        ));
         for i in 1..parts {
             let q = (k as f64 / n as f64 * 3.0 + i as f64).sin() * 0.8;
             joint = joint
-                .compose(&Pose::new(Vector3::new(0.2, 0.0, 0.0), UnitQuaternion::identity()))
-                .compose(&Pose::new(Vector3::zeros(), UnitQuaternion::from_axis_angle(&Vector3::z_axis(), q)));
+                .compose(&Pose::new(
+                    Vector3::new(0.2, 0.0, 0.0),
+                    UnitQuaternion::identity(),
+                ))
+                .compose(&Pose::new(
+                    Vector3::zeros(),
+                    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), q),
+                ));
             let p = perturb(&joint.compose(&half), 0.002, 0.002, rng);
             rows.push((k as f64, format!("p{i}"), Observation::pose(&p)));
         }
@@ -91,7 +134,9 @@ fn yardstick_track(parts: usize, n: usize, rng: &mut StdRng) -> MultiTrack {
 }
 
 fn table_4_2(runs: usize) {
-    println!("## Prediction errors (Table 4.2 analog): 200 samples, 20 for training, rest for testing, {runs} folds");
+    println!(
+        "## Prediction errors (Table 4.2 analog): 200 samples, 20 for training, rest for testing, {runs} folds"
+    );
     println!("object | sigma | rigid | prismatic | revolute | gp | selected");
     let cases = [
         ("microwave (revolute)", "revolute", 0.002, 2.0),
@@ -100,7 +145,12 @@ fn table_4_2(runs: usize) {
     ];
     for (label, truth, sp, so) in cases {
         let t = Truth::standard(truth).unwrap();
-        let spec = SampleSpec { n: 200, sigma_pos_m: sp, sigma_orient_rad: f64::to_radians(so), ..SampleSpec::default() };
+        let spec = SampleSpec {
+            n: 200,
+            sigma_pos_m: sp,
+            sigma_orient_rad: f64::to_radians(so),
+            ..SampleSpec::default()
+        };
         let cfg = cfg_for(&spec);
         let mut errs = vec![(Vec::new(), Vec::new()); 4];
         let mut selected = Vec::new();
@@ -108,10 +158,24 @@ fn table_4_2(runs: usize) {
             let mut rng = StdRng::seed_from_u64(100 + fold as u64);
             let all = sample(&t, &spec, &mut rng);
             let (train, test) = (&all[..20], &all[20..]);
-            let Ok((best, cands)) = fit_and_select(train, &cfg) else { continue };
+            let Ok((best, cands)) = fit_and_select(train, &cfg) else {
+                continue;
+            };
             selected.push(best.kind().name());
-            for (i, kind) in [ModelKind::Rigid, ModelKind::Prismatic, ModelKind::Revolute, ModelKind::Gp].iter().enumerate() {
-                if let Some(f) = cands.iter().find(|c| c.kind() == *kind).and_then(|c| c.fitted()) {
+            for (i, kind) in [
+                ModelKind::Rigid,
+                ModelKind::Prismatic,
+                ModelKind::Revolute,
+                ModelKind::Gp,
+            ]
+            .iter()
+            .enumerate()
+            {
+                if let Some(f) = cands
+                    .iter()
+                    .find(|c| c.kind() == *kind)
+                    .and_then(|c| c.fitted())
+                {
                     let (mut ep, mut er) = (0.0, 0.0);
                     for z in test {
                         let r = f.model.residual(z, &f.noise);
@@ -123,26 +187,52 @@ fn table_4_2(runs: usize) {
                 }
             }
         }
-        let cell = |i: usize| format!("{:.4} m / {:.2}°", median(errs[i].0.clone()), median(errs[i].1.clone()));
+        let cell = |i: usize| {
+            format!(
+                "{:.4} m / {:.2}°",
+                median(errs[i].0.clone()),
+                median(errs[i].1.clone())
+            )
+        };
         selected.sort();
         selected.dedup();
-        println!("{label} | {sp} m, {so}° | {} | {} | {} | {} | {}", cell(0), cell(1), cell(2), cell(3), selected.join(","));
+        println!(
+            "{label} | {sp} m, {so}° | {} | {} | {} | {} | {}",
+            cell(0),
+            cell(1),
+            cell(2),
+            cell(3),
+            selected.join(",")
+        );
     }
-    println!("(thesis, real objects: microwave revolute 0.0003 m / 0.15°, drawer prismatic 0.0016 m / 1.36°, garage door GP 0.0450 m / 0.93°; errors here include the test samples' own noise)");
+    println!(
+        "(thesis, real objects: microwave revolute 0.0003 m / 0.15°, drawer prismatic 0.0016 m / 1.36°, garage door GP 0.0450 m / 0.93°; errors here include the test samples' own noise)"
+    );
     println!();
 }
 
 fn outlier_sweep(runs: usize) {
-    println!("## Outlier sweep: estimated γ and prediction error vs noise-free truth (n=100, σ=0.01 m, {runs} runs, medians)");
+    println!(
+        "## Outlier sweep: estimated γ and prediction error vs noise-free truth (n=100, σ=0.01 m, {runs} runs, medians)"
+    );
     println!("gamma | rigid γ̂ / err | prismatic γ̂ / err | revolute γ̂ / err");
     for gamma in [0.0, 0.2, 0.5, 0.65, 0.8, 0.95] {
         let mut row = format!("{gamma:.2}");
-        for (name, kind) in [("rigid", ModelKind::Rigid), ("prismatic", ModelKind::Prismatic), ("revolute", ModelKind::Revolute)] {
+        for (name, kind) in [
+            ("rigid", ModelKind::Rigid),
+            ("prismatic", ModelKind::Prismatic),
+            ("revolute", ModelKind::Revolute),
+        ] {
             let t = Truth::standard(name).unwrap();
             let (mut g, mut e) = (Vec::new(), Vec::new());
             for r in 0..runs {
                 let mut rng = StdRng::seed_from_u64(200 + r as u64);
-                let spec = SampleSpec { n: 100, sigma_pos_m: 0.01, outlier_ratio: gamma, ..SampleSpec::default() };
+                let spec = SampleSpec {
+                    n: 100,
+                    sigma_pos_m: 0.01,
+                    outlier_ratio: gamma,
+                    ..SampleSpec::default()
+                };
                 let obs = sample(&t, &spec, &mut rng);
                 if let Ok(f) = fit_model(kind, &obs, &cfg_for(&spec)) {
                     g.push(f.score.gamma);
@@ -153,15 +243,24 @@ fn outlier_sweep(runs: usize) {
         }
         println!("{row}");
     }
-    println!("(thesis: error at γ=0.5 within 2× the outlier-free error; rigid robust to 0.95, prismatic 0.8, revolute 0.65)");
+    println!(
+        "(thesis: error at γ=0.5 within 2× the outlier-free error; rigid robust to 0.95, prismatic 0.8, revolute 0.65)"
+    );
     println!();
 }
 
 fn noise_and_convergence(runs: usize) {
-    println!("## Noise sweep (n=100) and convergence (σ=0.05 m): position prediction error, medians of {runs} runs");
+    println!(
+        "## Noise sweep (n=100) and convergence (σ=0.05 m): position prediction error, medians of {runs} runs"
+    );
     println!("sigma_pos | rigid | prismatic | revolute | gp");
     let names = ["rigid", "prismatic", "revolute", "rollup"];
-    let kinds = [ModelKind::Rigid, ModelKind::Prismatic, ModelKind::Revolute, ModelKind::Gp];
+    let kinds = [
+        ModelKind::Rigid,
+        ModelKind::Prismatic,
+        ModelKind::Revolute,
+        ModelKind::Gp,
+    ];
     let run = |spec: SampleSpec| -> String {
         let mut row = String::new();
         for (name, kind) in names.iter().zip(kinds) {
@@ -179,22 +278,43 @@ fn noise_and_convergence(runs: usize) {
         row
     };
     for s in [0.001, 0.01, 0.05, 0.1, 0.5] {
-        println!("{s}{}", run(SampleSpec { n: 100, sigma_pos_m: s, ..SampleSpec::default() }));
+        println!(
+            "{s}{}",
+            run(SampleSpec {
+                n: 100,
+                sigma_pos_m: s,
+                ..SampleSpec::default()
+            })
+        );
     }
     println!();
     println!("n (σ=0.05 m) | rigid | prismatic | revolute | gp");
     for n in [3usize, 5, 10, 20, 50] {
-        println!("{n}{}", run(SampleSpec { n, sigma_pos_m: 0.05, ..SampleSpec::default() }));
+        println!(
+            "{n}{}",
+            run(SampleSpec {
+                n,
+                sigma_pos_m: 0.05,
+                ..SampleSpec::default()
+            })
+        );
     }
     println!("(thesis: all converge within 10-20 samples)");
     println!();
 }
 
 fn rollup_sequence() {
-    println!("## Roll-up door: selected model as ordered samples arrive (σ=0.01 m; thesis Fig. 4.25: prismatic → revolute → GP)");
+    println!(
+        "## Roll-up door: selected model as ordered samples arrive (σ=0.01 m; thesis Fig. 4.25: prismatic → revolute → GP)"
+    );
     let t = Truth::standard("rollup").unwrap();
     let mut rng = StdRng::seed_from_u64(400);
-    let spec = SampleSpec { n: 50, sigma_pos_m: 0.01, ordered: true, ..SampleSpec::default() };
+    let spec = SampleSpec {
+        n: 50,
+        sigma_pos_m: 0.01,
+        ordered: true,
+        ..SampleSpec::default()
+    };
     let obs = sample(&t, &spec, &mut rng);
     let cfg = cfg_for(&spec);
     let mut seq: Vec<(usize, &str)> = Vec::new();
@@ -205,13 +325,32 @@ fn rollup_sequence() {
             seq.push((n, b.kind().name()));
         }
     }
-    println!("{}", seq.iter().map(|(n, m)| format!("n={n}: {m}")).collect::<Vec<_>>().join(" → "));
+    println!(
+        "{}",
+        seq.iter()
+            .map(|(n, m)| format!("n={n}: {m}"))
+            .collect::<Vec<_>>()
+            .join(" → ")
+    );
     println!();
-    println!("## Assumed σ sweep at n=50 on the roll-up door (thesis Fig. 4.26: GP for σ ≤ 0.02, revolute up to 0.2, rigid above)");
-    let obs50 = sample(&t, &SampleSpec { n: 50, sigma_pos_m: 0.01, ..SampleSpec::default() }, &mut rng);
+    println!(
+        "## Assumed σ sweep at n=50 on the roll-up door (thesis Fig. 4.26: GP for σ ≤ 0.02, revolute up to 0.2, rigid above)"
+    );
+    let obs50 = sample(
+        &t,
+        &SampleSpec {
+            n: 50,
+            sigma_pos_m: 0.01,
+            ..SampleSpec::default()
+        },
+        &mut rng,
+    );
     let mut line = Vec::new();
     for s in [0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0] {
-        let cfg = FitConfig { sigma_pos_m: s, ..FitConfig::default() };
+        let cfg = FitConfig {
+            sigma_pos_m: s,
+            ..FitConfig::default()
+        };
         if let Ok((b, _)) = fit_and_select(&obs50, &cfg) {
             line.push(format!("σ={s}: {}", b.kind().name()));
         }
@@ -228,8 +367,13 @@ pub fn run(rest: &[String]) -> ExitCode {
         .and_then(|i| rest.get(i + 1))
         .and_then(|s| s.parse::<usize>().ok())
         .unwrap_or(if quick { 3 } else { 10 });
-    if let Some(bad) = rest.iter().find(|a| a.starts_with("--") && *a != "--quick" && *a != "--runs") {
-        return super::bad_input(format!("bench articulation: unknown option {bad} (known: --quick, --runs N)"));
+    if let Some(bad) = rest
+        .iter()
+        .find(|a| a.starts_with("--") && *a != "--quick" && *a != "--runs")
+    {
+        return super::bad_input(format!(
+            "bench articulation: unknown option {bad} (known: --quick, --runs N)"
+        ));
     }
     println!("# mantis bench articulation (runs={runs})\n");
     timings(if quick { 5 } else { 21 });

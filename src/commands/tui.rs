@@ -1,6 +1,7 @@
 //! `mantis tui`: the operator console, serving the HTTP API from the same engine so
 //! sessions started over HTTP show up in the console and the other way round.
 
+use std::io::IsTerminal;
 use std::process::ExitCode;
 use std::sync::Arc;
 
@@ -42,6 +43,11 @@ pub fn run(global: &GlobalArgs, args: TuiArgs) -> ExitCode {
             args.scene,
             mantis_backends::scenes().join(", ")
         ));
+    }
+    if !(std::io::stdin().is_terminal() && std::io::stdout().is_terminal()) {
+        return super::bad_input(
+            "tui needs an interactive terminal on stdin and stdout (for headless use: mantis serve)",
+        );
     }
     if !(args.redraw_hz.is_finite() && (1.0..=240.0).contains(&args.redraw_hz)) {
         return super::bad_input(format!("--redraw-hz: {} is not in 1..=240", args.redraw_hz));

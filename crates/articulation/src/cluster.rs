@@ -5,11 +5,11 @@
 
 use serde::Serialize;
 
+use crate::FitError;
 use crate::config::FitConfig;
 use crate::fit::{FittedModel, fit_and_select};
 use crate::model::ModelParams;
 use crate::pose::Observation;
-use crate::FitError;
 
 #[derive(Clone, Debug)]
 pub struct Cluster {
@@ -48,7 +48,9 @@ pub fn add_trajectory(
     for (j, c) in clusters.iter().enumerate() {
         let mut joint = c.data.clone();
         joint.extend_from_slice(new);
-        let Ok((m, _)) = fit_and_select(&joint, cfg) else { continue };
+        let Ok((m, _)) = fit_and_select(&joint, cfg) else {
+            continue;
+        };
         let mut s = base.clone();
         s[j] = summary(&m);
         let b = set_bic(&s, n_total);
@@ -66,7 +68,11 @@ pub fn add_trajectory(
             j
         }
         None => {
-            clusters.push(Cluster { members: vec![index], data: new.to_vec(), model: alone });
+            clusters.push(Cluster {
+                members: vec![index],
+                data: new.to_vec(),
+                model: alone,
+            });
             clusters.len() - 1
         }
     })
@@ -75,13 +81,24 @@ pub fn add_trajectory(
 /// The track shifted so that it starts at the origin (the original stack's `.zero` logs):
 /// runs of one object recorded from different robot positions then overlap.
 pub fn align_to_start(track: &[Observation]) -> Vec<Observation> {
-    let Some(first) = track.first() else { return Vec::new() };
+    let Some(first) = track.first() else {
+        return Vec::new();
+    };
     let origin = first.position_m;
-    track.iter().map(|o| Observation { position_m: o.position_m - origin, rotation: o.rotation }).collect()
+    track
+        .iter()
+        .map(|o| Observation {
+            position_m: o.position_m - origin,
+            rotation: o.rotation,
+        })
+        .collect()
 }
 
 /// Algorithm 2 over trajectories in the order given.
-pub fn cluster_trajectories(tracks: &[Vec<Observation>], cfg: &FitConfig) -> Result<Vec<Cluster>, FitError> {
+pub fn cluster_trajectories(
+    tracks: &[Vec<Observation>],
+    cfg: &FitConfig,
+) -> Result<Vec<Cluster>, FitError> {
     cfg.validate()?;
     let mut clusters = Vec::new();
     for (i, t) in tracks.iter().enumerate() {
@@ -99,11 +116,18 @@ pub struct PriorFit {
     pub model: FittedModel,
 }
 
-pub fn fit_with_priors(partial: &[Observation], priors: &[Cluster], cfg: &FitConfig) -> Result<PriorFit, FitError> {
+pub fn fit_with_priors(
+    partial: &[Observation],
+    priors: &[Cluster],
+    cfg: &FitConfig,
+) -> Result<PriorFit, FitError> {
     let mut clusters = priors.to_vec();
     let before = clusters.len();
     let j = add_trajectory(&mut clusters, usize::MAX, partial, cfg)?;
-    Ok(PriorFit { merged_with: (j < before).then_some(j), model: clusters[j].model.clone() })
+    Ok(PriorFit {
+        merged_with: (j < before).then_some(j),
+        model: clusters[j].model.clone(),
+    })
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -129,7 +153,11 @@ impl ClusterReport {
                 .map(|c| ClusterReportEntry {
                     model: c.model.kind().name(),
                     params: c.model.model.params(),
-                    members: c.members.iter().map(|&i| names.get(i).cloned().unwrap_or_default()).collect(),
+                    members: c
+                        .members
+                        .iter()
+                        .map(|&i| names.get(i).cloned().unwrap_or_default())
+                        .collect(),
                     bic: c.model.bic,
                     observations: c.data.len(),
                 })

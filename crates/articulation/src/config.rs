@@ -18,8 +18,13 @@ pub enum ModelKind {
 }
 
 impl ModelKind {
-    pub const ALL: [ModelKind; 5] =
-        [ModelKind::Rigid, ModelKind::Prismatic, ModelKind::Revolute, ModelKind::Helical, ModelKind::Gp];
+    pub const ALL: [ModelKind; 5] = [
+        ModelKind::Rigid,
+        ModelKind::Prismatic,
+        ModelKind::Revolute,
+        ModelKind::Helical,
+        ModelKind::Gp,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -99,7 +104,7 @@ impl Default for FitConfig {
             sigma_orient_rad: 10f64.to_radians(),
             models: ModelKind::ALL.to_vec(),
             mlesac_iterations: 100,
-            mlesac_min_iterations: 10,
+            mlesac_min_iterations: 20,
             helical_position_only: false,
             refine_iterations: 10,
             outlier_prior_weight: 100f64.ln() / 0.05,
@@ -119,7 +124,10 @@ impl FitConfig {
             return bad(format!("sigma_pos_m must be > 0, got {}", self.sigma_pos_m));
         }
         if !(self.sigma_orient_rad.is_finite() && self.sigma_orient_rad > 0.0) {
-            return bad(format!("sigma_orient_rad must be > 0, got {}", self.sigma_orient_rad));
+            return bad(format!(
+                "sigma_orient_rad must be > 0, got {}",
+                self.sigma_orient_rad
+            ));
         }
         if self.models.is_empty() {
             return bad("models must not be empty".into());
@@ -134,7 +142,10 @@ impl FitConfig {
             return bad("gp_max_points must be >= 3".into());
         }
         if !(1..=crate::MAX_DOFS).contains(&self.gp_max_latent_dims) {
-            return bad(format!("gp_max_latent_dims must be in 1..={}", crate::MAX_DOFS));
+            return bad(format!(
+                "gp_max_latent_dims must be in 1..={}",
+                crate::MAX_DOFS
+            ));
         }
         if self.gp_latent_methods.is_empty() && self.models.contains(&ModelKind::Gp) {
             return bad("gp_latent_methods must not be empty when gp is a candidate".into());

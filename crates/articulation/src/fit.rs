@@ -3,8 +3,7 @@
 //! selection (eq. 4.34).
 
 use argmin::core::{CostFunction, Executor, Gradient, State};
-use argmin::solver::linesearch::BacktrackingLineSearch;
-use argmin::solver::linesearch::condition::ArmijoCondition;
+use argmin::solver::linesearch::MoreThuenteLineSearch;
 use argmin::solver::quasinewton::BFGS;
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
@@ -64,19 +63,34 @@ fn log_ratios(model: &LinkModel, obs: &[Observation], noise: &NoiseModel, out: &
 }
 
 /// Evaluate a model on a track: EM for γ, likelihood, BIC, errors and configuration range.
-pub fn evaluate(model: LinkModel, obs: &[Observation], noise: &NoiseModel, cfg: &FitConfig) -> FittedModel {
+pub fn evaluate(
+    model: LinkModel,
+    obs: &[Observation],
+    noise: &NoiseModel,
+    cfg: &FitConfig,
+) -> FittedModel {
     let n = obs.len();
-    let residuals: Vec<_> =
-        obs.iter().enumerate().map(|(i, z)| model.training_residual(i, n, z, noise)).collect();
-    let a: Vec<f64> = residuals.iter().map(|r| noise.log_ratio(r.e_pos_m, r.e_rot_rad)).collect();
+    let residuals: Vec<_> = obs
+        .iter()
+        .enumerate()
+        .map(|(i, z)| model.training_residual(i, n, z, noise))
+        .collect();
+    let a: Vec<f64> = residuals
+        .iter()
+        .map(|r| noise.log_ratio(r.e_pos_m, r.e_rot_rad))
+        .collect();
     let gamma = em_outlier_ratio(&a, 0.5, 50);
     let sc = score(&a, noise, model.dofs(), cfg.outlier_prior_weight, gamma);
     let params_count = model.params_count(noise);
-    let outlier_prob: Vec<f64> = a.iter().map(|&x| outlier_responsibility(x, gamma)).collect();
+    let outlier_prob: Vec<f64> = a
+        .iter()
+        .map(|&x| outlier_responsibility(x, gamma))
+        .collect();
     let nf = n.max(1) as f64;
     let pos_error_m = residuals.iter().map(|r| r.e_pos_m).sum::<f64>() / nf;
-    let orient_error_rad =
-        noise.with_rotation.then(|| residuals.iter().map(|r| r.e_rot_rad).sum::<f64>() / nf);
+    let orient_error_rad = noise
+        .with_rotation
+        .then(|| residuals.iter().map(|r| r.e_rot_rad).sum::<f64>() / nf);
     let d = model.dofs();
     let mut config_range = vec![[f64::INFINITY, f64::NEG_INFINITY]; d];
     let any_inlier = outlier_prob.iter().any(|&p| p < 0.5);
@@ -122,7 +136,9 @@ fn mlesac(
     let mut attempts = 0;
     while it < needed.min(cfg.mlesac_iterations) && attempts < 3 * cfg.mlesac_iterations {
         attempts += 1;
-        let Some(h) = hypothesis(rng, attempts) else { continue };
+        let Some(h) = hypothesis(rng, attempts) else {
+            continue;
+        };
         it += 1;
         log_ratios(&h, obs, noise, &mut buf);
         let gamma = em_outlier_ratio(&buf, 0.5, 10);
@@ -159,11 +175,16 @@ fn distinct_indices<const K: usize>(rng: &mut StdRng, n: usize) -> [usize; K] {
 
 /// A minimal sample whose positions are pairwise farther apart than a few σ: samples from
 /// one cluster of a track that rests in place (common in real logs) give degenerate models.
-fn spread_indices<const K: usize>(rng: &mut StdRng, obs: &[Observation], min_dist_m: f64) -> [usize; K] {
+fn spread_indices<const K: usize>(
+    rng: &mut StdRng,
+    obs: &[Observation],
+    min_dist_m: f64,
+) -> [usize; K] {
     let mut idx = distinct_indices::<K>(rng, obs.len());
     for _ in 0..20 {
         let ok = (0..K).all(|a| {
-            (a + 1..K).all(|b| (obs[idx[a]].position_m - obs[idx[b]].position_m).norm() > min_dist_m)
+            (a + 1..K)
+                .all(|b| (obs[idx[a]].position_m - obs[idx[b]].position_m).norm() > min_dist_m)
         });
         if ok {
             break;
@@ -223,18 +244,38 @@ impl<F: Fn(&[f64]) -> LinkModel> Gradient for Objective<'_, F> {
     }
 }
 
-/// BFGS (argmin, backtracking line search) from δ = 0; returns the best δ found.
-fn bfgs(make: impl Fn(&[f64]) -> LinkModel, dim: usize, obs: &[Observation], noise: &NoiseModel, gamma: f64, iters: u64) -> Option<Vec<f64>> {
-    let problem = Objective { make, obs, noise, gamma: gamma.clamp(1e-6, 1.0 - 1e-6) };
+/// BFGS (argmin, Moré–Thuente line search) from δ = 0; returns the best δ found.
+fn bfgs(
+    make: impl Fn(&[f64]) -> LinkModel,
+    dim: usize,
+    obs: &[Observation],
+    noise: &NoiseModel,
+    gamma: f64,
+    iters: u64,
+) -> Option<Vec<f64>> {
+    let problem = Objective {
+        make,
+        obs,
+        noise,
+        gamma: gamma.clamp(1e-6, 1.0 - 1e-6),
+    };
     let f0 = problem.value(&vec![0.0; dim]);
-    let eye: Vec<Vec<f64>> =
-        (0..dim).map(|i| (0..dim).map(|j| if i == j { 1.0 } else { 0.0 }).collect()).collect();
-    // Backtracking (Armijo) needs one gradient per iteration where Moré–Thuente needs one per
-    // trial step; with finite-difference gradients that is most of the cost.
-    let linesearch = BacktrackingLineSearch::new(ArmijoCondition::new(1e-4).ok()?);
-    let solver = BFGS::new(linesearch).with_tolerance_grad(1e-3).ok()?.with_tolerance_cost(0.0).ok()?;
+    let eye: Vec<Vec<f64>> = (0..dim)
+        .map(|i| (0..dim).map(|j| if i == j { 1.0 } else { 0.0 }).collect())
+        .collect();
+    let linesearch = MoreThuenteLineSearch::new();
+    let solver = BFGS::new(linesearch)
+        .with_tolerance_grad(1e-3)
+        .ok()?
+        .with_tolerance_cost(0.0)
+        .ok()?;
     let res = Executor::new(problem, solver)
-        .configure(|state| state.param(vec![0.0; dim]).inv_hessian(eye).max_iters(iters))
+        .configure(|state| {
+            state
+                .param(vec![0.0; dim])
+                .inv_hessian(eye)
+                .max_iters(iters)
+        })
         .run();
     let res = match res {
         Ok(r) => r,
@@ -247,7 +288,12 @@ fn bfgs(make: impl Fn(&[f64]) -> LinkModel, dim: usize, obs: &[Observation], noi
     };
     let state = res.state();
     if std::env::var_os("MANTIS_DEBUG_BFGS").is_some() {
-        eprintln!("bfgs {dim}: {f0:.3} -> {:.3} in {} iters ({:?})", state.get_best_cost(), state.get_iter(), state.get_termination_status());
+        eprintln!(
+            "bfgs {dim}: {f0:.3} -> {:.3} in {} iters ({:?})",
+            state.get_best_cost(),
+            state.get_iter(),
+            state.get_termination_status()
+        );
     }
     let best = state.get_best_param()?.clone();
     (state.get_best_cost() <= f0).then_some(best)
@@ -264,27 +310,49 @@ fn refine(model: LinkModel, obs: &[Observation], noise: &NoiseModel, cfg: &FitCo
     let mut buf = Vec::new();
     // Rounds of BFGS at fixed γ, with γ re-estimated by EM in between; a round whose line
     // search breaks down is retried with fewer iterations.
-    for _round in 0..2 {
+    for _round in 0..3 {
         log_ratios(&current, obs, noise, &mut buf);
         let gamma = em_outlier_ratio(&buf, 0.5, 20);
         let step = |iters: u64| -> Option<LinkModel> {
             match &current {
                 LinkModel::Prismatic(p) => {
                     let base = p.clone();
-                    bfgs(|d| LinkModel::Prismatic(base.perturbed(d, &scales, wr)), Prismatic::n_params(wr), obs, noise, gamma, iters)
-                        .map(|d| LinkModel::Prismatic(base.perturbed(&d, &scales, wr)))
+                    bfgs(
+                        |d| LinkModel::Prismatic(base.perturbed(d, &scales, wr)),
+                        Prismatic::n_params(wr),
+                        obs,
+                        noise,
+                        gamma,
+                        iters,
+                    )
+                    .map(|d| LinkModel::Prismatic(base.perturbed(&d, &scales, wr)))
                 }
                 LinkModel::Revolute(s) | LinkModel::Helical(s) => {
                     let helical = matches!(current, LinkModel::Helical(_));
                     let base = s.clone();
-                    let wrap = move |m: Screw| if helical { LinkModel::Helical(m) } else { LinkModel::Revolute(m) };
-                    bfgs(|d| wrap(base.perturbed(d, &scales, wr, helical)), Screw::n_params(wr, helical), obs, noise, gamma, iters)
-                        .map(|d| wrap(base.perturbed(&d, &scales, wr, helical)))
+                    let wrap = move |m: Screw| {
+                        if helical {
+                            LinkModel::Helical(m)
+                        } else {
+                            LinkModel::Revolute(m)
+                        }
+                    };
+                    bfgs(
+                        |d| wrap(base.perturbed(d, &scales, wr, helical)),
+                        Screw::n_params(wr, helical),
+                        obs,
+                        noise,
+                        gamma,
+                        iters,
+                    )
+                    .map(|d| wrap(base.perturbed(&d, &scales, wr, helical)))
                 }
                 _ => None,
             }
         };
-        let Some(next) = step(cfg.refine_iterations).or_else(|| step(3)) else { break };
+        let Some(next) = step(cfg.refine_iterations).or_else(|| step(3)) else {
+            break;
+        };
         let ll = data_ll(&next, obs, noise, cfg);
         if ll <= current_ll + 1e-3 {
             if ll > current_ll {
@@ -302,7 +370,9 @@ fn inlier_weights(model: &LinkModel, obs: &[Observation], noise: &NoiseModel) ->
     let mut buf = Vec::new();
     log_ratios(model, obs, noise, &mut buf);
     let gamma = em_outlier_ratio(&buf, 0.5, 20);
-    buf.iter().map(|&a| 1.0 - outlier_responsibility(a, gamma)).collect()
+    buf.iter()
+        .map(|&a| 1.0 - outlier_responsibility(a, gamma))
+        .collect()
 }
 
 fn data_ll(model: &LinkModel, obs: &[Observation], noise: &NoiseModel, cfg: &FitConfig) -> f64 {
@@ -312,7 +382,13 @@ fn data_ll(model: &LinkModel, obs: &[Observation], noise: &NoiseModel, cfg: &Fit
     score(&buf, noise, 0, cfg.outlier_prior_weight, gamma).data_ll
 }
 
-fn better(a: LinkModel, b: Option<LinkModel>, obs: &[Observation], noise: &NoiseModel, cfg: &FitConfig) -> LinkModel {
+fn better(
+    a: LinkModel,
+    b: Option<LinkModel>,
+    obs: &[Observation],
+    noise: &NoiseModel,
+    cfg: &FitConfig,
+) -> LinkModel {
     match b {
         Some(b) if data_ll(&b, obs, noise, cfg) > data_ll(&a, obs, noise, cfg) => b,
         _ => a,
@@ -324,8 +400,15 @@ fn better(a: LinkModel, b: Option<LinkModel>, obs: &[Observation], noise: &Noise
 fn normalise(model: LinkModel, obs: &[Observation], noise: &NoiseModel) -> LinkModel {
     let w = inlier_weights(&model, obs, noise);
     let first = obs.iter().zip(&w).find(|(_, w)| **w > 0.5).map(|(o, _)| *o);
-    let last = obs.iter().zip(&w).rev().find(|(_, w)| **w > 0.5).map(|(o, _)| *o);
-    let (Some(first), Some(last)) = (first, last) else { return model };
+    let last = obs
+        .iter()
+        .zip(&w)
+        .rev()
+        .find(|(_, w)| **w > 0.5)
+        .map(|(o, _)| *o);
+    let (Some(first), Some(last)) = (first, last) else {
+        return model;
+    };
     match model {
         LinkModel::Prismatic(p) => {
             let p = if p.inverse(&last) < p.inverse(&first) {
@@ -343,16 +426,36 @@ fn normalise(model: LinkModel, obs: &[Observation], noise: &NoiseModel) -> LinkM
 }
 
 fn normalise_screw(s: Screw, first: &Observation, last: &Observation, noise: &NoiseModel) -> Screw {
-    let s = if s.inverse(last, noise) < s.inverse(first, noise) { s.flipped() } else { s };
+    let s = if s.inverse(last, noise) < s.inverse(first, noise) {
+        s.flipped()
+    } else {
+        s
+    };
     let q0 = s.inverse(first, noise);
     s.shifted(q0)
 }
 
-fn fit_rigid(obs: &[Observation], noise: &NoiseModel, cfg: &FitConfig, rng: &mut StdRng) -> LinkModel {
+fn fit_rigid(
+    obs: &[Observation],
+    noise: &NoiseModel,
+    cfg: &FitConfig,
+    rng: &mut StdRng,
+) -> LinkModel {
     let n = obs.len();
-    let best = mlesac(obs, noise, cfg, 1, |r, _| Some(LinkModel::Rigid(Rigid::from_sample(&obs[r.random_range(0..n)]))), rng)
-        .map(|(m, _)| m)
-        .unwrap_or_else(|| LinkModel::Rigid(Rigid::from_sample(&obs[0])));
+    let best = mlesac(
+        obs,
+        noise,
+        cfg,
+        1,
+        |r, _| {
+            Some(LinkModel::Rigid(Rigid::from_sample(
+                &obs[r.random_range(0..n)],
+            )))
+        },
+        rng,
+    )
+    .map(|(m, _)| m)
+    .unwrap_or_else(|| LinkModel::Rigid(Rigid::from_sample(&obs[0])));
     // EM: the ML estimate for given responsibilities is the weighted mean.
     let mut current = best;
     for _ in 0..5 {
@@ -366,7 +469,12 @@ fn fit_rigid(obs: &[Observation], noise: &NoiseModel, cfg: &FitConfig, rng: &mut
     current
 }
 
-fn fit_prismatic(obs: &[Observation], noise: &NoiseModel, cfg: &FitConfig, rng: &mut StdRng) -> Option<LinkModel> {
+fn fit_prismatic(
+    obs: &[Observation],
+    noise: &NoiseModel,
+    cfg: &FitConfig,
+    rng: &mut StdRng,
+) -> Option<LinkModel> {
     let n = obs.len();
     let (h, _) = mlesac(
         obs,
@@ -386,7 +494,12 @@ fn fit_prismatic(obs: &[Observation], noise: &NoiseModel, cfg: &FitConfig, rng: 
     Some(normalise(refine(start, obs, noise, cfg), obs, noise))
 }
 
-fn fit_revolute(obs: &[Observation], noise: &NoiseModel, cfg: &FitConfig, rng: &mut StdRng) -> Option<LinkModel> {
+fn fit_revolute(
+    obs: &[Observation],
+    noise: &NoiseModel,
+    cfg: &FitConfig,
+    rng: &mut StdRng,
+) -> Option<LinkModel> {
     let n = obs.len();
     let full = noise.with_rotation;
     let (h, _) = mlesac(
@@ -432,7 +545,10 @@ fn fit_helical(
             }
             let pitch = if den > 1e-12 { num / den } else { 0.0 };
             let pitch = if pitch == 0.0 { 1e-9 } else { pitch };
-            Some(LinkModel::Helical(Screw { pitch_m_per_rad: pitch, ..s.clone() }))
+            Some(LinkModel::Helical(Screw {
+                pitch_m_per_rad: pitch,
+                ..s.clone()
+            }))
         }
         _ => None,
     });
@@ -462,9 +578,10 @@ fn fit_helical(
     let refined = refine(start, obs, noise, cfg);
     // A pitch of exactly 0 would make the model a revolute one.
     let refined = match refined {
-        LinkModel::Helical(s) if s.pitch_m_per_rad == 0.0 => {
-            LinkModel::Helical(Screw { pitch_m_per_rad: 1e-12, ..s })
-        }
+        LinkModel::Helical(s) if s.pitch_m_per_rad == 0.0 => LinkModel::Helical(Screw {
+            pitch_m_per_rad: 1e-12,
+            ..s
+        }),
         m => m,
     };
     Some(normalise(refined, obs, noise))
@@ -494,7 +611,11 @@ impl Candidate {
 }
 
 /// Fit one kind of model.
-pub fn fit_model(kind: ModelKind, obs: &[Observation], cfg: &FitConfig) -> Result<FittedModel, FitError> {
+pub fn fit_model(
+    kind: ModelKind,
+    obs: &[Observation],
+    cfg: &FitConfig,
+) -> Result<FittedModel, FitError> {
     cfg.validate()?;
     let noise = noise_for(obs, cfg);
     let mut rng = StdRng::seed_from_u64(cfg.seed ^ kind as u64);
@@ -587,7 +708,10 @@ pub fn fit_all(obs: &[Observation], cfg: &FitConfig) -> Result<Vec<Candidate>, F
                     && let Some(Candidate::Fitted(rev)) =
                         out.iter_mut().find(|c| c.kind() == ModelKind::Revolute)
                 {
-                    let seed = LinkModel::Revolute(Screw { pitch_m_per_rad: 0.0, ..s.clone() });
+                    let seed = LinkModel::Revolute(Screw {
+                        pitch_m_per_rad: 0.0,
+                        ..s.clone()
+                    });
                     let alt = normalise(refine(seed, obs, &noise, cfg), obs, &noise);
                     let alt = evaluate(alt, obs, &noise, cfg);
                     if alt.bic < rev.bic {
@@ -615,19 +739,26 @@ pub fn select(candidates: &[Candidate]) -> Option<&FittedModel> {
 }
 
 /// Fit all candidates and select one.
-pub fn fit_and_select(obs: &[Observation], cfg: &FitConfig) -> Result<(FittedModel, Vec<Candidate>), FitError> {
+pub fn fit_and_select(
+    obs: &[Observation],
+    cfg: &FitConfig,
+) -> Result<(FittedModel, Vec<Candidate>), FitError> {
     let candidates = fit_all(obs, cfg)?;
-    let best = select(&candidates).cloned().ok_or_else(|| FitError::NoApplicableModel {
-        n: obs.len(),
-        reasons: candidates
-            .iter()
-            .filter_map(|c| match c {
-                Candidate::NotApplicable { kind, reason } => Some(format!("{}: {reason}", kind.name())),
-                Candidate::Fitted(_) => None,
-            })
-            .collect::<Vec<_>>()
-            .join("; "),
-    })?;
+    let best = select(&candidates)
+        .cloned()
+        .ok_or_else(|| FitError::NoApplicableModel {
+            n: obs.len(),
+            reasons: candidates
+                .iter()
+                .filter_map(|c| match c {
+                    Candidate::NotApplicable { kind, reason } => {
+                        Some(format!("{}: {reason}", kind.name()))
+                    }
+                    Candidate::Fitted(_) => None,
+                })
+                .collect::<Vec<_>>()
+                .join("; "),
+        })?;
     Ok((best, candidates))
 }
 
@@ -663,7 +794,11 @@ pub struct CandidateReport {
 }
 
 fn range0(f: &FittedModel) -> [f64; 2] {
-    f.config_range.first().copied().filter(|r| r[0] <= r[1]).unwrap_or([0.0, 0.0])
+    f.config_range
+        .first()
+        .copied()
+        .filter(|r| r[0] <= r[1])
+        .unwrap_or([0.0, 0.0])
 }
 
 impl CandidateReport {
@@ -709,7 +844,10 @@ pub fn fit_report(observations: &[Observation], cfg: &FitConfig) -> Result<FitRe
         dofs: best.dofs(),
         params: best.model.params(),
         config_range: range0(&best),
-        candidates: candidates.iter().map(CandidateReport::from_candidate).collect(),
+        candidates: candidates
+            .iter()
+            .map(CandidateReport::from_candidate)
+            .collect(),
         observations: observations.len(),
         with_orientation: best.noise.with_rotation,
         sigma_pos_m: cfg.sigma_pos_m,

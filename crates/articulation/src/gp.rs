@@ -101,7 +101,9 @@ impl GpModel {
         match self.method {
             LatentMethod::Pca => {
                 for (j, b) in self.basis.iter().enumerate() {
-                    q[j] = (0..self.feat_dims).map(|i| b[i] * (f[i] - self.feat_mean[i])).sum();
+                    q[j] = (0..self.feat_dims)
+                        .map(|i| b[i] * (f[i] - self.feat_mean[i]))
+                        .sum();
                 }
             }
             LatentMethod::Lle => {
@@ -145,7 +147,12 @@ impl GpModel {
     }
 }
 
-fn features(z: &Observation, with_rotation: bool, ref_rot: &UnitQuaternion<f64>, rot_scale: f64) -> Feat {
+fn features(
+    z: &Observation,
+    with_rotation: bool,
+    ref_rot: &UnitQuaternion<f64>,
+    rot_scale: f64,
+) -> Feat {
     let mut f = [0.0; MAX_FEAT];
     f[..3].copy_from_slice(z.position_m.as_slice());
     if with_rotation && let Some(r) = z.rotation {
@@ -161,7 +168,11 @@ fn dist2(a: &Feat, b: &Feat, dims: usize) -> f64 {
 
 /// LLE reconstruction weights of `f` from its k nearest neighbours among `train`.
 fn reconstruction_weights(f: &Feat, train: &[Feat], dims: usize, k: usize) -> Vec<(usize, f64)> {
-    let mut nn: Vec<(f64, usize)> = train.iter().enumerate().map(|(i, t)| (dist2(f, t, dims), i)).collect();
+    let mut nn: Vec<(f64, usize)> = train
+        .iter()
+        .enumerate()
+        .map(|(i, t)| (dist2(f, t, dims), i))
+        .collect();
     let k = k.min(nn.len());
     nn.select_nth_unstable_by(k.saturating_sub(1), |a, b| a.0.total_cmp(&b.0));
     nn.truncate(k);
@@ -174,7 +185,9 @@ fn weights_for(f: &Feat, train: &[Feat], idx: &[usize], dims: usize) -> Vec<(usi
     let mut c = DMatrix::zeros(k, k);
     for a in 0..k {
         for b in 0..k {
-            c[(a, b)] = (0..dims).map(|i| (train[idx[a]][i] - f[i]) * (train[idx[b]][i] - f[i])).sum();
+            c[(a, b)] = (0..dims)
+                .map(|i| (train[idx[a]][i] - f[i]) * (train[idx[b]][i] - f[i]))
+                .sum();
         }
     }
     let tr = c.trace();
@@ -183,9 +196,24 @@ fn weights_for(f: &Feat, train: &[Feat], idx: &[usize], dims: usize) -> Vec<(usi
         c[(a, a)] += reg;
     }
     let ones = DVector::from_element(k, 1.0);
-    let w = c.cholesky().map(|ch| ch.solve(&ones)).unwrap_or_else(|| ones.clone());
+    let w = c
+        .cholesky()
+        .map(|ch| ch.solve(&ones))
+        .unwrap_or_else(|| ones.clone());
     let s = w.sum();
-    idx.iter().zip(w.iter()).map(|(&i, &wi)| (i, if s.abs() > 1e-300 { wi / s } else { 1.0 / k as f64 })).collect()
+    idx.iter()
+        .zip(w.iter())
+        .map(|(&i, &wi)| {
+            (
+                i,
+                if s.abs() > 1e-300 {
+                    wi / s
+                } else {
+                    1.0 / k as f64
+                },
+            )
+        })
+        .collect()
 }
 
 /// Negative log marginal likelihood of the position outputs for hyper-parameters
@@ -216,7 +244,9 @@ impl CostFunction for Evidence<'_> {
         let sf2 = (2.0 * p[0].clamp(-20.0, 10.0)).exp();
         let ls: Vec<f64> = p[1..].iter().map(|x| x.clamp(-15.0, 10.0).exp()).collect();
         let k = se_gram(self.q, self.d, sf2, &ls, self.noise2);
-        let Some(ch) = k.cholesky() else { return Ok(1e300) };
+        let Some(ch) = k.cholesky() else {
+            return Ok(1e300);
+        };
         let alpha = ch.solve(self.y);
         let logdet: f64 = ch.l_dirty().diagonal().iter().map(|x| x.ln()).sum::<f64>() * 2.0;
         let cols = self.y.ncols() as f64;
@@ -229,7 +259,9 @@ fn even_indices(n: usize, m: usize) -> Vec<usize> {
     if n <= m {
         return (0..n).collect();
     }
-    (0..m).map(|i| ((i as f64) * (n - 1) as f64 / (m - 1) as f64).round() as usize).collect()
+    (0..m)
+        .map(|i| ((i as f64) * (n - 1) as f64 / (m - 1) as f64).round() as usize)
+        .collect()
 }
 
 struct Latent {
@@ -277,7 +309,11 @@ fn pca_latent(feats: &[Feat], dims: usize, d: usize) -> Latent {
             q
         })
         .collect();
-    Latent { feat_mean: mean, basis, train_q }
+    Latent {
+        feat_mean: mean,
+        basis,
+        train_q,
+    }
 }
 
 /// LLE (Roweis & Saul 2000) on the stored points; coordinates scaled to the spread of the data
@@ -289,8 +325,10 @@ fn lle_latent(feats: &[Feat], dims: usize, d: usize, k: usize) -> Option<Latent>
     }
     let mut w = DMatrix::<f64>::zeros(m, m);
     for i in 0..m {
-        let mut nn: Vec<(f64, usize)> =
-            (0..m).filter(|&j| j != i).map(|j| (dist2(&feats[i], &feats[j], dims), j)).collect();
+        let mut nn: Vec<(f64, usize)> = (0..m)
+            .filter(|&j| j != i)
+            .map(|j| (dist2(&feats[i], &feats[j], dims), j))
+            .collect();
         let kk = k.min(nn.len());
         nn.select_nth_unstable_by(kk - 1, |a, b| a.0.total_cmp(&b.0));
         let idx: Vec<usize> = nn[..kk].iter().map(|x| x.1).collect();
@@ -305,17 +343,25 @@ fn lle_latent(feats: &[Feat], dims: usize, d: usize, k: usize) -> Option<Latent>
     order.sort_by(|&a, &b| e.eigenvalues[a].total_cmp(&e.eigenvalues[b]));
     // Skip the bottom (constant) eigenvector.
     let pca = pca_latent(feats, dims, 1);
-    let spread = (pca.train_q.iter().map(|q| q[0] * q[0]).sum::<f64>() / m as f64).sqrt().max(1e-9);
+    let spread = (pca.train_q.iter().map(|q| q[0] * q[0]).sum::<f64>() / m as f64)
+        .sqrt()
+        .max(1e-9);
     let mut train_q = vec![[0.0; MAX_DOFS]; m];
     for j in 0..d {
         let c = order[j + 1];
         let col = e.eigenvectors.column(c);
-        let norm = (col.iter().map(|x| x * x).sum::<f64>() / m as f64).sqrt().max(1e-300);
+        let norm = (col.iter().map(|x| x * x).sum::<f64>() / m as f64)
+            .sqrt()
+            .max(1e-300);
         for i in 0..m {
             train_q[i][j] = col[i] / norm * spread;
         }
     }
-    Some(Latent { feat_mean: [0.0; MAX_FEAT], basis: Vec::new(), train_q })
+    Some(Latent {
+        feat_mean: [0.0; MAX_FEAT],
+        basis: Vec::new(),
+        train_q,
+    })
 }
 
 fn fit_variant(
@@ -331,7 +377,10 @@ fn fit_variant(
     let feat_dims = if with_rotation { 6 } else { 3 };
     let idx = even_indices(obs.len(), cfg.gp_max_points);
     let stored: Vec<Observation> = idx.iter().map(|&i| obs[i]).collect();
-    let feats: Vec<Feat> = stored.iter().map(|z| features(z, with_rotation, &ref_rot, rot_scale)).collect();
+    let feats: Vec<Feat> = stored
+        .iter()
+        .map(|z| features(z, with_rotation, &ref_rot, rot_scale))
+        .collect();
     let lle_k = cfg.lle_neighbours.min(stored.len().saturating_sub(1));
     let latent = match method {
         LatentMethod::Pca => pca_latent(&feats, feat_dims, d),
@@ -344,22 +393,41 @@ fn fit_variant(
     let quats: Vec<Vector4<f64>> = stored
         .iter()
         .map(|z| {
-            let c = z.rotation.unwrap_or_else(UnitQuaternion::identity).quaternion().coords;
-            if c.dot(&ref_rot.quaternion().coords) < 0.0 { -c } else { c }
+            let c = z
+                .rotation
+                .unwrap_or_else(UnitQuaternion::identity)
+                .quaternion()
+                .coords;
+            if c.dot(&ref_rot.quaternion().coords) < 0.0 {
+                -c
+            } else {
+                c
+            }
         })
         .collect();
     let mean_quat = quats.iter().sum::<Vector4<f64>>() / m as f64;
     let yrot = DMatrix::from_fn(m, 4, |i, c| quats[i][c] - mean_quat[c]);
 
     // Initial hyper-parameters: signal = spread of the positions, length = spread of q.
-    let var_pos = (ypos.iter().map(|x| x * x).sum::<f64>() / (3 * m) as f64).max(noise.sigma_pos_m.powi(2));
+    let var_pos =
+        (ypos.iter().map(|x| x * x).sum::<f64>() / (3 * m) as f64).max(noise.sigma_pos_m.powi(2));
     let mut p0 = vec![0.5 * var_pos.ln()];
     for j in 0..d {
-        let (lo, hi) = latent.train_q.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), q| (lo.min(q[j]), hi.max(q[j])));
+        let (lo, hi) = latent
+            .train_q
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), q| {
+                (lo.min(q[j]), hi.max(q[j]))
+            });
         p0.push((0.3 * (hi - lo)).max(1e-6).ln());
     }
     let noise2 = noise.sigma_pos_m.powi(2);
-    let evidence = Evidence { q: &latent.train_q, y: &ypos, d, noise2 };
+    let evidence = Evidence {
+        q: &latent.train_q,
+        y: &ypos,
+        d,
+        noise2,
+    };
     let simplex: Vec<Vec<f64>> = std::iter::once(p0.clone())
         .chain((0..p0.len()).map(|i| {
             let mut v = p0.clone();
@@ -370,7 +438,12 @@ fn fit_variant(
     let p = NelderMead::new(simplex)
         .with_sd_tolerance(1e-3)
         .ok()
-        .and_then(|s| Executor::new(evidence, s).configure(|st| st.max_iters(40)).run().ok())
+        .and_then(|s| {
+            Executor::new(evidence, s)
+                .configure(|st| st.max_iters(40))
+                .run()
+                .ok()
+        })
         .and_then(|r| r.state().get_best_param().cloned())
         .unwrap_or(p0);
     let sf2_pos = (2.0 * p[0].clamp(-20.0, 10.0)).exp();
@@ -394,11 +467,19 @@ fn fit_variant(
     // Leave-one-out means (Rasmussen & Williams eq. 5.12): y_i − [K⁻¹y]_i / [K⁻¹]_ii.
     let mut loo = vec![None; obs.len()];
     for (s_i, &oi) in idx.iter().enumerate() {
-        let pos = Vector3::from_fn(|c, _| mean_pos[c] + ypos[(s_i, c)] - alpha_pos[(s_i, c)] / kinv_pos[(s_i, s_i)]);
+        let pos = Vector3::from_fn(|c, _| {
+            mean_pos[c] + ypos[(s_i, c)] - alpha_pos[(s_i, c)] / kinv_pos[(s_i, s_i)]
+        });
         let rot = match &kinv_rot {
             Some(kr) => {
-                let qv = Vector4::from_fn(|c, _| mean_quat[c] + yrot[(s_i, c)] - alpha_rot[(s_i, c)] / kr[(s_i, s_i)]);
-                if qv.norm() > 1e-9 { UnitQuaternion::from_quaternion(Quaternion::from(qv)) } else { UnitQuaternion::identity() }
+                let qv = Vector4::from_fn(|c, _| {
+                    mean_quat[c] + yrot[(s_i, c)] - alpha_rot[(s_i, c)] / kr[(s_i, s_i)]
+                });
+                if qv.norm() > 1e-9 {
+                    UnitQuaternion::from_quaternion(Quaternion::from(qv))
+                } else {
+                    UnitQuaternion::identity()
+                }
             }
             None => UnitQuaternion::identity(),
         };
@@ -430,7 +511,11 @@ fn fit_variant(
 
 /// Fit the GP candidate: every configured latent method and dimension 1..=max, keeping the
 /// variant with the lowest BIC.
-pub fn fit_gp(obs: &[Observation], noise: &NoiseModel, cfg: &FitConfig) -> Result<GpModel, FitError> {
+pub fn fit_gp(
+    obs: &[Observation],
+    noise: &NoiseModel,
+    cfg: &FitConfig,
+) -> Result<GpModel, FitError> {
     let mut best: Option<(f64, GpModel, f64)> = None;
     let max_d = cfg.gp_max_latent_dims.min(noise.dims());
     for d in 1..=max_d {
@@ -443,7 +528,9 @@ pub fn fit_gp(obs: &[Observation], noise: &NoiseModel, cfg: &FitConfig) -> Resul
             break;
         }
         for &method in &cfg.gp_latent_methods {
-            let Some(g) = fit_variant(obs, noise, cfg, method, d) else { continue };
+            let Some(g) = fit_variant(obs, noise, cfg, method, d) else {
+                continue;
+            };
             let ev = fit::evaluate(LinkModel::Gp(Box::new(g.clone())), obs, noise, cfg);
             if best.as_ref().is_none_or(|b| ev.bic < b.0) {
                 best = Some((ev.bic, g, ev.score.gamma));

@@ -18,7 +18,11 @@ pub struct NoiseModel {
 
 impl NoiseModel {
     pub fn new(sigma_pos_m: f64, sigma_orient_rad: f64, with_rotation: bool) -> Self {
-        Self { sigma_pos_m, sigma_orient_rad, with_rotation }
+        Self {
+            sigma_pos_m,
+            sigma_orient_rad,
+            with_rotation,
+        }
     }
 
     /// Number of observed components per observation (3 or 6).
@@ -51,13 +55,21 @@ impl NoiseModel {
 
     /// log p(z | v = 0), the uniform outlier density.
     pub fn outlier_ll(&self) -> f64 {
-        let c = if self.with_rotation { CHI2_997_DOF6 } else { CHI2_997_DOF3 };
+        let c = if self.with_rotation {
+            CHI2_997_DOF6
+        } else {
+            CHI2_997_DOF3
+        };
         self.log_norm() - 0.5 * c
     }
 
     /// `inlier_ll − outlier_ll` for one residual: the per-observation evidence for "inlier".
     pub fn log_ratio(&self, e_pos_m: f64, e_rot_rad: f64) -> f64 {
-        let c = if self.with_rotation { CHI2_997_DOF6 } else { CHI2_997_DOF3 };
+        let c = if self.with_rotation {
+            CHI2_997_DOF6
+        } else {
+            CHI2_997_DOF3
+        };
         0.5 * (c - self.mahalanobis2(e_pos_m, e_rot_rad))
     }
 }
@@ -75,8 +87,16 @@ fn log_add_exp(a: f64, b: f64) -> f64 {
 
 /// Σ log((1−γ)·p_in + γ·p_out) given the per-observation log ratios `a = log p_in − log p_out`.
 pub fn mixture_ll(log_ratios: &[f64], outlier_ll: f64, gamma: f64) -> f64 {
-    let lg = if gamma > 0.0 { gamma.ln() } else { f64::NEG_INFINITY };
-    let l1g = if gamma < 1.0 { (1.0 - gamma).ln() } else { f64::NEG_INFINITY };
+    let lg = if gamma > 0.0 {
+        gamma.ln()
+    } else {
+        f64::NEG_INFINITY
+    };
+    let l1g = if gamma < 1.0 {
+        (1.0 - gamma).ln()
+    } else {
+        f64::NEG_INFINITY
+    };
     let mut s = 0.0;
     for &a in log_ratios {
         s += log_add_exp(lg, l1g + a);
@@ -106,7 +126,11 @@ pub fn em_outlier_ratio(log_ratios: &[f64], gamma0: f64, max_iter: usize) -> f64
     let n = log_ratios.len() as f64;
     let mut gamma = gamma0.clamp(1e-3, 1.0 - 1e-3);
     for _ in 0..max_iter {
-        let g: f64 = log_ratios.iter().map(|&a| outlier_responsibility(a, gamma)).sum::<f64>() / n;
+        let g: f64 = log_ratios
+            .iter()
+            .map(|&a| outlier_responsibility(a, gamma))
+            .sum::<f64>()
+            / n;
         let done = (g - gamma).abs() < 1e-4;
         gamma = g;
         if done {
@@ -130,8 +154,16 @@ pub struct Score {
 pub fn score(log_ratios: &[f64], noise: &NoiseModel, dofs: usize, w: f64, gamma: f64) -> Score {
     let n = log_ratios.len() as f64;
     let data_ll = mixture_ll(log_ratios, noise.outlier_ll(), gamma) - w * gamma * n;
-    let config_prior = if n > 1.0 { -n * dofs as f64 * n.ln() } else { 0.0 };
-    Score { gamma, data_ll, log_likelihood: data_ll + config_prior }
+    let config_prior = if n > 1.0 {
+        -n * dofs as f64 * n.ln()
+    } else {
+        0.0
+    };
+    Score {
+        gamma,
+        data_ll,
+        log_likelihood: data_ll + config_prior,
+    }
 }
 
 pub fn bic(log_likelihood: f64, params: usize, n: usize) -> f64 {

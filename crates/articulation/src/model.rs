@@ -99,7 +99,13 @@ impl LinkModel {
 
     /// Residual of observation `i` of the `n` the model was fitted on: like [`Self::residual`],
     /// but a GP scores its own stored points by leave-one-out prediction.
-    pub fn training_residual(&self, i: usize, n: usize, z: &Observation, noise: &NoiseModel) -> Residual {
+    pub fn training_residual(
+        &self,
+        i: usize,
+        n: usize,
+        z: &Observation,
+        noise: &NoiseModel,
+    ) -> Residual {
         if let LinkModel::Gp(g) = self
             && let Some(p) = g.loo_prediction(i, n)
         {
@@ -109,7 +115,11 @@ impl LinkModel {
                 (Some(r), true) => rotation_angle_between(&r, &p.rotation),
                 _ => 0.0,
             };
-            return Residual { q, e_pos_m, e_rot_rad };
+            return Residual {
+                q,
+                e_pos_m,
+                e_rot_rad,
+            };
         }
         self.residual(z, noise)
     }
@@ -122,7 +132,11 @@ impl LinkModel {
             (Some(r), true) => rotation_angle_between(&r, &p.rotation),
             _ => 0.0,
         };
-        Residual { q, e_pos_m, e_rot_rad }
+        Residual {
+            q,
+            e_pos_m,
+            e_rot_rad,
+        }
     }
 
     /// Number of parameters k in the BIC (Table 4.1). Position-only tracks cannot identify the

@@ -75,7 +75,11 @@ pub fn sorted_eigen(cov: &Matrix3<f64>) -> ([f64; 3], [Vector3<f64>; 3]) {
     let e = SymmetricEigen::new(*cov);
     let mut idx = [0usize, 1, 2];
     idx.sort_by(|&a, &b| e.eigenvalues[b].total_cmp(&e.eigenvalues[a]));
-    let vals = [e.eigenvalues[idx[0]], e.eigenvalues[idx[1]], e.eigenvalues[idx[2]]];
+    let vals = [
+        e.eigenvalues[idx[0]],
+        e.eigenvalues[idx[1]],
+        e.eigenvalues[idx[2]],
+    ];
     let vecs = [
         e.eigenvectors.column(idx[0]).into_owned(),
         e.eigenvectors.column(idx[1]).into_owned(),
@@ -94,13 +98,20 @@ pub struct Rigid {
 
 impl Rigid {
     pub fn from_sample(z: &Observation) -> Self {
-        Self { pose: Pose::new(z.position_m, z.rotation.unwrap_or_else(UnitQuaternion::identity)) }
+        Self {
+            pose: Pose::new(
+                z.position_m,
+                z.rotation.unwrap_or_else(UnitQuaternion::identity),
+            ),
+        }
     }
 
     /// The maximum-likelihood estimate given inlier weights: weighted means.
     pub fn weighted_fit(obs: &[Observation], weights: &[f64]) -> Self {
         let (mean, _) = weighted_mean_cov(obs, weights);
-        Self { pose: Pose::new(mean, mean_rotation(obs, weights)) }
+        Self {
+            pose: Pose::new(mean, mean_rotation(obs, weights)),
+        }
     }
 
     pub fn forward(&self) -> Pose {
@@ -125,7 +136,10 @@ impl Prismatic {
             return None;
         }
         Some(Self {
-            origin: Pose::new(a.position_m, a.rotation.unwrap_or_else(UnitQuaternion::identity)),
+            origin: Pose::new(
+                a.position_m,
+                a.rotation.unwrap_or_else(UnitQuaternion::identity),
+            ),
             axis: d / n,
         })
     }
@@ -144,11 +158,17 @@ impl Prismatic {
         {
             axis = -axis;
         }
-        Some(Self { origin: Pose::new(mean, mean_rotation(obs, weights)), axis })
+        Some(Self {
+            origin: Pose::new(mean, mean_rotation(obs, weights)),
+            axis,
+        })
     }
 
     pub fn forward(&self, q: f64) -> Pose {
-        Pose::new(self.origin.translation_m + self.axis * q, self.origin.rotation)
+        Pose::new(
+            self.origin.translation_m + self.axis * q,
+            self.origin.rotation,
+        )
     }
 
     pub fn inverse(&self, z: &Observation) -> f64 {
@@ -163,16 +183,25 @@ impl Prismatic {
         let t = self.origin.translation_m + Vector3::new(d[0], d[1], d[2]) * s.pos_m;
         let axis = perturb_dir(&self.axis, d[3] * s.dir_rad, d[4] * s.dir_rad);
         let rot = if with_rotation {
-            perturb_rot(&self.origin.rotation, &[d[5] * s.rot_rad, d[6] * s.rot_rad, d[7] * s.rot_rad])
+            perturb_rot(
+                &self.origin.rotation,
+                &[d[5] * s.rot_rad, d[6] * s.rot_rad, d[7] * s.rot_rad],
+            )
         } else {
             self.origin.rotation
         };
-        Self { origin: Pose::new(t, rot), axis }
+        Self {
+            origin: Pose::new(t, rot),
+            axis,
+        }
     }
 
     /// Move the origin to the point of the axis at configuration `q`.
     pub fn shifted(&self, q: f64) -> Self {
-        Self { origin: self.forward(q), axis: self.axis }
+        Self {
+            origin: self.forward(q),
+            axis: self.axis,
+        }
     }
 }
 
@@ -261,8 +290,17 @@ impl Screw {
         }
         let sol = ata.lu().solve(&atb)?;
         let center = mean + e1 * sol.x + e2 * sol.y;
-        let first = obs.iter().zip(weights).find(|(_, w)| **w > 0.5).map(|(o, _)| *o)?;
-        let last = obs.iter().zip(weights).rev().find(|(_, w)| **w > 0.5).map(|(o, _)| *o)?;
+        let first = obs
+            .iter()
+            .zip(weights)
+            .find(|(_, w)| **w > 0.5)
+            .map(|(o, _)| *o)?;
+        let last = obs
+            .iter()
+            .zip(weights)
+            .rev()
+            .find(|(_, w)| **w > 0.5)
+            .map(|(o, _)| *o)?;
         let mut axis = normal;
         if axis.dot(&(first.position_m - center).cross(&(last.position_m - center))) < 0.0 {
             axis = -axis;
@@ -324,7 +362,11 @@ impl Screw {
         }
         if let (Some(zr), true) = (z.rotation, noise.with_rotation) {
             let q_r = twist_angle(&(zr * self.reference.rotation.inverse()), &u);
-            let q_r = if w_sum > 0.0 { unwrap_near(q_r, q_ref) } else { q_r };
+            let q_r = if w_sum > 0.0 {
+                unwrap_near(q_r, q_ref)
+            } else {
+                q_r
+            };
             let w = 1.0 / (noise.sigma_orient_rad * noise.sigma_orient_rad);
             q_sum += w * q_r;
             w_sum += w;
@@ -336,10 +378,11 @@ impl Screw {
             // Several turns: the travel along the axis tells which one, but only when turns are
             // far apart (6σ) compared with the noise; otherwise picking the turn per
             // observation would fit the noise along the axis.
-            if w_sum > 0.0 && self.pitch_m_per_rad.abs() * std::f64::consts::TAU > 6.0 * noise.sigma_pos_m {
+            if w_sum > 0.0
+                && self.pitch_m_per_rad.abs() * std::f64::consts::TAU > 6.0 * noise.sigma_pos_m
+            {
                 q = unwrap_near(q, q_ax);
-            }
-            else {
+            } else {
                 q = wrap_angle(q);
             }
             // Combine with the travel only near the chosen turn.
@@ -363,22 +406,40 @@ impl Screw {
         let mut i = 8;
         let r0 = if with_rotation {
             i += 3;
-            perturb_rot(&self.reference.rotation, &[d[8] * s.rot_rad, d[9] * s.rot_rad, d[10] * s.rot_rad])
+            perturb_rot(
+                &self.reference.rotation,
+                &[d[8] * s.rot_rad, d[9] * s.rot_rad, d[10] * s.rot_rad],
+            )
         } else {
             self.reference.rotation
         };
-        let pitch = if helical { self.pitch_m_per_rad + d[i] * s.pos_m } else { 0.0 };
-        Self { axis_point, axis, reference: Pose::new(t0, r0), pitch_m_per_rad: pitch }
+        let pitch = if helical {
+            self.pitch_m_per_rad + d[i] * s.pos_m
+        } else {
+            0.0
+        };
+        Self {
+            axis_point,
+            axis,
+            reference: Pose::new(t0, r0),
+            pitch_m_per_rad: pitch,
+        }
     }
 
     /// Re-base the reference pose at configuration `q` (same motion, shifted q).
     pub fn shifted(&self, q: f64) -> Self {
-        Self { reference: self.forward(q), ..self.clone() }
+        Self {
+            reference: self.forward(q),
+            ..self.clone()
+        }
     }
 
     /// Flip the axis (q → −q) so that q grows along the observed motion.
     pub fn flipped(&self) -> Self {
         // Rotating by −q about −u is the same motion; the travel h·q·u keeps its sign.
-        Self { axis: -self.axis, ..self.clone() }
+        Self {
+            axis: -self.axis,
+            ..self.clone()
+        }
     }
 }

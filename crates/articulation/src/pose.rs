@@ -14,11 +14,17 @@ pub struct Pose {
 
 impl Pose {
     pub fn identity() -> Self {
-        Self { translation_m: Vector3::zeros(), rotation: UnitQuaternion::identity() }
+        Self {
+            translation_m: Vector3::zeros(),
+            rotation: UnitQuaternion::identity(),
+        }
     }
 
     pub fn new(translation_m: Vector3<f64>, rotation: UnitQuaternion<f64>) -> Self {
-        Self { translation_m, rotation }
+        Self {
+            translation_m,
+            rotation,
+        }
     }
 
     /// `self ⊕ other`: composition of `a_from_b` with `b_from_c`.
@@ -31,7 +37,10 @@ impl Pose {
 
     pub fn inverse(&self) -> Pose {
         let r_inv = self.rotation.inverse();
-        Pose { translation_m: -(r_inv * self.translation_m), rotation: r_inv }
+        Pose {
+            translation_m: -(r_inv * self.translation_m),
+            rotation: r_inv,
+        }
     }
 
     /// `self ⊖ other` = self⁻¹ · other (the thesis's inverse composition).
@@ -60,11 +69,17 @@ pub const QUATERNION_NORM_TOLERANCE: f64 = 0.01;
 
 impl Observation {
     pub fn position(position_m: Vector3<f64>) -> Self {
-        Self { position_m, rotation: None }
+        Self {
+            position_m,
+            rotation: None,
+        }
     }
 
     pub fn pose(pose: &Pose) -> Self {
-        Self { position_m: pose.translation_m, rotation: Some(pose.rotation) }
+        Self {
+            position_m: pose.translation_m,
+            rotation: Some(pose.rotation),
+        }
     }
 
     /// `[x, y, z]` or `[x, y, z, qx, qy, qz, qw]`; the quaternion is normalised when its norm is
@@ -79,7 +94,9 @@ impl Observation {
         const NAMES: [&str; 7] = ["x", "y", "z", "qx", "qy", "qz", "qw"];
         for (v, name) in values.iter().zip(NAMES) {
             if !v.is_finite() {
-                return Err(FitError::BadObservation(format!("{name} is not finite ({v})")));
+                return Err(FitError::BadObservation(format!(
+                    "{name} is not finite ({v})"
+                )));
             }
         }
         let position_m = Vector3::new(values[0], values[1], values[2]);
@@ -88,7 +105,10 @@ impl Observation {
         }
         let rotation = unit_quaternion_xyzw([values[3], values[4], values[5], values[6]])
             .map_err(FitError::BadObservation)?;
-        Ok(Self { position_m, rotation: Some(rotation) })
+        Ok(Self {
+            position_m,
+            rotation: Some(rotation),
+        })
     }
 
     pub fn has_rotation(&self) -> bool {
@@ -121,7 +141,11 @@ pub fn axis_angle(axis: &Vector3<f64>, angle_rad: f64) -> UnitQuaternion<f64> {
 
 /// Two unit vectors orthogonal to `u` and to each other.
 pub fn orthonormal_basis(u: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
-    let helper = if u.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+    let helper = if u.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
     let b1 = u.cross(&helper).normalize();
     let b2 = u.cross(&b1);
     (b1, b2)
@@ -170,6 +194,9 @@ pub struct PoseJson {
 
 impl From<&Pose> for PoseJson {
     fn from(p: &Pose) -> Self {
-        Self { position: vec3(&p.translation_m), orientation: quat_xyzw(&p.rotation) }
+        Self {
+            position: vec3(&p.translation_m),
+            orientation: quat_xyzw(&p.rotation),
+        }
     }
 }

@@ -6,12 +6,12 @@
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
 use serde::Serialize;
 
+use crate::FitError;
 use crate::config::FitConfig;
 use crate::fit::{FittedModel, fit_and_select};
 use crate::likelihood::{em_outlier_ratio, mixture_ll};
 use crate::model::{MAX_DOFS, ModelParams};
 use crate::pose::{Observation, Pose};
-use crate::FitError;
 
 /// Observations of all parts, frame by frame (rows with the same time form one frame).
 #[derive(Clone, Debug, Default)]
@@ -111,7 +111,10 @@ pub fn minimum_spanning_tree(p: usize, edges: &[(usize, usize, f64)]) -> Vec<usi
 }
 
 /// Exhaustive search over all (p−1)-edge subsets that span the graph (for tests, small p).
-pub fn brute_force_spanning_tree(p: usize, edges: &[(usize, usize, f64)]) -> Option<(Vec<usize>, f64)> {
+pub fn brute_force_spanning_tree(
+    p: usize,
+    edges: &[(usize, usize, f64)],
+) -> Option<(Vec<usize>, f64)> {
     let m = edges.len();
     let k = p.saturating_sub(1);
     let mut best: Option<(Vec<usize>, f64)> = None;
@@ -186,7 +189,9 @@ pub fn estimate_structure(track: &MultiTrack, cfg: &FitConfig) -> Result<Structu
     cfg.validate()?;
     let p = track.parts.len();
     if p < 2 {
-        return Err(FitError::BadStructure(format!("need at least 2 parts, got {p}")));
+        return Err(FitError::BadStructure(format!(
+            "need at least 2 parts, got {p}"
+        )));
     }
     let mut costs = Vec::new();
     let mut models: Vec<FittedModel> = Vec::new();
@@ -231,11 +236,22 @@ pub fn estimate_structure(track: &MultiTrack, cfg: &FitConfig) -> Result<Structu
                 let (z, _) = track.relative(parent, child);
                 fit_and_select(&z, cfg)?.0
             };
-            edges.push(StructureEdge { parent, child, model });
+            edges.push(StructureEdge {
+                parent,
+                child,
+                model,
+            });
         }
     }
     let (dofs, link_dofs, dof_bics) = estimate_dofs(track, &edges);
-    Ok(Structure { parts: track.parts.clone(), edges, dofs, link_dofs, is_loop: false, dof_bics })
+    Ok(Structure {
+        parts: track.parts.clone(),
+        edges,
+        dofs,
+        link_dofs,
+        is_loop: false,
+        dof_bics,
+    })
 }
 
 /// PCA over the stacked link configurations; the object DOF count D minimises
@@ -247,7 +263,11 @@ pub fn estimate_dofs(track: &MultiTrack, edges: &[StructureEdge]) -> (usize, usi
     }
     // Frames where every edge is observed.
     let frames: Vec<usize> = (0..track.frames.len())
-        .filter(|&f| edges.iter().all(|e| track.frames[f][e.parent].is_some() && track.frames[f][e.child].is_some()))
+        .filter(|&f| {
+            edges
+                .iter()
+                .all(|e| track.frames[f][e.parent].is_some() && track.frames[f][e.child].is_some())
+        })
         .collect();
     let n = frames.len();
     if n < 3 {
@@ -307,10 +327,19 @@ pub fn estimate_dofs(track: &MultiTrack, edges: &[StructureEdge]) -> (usize, usi
             col += d;
         }
         let score = ll - nf * d_obj as f64 * nf.ln();
-        let k_pca = if d_obj == link_dofs { 0 } else { d_obj * link_dofs };
+        let k_pca = if d_obj == link_dofs {
+            0
+        } else {
+            d_obj * link_dofs
+        };
         bics.push(-2.0 * score + k_pca as f64 * nf.ln());
     }
-    let best = bics.iter().enumerate().min_by(|a, b| a.1.total_cmp(b.1)).map(|x| x.0).unwrap_or(link_dofs);
+    let best = bics
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.total_cmp(b.1))
+        .map(|x| x.0)
+        .unwrap_or(link_dofs);
     (best, link_dofs, bics)
 }
 
@@ -349,7 +378,13 @@ impl From<&Structure> for StructureReport {
                     model: e.model.kind().name(),
                     bic: e.model.bic,
                     params: e.model.model.params(),
-                    config_range: e.model.config_range.first().copied().filter(|r| r[0] <= r[1]).unwrap_or([0.0, 0.0]),
+                    config_range: e
+                        .model
+                        .config_range
+                        .first()
+                        .copied()
+                        .filter(|r| r[0] <= r[1])
+                        .unwrap_or([0.0, 0.0]),
                     pos_error_m: e.model.pos_error_m,
                     outlier_ratio: e.model.score.gamma,
                 })

@@ -19,7 +19,10 @@ pub enum Truth {
     Helical(Screw),
     /// The roll-up (garage) door: up a vertical line, round a quarter circle, along a
     /// horizontal line; q is the arc length in metres.
-    RollUpDoor { line_m: f64, radius_m: f64 },
+    RollUpDoor {
+        line_m: f64,
+        radius_m: f64,
+    },
     /// A table pushed on the floor: q = (x, y) in metres, never turned or lifted.
     PlanarSlide,
 }
@@ -43,7 +46,10 @@ impl Truth {
                 let arc = std::f64::consts::FRAC_PI_2 * radius_m;
                 let base = Vector3::new(1.0, 0.0, 0.0);
                 if q0 <= *line_m {
-                    Pose::new(base + Vector3::new(0.0, 0.0, q0), UnitQuaternion::identity())
+                    Pose::new(
+                        base + Vector3::new(0.0, 0.0, q0),
+                        UnitQuaternion::identity(),
+                    )
                 } else if q0 <= line_m + arc {
                     let th = (q0 - line_m) / radius_m;
                     let c = Vector3::new(0.0, *radius_m, *line_m);
@@ -80,7 +86,9 @@ impl Truth {
     pub fn standard(name: &str) -> Option<Truth> {
         let rot = UnitQuaternion::from_euler_angles(0.1, -0.2, 0.3);
         Some(match name {
-            "rigid" => Truth::Rigid(Rigid { pose: Pose::new(Vector3::new(0.3, -0.2, 0.8), rot) }),
+            "rigid" => Truth::Rigid(Rigid {
+                pose: Pose::new(Vector3::new(0.3, -0.2, 0.8), rot),
+            }),
             "prismatic" => Truth::Prismatic(Prismatic {
                 origin: Pose::new(Vector3::new(0.4, 0.1, 0.7), rot),
                 axis: Vector3::new(1.0, 0.2, 0.05).normalize(),
@@ -97,7 +105,10 @@ impl Truth {
                 reference: Pose::new(Vector3::new(0.25, 0.1, 0.3), rot),
                 pitch_m_per_rad: 0.02,
             }),
-            "gp" | "rollup" => Truth::RollUpDoor { line_m: 1.0, radius_m: 0.5 },
+            "gp" | "rollup" => Truth::RollUpDoor {
+                line_m: 1.0,
+                radius_m: 0.5,
+            },
             "planar" => Truth::PlanarSlide,
             _ => return None,
         })
@@ -142,7 +153,10 @@ pub fn perturb(pose: &Pose, sigma_pos_m: f64, sigma_orient_rad: f64, rng: &mut S
     let nr = Normal::new(0.0, sigma_orient_rad.max(0.0)).expect("sigma >= 0");
     let dt = Vector3::new(np.sample(rng), np.sample(rng), np.sample(rng));
     let dr = Vector3::new(nr.sample(rng), nr.sample(rng), nr.sample(rng));
-    Pose::new(pose.translation_m + dt, UnitQuaternion::from_scaled_axis(dr) * pose.rotation)
+    Pose::new(
+        pose.translation_m + dt,
+        UnitQuaternion::from_scaled_axis(dr) * pose.rotation,
+    )
 }
 
 /// Configurations spread over the truth's range.
@@ -155,7 +169,11 @@ pub fn configurations(truth: &Truth, n: usize, ordered: bool, rng: &mut StdRng) 
                 .enumerate()
                 .map(|(j, r)| {
                     let u = if ordered && j == 0 {
-                        if n > 1 { i as f64 / (n - 1) as f64 } else { 0.0 }
+                        if n > 1 {
+                            i as f64 / (n - 1) as f64
+                        } else {
+                            0.0
+                        }
                     } else {
                         rng.random::<f64>()
                     };
@@ -192,7 +210,11 @@ pub fn sample(truth: &Truth, spec: &SampleSpec, rng: &mut StdRng) -> Vec<Observa
             } else {
                 perturb(p, spec.sigma_pos_m, spec.sigma_orient_rad, rng)
             };
-            if spec.position_only { Observation::position(pose.translation_m) } else { Observation::pose(&pose) }
+            if spec.position_only {
+                Observation::position(pose.translation_m)
+            } else {
+                Observation::pose(&pose)
+            }
         })
         .collect()
 }
@@ -210,7 +232,11 @@ pub fn prediction_error(
     let (mut ep, mut er) = (0.0, 0.0);
     for q in &qs {
         let p = truth.pose(q);
-        let z = if noise.with_rotation { Observation::pose(&p) } else { Observation::position(p.translation_m) };
+        let z = if noise.with_rotation {
+            Observation::pose(&p)
+        } else {
+            Observation::position(p.translation_m)
+        };
         let r = model.residual(&z, noise);
         ep += r.e_pos_m;
         er += r.e_rot_rad;

@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use mantis_articulation::{FitConfig, Observation, fit_and_select, ModelKind, ModelParams};
+use mantis_articulation::{FitConfig, ModelKind, ModelParams, Observation, fit_and_select};
 
 fn data_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/articulation")
@@ -11,7 +11,9 @@ fn data_dir() -> PathBuf {
 fn load(path: &Path) -> Vec<Observation> {
     let f = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let (recs, _) = mantis_tracks::read_link_track(std::io::BufReader::new(f), usize::MAX).unwrap();
-    recs.iter().map(|r| Observation::from_slice(&r.values()).unwrap()).collect()
+    recs.iter()
+        .map(|r| Observation::from_slice(&r.values()).unwrap())
+        .collect()
 }
 
 fn logs(dir: &str) -> Vec<PathBuf> {
@@ -37,9 +39,23 @@ fn check(dir: &str, expect: ModelKind, cfg: &FitConfig) -> (Vec<f64>, usize, usi
         let summary: Vec<String> = cands
             .iter()
             .filter_map(|c| c.fitted())
-            .map(|f| format!("{}:{:.0}/g{:.2}/e{:.4}", f.kind().name(), f.bic, f.score.gamma, f.pos_error_m))
+            .map(|f| {
+                format!(
+                    "{}:{:.0}/g{:.2}/e{:.4}",
+                    f.kind().name(),
+                    f.bic,
+                    f.score.gamma,
+                    f.pos_error_m
+                )
+            })
             .collect();
-        eprintln!("{} n={} -> {} {}", p.display(), obs.len(), best.kind().name(), summary.join(" "));
+        eprintln!(
+            "{} n={} -> {} {}",
+            p.display(),
+            obs.len(),
+            best.kind().name(),
+            summary.join(" ")
+        );
         hits += usize::from(best.kind() == expect);
         if let ModelParams::Revolute { radius, .. } = best.model.params() {
             radii.push(radius);
@@ -70,7 +86,10 @@ fn microwave_is_revolute() {
 fn drawer_one_is_prismatic() {
     // At the thesis's noise for Cody's end-effector tracks (0.05 m) every run is prismatic;
     // at 0.01 m run 004, which bends by 3 cm, is better explained by a 0.8 m hinge.
-    let cody = FitConfig { sigma_pos_m: 0.05, ..FitConfig::default() };
+    let cody = FitConfig {
+        sigma_pos_m: 0.05,
+        ..FitConfig::default()
+    };
     let (_, hits, runs) = check("drawer_one", ModelKind::Prismatic, &cody);
     assert_eq!(hits, runs);
     let (_, hits, runs) = check("drawer_one", ModelKind::Prismatic, &FitConfig::default());

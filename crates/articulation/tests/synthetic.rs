@@ -4,7 +4,9 @@ use mantis_articulation::structure::{
     MultiTrack, brute_force_spanning_tree, estimate_structure, minimum_spanning_tree,
 };
 use mantis_articulation::synth::{SampleSpec, Truth, perturb, prediction_error, sample};
-use mantis_articulation::{FitConfig, LinkModel, ModelKind, Observation, Pose, fit_and_select, fit_model};
+use mantis_articulation::{
+    FitConfig, LinkModel, ModelKind, Observation, Pose, fit_and_select, fit_model,
+};
 use nalgebra::{UnitQuaternion, Vector3};
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
@@ -20,15 +22,25 @@ fn cfg_for(spec: &SampleSpec) -> FitConfig {
 fn selects(truth: &str, expect: ModelKind, position_only: bool, seed: u64) {
     let t = Truth::standard(truth).unwrap();
     let mut rng = StdRng::seed_from_u64(seed);
-    let spec = SampleSpec { n: 60, position_only, ..SampleSpec::default() };
+    let spec = SampleSpec {
+        n: 60,
+        position_only,
+        ..SampleSpec::default()
+    };
     let obs = sample(&t, &spec, &mut rng);
     let cfg = cfg_for(&spec);
     let (best, _) = fit_and_select(&obs, &cfg).unwrap();
     assert_eq!(best.kind(), expect, "{truth} position_only={position_only}");
     let (ep, er) = prediction_error(&best.model, &t, &best.noise, 200, &mut rng);
-    assert!(ep < 2.0 * spec.sigma_pos_m, "{truth}: prediction error {ep}");
+    assert!(
+        ep < 2.0 * spec.sigma_pos_m,
+        "{truth}: prediction error {ep}"
+    );
     if !position_only && expect != ModelKind::Gp {
-        assert!(er < 2.0 * spec.sigma_orient_rad, "{truth}: orientation error {er}");
+        assert!(
+            er < 2.0 * spec.sigma_orient_rad,
+            "{truth}: orientation error {er}"
+        );
     }
 }
 
@@ -53,14 +65,26 @@ fn ground_truths_are_selected_from_positions_only() {
 fn revolute_parameters_are_recovered() {
     let t = Truth::standard("revolute").unwrap();
     let mut rng = StdRng::seed_from_u64(21);
-    let spec = SampleSpec { n: 80, ..SampleSpec::default() };
+    let spec = SampleSpec {
+        n: 80,
+        ..SampleSpec::default()
+    };
     let obs = sample(&t, &spec, &mut rng);
     let f = fit_model(ModelKind::Revolute, &obs, &cfg_for(&spec)).unwrap();
-    let (LinkModel::Revolute(est), Truth::Revolute(truth)) = (&f.model, &t) else { panic!() };
-    assert!((est.radius_m() - truth.radius_m()).abs() < 0.01, "{}", est.radius_m());
+    let (LinkModel::Revolute(est), Truth::Revolute(truth)) = (&f.model, &t) else {
+        panic!()
+    };
+    assert!(
+        (est.radius_m() - truth.radius_m()).abs() < 0.01,
+        "{}",
+        est.radius_m()
+    );
     assert!(est.axis.dot(&truth.axis).abs() > 0.999);
     let r = f.config_range[0];
-    assert!(((r[1] - r[0]) - std::f64::consts::FRAC_PI_2).abs() < 0.1, "{r:?}");
+    assert!(
+        ((r[1] - r[0]) - std::f64::consts::FRAC_PI_2).abs() < 0.1,
+        "{r:?}"
+    );
 }
 
 #[test]
@@ -68,7 +92,11 @@ fn pose_to_configuration_round_trips() {
     let mut rng = StdRng::seed_from_u64(31);
     for name in ["prismatic", "revolute", "helical", "gp"] {
         let t = Truth::standard(name).unwrap();
-        let spec = SampleSpec { n: 60, sigma_pos_m: 0.002, ..SampleSpec::default() };
+        let spec = SampleSpec {
+            n: 60,
+            sigma_pos_m: 0.002,
+            ..SampleSpec::default()
+        };
         let obs = sample(&t, &spec, &mut rng);
         let kind = ModelKind::parse(name).unwrap();
         let f = fit_model(kind, &obs, &cfg_for(&spec)).unwrap();
@@ -90,7 +118,10 @@ fn pose_to_configuration_round_trips() {
         let mut q2 = q;
         q2[0] += 1e-4;
         let dp = (f.model.forward(&q2).translation_m - f.model.forward(&q).translation_m) / 1e-4;
-        assert!((dp - Vector3::new(j[0][0], j[0][1], j[0][2])).norm() < 1e-2 * dp.norm().max(1e-3), "{name}");
+        assert!(
+            (dp - Vector3::new(j[0][0], j[0][1], j[0][2])).norm() < 1e-2 * dp.norm().max(1e-3),
+            "{name}"
+        );
     }
 }
 
@@ -98,25 +129,48 @@ fn pose_to_configuration_round_trips() {
 fn bic_ordering_follows_complexity_on_rigid_data() {
     let t = Truth::standard("rigid").unwrap();
     let mut rng = StdRng::seed_from_u64(41);
-    let spec = SampleSpec { n: 50, ..SampleSpec::default() };
+    let spec = SampleSpec {
+        n: 50,
+        ..SampleSpec::default()
+    };
     let obs = sample(&t, &spec, &mut rng);
     let (_, cands) = fit_and_select(&obs, &cfg_for(&spec)).unwrap();
-    let bic = |k: ModelKind| cands.iter().find(|c| c.kind() == k).unwrap().fitted().unwrap().bic;
+    let bic = |k: ModelKind| {
+        cands
+            .iter()
+            .find(|c| c.kind() == k)
+            .unwrap()
+            .fitted()
+            .unwrap()
+            .bic
+    };
     assert!(bic(ModelKind::Rigid) < bic(ModelKind::Prismatic));
     assert!(bic(ModelKind::Prismatic) < bic(ModelKind::Revolute));
 }
 
 #[test]
 fn parametric_models_are_robust_to_half_outliers() {
-    for (name, kind) in [("prismatic", ModelKind::Prismatic), ("revolute", ModelKind::Revolute)] {
+    for (name, kind) in [
+        ("prismatic", ModelKind::Prismatic),
+        ("revolute", ModelKind::Revolute),
+    ] {
         let t = Truth::standard(name).unwrap();
         let mut errs = Vec::new();
         for gamma in [0.0, 0.5] {
             let mut rng = StdRng::seed_from_u64(51);
-            let spec = SampleSpec { n: 100, outlier_ratio: gamma, sigma_pos_m: 0.01, ..SampleSpec::default() };
+            let spec = SampleSpec {
+                n: 100,
+                outlier_ratio: gamma,
+                sigma_pos_m: 0.01,
+                ..SampleSpec::default()
+            };
             let obs = sample(&t, &spec, &mut rng);
             let f = fit_model(kind, &obs, &cfg_for(&spec)).unwrap();
-            assert!((f.score.gamma - gamma).abs() < 0.12, "{name}: gamma {} vs {gamma}", f.score.gamma);
+            assert!(
+                (f.score.gamma - gamma).abs() < 0.12,
+                "{name}: gamma {} vs {gamma}",
+                f.score.gamma
+            );
             errs.push(prediction_error(&f.model, &t, &f.noise, 200, &mut rng).0);
         }
         assert!(errs[1] <= 2.0 * errs[0].max(0.002), "{name}: {errs:?}");
@@ -125,19 +179,39 @@ fn parametric_models_are_robust_to_half_outliers() {
 
 #[test]
 fn too_few_samples_is_not_applicable_not_a_crash() {
-    let obs = vec![Observation::position(Vector3::new(0.0, 0.0, 0.0)), Observation::position(Vector3::new(0.1, 0.0, 0.0))];
+    let obs = vec![
+        Observation::position(Vector3::new(0.0, 0.0, 0.0)),
+        Observation::position(Vector3::new(0.1, 0.0, 0.0)),
+    ];
     let (best, cands) = fit_and_select(&obs, &FitConfig::default()).unwrap();
-    assert!(matches!(best.kind(), ModelKind::Rigid | ModelKind::Prismatic));
-    assert!(cands.iter().any(|c| c.kind() == ModelKind::Revolute && c.fitted().is_none()));
+    assert!(matches!(
+        best.kind(),
+        ModelKind::Rigid | ModelKind::Prismatic
+    ));
+    assert!(
+        cands
+            .iter()
+            .any(|c| c.kind() == ModelKind::Revolute && c.fitted().is_none())
+    );
     let one = [Observation::position(Vector3::zeros())];
-    assert_eq!(fit_and_select(&one, &FitConfig::default()).unwrap().0.kind(), ModelKind::Rigid);
+    assert_eq!(
+        fit_and_select(&one, &FitConfig::default())
+            .unwrap()
+            .0
+            .kind(),
+        ModelKind::Rigid
+    );
 }
 
 #[test]
 fn table_sliding_on_the_floor_has_two_dofs() {
     let t = Truth::standard("planar").unwrap();
     let mut rng = StdRng::seed_from_u64(61);
-    let spec = SampleSpec { n: 80, sigma_pos_m: 0.005, ..SampleSpec::default() };
+    let spec = SampleSpec {
+        n: 80,
+        sigma_pos_m: 0.005,
+        ..SampleSpec::default()
+    };
     let obs = sample(&t, &spec, &mut rng);
     let (best, _) = fit_and_select(&obs, &cfg_for(&spec)).unwrap();
     assert_eq!(best.kind(), ModelKind::Gp);
@@ -148,7 +222,12 @@ fn table_sliding_on_the_floor_has_two_dofs() {
 fn roll_up_door_sequence_goes_prismatic_then_gp() {
     let t = Truth::standard("rollup").unwrap();
     let mut rng = StdRng::seed_from_u64(71);
-    let spec = SampleSpec { n: 50, sigma_pos_m: 0.01, ordered: true, ..SampleSpec::default() };
+    let spec = SampleSpec {
+        n: 50,
+        sigma_pos_m: 0.01,
+        ordered: true,
+        ..SampleSpec::default()
+    };
     let obs = sample(&t, &spec, &mut rng);
     let cfg = cfg_for(&spec);
     let pick = |n: usize| fit_and_select(&obs[..n], &cfg).unwrap().0.kind();
@@ -201,37 +280,72 @@ fn multi(frames: &[Vec<Pose>], names: &[&str], sigma: f64, rng: &mut StdRng) -> 
 #[test]
 fn cabinet_with_two_drawers_is_two_prismatic_links_from_the_body() {
     let mut rng = StdRng::seed_from_u64(81);
-    let body = Pose::new(Vector3::new(1.0, 0.5, 0.0), UnitQuaternion::from_euler_angles(0.0, 0.0, 0.4));
+    let body = Pose::new(
+        Vector3::new(1.0, 0.5, 0.0),
+        UnitQuaternion::from_euler_angles(0.0, 0.0, 0.4),
+    );
     let top = Pose::new(Vector3::new(0.0, 0.0, 0.8), UnitQuaternion::identity());
     let low = Pose::new(Vector3::new(0.0, 0.0, 0.4), UnitQuaternion::identity());
     let frames: Vec<Vec<Pose>> = (0..60)
         .map(|k| {
             // Open and close the lower drawer, then the upper one.
-            let (a, b) = if k < 30 { (0.0, 0.4 * (k as f64 / 29.0 * 3.1).sin()) } else { (0.4 * ((k - 30) as f64 / 29.0 * 3.1).sin(), 0.0) };
-            let slide = |d: f64, base: &Pose| body.compose(&Pose::new(Vector3::new(d, 0.0, 0.0), UnitQuaternion::identity())).compose(base);
+            let (a, b) = if k < 30 {
+                (0.0, 0.4 * (k as f64 / 29.0 * 3.1).sin())
+            } else {
+                (0.4 * ((k - 30) as f64 / 29.0 * 3.1).sin(), 0.0)
+            };
+            let slide = |d: f64, base: &Pose| {
+                body.compose(&Pose::new(
+                    Vector3::new(d, 0.0, 0.0),
+                    UnitQuaternion::identity(),
+                ))
+                .compose(base)
+            };
             vec![body, slide(a, &top), slide(b, &low)]
         })
         .collect();
-    let mt = multi(&frames, &["body", "drawer_top", "drawer_low"], 0.003, &mut rng);
-    let cfg = FitConfig { sigma_pos_m: 0.003, sigma_orient_rad: 1f64.to_radians(), ..FitConfig::default() };
+    let mt = multi(
+        &frames,
+        &["body", "drawer_top", "drawer_low"],
+        0.003,
+        &mut rng,
+    );
+    let cfg = FitConfig {
+        sigma_pos_m: 0.003,
+        sigma_orient_rad: 1f64.to_radians(),
+        ..FitConfig::default()
+    };
     let s = estimate_structure(&mt, &cfg).unwrap();
     // The drawers slide in parallel, so drawer→drawer is a prismatic link too and either
     // tree explains the data; what must hold is two prismatic links and two DOFs.
     assert_eq!(s.edges.len(), 2);
-    assert!(s.edges.iter().all(|e| e.model.kind() == ModelKind::Prismatic));
+    assert!(
+        s.edges
+            .iter()
+            .all(|e| e.model.kind() == ModelKind::Prismatic)
+    );
     assert!(s.edges.iter().any(|e| e.parent == 0));
     assert_eq!(s.dofs, 2);
 }
 
 /// Markers sit in the middle of each segment; joint i is at the end of segment i.
 fn yardstick(q: &[f64; 3], seg_m: f64) -> Vec<Pose> {
-    let half = Pose::new(Vector3::new(0.5 * seg_m, 0.0, 0.0), UnitQuaternion::identity());
+    let half = Pose::new(
+        Vector3::new(0.5 * seg_m, 0.0, 0.0),
+        UnitQuaternion::identity(),
+    );
     let mut poses = vec![half];
     let mut joint = Pose::identity();
     for &qi in q {
         joint = joint
-            .compose(&Pose::new(Vector3::new(seg_m, 0.0, 0.0), UnitQuaternion::identity()))
-            .compose(&Pose::new(Vector3::zeros(), UnitQuaternion::from_axis_angle(&Vector3::z_axis(), qi)));
+            .compose(&Pose::new(
+                Vector3::new(seg_m, 0.0, 0.0),
+                UnitQuaternion::identity(),
+            ))
+            .compose(&Pose::new(
+                Vector3::zeros(),
+                UnitQuaternion::from_axis_angle(&Vector3::z_axis(), qi),
+            ));
         poses.push(joint.compose(&half));
     }
     poses
@@ -248,10 +362,25 @@ fn open_yardstick_is_a_chain_of_three_revolute_links_with_three_dofs() {
         })
         .collect();
     let mt = multi(&frames, &["s0", "s1", "s2", "s3"], 0.002, &mut rng);
-    let cfg = FitConfig { sigma_pos_m: 0.002, sigma_orient_rad: 1f64.to_radians(), ..FitConfig::default() };
+    let cfg = FitConfig {
+        sigma_pos_m: 0.002,
+        sigma_orient_rad: 1f64.to_radians(),
+        ..FitConfig::default()
+    };
     let s = estimate_structure(&mt, &cfg).unwrap();
-    let mut links: Vec<(usize, usize, ModelKind)> = s.edges.iter().map(|e| (e.parent.min(e.child), e.parent.max(e.child), e.model.kind())).collect();
+    let mut links: Vec<(usize, usize, ModelKind)> = s
+        .edges
+        .iter()
+        .map(|e| (e.parent.min(e.child), e.parent.max(e.child), e.model.kind()))
+        .collect();
     links.sort();
-    assert_eq!(links, vec![(0, 1, ModelKind::Revolute), (1, 2, ModelKind::Revolute), (2, 3, ModelKind::Revolute)]);
+    assert_eq!(
+        links,
+        vec![
+            (0, 1, ModelKind::Revolute),
+            (1, 2, ModelKind::Revolute),
+            (2, 3, ModelKind::Revolute)
+        ]
+    );
     assert_eq!(s.dofs, 3);
 }

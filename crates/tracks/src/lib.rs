@@ -22,7 +22,11 @@ pub enum TrackError {
         source: std::io::Error,
     },
     #[error("line {line}, field {field}: {message}")]
-    Field { line: usize, field: String, message: String },
+    Field {
+        line: usize,
+        field: String,
+        message: String,
+    },
     #[error("line {line}: {message}")]
     Line { line: usize, message: String },
     #[error("line {line}: no observations in the file")]
@@ -81,7 +85,11 @@ struct Lines<R> {
 
 impl<R: BufRead> Lines<R> {
     fn new(reader: R) -> Self {
-        Self { reader, line_no: 0, buf: Vec::with_capacity(256) }
+        Self {
+            reader,
+            line_no: 0,
+            buf: Vec::with_capacity(256),
+        }
     }
 
     /// The next meaningful line (trimmed), or `None` at the end.
@@ -154,7 +162,12 @@ enum LinkFormat {
     /// Whitespace-separated numbers, this many columns.
     Text(usize),
     /// CSV: the column index of each field and the number of columns.
-    Csv { t: Option<usize>, xyz: [usize; 3], quat: Option<[usize; 4]>, columns: usize },
+    Csv {
+        t: Option<usize>,
+        xyz: [usize; 3],
+        quat: Option<[usize; 4]>,
+        columns: usize,
+    },
 }
 
 fn split_fields(text: &str) -> Vec<&str> {
@@ -170,13 +183,25 @@ fn looks_numeric(token: &str) -> bool {
 }
 
 fn parse_link_header(fields: &[&str], line: usize) -> Result<LinkFormat, TrackError> {
-    let names: Vec<String> = fields.iter().map(|f| f.trim().to_ascii_lowercase()).collect();
+    let names: Vec<String> = fields
+        .iter()
+        .map(|f| f.trim().to_ascii_lowercase())
+        .collect();
     let find = |name: &str| -> Result<Option<usize>, TrackError> {
-        let hits: Vec<usize> = names.iter().enumerate().filter(|(_, n)| *n == name).map(|(i, _)| i).collect();
+        let hits: Vec<usize> = names
+            .iter()
+            .enumerate()
+            .filter(|(_, n)| *n == name)
+            .map(|(i, _)| i)
+            .collect();
         match hits.len() {
             0 => Ok(None),
             1 => Ok(Some(hits[0])),
-            _ => Err(TrackError::Field { line, field: name.into(), message: "column named twice".into() }),
+            _ => Err(TrackError::Field {
+                line,
+                field: name.into(),
+                message: "column named twice".into(),
+            }),
         }
     };
     let mut xyz = [0usize; 3];
@@ -184,13 +209,24 @@ fn parse_link_header(fields: &[&str], line: usize) -> Result<LinkFormat, TrackEr
         xyz[i] = find(name)?.ok_or_else(|| TrackError::Field {
             line,
             field: (*name).into(),
-            message: format!("header '{}' has no column '{name}' (need x,y,z)", fields.join(",")),
+            message: format!(
+                "header '{}' has no column '{name}' (need x,y,z)",
+                fields.join(",")
+            ),
         })?;
     }
-    let q: Vec<Option<usize>> = ["qx", "qy", "qz", "qw"].iter().map(|n| find(n)).collect::<Result<_, _>>()?;
+    let q: Vec<Option<usize>> = ["qx", "qy", "qz", "qw"]
+        .iter()
+        .map(|n| find(n))
+        .collect::<Result<_, _>>()?;
     let quat = match q.iter().filter(|c| c.is_some()).count() {
         0 => None,
-        4 => Some([q[0].unwrap_or(0), q[1].unwrap_or(0), q[2].unwrap_or(0), q[3].unwrap_or(0)]),
+        4 => Some([
+            q[0].unwrap_or(0),
+            q[1].unwrap_or(0),
+            q[2].unwrap_or(0),
+            q[3].unwrap_or(0),
+        ]),
         _ => {
             return Err(TrackError::Field {
                 line,
@@ -217,7 +253,12 @@ fn parse_link_header(fields: &[&str], line: usize) -> Result<LinkFormat, TrackEr
             });
         }
     }
-    Ok(LinkFormat::Csv { t: find("t")?, xyz, quat, columns: fields.len() })
+    Ok(LinkFormat::Csv {
+        t: find("t")?,
+        xyz,
+        quat,
+        columns: fields.len(),
+    })
 }
 
 /// Streaming reader of a one-link track.
@@ -229,7 +270,11 @@ pub struct LinkReader<R> {
 
 impl<R: BufRead> LinkReader<R> {
     pub fn new(reader: R) -> Self {
-        Self { lines: Lines::new(reader), format: None, first_data_line: 0 }
+        Self {
+            lines: Lines::new(reader),
+            format: None,
+            first_data_line: 0,
+        }
     }
 
     /// Lines read so far.
@@ -239,7 +284,9 @@ impl<R: BufRead> LinkReader<R> {
 
     fn next_record(&mut self) -> Result<Option<LinkRecord>, TrackError> {
         loop {
-            let Some((line, text)) = self.lines.next_line()? else { return Ok(None) };
+            let Some((line, text)) = self.lines.next_line()? else {
+                return Ok(None);
+            };
             let fields = split_fields(&text);
             let format = match &self.format {
                 Some(f) => f.clone(),
@@ -280,34 +327,61 @@ impl<R: BufRead> LinkReader<R> {
                     for (i, tok) in fields.iter().enumerate() {
                         v[i] = parse_number(tok, line, TEXT_FIELDS[i])?;
                     }
-                    let orientation_xyzw =
-                        if cols >= 7 { Some(check_quaternion([v[3], v[4], v[5], v[6]], line)?) } else { None };
-                    Ok(Some(LinkRecord { line, t_s: None, position_m: [v[0], v[1], v[2]], orientation_xyzw }))
+                    let orientation_xyzw = if cols >= 7 {
+                        Some(check_quaternion([v[3], v[4], v[5], v[6]], line)?)
+                    } else {
+                        None
+                    };
+                    Ok(Some(LinkRecord {
+                        line,
+                        t_s: None,
+                        position_m: [v[0], v[1], v[2]],
+                        orientation_xyzw,
+                    }))
                 }
-                LinkFormat::Csv { t, xyz, quat, columns } => {
+                LinkFormat::Csv {
+                    t,
+                    xyz,
+                    quat,
+                    columns,
+                } => {
                     if fields.len() != columns {
                         if !looks_numeric(fields[0]) {
                             return Err(TrackError::Line {
                                 line,
-                                message: "a second header line (or text where numbers belong)".into(),
+                                message: "a second header line (or text where numbers belong)"
+                                    .into(),
                             });
                         }
                         return Err(TrackError::Line {
                             line,
-                            message: format!("{} columns, but the header has {columns} (ragged file)", fields.len()),
+                            message: format!(
+                                "{} columns, but the header has {columns} (ragged file)",
+                                fields.len()
+                            ),
                         });
                     }
                     let get = |i: usize, name: &str| parse_number(fields[i], line, name);
                     let position_m = [get(xyz[0], "x")?, get(xyz[1], "y")?, get(xyz[2], "z")?];
                     let orientation_xyzw = match quat {
                         Some(qc) => Some(check_quaternion(
-                            [get(qc[0], "qx")?, get(qc[1], "qy")?, get(qc[2], "qz")?, get(qc[3], "qw")?],
+                            [
+                                get(qc[0], "qx")?,
+                                get(qc[1], "qy")?,
+                                get(qc[2], "qz")?,
+                                get(qc[3], "qw")?,
+                            ],
                             line,
                         )?),
                         None => None,
                     };
                     let t_s = t.map(|i| get(i, "t")).transpose()?;
-                    Ok(Some(LinkRecord { line, t_s, position_m, orientation_xyzw }))
+                    Ok(Some(LinkRecord {
+                        line,
+                        t_s,
+                        position_m,
+                        orientation_xyzw,
+                    }))
                 }
             };
         }
@@ -332,7 +406,12 @@ pub struct Thinning<T> {
 
 impl<T> Thinning<T> {
     pub fn new(cap: usize) -> Self {
-        Self { cap: cap.max(1), stride: 1, seen: 0, kept: Vec::new() }
+        Self {
+            cap: cap.max(1),
+            stride: 1,
+            seen: 0,
+            kept: Vec::new(),
+        }
     }
 
     pub fn push(&mut self, item: T) {
@@ -362,7 +441,10 @@ impl<T> Thinning<T> {
 
 /// A whole one-link track read into memory, thinned to at most `2·max_records` evenly spaced
 /// records (pass `usize::MAX` to keep everything). Returns the records and how many were read.
-pub fn read_link_track<R: BufRead>(reader: R, max_records: usize) -> Result<(Vec<LinkRecord>, usize), TrackError> {
+pub fn read_link_track<R: BufRead>(
+    reader: R,
+    max_records: usize,
+) -> Result<(Vec<LinkRecord>, usize), TrackError> {
     let mut r = LinkReader::new(reader);
     let mut thin = Thinning::new(max_records);
     let mut with_orientation: Option<bool> = None;
@@ -373,12 +455,17 @@ pub fn read_link_track<R: BufRead>(reader: R, max_records: usize) -> Result<(Vec
     let total = thin.seen();
     let records = thin.into_vec();
     if records.is_empty() {
-        return Err(TrackError::Empty { line: r.line().max(1) });
+        return Err(TrackError::Empty {
+            line: r.line().max(1),
+        });
     }
     for rec in &records {
         let has = rec.orientation_xyzw.is_some();
         if *with_orientation.get_or_insert(has) != has {
-            return Err(TrackError::Line { line: rec.line, message: "mixes rows with and without orientation".into() });
+            return Err(TrackError::Line {
+                line: rec.line,
+                message: "mixes rows with and without orientation".into(),
+            });
         }
     }
     Ok((records, total))
@@ -392,7 +479,10 @@ pub struct PartsReader<R> {
 
 impl<R: BufRead> PartsReader<R> {
     pub fn new(reader: R) -> Self {
-        Self { lines: Lines::new(reader), with_orientation: None }
+        Self {
+            lines: Lines::new(reader),
+            with_orientation: None,
+        }
     }
 
     pub fn line(&self) -> usize {
@@ -400,7 +490,9 @@ impl<R: BufRead> PartsReader<R> {
     }
 
     fn next_record(&mut self) -> Result<Option<PartRecord>, TrackError> {
-        let Some((line, text)) = self.lines.next_line()? else { return Ok(None) };
+        let Some((line, text)) = self.lines.next_line()? else {
+            return Ok(None);
+        };
         let fields: Vec<&str> = text.split(',').map(str::trim).collect();
         let with_orientation = match self.with_orientation {
             Some(w) => w,
@@ -420,7 +512,9 @@ impl<R: BufRead> PartsReader<R> {
                         return Err(TrackError::Field {
                             line,
                             field,
-                            message: format!("header must be t,part,x,y,z[,qx,qy,qz,qw], got '{text}'"),
+                            message: format!(
+                                "header must be t,part,x,y,z[,qx,qy,qz,qw], got '{text}'"
+                            ),
                         });
                     }
                 };
@@ -432,13 +526,20 @@ impl<R: BufRead> PartsReader<R> {
         if fields.len() != cols {
             return Err(TrackError::Line {
                 line,
-                message: format!("{} columns, but the header has {cols} (ragged file)", fields.len()),
+                message: format!(
+                    "{} columns, but the header has {cols} (ragged file)",
+                    fields.len()
+                ),
             });
         }
         let t_s = parse_number(fields[0], line, "t")?;
         let part = fields[1].to_string();
         if part.is_empty() {
-            return Err(TrackError::Field { line, field: "part".into(), message: "empty part name".into() });
+            return Err(TrackError::Field {
+                line,
+                field: "part".into(),
+                message: "empty part name".into(),
+            });
         }
         let position_m = [
             parse_number(fields[2], line, "x")?,
@@ -458,7 +559,13 @@ impl<R: BufRead> PartsReader<R> {
         } else {
             None
         };
-        Ok(Some(PartRecord { line, t_s, part, position_m, orientation_xyzw }))
+        Ok(Some(PartRecord {
+            line,
+            t_s,
+            part,
+            position_m,
+            orientation_xyzw,
+        }))
     }
 }
 
@@ -477,7 +584,9 @@ pub fn read_parts_track<R: BufRead>(reader: R) -> Result<Vec<PartRecord>, TrackE
         out.push(rec?);
     }
     if out.is_empty() {
-        return Err(TrackError::Empty { line: r.line().max(1) });
+        return Err(TrackError::Empty {
+            line: r.line().max(1),
+        });
     }
     Ok(out)
 }
@@ -546,7 +655,8 @@ mod tests {
 
     #[test]
     fn parts_track() {
-        let r = read_parts_track("t,part,x,y,z\n0,body,0,0,0\n0,drawer,1,0,0\n".as_bytes()).unwrap();
+        let r =
+            read_parts_track("t,part,x,y,z\n0,body,0,0,0\n0,drawer,1,0,0\n".as_bytes()).unwrap();
         assert_eq!(r.len(), 2);
         let e = read_parts_track("part,t,x,y,z\nbody,0,0,0,0\n".as_bytes()).unwrap_err();
         assert_eq!(e.line(), 1);
