@@ -1,5 +1,6 @@
-//! The binary embeds Python: bake the interpreter's library folder into its run path so the
-//! loader does not pick the system's own libpython (PROBES.md).
+//! The binary embeds Python (through mantis-backends): see build/python_rpath.rs.
+include!("build/python_rpath.rs");
+
 fn main() {
-    pyo3_build_config::add_libpython_rpath_link_args();
+    python_rpath();
 }

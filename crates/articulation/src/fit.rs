@@ -279,22 +279,11 @@ fn bfgs(
         .run();
     let res = match res {
         Ok(r) => r,
-        Err(e) => {
-            if std::env::var_os("MANTIS_DEBUG_BFGS").is_some() {
-                eprintln!("bfgs failed: {e}");
-            }
+        Err(_) => {
             return None;
         }
     };
     let state = res.state();
-    if std::env::var_os("MANTIS_DEBUG_BFGS").is_some() {
-        eprintln!(
-            "bfgs {dim}: {f0:.3} -> {:.3} in {} iters ({:?})",
-            state.get_best_cost(),
-            state.get_iter(),
-            state.get_termination_status()
-        );
-    }
     let best = state.get_best_param()?.clone();
     (state.get_best_cost() <= f0).then_some(best)
 }
