@@ -8,7 +8,7 @@ use std::collections::HashMap;
 use mantis_backends::SimHandle;
 use mantis_backends::api::{BasePose, ObjectInfo, RobotDescription, RobotState};
 use mantis_math::{IkConfig, IkError, IkSolution, IkTarget, KinematicChain};
-use nalgebra::{Isometry3, Point3, Rotation3, Translation3, Unit, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point3, Unit, Vector3};
 use serde_json::json;
 
 use crate::engine::ee_pose;
@@ -48,50 +48,6 @@ enum Approach {
     Axis,
     /// Tool origin only (a hook).
     Position,
-    /// Hook held in the plane across the bar (tool y along the bar), curl (tool z) toward
-    /// the panel, shaft (tool x) along the panel; the pre-grasp stands beside the bar along
-    /// the shaft, so sliding back along the shaft brings the bar into the curl's opening.
-    HookPlus,
-    /// The same with the hook mirrored (tool y against the bar, shaft the other way).
-    HookMinus,
-}
-
-impl Approach {
-    fn is_hook_pose(self) -> bool {
-        matches!(self, Approach::HookPlus | Approach::HookMinus)
-    }
-}
-
-/// The hook's tool frame holding the bar: y along ±bar, z into the panel, x = y × z.
-fn hook_rotation(into: &Vector3<f64>, bar_up: &Vector3<f64>, flip: bool) -> UnitQuaternion<f64> {
-    let y = if flip { -bar_up } else { *bar_up }.normalize();
-    let mut z = into - y * y.dot(into);
-    if z.norm() < 1e-6 {
-        z = y.cross(&Vector3::x());
-    }
-    let z = z.normalize();
-    let x = y.cross(&z);
-    UnitQuaternion::from_rotation_matrix(&Rotation3::from_basis_unchecked(&[x, y, z]))
-}
-
-/// Tool pose of `approach` at the handle: `back_m` away from the panel and, for the hook,
-/// `beside_m` beyond the bar along the shaft.
-fn approach_pose(
-    approach: Approach,
-    handle: &Point3<f64>,
-    into: &Vector3<f64>,
-    up: &Vector3<f64>,
-    back_m: f64,
-    beside_m: f64,
-) -> Isometry3<f64> {
-    if !approach.is_hook_pose() {
-        return plan::tool_pose_toward(handle, into, up, back_m);
-    }
-    let rot = hook_rotation(into, up, approach == Approach::HookMinus);
-    let x = rot * Vector3::x();
-    let z = rot * Vector3::z();
-    let p = handle.coords + x * beside_m - z * back_m;
-    Isometry3::from_parts(Translation3::from(p), rot)
 }
 
 /// One way of standing and touching that the arm's own model can reach.
@@ -257,7 +213,6 @@ fn ik_target(approach: Approach, base_from_tool: &Isometry3<f64>) -> IkTarget {
             direction: Unit::new_normalize(base_from_tool.rotation * Vector3::x()),
         },
         Approach::Position => IkTarget::Position(base_from_tool.translation.vector),
-        Approach::HookPlus | Approach::HookMinus => IkTarget::Pose(*base_from_tool),
     }
 }
 
@@ -285,12 +240,7 @@ fn plan_reach(
         .map(|i| frames[i].translation.y)
         .unwrap_or(0.0);
     let approaches: &[Approach] = if arm.tool == "hook" {
-        &[
-            Approach::HookPlus,
-            Approach::HookMinus,
-            Approach::Axis,
-            Approach::Position,
-        ]
+        &[Approach::Axis, Approach::Position]
     } else {
         &[Approach::Pose, Approach::Axis]
     };
@@ -301,21 +251,13 @@ fn plan_reach(
     let laterals = [shoulder_y, shoulder_y * 0.5, shoulder_y * 1.6, 0.0];
     let mut best: Option<Plan> = None;
     for &approach in approaches {
-        if approach.is_hook_pose() && bar_axis.is_none() {
-            continue;
-        }
         for &ahead in &aheads {
             for &left in &laterals {
                 let base = plan::base_pose_facing(&handle_p, outward, ahead, left);
                 let world_from_base = plan::world_from_base(&base) * base_link_offset;
-                let (pre_back, pre_beside) = if approach.is_hook_pose() {
-                    (0.0, PRE_GRASP_BACK_OFF_M)
-                } else {
-                    (PRE_GRASP_BACK_OFF_M, 0.0)
-                };
-                let world_from_touch = approach_pose(approach, &handle_p, &into, &up, 0.0, 0.0);
+                let world_from_touch = plan::tool_pose_toward(&handle_p, &into, &up, 0.0);
                 let world_from_pre =
-                    approach_pose(approach, &handle_p, &into, &up, pre_back, pre_beside);
+                    plan::tool_pose_toward(&handle_p, &into, &up, PRE_GRASP_BACK_OFF_M);
                 let inv = world_from_base.inverse();
                 let pre_target = ik_target(approach, &(inv * world_from_pre));
                 let Ok(pre) = solve(&arm.chain, &pre_target, &q_home, seed) else {
@@ -333,7 +275,7 @@ fn plan_reach(
                     })
                     .filter(|&back| back > PRE_GRASP_BACK_OFF_M)
                     .find_map(|back| {
-                        let w_r = approach_pose(approach, &handle_p, &into, &up, back, pre_beside);
+                        let w_r = plan::tool_pose_toward(&handle_p, &into, &up, back);
                         solve(&arm.chain, &ik_target(approach, &(inv * w_r)), &pre.q, seed).ok()
                     })
                     .map(|s| s.q)

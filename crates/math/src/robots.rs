@@ -164,10 +164,8 @@ pub fn pr2_arm(side: Side) -> KinematicChain {
 pub const CODY_TORSO_HEIGHT_M: f64 = 1.0;
 /// Meka wrist stub: wrist linkage + force-torque sensor, metres (from the table).
 pub const CODY_WRIST_STUB_M: f64 = 0.05668;
-/// Hook tip beyond the wrist FT sensor along the forearm, metres: where the axis of a held
-/// handle bar (radius 11 mm) sits in the hook's inner corner, 21 mm above the curl at 0.12 m.
-/// The shaft is cranked off the wrist axis by shaft + bar radius, so the tip lies on it.
-pub const CODY_HOOK_LENGTH_M: f64 = 0.099;
+/// Hook shaft length beyond the wrist FT sensor to the hook tip (where the hook bends), metres.
+pub const CODY_HOOK_LENGTH_M: f64 = 0.12;
 
 /// Right-arm KDL translations after each joint (the table); the left arm mirrors y.
 const CODY_TRANSLATIONS_R: [[f64; 3]; 7] = [
@@ -206,7 +204,7 @@ fn x_along_minus_z() -> UnitQuaternion<f64> {
 /// KDL axis of the table (`q_meka = -q_kdl`) and the limits are the table's Meka degrees
 /// converted to radians. At `q = 0` the arm hangs straight down; positive `j0` swings it
 /// forward (+x). Right arm tool `r_hook_tip`: the hook shaft continues the forearm by
-/// [`CODY_HOOK_LENGTH_M`] beyond the wrist stub (the held bar's axis); the tip frame has x along the shaft
+/// [`CODY_HOOK_LENGTH_M`] beyond the wrist stub; the tip frame has x along the shaft
 /// (outward), z toward the hook's curl (link +x). Left arm tool `l_ee`: the end of the wrist
 /// stub, same orientation convention.
 pub fn cody_arm(side: Side) -> KinematicChain {

@@ -55,15 +55,10 @@
                       <!-- Hook: a welded child body so the force/torque sensors at r_wrist_ft measure what the hook transmits. -->
                       <body name="r_hook" pos="0 0 -0.05668" gravcomp="1">
                         <site name="r_wrist_ft" size="0.01"/>
-                        <!-- The shaft is cranked 23 mm off the wrist axis toward -x so that r_hook_tip, the axis of a held 11 mm bar
-                             (23 mm = shaft radius 12 + bar radius 11 from the shaft, 21 mm = curl radius 10 + 11 above the curl), lies on
-                             the wrist axis: the tool frame stays a pure offset along the forearm (mantis_math CODY_HOOK_LENGTH_M = 0.099).
-                             Inner gap between shaft and lip 35 mm, wider than every kitchen handle bar (18-26 mm). -->
-                        <geom name="r_hook_mount" type="capsule" fromto="0 0 -0.005 -0.023 0 -0.005" size="0.012" mass="0.02" rgba="0.6 0.6 0.65 1"/>
-                        <geom name="r_hook_shaft" type="capsule" fromto="-0.023 0 -0.005 -0.023 0 -0.12" size="0.012" mass="0.23" rgba="0.6 0.6 0.65 1"/>
-                        <geom name="r_hook_curl" type="capsule" fromto="-0.023 0 -0.12 0.032 0 -0.12" size="0.01" mass="0.03" rgba="0.6 0.6 0.65 1"/>
-                        <geom name="r_hook_lip" type="capsule" fromto="0.032 0 -0.12 0.032 0 -0.085" size="0.008" mass="0.02" rgba="0.6 0.6 0.65 1"/>
-                        <site name="r_hook_tip" pos="0 0 -0.099" quat="0.707106781 0 0.707106781 0" size="0.008"/>
+                        <geom name="r_hook_shaft" type="capsule" fromto="0 0 -0.005 0 0 -0.12" size="0.012" mass="0.25" rgba="0.6 0.6 0.65 1"/>
+                        <geom name="r_hook_curl" type="capsule" fromto="0 0 -0.12 0.035 0 -0.12" size="0.01" mass="0.03" rgba="0.6 0.6 0.65 1"/>
+                        <geom name="r_hook_lip" type="capsule" fromto="0.035 0 -0.12 0.035 0 -0.095" size="0.01" mass="0.02" rgba="0.6 0.6 0.65 1"/>
+                        <site name="r_hook_tip" pos="0 0 -0.12" quat="0.707106781 0 0.707106781 0" size="0.008"/>
                       </body>
                     </body>
                   </body>
