@@ -38,12 +38,8 @@ impl Pose {
     }
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum JointKind {
-    Revolute,
-    Prismatic,
-}
+/// Revolute or prismatic: the same type the kinematic chains use.
+pub use mantis_math::JointKind;
 
 /// One actuated degree of freedom of the robot.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
