@@ -49,6 +49,7 @@ fn console_input(kind: ActionKind) -> Vec<KeyEvent> {
         ActionKind::ClearFaults => vec![chr('c')],
         ActionKind::GetModels => vec![chr('m')],
         ActionKind::SetStream => typed("stream off"),
+        ActionKind::StreamSensors => typed("sensors off"),
     }
 }
 
@@ -131,6 +132,11 @@ fn sample(kind: ActionKind) -> Action {
         ActionKind::GetModels => Action::GetModels { session },
         ActionKind::SetStream => Action::SetStream {
             target: "off".into(),
+        },
+        ActionKind::StreamSensors => Action::StreamSensors {
+            session,
+            sensors: vec!["head_camera".into()],
+            rate_hz: 5.0,
         },
     }
 }

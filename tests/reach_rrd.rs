@@ -21,7 +21,18 @@ fn reach_session_rrd_holds_world_transforms() {
         .arg("--rerun")
         .arg(format!("save={}", rrd.display()))
         .args([
-            "run", "reach", "--robot", "pr2", "--object", "drawer", "--format", "json",
+            "run",
+            "reach",
+            "--robot",
+            "pr2",
+            "--object",
+            "drawer",
+            "--format",
+            "json",
+            "--sensors",
+            "head_camera,r_gripper_l_finger_tactile",
+            "--sensor-rate-hz",
+            "2",
         ])
         .env("MUJOCO_GL", "egl")
         .output()
@@ -70,15 +81,35 @@ fn reach_session_rrd_holds_world_transforms() {
     assert!(
         entities
             .keys()
-            .any(|p| p.starts_with("/metrics/objects/drawer"))
+            .any(|p| p.starts_with("/metrics/s1/objects/drawer"))
     );
+
+    // Sensors streamed on request: camera and depth images, tactile arrays.
+    for (path, what) in [
+        ("/sensors/s1/head_camera/rgb", "Image"),
+        ("/sensors/s1/head_camera/depth_m", "DepthImage"),
+        ("/sensors/s1/r_gripper_l_finger_tactile/force_n", "Tensor"),
+    ] {
+        let e = entities
+            .get(path)
+            .unwrap_or_else(|| panic!("{path} missing: {:?}", entities.keys().collect::<Vec<_>>()));
+        let columns: Vec<&String> = e["columns"].as_object().unwrap().keys().collect();
+        assert!(
+            columns.iter().any(|c| c.contains(what)),
+            "{path}: {columns:?}"
+        );
+        assert!(
+            e["sim_time_ns"].as_array().is_some_and(|t| t.len() >= 2),
+            "{path}: {e}"
+        );
+    }
 
     // The tool frame is logged over simulated time.
     let tool = entities
         .iter()
-        .find(|(p, _)| p.starts_with("/world/tools/"))
+        .find(|(p, _)| p.starts_with("/world/s1/tools/"))
         .map(|(_, e)| e)
-        .expect("a tool frame under /world/tools");
+        .expect("a tool frame under /world/s1/tools");
     let times: Vec<i64> = tool["sim_time_ns"]
         .as_array()
         .expect("tool frames carry sim_time")

@@ -61,26 +61,15 @@ fn zora_reaches_every_kitchen_handle() {
     assert_every_object_reached(&reach_json("zora"), "zora");
 }
 
-/// Blocked by the Cody model, not by the engine: `r_hook_tip` sits at the junction of the
-/// hook's shaft (capsule r 0.012 m) and curl (r 0.010 m), inside the hook's own geometry,
-/// and the crook (0.013 m) is narrower than every handle bar (0.018-0.026 m), so with
-/// contacts on the tip stops 0.021-0.025 m from any handle site (r_shaft + r_bar).
+/// Cody has no gripper: the hook's cradle (`r_hook_tip`) must take each bar, which enters
+/// over the hook's lip, so every handle is approached in the hook's own plane.
 #[test]
-#[ignore = "Cody's hook geometry keeps r_hook_tip >= r_shaft + r_bar (0.021-0.025 m) from every handle site"]
-fn cody_reaches_every_kitchen_handle() {
-    assert_every_object_reached(&reach_json("cody"), "cody");
-}
-
-#[test]
-fn cody_reach_reports_every_object_with_its_distance() {
+fn cody_hooks_every_kitchen_handle() {
     let r = reach_json("cody");
-    let objects = r["objects"].as_array().unwrap();
-    assert_eq!(objects.len(), 8, "{r}");
-    for o in objects {
-        let d = o["distance_m"].as_f64().unwrap();
-        // Within a few centimetres of each handle: the hook rests against the bar.
-        assert!(d < 0.03, "{o}");
-        assert_eq!(o["reached"] == true, d <= 0.02, "{o}");
+    assert_every_object_reached(&r, "cody");
+    for o in r["objects"].as_array().unwrap() {
+        assert_eq!(o["arm"], "r_arm", "the hook arm, not the bare wrist: {o}");
+        assert_eq!(o["approach"], "hook", "{o}");
     }
 }
 

@@ -85,7 +85,7 @@ def pr2_chain(side):
 
 
 CODY_TORSO_HEIGHT_M = 1.0   # mantis_math::robots::CODY_TORSO_HEIGHT_M
-CODY_HOOK_LENGTH_M = 0.12   # mantis_math::robots::CODY_HOOK_LENGTH_M
+CODY_HOOK_LENGTH_M = 0.105  # mantis_math::robots::CODY_HOOK_LENGTH_M
 
 
 def cody_chain(side):

@@ -278,3 +278,22 @@ pub enum Fault {
     /// The end effector of `arm` gets a tool of another length (metres along the tool axis).
     SwapTool { arm: String, length_m: f64 },
 }
+
+/// A joint-space controller that the simulation thread calls once per control period.
+pub trait JointController: Send {
+    /// `q` and `qd` follow [`RobotDescription::joints`]. `targets` (same order) holds the
+    /// current position-servo targets, NaN for joints without a position servo; entries left
+    /// unchanged keep their target, NaN written to a servoed joint is ignored.
+    fn update(&mut self, sim_time_s: f64, q: &[f64], qd: &[f64], targets: &mut [f64]);
+}
+
+/// What a [`JointController`] run did.
+#[derive(Clone, Debug)]
+pub struct ControllerReport {
+    /// Control periods executed.
+    pub periods: usize,
+    /// Physics steps per control period (the period rounded to whole steps).
+    pub steps_per_period: usize,
+    /// The state after the last period.
+    pub state: RobotState,
+}

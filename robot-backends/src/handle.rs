@@ -8,10 +8,18 @@ use crate::api::*;
 use crate::pending::{Pending, Reply};
 use crate::{BackendError, IkReport, SimConfig};
 
+/// A controller to run on the simulation thread (see [`SimHandle::run_controller`]).
+pub(crate) struct ControllerRun {
+    pub duration_s: f64,
+    pub period_s: f64,
+    pub controller: Box<dyn JointController>,
+}
+
 /// One message to the simulation thread; answers come back through the `Reply`.
 pub(crate) enum Command {
     State(Reply<RobotState>),
     Step(f64, Reply<RobotState>),
+    RunController(ControllerRun, Reply<ControllerReport>),
     SetJointTargets(Vec<(String, f64)>, Reply<()>),
     SetJointPositions(Vec<(String, f64)>, Reply<()>),
     SetObjectPositions(Vec<(String, f64)>, Reply<()>),
@@ -133,6 +141,40 @@ impl SimHandle {
             )));
         }
         self.send(|r| Command::Step(duration_s, r))
+    }
+
+    /// Runs `controller` on the simulation thread every `period_s` of simulated time for
+    /// `duration_s`: a control loop without a channel round trip per period (a 1 kHz loop
+    /// driven from another thread spends most of its time in the hand-off). Returns the
+    /// state after the run and how many periods ran.
+    pub fn run_controller(
+        &self,
+        duration_s: f64,
+        period_s: f64,
+        controller: Box<dyn JointController>,
+    ) -> Pending<ControllerReport> {
+        if !duration_s.is_finite() || duration_s < 0.0 {
+            return Pending::ready(Err(BackendError::invalid(
+                "controller duration",
+                format!("{duration_s} s (must be finite and >= 0)"),
+            )));
+        }
+        if !period_s.is_finite() || period_s <= 0.0 {
+            return Pending::ready(Err(BackendError::invalid(
+                "controller period",
+                format!("{period_s} s (must be finite and > 0)"),
+            )));
+        }
+        self.send(|r| {
+            Command::RunController(
+                ControllerRun {
+                    duration_s,
+                    period_s,
+                    controller,
+                },
+                r,
+            )
+        })
     }
 
     /// Position-servo targets by joint name (radians or metres).

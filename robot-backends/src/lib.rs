@@ -59,11 +59,14 @@ pub use pending::Pending;
 use serde::{Deserialize, Serialize};
 
 /// Which robot in which scene, and the seed of every random draw (sensor noise, outliers).
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SimConfig {
     pub robot: String,
     pub scene: String,
     pub seed: u64,
+    /// Physics timestep override, seconds (None: the model's own, 2 ms for the shipped
+    /// models). A 1 kHz controller needs 1 ms or less.
+    pub timestep_s: Option<f64>,
 }
 
 impl Default for SimConfig {
@@ -72,6 +75,7 @@ impl Default for SimConfig {
             robot: "pr2".into(),
             scene: "kitchen".into(),
             seed: 0,
+            timestep_s: None,
         }
     }
 }

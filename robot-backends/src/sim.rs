@@ -10,7 +10,7 @@ use rand::SeedableRng;
 use rand::rngs::StdRng;
 
 use crate::api::*;
-use crate::handle::Command;
+use crate::handle::{Command, ControllerRun};
 use crate::models::ComposedModel;
 use crate::python::{PyResultExt, py_error};
 use crate::{BackendError, SimConfig};
@@ -329,6 +329,17 @@ impl<'py> Sim<'py> {
         mj.call_method1("mj_forward", (&m, &d)).py_err(py)?;
 
         let meta = read_meta(py, &mj, &np, &m).py_err(py)?;
+        if let Some(dt) = cfg.timestep_s {
+            if !(dt.is_finite() && dt > 0.0 && dt <= 0.01) {
+                return Err(BackendError::invalid(
+                    "timestep",
+                    format!("{dt} s (must be in (0, 0.01])"),
+                ));
+            }
+            m.getattr("opt")
+                .and_then(|o| o.setattr("timestep", dt))
+                .py_err(py)?;
+        }
         let timestep_s: f64 = m
             .getattr("opt")
             .and_then(|o| o.getattr("timestep"))
@@ -489,6 +500,7 @@ impl<'py> Sim<'py> {
         match cmd {
             Command::State(r) => drop(r.send(self.state())),
             Command::Step(dt, r) => drop(r.send(self.step(dt))),
+            Command::RunController(run, r) => drop(r.send(self.run_controller(run))),
             Command::SetJointTargets(t, r) => drop(r.send(self.set_joint_targets(&t))),
             Command::SetJointPositions(q, r) => drop(r.send(self.set_joint_positions(&q))),
             Command::SetObjectPositions(q, r) => drop(r.send(self.set_object_positions(&q))),
@@ -589,6 +601,74 @@ impl<'py> Sim<'py> {
             self.check_divergence()?;
         }
         self.state()
+    }
+
+    fn run_controller(&mut self, mut run: ControllerRun) -> Result<ControllerReport, BackendError> {
+        if let Some(e) = &self.diverged {
+            return Err(e.clone());
+        }
+        // A period shorter than a physics step would silently run slower than asked.
+        if run.period_s < self.timestep_s * (1.0 - 1e-9) {
+            return Err(BackendError::invalid(
+                "controller period",
+                format!(
+                    "{} s is shorter than the physics timestep {} s (spawn with a smaller timestep_s)",
+                    run.period_s, self.timestep_s
+                ),
+            ));
+        }
+        let steps_per_period = ((run.period_s / self.timestep_s).round() as usize).max(1);
+        let periods = ((run.duration_s / (steps_per_period as f64 * self.timestep_s)) + 1e-9)
+            .floor() as usize;
+        let n = self.joints.len();
+        let (mut q, mut qd) = (vec![0.0; n], vec![0.0; n]);
+        let mut targets = vec![f64::NAN; n];
+        {
+            let ctrl = self.view(&self.ctrl)?;
+            for (t, j) in targets.iter_mut().zip(&self.joints) {
+                if let Some(a) = j.pos_act {
+                    *t = ctrl[a];
+                }
+            }
+        }
+        let base_moving = self.base_cmd.iter().any(|v| *v != 0.0);
+        let mut since_check = 0;
+        for _ in 0..periods {
+            {
+                let (qpos, qvel) = (self.view(&self.qpos)?, self.view(&self.qvel)?);
+                for (k, j) in self.joints.iter().enumerate() {
+                    q[k] = qpos[j.qadr];
+                    qd[k] = qvel[j.dadr];
+                }
+            }
+            run.controller
+                .update(self.sim_time(), &q, &qd, &mut targets);
+            let joints = &self.joints;
+            self.write(&self.ctrl, |ctrl| {
+                for (t, j) in targets.iter().zip(joints) {
+                    if let (Some(a), true) = (j.pos_act, t.is_finite()) {
+                        ctrl[a] = *t;
+                    }
+                }
+            })?;
+            if base_moving {
+                self.apply_base_velocity()?;
+            }
+            self.step_fn
+                .call1((&self.m, &self.d, steps_per_period))
+                .py_err(self.py)?;
+            since_check += steps_per_period;
+            if since_check >= CHECK_EVERY_STEPS {
+                since_check = 0;
+                self.check_divergence()?;
+            }
+        }
+        self.check_divergence()?;
+        Ok(ControllerReport {
+            periods,
+            steps_per_period,
+            state: self.state()?,
+        })
     }
 
     fn check_divergence(&mut self) -> Result<(), BackendError> {

@@ -4,11 +4,16 @@
 use mantis_backends::*;
 
 fn spawn(seed: u64) -> SimHandle {
+    spawn_with_timestep(seed, None)
+}
+
+fn spawn_with_timestep(seed: u64, timestep_s: Option<f64>) -> SimHandle {
     SimHandle::spawn_with_models(
         SimConfig {
             robot: "fixture".into(),
             scene: "fixture_scene".into(),
             seed,
+            timestep_s,
         },
         vec![
             (
@@ -71,6 +76,113 @@ fn describes_joints_objects_and_sensors() {
             .any(|g| g.name == "floor" && g.shape == GeomShape::Plane && g.body == "world")
     );
     assert!((d.timestep_s - 0.002).abs() < 1e-12);
+}
+
+/// A proportional velocity controller on the simulation thread: every period it reads the
+/// joints and moves `arm_1`'s target a bounded step towards a goal.
+struct RampTo {
+    joint: usize,
+    goal_rad: f64,
+    max_step_rad: f64,
+    calls: usize,
+    last_t_s: f64,
+}
+
+impl JointController for RampTo {
+    fn update(&mut self, t_s: f64, q: &[f64], _qd: &[f64], targets: &mut [f64]) {
+        assert!(t_s >= self.last_t_s, "time runs forward");
+        self.last_t_s = t_s;
+        self.calls += 1;
+        let e = self.goal_rad - q[self.joint];
+        targets[self.joint] = q[self.joint] + e.clamp(-self.max_step_rad, self.max_step_rad);
+    }
+}
+
+#[test]
+fn controllers_run_on_the_sim_thread_once_per_period() {
+    let sim = spawn_with_timestep(0, Some(0.001));
+    assert_eq!(sim.description().timestep_s, 0.001);
+    let joint = sim
+        .description()
+        .joints
+        .iter()
+        .position(|j| j.name == "arm_1")
+        .unwrap();
+    let report = sim
+        .run_controller(
+            2.0,
+            0.001,
+            Box::new(RampTo {
+                joint,
+                goal_rad: 0.6,
+                max_step_rad: 0.05,
+                calls: 0,
+                last_t_s: 0.0,
+            }),
+        )
+        .wait()
+        .unwrap();
+    assert_eq!(report.periods, 2000);
+    assert_eq!(report.steps_per_period, 1);
+    assert!((report.state.sim_time_s - 2.0).abs() < 1e-9);
+    assert!(
+        (report.state.q[joint] - 0.6).abs() < 0.02,
+        "{:?}",
+        report.state.q
+    );
+
+    // 2 ms periods take two physics steps each.
+    let r = sim
+        .run_controller(
+            0.1,
+            0.002,
+            Box::new(RampTo {
+                joint,
+                goal_rad: 0.0,
+                max_step_rad: 0.01,
+                calls: 0,
+                last_t_s: 0.0,
+            }),
+        )
+        .wait()
+        .unwrap();
+    assert_eq!((r.periods, r.steps_per_period), (50, 2));
+
+    // The default 2 ms timestep cannot run a 1 kHz controller: refused, not slowed down.
+    let coarse = spawn(0);
+    let e = coarse
+        .run_controller(
+            1.0,
+            0.001,
+            Box::new(RampTo {
+                joint,
+                goal_rad: 0.0,
+                max_step_rad: 0.01,
+                calls: 0,
+                last_t_s: 0.0,
+            }),
+        )
+        .wait()
+        .unwrap_err();
+    assert!(
+        e.to_string().contains("shorter than the physics timestep"),
+        "{e}"
+    );
+    let e = coarse
+        .run_controller(
+            f64::NAN,
+            0.01,
+            Box::new(RampTo {
+                joint,
+                goal_rad: 0.0,
+                max_step_rad: 0.0,
+                calls: 0,
+                last_t_s: 0.0,
+            }),
+        )
+        .wait()
+        .unwrap_err();
+    assert!(e.to_string().contains("controller duration"), "{e}");
 }
 
 #[test]
@@ -190,6 +302,7 @@ fn unknown_names_list_valid_names() {
         robot: "r2d2".into(),
         scene: "kitchen".into(),
         seed: 0,
+        timestep_s: None,
     })
     .unwrap_err();
     assert!(
@@ -366,6 +479,7 @@ fn a_broken_model_is_a_python_error_naming_the_problem() {
             robot: "fixture".into(),
             scene: "fixture_scene".into(),
             seed: 0,
+            timestep_s: None,
         },
         vec![
             ("robots/fixture.xml".into(), broken),

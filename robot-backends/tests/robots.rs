@@ -12,6 +12,7 @@ fn spawn(robot: &str) -> SimHandle {
         robot: robot.into(),
         scene: "kitchen".into(),
         seed: 7,
+        timestep_s: None,
     })
     .unwrap_or_else(|e| panic!("{robot} + kitchen loads: {e}"))
 }
@@ -334,6 +335,7 @@ fn zora_tactile_reacts_to_a_squeeze() {
             robot: "zora".into(),
             scene: "squeeze".into(),
             seed: 0,
+            timestep_s: None,
         },
         vec![("scenes/squeeze.xml".into(), scene)],
     )

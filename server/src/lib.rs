@@ -117,6 +117,10 @@ fn api_router() -> OpenApiRouter<AppState> {
         .routes(routes!(routes::safety::release_all))
         .routes(routes!(routes::actions::stream))
         .routes(routes!(
+            routes::sessions::sensors,
+            routes::sessions::sensor_readings
+        ))
+        .routes(routes!(
             routes::actions::execute,
             routes::actions::list_kinds
         ))
@@ -170,5 +174,6 @@ pub fn route_of(kind: ActionKind) -> (&'static str, &'static str) {
         ActionKind::EmergencyStop => ("post", "/api/v1/estop"),
         ActionKind::ReleaseStop => ("post", "/api/v1/release"),
         ActionKind::SetStream => ("put", "/api/v1/stream"),
+        ActionKind::StreamSensors => ("put", "/api/v1/sessions/{id}/sensors"),
     }
 }

@@ -27,6 +27,13 @@ pub struct RunArgs {
     pub seed: u64,
     #[arg(long, default_value = "text", value_parser = ["text", "json"])]
     pub format: String,
+    /// Sensors to stream to `--rerun` under `sensors/<session>/…`: names or `name:kind`,
+    /// comma-separated (e.g. `head_camera,r_gripper_l_finger_tactile`).
+    #[arg(long, value_delimiter = ',')]
+    pub sensors: Vec<String>,
+    /// Sensor readings per simulated second.
+    #[arg(long, default_value_t = 5.0)]
+    pub sensor_rate_hz: f64,
 }
 
 /// Session kinds that end by themselves (a headless run waits for them): all but teleop.
@@ -83,6 +90,24 @@ pub fn run(global: &GlobalArgs, args: RunArgs) -> ExitCode {
                 reason: "the engine did not answer with a session".into(),
             });
         };
+        if !args.sensors.is_empty() {
+            let streamed = engine
+                .execute(Action::StreamSensors {
+                    session: info.id.clone(),
+                    sensors: args.sensors.clone(),
+                    rate_hz: args.sensor_rate_hz,
+                })
+                .await;
+            if let Err(e) = streamed {
+                // Bad sensor names are bad input: do not leave the session running.
+                let _ = engine
+                    .execute(Action::StopSession {
+                        session: info.id.clone(),
+                    })
+                    .await;
+                return Err(e);
+            }
+        }
         engine.wait_finished(&info.id).await
     });
     let flushed = telemetry.flush();

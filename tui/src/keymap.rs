@@ -274,6 +274,7 @@ pub const PROMPT_HELP: &[(&str, &str)] = &[
     ),
     ("clear", "clear injected faults"),
     ("stream off|spawn|connect[=URL]|save=FILE.rrd", ""),
+    ("sensors NAME[:KIND]... [@HZ] | sensors off", ""),
     ("action {JSON}", "any engine action as JSON"),
     ("help | quit", ""),
 ];

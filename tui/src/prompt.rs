@@ -84,6 +84,31 @@ pub fn parse(line: &str, ctx: &PromptContext<'_>) -> Result<PromptCommand, Strin
             }),
             _ => Err("stream needs one target: off, spawn, connect[=URL] or save=FILE.rrd".into()),
         },
+        // `sensors NAME[:KIND]... [@HZ]`, `sensors off`
+        "sensors" => {
+            let mut rate_hz = 5.0;
+            let mut sensors = Vec::new();
+            for a in &args {
+                if let Some(hz) = a.strip_prefix('@') {
+                    rate_hz = hz
+                        .parse()
+                        .map_err(|_| format!("sensors: '@{hz}' is not a rate in Hz"))?;
+                } else if *a != "off" {
+                    sensors.push((*a).to_owned());
+                }
+            }
+            if sensors.is_empty() && !args.contains(&"off") {
+                return Err("sensors NAME[:KIND]... [@HZ], or sensors off".into());
+            }
+            run(Action::StreamSensors {
+                session: ctx
+                    .session
+                    .ok_or("no session selected; `select ID` first")?
+                    .to_owned(),
+                sensors,
+                rate_hz,
+            })
+        }
         "fault" => Ok(PromptCommand::Run(Action::InjectFault {
             session: ctx
                 .session
@@ -300,6 +325,25 @@ mod tests {
                 fault: Fault::BlockJoint {
                     joint: "r_elbow_flex_joint".into()
                 }
+            }
+        );
+        assert_eq!(
+            action("sensors head_camera r_gripper_l_finger_tactile:tactile @10"),
+            Action::StreamSensors {
+                session: "s1".into(),
+                sensors: vec![
+                    "head_camera".into(),
+                    "r_gripper_l_finger_tactile:tactile".into()
+                ],
+                rate_hz: 10.0
+            }
+        );
+        assert_eq!(
+            action("sensors off"),
+            Action::StreamSensors {
+                session: "s1".into(),
+                sensors: vec![],
+                rate_hz: 5.0
             }
         );
         assert_eq!(

@@ -6,7 +6,7 @@
 //! and a bottom line that is either the key hints or the `:` prompt. Overlays: help,
 //! release confirmation.
 
-use mantis_engine::{EngineSnapshot, Frame, SessionStatus, SessionView};
+use mantis_engine::{EngineSnapshot, Frame, SensorKind, SensorReading, SessionStatus, SessionView};
 use ratatui::Frame as UiFrame;
 use ratatui::layout::{Constraint, Layout, Rect};
 use ratatui::style::{Color, Modifier, Style, Stylize};
@@ -212,15 +212,66 @@ fn draw_robot(f: &mut UiFrame<'_>, area: Rect, app: &App, selected: Option<&Sess
             .collect();
         more.push(Line::from(format!("objects: {}", objs.join("  "))));
     }
-    if !desc.sensors.is_empty() {
-        let sensors: Vec<String> = desc
-            .sensors
-            .iter()
-            .map(|s| format!("{} ({:?})", s.name, s.kind).to_lowercase())
-            .collect();
-        more.push(Line::from(format!("sensors: {}", sensors.join(", "))));
+    for r in &view.sensors {
+        more.push(Line::from(sensor_line(r)));
+    }
+    // Cameras have no one-line value: name them, and what is being streamed.
+    let cameras: Vec<&str> = desc
+        .sensors
+        .iter()
+        .filter(|s| s.kind == SensorKind::RgbCamera)
+        .map(|s| s.name.as_str())
+        .collect();
+    if !cameras.is_empty() {
+        more.push(Line::from(format!("cameras: {}", cameras.join(", "))));
+    }
+    if !view.streams.sensors.is_empty() {
+        more.push(Line::from(format!(
+            "streaming @{} Hz: {}",
+            view.streams.rate_hz,
+            view.streams.sensors.join(", ")
+        )));
     }
     f.render_widget(Paragraph::new(more).wrap(Wrap { trim: true }), rest);
+}
+
+/// One sensor's latest values in the units of its kind.
+fn sensor_line(r: &SensorReading) -> String {
+    let v = |i: usize| r.values.get(i).copied().unwrap_or(f64::NAN);
+    match r.kind {
+        SensorKind::ForceTorque => format!(
+            "{} F [{:+.1} {:+.1} {:+.1}] N  T [{:+.2} {:+.2} {:+.2}] N m",
+            r.name,
+            v(0),
+            v(1),
+            v(2),
+            v(3),
+            v(4),
+            v(5)
+        ),
+        SensorKind::Gripper => format!(
+            "{} gripper {:.3} m  {:+.3} m/s  {:.1} N",
+            r.name,
+            v(0),
+            v(1),
+            v(2)
+        ),
+        SensorKind::Accelerometer => format!(
+            "{} acc [{:+.2} {:+.2} {:+.2}] m/s^2",
+            r.name,
+            v(0),
+            v(1),
+            v(2)
+        ),
+        SensorKind::Tactile => format!(
+            "{} tactile {:.2} N total, max {:.2} N, {} in contact",
+            r.name,
+            v(0),
+            v(1),
+            v(2)
+        ),
+        _ => format!("{} {:?}", r.name, r.values),
+    }
 }
 
 fn status_style(status: SessionStatus) -> Style {

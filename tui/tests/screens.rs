@@ -10,8 +10,8 @@ use mantis_backends::api::{
     SensorInfo, SensorKind,
 };
 use mantis_engine::{
-    EngineSnapshot, RobotDescription, RobotState, SessionInfo, SessionSpec, SessionStatus,
-    SessionView,
+    EngineSnapshot, RobotDescription, RobotState, SensorReading, SensorStreams, SessionInfo,
+    SessionSpec, SessionStatus, SessionView,
 };
 use mantis_tui::{App, ServeStatus, ui};
 use ratatui::Terminal;
@@ -149,12 +149,32 @@ fn snapshot(estopped: bool) -> EngineSnapshot {
                 state: Some(Arc::new(state())),
                 description: Some(d.clone()),
                 log: vec![],
+                sensors: vec![
+                    SensorReading {
+                        name: "r_wrist_ft".into(),
+                        kind: SensorKind::ForceTorque,
+                        sim_time_s: 1.0,
+                        values: vec![0.5, -1.25, 9.81, 0.01, 0.0, -0.02],
+                    },
+                    SensorReading {
+                        name: "r_gripper_l_finger_tactile".into(),
+                        kind: SensorKind::Tactile,
+                        sim_time_s: 1.0,
+                        values: vec![2.5, 0.75, 4.0],
+                    },
+                ],
+                streams: SensorStreams {
+                    sensors: vec!["head_camera:rgb_camera".into()],
+                    rate_hz: 5.0,
+                },
             },
             SessionView {
                 info: reach,
                 state: Some(Arc::new(state())),
                 description: Some(d),
                 log: vec![],
+                sensors: vec![],
+                streams: SensorStreams::default(),
             },
         ],
         stream: "off".into(),

@@ -3,7 +3,7 @@
 
 use std::sync::Arc;
 
-use mantis_backends::api::{Fault, Frame, RobotDescription, RobotState};
+use mantis_backends::api::{Fault, Frame, RobotDescription, RobotState, SensorKind};
 use serde::{Deserialize, Serialize};
 
 /// Short session identifier, e.g. `"s1"`.
@@ -120,6 +120,32 @@ pub struct SessionView {
     pub description: Option<Arc<RobotDescription>>,
     /// The most recent log lines, oldest first.
     pub log: Vec<String>,
+    /// The latest reading of each cheap sensor (force-torque, gripper, accelerometer,
+    /// tactile summary), a few times per simulated second.
+    pub sensors: Vec<SensorReading>,
+    /// What the session streams to telemetry on request (`StreamSensors`).
+    pub streams: SensorStreams,
+}
+
+/// One sensor's latest values, as the console shows them.
+#[derive(Serialize, Clone, Debug, PartialEq)]
+pub struct SensorReading {
+    pub name: String,
+    pub kind: SensorKind,
+    pub sim_time_s: f64,
+    /// force-torque: fx fy fz (N) tx ty tz (N m); gripper: opening (m), velocity (m/s),
+    /// force (N); accelerometer: ax ay az (m/s^2); tactile: total force (N), largest
+    /// taxel (N), taxels in contact.
+    pub values: Vec<f64>,
+}
+
+/// Sensors a session streams under `sensors/<session>/…`, and how often.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+pub struct SensorStreams {
+    /// `name:kind` of each streamed sensor (e.g. `head_camera:rgb_camera`).
+    pub sensors: Vec<String>,
+    /// Readings per simulated second.
+    pub rate_hz: f64,
 }
 
 /// A cheap copy of everything the engine shows, for drawing.
@@ -242,6 +268,21 @@ pub enum Action {
     SetStream {
         target: String,
     },
+    /// Streams a session's sensors (camera and depth images, tactile arrays, force-torque,
+    /// gripper, accelerometer) to the telemetry sink under `sensors/<session>/…` at
+    /// `rate_hz` of simulated time. Each entry is a sensor name (every streamable kind of
+    /// that name) or `name:kind`; an empty list stops streaming.
+    StreamSensors {
+        session: SessionId,
+        #[serde(default)]
+        sensors: Vec<String>,
+        #[serde(default = "default_sensor_rate_hz")]
+        rate_hz: f64,
+    },
+}
+
+fn default_sensor_rate_hz() -> f64 {
+    5.0
 }
 
 fn default_frame() -> Frame {
@@ -272,6 +313,7 @@ pub enum ActionKind {
     ClearFaults,
     GetModels,
     SetStream,
+    StreamSensors,
 }
 
 impl ActionKind {
@@ -296,6 +338,7 @@ impl ActionKind {
         ActionKind::ClearFaults,
         ActionKind::GetModels,
         ActionKind::SetStream,
+        ActionKind::StreamSensors,
     ];
 
     pub fn as_str(self) -> &'static str {
@@ -320,6 +363,7 @@ impl ActionKind {
             ActionKind::ClearFaults => "clear_faults",
             ActionKind::GetModels => "get_models",
             ActionKind::SetStream => "set_stream",
+            ActionKind::StreamSensors => "stream_sensors",
         }
     }
 
@@ -375,6 +419,7 @@ impl Action {
             Action::ClearFaults { .. } => ActionKind::ClearFaults,
             Action::GetModels { .. } => ActionKind::GetModels,
             Action::SetStream { .. } => ActionKind::SetStream,
+            Action::StreamSensors { .. } => ActionKind::StreamSensors,
         }
     }
 

@@ -278,6 +278,31 @@ impl Engine {
                 ctx.log_line(format!("fault injected: {text}"));
                 Ok(Outcome::Ack)
             }
+            Action::StreamSensors {
+                session,
+                sensors,
+                rate_hz,
+            } => {
+                let ctx = self.session(&session)?;
+                let d = ctx
+                    .description()
+                    .ok_or_else(|| EngineError::InvalidArgument {
+                        field: "session".into(),
+                        reason: format!("session {session} has not loaded its robot yet"),
+                    })?;
+                let streams = crate::sensors::resolve(&d, &sensors, rate_hz)?;
+                ctx.log_line(if streams.sensors.is_empty() {
+                    "sensor streams off".to_owned()
+                } else {
+                    format!(
+                        "streaming {} at {} Hz",
+                        streams.sensors.join(", "),
+                        streams.rate_hz
+                    )
+                });
+                *lock(&ctx.streams) = streams;
+                Ok(Outcome::Ack)
+            }
             Action::ClearFaults { session } => {
                 let ctx = self.session(&session)?;
                 ctx.sim()?.clear_faults().wait_async().await?;
@@ -518,6 +543,7 @@ async fn run_session(ctx: Arc<SessionCtx>) {
         robot: ctx.spec.robot.clone(),
         scene: ctx.spec.scene.clone(),
         seed: ctx.spec.seed,
+        timestep_s: None,
     };
     let sim = match tokio::task::spawn_blocking(move || SimHandle::spawn(cfg)).await {
         Ok(Ok(sim)) => sim,

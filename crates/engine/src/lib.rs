@@ -14,17 +14,18 @@ mod engine;
 mod error;
 pub mod plan;
 mod reach;
+mod sensors;
 mod session;
 mod teleop;
 mod viz;
 
 pub use action::{
-    Action, ActionKind, EngineEvent, EngineSnapshot, Outcome, SESSION_KINDS, SessionId,
-    SessionInfo, SessionSpec, SessionStatus, SessionView,
+    Action, ActionKind, EngineEvent, EngineSnapshot, Outcome, SESSION_KINDS, SensorReading,
+    SensorStreams, SessionId, SessionInfo, SessionSpec, SessionStatus, SessionView,
 };
 pub use engine::{Engine, EngineConfig, TELEMETRY_APP_ID};
 pub use error::EngineError;
 pub use reach::REACHED_TOLERANCE_M;
 
 // The vocabulary actions carry, re-exported so front ends need not name the backend crate.
-pub use mantis_backends::api::{Fault, Frame, RobotDescription, RobotState};
+pub use mantis_backends::api::{Fault, Frame, RobotDescription, RobotState, SensorKind};

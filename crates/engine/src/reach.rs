@@ -13,6 +13,7 @@ use serde_json::json;
 
 use crate::engine::ee_pose;
 use crate::plan::{self, PlacedGeom};
+use crate::sensors::SensorLogger;
 use crate::session::{SessionCtx, SessionEnd};
 use crate::viz::StateLogger;
 
@@ -46,8 +47,9 @@ enum Approach {
     Pose,
     /// Approach axis only; roll about it is free.
     Axis,
-    /// Tool origin only (a hook).
-    Position,
+    /// A J hook: full pose with the bar across the hook's plane, entering the cradle over
+    /// the lip (see [`hook_poses`]).
+    Hook,
 }
 
 /// One way of standing and touching that the arm's own model can reach.
@@ -59,6 +61,8 @@ struct Plan {
     /// Tool pulled back towards the base (same orientation): safe while the base is moved.
     q_retract: Vec<f64>,
     q_pre: Vec<f64>,
+    /// Waypoints between pre-grasp and touch (a hook's way over its lip), in order.
+    q_via: Vec<Vec<f64>>,
     q_touch: Vec<f64>,
     /// The chain's touch target in the base frame, kept for corrections.
     target: IkTarget,
@@ -206,14 +210,172 @@ fn solve(
 
 fn ik_target(approach: Approach, base_from_tool: &Isometry3<f64>) -> IkTarget {
     match approach {
-        Approach::Pose => IkTarget::Pose(*base_from_tool),
+        Approach::Pose | Approach::Hook => IkTarget::Pose(*base_from_tool),
         Approach::Axis => IkTarget::PositionAxis {
             position: base_from_tool.translation.vector,
             tool_axis: Vector3::x_axis(),
             direction: Unit::new_normalize(base_from_tool.rotation * Vector3::x()),
         },
-        Approach::Position => IkTarget::Position(base_from_tool.translation.vector),
     }
+}
+
+/// Where the bar sits relative to the hook's cradle before it drops in: this far towards
+/// the wrist (above the lip's top, clear of the crank), metres.
+const HOOK_ABOVE_LIP_M: [f64; 2] = [0.045, 0.035];
+/// Sideways clearance of the lip from the bar before the hook slides under it, metres.
+const HOOK_LIP_CLEAR_M: f64 = 0.07;
+/// Shaft tilts towards the panel to try, radians: 0 lays the shaft along the panel (the lip
+/// then needs the least room behind the bar), larger angles keep the forearm off the panel.
+const HOOK_TILTS_RAD: [f64; 7] = [0.785, 1.047, 0.262, 0.12, 0.0, 0.524, 1.309];
+/// Hook plans tried per object (each a different base, side or tilt).
+const HOOK_ATTEMPTS: usize = 4;
+
+/// World poses of a hook's tool frame (`r_hook_tip`: x along the shaft, z from shaft to
+/// lip, origin in the cradle) that hook a bar along `bar` on a panel facing away from
+/// `into`: returns (pre-grasp, [beside the bar, under it], touch). The bar lies along the
+/// tool's y, so it crosses the hook's plane; the lip passes between bar and panel.
+fn hook_poses(
+    handle: &Point3<f64>,
+    into: &Vector3<f64>,
+    bar: &Vector3<f64>,
+    tilt_rad: f64,
+    above_lip_m: f64,
+) -> Option<(Isometry3<f64>, [Isometry3<f64>; 2], Isometry3<f64>)> {
+    // The bar and the approach must be perpendicular for the hook's plane to exist.
+    let into = (into - bar * bar.dot(into)).try_normalize(1e-6)?;
+    let along_panel = bar.cross(&into);
+    let x = along_panel * tilt_rad.cos() + into * tilt_rad.sin();
+    let y = *bar;
+    let z = x.cross(&y);
+    let rot = nalgebra::UnitQuaternion::from_rotation_matrix(
+        &nalgebra::Rotation3::from_basis_unchecked(&[x, y, z]),
+    );
+    let at = |p: Vector3<f64>| Isometry3::from_parts(nalgebra::Translation3::from(p), rot);
+    let touch = handle.coords;
+    let under = touch + x * above_lip_m;
+    let beside = under - z * HOOK_LIP_CLEAR_M;
+    let pre = beside - into * PRE_GRASP_BACK_OFF_M;
+    Some((at(pre), [at(beside), at(under)], at(touch)))
+}
+
+/// Base placements and hook orientations for a hook arm, first plan whose pre-grasp,
+/// waypoints and touch all solve on the arm's own chain.
+#[allow(clippy::too_many_arguments)]
+fn plan_hook(
+    arm: &ArmModel,
+    q_home: &[f64],
+    base_link_offset: &Isometry3<f64>,
+    handle_p: &Point3<f64>,
+    outward: &Vector3<f64>,
+    bar: &Vector3<f64>,
+    aheads: &[f64],
+    laterals: &[f64],
+    skip: usize,
+    seed: u64,
+) -> Option<Plan> {
+    let into = -outward;
+    let mut best: Option<Plan> = None;
+    let mut feasible = 0;
+    for &ahead in aheads {
+        for &left in laterals {
+            let base = plan::base_pose_facing(handle_p, outward, ahead, left);
+            let world_from_base = plan::world_from_base(&base) * base_link_offset;
+            let inv = world_from_base.inverse();
+            let shoulder =
+                world_from_base * Point3::from(arm.chain.fk_all(q_home)[0].translation.vector);
+            // The shaft points away from the shoulder first: the wrist then stays on the
+            // robot's side of the bar.
+            let mut signs = [1.0, -1.0];
+            if let Some((_, _, t)) =
+                hook_poses(handle_p, &into, bar, HOOK_TILTS_RAD[0], HOOK_ABOVE_LIP_M[0])
+            {
+                let x = t.rotation * Vector3::x();
+                if x.dot(&(handle_p - shoulder)) < 0.0 {
+                    signs = [-1.0, 1.0];
+                }
+            }
+            for sign in signs {
+                for (&tilt, &above) in HOOK_TILTS_RAD
+                    .iter()
+                    .flat_map(|t| HOOK_ABOVE_LIP_M.iter().map(move |a| (t, a)))
+                {
+                    let Some((pre, vias, touch)) =
+                        hook_poses(handle_p, &into, &(bar * sign), tilt, above)
+                    else {
+                        continue;
+                    };
+                    let Ok(pre_sol) = solve(&arm.chain, &IkTarget::Pose(inv * pre), q_home, seed)
+                    else {
+                        continue;
+                    };
+                    let mut q = pre_sol.q.clone();
+                    let mut q_via = Vec::new();
+                    let mut ok = true;
+                    for via in &vias {
+                        match solve(&arm.chain, &IkTarget::Pose(inv * via), &q, seed) {
+                            Ok(s) => {
+                                q = s.q.clone();
+                                q_via.push(s.q);
+                            }
+                            Err(_) => {
+                                ok = false;
+                                break;
+                            }
+                        }
+                    }
+                    if !ok {
+                        continue;
+                    }
+                    let q_retract = RETRACT_BACK_OFFS_M
+                        .iter()
+                        .map(|&back| {
+                            if back.is_nan() {
+                                ahead - RETRACT_AHEAD_M
+                            } else {
+                                back
+                            }
+                        })
+                        .filter(|&back| back > 0.0)
+                        .find_map(|back| {
+                            let mut w_r = pre;
+                            w_r.translation.vector -= into * back;
+                            solve(&arm.chain, &IkTarget::Pose(inv * w_r), &pre_sol.q, seed).ok()
+                        })
+                        .map(|s| s.q)
+                        .unwrap_or_else(|| pre_sol.q.clone());
+                    let target = IkTarget::Pose(inv * touch);
+                    let (touch_q, err, solved) = match solve(&arm.chain, &target, &q, seed) {
+                        Ok(t) => (t.q, t.pos_error_m, true),
+                        Err(t) => (t.q, t.pos_error_m, false),
+                    };
+                    let plan = Plan {
+                        arm: arm.arm.clone(),
+                        base,
+                        world_from_base,
+                        approach: Approach::Hook,
+                        q_retract,
+                        q_pre: pre_sol.q,
+                        q_via,
+                        q_touch: touch_q,
+                        target,
+                        ik_pos_error_m: err,
+                    };
+                    if solved {
+                        if feasible == skip {
+                            return Some(plan);
+                        }
+                        feasible += 1;
+                        continue;
+                    }
+                    if best.as_ref().is_none_or(|b| err < b.ik_pos_error_m) {
+                        best = Some(plan);
+                    }
+                }
+            }
+        }
+    }
+    // The closest unsolved plan is offered once, as a last resort.
+    if feasible == skip { best } else { None }
 }
 
 /// Searches base placements and approach styles in a fixed order and returns the first
@@ -226,6 +388,7 @@ fn plan_reach(
     handle: &Isometry3<f64>,
     outward: &Vector3<f64>,
     bar_axis: Option<Vector3<f64>>,
+    skip: usize,
     seed: u64,
 ) -> Option<Plan> {
     let q_home = chain_q(arm, state);
@@ -239,16 +402,37 @@ fn plan_reach(
         .position(|j| j.kind == mantis_math::JointKind::Revolute)
         .map(|i| frames[i].translation.y)
         .unwrap_or(0.0);
-    let approaches: &[Approach] = if arm.tool == "hook" {
-        &[Approach::Axis, Approach::Position]
-    } else {
-        &[Approach::Pose, Approach::Axis]
-    };
     let into = -outward;
     let up = bar_axis.unwrap_or_else(Vector3::z);
     let up = if up.dot(&Vector3::z()) < 0.0 { -up } else { up };
     let aheads = [0.55, 0.65, 0.45, 0.75, 0.35, 0.85, 0.95, 1.05];
     let laterals = [shoulder_y, shoulder_y * 0.5, shoulder_y * 1.6, 0.0];
+    if arm.tool == "hook" {
+        // The shoulder's sideways offset: the widest of the first frames (Cody's torso
+        // frame sits on the body axis, the shoulder one joint further out).
+        let shoulder_y = frames
+            .iter()
+            .take(3)
+            .map(|f| f.translation.y)
+            .fold(0.0, |a: f64, y| if y.abs() > a.abs() { y } else { a });
+        let laterals = [0.0, shoulder_y * 0.5, shoulder_y, -shoulder_y * 0.5];
+        return plan_hook(
+            arm,
+            &q_home,
+            base_link_offset,
+            &handle_p,
+            outward,
+            &up,
+            &aheads,
+            &laterals,
+            skip,
+            seed,
+        );
+    }
+    if skip > 0 {
+        return None;
+    }
+    let approaches: &[Approach] = &[Approach::Pose, Approach::Axis];
     let mut best: Option<Plan> = None;
     for &approach in approaches {
         for &ahead in &aheads {
@@ -295,6 +479,7 @@ fn plan_reach(
                                 approach,
                                 q_retract: q_retract.clone(),
                                 q_pre: pre.q.clone(),
+                                q_via: Vec::new(),
                                 q_touch: t.q.clone(),
                                 target: touch_target,
                                 ik_pos_error_m: t.pos_error_m,
@@ -310,6 +495,7 @@ fn plan_reach(
                     approach,
                     q_retract,
                     q_pre: pre.q,
+                    q_via: Vec::new(),
                     q_touch: touch.q,
                     target: touch_target,
                     ik_pos_error_m: touch.pos_error_m,
@@ -325,6 +511,7 @@ struct Runner<'a> {
     sim: &'a SimHandle,
     d: RobotDescription,
     logger: StateLogger,
+    sensors: SensorLogger,
 }
 
 impl Runner<'_> {
@@ -333,7 +520,10 @@ impl Runner<'_> {
         let s = self.sim.step(duration_s).wait_async().await?;
         let s = self.ctx.publish_state(s, true);
         self.logger
-            .maybe_log(&self.ctx.telemetry, &self.d, &s, false);
+            .maybe_log(&self.ctx.telemetry, &self.d, &s, false, duration_s);
+        self.sensors
+            .tick(self.ctx, self.sim, &self.d, s.sim_time_s)
+            .await?;
         Ok(s)
     }
 
@@ -439,7 +629,8 @@ pub(crate) async fn run(
         ctx,
         sim,
         d: d.clone(),
-        logger: StateLogger::new(CHUNK_S),
+        logger: StateLogger::new(CHUNK_S, &ctx.id),
+        sensors: SensorLogger::new(&ctx.id),
     };
     let start = runner.step(CHUNK_S).await?;
     let home_q: HashMap<String, Vec<f64>> = arms
@@ -516,62 +707,71 @@ async fn reach_object(
     base_link_offset: &Isometry3<f64>,
     obj: &ObjectInfo,
 ) -> Result<serde_json::Value, SessionEnd> {
-    let state = r.step(CHUNK_S).await?;
-    let handle = handle_now(&state, obj);
-    let handle_p = Point3::from(handle.translation.vector);
-    let geoms = object_geoms(&r.d, &state, &obj.name);
-    let outward = plan::outward_direction(&handle_p, &geoms)
-        .or_else(|| plan::horizontal(&(handle.rotation * Vector3::x())))
-        .unwrap_or_else(|| -Vector3::x());
-    let bar = handle_bar_axis(&handle_p, &geoms);
     let mut best: Option<serde_json::Value> = None;
     let mut best_distance = f64::INFINITY;
+    let mut state = r.step(CHUNK_S).await?;
     for arm in arms {
-        // Every attempt starts from the arm's home configuration.
-        let home = &home_q[&arm.arm];
-        let mut seeded = (*state).clone();
-        for (k, &i) in arm.joint_index.iter().enumerate() {
-            seeded.q[i] = home[k];
-        }
-        let Some(plan) = plan_reach(
-            arm,
-            &seeded,
-            base_link_offset,
-            &handle,
-            &outward,
-            bar,
-            r.ctx.spec.seed,
-        ) else {
-            continue;
-        };
-        let (distance_m, ik_err) = execute_plan(r, arm, &plan, obj).await?;
-        let reached = distance_m <= REACHED_TOLERANCE_M;
-        let mut v = json!({
-            "object": obj.name,
-            "reached": reached,
-            "distance_m": distance_m,
-            "arm": plan.arm,
-            "approach": format!("{:?}", plan.approach).to_lowercase(),
-            "base": {"x_m": plan.base.x_m, "y_m": plan.base.y_m, "yaw_rad": plan.base.yaw_rad},
-            "ik_pos_error_m": ik_err,
-            "outward": [outward.x, outward.y],
-        });
-        if !reached && plan.ik_pos_error_m > 1e-3 {
-            v["note"] = json!(format!(
-                "the arm's own model cannot reach the handle (IK residual {:.3} m)",
-                plan.ik_pos_error_m
-            ));
-        } else if !reached {
-            v["note"] = json!(format!(
-                "IK solved; the tool stopped {distance_m:.3} m from the handle site (in contact with the handle or the scene)"
-            ));
-        }
-        if reached {
-            return Ok(v);
-        }
-        if distance_m < best_distance {
-            best_distance = distance_m;
-            best = Some(v);
+        // A hook may clip a free-running part (a sliding door) on its way in: the next
+        // attempt plans again from where the handle is now, with the next way of hooking.
+        let attempts = if arm.tool == "hook" { HOOK_ATTEMPTS } else { 1 };
+        for attempt in 0..attempts {
+            if attempt > 0 {
+                state = r.step(CHUNK_S).await?;
+            }
+            let handle = handle_now(&state, obj);
+            let handle_p = Point3::from(handle.translation.vector);
+            let geoms = object_geoms(&r.d, &state, &obj.name);
+            let outward = plan::outward_direction(&handle_p, &geoms)
+                .or_else(|| plan::horizontal(&(handle.rotation * Vector3::x())))
+                .unwrap_or_else(|| -Vector3::x());
+            let bar = handle_bar_axis(&handle_p, &geoms);
+            // Every attempt starts from the arm's home configuration.
+            let home = &home_q[&arm.arm];
+            let mut seeded = (*state).clone();
+            for (k, &i) in arm.joint_index.iter().enumerate() {
+                seeded.q[i] = home[k];
+            }
+            let Some(plan) = plan_reach(
+                arm,
+                &seeded,
+                base_link_offset,
+                &handle,
+                &outward,
+                bar,
+                attempt,
+                r.ctx.spec.seed,
+            ) else {
+                break;
+            };
+            let (distance_m, ik_err) = execute_plan(r, arm, &plan, obj).await?;
+            let reached = distance_m <= REACHED_TOLERANCE_M;
+            let mut v = json!({
+                "object": obj.name,
+                "reached": reached,
+                "distance_m": distance_m,
+                "arm": plan.arm,
+                "approach": format!("{:?}", plan.approach).to_lowercase(),
+                "base": {"x_m": plan.base.x_m, "y_m": plan.base.y_m, "yaw_rad": plan.base.yaw_rad},
+                "ik_pos_error_m": ik_err,
+                "outward": [outward.x, outward.y],
+            });
+            if !reached && plan.ik_pos_error_m > 1e-3 {
+                v["note"] = json!(format!(
+                    "the arm's own model cannot reach the handle (IK residual {:.3} m)",
+                    plan.ik_pos_error_m
+                ));
+            } else if !reached {
+                v["note"] = json!(format!(
+                    "IK solved; the tool stopped {distance_m:.3} m from the handle site (in contact with the handle or the scene)"
+                ));
+            }
+            if reached {
+                return Ok(v);
+            }
+            if distance_m < best_distance {
+                best_distance = distance_m;
+                best = Some(v);
+            }
         }
     }
     Ok(best.unwrap_or_else(|| {
@@ -602,6 +802,9 @@ async fn execute_plan(
     }
     r.step(0.2).await?;
     r.move_to(arm, &plan.q_pre).await?;
+    for q in &plan.q_via {
+        r.move_to(arm, q).await?;
+    }
     let mut state = r.move_to(arm, &plan.q_touch).await?;
     let (mut dist, _) = distance(&state, &arm.arm, obj);
     let mut ik_err = plan.ik_pos_error_m;
@@ -629,7 +832,10 @@ async fn execute_plan(
         }
         dist = d;
     }
-    // Back off so the next placement does not drag this object along.
+    // Back off the way it came so the next placement does not drag this object along.
+    for q in plan.q_via.iter().rev() {
+        r.move_to(arm, q).await?;
+    }
     r.move_to(arm, &plan.q_pre).await?;
     r.move_to(arm, &plan.q_retract).await?;
     Ok((dist, ik_err))

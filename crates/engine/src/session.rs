@@ -11,7 +11,10 @@ use mantis_backends::{BackendError, SimHandle};
 use mantis_telemetry::Telemetry;
 use tokio::sync::{Notify, broadcast, watch};
 
-use crate::action::{EngineEvent, SessionId, SessionInfo, SessionSpec, SessionStatus, SessionView};
+use crate::action::{
+    EngineEvent, SensorReading, SensorStreams, SessionId, SessionInfo, SessionSpec, SessionStatus,
+    SessionView,
+};
 use crate::error::EngineError;
 
 /// How many log lines each session keeps for the snapshot.
@@ -130,6 +133,9 @@ pub(crate) struct SessionCtx {
     failure: Mutex<Option<EngineError>>,
     events: broadcast::Sender<EngineEvent>,
     pub telemetry: Arc<TelemetrySlot>,
+    /// What `StreamSensors` asked for; read by the session's sensor logger each tick.
+    pub streams: Mutex<SensorStreams>,
+    sensors: Mutex<Vec<SensorReading>>,
 }
 
 impl SessionCtx {
@@ -165,6 +171,8 @@ impl SessionCtx {
             failure: Mutex::new(None),
             events,
             telemetry,
+            streams: Mutex::new(SensorStreams::default()),
+            sensors: Mutex::new(Vec::new()),
         }
     }
 
@@ -190,7 +198,13 @@ impl SessionCtx {
             state: lock(&self.state).clone(),
             description: self.description.get().cloned(),
             log: lock(&self.log).iter().cloned().collect(),
+            sensors: lock(&self.sensors).clone(),
+            streams: lock(&self.streams).clone(),
         }
+    }
+
+    pub fn set_sensor_readings(&self, readings: Vec<SensorReading>) {
+        *lock(&self.sensors) = readings;
     }
 
     pub fn status(&self) -> SessionStatus {

@@ -8,6 +8,7 @@ use mantis_backends::{BackendError, SimHandle};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
 use crate::engine::ee_pose;
+use crate::sensors::SensorLogger;
 use crate::session::{Jog, SessionCtx, SessionEnd, lock};
 use crate::viz::StateLogger;
 
@@ -75,8 +76,9 @@ pub(crate) async fn run(
     let d = sim.description().clone();
     ready_pose(ctx, sim, &d).await?;
     let mut state = ctx.publish_state(sim.state().wait_async().await?, true);
-    let mut logger = StateLogger::new(TELEMETRY_PERIOD_S);
-    logger.maybe_log(&ctx.telemetry, &d, &state, true);
+    let mut logger = StateLogger::new(TELEMETRY_PERIOD_S, &ctx.id);
+    logger.maybe_log(&ctx.telemetry, &d, &state, true, 0.0);
+    let mut sensors = SensorLogger::new(&ctx.id);
     let mut interval = tokio::time::interval(TICK);
     interval.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     let mut last_wall = Instant::now();
@@ -107,8 +109,9 @@ pub(crate) async fn run(
                 last_broadcast = Instant::now();
             }
             state = ctx.publish_state(next, broadcast);
-            logger.maybe_log(&ctx.telemetry, &d, &state, false);
+            logger.maybe_log(&ctx.telemetry, &d, &state, false, dt_s / pieces);
         }
+        sensors.tick(ctx, sim, &d, state.sim_time_s).await?;
     }
 }
 

@@ -1,6 +1,8 @@
 //! What sessions tell the telemetry sink: the scene's static primitives once, then body
 //! transforms and object joint states as the simulation advances (CONTRACT.md roots:
-//! `world/<body>` for poses and geometry, `metrics/...` for scalar series).
+//! `world/<session>/<body>` for poses and geometry, `metrics/<session>/...` for scalar
+//! series). Each session is its own subtree, so concurrent sessions never overwrite each
+//! other's entities in one recording.
 
 use mantis_backends::api::{GeomShape, Pose, RobotDescription, RobotState};
 use mantis_telemetry::{Shape, Telemetry, TelemetryEvent};
@@ -43,8 +45,8 @@ fn shape_of(shape: GeomShape, size_m: [f64; 3]) -> Option<Shape> {
     })
 }
 
-/// Every primitive of robot and scene, static, under `world/<body>/<geom>`.
-pub(crate) fn log_geometry(tel: &dyn Telemetry, d: &RobotDescription) {
+/// Every primitive of robot and scene, static, under `world/<session>/<body>/<geom>`.
+pub(crate) fn log_geometry(tel: &dyn Telemetry, d: &RobotDescription, session: &str) {
     for (i, g) in d.geoms.iter().enumerate() {
         let Some(shape) = shape_of(g.shape, g.size_m) else {
             continue;
@@ -55,7 +57,7 @@ pub(crate) fn log_geometry(tel: &dyn Telemetry, d: &RobotDescription) {
             segment(&g.name)
         };
         tel.log(TelemetryEvent::Primitive {
-            entity: format!("world/{}/{}", segment(&g.body), name),
+            entity: format!("world/{session}/{}/{}", segment(&g.body), name),
             shape,
             rgba: g.rgba,
             local_translation_m: g.body_from_geom.position_m,
@@ -73,22 +75,31 @@ fn transform(entity: String, t: f64, p: &Pose) -> TelemetryEvent {
     }
 }
 
-/// Body transforms (`world/<body>`), tool frames (`world/tools/<arm>`), object joint
-/// positions (`metrics/objects/<object>/q`) and the base pose (`metrics/base/...`).
-pub(crate) fn log_state(tel: &dyn Telemetry, state: &RobotState) {
+/// Body transforms (`world/<session>/<body>`), tool frames (`world/<session>/tools/<arm>`),
+/// object joint positions (`metrics/<session>/objects/<object>/q`) and the base pose
+/// (`metrics/<session>/base/...`).
+pub(crate) fn log_state(tel: &dyn Telemetry, state: &RobotState, session: &str) {
     let t = state.sim_time_s;
     for (body, pose) in &state.world_from_bodies {
         if body == "world" {
             continue;
         }
-        tel.log(transform(format!("world/{}", segment(body)), t, pose));
+        tel.log(transform(
+            format!("world/{session}/{}", segment(body)),
+            t,
+            pose,
+        ));
     }
     for (arm, pose) in &state.world_from_ee {
-        tel.log(transform(format!("world/tools/{}", segment(arm)), t, pose));
+        tel.log(transform(
+            format!("world/{session}/tools/{}", segment(arm)),
+            t,
+            pose,
+        ));
     }
     for o in &state.objects {
         tel.log(TelemetryEvent::Scalar {
-            entity: format!("metrics/objects/{}/q", segment(&o.name)),
+            entity: format!("metrics/{session}/objects/{}/q", segment(&o.name)),
             sim_time_s: t,
             value: o.q,
         });
@@ -99,7 +110,7 @@ pub(crate) fn log_state(tel: &dyn Telemetry, state: &RobotState) {
         ("yaw_rad", state.base.yaw_rad),
     ] {
         tel.log(TelemetryEvent::Scalar {
-            entity: format!("metrics/base/{name}"),
+            entity: format!("metrics/{session}/base/{name}"),
             sim_time_s: t,
             value,
         });
@@ -109,14 +120,16 @@ pub(crate) fn log_state(tel: &dyn Telemetry, state: &RobotState) {
 /// Logs a state at most once per `period_s` of simulated time, and the static geometry
 /// again whenever the engine's sink changed.
 pub(crate) struct StateLogger {
+    session: String,
     period_s: f64,
     last_sim_s: f64,
     epoch: Option<u64>,
 }
 
 impl StateLogger {
-    pub fn new(period_s: f64) -> StateLogger {
+    pub fn new(period_s: f64, session: &str) -> StateLogger {
         StateLogger {
+            session: segment(session),
             period_s,
             last_sim_s: f64::NEG_INFINITY,
             epoch: None,
@@ -129,17 +142,20 @@ impl StateLogger {
         d: &RobotDescription,
         state: &RobotState,
         force: bool,
+        next_step_s: f64,
     ) {
         let epoch = slot.epoch();
         let tel = slot.get();
         if self.epoch != Some(epoch) {
-            log_geometry(tel.as_ref(), d);
+            log_geometry(tel.as_ref(), d, &self.session);
             self.epoch = Some(epoch);
             self.last_sim_s = f64::NEG_INFINITY;
         }
-        // A small slack keeps a 15 ms tick from skipping every other 30 ms period.
-        if force || state.sim_time_s - self.last_sim_s >= self.period_s * 0.99 {
-            log_state(tel.as_ref(), state);
+        // Log now if waiting for the next step (about `next_step_s`) would leave a gap
+        // longer than the period: the gaps stay within the period whatever the step size.
+        let since_s = state.sim_time_s - self.last_sim_s;
+        if force || since_s + next_step_s > self.period_s * 1.0001 {
+            log_state(tel.as_ref(), state, &self.session);
             self.last_sim_s = state.sim_time_s;
         }
     }

@@ -6,8 +6,8 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use mantis_engine::{
-    Action, Engine, EngineConfig, EngineError, Fault, Frame, Outcome, RobotState, SessionInfo,
-    SessionSpec, SessionStatus,
+    Action, Engine, EngineConfig, EngineError, Fault, Frame, Outcome, RobotState, SensorKind,
+    SessionInfo, SessionSpec, SessionStatus,
 };
 use mantis_telemetry::{MemoryTelemetry, TelemetryEvent};
 
@@ -251,6 +251,108 @@ async fn pr2_teleop_jogs_stops_pauses_and_takes_faults() {
     assert_eq!(models["objects"], serde_json::json!([]));
     assert!(models["note"].is_string());
 
+    // Sensors: the console's readings arrive on their own; images and tactile arrays are
+    // streamed only on request, under sensors/<session>/.
+    let view = |engine: &Engine| {
+        engine
+            .snapshot()
+            .sessions
+            .into_iter()
+            .find(|v| v.info.id == id)
+            .unwrap()
+    };
+    let v = view(&engine);
+    let d = v.description.clone().unwrap();
+    for kind in [
+        SensorKind::Gripper,
+        SensorKind::Accelerometer,
+        SensorKind::Tactile,
+    ] {
+        let r = v
+            .sensors
+            .iter()
+            .find(|r| r.kind == kind)
+            .unwrap_or_else(|| panic!("no {kind:?} reading in {:?}", v.sensors));
+        assert!(
+            r.values.iter().all(|x| x.is_finite()) && !r.values.is_empty(),
+            "{r:?}"
+        );
+    }
+    assert!(
+        !memory
+            .events()
+            .iter()
+            .any(|e| e.entity().starts_with("sensors/")),
+        "nothing streamed before it was asked for"
+    );
+    let camera = d
+        .sensors
+        .iter()
+        .find(|s| s.kind == SensorKind::RgbCamera)
+        .unwrap()
+        .name
+        .clone();
+    let tactile = d
+        .sensors
+        .iter()
+        .find(|s| s.kind == SensorKind::Tactile)
+        .unwrap()
+        .name
+        .clone();
+    let stream = |sensors: Vec<String>, rate_hz: f64| Action::StreamSensors {
+        session: id.clone(),
+        sensors,
+        rate_hz,
+    };
+    let e = engine
+        .execute(stream(vec!["periscope".into()], 5.0))
+        .await
+        .unwrap_err();
+    assert!(
+        matches!(&e, EngineError::InvalidArgument { field, reason } if field == "sensors" && reason.contains(&camera)),
+        "{e}"
+    );
+    let e = engine
+        .execute(stream(vec![camera.clone()], f64::INFINITY))
+        .await
+        .unwrap_err();
+    assert!(
+        matches!(&e, EngineError::InvalidArgument { field, .. } if field == "rate_hz"),
+        "{e}"
+    );
+    engine
+        .execute(stream(vec![camera.clone(), tactile.clone()], 10.0))
+        .await
+        .unwrap();
+    assert_eq!(
+        view(&engine).streams.sensors,
+        [
+            format!("{camera}:rgb_camera"),
+            format!("{camera}:depth_camera"),
+            format!("{tactile}:tactile")
+        ]
+    );
+    run_for(&engine, &id, 0.5).await;
+    let events = memory.events();
+    let frames = events
+        .iter()
+        .filter(|e| {
+            matches!(e, TelemetryEvent::ImageRgb { entity, width: 640, height: 480, data, .. }
+            if *entity == format!("sensors/{id}/{camera}/rgb") && data.len() == 640 * 480 * 3)
+        })
+        .count();
+    assert!(frames >= 2, "{frames} RGB frames in 0.5 s at 10 Hz");
+    assert!(
+        events
+            .iter()
+            .any(|e| matches!(e, TelemetryEvent::Depth { entity, data_m, .. }
+        if *entity == format!("sensors/{id}/{camera}/depth_m") && data_m.iter().any(|z| *z > 0.1)))
+    );
+    assert!(events.iter().any(|e| matches!(e, TelemetryEvent::Tactile { entity, rows, cols, values, .. }
+        if *entity == format!("sensors/{id}/{tactile}/force_n") && rows * cols == values.len() && *rows > 0)));
+    engine.execute(stream(Vec::new(), 5.0)).await.unwrap();
+    assert!(view(&engine).streams.sensors.is_empty());
+
     // Telemetry: static geometry once, body transforms at >= 30 Hz of simulated time.
     let events = memory.events();
     assert!(events.iter().any(
@@ -261,7 +363,7 @@ async fn pr2_teleop_jogs_stops_pauses_and_takes_faults() {
         .filter_map(|e| match e {
             TelemetryEvent::Transform {
                 entity, sim_time_s, ..
-            } if entity == "world/r_gripper_palm_link" => Some(*sim_time_s),
+            } if *entity == format!("world/{id}/r_gripper_palm_link") => Some(*sim_time_s),
             _ => None,
         })
         .collect();
@@ -272,7 +374,7 @@ async fn pr2_teleop_jogs_stops_pauses_and_takes_faults() {
     assert!(
         events
             .iter()
-            .any(|e| e.entity().starts_with("metrics/objects/"))
+            .any(|e| e.entity().starts_with(&format!("metrics/{id}/objects/")))
     );
     // Every primitive hangs under a body whose transform is logged.
     let posed: std::collections::HashSet<&str> = events
@@ -286,7 +388,7 @@ async fn pr2_teleop_jogs_stops_pauses_and_takes_faults() {
         if let TelemetryEvent::Primitive { entity, .. } = e {
             let body = &entity[..entity.rfind('/').unwrap()];
             assert!(
-                body == "world/world" || posed.contains(body),
+                body == format!("world/{id}/world") || posed.contains(body),
                 "{entity} has no pose"
             );
         }

@@ -164,8 +164,9 @@ pub fn pr2_arm(side: Side) -> KinematicChain {
 pub const CODY_TORSO_HEIGHT_M: f64 = 1.0;
 /// Meka wrist stub: wrist linkage + force-torque sensor, metres (from the table).
 pub const CODY_WRIST_STUB_M: f64 = 0.05668;
-/// Hook shaft length beyond the wrist FT sensor to the hook tip (where the hook bends), metres.
-pub const CODY_HOOK_LENGTH_M: f64 = 0.12;
+/// From the wrist FT sensor along the wrist axis to the hook's cradle (where a handle bar
+/// rests, just above the curl; the `r_hook_tip` tool frame), metres.
+pub const CODY_HOOK_LENGTH_M: f64 = 0.105;
 
 /// Right-arm KDL translations after each joint (the table); the left arm mirrors y.
 const CODY_TRANSLATIONS_R: [[f64; 3]; 7] = [

@@ -55,10 +55,16 @@
                       <!-- Hook: a welded child body so the force/torque sensors at r_wrist_ft measure what the hook transmits. -->
                       <body name="r_hook" pos="0 0 -0.05668" gravcomp="1">
                         <site name="r_wrist_ft" size="0.01"/>
-                        <geom name="r_hook_shaft" type="capsule" fromto="0 0 -0.005 0 0 -0.12" size="0.012" mass="0.25" rgba="0.6 0.6 0.65 1"/>
-                        <geom name="r_hook_curl" type="capsule" fromto="0 0 -0.12 0.035 0 -0.12" size="0.01" mass="0.03" rgba="0.6 0.6 0.65 1"/>
-                        <geom name="r_hook_lip" type="capsule" fromto="0.035 0 -0.12 0.035 0 -0.095" size="0.01" mass="0.02" rgba="0.6 0.6 0.65 1"/>
-                        <site name="r_hook_tip" pos="0 0 -0.12" quat="0.707106781 0 0.707106781 0" size="0.008"/>
+                        <!-- A J hook whose cradle (where a handle bar rests, the r_hook_tip tool frame) lies on the
+                             wrist axis: a crank carries the shaft 24 mm off the axis, so the gap between shaft and
+                             lip (33 mm) takes bars up to 26 mm thick and the tool frame stays a pure offset along
+                             the wrist axis. A bar enters the cradle over the lip. -->
+                        <geom name="r_hook_hub" type="capsule" fromto="0 0 -0.005 0 0 -0.025" size="0.012" mass="0.08" rgba="0.6 0.6 0.65 1"/>
+                        <geom name="r_hook_crank" type="capsule" fromto="0 0 -0.025 -0.024 0 -0.04" size="0.008" mass="0.03" rgba="0.6 0.6 0.65 1"/>
+                        <geom name="r_hook_shaft" type="capsule" fromto="-0.024 0 -0.04 -0.024 0 -0.125" size="0.008" mass="0.12" rgba="0.6 0.6 0.65 1"/>
+                        <geom name="r_hook_curl" type="capsule" fromto="-0.024 0 -0.125 0.024 0 -0.125" size="0.008" mass="0.05" rgba="0.6 0.6 0.65 1"/>
+                        <geom name="r_hook_lip" type="capsule" fromto="0.024 0 -0.125 0.024 0 -0.095" size="0.006" mass="0.02" rgba="0.6 0.6 0.65 1"/>
+                        <site name="r_hook_tip" pos="0 0 -0.105" quat="0.707106781 0 0.707106781 0" size="0.008"/>
                       </body>
                     </body>
                   </body>

@@ -80,10 +80,10 @@
         <body name="microwave_door" pos="-0.21 0.25 0.01">
           <joint name="microwave_door_joint" class="kitchen_hinge" axis="0 0 -1" range="0 1.9" damping="0.3" frictionloss="0.15"/>
           <geom name="microwave_door_panel" class="kitchen_steel" type="box" pos="0 -0.24 0.14" size="0.01 0.24 0.14" rgba="0.15 0.15 0.17 1"/>
-          <geom name="microwave_door_handle_bar" class="kitchen_handle" type="capsule" fromto="-0.045 -0.44 0.05 -0.045 -0.44 0.23" size="0.009"/>
-          <geom name="microwave_door_handle_post0" class="kitchen_handle" type="capsule" fromto="-0.045 -0.44 0.065 -0.01 -0.44 0.065" size="0.007"/>
-          <geom name="microwave_door_handle_post1" class="kitchen_handle" type="capsule" fromto="-0.045 -0.44 0.215 -0.01 -0.44 0.215" size="0.007"/>
-          <site name="microwave_door_handle" pos="-0.045 -0.44 0.14"/>
+          <geom name="microwave_door_handle_bar" class="kitchen_handle" type="capsule" fromto="-0.055 -0.44 0.05 -0.055 -0.44 0.23" size="0.009"/>
+          <geom name="microwave_door_handle_post0" class="kitchen_handle" type="capsule" fromto="-0.055 -0.44 0.065 -0.01 -0.44 0.065" size="0.007"/>
+          <geom name="microwave_door_handle_post1" class="kitchen_handle" type="capsule" fromto="-0.055 -0.44 0.215 -0.01 -0.44 0.215" size="0.007"/>
+          <site name="microwave_door_handle" pos="-0.055 -0.44 0.14"/>
         </body>
       </body>
     </body>

@@ -163,3 +163,81 @@ async fn session_outcome(state: &AppState, action: Action) -> Result<Json<Value>
         other => Err(unexpected(kind.as_str(), &other)),
     }
 }
+
+/// Which sensors to stream to the telemetry sink, and how often.
+#[derive(Deserialize, ToSchema)]
+pub struct SensorsBody {
+    /// Sensor names (every streamable kind of that name) or `name:kind`
+    /// (`rgb_camera`, `depth_camera`, `tactile`, `force_torque`, `gripper`,
+    /// `accelerometer`); empty stops streaming.
+    #[serde(default)]
+    #[schema(example = json!(["head_camera", "r_gripper_l_finger_tactile"]))]
+    pub sensors: Vec<String>,
+    /// Readings per simulated second, at most 30; default 5.
+    #[serde(default = "default_rate_hz")]
+    #[schema(example = 5.0)]
+    pub rate_hz: f64,
+}
+
+fn default_rate_hz() -> f64 {
+    5.0
+}
+
+/// Stream a session's sensors (camera and depth images, tactile arrays, forces) to the
+/// telemetry sink under `sensors/<session>/…`.
+#[utoipa::path(put, path = "/api/v1/sessions/{id}/sensors", tag = "sessions",
+    params(("id" = String, Path, description = "session id")),
+    request_body = SensorsBody,
+    responses(
+        (status = 200, description = "`{\"streams\": {...}, \"readings\": [...]}`", body = Object),
+        (status = 404, description = "unknown session", body = ErrorBody),
+        (status = 422, description = "unknown sensor (the valid ones are listed) or bad rate", body = ErrorBody),
+    ))]
+pub async fn sensors(
+    State(state): State<AppState>,
+    ApiPath(id): ApiPath<String>,
+    ApiJson(b): ApiJson<SensorsBody>,
+) -> Result<Json<Value>, ApiError> {
+    run(
+        &state,
+        Action::StreamSensors {
+            session: id.clone(),
+            sensors: b.sensors,
+            rate_hz: b.rate_hz,
+        },
+    )
+    .await?;
+    Ok(Json(sensors_json(&state, &id)))
+}
+
+/// The session's latest sensor readings and what it streams.
+#[utoipa::path(get, path = "/api/v1/sessions/{id}/sensors", tag = "sessions",
+    params(("id" = String, Path, description = "session id")),
+    responses(
+        (status = 200, description = "`{\"streams\": {...}, \"readings\": [{name, kind, sim_time_s, values}]}`", body = Object),
+        (status = 404, description = "unknown session", body = ErrorBody),
+    ))]
+pub async fn sensor_readings(
+    State(state): State<AppState>,
+    ApiPath(id): ApiPath<String>,
+) -> Result<Json<Value>, ApiError> {
+    // Unknown ids get the engine's own 404 with the valid ids.
+    run(
+        &state,
+        Action::GetSession {
+            session: id.clone(),
+        },
+    )
+    .await?;
+    Ok(Json(sensors_json(&state, &id)))
+}
+
+fn sensors_json(state: &AppState, id: &str) -> Value {
+    let snap = state.engine.snapshot();
+    let view = snap.sessions.iter().find(|v| v.info.id == id);
+    serde_json::json!({
+        "session": id,
+        "streams": view.map(|v| serde_json::to_value(&v.streams).unwrap_or_default()),
+        "readings": view.map(|v| serde_json::to_value(&v.sensors).unwrap_or_default()),
+    })
+}
