@@ -1,7 +1,9 @@
 //! `mantis bench articulation [--quick] [--runs N]`: reproduction of the thesis's chapter-4
 //! experiments on synthetic ground truths (prediction errors as in Table 4.2, noise and
-//! outlier sweeps, convergence, roll-up door selection sequence, σ sweep) and timings
-//! (medians) of fitting and structure estimation.
+//! outlier sweeps, convergence, roll-up door selection sequence, σ sweep, learned priors on
+//! partly observed doors, loop search on a closed four-bar) and timings (medians) of fitting
+//! and structure estimation. The NumPy/SciPy baseline ratio is measured by
+//! `cargo run --release -p mantis-articulation --example perf`.
 
 use std::process::ExitCode;
 use std::time::Instant;
@@ -359,6 +361,68 @@ fn rollup_sequence() {
     println!();
 }
 
+/// Fig. 4.15: priors learned from full trajectories cut the prediction error of a partly
+/// observed new door.
+fn prior_table(runs: usize) {
+    use mantis_articulation::experiments::prior_prediction_experiment;
+    println!("## Priors, partly observed door (Fig. 4.15; thesis: error cut by 3x and more)");
+    println!("| observed | no prior (m) | with priors (m) | improvement | merged runs |");
+    println!("|---|---|---|---|---|");
+    for r in prior_prediction_experiment(11, runs.max(3)) {
+        println!(
+            "| {:.0} % | {:.3} ± {:.3} | {:.3} ± {:.3} | {:.1}x | {}/{} |",
+            r.observed_fraction * 100.0,
+            r.error_no_prior_m,
+            r.sd_no_prior_m,
+            r.error_prior_m,
+            r.sd_prior_m,
+            r.improvement,
+            r.merged_runs,
+            r.runs
+        );
+    }
+    println!();
+}
+
+/// Fig. 4.18: loop search from the spanning tree against enumerating every graph.
+fn loop_table(runs: usize) {
+    use mantis_articulation::experiments::loop_search_experiment;
+    let t0 = Instant::now();
+    let rows = loop_search_experiment(5, runs.max(4));
+    let wall_s = t0.elapsed().as_secs_f64();
+    let n = rows.len().max(1) as f64;
+    let pct = |f: &dyn Fn(&mantis_articulation::experiments::LoopSearchRow) -> bool| {
+        100.0 * rows.iter().filter(|r| f(r)).count() as f64 / n
+    };
+    let evals = |f: &dyn Fn(&mantis_articulation::experiments::LoopSearchRow) -> usize| {
+        rows.iter().map(f).sum::<usize>() as f64 / n
+    };
+    println!(
+        "## Loop search, closed four-bar (Fig. 4.18), {} runs, {wall_s:.1} s",
+        rows.len()
+    );
+    println!("| | mantis | thesis |");
+    println!("|---|---|---|");
+    println!(
+        "| spanning tree worse than optimum | {:.1} % | 35.2 % |",
+        pct(&|r| r.tree_gap > 1e-9)
+    );
+    println!(
+        "| search worse than optimum | {:.1} % | 4.3 % |",
+        pct(&|r| !r.search_optimal)
+    );
+    println!(
+        "| graphs evaluated, search / full enumeration | {:.1} / {:.1} | |",
+        evals(&|r| r.search_evaluations),
+        evals(&|r| r.full_evaluations)
+    );
+    println!(
+        "| selected graph is a loop with 1 DOF | {:.0} % | |",
+        pct(&|r| r.search_is_loop && r.search_dofs == 1)
+    );
+    println!();
+}
+
 pub fn run(rest: &[String]) -> ExitCode {
     let quick = rest.iter().any(|a| a == "--quick");
     let runs = rest
@@ -381,5 +445,7 @@ pub fn run(rest: &[String]) -> ExitCode {
     outlier_sweep(runs);
     noise_and_convergence(runs);
     rollup_sequence();
+    prior_table(runs);
+    loop_table(runs);
     ExitCode::SUCCESS
 }

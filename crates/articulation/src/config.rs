@@ -82,7 +82,7 @@ pub struct FitConfig {
     /// Offer the helical model on position-only tracks too (off by default: without
     /// orientation the pitch soaks up the systematic errors of end-effector tracks).
     pub helical_position_only: bool,
-    /// BFGS iterations per refinement round.
+    /// Most Levenberg–Marquardt steps of the refinement of a parametric model (0: none).
     pub refine_iterations: u64,
     /// w in p(γ) ∝ exp(−w·γ·n): the log-prior cost, in nats, of each observation called an
     /// outlier. The default makes a 5 % outlier ratio 100× less likely a priori than none
@@ -106,7 +106,7 @@ impl Default for FitConfig {
             mlesac_iterations: 100,
             mlesac_min_iterations: 20,
             helical_position_only: false,
-            refine_iterations: 10,
+            refine_iterations: 15,
             outlier_prior_weight: 100f64.ln() / 0.05,
             seed: 0x5eed,
             gp_max_points: 50,

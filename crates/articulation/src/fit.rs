@@ -1,18 +1,18 @@
-//! Fitting (sec. 4.1.1): MLESAC from minimal sample sets, refinement by BFGS on the data
-//! likelihood with γ by EM, evaluation by projection onto the model (eq. 4.26-4.32) and BIC
+//! Fitting (sec. 4.1.1): MLESAC from minimal sample sets, refinement by Levenberg–Marquardt
+//! on the robustly weighted residuals with γ by EM (see [`crate::lm`]), evaluation by projection onto the model (eq. 4.26-4.32) and BIC
 //! selection (eq. 4.34).
 
-use argmin::core::{CostFunction, Executor, Gradient, State};
-use argmin::solver::linesearch::MoreThuenteLineSearch;
-use argmin::solver::quasinewton::BFGS;
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use serde::Serialize;
 
 use crate::config::{FitConfig, ModelKind};
-use crate::likelihood::{NoiseModel, Score, bic, em_outlier_ratio, outlier_responsibility, score};
-use crate::model::{Config, LinkModel, ModelParams, extent_m};
-use crate::parametric::{Prismatic, Rigid, Scales, Screw};
+use crate::likelihood::{
+    NoiseModel, Score, bic, em_outlier_ratio, em_outlier_ratio_with, mixture_ll,
+    outlier_responsibility, score,
+};
+use crate::model::{Config, LinkModel, ModelParams};
+use crate::parametric::{Prismatic, Rigid, Screw};
 use crate::pose::Observation;
 use crate::{FitError, gp};
 
@@ -98,9 +98,9 @@ pub fn evaluate(
         if any_inlier && p >= 0.5 {
             continue;
         }
-        for j in 0..d {
-            config_range[j][0] = config_range[j][0].min(r.q[j]);
-            config_range[j][1] = config_range[j][1].max(r.q[j]);
+        for (range, &q) in config_range.iter_mut().zip(&r.q) {
+            range[0] = range[0].min(q);
+            range[1] = range[1].max(q);
         }
     }
     FittedModel {
@@ -118,6 +118,12 @@ pub fn evaluate(
     }
 }
 
+/// Hypotheses are scored on at most this many evenly spaced observations (preemptive
+/// scoring); the best few are then re-scored on the whole track. Tracks are time-ordered, so an
+/// even thinning keeps the whole motion.
+const MLESAC_SUBSET: usize = 64;
+const MLESAC_FINALISTS: usize = 3;
+
 /// MLESAC: keep the hypothesis with the highest data likelihood (γ by EM for each), stop
 /// adaptively once a sample of all inliers has been drawn with 99 % probability.
 fn mlesac(
@@ -128,9 +134,26 @@ fn mlesac(
     mut hypothesis: impl FnMut(&mut StdRng, usize) -> Option<LinkModel>,
     rng: &mut StdRng,
 ) -> Option<(LinkModel, f64)> {
-    let mut best: Option<(LinkModel, f64, f64)> = None;
-    let mut buf = Vec::with_capacity(obs.len());
-    let n = obs.len() as f64;
+    let subset: Vec<Observation>;
+    let scored: &[Observation] = if obs.len() > MLESAC_SUBSET {
+        let n = obs.len();
+        subset = (0..MLESAC_SUBSET)
+            .map(|i| obs[i * (n - 1) / (MLESAC_SUBSET - 1)])
+            .collect();
+        &subset
+    } else {
+        obs
+    };
+    let (mut buf, mut ratios) = (Vec::with_capacity(scored.len()), Vec::new());
+    let ll_of = |h: &LinkModel, set: &[Observation], buf: &mut Vec<f64>, ratios: &mut Vec<f64>| {
+        log_ratios(h, set, noise, buf);
+        let gamma = em_outlier_ratio_with(buf, 0.5, 10, ratios);
+        let ll = mixture_ll(buf, noise.outlier_ll(), gamma)
+            - cfg.outlier_prior_weight * gamma * set.len() as f64;
+        (ll, gamma)
+    };
+    // Best first: (hypothesis, γ, ll on the scored set).
+    let mut best: Vec<(LinkModel, f64, f64)> = Vec::with_capacity(MLESAC_FINALISTS + 1);
     let mut needed = cfg.mlesac_iterations;
     let mut it = 0;
     let mut attempts = 0;
@@ -140,11 +163,15 @@ fn mlesac(
             continue;
         };
         it += 1;
-        log_ratios(&h, obs, noise, &mut buf);
-        let gamma = em_outlier_ratio(&buf, 0.5, 10);
-        let ll = crate::likelihood::mixture_ll(&buf, noise.outlier_ll(), gamma)
-            - cfg.outlier_prior_weight * gamma * n;
-        if best.as_ref().is_none_or(|b| ll > b.2) {
+        let (ll, gamma) = ll_of(&h, scored, &mut buf, &mut ratios);
+        if !ll.is_finite() {
+            continue;
+        }
+        let pos = best.iter().position(|b| ll > b.2).unwrap_or(best.len());
+        if pos >= MLESAC_FINALISTS {
+            continue;
+        }
+        if pos == 0 {
             let inlier = (1.0 - gamma).clamp(1e-6, 1.0 - 1e-12);
             let p_good = inlier.powi(sample_size as i32);
             needed = if p_good >= 1.0 - 1e-12 {
@@ -153,10 +180,20 @@ fn mlesac(
                 ((0.01f64).ln() / (1.0 - p_good).ln()).ceil().max(1.0) as usize
             };
             needed = needed.max(cfg.mlesac_min_iterations);
-            best = Some((h, gamma, ll));
         }
+        best.insert(pos, (h, gamma, ll));
+        best.truncate(MLESAC_FINALISTS);
     }
-    best.map(|(h, g, _)| (h, g))
+    if scored.len() == obs.len() {
+        return best.into_iter().next().map(|(h, g, _)| (h, g));
+    }
+    best.into_iter()
+        .map(|(h, _, _)| {
+            let (ll, g) = ll_of(&h, obs, &mut buf, &mut ratios);
+            (h, g, ll)
+        })
+        .max_by(|a, b| a.2.total_cmp(&b.2))
+        .map(|(h, g, _)| (h, g))
 }
 
 fn distinct_indices<const K: usize>(rng: &mut StdRng, n: usize) -> [usize; K] {
@@ -194,165 +231,14 @@ fn spread_indices<const K: usize>(
     idx
 }
 
-/// The refinement objective: −Σ log p(z | θ, γ) at fixed γ over a local parametrisation.
-struct Objective<'a, F: Fn(&[f64]) -> LinkModel> {
-    make: F,
-    obs: &'a [Observation],
-    noise: &'a NoiseModel,
-    gamma: f64,
-}
-
-impl<F: Fn(&[f64]) -> LinkModel> Objective<'_, F> {
-    fn value(&self, p: &[f64]) -> f64 {
-        let m = (self.make)(p);
-        let lg = self.gamma.max(1e-12).ln();
-        let l1g = (1.0 - self.gamma).max(1e-12).ln();
-        let mut s = 0.0;
-        for z in self.obs {
-            let a = log_ratio_of(&m, z, self.noise) + l1g;
-            let mx = a.max(lg);
-            s += mx + ((a - mx).exp() + (lg - mx).exp()).ln();
-        }
-        let v = -s;
-        if v.is_finite() { v } else { f64::MAX / 4.0 }
-    }
-}
-
-impl<F: Fn(&[f64]) -> LinkModel> CostFunction for Objective<'_, F> {
-    type Param = Vec<f64>;
-    type Output = f64;
-    fn cost(&self, p: &Vec<f64>) -> Result<f64, argmin::core::Error> {
-        Ok(self.value(p))
-    }
-}
-
-impl<F: Fn(&[f64]) -> LinkModel> Gradient for Objective<'_, F> {
-    type Param = Vec<f64>;
-    type Gradient = Vec<f64>;
-    fn gradient(&self, p: &Vec<f64>) -> Result<Vec<f64>, argmin::core::Error> {
-        // Forward differences (as the original stack); parameters are in units of σ.
-        let h = 1e-4;
-        let f0 = self.value(p);
-        let mut x = p.clone();
-        let mut g = vec![0.0; p.len()];
-        for i in 0..p.len() {
-            x[i] = p[i] + h;
-            g[i] = (self.value(&x) - f0) / h;
-            x[i] = p[i];
-        }
-        Ok(g)
-    }
-}
-
-/// BFGS (argmin, Moré–Thuente line search) from δ = 0; returns the best δ found.
-fn bfgs(
-    make: impl Fn(&[f64]) -> LinkModel,
-    dim: usize,
-    obs: &[Observation],
-    noise: &NoiseModel,
-    gamma: f64,
-    iters: u64,
-) -> Option<Vec<f64>> {
-    let problem = Objective {
-        make,
+fn refine(model: LinkModel, obs: &[Observation], noise: &NoiseModel, cfg: &FitConfig) -> LinkModel {
+    crate::lm::refine(
+        model,
         obs,
         noise,
-        gamma: gamma.clamp(1e-6, 1.0 - 1e-6),
-    };
-    let f0 = problem.value(&vec![0.0; dim]);
-    let eye: Vec<Vec<f64>> = (0..dim)
-        .map(|i| (0..dim).map(|j| if i == j { 1.0 } else { 0.0 }).collect())
-        .collect();
-    let linesearch = MoreThuenteLineSearch::new();
-    let solver = BFGS::new(linesearch)
-        .with_tolerance_grad(1e-3)
-        .ok()?
-        .with_tolerance_cost(0.0)
-        .ok()?;
-    let res = Executor::new(problem, solver)
-        .configure(|state| {
-            state
-                .param(vec![0.0; dim])
-                .inv_hessian(eye)
-                .max_iters(iters)
-        })
-        .run();
-    let res = match res {
-        Ok(r) => r,
-        Err(_) => {
-            return None;
-        }
-    };
-    let state = res.state();
-    let best = state.get_best_param()?.clone();
-    (state.get_best_cost() <= f0).then_some(best)
-}
-
-fn refine(model: LinkModel, obs: &[Observation], noise: &NoiseModel, cfg: &FitConfig) -> LinkModel {
-    if cfg.refine_iterations == 0 {
-        return model;
-    }
-    let scales = Scales::new(noise, extent_m(obs));
-    let wr = noise.with_rotation;
-    let mut current = model;
-    let mut current_ll = data_ll(&current, obs, noise, cfg);
-    let mut buf = Vec::new();
-    // Rounds of BFGS at fixed γ, with γ re-estimated by EM in between; a round whose line
-    // search breaks down is retried with fewer iterations.
-    for _round in 0..3 {
-        log_ratios(&current, obs, noise, &mut buf);
-        let gamma = em_outlier_ratio(&buf, 0.5, 20);
-        let step = |iters: u64| -> Option<LinkModel> {
-            match &current {
-                LinkModel::Prismatic(p) => {
-                    let base = p.clone();
-                    bfgs(
-                        |d| LinkModel::Prismatic(base.perturbed(d, &scales, wr)),
-                        Prismatic::n_params(wr),
-                        obs,
-                        noise,
-                        gamma,
-                        iters,
-                    )
-                    .map(|d| LinkModel::Prismatic(base.perturbed(&d, &scales, wr)))
-                }
-                LinkModel::Revolute(s) | LinkModel::Helical(s) => {
-                    let helical = matches!(current, LinkModel::Helical(_));
-                    let base = s.clone();
-                    let wrap = move |m: Screw| {
-                        if helical {
-                            LinkModel::Helical(m)
-                        } else {
-                            LinkModel::Revolute(m)
-                        }
-                    };
-                    bfgs(
-                        |d| wrap(base.perturbed(d, &scales, wr, helical)),
-                        Screw::n_params(wr, helical),
-                        obs,
-                        noise,
-                        gamma,
-                        iters,
-                    )
-                    .map(|d| wrap(base.perturbed(&d, &scales, wr, helical)))
-                }
-                _ => None,
-            }
-        };
-        let Some(next) = step(cfg.refine_iterations).or_else(|| step(3)) else {
-            break;
-        };
-        let ll = data_ll(&next, obs, noise, cfg);
-        if ll <= current_ll + 1e-3 {
-            if ll > current_ll {
-                current = next;
-            }
-            break;
-        }
-        current = next;
-        current_ll = ll;
-    }
-    current
+        cfg.outlier_prior_weight,
+        cfg.refine_iterations as usize,
+    )
 }
 
 fn inlier_weights(model: &LinkModel, obs: &[Observation], noise: &NoiseModel) -> Vec<f64> {
@@ -559,12 +445,19 @@ fn fit_helical(
     } else {
         None
     };
-    let start = match (from_revolute, sampled) {
-        (Some(a), b) => better(a, b, obs, noise, cfg),
-        (None, Some(b)) => b,
+    // Both starts are refined: the turn each observation is projected onto makes the
+    // likelihood of a screw piecewise smooth, and either start can sit in the better basin.
+    let refined = match (from_revolute, sampled) {
+        (Some(a), Some(b)) => better(
+            refine(a, obs, noise, cfg),
+            Some(refine(b, obs, noise, cfg)),
+            obs,
+            noise,
+            cfg,
+        ),
+        (Some(a), None) | (None, Some(a)) => refine(a, obs, noise, cfg),
         (None, None) => return None,
     };
-    let refined = refine(start, obs, noise, cfg);
     // A pitch of exactly 0 would make the model a revolute one.
     let refined = match refined {
         LinkModel::Helical(s) if s.pitch_m_per_rad == 0.0 => LinkModel::Helical(Screw {
@@ -692,10 +585,12 @@ pub fn fit_all(obs: &[Observation], cfg: &FitConfig) -> Result<Vec<Candidate>, F
                 }
                 // The screw's estimate with zero pitch seeds the hinge too: each refinement
                 // only finds a local optimum, and the hinge must never lose to a screw merely
-                // for having started worse.
+                // for having started worse. (When the screw explains no more than the hinge,
+                // the hinge already wins on parameters and the reseed is skipped.)
                 if let (ModelKind::Helical, LinkModel::Helical(s)) = (kind, &f.model)
                     && let Some(Candidate::Fitted(rev)) =
                         out.iter_mut().find(|c| c.kind() == ModelKind::Revolute)
+                    && f.score.data_ll > rev.score.data_ll
                 {
                     let seed = LinkModel::Revolute(Screw {
                         pitch_m_per_rad: 0.0,

@@ -14,6 +14,8 @@ use crate::pose::{Observation, Pose};
 use crate::{FitError, fit};
 
 const MAX_FEAT: usize = 6;
+/// Most stored points the marginal likelihood is evaluated on during the hyper-parameter search.
+const EVIDENCE_POINTS: usize = 25;
 type Feat = [f64; MAX_FEAT];
 
 #[derive(Clone, Debug)]
@@ -109,8 +111,8 @@ impl GpModel {
             LatentMethod::Lle => {
                 let w = reconstruction_weights(&f, &self.train_feat, self.feat_dims, self.lle_k);
                 for (i, wi) in w {
-                    for j in 0..self.d {
-                        q[j] += wi * self.train_q[i][j];
+                    for (qj, tj) in q.iter_mut().zip(&self.train_q[i]).take(self.d) {
+                        *qj += wi * tj;
                     }
                 }
             }
@@ -227,14 +229,26 @@ struct Evidence<'a> {
 
 fn se_gram(q: &[Config], d: usize, sf2: f64, ls: &[f64], noise2: f64) -> DMatrix<f64> {
     let m = q.len();
-    DMatrix::from_fn(m, m, |i, j| {
-        let mut s = 0.0;
-        for c in 0..d {
-            let t = (q[i][c] - q[j][c]) / ls[c];
-            s += t * t;
+    let mut inv_l = [0.0; MAX_DOFS];
+    for c in 0..d {
+        inv_l[c] = 1.0 / ls[c];
+    }
+    // Symmetric: each kernel value (one exp) is computed once.
+    let mut k = DMatrix::zeros(m, m);
+    for j in 0..m {
+        k[(j, j)] = sf2 + noise2;
+        for i in j + 1..m {
+            let mut s = 0.0;
+            for c in 0..d {
+                let t = (q[i][c] - q[j][c]) * inv_l[c];
+                s += t * t;
+            }
+            let v = sf2 * (-0.5 * s).exp();
+            k[(i, j)] = v;
+            k[(j, i)] = v;
         }
-        sf2 * (-0.5 * s).exp() + if i == j { noise2 } else { 0.0 }
-    })
+    }
+    k
 }
 
 impl CostFunction for Evidence<'_> {
@@ -293,8 +307,8 @@ fn pca_latent(feats: &[Feat], dims: usize, d: usize) -> Latent {
         .iter()
         .map(|&c| {
             let mut v = [0.0; MAX_FEAT];
-            for i in 0..dims {
-                v[i] = e.eigenvectors[(i, c)];
+            for (i, vi) in v.iter_mut().enumerate().take(dims) {
+                *vi = e.eigenvectors[(i, c)];
             }
             v
         })
@@ -422,9 +436,15 @@ fn fit_variant(
         p0.push((0.3 * (hi - lo)).max(1e-6).ln());
     }
     let noise2 = noise.sigma_pos_m.powi(2);
+    // The hyper-parameters are searched on at most EVIDENCE_POINTS evenly spaced stored
+    // points: each evaluation is a Cholesky factorisation, and a smooth curve's length and
+    // signal scale are as well determined from every other point.
+    let sub = even_indices(m, EVIDENCE_POINTS);
+    let q_sub: Vec<Config> = sub.iter().map(|&i| latent.train_q[i]).collect();
+    let y_sub = DMatrix::from_fn(sub.len(), 3, |i, c| ypos[(sub[i], c)]);
     let evidence = Evidence {
-        q: &latent.train_q,
-        y: &ypos,
+        q: &q_sub,
+        y: &y_sub,
         d,
         noise2,
     };
@@ -436,11 +456,11 @@ fn fit_variant(
         }))
         .collect();
     let p = NelderMead::new(simplex)
-        .with_sd_tolerance(1e-3)
+        .with_sd_tolerance(0.02)
         .ok()
         .and_then(|s| {
             Executor::new(evidence, s)
-                .configure(|st| st.max_iters(40))
+                .configure(|st| st.max_iters(30))
                 .run()
                 .ok()
         })

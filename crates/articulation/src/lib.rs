@@ -1,16 +1,20 @@
 //! Kinematic models of articulated objects, after chapter 4 of the thesis (Sturm 2011):
 //! from a track of poses (or positions) of a moving part relative to a fixed one, fit the
 //! candidate link models (rigid, prismatic, revolute, a helical screw beyond the thesis, and a
-//! Gaussian process over a PCA/LLE latent configuration) by MLESAC and BFGS on a likelihood
-//! with Gaussian noise and uniform outliers (γ by EM), select one by BIC, find the kinematic
-//! structure of multi-part objects (spanning tree, DOFs, loops), and learn priors by
+//! Gaussian process over a PCA/LLE latent configuration) by MLESAC and Levenberg–Marquardt
+//! (analytic Jacobians) on a likelihood with Gaussian noise and uniform outliers (γ by EM),
+//! select one by BIC, find the kinematic structure of multi-part objects (spanning tree,
+//! closed chains by a pose graph and a neighbourhood search, DOFs), and learn priors by
 //! sequential clustering of trajectories. Pure computation: no IO, no threads.
 
+pub mod closed;
 pub mod cluster;
 pub mod config;
+pub mod experiments;
 pub mod fit;
 pub mod gp;
 pub mod likelihood;
+pub mod lm;
 pub mod model;
 pub mod parametric;
 pub mod pose;

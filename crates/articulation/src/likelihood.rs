@@ -87,20 +87,25 @@ fn log_add_exp(a: f64, b: f64) -> f64 {
 
 /// Σ log((1−γ)·p_in + γ·p_out) given the per-observation log ratios `a = log p_in − log p_out`.
 pub fn mixture_ll(log_ratios: &[f64], outlier_ll: f64, gamma: f64) -> f64 {
-    let lg = if gamma > 0.0 {
-        gamma.ln()
+    let s = if gamma <= 0.0 {
+        log_ratios.iter().sum()
+    } else if gamma >= 1.0 {
+        0.0
     } else {
-        f64::NEG_INFINITY
+        let (lg, l1g) = (gamma.ln(), (1.0 - gamma).ln());
+        // log(γ + (1−γ)·e^a): one exp and one log per observation; a ≤ χ²/2 for real
+        // residuals, the guarded branch is for callers passing anything else.
+        log_ratios
+            .iter()
+            .map(|&a| {
+                if a < 30.0 {
+                    (gamma + (1.0 - gamma) * a.exp()).ln()
+                } else {
+                    log_add_exp(lg, l1g + a)
+                }
+            })
+            .sum()
     };
-    let l1g = if gamma < 1.0 {
-        (1.0 - gamma).ln()
-    } else {
-        f64::NEG_INFINITY
-    };
-    let mut s = 0.0;
-    for &a in log_ratios {
-        s += log_add_exp(lg, l1g + a);
-    }
     s + outlier_ll * log_ratios.len() as f64
 }
 
@@ -120,15 +125,31 @@ pub fn outlier_responsibility(a: f64, gamma: f64) -> f64 {
 /// Maximum-likelihood γ by EM (the prior is applied to the score, as in the original stack,
 /// so the estimate tracks the true ratio).
 pub fn em_outlier_ratio(log_ratios: &[f64], gamma0: f64, max_iter: usize) -> f64 {
+    let mut ratios = Vec::new();
+    em_outlier_ratio_with(log_ratios, gamma0, max_iter, &mut ratios)
+}
+
+/// [`em_outlier_ratio`] with a caller-owned buffer for the likelihood ratios e^a: each
+/// iteration then costs one division per observation instead of an exp and a log.
+pub fn em_outlier_ratio_with(
+    log_ratios: &[f64],
+    gamma0: f64,
+    max_iter: usize,
+    ratios: &mut Vec<f64>,
+) -> f64 {
     if log_ratios.is_empty() {
         return 0.0;
     }
+    ratios.clear();
+    // e^a saturates harmlessly: a ≥ 700 makes the responsibility 0 either way.
+    ratios.extend(log_ratios.iter().map(|&a| a.min(700.0).exp()));
     let n = log_ratios.len() as f64;
     let mut gamma = gamma0.clamp(1e-3, 1.0 - 1e-3);
     for _ in 0..max_iter {
-        let g: f64 = log_ratios
+        // Responsibility γ / (γ + (1−γ)·e^a).
+        let g = ratios
             .iter()
-            .map(|&a| outlier_responsibility(a, gamma))
+            .map(|&e| gamma / (gamma + (1.0 - gamma) * e))
             .sum::<f64>()
             / n;
         let done = (g - gamma).abs() < 1e-4;

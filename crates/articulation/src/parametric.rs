@@ -1,41 +1,11 @@
 //! Parametric link models (eq. 4.18-4.22) and the screw model: forward kinematics q → pose,
-//! inverse q(pose), minimal-sample hypotheses for MLESAC, weighted closed-form estimates and
-//! the local perturbations the BFGS refinement works on.
+//! inverse q(pose), minimal-sample hypotheses for MLESAC and weighted closed-form estimates
+//! (the Levenberg–Marquardt refinement and its Jacobians are in [`crate::lm`]).
 
 use nalgebra::{Matrix3, SymmetricEigen, UnitQuaternion, Vector3};
 
 use crate::likelihood::NoiseModel;
-use crate::pose::{
-    Observation, Pose, axis_angle, orthonormal_basis, twist_angle, unwrap_near, wrap_angle,
-};
-
-/// Scale of one unit of the refinement's parameter vector, so that a unit step changes the
-/// predictions by about one standard deviation of the noise.
-#[derive(Clone, Copy, Debug)]
-pub struct Scales {
-    pub pos_m: f64,
-    pub dir_rad: f64,
-    pub rot_rad: f64,
-}
-
-impl Scales {
-    pub fn new(noise: &NoiseModel, extent_m: f64) -> Self {
-        Self {
-            pos_m: noise.sigma_pos_m,
-            dir_rad: (noise.sigma_pos_m / extent_m.max(noise.sigma_pos_m)).min(0.1),
-            rot_rad: noise.sigma_orient_rad.min(0.2),
-        }
-    }
-}
-
-fn perturb_dir(u: &Vector3<f64>, d1: f64, d2: f64) -> Vector3<f64> {
-    let (b1, b2) = orthonormal_basis(u);
-    (u + b1 * d1 + b2 * d2).normalize()
-}
-
-fn perturb_rot(r: &UnitQuaternion<f64>, d: &[f64]) -> UnitQuaternion<f64> {
-    UnitQuaternion::from_scaled_axis(Vector3::new(d[0], d[1], d[2])) * r
-}
+use crate::pose::{Observation, Pose, axis_angle, twist_angle, unwrap_near, wrap_angle};
 
 /// Weighted mean rotation (sign-aligned quaternion average, the chordal L2 mean).
 pub fn mean_rotation(obs: &[Observation], weights: &[f64]) -> UnitQuaternion<f64> {
@@ -173,27 +143,6 @@ impl Prismatic {
 
     pub fn inverse(&self, z: &Observation) -> f64 {
         self.axis.dot(&(z.position_m - self.origin.translation_m))
-    }
-
-    pub fn n_params(with_rotation: bool) -> usize {
-        if with_rotation { 8 } else { 5 }
-    }
-
-    pub fn perturbed(&self, d: &[f64], s: &Scales, with_rotation: bool) -> Self {
-        let t = self.origin.translation_m + Vector3::new(d[0], d[1], d[2]) * s.pos_m;
-        let axis = perturb_dir(&self.axis, d[3] * s.dir_rad, d[4] * s.dir_rad);
-        let rot = if with_rotation {
-            perturb_rot(
-                &self.origin.rotation,
-                &[d[5] * s.rot_rad, d[6] * s.rot_rad, d[7] * s.rot_rad],
-            )
-        } else {
-            self.origin.rotation
-        };
-        Self {
-            origin: Pose::new(t, rot),
-            axis,
-        }
     }
 
     /// Move the origin to the point of the axis at configuration `q`.
@@ -393,37 +342,6 @@ impl Screw {
             q = wrap_angle(q);
         }
         q
-    }
-
-    pub fn n_params(with_rotation: bool, helical: bool) -> usize {
-        8 + if with_rotation { 3 } else { 0 } + usize::from(helical)
-    }
-
-    pub fn perturbed(&self, d: &[f64], s: &Scales, with_rotation: bool, helical: bool) -> Self {
-        let axis_point = self.axis_point + Vector3::new(d[0], d[1], d[2]) * s.pos_m;
-        let axis = perturb_dir(&self.axis, d[3] * s.dir_rad, d[4] * s.dir_rad);
-        let t0 = self.reference.translation_m + Vector3::new(d[5], d[6], d[7]) * s.pos_m;
-        let mut i = 8;
-        let r0 = if with_rotation {
-            i += 3;
-            perturb_rot(
-                &self.reference.rotation,
-                &[d[8] * s.rot_rad, d[9] * s.rot_rad, d[10] * s.rot_rad],
-            )
-        } else {
-            self.reference.rotation
-        };
-        let pitch = if helical {
-            self.pitch_m_per_rad + d[i] * s.pos_m
-        } else {
-            0.0
-        };
-        Self {
-            axis_point,
-            axis,
-            reference: Pose::new(t0, r0),
-            pitch_m_per_rad: pitch,
-        }
     }
 
     /// Re-base the reference pose at configuration `q` (same motion, shifted q).

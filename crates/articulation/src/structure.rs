@@ -1,12 +1,14 @@
 //! Kinematic structure of multi-part objects (sec. 4.1.3, 4.2): link models for every pair of
-//! parts, the minimum spanning tree over −log posterior ≈ BIC (eq. 4.36-4.40), and the DOFs of
-//! the object by PCA over the stacked link configurations (eq. 4.55-4.56), scored with the
-//! whole-object likelihood n^−D·Π p(y | G, q̂) (eq. 4.52-4.54).
+//! parts, the minimum spanning tree over −log posterior ≈ BIC (eq. 4.36-4.40) as the start of a
+//! randomized neighbourhood search over graphs with loops, scored by the whole-object
+//! likelihood n^−nD·Π p(y | G, q̂) of a pose-graph fit (eq. 4.47-4.54, [`crate::closed`]), and
+//! the DOFs of the object (eq. 4.55-4.56).
 
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
 use serde::Serialize;
 
 use crate::FitError;
+use crate::closed::{ObjectFrames, evaluate_graph, fit_pairs, neighbourhood_search};
 use crate::config::FitConfig;
 use crate::fit::{FittedModel, fit_and_select};
 use crate::likelihood::{em_outlier_ratio, mixture_ll};
@@ -173,18 +175,50 @@ pub struct StructureEdge {
 #[derive(Clone, Debug)]
 pub struct Structure {
     pub parts: Vec<String>,
+    /// The spanning-tree edges, oriented away from the first part, then the edges that close
+    /// loops (oriented as fitted, lower part index first).
     pub edges: Vec<StructureEdge>,
-    /// DOFs of the object (after PCA over the link configurations).
+    /// DOFs of the object: Σ d_ij for a tree, by PCA over the link configurations for loops.
     pub dofs: usize,
     /// Sum of the DOFs of the links.
     pub link_dofs: usize,
     pub is_loop: bool,
-    /// BIC of each candidate object DOF count D = 0..=link_dofs (eq. 4.54 + k_PCA).
+    /// Whole-object BIC for each object DOF count D = 0..=link_dofs (eq. 4.54 + k_PCA); +∞ for
+    /// the counts not considered (a tree only has D = link_dofs; see
+    /// [`crate::closed::GraphScore::dof_bics`]).
     pub dof_bics: Vec<f64>,
+    /// Whole-object BIC of the selected graph (NaN when no frame shows every part and the
+    /// spanning tree was taken without it).
+    pub bic: f64,
+    /// Whole-object BIC of the spanning tree the search started from.
+    pub tree_bic: f64,
+    /// Number of graphs whose whole-object likelihood was evaluated.
+    pub evaluated_graphs: usize,
 }
 
-/// Fit every pair, take the minimum spanning tree over BIC, orient it from the first part,
-/// and estimate the object's DOFs.
+/// Largest number of graphs the neighbourhood search evaluates.
+pub const MAX_SEARCH_EVALUATIONS: usize = 200;
+/// Largest number of frames on which the search compares graphs.
+pub const SEARCH_MAX_FRAMES: usize = 40;
+
+/// A track whose parts mix full poses and positions is reduced to positions, so that every
+/// relative observation and the whole-object likelihood use the same frames.
+fn consistent(track: &MultiTrack) -> std::borrow::Cow<'_, MultiTrack> {
+    let all = track.frames.iter().flatten().flatten();
+    let with = all.clone().filter(|o| o.has_rotation()).count();
+    if with == 0 || with == all.count() {
+        return std::borrow::Cow::Borrowed(track);
+    }
+    let mut t = track.clone();
+    for o in t.frames.iter_mut().flatten().flatten() {
+        o.rotation = None;
+    }
+    std::borrow::Cow::Owned(t)
+}
+
+/// Fit every pair, take the minimum spanning tree over BIC, then search the graphs around it
+/// (edges added or removed) by the whole-object BIC of a pose-graph fit (see [`crate::closed`]),
+/// and report the best graph, its loops and its DOFs.
 pub fn estimate_structure(track: &MultiTrack, cfg: &FitConfig) -> Result<Structure, FitError> {
     cfg.validate()?;
     let p = track.parts.len();
@@ -193,46 +227,75 @@ pub fn estimate_structure(track: &MultiTrack, cfg: &FitConfig) -> Result<Structu
             "need at least 2 parts, got {p}"
         )));
     }
-    let mut costs = Vec::new();
-    let mut models: Vec<FittedModel> = Vec::new();
-    for i in 0..p {
-        for j in i + 1..p {
-            let (z, _) = track.relative(i, j);
-            if z.len() < 2 {
-                continue;
-            }
-            let (best, _) = fit_and_select(&z, cfg)?;
-            costs.push((i, j, best.bic));
-            models.push(best);
-        }
-    }
+    let track = consistent(track);
+    let pairs = fit_pairs(&track, cfg)?;
+    let costs = pairs.costs();
     let tree = minimum_spanning_tree(p, &costs);
     if tree.len() + 1 < p {
         return Err(FitError::BadStructure(
             "the parts are not all observed together: no spanning tree".into(),
         ));
     }
-    // Orient edges away from part 0 (breadth first).
+    let tree_mask = pairs.mask_of(&tree);
+    let frames = ObjectFrames::new(&track, cfg);
+    // The search compares graphs on at most SEARCH_MAX_FRAMES frames (the cost of a graph is
+    // linear in them); the selected graph and the tree are then scored on all frames.
+    let searched = if frames.len() >= 3 {
+        let thin = frames.thinned(SEARCH_MAX_FRAMES);
+        neighbourhood_search(&thin, &pairs, tree_mask, cfg.seed, MAX_SEARCH_EVALUATIONS).and_then(
+            |r| {
+                if thin.len() == frames.len() {
+                    return Some((r.best, r.start, r.evaluations));
+                }
+                let best = evaluate_graph(&frames, &pairs, r.best.mask)?;
+                let start = evaluate_graph(&frames, &pairs, tree_mask)?;
+                Some((best, start, r.evaluations))
+            },
+        )
+    } else {
+        None
+    };
+    let (mask, dofs, link_dofs, is_loop, dof_bics, bic, tree_bic, evaluated_graphs) =
+        match &searched {
+            Some((best, start, evaluations)) => (
+                best.mask,
+                best.dofs,
+                best.link_dofs,
+                best.is_loop,
+                best.dof_bics.clone(),
+                best.bic,
+                start.bic,
+                *evaluations,
+            ),
+            None => {
+                let d: usize = tree.iter().map(|&e| pairs.pairs[e].model.dofs()).sum();
+                (tree_mask, d, d, false, vec![], f64::NAN, f64::NAN, 0)
+            }
+        };
+    let chosen = pairs.edges_of(mask);
+    // Orient the spanning-tree edges away from part 0 (breadth first); refit reversed ones in
+    // the parent's frame. Edges that close loops follow as fitted.
     let mut edges = Vec::new();
+    let mut used = vec![false; chosen.len()];
     let mut seen = vec![false; p];
     seen[0] = true;
-    let mut frontier = vec![0usize];
-    while let Some(u) = frontier.pop() {
-        for &e in &tree {
-            let (a, b, _) = costs[e];
-            let (parent, child) = if a == u && !seen[b] {
-                (a, b)
-            } else if b == u && !seen[a] {
-                (b, a)
+    let mut queue = std::collections::VecDeque::from([0usize]);
+    while let Some(u) = queue.pop_front() {
+        for (slot, &e) in chosen.iter().enumerate() {
+            let pm = &pairs.pairs[e];
+            let (parent, child) = if pm.i == u && !seen[pm.j] {
+                (pm.i, pm.j)
+            } else if pm.j == u && !seen[pm.i] {
+                (pm.j, pm.i)
             } else {
                 continue;
             };
+            used[slot] = true;
             seen[child] = true;
-            frontier.push(child);
-            let model = if parent == a {
-                models[e].clone()
+            queue.push_back(child);
+            let model = if parent == pm.i {
+                pm.model.clone()
             } else {
-                // Refit in the parent's frame.
                 let (z, _) = track.relative(parent, child);
                 fit_and_select(&z, cfg)?.0
             };
@@ -243,18 +306,32 @@ pub fn estimate_structure(track: &MultiTrack, cfg: &FitConfig) -> Result<Structu
             });
         }
     }
-    let (dofs, link_dofs, dof_bics) = estimate_dofs(track, &edges);
+    for (slot, &e) in chosen.iter().enumerate() {
+        if !used[slot] {
+            let pm = &pairs.pairs[e];
+            edges.push(StructureEdge {
+                parent: pm.i,
+                child: pm.j,
+                model: pm.model.clone(),
+            });
+        }
+    }
     Ok(Structure {
         parts: track.parts.clone(),
         edges,
         dofs,
         link_dofs,
-        is_loop: false,
+        is_loop,
         dof_bics,
+        bic,
+        tree_bic,
+        evaluated_graphs,
     })
 }
 
-/// PCA over the stacked link configurations; the object DOF count D minimises
+/// PCA over the stacked link configurations of a tree's edges, scored link by link without a
+/// pose graph (the simpler estimate kept for callers; [`estimate_structure`] uses
+/// [`crate::closed::evaluate_graph`]). The object DOF count D minimises
 /// −2·[Σ log p(z | f(q̂)) − n·D·log n] + D·D_links·log n over the frames where all links are seen.
 pub fn estimate_dofs(track: &MultiTrack, edges: &[StructureEdge]) -> (usize, usize, Vec<f64>) {
     let link_dofs: usize = edges.iter().map(|e| e.model.dofs()).sum();
@@ -364,6 +441,10 @@ pub struct StructureReport {
     pub is_loop: bool,
     pub link_dofs: usize,
     pub parts: Vec<String>,
+    /// Whole-object BIC of the selected graph (null when it could not be evaluated).
+    pub bic: Option<f64>,
+    /// Graphs evaluated by the search.
+    pub evaluated_graphs: usize,
 }
 
 impl From<&Structure> for StructureReport {
@@ -393,6 +474,8 @@ impl From<&Structure> for StructureReport {
             is_loop: s.is_loop,
             link_dofs: s.link_dofs,
             parts: s.parts.clone(),
+            bic: s.bic.is_finite().then_some(s.bic),
+            evaluated_graphs: s.evaluated_graphs,
         }
     }
 }

@@ -1,0 +1,479 @@
+//! Speed benchmark of articulation fitting against a straightforward NumPy/SciPy baseline.
+//!
+//! `cargo run --release -p mantis-articulation --example perf [-- --runs N] [--no-python]
+//! [--full-structure]`
+//!
+//! Generates fixed-seed tracks (30 and 200 observations of rigid, prismatic and revolute
+//! links, full poses and positions only; a roll-up door of 1000 observations for the GP; a
+//! 10-part yardstick with 100 frames for the structure), times the mantis fits (medians), writes
+//! the same tracks to a temporary directory and runs `benches/articulation/fit_baseline.py` on
+//! them with `$MANTIS_PYTHON` (default `/work/main/.venv/bin/python`), which prints its own
+//! medians as JSON. Prints one table: task | target | mantis | numpy/scipy | ratio.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+use mantis_articulation::structure::{MultiTrack, estimate_structure, minimum_spanning_tree};
+use mantis_articulation::synth::{SampleSpec, Truth, perturb, sample};
+use mantis_articulation::{
+    FitConfig, ModelKind, Observation, Pose, fit_and_select, fit_model, fit_report,
+};
+use nalgebra::{UnitQuaternion, Vector3};
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    if v.is_empty() {
+        f64::NAN
+    } else {
+        v[v.len() / 2]
+    }
+}
+
+/// CPU time of this thread in ns (Linux `schedstat`): unlike wall time it does not grow when
+/// other processes share the cores.
+fn thread_cpu_ns() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    s.split_whitespace().next()?.parse().ok()
+}
+
+thread_local! {
+    static CPU_MS: std::cell::Cell<f64> = const { std::cell::Cell::new(f64::NAN) };
+}
+
+/// Median wall time in ms; the mean CPU time of the same runs is left in `CPU_MS` (the
+/// kernel updates a running thread's CPU time only at scheduler ticks, so it is taken over the
+/// whole batch).
+fn time_ms(runs: usize, mut f: impl FnMut()) -> f64 {
+    f(); // warm-up (allocator, caches)
+    let mut t = Vec::with_capacity(runs);
+    std::thread::yield_now();
+    let c0 = thread_cpu_ns();
+    for _ in 0..runs {
+        let s = Instant::now();
+        f();
+        t.push(s.elapsed().as_secs_f64() * 1e3);
+    }
+    std::thread::yield_now();
+    let cpu = match (c0, thread_cpu_ns()) {
+        (Some(a), Some(b)) if runs > 0 => (b - a) as f64 * 1e-6 / runs as f64,
+        _ => f64::NAN,
+    };
+    CPU_MS.with(|m| m.set(cpu));
+    median(t)
+}
+
+/// A chain of `parts` segments with revolute joints about z, all moving (as `mantis bench`).
+fn yardstick_track(parts: usize, n: usize, rng: &mut StdRng) -> MultiTrack {
+    let half = Pose::new(Vector3::new(0.1, 0.0, 0.0), UnitQuaternion::identity());
+    let mut rows = Vec::new();
+    for k in 0..n {
+        let mut joint = Pose::identity();
+        rows.push((
+            k as f64,
+            "p0".to_string(),
+            Observation::pose(&perturb(&half, 0.002, 0.002, rng)),
+        ));
+        for i in 1..parts {
+            let q = (k as f64 / n as f64 * 3.0 + i as f64).sin() * 0.8;
+            joint = joint
+                .compose(&Pose::new(
+                    Vector3::new(0.2, 0.0, 0.0),
+                    UnitQuaternion::identity(),
+                ))
+                .compose(&Pose::new(
+                    Vector3::zeros(),
+                    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), q),
+                ));
+            let p = perturb(&joint.compose(&half), 0.002, 0.002, rng);
+            rows.push((k as f64, format!("p{i}"), Observation::pose(&p)));
+        }
+    }
+    MultiTrack::from_rows(rows)
+}
+
+/// The structure's pair fits: every pair's relative track fitted and selected, then the
+/// minimum spanning tree over BIC (the part of `estimate_structure` before its DOF and
+/// closed-chain search). Returns the selected kinds and the tree's edge indices.
+fn pair_tree(mt: &MultiTrack, cfg: &FitConfig) -> (Vec<ModelKind>, Vec<usize>) {
+    let p = mt.parts.len();
+    let (mut costs, mut kinds) = (Vec::new(), Vec::new());
+    for i in 0..p {
+        for j in i + 1..p {
+            let (z, _) = mt.relative(i, j);
+            if let Ok((best, _)) = fit_and_select(&z, cfg) {
+                costs.push((i, j, best.bic));
+                kinds.push(best.kind());
+            }
+        }
+    }
+    let tree = minimum_spanning_tree(p, &costs);
+    (kinds, tree)
+}
+
+/// One benchmark track and how the baseline should treat it.
+struct Task {
+    name: String,
+    target_ms: Option<f64>,
+    /// "fit_all", "gp" or "structure".
+    kind: &'static str,
+    cfg: FitConfig,
+    obs: Vec<Observation>,
+    multi: Option<MultiTrack>,
+    mantis_ms: f64,
+    mantis_cpu_ms: f64,
+}
+
+fn obs_json(o: &Observation, out: &mut String) {
+    let p = o.position_m;
+    match o.rotation {
+        Some(r) => {
+            let q = r.quaternion();
+            let _ = write!(
+                out,
+                "[{:.17e},{:.17e},{:.17e},{:.17e},{:.17e},{:.17e},{:.17e}]",
+                p.x, p.y, p.z, q.i, q.j, q.k, q.w
+            );
+        }
+        None => {
+            let _ = write!(out, "[{:.17e},{:.17e},{:.17e}]", p.x, p.y, p.z);
+        }
+    }
+}
+
+fn task_json(t: &Task) -> String {
+    let mut s = String::new();
+    let _ = write!(
+        s,
+        "{{\"name\":\"{}\",\"kind\":\"{}\",\"sigma_pos_m\":{},\"sigma_orient_rad\":{},\
+         \"mlesac_iterations\":{},\"mlesac_min_iterations\":{},\"gp_max_points\":{},",
+        t.name,
+        t.kind,
+        t.cfg.sigma_pos_m,
+        t.cfg.sigma_orient_rad,
+        t.cfg.mlesac_iterations,
+        t.cfg.mlesac_min_iterations,
+        t.cfg.gp_max_points
+    );
+    match &t.multi {
+        Some(mt) => {
+            s += "\"frames\":[";
+            for (fi, f) in mt.frames.iter().enumerate() {
+                if fi > 0 {
+                    s.push(',');
+                }
+                s.push('[');
+                for (pi, o) in f.iter().enumerate() {
+                    if pi > 0 {
+                        s.push(',');
+                    }
+                    match o {
+                        Some(o) => obs_json(o, &mut s),
+                        None => s += "null",
+                    }
+                }
+                s.push(']');
+            }
+            s += "]}";
+        }
+        None => {
+            s += "\"obs\":[";
+            for (i, o) in t.obs.iter().enumerate() {
+                if i > 0 {
+                    s.push(',');
+                }
+                obs_json(o, &mut s);
+            }
+            s += "]}";
+        }
+    }
+    s
+}
+
+/// Minimal reader of the baseline's flat `{"name": ms, ...}` output.
+fn parse_flat_json(s: &str) -> BTreeMap<String, f64> {
+    let mut out = BTreeMap::new();
+    let body = s.trim().trim_start_matches('{').trim_end_matches('}');
+    for item in body.split(',') {
+        let mut kv = item.splitn(2, ':');
+        let (Some(k), Some(v)) = (kv.next(), kv.next()) else {
+            continue;
+        };
+        let k = k.trim().trim_matches('"').to_string();
+        if let Ok(v) = v.trim().parse::<f64>() {
+            out.insert(k, v);
+        }
+    }
+    out
+}
+
+fn repo_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let runs: usize = args
+        .iter()
+        .position(|a| a == "--runs")
+        .and_then(|i| args.get(i + 1))
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(21);
+    let no_python = args.iter().any(|a| a == "--no-python");
+    let full_structure = args.iter().any(|a| a == "--full-structure");
+
+    let spec0 = SampleSpec::default();
+    let cfg0 = FitConfig {
+        sigma_pos_m: spec0.sigma_pos_m,
+        sigma_orient_rad: spec0.sigma_orient_rad,
+        ..FitConfig::default()
+    };
+    let mut tasks = Vec::new();
+    for n in [30usize, 200] {
+        for (ti, truth) in ["rigid", "prismatic", "revolute"].iter().enumerate() {
+            for position_only in [false, true] {
+                let mut rng = StdRng::seed_from_u64(1000 + 10 * n as u64 + ti as u64);
+                let t = Truth::standard(truth).expect("standard truth");
+                let spec = SampleSpec {
+                    n,
+                    position_only,
+                    ..spec0
+                };
+                let obs = sample(&t, &spec, &mut rng);
+                let target = match n {
+                    30 => 1.0,
+                    _ => 10.0,
+                };
+                tasks.push(Task {
+                    name: format!(
+                        "fit_all {truth} {n} {}",
+                        if position_only { "pos" } else { "pose" }
+                    ),
+                    target_ms: Some(target),
+                    kind: "fit_all",
+                    cfg: cfg0.clone(),
+                    obs,
+                    multi: None,
+                    mantis_ms: f64::NAN,
+                    mantis_cpu_ms: f64::NAN,
+                });
+            }
+        }
+    }
+    {
+        let mut rng = StdRng::seed_from_u64(7);
+        let t = Truth::standard("rollup").expect("rollup");
+        let spec = SampleSpec {
+            n: 1000,
+            sigma_pos_m: 0.01,
+            ..spec0
+        };
+        tasks.push(Task {
+            name: "gp rollup 1000 pose".into(),
+            target_ms: Some(200.0),
+            kind: "gp",
+            cfg: FitConfig {
+                sigma_pos_m: 0.01,
+                ..FitConfig::default()
+            },
+            obs: sample(&t, &spec, &mut rng),
+            multi: None,
+            mantis_ms: f64::NAN,
+            mantis_cpu_ms: f64::NAN,
+        });
+    }
+    {
+        let mut rng = StdRng::seed_from_u64(8);
+        tasks.push(Task {
+            name: "structure pairs+tree 10 parts 100".into(),
+            target_ms: Some(100.0),
+            kind: "structure",
+            cfg: FitConfig {
+                sigma_pos_m: 0.002,
+                sigma_orient_rad: 1f64.to_radians(),
+                ..FitConfig::default()
+            },
+            obs: Vec::new(),
+            multi: Some(yardstick_track(10, 100, &mut rng)),
+            mantis_ms: f64::NAN,
+            mantis_cpu_ms: f64::NAN,
+        });
+    }
+
+    // `--only SUBSTRING`: time just the matching tasks (for profiling).
+    if let Some(only) = args
+        .iter()
+        .position(|a| a == "--only")
+        .and_then(|i| args.get(i + 1))
+    {
+        tasks.retain(|t| t.name.contains(only.as_str()));
+    }
+    for t in &mut tasks {
+        let r = match t.kind {
+            "structure" => runs.div_ceil(4).max(3),
+            "gp" => runs.div_ceil(2).max(3),
+            _ if t.obs.len() <= 30 => 4 * runs,
+            _ => runs,
+        };
+        let (cfg, obs) = (&t.cfg, &t.obs);
+        t.mantis_ms = match t.kind {
+            "fit_all" => time_ms(r, || {
+                let _ = fit_and_select(obs, cfg);
+            }),
+            "gp" => time_ms(r, || {
+                let _ = fit_model(ModelKind::Gp, obs, cfg);
+            }),
+            _ => {
+                let mt = t.multi.as_ref().expect("structure track");
+                time_ms(r, || {
+                    let _ = pair_tree(mt, cfg);
+                })
+            }
+        };
+        t.mantis_cpu_ms = CPU_MS.with(|m| m.get());
+        let sel = match t.kind {
+            "fit_all" => fit_and_select(obs, cfg)
+                .map(|b| b.0.kind().name().to_string())
+                .unwrap_or_else(|e| e.to_string()),
+            "structure" => {
+                let (kinds, tree) = pair_tree(t.multi.as_ref().expect("track"), cfg);
+                let rev = tree
+                    .iter()
+                    .filter(|&&e| kinds[e] == ModelKind::Revolute)
+                    .count();
+                format!("tree: {rev}/{} revolute", tree.len())
+            }
+            _ => String::new(),
+        };
+        eprintln!(
+            "{:<28} {:>9.3} ms (cpu {:.3} ms)  {sel}",
+            t.name, t.mantis_ms, t.mantis_cpu_ms
+        );
+    }
+
+    // Per-candidate times on the revolute tracks, for diagnosis.
+    for t in tasks
+        .iter()
+        .filter(|t| t.kind == "fit_all" && t.name.contains("revolute"))
+    {
+        let mut line = format!("  per model ({}):", t.name);
+        for kind in ModelKind::ALL {
+            let ms = time_ms(runs.min(7), || {
+                let _ = fit_model(kind, &t.obs, &t.cfg);
+            });
+            let _ = write!(line, " {} {ms:.2} ms", kind.name());
+        }
+        eprintln!("{line}");
+    }
+
+    // The whole structure estimate (DOFs and the closed-chain search included), one run, with
+    // `--full-structure`.
+    let structure_ms = tasks
+        .iter()
+        .filter(|_| full_structure)
+        .find(|t| t.kind == "structure")
+        .and_then(|t| t.multi.as_ref().map(|mt| (mt, &t.cfg)))
+        .map(|(mt, cfg)| {
+            let s = Instant::now();
+            let res = estimate_structure(mt, cfg);
+            let ms = s.elapsed().as_secs_f64() * 1e3;
+            let what = res
+                .map(|s| {
+                    format!(
+                        "{} edges, {} dofs, loop {}",
+                        s.edges.len(),
+                        s.dofs,
+                        s.is_loop
+                    )
+                })
+                .unwrap_or_else(|e| e.to_string());
+            eprintln!("estimate_structure (one run): {ms:.1} ms ({what})");
+            ms
+        });
+
+    // The `mantis fit` path on a real 99-observation track: read, parse, fit, report.
+    let cabinet = repo_root().join("../shared/data/articulation/cabinet_one/001.log");
+    let cabinet_ms = std::fs::read_to_string(&cabinet).ok().map(|text| {
+        let wall = time_ms(runs, || {
+            let (recs, _) = mantis_tracks::read_link_track(text.as_bytes(), usize::MAX)
+                .expect("cabinet track parses");
+            let obs: Vec<Observation> = recs
+                .iter()
+                .filter_map(|r| Observation::from_slice(&r.values()).ok())
+                .collect();
+            let _ = fit_report(&obs, &FitConfig::default());
+        });
+        (wall, CPU_MS.with(|m| m.get()))
+    });
+
+    let mut python: BTreeMap<String, f64> = BTreeMap::new();
+    if !no_python {
+        let dir = std::env::temp_dir().join(format!("mantis-perf-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        for (i, t) in tasks.iter().enumerate() {
+            std::fs::write(dir.join(format!("{i:02}.json")), task_json(t)).expect("write track");
+        }
+        let py = std::env::var("MANTIS_PYTHON")
+            .unwrap_or_else(|_| "/work/main/.venv/bin/python".to_string());
+        let script = repo_root().join("benches/articulation/fit_baseline.py");
+        let out = Command::new(&py)
+            .arg(&script)
+            .arg(&dir)
+            .arg("--runs")
+            .arg(runs.div_ceil(3).max(3).to_string())
+            .output();
+        match out {
+            Ok(o) if o.status.success() => {
+                python = parse_flat_json(&String::from_utf8_lossy(&o.stdout));
+                eprint!("{}", String::from_utf8_lossy(&o.stderr));
+            }
+            Ok(o) => eprintln!(
+                "baseline failed ({}): {}",
+                o.status,
+                String::from_utf8_lossy(&o.stderr)
+            ),
+            Err(e) => eprintln!("cannot run {py}: {e}"),
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    println!(
+        "task | target | mantis median (mean cpu) | numpy/scipy median (cpu) | ratio (wall, cpu)"
+    );
+    println!("---|---|---|---|---");
+    for t in &tasks {
+        let py = python.get(&t.name).copied();
+        let py_cpu = python.get(&format!("{} cpu", t.name)).copied();
+        println!(
+            "{} | {} | {:.3} ms ({:.3}) | {} | {}",
+            t.name,
+            t.target_ms.map_or("".into(), |x| format!("≤ {x} ms")),
+            t.mantis_ms,
+            t.mantis_cpu_ms,
+            py.map_or("n/a".into(), |p| format!(
+                "{p:.1} ms ({:.1})",
+                py_cpu.unwrap_or(f64::NAN)
+            )),
+            py.map_or("n/a".into(), |p| format!(
+                "{:.0}×, {:.0}×",
+                p / t.mantis_ms,
+                py_cpu.unwrap_or(f64::NAN) / t.mantis_cpu_ms
+            )),
+        );
+    }
+    if let Some(ms) = structure_ms {
+        println!(
+            "estimate_structure 10 parts 100 (pair fits + DOFs + closed-chain search, one run) | | {ms:.1} ms | | "
+        );
+    }
+    if let Some((ms, cpu)) = cabinet_ms {
+        println!(
+            "mantis fit path (parse + fit_report), cabinet_one/001 (99 positions) | ≤ 20 ms (whole process) | {ms:.3} ms ({cpu:.3}) | | "
+        );
+    }
+    println!("(medians of {runs} runs; structure and gp fewer; baseline medians of its own runs)");
+}

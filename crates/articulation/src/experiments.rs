@@ -1,0 +1,464 @@
+//! Reproductions of the thesis's experiments on priors and loops (sec. 4.4.2-4.4.3), as pure
+//! functions over fixed-seed synthetic objects returning result rows; callers print and time
+//! them (`mantis bench articulation`, `examples/repro_closed.rs`).
+//!
+//! - [`prior_prediction_experiment`] (Fig. 4.15): priors learned by Algorithm 2 from full door
+//!   and drawer trajectories; a new door is observed up to 30-70 % of its range and the rest of
+//!   its trajectory is predicted with and without the priors (eq. 4.46).
+//! - [`loop_search_experiment`] (Fig. 4.18): on a closed four-bar linkage, the spanning tree,
+//!   the randomized neighbourhood search and the exhaustive enumeration of all graphs, with
+//!   their BICs and the number of graphs each evaluates.
+
+use nalgebra::{UnitQuaternion, Vector3};
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
+use serde::Serialize;
+
+use crate::closed::{ObjectFrames, enumerate_graphs, fit_pairs, neighbourhood_search};
+use crate::cluster::{align_to_start, cluster_trajectories, fit_with_priors};
+use crate::config::{FitConfig, ModelKind};
+use crate::fit::fit_and_select;
+use crate::likelihood::NoiseModel;
+use crate::model::LinkModel;
+use crate::pose::{Observation, Pose};
+use crate::structure::{MultiTrack, minimum_spanning_tree};
+use crate::synth::perturb;
+
+/// Structure fitting options for the synthetic objects: the parametric candidates only (the
+/// objects are made of them) and the given position noise; 1° orientation noise.
+pub fn structure_config(sigma_pos_m: f64) -> FitConfig {
+    FitConfig {
+        sigma_pos_m,
+        sigma_orient_rad: 1f64.to_radians(),
+        models: vec![ModelKind::Rigid, ModelKind::Prismatic, ModelKind::Revolute],
+        ..FitConfig::default()
+    }
+}
+
+/// Observations of several parts from world poses (orientation noise 0.1°, small enough that
+/// its lever arm over the object stays below σ).
+fn multi(frames: &[Vec<Pose>], names: &[&str], sigma_pos_m: f64, rng: &mut StdRng) -> MultiTrack {
+    let mut rows = Vec::new();
+    for (t, f) in frames.iter().enumerate() {
+        for (i, p) in f.iter().enumerate() {
+            let n = perturb(p, sigma_pos_m, 0.1f64.to_radians(), rng);
+            rows.push((t as f64 * 0.1, names[i].to_string(), Observation::pose(&n)));
+        }
+    }
+    MultiTrack::from_rows(rows)
+}
+
+fn world() -> Pose {
+    Pose::new(
+        Vector3::new(0.8, -0.3, 0.9),
+        UnitQuaternion::from_euler_angles(0.3, -0.2, 0.5),
+    )
+}
+
+fn at(x: f64, y: f64, yaw: f64) -> Pose {
+    Pose::new(
+        Vector3::new(x, y, 0.0),
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw),
+    )
+}
+
+/// A closed four-bar (parallelogram) linkage, like the thesis's yardstick with its fifth
+/// segment taped to the first: ground (0), crank (1), coupler (2), rocker (3), four revolute
+/// joints, one DOF; the crank swings over 0.4-1.4 rad. Returns the track and its σ_pos.
+pub fn four_bar(n: usize, rng: &mut StdRng) -> (MultiTrack, f64) {
+    let sigma = 0.002;
+    let (crank_m, ground_m) = (0.3, 0.4);
+    let w = world();
+    let frames: Vec<Vec<Pose>> = (0..n)
+        .map(|k| {
+            let th = 0.9
+                + 0.5 * (k as f64 / n.max(1) as f64 * 9.0).sin()
+                + rng.random_range(-0.05..0.05);
+            let ground = w.compose(&at(0.5 * ground_m, -0.05, 0.0));
+            let crank = w
+                .compose(&at(0.0, 0.0, th))
+                .compose(&at(0.5 * crank_m, 0.0, 0.0));
+            let coupler = w
+                .compose(&at(crank_m * th.cos(), crank_m * th.sin(), 0.0))
+                .compose(&at(0.5 * ground_m, 0.02, 0.0));
+            let rocker = w
+                .compose(&at(ground_m, 0.0, th))
+                .compose(&at(0.5 * crank_m, 0.0, 0.0));
+            vec![ground, crank, coupler, rocker]
+        })
+        .collect();
+    (
+        multi(
+            &frames,
+            &["ground", "crank", "coupler", "rocker"],
+            sigma,
+            rng,
+        ),
+        sigma,
+    )
+}
+
+/// The first four segments of a yardstick (open chain of three revolute joints, three DOFs),
+/// opened segment by segment; markers in the middle of each 0.2 m segment.
+pub fn open_yardstick(n: usize, rng: &mut StdRng) -> (MultiTrack, f64) {
+    let sigma = 0.002;
+    let seg_m = 0.2;
+    let w = world();
+    let third = (n / 3).max(1) as f64;
+    let frames: Vec<Vec<Pose>> = (0..n)
+        .map(|k| {
+            let s = |a: usize| ((k as f64 - third * a as f64) / third).clamp(0.0, 1.0) * 1.2;
+            let mut joint = w;
+            let mut poses = vec![joint.compose(&at(0.5 * seg_m, 0.0, 0.0))];
+            for a in 0..3 {
+                joint = joint.compose(&at(seg_m, 0.0, s(a)));
+                poses.push(joint.compose(&at(0.5 * seg_m, 0.0, 0.0)));
+            }
+            poses
+        })
+        .collect();
+    (multi(&frames, &["s0", "s1", "s2", "s3"], sigma, rng), sigma)
+}
+
+/// A cabinet (0) with two drawers (1, 2) sliding in parallel, opened one after the other.
+pub fn cabinet(n: usize, rng: &mut StdRng) -> (MultiTrack, f64) {
+    let sigma = 0.003;
+    let w = world();
+    let half = (n / 2).max(2);
+    let frames: Vec<Vec<Pose>> = (0..n)
+        .map(|k| {
+            let phase = |k: usize| 0.4 * (k as f64 / (half - 1) as f64 * 3.1).sin();
+            let (a, b) = if k < half {
+                (0.0, phase(k))
+            } else {
+                (phase(k - half), 0.0)
+            };
+            let slide = |d: f64, z: f64| {
+                w.compose(&Pose::new(
+                    Vector3::new(d, 0.0, z),
+                    UnitQuaternion::identity(),
+                ))
+            };
+            vec![w, slide(a, 0.8), slide(b, 0.4)]
+        })
+        .collect();
+    (
+        multi(&frames, &["body", "drawer_top", "drawer_low"], sigma, rng),
+        sigma,
+    )
+}
+
+/// One row of the Fig. 4.15 reproduction.
+#[derive(Clone, Debug, Serialize)]
+pub struct PriorRow {
+    /// Fraction of the new door's opening range that was observed.
+    pub observed_fraction: f64,
+    pub runs: usize,
+    /// Mean (over runs) of the mean distance of the unobserved rest of the trajectory
+    /// (noise-free) to the model learned from the observed part alone.
+    pub error_no_prior_m: f64,
+    pub sd_no_prior_m: f64,
+    /// The same with the learned priors (eq. 4.46).
+    pub error_prior_m: f64,
+    pub sd_prior_m: f64,
+    /// Runs in which the partial track was merged into a prior cluster.
+    pub merged_runs: usize,
+    /// error_no_prior_m / error_prior_m.
+    pub improvement: f64,
+}
+
+/// Noise of the prior experiment's end-effector positions.
+pub const PRIOR_NOISE_POS_M: f64 = 0.01;
+/// σ_pos assumed when fitting them: the thesis's fixed 0.05 m for Cody, which absorbs the
+/// variations of the grasp point and of the start point the tracks are aligned to (a 1-2 cm
+/// offset between runs would otherwise split one mechanism into several priors).
+pub const PRIOR_SIGMA_POS_M: f64 = 0.03;
+/// Observations per trajectory in the prior experiment.
+pub const PRIOR_TRACK_LEN: usize = 40;
+
+/// Handle positions (no orientation, as from Cody's hook) seen by a robot facing +x: a door of
+/// `radius_m` opened by 90° towards the robot about a vertical hinge at `hinge`, whose handle
+/// starts at `hinge − sign·radius·y` (`sign` +1 for a hinge on the left, −1 on the right), or a
+/// drawer at `hinge` pulled 0.4 m towards the robot when `radius_m` is `None`.
+pub fn opening_positions(
+    radius_m: Option<f64>,
+    sign: f64,
+    hinge: Vector3<f64>,
+    n: usize,
+) -> Vec<Vector3<f64>> {
+    (0..n)
+        .map(|k| {
+            let u = k as f64 / (n.max(2) - 1) as f64;
+            match radius_m {
+                Some(r) => {
+                    let a = u * std::f64::consts::FRAC_PI_2;
+                    hinge + Vector3::new(-r * a.sin(), -sign * r * a.cos(), 0.0)
+                }
+                None => hinge + Vector3::new(-0.4 * u, 0.0, 0.0),
+            }
+        })
+        .collect()
+}
+
+/// Position observations of `clean` with isotropic Gaussian noise.
+pub fn noisy_positions(clean: &[Vector3<f64>], sigma: f64, rng: &mut StdRng) -> Vec<Observation> {
+    clean
+        .iter()
+        .map(|p| {
+            Observation::position(
+                perturb(&Pose::new(*p, UnitQuaternion::identity()), sigma, 0.0, rng).translation_m,
+            )
+        })
+        .collect()
+}
+
+/// Mean distance of the `truth` positions to their projections onto `model`.
+pub fn projection_error(model: &LinkModel, noise: &NoiseModel, truth: &[Vector3<f64>]) -> f64 {
+    let s: f64 = truth
+        .iter()
+        .map(|p| model.residual(&Observation::position(*p), noise).e_pos_m)
+        .sum();
+    s / truth.len().max(1) as f64
+}
+
+fn mean_sd(v: &[f64]) -> (f64, f64) {
+    let n = v.len().max(1) as f64;
+    let m = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / n;
+    (m, var.sqrt())
+}
+
+/// Fig. 4.15: per run, priors are learned (Algorithm 2, randomized order) from the full
+/// trajectories of a left-opening door (three runs), a right-opening door and a drawer (two
+/// runs), each aligned to start at the origin; as with Cody's hook, the grasp point varies
+/// between runs (radius 0.40 ± 0.005 m). A new run of the left door is then observed over
+/// 30, 40, …, 70 % of its range, and the rest of its trajectory is predicted by projection onto
+/// the model fitted with and without the priors.
+pub fn prior_prediction_experiment(seed: u64, runs: usize) -> Vec<PriorRow> {
+    let fractions = [0.3, 0.4, 0.5, 0.6, 0.7];
+    let cfg = FitConfig {
+        sigma_pos_m: PRIOR_SIGMA_POS_M,
+        models: vec![ModelKind::Rigid, ModelKind::Prismatic, ModelKind::Revolute],
+        ..FitConfig::default()
+    };
+    let n = PRIOR_TRACK_LEN;
+    let mut without = vec![Vec::new(); fractions.len()];
+    let mut with = vec![Vec::new(); fractions.len()];
+    let mut merged = vec![0usize; fractions.len()];
+    for run in 0..runs {
+        let mut rng = StdRng::seed_from_u64(seed.wrapping_add(run as u64 * 7919));
+        let mut hinge = || {
+            Vector3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(0.3..1.2),
+            )
+        };
+        let mut kinds: Vec<(Option<f64>, f64, Vector3<f64>)> = Vec::new();
+        for _ in 0..3 {
+            kinds.push((Some(0.0), 1.0, hinge()));
+        }
+        kinds.push((Some(0.0), -1.0, hinge()));
+        kinds.push((None, 1.0, hinge()));
+        kinds.push((None, 1.0, hinge()));
+        let new_hinge = hinge();
+        let mut train: Vec<Vec<Observation>> = kinds
+            .iter()
+            .map(|&(r, sign, h)| {
+                let r = r.map(|_| 0.40 + rng.random_range(-0.005..0.005));
+                align_to_start(&noisy_positions(
+                    &opening_positions(r, sign, h, n),
+                    PRIOR_NOISE_POS_M,
+                    &mut rng,
+                ))
+            })
+            .collect();
+        for k in (1..train.len()).rev() {
+            let j = rng.random_range(0..=k);
+            train.swap(k, j);
+        }
+        let Ok(priors) = cluster_trajectories(&train, &cfg) else {
+            continue;
+        };
+        let radius = 0.40 + rng.random_range(-0.005..0.005);
+        let truth = opening_positions(Some(radius), 1.0, new_hinge, n);
+        let obs = noisy_positions(&truth, PRIOR_NOISE_POS_M, &mut rng);
+        let origin = obs[0].position_m;
+        let aligned = align_to_start(&obs);
+        let truth: Vec<Vector3<f64>> = truth.iter().map(|p| p - origin).collect();
+        for (fi, &f) in fractions.iter().enumerate() {
+            let m = ((f * n as f64).round() as usize).clamp(3, n - 1);
+            let partial = &aligned[..m];
+            let rest = &truth[m..];
+            let (Ok((alone, _)), Ok(pf)) = (
+                fit_and_select(partial, &cfg),
+                fit_with_priors(partial, &priors, &cfg),
+            ) else {
+                continue;
+            };
+            without[fi].push(projection_error(&alone.model, &alone.noise, rest));
+            with[fi].push(projection_error(&pf.model.model, &pf.model.noise, rest));
+            merged[fi] += usize::from(pf.merged_with.is_some());
+        }
+    }
+    fractions
+        .iter()
+        .enumerate()
+        .map(|(fi, &f)| {
+            let (a, sa) = mean_sd(&without[fi]);
+            let (b, sb) = mean_sd(&with[fi]);
+            PriorRow {
+                observed_fraction: f,
+                runs: without[fi].len(),
+                error_no_prior_m: a,
+                sd_no_prior_m: sa,
+                error_prior_m: b,
+                sd_prior_m: sb,
+                merged_runs: merged[fi],
+                improvement: a / b.max(1e-12),
+            }
+        })
+        .collect()
+}
+
+/// One run of the Fig. 4.18 reproduction.
+#[derive(Clone, Debug, Serialize)]
+pub struct LoopSearchRow {
+    pub run: usize,
+    /// Frames of the four-bar observed.
+    pub n: usize,
+    /// Whole-object BIC of the spanning tree, the neighbourhood search and the optimum.
+    pub tree_bic: f64,
+    pub search_bic: f64,
+    pub optimum_bic: f64,
+    /// (BIC − optimum) / |optimum|, the thesis's "% worse than optimal".
+    pub tree_gap: f64,
+    pub search_gap: f64,
+    pub search_optimal: bool,
+    pub search_evaluations: usize,
+    pub full_evaluations: usize,
+    pub search_is_loop: bool,
+    pub search_dofs: usize,
+}
+
+/// Observation counts of the loop experiment's runs, cycled.
+pub const LOOP_SAMPLE_COUNTS: [usize; 4] = [10, 20, 30, 40];
+
+/// Fig. 4.18: for each run a closed four-bar with n = 10, 20, 30, 40 frames (cycled), the
+/// spanning tree, the randomized neighbourhood search from it, and the exhaustive enumeration
+/// of all 38 connected graphs.
+pub fn loop_search_experiment(seed: u64, runs: usize) -> Vec<LoopSearchRow> {
+    let mut rows = Vec::new();
+    for run in 0..runs {
+        let n = LOOP_SAMPLE_COUNTS[run % LOOP_SAMPLE_COUNTS.len()];
+        let mut rng = StdRng::seed_from_u64(seed.wrapping_add(run as u64 * 104_729));
+        let (mt, sigma) = four_bar(n, &mut rng);
+        let cfg = structure_config(sigma);
+        let Ok(pairs) = fit_pairs(&mt, &cfg) else {
+            continue;
+        };
+        let frames = ObjectFrames::new(&mt, &cfg);
+        let tree = pairs.mask_of(&minimum_spanning_tree(pairs.parts, &pairs.costs()));
+        let (Some(search), Ok(Some(full))) = (
+            neighbourhood_search(&frames, &pairs, tree, seed ^ run as u64, usize::MAX),
+            enumerate_graphs(&frames, &pairs, tree),
+        ) else {
+            continue;
+        };
+        let opt = full.best.bic;
+        let gap = |b: f64| (b - opt) / opt.abs().max(1e-12);
+        rows.push(LoopSearchRow {
+            run,
+            n,
+            tree_bic: search.start.bic,
+            search_bic: search.best.bic,
+            optimum_bic: opt,
+            tree_gap: gap(search.start.bic),
+            search_gap: gap(search.best.bic),
+            search_optimal: search.best.mask == full.best.mask || search.best.bic <= opt + 1e-9,
+            search_evaluations: search.evaluations,
+            full_evaluations: full.evaluations,
+            search_is_loop: search.best.is_loop,
+            search_dofs: search.best.dofs,
+        });
+    }
+    rows
+}
+
+/// Every `step`-th observation, so that each track keeps about `max_len`.
+pub fn thin_track(track: &[Observation], max_len: usize) -> Vec<Observation> {
+    let n = track.len();
+    if n <= max_len || max_len < 2 {
+        return track.to_vec();
+    }
+    (0..max_len)
+        .map(|k| track[k * (n - 1) / (max_len - 1)])
+        .collect()
+}
+
+/// Fig. 4.15 on recorded tracks, by leave-one-out as in the thesis: each of the first
+/// `held_out` tracks (or all when `None`) in turn is the new trajectory, the priors are
+/// clustered (Algorithm 2) from all other tracks in a random order, and the model learned from
+/// the first 30-70 % of the new track, with and without the priors, predicts the rest of it.
+/// Tracks are aligned to start at the origin; the error is the mean distance of the remaining
+/// observations (noisy: there is no ground truth) to the model.
+pub fn prior_prediction_leave_one_out(
+    tracks: &[Vec<Observation>],
+    held_out: Option<usize>,
+    cfg: &FitConfig,
+    seed: u64,
+) -> Result<Vec<PriorRow>, crate::FitError> {
+    let fractions = [0.3, 0.4, 0.5, 0.6, 0.7];
+    let aligned: Vec<Vec<Observation>> = tracks.iter().map(|t| align_to_start(t)).collect();
+    let mut rng = StdRng::seed_from_u64(seed);
+    let mut without = vec![Vec::new(); fractions.len()];
+    let mut with = vec![Vec::new(); fractions.len()];
+    let mut merged = vec![0usize; fractions.len()];
+    for h in 0..held_out.unwrap_or(tracks.len()).min(tracks.len()) {
+        let mut train: Vec<Vec<Observation>> = aligned
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| *i != h)
+            .map(|(_, t)| t.clone())
+            .collect();
+        for k in (1..train.len()).rev() {
+            let j = rng.random_range(0..=k);
+            train.swap(k, j);
+        }
+        let priors = cluster_trajectories(&train, cfg)?;
+        let test = &aligned[h];
+        let n = test.len();
+        let noise = NoiseModel::new(cfg.sigma_pos_m, cfg.sigma_orient_rad, false);
+        for (fi, &f) in fractions.iter().enumerate() {
+            let m = ((f * n as f64).round() as usize).clamp(3, n.saturating_sub(1));
+            if m >= n {
+                continue;
+            }
+            let partial = &test[..m];
+            let rest: Vec<Vector3<f64>> = test[m..].iter().map(|o| o.position_m).collect();
+            let alone = fit_and_select(partial, cfg)?.0;
+            let pf = fit_with_priors(partial, &priors, cfg)?;
+            without[fi].push(projection_error(&alone.model, &noise, &rest));
+            with[fi].push(projection_error(&pf.model.model, &noise, &rest));
+            merged[fi] += usize::from(pf.merged_with.is_some());
+        }
+    }
+    Ok(fractions
+        .iter()
+        .enumerate()
+        .map(|(fi, &f)| {
+            let (a, sa) = mean_sd(&without[fi]);
+            let (b, sb) = mean_sd(&with[fi]);
+            PriorRow {
+                observed_fraction: f,
+                runs: without[fi].len(),
+                error_no_prior_m: a,
+                sd_no_prior_m: sa,
+                error_prior_m: b,
+                sd_prior_m: sb,
+                merged_runs: merged[fi],
+                improvement: a / b.max(1e-12),
+            }
+        })
+        .collect())
+}

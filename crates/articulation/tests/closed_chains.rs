@@ -1,0 +1,142 @@
+//! Closed kinematic chains, graph search and the experiments (fixed seeds, small objects).
+
+use mantis_articulation::ModelKind;
+use mantis_articulation::closed::{
+    ObjectFrames, enumerate_graphs, evaluate_graph, fit_pairs, neighbourhood_search,
+};
+use mantis_articulation::experiments::{cabinet, four_bar, open_yardstick, structure_config};
+use mantis_articulation::structure::StructureReport;
+use mantis_articulation::structure::{estimate_structure, minimum_spanning_tree};
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+
+fn sorted_links(s: &mantis_articulation::structure::Structure) -> Vec<(usize, usize, ModelKind)> {
+    let mut l: Vec<_> = s
+        .edges
+        .iter()
+        .map(|e| (e.parent.min(e.child), e.parent.max(e.child), e.model.kind()))
+        .collect();
+    l.sort();
+    l
+}
+
+#[test]
+fn closed_four_bar_is_a_loop_of_four_revolute_links_with_one_dof() {
+    let mut rng = StdRng::seed_from_u64(7);
+    let (mt, sigma) = four_bar(40, &mut rng);
+    let s = estimate_structure(&mt, &structure_config(sigma)).unwrap();
+    assert_eq!(
+        sorted_links(&s),
+        vec![
+            (0, 1, ModelKind::Revolute),
+            (0, 3, ModelKind::Revolute),
+            (1, 2, ModelKind::Revolute),
+            (2, 3, ModelKind::Revolute),
+        ]
+    );
+    assert!(s.is_loop);
+    assert_eq!(s.link_dofs, 4);
+    assert_eq!(s.dofs, 1);
+    assert!(s.bic < s.tree_bic, "{} vs tree {}", s.bic, s.tree_bic);
+    let json = serde_json::to_value(StructureReport::from(&s)).unwrap();
+    assert_eq!(json["loop"], true);
+    assert_eq!(json["dofs"], 1);
+}
+
+#[test]
+fn open_three_joint_yardstick_is_a_tree_with_three_dofs() {
+    let mut rng = StdRng::seed_from_u64(8);
+    let (mt, sigma) = open_yardstick(45, &mut rng);
+    let s = estimate_structure(&mt, &structure_config(sigma)).unwrap();
+    assert_eq!(
+        sorted_links(&s),
+        vec![
+            (0, 1, ModelKind::Revolute),
+            (1, 2, ModelKind::Revolute),
+            (2, 3, ModelKind::Revolute),
+        ]
+    );
+    assert!(!s.is_loop);
+    assert_eq!(s.dofs, 3);
+    assert!(s.evaluated_graphs > 1);
+}
+
+#[test]
+fn cabinet_with_two_drawers_stays_a_tree_with_two_dofs() {
+    let mut rng = StdRng::seed_from_u64(9);
+    let (mt, sigma) = cabinet(40, &mut rng);
+    let s = estimate_structure(&mt, &structure_config(sigma)).unwrap();
+    // The drawers slide in parallel, so drawer→drawer is a consistent prismatic link as well:
+    // closing that loop must not pay for its parameters.
+    assert!(!s.is_loop, "{:?}", sorted_links(&s));
+    assert_eq!(s.edges.len(), 2);
+    assert!(
+        s.edges
+            .iter()
+            .all(|e| e.model.kind() == ModelKind::Prismatic)
+    );
+    assert_eq!(s.dofs, 2);
+}
+
+#[test]
+fn search_finds_the_brute_force_optimum_of_the_four_bar() {
+    let mut rng = StdRng::seed_from_u64(17);
+    let (mt, sigma) = four_bar(30, &mut rng);
+    let cfg = structure_config(sigma);
+    let pairs = fit_pairs(&mt, &cfg).unwrap();
+    assert_eq!(pairs.pairs.len(), 6);
+    let frames = ObjectFrames::new(&mt, &cfg);
+    let tree = pairs.mask_of(&minimum_spanning_tree(4, &pairs.costs()));
+    let full = enumerate_graphs(&frames, &pairs, tree).unwrap().unwrap();
+    // 38 connected labelled graphs on 4 vertices.
+    assert_eq!(full.evaluations, 38);
+    for seed in 0..3 {
+        let s = neighbourhood_search(&frames, &pairs, tree, seed, 1000).unwrap();
+        assert_eq!(s.best.mask, full.best.mask, "seed {seed}");
+        assert!(s.best.bic <= s.start.bic);
+        assert!(s.evaluations < full.evaluations);
+    }
+    assert!(full.best.is_loop);
+    assert_eq!(full.best.dofs, 1);
+}
+
+#[test]
+fn graph_enumeration_counts_and_tree_scores() {
+    let mut rng = StdRng::seed_from_u64(5);
+    let (mt, sigma) = cabinet(24, &mut rng);
+    let cfg = structure_config(sigma);
+    let pairs = fit_pairs(&mt, &cfg).unwrap();
+    let graphs = pairs.connected_graphs().unwrap();
+    // On 3 vertices: 3 spanning trees and the triangle.
+    assert_eq!(graphs.len(), 4);
+    let frames = ObjectFrames::new(&mt, &cfg);
+    let trees: Vec<_> = graphs
+        .iter()
+        .filter_map(|&g| evaluate_graph(&frames, &pairs, g))
+        .filter(|s| !s.is_loop)
+        .collect();
+    assert_eq!(trees.len(), 3);
+    for t in &trees {
+        assert_eq!(t.dofs, t.link_dofs);
+        assert_eq!(t.dof_bics.iter().filter(|b| b.is_finite()).count(), 1);
+    }
+    // A disconnected graph has no score.
+    assert!(evaluate_graph(&frames, &pairs, 1).is_none());
+}
+
+#[test]
+fn position_only_four_bar_is_still_a_loop_with_one_dof() {
+    let mut rng = StdRng::seed_from_u64(27);
+    let (mut mt, sigma) = four_bar(40, &mut rng);
+    for o in mt.frames.iter_mut().flatten().flatten() {
+        o.rotation = None;
+    }
+    let s = estimate_structure(&mt, &structure_config(sigma)).unwrap();
+    assert!(s.is_loop, "{:?}", sorted_links(&s));
+    assert_eq!(s.dofs, 1);
+    assert!(
+        s.edges
+            .iter()
+            .all(|e| e.model.kind() == ModelKind::Revolute)
+    );
+}
