@@ -8,12 +8,11 @@
 use std::process::ExitCode;
 use std::time::Instant;
 
-use mantis_articulation::nalgebra::{UnitQuaternion, Vector3};
 use mantis_articulation::rand::SeedableRng;
 use mantis_articulation::rand::rngs::StdRng;
-use mantis_articulation::structure::{MultiTrack, estimate_structure};
-use mantis_articulation::synth::{SampleSpec, Truth, perturb, prediction_error, sample};
-use mantis_articulation::{FitConfig, ModelKind, Observation, Pose, fit_and_select, fit_model};
+use mantis_articulation::structure::estimate_structure;
+use mantis_articulation::synth::{SampleSpec, Truth, prediction_error, sample};
+use mantis_articulation::{FitConfig, ModelKind, Observation, fit_and_select, fit_model};
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -93,7 +92,7 @@ fn timings(runs: usize) {
         let _ = fit_model(ModelKind::Gp, &obs, &cfg);
     });
     println!("gp on 1000 obs: {ms:.1} ms");
-    let mt = yardstick_track(10, 100, &mut rng);
+    let mt = mantis_articulation::synth::yardstick_track(10, 100, &mut rng);
     let cfg = FitConfig {
         sigma_pos_m: 0.002,
         sigma_orient_rad: 1f64.to_radians(),
@@ -104,35 +103,6 @@ fn timings(runs: usize) {
     });
     println!("structure, 10 parts x 100 obs: {ms:.0} ms");
     println!();
-}
-
-/// A chain of `parts` segments with revolute joints, all moving.
-fn yardstick_track(parts: usize, n: usize, rng: &mut StdRng) -> MultiTrack {
-    let half = Pose::new(Vector3::new(0.1, 0.0, 0.0), UnitQuaternion::identity());
-    let mut rows = Vec::new();
-    for k in 0..n {
-        let mut joint = Pose::identity();
-        rows.push((
-            k as f64,
-            "p0".to_string(),
-            Observation::pose(&perturb(&half, 0.002, 0.002, rng)),
-        ));
-        for i in 1..parts {
-            let q = (k as f64 / n as f64 * 3.0 + i as f64).sin() * 0.8;
-            joint = joint
-                .compose(&Pose::new(
-                    Vector3::new(0.2, 0.0, 0.0),
-                    UnitQuaternion::identity(),
-                ))
-                .compose(&Pose::new(
-                    Vector3::zeros(),
-                    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), q),
-                ));
-            let p = perturb(&joint.compose(&half), 0.002, 0.002, rng);
-            rows.push((k as f64, format!("p{i}"), Observation::pose(&p)));
-        }
-    }
-    MultiTrack::from_rows(rows)
 }
 
 fn table_4_2(runs: usize) {
@@ -403,13 +373,20 @@ fn loop_table(runs: usize) {
     );
     println!("| | mantis | thesis |");
     println!("|---|---|---|");
+    let mean_gap = |f: &dyn Fn(&mantis_articulation::experiments::LoopSearchRow) -> f64| {
+        100.0 * rows.iter().map(f).sum::<f64>() / n
+    };
     println!(
-        "| spanning tree worse than optimum | {:.1} % | 35.2 % |",
-        pct(&|r| r.tree_gap > 1e-9)
+        "| spanning tree: BIC worse than the optimum by (mean) | {:.1} % | 35.2 % |",
+        mean_gap(&|r| r.tree_gap)
     );
     println!(
-        "| search worse than optimum | {:.1} % | 4.3 % |",
-        pct(&|r| !r.search_optimal)
+        "| neighbourhood search: worse than the optimum by (mean) | {:.1} % | 4.3 % |",
+        mean_gap(&|r| r.search_gap)
+    );
+    println!(
+        "| search finds the optimum | {:.0} % of runs | 57.5 % |",
+        pct(&|r| r.search_optimal)
     );
     println!(
         "| graphs evaluated, search / full enumeration | {:.1} / {:.1} | |",

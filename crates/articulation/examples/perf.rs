@@ -17,11 +17,10 @@ use std::process::Command;
 use std::time::Instant;
 
 use mantis_articulation::structure::{MultiTrack, estimate_structure, minimum_spanning_tree};
-use mantis_articulation::synth::{SampleSpec, Truth, perturb, sample};
+use mantis_articulation::synth::{SampleSpec, Truth, sample};
 use mantis_articulation::{
-    FitConfig, ModelKind, Observation, Pose, fit_and_select, fit_model, fit_report,
+    FitConfig, ModelKind, Observation, fit_and_select, fit_model, fit_report,
 };
-use nalgebra::{UnitQuaternion, Vector3};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 
@@ -65,35 +64,6 @@ fn time_ms(runs: usize, mut f: impl FnMut()) -> f64 {
     };
     CPU_MS.with(|m| m.set(cpu));
     median(t)
-}
-
-/// A chain of `parts` segments with revolute joints about z, all moving (as `mantis bench`).
-fn yardstick_track(parts: usize, n: usize, rng: &mut StdRng) -> MultiTrack {
-    let half = Pose::new(Vector3::new(0.1, 0.0, 0.0), UnitQuaternion::identity());
-    let mut rows = Vec::new();
-    for k in 0..n {
-        let mut joint = Pose::identity();
-        rows.push((
-            k as f64,
-            "p0".to_string(),
-            Observation::pose(&perturb(&half, 0.002, 0.002, rng)),
-        ));
-        for i in 1..parts {
-            let q = (k as f64 / n as f64 * 3.0 + i as f64).sin() * 0.8;
-            joint = joint
-                .compose(&Pose::new(
-                    Vector3::new(0.2, 0.0, 0.0),
-                    UnitQuaternion::identity(),
-                ))
-                .compose(&Pose::new(
-                    Vector3::zeros(),
-                    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), q),
-                ));
-            let p = perturb(&joint.compose(&half), 0.002, 0.002, rng);
-            rows.push((k as f64, format!("p{i}"), Observation::pose(&p)));
-        }
-    }
-    MultiTrack::from_rows(rows)
 }
 
 /// The structure's pair fits: every pair's relative track fitted and selected, then the
@@ -298,7 +268,9 @@ fn main() {
                 ..FitConfig::default()
             },
             obs: Vec::new(),
-            multi: Some(yardstick_track(10, 100, &mut rng)),
+            multi: Some(mantis_articulation::synth::yardstick_track(
+                10, 100, &mut rng,
+            )),
             mantis_ms: f64::NAN,
             mantis_cpu_ms: f64::NAN,
         });

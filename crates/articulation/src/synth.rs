@@ -244,3 +244,34 @@ pub fn prediction_error(
     let n = qs.len().max(1) as f64;
     (ep / n, er / n)
 }
+
+/// An open chain of `parts` 0.2 m segments with revolute joints about z, every joint
+/// moving along its own sine, observed as full poses with 2 mm / 2 mrad noise (the
+/// benchmarks' 10-part structure).
+pub fn yardstick_track(parts: usize, n: usize, rng: &mut StdRng) -> crate::structure::MultiTrack {
+    let half = Pose::new(Vector3::new(0.1, 0.0, 0.0), UnitQuaternion::identity());
+    let mut rows = Vec::new();
+    for k in 0..n {
+        let mut joint = Pose::identity();
+        rows.push((
+            k as f64,
+            "p0".to_string(),
+            Observation::pose(&perturb(&half, 0.002, 0.002, rng)),
+        ));
+        for i in 1..parts {
+            let q = (k as f64 / n as f64 * 3.0 + i as f64).sin() * 0.8;
+            joint = joint
+                .compose(&Pose::new(
+                    Vector3::new(0.2, 0.0, 0.0),
+                    UnitQuaternion::identity(),
+                ))
+                .compose(&Pose::new(
+                    Vector3::zeros(),
+                    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), q),
+                ));
+            let p = perturb(&joint.compose(&half), 0.002, 0.002, rng);
+            rows.push((k as f64, format!("p{i}"), Observation::pose(&p)));
+        }
+    }
+    crate::structure::MultiTrack::from_rows(rows)
+}
