@@ -14,22 +14,7 @@ use mantis_articulation::structure::estimate_structure;
 use mantis_articulation::synth::{SampleSpec, Truth, prediction_error, sample};
 use mantis_articulation::{FitConfig, ModelKind, Observation, fit_and_select, fit_model};
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    if v.is_empty() {
-        f64::NAN
-    } else {
-        v[v.len() / 2]
-    }
-}
-
-fn cfg_for(spec: &SampleSpec) -> FitConfig {
-    FitConfig {
-        sigma_pos_m: spec.sigma_pos_m.max(1e-4),
-        sigma_orient_rad: spec.sigma_orient_rad.max(1e-3),
-        ..FitConfig::default()
-    }
-}
+use mantis_articulation::experiments::{median, outlier_cell};
 
 fn time_ms(runs: usize, mut f: impl FnMut()) -> f64 {
     let mut t = Vec::with_capacity(runs);
@@ -54,7 +39,7 @@ fn timings(runs: usize) {
             },
             &mut rng,
         );
-        let cfg = cfg_for(&SampleSpec::default());
+        let cfg = SampleSpec::default().fit_config();
         let ms = time_ms(runs, || {
             let _ = fit_and_select(&obs, &cfg);
         });
@@ -123,7 +108,7 @@ fn table_4_2(runs: usize) {
             sigma_orient_rad: f64::to_radians(so),
             ..SampleSpec::default()
         };
-        let cfg = cfg_for(&spec);
+        let cfg = spec.fit_config();
         let mut errs = vec![(Vec::new(), Vec::new()); 4];
         let mut selected = Vec::new();
         for fold in 0..runs {
@@ -195,23 +180,8 @@ fn outlier_sweep(runs: usize) {
             ("prismatic", ModelKind::Prismatic),
             ("revolute", ModelKind::Revolute),
         ] {
-            let t = Truth::standard(name).unwrap();
-            let (mut g, mut e) = (Vec::new(), Vec::new());
-            for r in 0..runs {
-                let mut rng = StdRng::seed_from_u64(200 + r as u64);
-                let spec = SampleSpec {
-                    n: 100,
-                    sigma_pos_m: 0.01,
-                    outlier_ratio: gamma,
-                    ..SampleSpec::default()
-                };
-                let obs = sample(&t, &spec, &mut rng);
-                if let Ok(f) = fit_model(kind, &obs, &cfg_for(&spec)) {
-                    g.push(f.score.gamma);
-                    e.push(prediction_error(&f.model, &t, &f.noise, 100, &mut rng).0);
-                }
-            }
-            row += &format!(" | {:.2} / {:.4} m", median(g), median(e));
+            let (g, e) = outlier_cell(name, kind, gamma, runs).expect("standard truth");
+            row += &format!(" | {g:.2} / {e:.4} m");
         }
         println!("{row}");
     }
@@ -241,7 +211,7 @@ fn noise_and_convergence(runs: usize) {
             for r in 0..runs {
                 let mut rng = StdRng::seed_from_u64(300 + r as u64);
                 let obs = sample(&t, &spec, &mut rng);
-                if let Ok(f) = fit_model(kind, &obs, &cfg_for(&spec)) {
+                if let Ok(f) = fit_model(kind, &obs, &spec.fit_config()) {
                     e.push(prediction_error(&f.model, &t, &f.noise, 100, &mut rng).0);
                 }
             }
@@ -288,7 +258,7 @@ fn rollup_sequence() {
         ..SampleSpec::default()
     };
     let obs = sample(&t, &spec, &mut rng);
-    let cfg = cfg_for(&spec);
+    let cfg = spec.fit_config();
     let mut seq: Vec<(usize, &str)> = Vec::new();
     for n in 1..=obs.len() {
         if let Ok((b, _)) = fit_and_select(&obs[..n], &cfg)

@@ -16,6 +16,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
 
+use mantis_articulation::experiments::median;
 use mantis_articulation::structure::{MultiTrack, estimate_structure, minimum_spanning_tree};
 use mantis_articulation::synth::{SampleSpec, Truth, sample};
 use mantis_articulation::{
@@ -23,15 +24,6 @@ use mantis_articulation::{
 };
 use rand::SeedableRng;
 use rand::rngs::StdRng;
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    if v.is_empty() {
-        f64::NAN
-    } else {
-        v[v.len() / 2]
-    }
-}
 
 /// CPU time of this thread in ns (Linux `schedstat`): unlike wall time it does not grow when
 /// other processes share the cores.

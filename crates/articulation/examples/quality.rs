@@ -5,26 +5,11 @@
 //! `cargo run --release -p mantis-articulation --example quality [-- --runs N]`
 
 use mantis_articulation::synth::{SampleSpec, Truth, prediction_error, sample};
-use mantis_articulation::{FitConfig, ModelKind, fit_model};
+use mantis_articulation::{ModelKind, fit_model};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    if v.is_empty() {
-        f64::NAN
-    } else {
-        v[v.len() / 2]
-    }
-}
-
-fn cfg_for(spec: &SampleSpec) -> FitConfig {
-    FitConfig {
-        sigma_pos_m: spec.sigma_pos_m.max(1e-4),
-        sigma_orient_rad: spec.sigma_orient_rad.max(1e-3),
-        ..FitConfig::default()
-    }
-}
+use mantis_articulation::experiments::{median, outlier_cell};
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -45,23 +30,8 @@ fn main() {
     for gamma in [0.0, 0.2, 0.5, 0.65, 0.8, 0.95] {
         let mut row = format!("{gamma:.2}");
         for (name, kind) in kinds {
-            let t = Truth::standard(name).expect("truth");
-            let (mut g, mut e) = (Vec::new(), Vec::new());
-            for r in 0..runs {
-                let mut rng = StdRng::seed_from_u64(200 + r as u64);
-                let spec = SampleSpec {
-                    n: 100,
-                    sigma_pos_m: 0.01,
-                    outlier_ratio: gamma,
-                    ..SampleSpec::default()
-                };
-                let obs = sample(&t, &spec, &mut rng);
-                if let Ok(f) = fit_model(kind, &obs, &cfg_for(&spec)) {
-                    g.push(f.score.gamma);
-                    e.push(prediction_error(&f.model, &t, &f.noise, 100, &mut rng).0);
-                }
-            }
-            row += &format!(" | {:.2} / {:.4}", median(g), median(e));
+            let (g, e) = outlier_cell(name, kind, gamma, runs).expect("standard truth");
+            row += &format!(" | {g:.2} / {e:.4}");
         }
         println!("{row}");
     }
@@ -86,7 +56,7 @@ fn main() {
                         ..SampleSpec::default()
                     };
                     let obs = sample(&t, &spec, &mut rng);
-                    let mut cfg = cfg_for(&spec);
+                    let mut cfg = spec.fit_config();
                     cfg.helical_position_only = true;
                     if let Ok(f) = fit_model(kind, &obs, &cfg) {
                         e.push(prediction_error(&f.model, &t, &f.noise, 100, &mut rng).0);

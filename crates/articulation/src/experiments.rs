@@ -462,3 +462,33 @@ pub fn prior_prediction_leave_one_out(
         })
         .collect())
 }
+
+/// The middle value (the upper one of an even count); NaN for none.
+pub fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+}
+
+/// One cell of the outlier sweep (Fig. 4.21-4.22): `kind` fitted to 100 samples of the
+/// standard `truth` mechanism at σ 0.01 m with outlier ratio `gamma`; the medians over `runs`
+/// (seeds 200, 201, …) of the estimated γ and of the prediction error against the noise-free
+/// truth. None for an unknown truth name.
+pub fn outlier_cell(truth: &str, kind: ModelKind, gamma: f64, runs: usize) -> Option<(f64, f64)> {
+    let t = crate::synth::Truth::standard(truth)?;
+    let (mut g, mut e) = (Vec::new(), Vec::new());
+    for r in 0..runs {
+        let mut rng = StdRng::seed_from_u64(200 + r as u64);
+        let spec = crate::synth::SampleSpec {
+            n: 100,
+            sigma_pos_m: 0.01,
+            outlier_ratio: gamma,
+            ..crate::synth::SampleSpec::default()
+        };
+        let obs = crate::synth::sample(&t, &spec, &mut rng);
+        if let Ok(f) = crate::fit::fit_model(kind, &obs, &spec.fit_config()) {
+            g.push(f.score.gamma);
+            e.push(crate::synth::prediction_error(&f.model, &t, &f.noise, 100, &mut rng).0);
+        }
+    }
+    Some((median(g), median(e)))
+}

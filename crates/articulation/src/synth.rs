@@ -141,6 +141,18 @@ impl Default for SampleSpec {
     }
 }
 
+impl SampleSpec {
+    /// The fit settings that assume the noise the samples were drawn with (floored, so a
+    /// noise-free spec still gets a usable likelihood).
+    pub fn fit_config(&self) -> crate::FitConfig {
+        crate::FitConfig {
+            sigma_pos_m: self.sigma_pos_m.max(1e-4),
+            sigma_orient_rad: self.sigma_orient_rad.max(1e-3),
+            ..crate::FitConfig::default()
+        }
+    }
+}
+
 pub fn random_rotation(rng: &mut StdRng) -> UnitQuaternion<f64> {
     let n = Normal::new(0.0, 1.0).expect("unit normal");
     let v = nalgebra::Vector4::new(n.sample(rng), n.sample(rng), n.sample(rng), n.sample(rng));

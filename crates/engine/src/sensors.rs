@@ -11,7 +11,7 @@ use mantis_telemetry::TelemetryEvent;
 
 use crate::action::{SensorReading, SensorStreams};
 use crate::error::EngineError;
-use crate::session::{SessionCtx, SessionEnd};
+use crate::session::{SessionCtx, SessionEnd, lock};
 use crate::viz::segment;
 
 /// How often the console's readings are refreshed, simulated seconds.
