@@ -138,11 +138,7 @@ impl SensorLogger {
             let readings = self.readings(ctx, sim, d, t_s).await?;
             ctx.set_sensor_readings(readings);
         }
-        let streams = ctx
-            .streams
-            .lock()
-            .unwrap_or_else(|p| p.into_inner())
-            .clone();
+        let streams = lock(&ctx.streams).clone();
         if !streams.sensors.is_empty() && t_s - self.last_stream_s >= 0.99 / streams.rate_hz {
             self.last_stream_s = t_s;
             self.stream(ctx, sim, &streams, t_s).await?;
