@@ -106,7 +106,20 @@ impl<R: BufRead> Lines<R> {
                 self.line_no -= 1;
                 return Ok(None);
             }
-            if self.buf.len() > MAX_LINE_BYTES {
+            // The bound is on the text; the `\n` that ends a line of exactly the bound is fine.
+            let ended = self.buf.last() == Some(&b'\n');
+            if self.buf.len() - usize::from(ended) > MAX_LINE_BYTES {
+                // Discard the rest of the line, in bounded chunks, so that a reader that goes on
+                // after the error numbers the following lines right.
+                let mut ended = ended;
+                while !ended {
+                    self.buf.clear();
+                    let n = (&mut self.reader)
+                        .take(MAX_LINE_BYTES as u64)
+                        .read_until(b'\n', &mut self.buf)
+                        .map_err(|source| TrackError::Io { line, source })?;
+                    ended = n == 0 || self.buf.last() == Some(&b'\n');
+                }
                 return Err(TrackError::Line {
                     line,
                     message: format!("longer than {MAX_LINE_BYTES} bytes"),
@@ -116,6 +129,12 @@ impl<R: BufRead> Lines<R> {
                 line,
                 message: "not valid UTF-8 text".into(),
             })?;
+            // Spreadsheet exports often start with a UTF-8 byte order mark, which `trim` keeps.
+            let text = if line == 1 {
+                text.strip_prefix('\u{feff}').unwrap_or(text)
+            } else {
+                text
+            };
             let text = text.trim();
             if text.is_empty() || text.starts_with('#') {
                 continue;
@@ -507,7 +526,14 @@ impl<R: BufRead> PartsReader<R> {
                             .iter()
                             .zip(expected)
                             .find(|(a, b)| a.as_str() != *b)
-                            .map(|(a, _)| a.clone())
+                            // An empty name would make "field : ..."; name the column instead.
+                            .map(|(a, b)| {
+                                if a.is_empty() {
+                                    b.to_string()
+                                } else {
+                                    a.clone()
+                                }
+                            })
                             .unwrap_or_else(|| other.to_string());
                         return Err(TrackError::Field {
                             line,
