@@ -33,7 +33,10 @@ enum Command {
     Structure(commands::articulation::StructureArgs),
     /// Sequential clustering of tracks into shared models (learned priors).
     Cluster(commands::articulation::ClusterArgs),
-    /// Benchmarks: `sim` (MuJoCo stepping vs. plain Python), `articulation` (thesis ch. 4).
+    /// The store under --data-dir: sessions, tracks, models, priors; import and export.
+    Store(commands::store::StoreArgs),
+    /// Benchmarks: `sim` (MuJoCo stepping vs. plain Python), `articulation` (thesis ch. 4),
+    /// `load` (the HTTP API under concurrent clients while a session runs).
     Bench(commands::bench::BenchArgs),
 }
 
@@ -55,5 +58,6 @@ fn main() -> ExitCode {
         Command::Structure(args) => commands::articulation::structure(g, args),
         Command::Cluster(args) => commands::articulation::cluster(g, args),
         Command::Bench(args) => commands::bench::run(g, args),
+        Command::Store(args) => commands::store::run(g, args),
     }
 }

@@ -50,6 +50,8 @@ fn console_input(kind: ActionKind) -> Vec<KeyEvent> {
         ActionKind::GetModels => vec![chr('m')],
         ActionKind::SetStream => typed("stream off"),
         ActionKind::StreamSensors => typed("sensors off"),
+        ActionKind::ListRecords => typed("records"),
+        ActionKind::GetRecord => typed("record 1"),
     }
 }
 
@@ -138,13 +140,15 @@ fn sample(kind: ActionKind) -> Action {
             sensors: vec!["head_camera".into()],
             rate_hz: 5.0,
         },
+        ActionKind::ListRecords => Action::ListRecords { limit: Some(5) },
+        ActionKind::GetRecord => Action::GetRecord { record: 404 },
     }
 }
 
 /// The engine answered (success, or one of its own errors), not the router.
 fn engine_answered(status: u16, v: &Value) -> bool {
     let code = v["error"]["code"].as_str().unwrap_or("");
-    status < 300 || matches!(code, "unknown_session" | "unknown_robot")
+    status < 300 || matches!(code, "unknown_session" | "unknown_robot" | "unknown_record")
 }
 
 #[test]
@@ -161,7 +165,10 @@ fn every_action_is_reachable_over_http() {
         );
 
         let (method, path) = mantis_server::route_of(*kind);
-        let path = path.replace("{id}", "s404").replace("{scene}", "kitchen");
+        let path = path
+            .replace("{id}", "s404")
+            .replace("{scene}", "kitchen")
+            .replace("{record}", "404");
         let mut body = json.clone();
         if let Some(obj) = body.as_object_mut() {
             obj.remove("action");

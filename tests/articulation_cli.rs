@@ -1,6 +1,8 @@
 //! End-to-end tests of `mantis fit`, `mantis structure` and `mantis cluster` on the built
 //! binary: formats, JSON keys, exit codes and one-line errors (CONTRACT.md).
 
+mod surfaces_support;
+
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -16,13 +18,7 @@ fn mantis(args: &[&str]) -> Output {
         .expect("run mantis")
 }
 
-fn data(rel: &str) -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/data/articulation")
-        .join(rel)
-        .display()
-        .to_string()
-}
+use surfaces_support::articulation_data as data;
 
 fn temp_file(name: &str, text: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("mantis-articulation-cli-{}", std::process::id()));

@@ -250,3 +250,132 @@ fn api_latency_under_a_running_session() {
             .0
     });
 }
+
+#[test]
+fn an_open_address_needs_a_token_and_the_token_is_checked() {
+    let serve = |args: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_mantis"))
+            .arg("serve")
+            .args(args)
+            .env("MANTIS_DATA_DIR", std::env::temp_dir().join("mantis-http-token-data"))
+            .output()
+            .expect("mantis runs")
+    };
+    let out = serve(&["--bind", "0.0.0.0:0"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("--token-file"), "{stderr}");
+
+    let dir = tempfile::tempdir().unwrap();
+    let short = dir.path().join("short");
+    std::fs::write(&short, "abc\n").unwrap();
+    let out = serve(&["--bind", "0.0.0.0:0", "--token-file", short.to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("at least 16"), "{stderr}");
+    let out = serve(&["--token-file", "/nonexistent/token"]);
+    assert_eq!(out.status.code(), Some(2));
+
+    let token = "s3cret-token-for-the-test-0001";
+    let file = dir.path().join("token");
+    std::fs::write(&file, format!("{token}\n")).unwrap();
+    let server = Server::start_with(&["--token-file", file.to_str().unwrap()]);
+    let c = Client::new(&server);
+    let (s, v) = c.get("/api/v1/health");
+    assert_eq!(s, 401, "{v}");
+    assert_eq!(v["error"]["code"], "unauthorized");
+    let (s, _) = c.get_with_token("/api/v1/sessions", "wrong-token-of-some-length");
+    assert_eq!(s, 401);
+    let (s, v) = c.get_with_token("/api/v1/health", token);
+    assert_eq!((s, v["status"].as_str()), (200, Some("ok")), "{v}");
+}
+
+#[test]
+fn a_broken_simulation_fails_only_its_session_and_its_data_stays() {
+    let server = Server::start();
+    let c = Client::new(&server);
+    let id = start_teleop(&c, "zora");
+    std::thread::sleep(Duration::from_millis(300));
+    let (s, v) = c.post(
+        &format!("/api/v1/sessions/{id}/faults"),
+        &json!({"fault": "simulation_failure", "failure": "thread_death"}),
+    );
+    assert_eq!(s, 200, "{v}");
+    let failed = c.wait_for(
+        &format!("/api/v1/sessions/{id}"),
+        Duration::from_secs(20),
+        |v| v["status"] == "failed",
+    );
+    assert!(
+        failed["message"].as_str().unwrap().contains("stopped"),
+        "{failed}"
+    );
+    let record = failed["record"].as_i64().expect("the session has a store id");
+
+    // The server goes on: health, and a new session on another robot.
+    let (s, _) = c.get("/api/v1/health");
+    assert_eq!(s, 200);
+    let next = start_teleop(&c, "pr2");
+    let (s, v) = c.post(&format!("/api/v1/sessions/{next}/stop"), &json!({}));
+    assert_eq!(s, 200, "{v}");
+
+    // The store, read while the server runs, kept what the failed session recorded.
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_mantis"))
+        .args(["store", "show", &record.to_string(), "--format", "json"])
+        .env("MANTIS_DATA_DIR", server.data_dir.path())
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let shown: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(shown["session"]["status"], "failed", "{shown}");
+    assert_eq!(shown["session"]["robot"], "zora");
+    let tracks = shown["tracks"].as_array().unwrap();
+    let arm = tracks.iter().find(|t| t["name"] == "ee/arm").expect("tool track");
+    assert!(arm["samples"].as_i64().unwrap() >= 5, "{arm}");
+    assert_eq!(arm["complete"], true);
+}
+
+#[test]
+fn a_killed_server_loses_at_most_the_last_100_ms_of_its_recording() {
+    let mut server = Server::start();
+    let c = Client::new(&server);
+    let id = start_teleop(&c, "pr2");
+    std::thread::sleep(Duration::from_millis(1500));
+    let (_, info) = c.get(&format!("/api/v1/sessions/{id}"));
+    let record = info["record"].as_i64().expect("a store id");
+    let (s, state) = c.get(&format!("/api/v1/sessions/{id}/state"));
+    assert_eq!(s, 200);
+    let seen_s = state["sim_time_s"].as_f64().unwrap();
+    server.kill();
+
+    let store = |args: &[&str]| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_mantis"))
+            .arg("store")
+            .args(args)
+            .args(["--format", "json"])
+            .env("MANTIS_DATA_DIR", server.data_dir.path())
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+        serde_json::from_slice::<Value>(&out.stdout).unwrap()
+    };
+    assert_eq!(store(&["check"])["integrity"], "ok");
+    let shown = store(&["show", &record.to_string()]);
+    // Nobody could mark the end: the row still says running, the tracks are incomplete.
+    assert_eq!(shown["session"]["status"], "running", "{shown}");
+    let ee = shown["tracks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|t| t["name"] == "ee/r_arm")
+        .expect("the tool track")
+        .clone();
+    assert_eq!(ee["complete"], false, "{ee}");
+    let last_s = ee["t_last_s"].as_f64().unwrap();
+    // The state read just before the kill was recorded, give or take the 100 ms allowed
+    // (teleop runs at real time, so simulated and wall seconds agree).
+    assert!(
+        last_s >= seen_s - 0.1,
+        "recorded up to {last_s:.3} s, but {seen_s:.3} s had been reached before the kill"
+    );
+}

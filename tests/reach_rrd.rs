@@ -1,6 +1,7 @@
 //! End to end: a reach session saved with `--rerun save=FILE.rrd` is read back with the
 //! rerun-sdk Python package: robot links and tool frames under `world/…` on the `sim_time`
-//! timeline, and object joint states under `metrics/…`.
+//! timeline, and object joint states under `metrics/…`. The same session, recorded in the
+//! store, is exported again with `mantis store export session` and read back too.
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -17,7 +18,9 @@ fn reach_session_rrd_holds_world_transforms() {
     let dir = std::env::temp_dir().join(format!("mantis-reach-rrd-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let rrd = dir.join("reach.rrd");
+    let data_dir = dir.join("data");
     let out = Command::new(env!("CARGO_BIN_EXE_mantis"))
+        .env("MANTIS_DATA_DIR", &data_dir)
         .arg("--rerun")
         .arg(format!("save={}", rrd.display()))
         .args([
@@ -47,19 +50,7 @@ fn reach_session_rrd_holds_world_transforms() {
     let report: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
     assert_eq!(report["objects"][0]["object"], "drawer");
 
-    let script =
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("crates/telemetry/tests/read_rrd.py");
-    let read = Command::new(venv_python())
-        .arg(&script)
-        .arg(&rrd)
-        .output()
-        .expect("python runs");
-    assert!(
-        read.status.success(),
-        "{}",
-        String::from_utf8_lossy(&read.stderr)
-    );
-    let summary: serde_json::Value = serde_json::from_slice(&read.stdout).unwrap();
+    let summary = read_rrd(&rrd);
     let entities = summary.as_object().unwrap();
 
     let world_transforms: Vec<_> = entities
@@ -121,5 +112,68 @@ fn reach_session_rrd_holds_world_transforms() {
         times.windows(2).all(|w| w[0] <= w[1]),
         "sim_time is monotone"
     );
+    // The store kept the session: export it and read the export back.
+    let store = |args: &[&str]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_mantis"))
+            .env("MANTIS_DATA_DIR", &data_dir)
+            .arg("store")
+            .args(args)
+            .output()
+            .expect("mantis store runs");
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stdout).into_owned(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    let (code, stdout, stderr) = store(&["sessions", "--format", "json"]);
+    assert_eq!(code, Some(0), "{stderr}");
+    let sessions: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    let row = &sessions["sessions"][0];
+    assert_eq!(row["status"], "completed", "{row}");
+    assert_eq!(row["outcome"]["objects"][0]["object"], "drawer", "{row}");
+    let id = row["id"].as_i64().unwrap().to_string();
+    let export = dir.join("again.rrd");
+    let to = export.display().to_string();
+    let (code, _, stderr) = store(&["export", "session", &id, "--to", &to]);
+    assert_eq!(code, Some(0), "{stderr}");
+    // No overwrite without --force; the file is untouched.
+    let len = std::fs::metadata(&export).unwrap().len();
+    let (code, _, stderr) = store(&["export", "session", &id, "--to", &to]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(stderr.contains("--force"), "{stderr}");
+    assert_eq!(std::fs::metadata(&export).unwrap().len(), len);
+
+    let again = read_rrd(&export);
+    let again = again.as_object().unwrap();
+    let recorded = again
+        .get("/world/s1/recorded/ee/r_arm")
+        .unwrap_or_else(|| panic!("no recorded tool track: {:?}", again.keys().collect::<Vec<_>>()));
+    assert!(
+        recorded["sim_time_ns"].as_array().is_some_and(|t| t.len() >= 30),
+        "{recorded}"
+    );
+    assert!(
+        again.keys().any(|p| p.starts_with("/metrics/s1/q/")),
+        "joint streams: {:?}",
+        again.keys().collect::<Vec<_>>()
+    );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The entities of an .rrd file, summarised by rerun-sdk (`read_rrd.py`).
+fn read_rrd(rrd: &std::path::Path) -> serde_json::Value {
+    let script =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("crates/telemetry/tests/read_rrd.py");
+    let read = Command::new(venv_python())
+        .arg(&script)
+        .arg(rrd)
+        .output()
+        .expect("python runs");
+    assert!(
+        read.status.success(),
+        "{}",
+        String::from_utf8_lossy(&read.stderr)
+    );
+    serde_json::from_slice(&read.stdout).unwrap()
 }

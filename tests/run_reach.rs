@@ -3,10 +3,16 @@
 
 use std::process::{Command, Output};
 
+/// One store per test process, so runs never touch the user's data folder.
+fn data_dir() -> std::path::PathBuf {
+    std::env::temp_dir().join(format!("mantis-run-reach-data-{}", std::process::id()))
+}
+
 fn mantis(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_mantis"))
         .args(args)
         .env("MUJOCO_GL", "egl")
+        .env("MANTIS_DATA_DIR", data_dir())
         .output()
         .expect("the mantis binary runs")
 }
@@ -115,6 +121,7 @@ fn a_missing_python_env_is_one_line_with_the_fix() {
     let out = Command::new(env!("CARGO_BIN_EXE_mantis"))
         .args(["run", "reach", "--object", "drawer"])
         .env("MANTIS_VENV", "/nonexistent/mantis-venv")
+        .env("MANTIS_DATA_DIR", data_dir())
         .output()
         .unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);

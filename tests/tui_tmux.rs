@@ -103,8 +103,10 @@ fn field_after<'a>(screen: &'a str, marker: &str) -> Option<&'a str> {
 #[test]
 fn console_teleop_http_estop_and_quit_in_a_real_terminal() {
     let bin = env!("CARGO_BIN_EXE_mantis");
+    let data_dir = tempfile::tempdir().unwrap();
     let tmux = Tmux::start(&format!(
-        "{bin} tui --robot pr2 --scene kitchen --serve 127.0.0.1:0; echo \"mantis exited $?\"; sleep 60"
+        "MANTIS_DATA_DIR={} {bin} tui --robot pr2 --scene kitchen --serve 127.0.0.1:0; echo \"mantis exited $?\"; sleep 60",
+        data_dir.path().display()
     ));
     let screen = tmux.wait_for("the teleop session to run", Duration::from_secs(90), |s| {
         s.contains("s1 teleop pr2@kitchen running") && !joint_values(s).is_empty()

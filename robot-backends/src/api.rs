@@ -277,6 +277,21 @@ pub enum Fault {
     BendLink { joint: String, angle_rad: f64 },
     /// The end effector of `arm` gets a tool of another length (metres along the tool axis).
     SwapTool { arm: String, length_m: f64 },
+    /// The simulation itself breaks, to test that a session fails cleanly and keeps its
+    /// data: see [`SimFailure`].
+    SimulationFailure { failure: SimFailure },
+}
+
+/// How an injected [`Fault::SimulationFailure`] breaks the simulation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SimFailure {
+    /// The next step raises a Python exception (`BackendError::Python`).
+    PythonException,
+    /// The joint positions become NaN; the next step reports `BackendError::Diverged`.
+    NanState,
+    /// The simulation thread ends at once; every later command gets `BackendError::Stopped`.
+    ThreadDeath,
 }
 
 /// A joint-space controller that the simulation thread calls once per control period.

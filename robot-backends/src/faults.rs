@@ -105,6 +105,12 @@ impl<'py> Sim<'py> {
                 let new: Vec<f64> = (0..3).map(|i| pos[i] + length_m * x[i]).collect();
                 self.patch("site_pos", 3 * site, &new)?;
             }
+            Fault::SimulationFailure { failure } => match failure {
+                SimFailure::PythonException => self.raise_on_step = true,
+                SimFailure::NanState => self.write(&self.qpos, |q| q.fill(f64::NAN))?,
+                // The command loop ends the thread before it gets here.
+                SimFailure::ThreadDeath => {}
+            },
         }
         self.forward()
     }
@@ -179,6 +185,7 @@ impl<'py> Sim<'py> {
             v[s.index..s.index + s.values.len()].copy_from_slice(&s.values);
         }
         self.blocked.clear();
+        self.raise_on_step = false;
         self.forward()
     }
 

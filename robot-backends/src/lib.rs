@@ -37,6 +37,8 @@
 //!   it; `SwapTool { length_m }` moves the tool frame `length_m` further along its x
 //!   (approach) axis (negative: a shorter tool). The robots' own chains (mantis-math, used by
 //!   `set_ee_target`) do not know about faults: noticing them is the learner's job.
+//!   `SimulationFailure` breaks the simulation itself (a Python exception at the next
+//!   step, a NaN state, the thread's death) so the layers above can prove they survive it.
 
 pub mod api;
 pub mod bench;

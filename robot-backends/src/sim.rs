@@ -228,6 +228,8 @@ pub(crate) struct Sim<'py> {
     initial_qpos: Vec<f64>,
     initial_ctrl: Vec<f64>,
     diverged: Option<BackendError>,
+    /// An injected `SimFailure::PythonException` waiting for the next step.
+    pub raise_on_step: bool,
     /// Simulated time asked for but not yet stepped (less than one timestep).
     time_carry_s: f64,
 }
@@ -409,6 +411,7 @@ impl<'py> Sim<'py> {
             initial_qpos: vec![],
             initial_ctrl: vec![],
             diverged: None,
+            raise_on_step: false,
             time_carry_s: 0.0,
         };
         crate::describe::describe(&mut sim, &np)?;
@@ -514,6 +517,16 @@ impl<'py> Sim<'py> {
             Command::Tactile(r) => drop(r.send(self.tactile())),
             Command::GripperState(arm, r) => drop(r.send(self.gripper_state(&arm))),
             Command::Accelerometer(s, r) => drop(r.send(self.accelerometer(&s))),
+            Command::InjectFault(
+                Fault::SimulationFailure {
+                    failure: SimFailure::ThreadDeath,
+                },
+                r,
+            ) => {
+                // Acknowledged, then the thread is gone: as if it had crashed.
+                drop(r.send(Ok(())));
+                return false;
+            }
             Command::InjectFault(f, r) => drop(r.send(self.inject_fault(&f))),
             Command::ClearFaults(r) => drop(r.send(self.clear_faults())),
             Command::Reset(seed, r) => drop(r.send(self.reset(seed))),
@@ -581,6 +594,15 @@ impl<'py> Sim<'py> {
     fn step(&mut self, duration_s: f64) -> Result<RobotState, BackendError> {
         if let Some(e) = &self.diverged {
             return Err(e.clone());
+        }
+        if std::mem::take(&mut self.raise_on_step) {
+            self.py
+                .run(
+                    c"raise RuntimeError('injected fault: simulation_failure python_exception')",
+                    None,
+                    None,
+                )
+                .py_err(self.py)?;
         }
         let total = self.time_carry_s + duration_s;
         let mut remaining = (total / self.timestep_s + 1e-9).floor() as usize;

@@ -133,23 +133,60 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for ApiJson<T> {
         let bytes = Bytes::from_request(req, state)
             .await
             .map_err(|e: BytesRejection| {
-                ApiError::new(e.status(), "invalid_body", e.body_text())
+                if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
+                    ApiError::new(
+                        e.status(),
+                        "body_too_large",
+                        "the request body is larger than this server accepts (mantis serve --max-body-mib)",
+                    )
+                } else {
+                    ApiError::new(e.status(), "invalid_body", e.body_text())
+                }
             })?;
         parse_json(&bytes).map(ApiJson)
     }
 }
 
-/// Parses a request body, classifying serde's error into the API's codes.
+/// Parses a request body, classifying serde's error into the API's codes. A wrong value
+/// is reported with the path of its field (`spec.frame: unknown variant ...`).
 pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
     use serde_json::error::Category;
-    serde_json::from_slice(bytes).map_err(|e| match e.classify() {
-        Category::Data => {
-            ApiError::unprocessable("invalid_body", format!("invalid request body: {e}"))
-        }
-        Category::Syntax | Category::Eof | Category::Io => {
-            ApiError::bad_request("invalid_json", format!("malformed JSON: {e}"))
+    let de = &mut serde_json::Deserializer::from_slice(bytes);
+    let parsed: Result<T, _> = serde_path_to_error::deserialize(&mut *de);
+    if parsed.is_ok() {
+        // Trailing garbage after the value is malformed JSON too.
+        de.end().map_err(|e| ApiError::bad_request("invalid_json", format!("malformed JSON: {e}")))?;
+    }
+    parsed.map_err(|e| {
+        let path = e.path().to_string();
+        let inner = e.into_inner();
+        match inner.classify() {
+            Category::Data if path == "." || path.is_empty() => {
+                ApiError::unprocessable("invalid_body", format!("invalid request body: {inner}"))
+            }
+            Category::Data => ApiError::unprocessable(
+                "invalid_body",
+                format!("invalid request body: field `{path}`: {inner}"),
+            ),
+            Category::Syntax | Category::Eof | Category::Io => {
+                ApiError::bad_request("invalid_json", format!("malformed JSON: {inner}"))
+            }
         }
     })
+}
+
+/// A query string extractor with the API's error shape.
+pub struct ApiQuery<T>(pub T);
+
+impl<S: Send + Sync, T: DeserializeOwned + Send> FromRequestParts<S> for ApiQuery<T> {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(parts: &mut Parts, state: &S) -> Result<Self, Self::Rejection> {
+        axum::extract::Query::<T>::from_request_parts(parts, state)
+            .await
+            .map(|q| ApiQuery(q.0))
+            .map_err(|e| ApiError::bad_request("invalid_query", e.body_text()))
+    }
 }
 
 /// A path parameter extractor with the API's error shape.

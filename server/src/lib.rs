@@ -8,6 +8,10 @@
 //! `{"error": {"code": "snake_case", "message": "…"}}`; a 5xx hides its cause from the
 //! client and hands it to the server's log.
 //!
+//! Every request first passes the guard ([`ServerConfig`]): the bearer token when the
+//! server has one (401), a bound on requests in flight and a deadline (503), and the
+//! body limit (413, 16 MiB by default).
+//!
 //! ```no_run
 //! # async fn demo(engine: std::sync::Arc<mantis_engine::Engine>) -> std::io::Result<()> {
 //! let listener = tokio::net::TcpListener::bind("127.0.0.1:7878").await?;
@@ -16,6 +20,7 @@
 //! ```
 
 mod error;
+mod guard;
 mod routes;
 
 use std::future::Future;
@@ -29,6 +34,7 @@ use utoipa::OpenApi;
 use utoipa_axum::router::OpenApiRouter;
 
 pub use error::{ApiError, ErrorBody, ErrorDetail};
+pub use guard::{ConfigError, ServerConfig, check_token};
 pub use routes::actions::outcome_json;
 
 /// Where the server reports what it does not tell clients (the causes of 5xx answers).
@@ -58,22 +64,36 @@ pub struct AppState {
         (name = "telemetry", description = "where the live stream goes"),
         (name = "actions", description = "any engine action, serialized"),
         (name = "articulation", description = "fit link models to a track of poses"),
+        (name = "records", description = "sessions recorded in the store, with their tracks and streams"),
     )
 )]
 struct ApiDoc;
 
-/// The API with errors logged to stderr.
+/// The API with the default limits, no token, errors logged to stderr.
 pub fn app(engine: Arc<Engine>) -> Router {
-    app_with_log(engine, Arc::new(|line| eprintln!("mantis-server: {line}")))
+    app_with(engine, &ServerConfig::default(), stderr_log())
 }
 
-/// The API, reporting hidden 5xx causes to `log` (the console passes its log pane).
-pub fn app_with_log(engine: Arc<Engine>, log: LogFn) -> Router {
+/// Where `app` reports hidden 5xx causes.
+pub fn stderr_log() -> LogFn {
+    Arc::new(|line| eprintln!("mantis-server: {line}"))
+}
+
+/// The API under `cfg`'s limits and token, reporting hidden 5xx causes to `log` (the
+/// console passes its log pane) (validate `cfg` first: see
+/// [`ServerConfig::validate`]).
+pub fn app_with(engine: Arc<Engine>, cfg: &ServerConfig, log: LogFn) -> Router {
     let (router, _doc) = api_router().split_for_parts();
     let state = AppState { engine, log };
     router
         .fallback(error::route_not_found)
         .method_not_allowed_fallback(error::method_not_allowed)
+        .layer(axum::extract::DefaultBodyLimit::max(cfg.max_body_bytes))
+        .layer(axum::middleware::from_fn_with_state(
+            guard::Guard::new(cfg),
+            guard::guard,
+        ))
+        // Outermost, so refusals of the guard are logged like any other answer.
         .layer(axum::middleware::map_response_with_state(
             state.clone(),
             log_hidden_causes,
@@ -90,7 +110,7 @@ fn api_router() -> OpenApiRouter<AppState> {
     use utoipa_axum::routes;
     let mut doc = ApiDoc::openapi();
     doc.info.version = env!("CARGO_PKG_VERSION").to_owned();
-    OpenApiRouter::with_openapi(doc)
+    let mut router = OpenApiRouter::with_openapi(doc)
         .routes(routes!(routes::meta::health))
         .routes(routes!(routes::meta::openapi_doc))
         .routes(routes!(routes::catalog::robots))
@@ -125,6 +145,80 @@ fn api_router() -> OpenApiRouter<AppState> {
             routes::actions::list_kinds
         ))
         .routes(routes!(routes::articulation::fit))
+        .routes(routes!(routes::records::list))
+        .routes(routes!(routes::records::get));
+    document_common_answers(router.get_openapi_mut());
+    router
+}
+
+/// The answers any route can give besides its own: the guard's (401, 503, 413), the body
+/// and path extractors' (400, 422), and for routes about one session what the session's
+/// state or simulation can answer (404, 409, 500). Added here once, so the document lists
+/// every status a client can meet (schemathesis checks it) without each handler repeating
+/// them.
+fn document_common_answers(doc: &mut utoipa::openapi::OpenApi) {
+    use utoipa::openapi::{ContentBuilder, Ref, RefOr, ResponseBuilder};
+    let answer = |description: &str| {
+        RefOr::T(
+            ResponseBuilder::new()
+                .description(description)
+                .content(
+                    "application/json",
+                    ContentBuilder::new()
+                        .schema(Some(Ref::from_schema_name("ErrorBody")))
+                        .build(),
+                )
+                .build(),
+        )
+    };
+    for (path, item) in doc.paths.paths.iter_mut() {
+        let ops = [
+            &mut item.get,
+            &mut item.put,
+            &mut item.post,
+            &mut item.delete,
+            &mut item.patch,
+        ];
+        for op in ops.into_iter().flatten() {
+            let mut common: Vec<(&str, &str)> = vec![
+                ("401", "`unauthorized`: the server has a token and the request lacks it"),
+                ("503", "`overloaded` (too many requests in flight) or `timeout`"),
+            ];
+            if op.request_body.is_some() {
+                common.extend([
+                    ("400", "`invalid_json`: the body is not JSON"),
+                    ("413", "`body_too_large`: the body exceeds the server's limit"),
+                    ("422", "`invalid_body`: a field has the wrong type or value (named)"),
+                ]);
+            }
+            if path.contains('{') {
+                common.extend([
+                    ("400", "`invalid_path`: a path parameter is malformed"),
+                    ("404", "no such session, scene or record; the message lists valid ones"),
+                ]);
+            }
+            if path.contains("{id}") || path == "/api/v1/actions" {
+                common.extend([
+                    ("409", "the session is not running or is emergency-stopped"),
+                    ("500", "the session's simulation failed (the server log has details)"),
+                ]);
+            }
+            if path == "/api/v1/actions" {
+                common.extend([
+                    ("404", "the action names an unknown session or record"),
+                    ("429", "too many sessions are active"),
+                    ("502", "the telemetry sink could not be opened"),
+                    ("504", "the simulation did not answer in time"),
+                ]);
+            }
+            for (status, description) in common {
+                op.responses
+                    .responses
+                    .entry(status.to_owned())
+                    .or_insert_with(|| answer(description));
+            }
+        }
+    }
 }
 
 async fn log_hidden_causes(State(state): State<AppState>, resp: Response) -> Response {
@@ -175,5 +269,7 @@ pub fn route_of(kind: ActionKind) -> (&'static str, &'static str) {
         ActionKind::ReleaseStop => ("post", "/api/v1/release"),
         ActionKind::SetStream => ("put", "/api/v1/stream"),
         ActionKind::StreamSensors => ("put", "/api/v1/sessions/{id}/sensors"),
+        ActionKind::ListRecords => ("get", "/api/v1/records"),
+        ActionKind::GetRecord => ("get", "/api/v1/records/{record}"),
     }
 }

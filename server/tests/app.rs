@@ -274,3 +274,112 @@ async fn articulation_fit_selects_prismatic_for_a_straight_track() {
     assert_eq!(s, StatusCode::UNPROCESSABLE_ENTITY);
     assert!(assert_error(&v, "invalid_pose").contains("poses[0]"));
 }
+
+async fn call_with(
+    router: axum::Router,
+    method: &str,
+    uri: &str,
+    headers: &[(&str, &str)],
+    body: Vec<u8>,
+) -> (StatusCode, axum::http::HeaderMap, Value) {
+    let mut req = Request::builder().method(method).uri(uri);
+    for (k, v) in headers {
+        req = req.header(*k, *v);
+    }
+    let resp = router.oneshot(req.body(Body::from(body)).unwrap()).await.unwrap();
+    let status = resp.status();
+    let headers = resp.headers().clone();
+    let bytes = resp.into_body().collect().await.unwrap().to_bytes();
+    let value = serde_json::from_slice(&bytes)
+        .unwrap_or_else(|e| panic!("{uri}: not JSON ({e}): {}", String::from_utf8_lossy(&bytes)));
+    (status, headers, value)
+}
+
+fn guarded(cfg: &mantis_server::ServerConfig) -> axum::Router {
+    mantis_server::app_with(engine(), cfg, mantis_server::stderr_log())
+}
+
+#[tokio::test]
+async fn a_token_server_refuses_every_request_without_it() {
+    let token = "0123456789abcdef0123";
+    let cfg = mantis_server::ServerConfig {
+        token: Some(token.into()),
+        ..Default::default()
+    };
+    cfg.validate().unwrap();
+    let app = guarded(&cfg);
+    let bearer = format!("Bearer {token}");
+    let wrong = format!("Bearer {token}x");
+    for (path, headers) in [
+        ("/api/v1/health", vec![]),
+        ("/api/v1/openapi.json", vec![]),
+        ("/api/v1/sessions", vec![("authorization", wrong.as_str())]),
+        ("/api/v1/robots", vec![("authorization", token)]),
+        ("/no/such/route", vec![]),
+    ] {
+        let (s, h, v) = call_with(app.clone(), "GET", path, &headers, vec![]).await;
+        assert_eq!(s, StatusCode::UNAUTHORIZED, "{path}: {v}");
+        assert_eq!(h["www-authenticate"], "Bearer");
+        assert_error(&v, "unauthorized");
+    }
+    let ok = [("authorization", bearer.as_str())];
+    let (s, _, v) = call_with(app.clone(), "GET", "/api/v1/health", &ok, vec![]).await;
+    assert_eq!((s, v["status"].as_str()), (StatusCode::OK, Some("ok")));
+}
+
+#[tokio::test]
+async fn bodies_beyond_the_limit_answer_413_and_a_slow_request_503() {
+    // The default limit: 16 MiB.
+    let app = guarded(&mantis_server::ServerConfig::default());
+    let mut big = br#"{"poses": ["#.to_vec();
+    while big.len() <= 16 * 1024 * 1024 {
+        big.extend_from_slice(b"[0.1, 0.2, 0.3],");
+    }
+    big.extend_from_slice(b"[0, 0, 0]]}");
+    let (s, _, v) = call_with(app, "POST", "/api/v1/articulation/fit", &[], big).await;
+    assert_eq!(s, StatusCode::PAYLOAD_TOO_LARGE, "{v}");
+    assert_error(&v, "body_too_large");
+
+    // A fit of 3000 poses takes far longer than 1 ms.
+    let cfg = mantis_server::ServerConfig {
+        request_timeout: std::time::Duration::from_millis(1),
+        ..Default::default()
+    };
+    let poses: Vec<[f64; 3]> = (0..3000)
+        .map(|i| [0.001 * i as f64, (0.01 * i as f64).sin(), 0.0])
+        .collect();
+    let body = serde_json::to_vec(&json!({ "poses": poses })).unwrap();
+    let (s, _, v) = call_with(guarded(&cfg), "POST", "/api/v1/articulation/fit", &[], body).await;
+    assert_eq!(s, StatusCode::SERVICE_UNAVAILABLE, "{v}");
+    assert_error(&v, "timeout");
+}
+
+#[tokio::test]
+async fn a_wrong_value_is_422_naming_its_field() {
+    let e = engine();
+    let cases = [
+        (
+            "/api/v1/actions",
+            r#"{"action": "jog_end_effector", "session": "s1", "arm": "r_arm", "frame": "sideways", "linear_m_s": [0,0,0], "angular_rad_s": [0,0,0], "duration_s": 1}"#,
+            "frame",
+        ),
+        (
+            "/api/v1/articulation/fit",
+            r#"{"poses": [[0, 0, 0]], "sigma_pos": "big"}"#,
+            "sigma_pos",
+        ),
+        (
+            "/api/v1/articulation/fit",
+            r#"{"poses": [[0, 0, 0], [0, "x", 0]]}"#,
+            "poses[1][1]",
+        ),
+        ("/api/v1/sessions", r#"{"kind": "reach", "seed": -1}"#, "seed"),
+        ("/api/v1/sessions", r#"{"kind": "reach", "trials": 10000000000}"#, "trials"),
+    ];
+    for (path, body, field) in cases {
+        let (s, v) = call(&e, "POST", path, Some(body)).await;
+        assert_eq!(s, StatusCode::UNPROCESSABLE_ENTITY, "{path} {body}: {v}");
+        let msg = assert_error(&v, "invalid_body");
+        assert!(msg.contains(field), "{body}: {msg}");
+    }
+}

@@ -54,6 +54,10 @@ pub struct FitArgs {
     /// Candidate models, comma separated (rigid,prismatic,revolute,helical,gp); default all.
     #[arg(long, value_name = "LIST")]
     pub models: Option<String>,
+    /// Also store the track and the fitted model, with these settings, under --data-dir
+    /// (`mantis store models`); the JSON gains `"stored": {"track", "model"}`.
+    #[arg(long)]
+    pub save: bool,
     /// Track file: text log (3/7/9 columns) or CSV with header x,y,z[,qx,qy,qz,qw] and optional t.
     pub file: PathBuf,
 }
@@ -287,7 +291,7 @@ fn report_fit_error(path: &Path, e: &FitError) -> ExitCode {
     }
 }
 
-pub fn fit(_global: &GlobalArgs, args: FitArgs) -> ExitCode {
+pub fn fit(global: &GlobalArgs, args: FitArgs) -> ExitCode {
     let cfg = match config(&args.noise, args.models.as_deref()) {
         Ok(c) => c,
         Err(e) => return super::bad_input(e),
@@ -296,15 +300,47 @@ pub fn fit(_global: &GlobalArgs, args: FitArgs) -> ExitCode {
         Ok(x) => x,
         Err(e) => return super::bad_input(e),
     };
-    match fit_report(&obs, &cfg) {
-        Ok(report) => match args.noise.format {
-            OutputFormat::Json => print_json(&report),
-            OutputFormat::Text => {
-                print!("{}", fit_text(&args.file, &report, total));
-                ExitCode::SUCCESS
+    let report = match fit_report(&obs, &cfg) {
+        Ok(report) => report,
+        Err(e) => return report_fit_error(&args.file, &e),
+    };
+    let stored = if args.save {
+        let settings = serde_json::json!({
+            "sigma_pos_m": args.noise.sigma_pos,
+            "sigma_orient_deg": args.noise.sigma_orient,
+            "models": args.models,
+            "seed": cfg.seed,
+            "file": args.file.display().to_string(),
+        });
+        let value = match serde_json::to_value(&report) {
+            Ok(v) => v,
+            Err(e) => return super::failure(format!("cannot serialise the result: {e}")),
+        };
+        match super::store::save_fit(global, &args.file, settings, value) {
+            Ok(ids) => Some(ids),
+            Err(code) => return code,
+        }
+    } else {
+        None
+    };
+    match args.noise.format {
+        OutputFormat::Json => {
+            let mut v = match serde_json::to_value(&report) {
+                Ok(v) => v,
+                Err(e) => return super::failure(format!("cannot serialise the result: {e}")),
+            };
+            if let Some((track, model)) = stored {
+                v["stored"] = serde_json::json!({"track": track, "model": model});
             }
-        },
-        Err(e) => report_fit_error(&args.file, &e),
+            print_json(&v)
+        }
+        OutputFormat::Text => {
+            print!("{}", fit_text(&args.file, &report, total));
+            if let Some((track, model)) = stored {
+                println!("stored as track {track}, model {model} (mantis store models)");
+            }
+            ExitCode::SUCCESS
+        }
     }
 }
 

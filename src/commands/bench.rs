@@ -9,9 +9,11 @@ use super::GlobalArgs;
 
 #[derive(Args, Debug)]
 pub struct BenchArgs {
-    /// `sim` (backend stepping vs. a plain Python MuJoCo loop) or `articulation`.
+    /// `sim` (backend stepping vs. a plain Python MuJoCo loop), `articulation` (thesis ch. 4)
+    /// or `load` (the HTTP API under 50 clients while a session runs).
     pub what: String,
-    /// Extra arguments for the benchmark (`sim`: [ROBOT [SCENE [STEPS]]]).
+    /// Extra arguments for the benchmark (`sim`: [ROBOT [SCENE [STEPS]]]; `load`: [CLIENTS
+    /// [REQUESTS]]).
     #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
     pub rest: Vec<String>,
 }
@@ -20,8 +22,9 @@ pub fn run(_global: &GlobalArgs, args: BenchArgs) -> ExitCode {
     match args.what.as_str() {
         "articulation" => super::bench_articulation::run(&args.rest),
         "sim" => sim(&args.rest),
+        "load" => super::bench_load::run(&args.rest),
         other => super::bad_input(format!(
-            "unknown benchmark '{other}' (valid: sim, articulation)"
+            "unknown benchmark '{other}' (valid: sim, articulation, load)"
         )),
     }
 }

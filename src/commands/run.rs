@@ -78,10 +78,15 @@ pub fn run(global: &GlobalArgs, args: RunArgs) -> ExitCode {
         seed: args.seed,
         trials: args.trials,
     };
+    let records = match global.records() {
+        Ok(r) => r,
+        Err(code) => return code,
+    };
     let outcome = runtime.block_on(async {
         let engine = Engine::new(EngineConfig {
             telemetry: telemetry.clone(),
             max_sessions: 1,
+            records: Some(records),
         });
         engine.set_stream_label(sink_spec.to_string());
         let Outcome::Session(info) = engine.execute(Action::StartSession(spec)).await? else {

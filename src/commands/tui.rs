@@ -2,6 +2,7 @@
 //! sessions started over HTTP show up in the console and the other way round.
 
 use std::io::IsTerminal;
+use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
 
@@ -10,7 +11,7 @@ use mantis_tui::{RunOptions, ServeStatus};
 use tokio::sync::mpsc;
 
 use super::GlobalArgs;
-use super::serve::{new_engine, stop_all};
+use super::serve::{check_exposure, new_engine, server_config, stop_all};
 
 #[derive(Args, Debug)]
 pub struct TuiArgs {
@@ -24,6 +25,9 @@ pub struct TuiArgs {
     /// Do not serve the HTTP API.
     #[arg(long)]
     pub no_serve: bool,
+    /// Bearer token file for the served API (required for a non-loopback --serve).
+    #[arg(long, value_name = "FILE")]
+    pub token_file: Option<PathBuf>,
     /// Screen redraws per second.
     #[arg(long, default_value_t = 25.0)]
     pub redraw_hz: f64,
@@ -60,6 +64,15 @@ pub fn run(global: &GlobalArgs, args: TuiArgs) -> ExitCode {
         Err(e) => return super::failure(format!("tui: cannot start the async runtime: {e}")),
     };
     rt.block_on(async move {
+        let cfg = match server_config(args.token_file.as_deref(), 16.0, 30.0, 256) {
+            Ok(cfg) => cfg,
+            Err(code) => return code,
+        };
+        if !args.no_serve
+            && let Err(code) = check_exposure(&args.serve, &cfg).await
+        {
+            return code;
+        }
         let engine = match new_engine(global, 8).await {
             Ok(engine) => engine,
             Err(code) => return code,
@@ -79,7 +92,7 @@ pub fn run(global: &GlobalArgs, args: TuiArgs) -> ExitCode {
                     let log: mantis_server::LogFn = Arc::new(move |line| {
                         let _ = log_tx.send(format!("http: {line}"));
                     });
-                    let router = mantis_server::app_with_log(engine.clone(), log);
+                    let router = mantis_server::app_with(engine.clone(), &cfg, log);
                     opts.serve = ServeStatus::Listening(addr);
                     opts.extra_log = Some(log_rx);
                     Some(tokio::spawn(mantis_server::serve(

@@ -9,17 +9,36 @@ use std::time::{Duration, Instant};
 
 use serde_json::Value;
 
-/// A `mantis serve --bind 127.0.0.1:0` child, killed on drop.
+/// A file of the real articulation tracks in `../shared/data/articulation`.
+pub fn articulation_data(rel: &str) -> String {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/data/articulation")
+        .join(rel)
+        .display()
+        .to_string()
+}
+
+/// A `mantis serve --bind 127.0.0.1:0` child with its own store in a temporary folder,
+/// killed on drop.
 pub struct Server {
     child: Child,
     pub base: String,
+    pub data_dir: tempfile::TempDir,
 }
 
 impl Server {
     pub fn start() -> Server {
+        Server::start_with(&[])
+    }
+
+    /// With more `mantis serve` arguments (e.g. `--token-file F`).
+    pub fn start_with(extra: &[&str]) -> Server {
+        let data_dir = tempfile::tempdir().expect("a temporary store folder");
         let mut child = Command::new(env!("CARGO_BIN_EXE_mantis"))
             .args(["serve", "--bind", "127.0.0.1:0"])
+            .args(extra)
             .env("MUJOCO_GL", "egl")
+            .env("MANTIS_DATA_DIR", data_dir.path())
             .stdout(Stdio::piped())
             .stderr(Stdio::inherit())
             .spawn()
@@ -33,7 +52,17 @@ impl Server {
             .find(|w| w.starts_with("http://"))
             .unwrap_or_else(|| panic!("no address in {line:?}"));
         let base = url.trim_end_matches("/api/v1").to_owned();
-        Server { child, base }
+        Server {
+            child,
+            base,
+            data_dir,
+        }
+    }
+
+    /// SIGKILL, as a crash or an OOM kill would end it; waits for the process to be gone.
+    pub fn kill(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
     }
 
     pub fn url(&self, path: &str) -> String {
@@ -84,6 +113,17 @@ impl Client {
 
     pub fn get(&self, path: &str) -> (u16, Value) {
         Self::finish(self.agent.get(format!("{}{path}", self.base)).call(), path)
+    }
+
+    /// `GET path` with `Authorization: Bearer token`.
+    pub fn get_with_token(&self, path: &str, token: &str) -> (u16, Value) {
+        Self::finish(
+            self.agent
+                .get(format!("{}{path}", self.base))
+                .header("authorization", format!("Bearer {token}"))
+                .call(),
+            path,
+        )
     }
 
     pub fn delete(&self, path: &str) -> (u16, Value) {

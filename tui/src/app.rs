@@ -530,6 +530,43 @@ impl App {
                 self.push_log(format!("models of {session} updated"));
                 self.models = Some((session, v));
             }
+            Outcome::Records(rows) => {
+                if rows.is_empty() {
+                    self.push_log("records: none stored yet".to_owned());
+                }
+                for r in rows {
+                    self.push_log(format!(
+                        "record {} {} {} {}@{} {}{}",
+                        r.id,
+                        r.label.unwrap_or_default(),
+                        r.kind,
+                        r.robot,
+                        r.scene,
+                        r.status,
+                        r.error.map(|e| format!(": {e}")).unwrap_or_default()
+                    ));
+                }
+            }
+            Outcome::Record(v) => {
+                let tracks: Vec<String> = v
+                    .tracks
+                    .iter()
+                    .map(|t| format!("{} ({})", t.name, t.samples))
+                    .collect();
+                let streams: Vec<String> = v
+                    .streams
+                    .iter()
+                    .map(|s| format!("{} ({})", s.name, s.samples))
+                    .collect();
+                self.push_log(format!(
+                    "record {} {} {}: tracks {}; streams {}",
+                    v.session.id,
+                    v.session.kind,
+                    v.session.status,
+                    tracks.join(", "),
+                    streams.join(", ")
+                ));
+            }
             Outcome::Ack => {
                 // Motion acks arrive many times a second; only the rare ones are news.
                 if !kind.is_motion() {

@@ -260,6 +260,7 @@ pub const PROMPT_HELP: &[(&str, &str)] = &[
         "default: selected",
     ),
     ("select ID | sessions", ""),
+    ("records [N] | record ID", "the store"),
     ("robots | scenes | kinds | objects [SCENE]", ""),
     (
         "jog [arm=A] [frame=F] [x= y= z= rx= ry= rz=] [dur=S]",
@@ -269,7 +270,7 @@ pub const PROMPT_HELP: &[(&str, &str)] = &[
     ("base VX VY WZ [DURATION_S]", "m/s, rad/s"),
     ("estop [ID|all] | release [ID|all]", ""),
     (
-        "fault block_joint J | bend_link J RAD | swap_tool ARM M",
+        "fault block_joint J | bend_link J RAD | swap_tool ARM M | sim HOW",
         "",
     ),
     ("clear", "clear injected faults"),

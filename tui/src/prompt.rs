@@ -1,7 +1,7 @@
 //! The `:` prompt: a small command language that reaches every engine action, so nothing
 //! is out of reach for lack of a key.
 
-use mantis_engine::{Action, Fault, Frame, SessionSpec};
+use mantis_engine::{Action, Fault, Frame, SessionSpec, SimFailure};
 
 /// Defaults the prompt fills in: the selected session and arm, the console's robot and
 /// scene.
@@ -60,6 +60,19 @@ pub fn parse(line: &str, ctx: &PromptContext<'_>) -> Result<PromptCommand, Strin
             session: session(0)?,
         }),
         "sessions" => run(Action::ListSessions),
+        "records" => match args.as_slice() {
+            [] => run(Action::ListRecords { limit: Some(10) }),
+            [n] => run(Action::ListRecords {
+                limit: Some(n.parse().map_err(|_| format!("records: '{n}' is not a count"))?),
+            }),
+            _ => Err("records [COUNT]".into()),
+        },
+        "record" => match args.as_slice() {
+            [id] => run(Action::GetRecord {
+                record: id.parse().map_err(|_| format!("record: '{id}' is not a store id"))?,
+            }),
+            _ => Err("record ID (the store id of a session: `records` lists them)".into()),
+        },
         "session" | "info" => run(Action::GetSession {
             session: session(0)?,
         }),
@@ -225,7 +238,8 @@ fn parse_spec(args: &[&str], ctx: &PromptContext<'_>) -> Result<SessionSpec, Str
 }
 
 fn parse_fault(args: &[&str]) -> Result<Fault, String> {
-    let usage = "fault block_joint JOINT | bend_link JOINT ANGLE_RAD | swap_tool ARM LENGTH_M";
+    let usage = "fault block_joint JOINT | bend_link JOINT ANGLE_RAD | swap_tool ARM LENGTH_M \
+                 | sim python_exception|nan_state|thread_death";
     match args {
         ["block_joint", joint] => Ok(Fault::BlockJoint {
             joint: (*joint).to_owned(),
@@ -238,6 +252,19 @@ fn parse_fault(args: &[&str]) -> Result<Fault, String> {
             arm: (*arm).to_owned(),
             length_m: number("length_m", length)?,
         }),
+        ["sim", how] => {
+            let failure = match *how {
+                "python_exception" => SimFailure::PythonException,
+                "nan_state" => SimFailure::NanState,
+                "thread_death" => SimFailure::ThreadDeath,
+                other => {
+                    return Err(format!(
+                        "sim failure '{other}' (valid: python_exception, nan_state, thread_death)"
+                    ));
+                }
+            };
+            Ok(Fault::SimulationFailure { failure })
+        }
         _ => Err(usage.into()),
     }
 }

@@ -120,6 +120,7 @@ fn state() -> RobotState {
 
 fn info(id: &str, kind: &str, status: SessionStatus, progress: f64) -> SessionInfo {
     SessionInfo {
+        record: None,
         id: id.into(),
         spec: SessionSpec::new(kind, "pr2", "kitchen"),
         status,

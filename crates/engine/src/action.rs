@@ -4,6 +4,7 @@
 use std::sync::Arc;
 
 use mantis_backends::api::{Fault, Frame, RobotDescription, RobotState, SensorKind};
+use mantis_store::{SessionRecord, StreamInfo, TrackInfo};
 use serde::{Deserialize, Serialize};
 
 /// Short session identifier, e.g. `"s1"`.
@@ -110,6 +111,9 @@ pub struct SessionInfo {
     pub sim_time_s: f64,
     /// Wall-clock seconds since the session was created.
     pub wall_elapsed_s: f64,
+    /// The session's id in the store (`mantis store show ID`), when the engine records.
+    #[serde(default)]
+    pub record: Option<i64>,
 }
 
 /// One session as drawn by the console: its info, latest state and recent log lines.
@@ -279,6 +283,16 @@ pub enum Action {
         #[serde(default = "default_sensor_rate_hz")]
         rate_hz: f64,
     },
+    /// Sessions recorded in the store (this run's and earlier ones), newest first.
+    ListRecords {
+        /// At most this many (default 50).
+        #[serde(default)]
+        limit: Option<u32>,
+    },
+    /// One recorded session with its tracks and streams (`SessionInfo::record` is its id).
+    GetRecord {
+        record: i64,
+    },
 }
 
 fn default_sensor_rate_hz() -> f64 {
@@ -314,6 +328,8 @@ pub enum ActionKind {
     GetModels,
     SetStream,
     StreamSensors,
+    ListRecords,
+    GetRecord,
 }
 
 impl ActionKind {
@@ -339,6 +355,8 @@ impl ActionKind {
         ActionKind::GetModels,
         ActionKind::SetStream,
         ActionKind::StreamSensors,
+        ActionKind::ListRecords,
+        ActionKind::GetRecord,
     ];
 
     pub fn as_str(self) -> &'static str {
@@ -364,6 +382,8 @@ impl ActionKind {
             ActionKind::GetModels => "get_models",
             ActionKind::SetStream => "set_stream",
             ActionKind::StreamSensors => "stream_sensors",
+            ActionKind::ListRecords => "list_records",
+            ActionKind::GetRecord => "get_record",
         }
     }
 
@@ -420,6 +440,8 @@ impl Action {
             Action::GetModels { .. } => ActionKind::GetModels,
             Action::SetStream { .. } => ActionKind::SetStream,
             Action::StreamSensors { .. } => ActionKind::StreamSensors,
+            Action::ListRecords { .. } => ActionKind::ListRecords,
+            Action::GetRecord { .. } => ActionKind::GetRecord,
         }
     }
 
@@ -457,8 +479,19 @@ pub enum Outcome {
     Sessions(Vec<SessionInfo>),
     State(Arc<RobotState>),
     Models(serde_json::Value),
+    /// Stored sessions, newest first.
+    Records(Vec<SessionRecord>),
+    Record(RecordView),
     /// Done; for stream changes, the new target.
     Ack,
+}
+
+/// One stored session and what it recorded.
+#[derive(Serialize, Clone, Debug, PartialEq)]
+pub struct RecordView {
+    pub session: SessionRecord,
+    pub tracks: Vec<TrackInfo>,
+    pub streams: Vec<StreamInfo>,
 }
 
 #[cfg(test)]

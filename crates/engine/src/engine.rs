@@ -12,11 +12,12 @@ use mantis_telemetry::{NoopTelemetry, SinkSpec, Telemetry};
 use tokio::sync::broadcast;
 
 use crate::action::{
-    Action, EngineEvent, EngineSnapshot, Outcome, SESSION_KINDS, SessionInfo, SessionSpec,
-    SessionStatus,
+    Action, EngineEvent, EngineSnapshot, Outcome, RecordView, SESSION_KINDS, SessionInfo,
+    SessionSpec, SessionStatus,
 };
 use crate::error::EngineError;
 use crate::session::{BaseDrive, Jog, SessionCtx, SessionEnd, TelemetrySlot, lock};
+use crate::record::{self, Records};
 use crate::{reach, teleop};
 
 /// The application id the telemetry sinks show in the viewer.
@@ -26,6 +27,8 @@ pub struct EngineConfig {
     pub telemetry: Arc<dyn Telemetry>,
     /// How many sessions may run (starting, running or paused) at once.
     pub max_sessions: usize,
+    /// Where sessions are recorded; `None` records nothing.
+    pub records: Option<Arc<Records>>,
 }
 
 impl Default for EngineConfig {
@@ -33,6 +36,7 @@ impl Default for EngineConfig {
         EngineConfig {
             telemetry: Arc::new(NoopTelemetry),
             max_sessions: 8,
+            records: None,
         }
     }
 }
@@ -48,7 +52,14 @@ pub struct Engine {
     events: broadcast::Sender<EngineEvent>,
     log: Mutex<VecDeque<String>>,
     runtime: tokio::runtime::Handle,
+    records: Option<Arc<Records>>,
 }
+
+/// Most trials one session may run (a typo of a few digits must not queue days of work).
+pub const MAX_TRIALS: u32 = 1000;
+
+/// Most stored sessions one `ListRecords` returns.
+pub const MAX_RECORDS_LISTED: u32 = 10_000;
 
 /// The longest a jog or a base drive may last in one action.
 const MAX_COMMAND_DURATION_S: f64 = 60.0;
@@ -66,7 +77,13 @@ impl Engine {
             events,
             log: Mutex::new(VecDeque::new()),
             runtime: tokio::runtime::Handle::current(),
+            records: cfg.records,
         })
+    }
+
+    /// The store sessions are recorded in.
+    pub fn records(&self) -> Option<&Arc<Records>> {
+        self.records.as_ref()
     }
 
     pub fn subscribe(&self) -> broadcast::Receiver<EngineEvent> {
@@ -319,6 +336,34 @@ impl Engine {
                     "note": format!("{} sessions learn no models; door, calibration and touch sessions do", ctx.spec.kind),
                 })))
             }
+            Action::ListRecords { limit } => {
+                let records = self.records.clone().ok_or(EngineError::NoStore)?;
+                let limit = limit.unwrap_or(50);
+                if !(1..=MAX_RECORDS_LISTED).contains(&limit) {
+                    return Err(EngineError::InvalidArgument {
+                        field: "limit".into(),
+                        reason: format!("must be in 1..={MAX_RECORDS_LISTED}, got {limit}"),
+                    });
+                }
+                let limit = limit as usize;
+                let mut rows = records.with(|s| s.list_sessions()).await?;
+                rows.reverse();
+                rows.truncate(limit);
+                Ok(Outcome::Records(rows))
+            }
+            Action::GetRecord { record } => {
+                let records = self.records.clone().ok_or(EngineError::NoStore)?;
+                let view = records
+                    .with(move |s| {
+                        Ok(RecordView {
+                            session: s.get_session(record)?,
+                            tracks: s.list_tracks(Some(record))?,
+                            streams: s.list_streams(record)?,
+                        })
+                    })
+                    .await?;
+                Ok(Outcome::Record(view))
+            }
             Action::SetStream { target } => {
                 let spec =
                     SinkSpec::from_str(&target).map_err(|e| EngineError::InvalidArgument {
@@ -399,10 +444,10 @@ impl Engine {
                 valid: objects,
             });
         }
-        if spec.trials == 0 {
+        if !(1..=MAX_TRIALS).contains(&spec.trials) {
             return Err(EngineError::InvalidArgument {
                 field: "trials".into(),
-                reason: "must be at least 1".into(),
+                reason: format!("must be in 1..={MAX_TRIALS}, got {}", spec.trials),
             });
         }
         Ok(())
@@ -427,10 +472,17 @@ impl Engine {
                 spec,
                 self.events.clone(),
                 self.telemetry.clone(),
+                self.records.clone(),
             ));
             sessions.push(ctx.clone());
             ctx
         };
+        if let Some(records) = &self.records {
+            match record::begin(records, &ctx).await {
+                Ok(id) => ctx.set_record_id(id),
+                Err(e) => ctx.log_line(format!("not recording: {e}")),
+            }
+        }
         ctx.emit(EngineEvent::SessionStarted { info: ctx.info() });
         ctx.log_line(format!(
             "starting {} on {} in {}",
@@ -442,10 +494,11 @@ impl Engine {
         // A panicking session body must still end as `failed`, not vanish.
         self.runtime.spawn(async move {
             if let Err(e) = body.await {
-                watcher_ctx.fail(EngineError::SessionFailed {
+                let err = EngineError::SessionFailed {
                     session: watcher_ctx.id.clone(),
                     message: format!("session task ended abnormally: {e}"),
-                });
+                };
+                end_session(&watcher_ctx, SessionStatus::Failed, Some(err)).await;
                 if let Some(sim) = watcher_ctx.take_sim() {
                     let _ = tokio::task::spawn_blocking(move || sim.shutdown()).await;
                 }
@@ -547,15 +600,17 @@ async fn run_session(ctx: Arc<SessionCtx>) {
     };
     let sim = match tokio::task::spawn_blocking(move || SimHandle::spawn(cfg)).await {
         Ok(Ok(sim)) => sim,
-        Ok(Err(e)) => return ctx.fail(e.into()),
+        Ok(Err(e)) => return end_session(&ctx, SessionStatus::Failed, Some(e.into())).await,
         Err(e) => {
-            return ctx.fail(EngineError::SessionFailed {
+            let err = EngineError::SessionFailed {
                 session: ctx.id.clone(),
                 message: format!("simulation start-up ended abnormally: {e}"),
-            });
+            };
+            return end_session(&ctx, SessionStatus::Failed, Some(err)).await;
         }
     };
     ctx.set_description(sim.description().clone());
+    record::start(&ctx, sim.description().clone()).await;
     ctx.set_sim(sim.clone());
     let end = async {
         let state = sim.state().wait_async().await?;
@@ -582,18 +637,28 @@ async fn run_session(ctx: Arc<SessionCtx>) {
             ctx.set_result(result);
             ctx.set_progress(1.0, Some("completed".into()));
             ctx.log_line("completed");
-            ctx.set_status(SessionStatus::Completed);
+            end_session(&ctx, SessionStatus::Completed, None).await;
         }
         Err(SessionEnd::Stopped) => {
             ctx.log_line("stopped");
-            ctx.set_status(SessionStatus::Stopped);
+            end_session(&ctx, SessionStatus::Stopped, None).await;
         }
-        Err(SessionEnd::Failed(e)) => ctx.fail(e),
+        Err(SessionEnd::Failed(e)) => end_session(&ctx, SessionStatus::Failed, Some(e)).await,
     }
     drop(sim);
     if let Some(sim) = ctx.take_sim() {
         let _ = tokio::task::spawn_blocking(move || sim.shutdown()).await;
     }
+}
+
+/// Records how the session ended, then publishes its final status: whoever sees the
+/// status can already read the stored row.
+async fn end_session(ctx: &Arc<SessionCtx>, status: SessionStatus, failure: Option<EngineError>) {
+    if let Some(err) = failure {
+        ctx.note_failure(err);
+    }
+    record::finish(ctx, status).await;
+    ctx.set_status(status);
 }
 
 /// The arm's tool frame in a state, if reported.

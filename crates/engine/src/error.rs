@@ -36,6 +36,21 @@ pub enum EngineError {
     Backend(BackendError),
     #[error("session {session} failed: {message}")]
     SessionFailed { session: SessionId, message: String },
+    #[error("this engine records no sessions (it was started without a store)")]
+    NoStore,
+    #[error("no recorded session {id} in the store")]
+    UnknownRecord { id: i64 },
+    #[error("store: {0}")]
+    Store(String),
+}
+
+impl From<mantis_store::StoreError> for EngineError {
+    fn from(e: mantis_store::StoreError) -> Self {
+        match e {
+            mantis_store::StoreError::NotFound { id, .. } => EngineError::UnknownRecord { id },
+            other => EngineError::Store(other.to_string()),
+        }
+    }
 }
 
 fn list(valid: &[String]) -> String {
@@ -87,6 +102,9 @@ impl EngineError {
             EngineError::Busy { .. } => "busy",
             EngineError::Telemetry(_) => "telemetry_error",
             EngineError::SessionFailed { .. } => "session_failed",
+            EngineError::NoStore => "no_store",
+            EngineError::UnknownRecord { .. } => "unknown_record",
+            EngineError::Store(_) => "store_error",
             EngineError::Backend(b) => match b {
                 BackendError::UnknownJoint { .. } => "unknown_joint",
                 BackendError::UnknownSensor { .. } => "unknown_sensor",
@@ -113,6 +131,9 @@ impl EngineError {
             EngineError::Busy { .. } => 429,
             EngineError::Telemetry(_) => 502,
             EngineError::SessionFailed { .. } => 500,
+            EngineError::NoStore => 409,
+            EngineError::UnknownRecord { .. } => 404,
+            EngineError::Store(_) => 500,
             EngineError::Backend(b) => match b {
                 BackendError::UnknownJoint { .. } | BackendError::UnknownSensor { .. } => 422,
                 BackendError::PythonEnvironment { .. } => 503,

@@ -14,6 +14,7 @@ mod engine;
 mod error;
 pub mod plan;
 mod reach;
+mod record;
 mod sensors;
 mod session;
 mod teleop;
@@ -21,11 +22,16 @@ mod viz;
 
 pub use action::{
     Action, ActionKind, EngineEvent, EngineSnapshot, Outcome, SESSION_KINDS, SensorReading,
-    SensorStreams, SessionId, SessionInfo, SessionSpec, SessionStatus, SessionView,
+    RecordView, SensorStreams, SessionId, SessionInfo, SessionSpec, SessionStatus, SessionView,
 };
 pub use engine::{Engine, EngineConfig, TELEMETRY_APP_ID};
 pub use error::EngineError;
 pub use reach::REACHED_TOLERANCE_M;
+pub use record::Records;
+// Stored records, re-exported for the front ends that show them.
+pub use mantis_store::{SessionRecord, StoreError, StreamInfo, TrackInfo};
 
 // The vocabulary actions carry, re-exported so front ends need not name the backend crate.
-pub use mantis_backends::api::{Fault, Frame, RobotDescription, RobotState, SensorKind};
+pub use mantis_backends::api::{
+    Fault, Frame, RobotDescription, RobotState, SensorKind, SimFailure,
+};

@@ -16,6 +16,7 @@ use crate::action::{
     SessionView,
 };
 use crate::error::EngineError;
+use crate::record::{Recording, Records};
 
 /// How many log lines each session keeps for the snapshot.
 const LOG_LINES_KEPT: usize = 200;
@@ -136,6 +137,12 @@ pub(crate) struct SessionCtx {
     /// What `StreamSensors` asked for; read by the session's sensor logger each tick.
     pub streams: Mutex<SensorStreams>,
     sensors: Mutex<Vec<SensorReading>>,
+    /// The engine's store, when it has one.
+    pub records: Option<Arc<Records>>,
+    /// This session's row in the store.
+    record_id: OnceLock<i64>,
+    /// The recorders while the session runs.
+    pub recording: Mutex<Option<Recording>>,
 }
 
 impl SessionCtx {
@@ -144,6 +151,7 @@ impl SessionCtx {
         spec: SessionSpec,
         events: broadcast::Sender<EngineEvent>,
         telemetry: Arc<TelemetrySlot>,
+        records: Option<Arc<Records>>,
     ) -> SessionCtx {
         SessionCtx {
             id,
@@ -173,6 +181,9 @@ impl SessionCtx {
             telemetry,
             streams: Mutex::new(SensorStreams::default()),
             sensors: Mutex::new(Vec::new()),
+            records,
+            record_id: OnceLock::new(),
+            recording: Mutex::new(None),
         }
     }
 
@@ -189,6 +200,7 @@ impl SessionCtx {
             started_at_sim_s: m.started_at_sim_s,
             sim_time_s: m.sim_time_s,
             wall_elapsed_s: self.created.elapsed().as_secs_f64(),
+            record: self.record_id(),
         }
     }
 
@@ -204,7 +216,28 @@ impl SessionCtx {
     }
 
     pub fn set_sensor_readings(&self, readings: Vec<SensorReading>) {
+        self.record(|r| r.push_readings(&readings));
         *lock(&self.sensors) = readings;
+    }
+
+    pub fn record_id(&self) -> Option<i64> {
+        self.record_id.get().copied()
+    }
+
+    pub fn set_record_id(&self, id: i64) {
+        let _ = self.record_id.set(id);
+    }
+
+    /// Feeds the recording; the first failure ends it (logged once), not the session.
+    fn record(&self, f: impl FnOnce(&mut Recording) -> Result<(), mantis_store::StoreError>) {
+        let mut slot = lock(&self.recording);
+        if let Some(rec) = slot.as_mut()
+            && let Err(e) = f(rec)
+        {
+            *slot = None;
+            drop(slot);
+            self.log_line(format!("recording stopped: {e}"));
+        }
     }
 
     pub fn status(&self) -> SessionStatus {
@@ -234,13 +267,13 @@ impl SessionCtx {
         }
     }
 
-    /// Marks the session failed with `err` (kept for whoever waits on the start).
-    pub fn fail(&self, err: EngineError) {
+    /// Keeps `err` as the reason the session is failing (for whoever waits on the start);
+    /// the status follows with [`set_status`](Self::set_status) once the end is recorded.
+    pub fn note_failure(&self, err: EngineError) {
         let msg = err.to_string();
         self.log_line(format!("failed: {msg}"));
         lock(&self.m).message = Some(msg);
         *lock(&self.failure) = Some(err);
-        self.set_status(SessionStatus::Failed);
     }
 
     pub fn failure(&self) -> Option<EngineError> {
@@ -290,6 +323,7 @@ impl SessionCtx {
     /// Stores the latest state; broadcasts it when `broadcast` (callers throttle).
     pub fn publish_state(&self, state: RobotState, broadcast: bool) -> Arc<RobotState> {
         let state = Arc::new(state);
+        self.record(|r| r.push_state(&state));
         lock(&self.m).sim_time_s = state.sim_time_s;
         *lock(&self.state) = Some(state.clone());
         if broadcast {

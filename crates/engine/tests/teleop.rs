@@ -100,6 +100,7 @@ async fn pr2_teleop_jogs_stops_pauses_and_takes_faults() {
     let engine = Engine::new(EngineConfig {
         telemetry: memory.clone(),
         max_sessions: 4,
+        ..EngineConfig::default()
     });
     let info = start(&engine, "pr2").await;
     assert_eq!(info.status, SessionStatus::Running);

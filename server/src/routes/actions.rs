@@ -23,6 +23,8 @@ pub fn outcome_json(outcome: Outcome) -> Value {
         Outcome::Session(info) => serde_json::to_value(info).unwrap_or_default(),
         Outcome::State(state) => serde_json::to_value(state.as_ref()).unwrap_or_default(),
         Outcome::Models(v) => v,
+        Outcome::Records(v) => json!({ "records": v }),
+        Outcome::Record(v) => serde_json::to_value(v).unwrap_or_default(),
         Outcome::Ack => json!({ "ok": true }),
     }
 }
@@ -45,6 +47,22 @@ pub async fn execute(
     let action = parse_action(body)?;
     let outcome = run(&state, action).await?;
     Ok(Json(serde_json::to_value(&outcome).unwrap_or_default()))
+}
+
+/// The field a rejected action fails on. Serde buffers internally tagged enums, so its
+/// error carries no path; the culprit is the field whose removal turns the error into
+/// "missing field" for that very field (or makes the action parse).
+fn culprit(body: &Value) -> Option<String> {
+    let fields = body.as_object()?;
+    fields.keys().filter(|k| *k != "action").find_map(|k| {
+        let mut without = fields.clone();
+        without.remove(k);
+        match serde_json::from_value::<Action>(Value::Object(without)) {
+            Ok(_) => Some(k.clone()),
+            Err(e) if e.to_string().starts_with(&format!("missing field `{k}`")) => Some(k.clone()),
+            Err(_) => None,
+        }
+    })
 }
 
 /// Serde's message for an unknown tag lists the variants; one missing tag says nothing,
@@ -76,8 +94,10 @@ fn parse_action(body: Value) -> Result<Action, ApiError> {
             ));
         }
     }
-    serde_json::from_value(body)
-        .map_err(|e| ApiError::unprocessable("invalid_body", format!("invalid action: {e}")))
+    serde_json::from_value(body.clone()).map_err(|e| {
+        let field = culprit(&body).map_or_else(String::new, |f| format!("field `{f}`: "));
+        ApiError::unprocessable("invalid_body", format!("invalid action: {field}{e}"))
+    })
 }
 
 /// Every action the engine offers, with its dedicated route.

@@ -4,6 +4,7 @@ pub mod actions;
 pub mod articulation;
 pub mod catalog;
 pub mod meta;
+pub mod records;
 pub mod safety;
 pub mod sessions;
 pub mod teleop;

@@ -33,6 +33,7 @@ pub struct CreateSession {
     /// Random seed of the session's simulation; default 0.
     pub seed: Option<u64>,
     /// Trials for kinds that repeat; default 1.
+    #[schema(minimum = 1, maximum = 1000)]
     pub trials: Option<u32>,
 }
 

@@ -140,7 +140,9 @@ pub async fn base(
 
 /// Inject a fault: `{"fault": "block_joint", "joint": …}`,
 /// `{"fault": "bend_link", "joint": …, "angle_rad": …}` or
-/// `{"fault": "swap_tool", "arm": …, "length_m": …}`.
+/// `{"fault": "swap_tool", "arm": …, "length_m": …}`, or to break the simulation itself
+/// `{"fault": "simulation_failure", "failure": "python_exception|nan_state|thread_death"}`
+/// (the session then fails and keeps its recorded data).
 #[utoipa::path(post, path = "/api/v1/sessions/{id}/faults", tag = "teleop",
     params(("id" = String, Path, description = "session id")),
     request_body(content = Object, description = "a `Fault`",

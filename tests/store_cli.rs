@@ -1,0 +1,139 @@
+//! `mantis fit --save` and `mantis store …` on the built binary with a store in a temporary
+//! folder: a fitted model keeps its track and settings, exports round-trip into `mantis
+//! fit`, nothing is overwritten without `--force`, a bad import stores nothing, and a
+//! file that is not a store is refused without being touched.
+
+mod surfaces_support;
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+fn mantis(data_dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mantis"))
+        .args(args)
+        .env("MANTIS_DATA_DIR", data_dir)
+        .output()
+        .expect("run mantis")
+}
+
+fn ok_json(out: &Output) -> Value {
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+        panic!("not JSON ({e}): {}", String::from_utf8_lossy(&out.stdout))
+    })
+}
+
+
+#[test]
+fn a_saved_fit_keeps_its_track_and_settings_and_exports_round_trip() {
+    let tmp = tempfile::tempdir().unwrap();
+    let store = tmp.path().join("store");
+    let file = surfaces_support::articulation_data("cabinet_one/001.log");
+    let fit = ok_json(&mantis(
+        &store,
+        &["fit", "--save", "--sigma-pos", "0.02", "--format", "json", &file],
+    ));
+    assert_eq!(fit["selected"], "revolute");
+    let (track, model) = (
+        fit["stored"]["track"].as_i64().unwrap(),
+        fit["stored"]["model"].as_i64().unwrap(),
+    );
+
+    let models = ok_json(&mantis(&store, &["store", "models", "--format", "json"]));
+    let m = &models["models"][0];
+    assert_eq!(m["id"].as_i64(), Some(model));
+    assert_eq!(m["kind"], "articulation");
+    assert_eq!(m["track_ids"][0].as_i64(), Some(track));
+    assert_eq!(m["settings"]["sigma_pos_m"], 0.02);
+    assert_eq!(m["model"]["selected"], "revolute");
+
+    // The exported track fits to the same model.
+    let csv = tmp.path().join("track.csv");
+    let out = mantis(
+        &store,
+        &["store", "export", "track", &track.to_string(), "--to", csv.to_str().unwrap()],
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let again = ok_json(&mantis(
+        &store,
+        &["fit", "--sigma-pos", "0.02", "--format", "json", csv.to_str().unwrap()],
+    ));
+    assert_eq!(again["selected"], "revolute");
+    let r = |v: &Value| v["params"]["radius"].as_f64().unwrap();
+    assert!((r(&again) - r(&fit)).abs() < 1e-6, "{} vs {}", r(&again), r(&fit));
+
+    // A model export is not overwritten without --force.
+    let json_path = tmp.path().join("model.json");
+    let model_id = model.to_string();
+    let export = |force: bool| {
+        let mut args = vec![
+            "store",
+            "export",
+            "model",
+            &model_id,
+            "--to",
+            json_path.to_str().unwrap(),
+        ];
+        if force {
+            args.push("--force");
+        }
+        mantis(&store, &args)
+    };
+    assert_eq!(export(false).status.code(), Some(0));
+    std::fs::write(&json_path, "mine").unwrap();
+    let out = export(false);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--force"));
+    assert_eq!(std::fs::read_to_string(&json_path).unwrap(), "mine");
+    assert_eq!(export(true).status.code(), Some(0));
+    let exported: Value =
+        serde_json::from_str(&std::fs::read_to_string(&json_path).unwrap()).unwrap();
+    assert_eq!(exported["model"]["selected"], "revolute", "{exported}");
+
+    // Unknown ids are bad input.
+    let out = mantis(&store, &["store", "show", "999"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("999"));
+    let check = ok_json(&mantis(&store, &["store", "check", "--format", "json"]));
+    assert_eq!(check["integrity"], "ok");
+}
+
+#[test]
+fn a_bad_import_stores_nothing_and_a_foreign_file_is_left_alone() {
+    let tmp = tempfile::tempdir().unwrap();
+    let store = tmp.path().join("store");
+    let good = tmp.path().join("good.csv");
+    std::fs::write(&good, "t,x,y,z\n0,0,0,0\n1,0.1,0,0\n2,0.2,0,0\n").unwrap();
+    let bad = tmp.path().join("bad.csv");
+    std::fs::write(&bad, "t,x,y,z\n0,0,0,0\n1,nan,0,0\n").unwrap();
+    let out = mantis(&store, &["store", "import", good.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = mantis(&store, &["store", "import", bad.to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("bad.csv") && stderr.contains("line 3"), "{stderr}");
+    let tracks = ok_json(&mantis(&store, &["store", "tracks", "--format", "json"]));
+    let tracks = tracks["tracks"].as_array().unwrap();
+    assert_eq!(tracks.len(), 1, "{tracks:?}");
+    assert_eq!(tracks[0]["samples"], 3);
+
+    // A data dir whose database is something else: refused, and not modified.
+    let foreign = tmp.path().join("foreign");
+    std::fs::create_dir_all(&foreign).unwrap();
+    let db = foreign.join("mantis.db");
+    let bytes = b"this is my thesis draft, not a database".repeat(200);
+    std::fs::write(&db, &bytes).unwrap();
+    let out = mantis(&foreign, &["store", "sessions"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_ne!(out.status.code(), Some(0), "{stderr}");
+    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+    assert!(stderr.contains("mantis.db"), "{stderr}");
+    assert_eq!(std::fs::read(&db).unwrap(), bytes);
+}
