@@ -106,6 +106,45 @@ fn a_saved_fit_keeps_its_track_and_settings_and_exports_round_trip() {
 }
 
 #[test]
+fn real_demonstrations_import_export_and_import_again() {
+    let tmp = tempfile::tempdir().unwrap();
+    let store = tmp.path().join("store");
+    let demo = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/data/demonstrations/tpgmm/sample1_Data.txt");
+    let out = ok_json(&mantis(
+        &store,
+        &["store", "import", "--demo", "--task", "reach", "--format", "json", demo.to_str().unwrap()],
+    ));
+    let id = out["demonstrations"][0].as_i64().unwrap().to_string();
+    let csv = tmp.path().join("demo.csv");
+    let out = mantis(&store, &["store", "export", "demo", &id, "--to", csv.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(text.starts_with("t,x1,x2\n"), "{}", &text[..40]);
+    assert_eq!(text.lines().count(), 201, "a header and 200 steps");
+    let out = mantis(
+        &store,
+        &["store", "import", "--demo", "--task", "reach", csv.to_str().unwrap()],
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let demos = ok_json(&mantis(&store, &["store", "demos", "--format", "json"]));
+    let demos = demos["demonstrations"].as_array().unwrap();
+    assert_eq!(demos.len(), 2);
+    assert_eq!(demos[0]["data"]["rows"], demos[1]["data"]["rows"], "the round trip is exact");
+    assert_eq!(demos[0]["data"]["t_s"], demos[1]["data"]["t_s"]);
+
+    // A ragged row is named and stores nothing more.
+    let bad = tmp.path().join("bad.csv");
+    std::fs::write(&bad, "t,x1,x2\n0,1,2\n0.1,1\n").unwrap();
+    let out = mantis(&store, &["store", "import", "--demo", "--task", "reach", bad.to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("bad.csv") && stderr.contains("line 3"), "{stderr}");
+    let demos = ok_json(&mantis(&store, &["store", "demos", "--format", "json"]));
+    assert_eq!(demos["demonstrations"].as_array().unwrap().len(), 2);
+}
+
+#[test]
 fn a_bad_import_stores_nothing_and_a_foreign_file_is_left_alone() {
     let tmp = tempfile::tempdir().unwrap();
     let store = tmp.path().join("store");

@@ -53,6 +53,7 @@ pub fn store_error(e: &mantis_store::StoreError) -> std::process::ExitCode {
         | E::BadExportName { .. }
         | E::Exists { .. }
         | E::Import { .. }
+        | E::BadFile { .. }
         | E::ImportJson { .. } => bad_input(e),
         _ => failure(e),
     }

@@ -40,13 +40,29 @@ pub enum StoreCommand {
     },
     /// Learned priors (sets of clusters).
     Priors,
-    /// Import track files (CSV, articulation text logs, JSON); all or nothing per file.
+    /// Demonstrations (of one task, or all).
+    Demos {
+        #[arg(long)]
+        task: Option<String>,
+    },
+    /// Import track files (CSV, articulation text logs, JSON), or with `--demo`
+    /// demonstrations (CSV `t,…`, JSON, or the TP-GMM `*_Data.txt` layout); all or nothing
+    /// per file.
     Import {
         #[arg(required = true)]
         files: Vec<PathBuf>,
-        /// Attach the tracks to this stored session.
+        /// Attach them to this stored session.
         #[arg(long)]
         session: Option<i64>,
+        /// The files are demonstrations, not tracks.
+        #[arg(long)]
+        demo: bool,
+        /// The task the demonstrations show (required unless a JSON file names it).
+        #[arg(long, requires = "demo")]
+        task: Option<String>,
+        /// The robot that was shown the demonstrations.
+        #[arg(long, requires = "demo")]
+        robot: Option<String>,
     },
     /// Write something stored to a file.
     Export {
@@ -61,6 +77,14 @@ pub enum StoreCommand {
 pub enum ExportWhat {
     /// A track as CSV (`t,x,y,z[,qx,qy,qz,qw]`) or JSON (by the file's extension).
     Track {
+        id: i64,
+        #[arg(long, value_name = "FILE")]
+        to: PathBuf,
+        #[arg(long)]
+        force: bool,
+    },
+    /// A demonstration as CSV (`t,<columns>`) or JSON (by the file's extension).
+    Demo {
         id: i64,
         #[arg(long, value_name = "FILE")]
         to: PathBuf,
@@ -139,20 +163,46 @@ pub fn run(global: &GlobalArgs, args: StoreArgs) -> ExitCode {
                 }
             }
         }),
-        StoreCommand::Import { files, session } => {
+        StoreCommand::Demos { task } => store.list_demonstrations(task.as_deref()).map(|demos| {
+            if json {
+                println!("{}", json!({ "demonstrations": demos }));
+            } else {
+                println!("{:>5}  {:<16}  {:<6}  {:>6}  columns", "id", "task", "robot", "steps");
+                for d in &demos {
+                    let steps = d.data["t_s"].as_array().map_or(0, Vec::len);
+                    println!(
+                        "{:>5}  {:<16}  {:<6}  {:>6}  {}",
+                        d.id, d.task, d.robot, steps, d.data["columns"]
+                    );
+                }
+            }
+        }),
+        StoreCommand::Import {
+            files,
+            session,
+            demo,
+            task,
+            robot,
+        } => {
+            let what = if demo { "demonstration" } else { "track" };
             let mut ids = Vec::new();
             for f in &files {
-                match store.import_track_file(f, session) {
+                let imported = if demo {
+                    store.import_demonstration_file(f, task.as_deref(), robot.as_deref(), session)
+                } else {
+                    store.import_track_file(f, session)
+                };
+                match imported {
                     Ok(id) => ids.push(id),
                     // Earlier files stay imported; each file is its own transaction.
                     Err(e) => return store_error(&e),
                 }
             }
             if json {
-                println!("{}", json!({ "tracks": ids }));
+                println!("{}", json!({ format!("{what}s"): ids }));
             } else {
                 for (f, id) in files.iter().zip(&ids) {
-                    println!("imported {} as track {id}", f.display());
+                    println!("imported {} as {what} {id}", f.display());
                 }
             }
             Ok(())
@@ -266,6 +316,13 @@ fn export(store: &Store, what: ExportWhat) -> ExitCode {
             } else {
                 store.export_track_csv(id, &dir, &name, force)
             }
+        }
+        ExportWhat::Demo { id, to, force } => {
+            let (dir, name) = match target(&to) {
+                Ok(t) => t,
+                Err(code) => return code,
+            };
+            store.export_demonstration(id, &dir, &name, force)
         }
         ExportWhat::Model { id, to, force } => {
             let (dir, name) = match target(&to) {

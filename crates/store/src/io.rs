@@ -158,7 +158,7 @@ pub fn read_track_json(path: &Path) -> Result<(Option<String>, Vec<TrackSample>)
 
 /// Writes `path` whole or not at all: into a hidden temporary beside it, then moved in
 /// place (hard-linked when `force` is off, so an existing file is never replaced).
-fn write_atomically(
+pub(crate) fn write_atomically(
     path: &Path,
     force: bool,
     write: impl FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
@@ -201,7 +201,7 @@ fn write_atomically(
     result
 }
 
-fn export_path(dir: &Path, name: &str, force: bool) -> Result<PathBuf> {
+pub(crate) fn export_path(dir: &Path, name: &str, force: bool) -> Result<PathBuf> {
     std::fs::create_dir_all(dir).map_err(|source| StoreError::Io {
         path: dir.to_path_buf(),
         source,

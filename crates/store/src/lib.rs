@@ -11,6 +11,7 @@
 
 mod io;
 mod recorder;
+mod demo_io;
 pub mod schema;
 
 use std::path::{Path, PathBuf};
@@ -23,6 +24,7 @@ use serde_json::Value;
 pub use io::{
     read_track_json, safe_export_path, write_model_json, write_track_csv, write_track_json,
 };
+pub use demo_io::{DemoSeries, read_demonstration, series_of, write_demonstration_csv};
 pub use recorder::{FLUSH_INTERVAL, Recorder, Sample, StreamRecorder, TrackRecorder};
 pub use schema::SCHEMA_VERSION;
 
@@ -76,6 +78,13 @@ pub enum StoreError {
         path: PathBuf,
         #[source]
         source: mantis_tracks::TrackError,
+    },
+    #[error("{path}:{at} {message}")]
+    BadFile {
+        path: PathBuf,
+        /// ` line N:` or empty.
+        at: String,
+        message: String,
     },
     #[error("{path}: line {line}, column {column}: {message}")]
     ImportJson {
