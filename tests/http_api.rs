@@ -257,7 +257,10 @@ fn an_open_address_needs_a_token_and_the_token_is_checked() {
         std::process::Command::new(env!("CARGO_BIN_EXE_mantis"))
             .arg("serve")
             .args(args)
-            .env("MANTIS_DATA_DIR", std::env::temp_dir().join("mantis-http-token-data"))
+            .env(
+                "MANTIS_DATA_DIR",
+                std::env::temp_dir().join("mantis-http-token-data"),
+            )
             .output()
             .expect("mantis runs")
     };
@@ -269,7 +272,12 @@ fn an_open_address_needs_a_token_and_the_token_is_checked() {
     let dir = tempfile::tempdir().unwrap();
     let short = dir.path().join("short");
     std::fs::write(&short, "abc\n").unwrap();
-    let out = serve(&["--bind", "0.0.0.0:0", "--token-file", short.to_str().unwrap()]);
+    let out = serve(&[
+        "--bind",
+        "0.0.0.0:0",
+        "--token-file",
+        short.to_str().unwrap(),
+    ]);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("at least 16"), "{stderr}");
@@ -310,7 +318,9 @@ fn a_broken_simulation_fails_only_its_session_and_its_data_stays() {
         failed["message"].as_str().unwrap().contains("stopped"),
         "{failed}"
     );
-    let record = failed["record"].as_i64().expect("the session has a store id");
+    let record = failed["record"]
+        .as_i64()
+        .expect("the session has a store id");
 
     // The server goes on: health, and a new session on another robot.
     let (s, _) = c.get("/api/v1/health");
@@ -325,12 +335,20 @@ fn a_broken_simulation_fails_only_its_session_and_its_data_stays() {
         .env("MANTIS_DATA_DIR", server.data_dir.path())
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let shown: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(shown["session"]["status"], "failed", "{shown}");
     assert_eq!(shown["session"]["robot"], "zora");
     let tracks = shown["tracks"].as_array().unwrap();
-    let arm = tracks.iter().find(|t| t["name"] == "ee/arm").expect("tool track");
+    let arm = tracks
+        .iter()
+        .find(|t| t["name"] == "ee/arm")
+        .expect("tool track");
     assert!(arm["samples"].as_i64().unwrap() >= 5, "{arm}");
     assert_eq!(arm["complete"], true);
 }
@@ -356,7 +374,12 @@ fn a_killed_server_loses_at_most_the_last_100_ms_of_its_recording() {
             .env("MANTIS_DATA_DIR", server.data_dir.path())
             .output()
             .unwrap();
-        assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         serde_json::from_slice::<Value>(&out.stdout).unwrap()
     };
     assert_eq!(store(&["check"])["integrity"], "ok");

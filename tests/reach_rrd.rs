@@ -146,11 +146,16 @@ fn reach_session_rrd_holds_world_transforms() {
 
     let again = read_rrd(&export);
     let again = again.as_object().unwrap();
-    let recorded = again
-        .get("/world/s1/recorded/ee/r_arm")
-        .unwrap_or_else(|| panic!("no recorded tool track: {:?}", again.keys().collect::<Vec<_>>()));
+    let recorded = again.get("/world/s1/recorded/ee/r_arm").unwrap_or_else(|| {
+        panic!(
+            "no recorded tool track: {:?}",
+            again.keys().collect::<Vec<_>>()
+        )
+    });
     assert!(
-        recorded["sim_time_ns"].as_array().is_some_and(|t| t.len() >= 30),
+        recorded["sim_time_ns"]
+            .as_array()
+            .is_some_and(|t| t.len() >= 30),
         "{recorded}"
     );
     assert!(

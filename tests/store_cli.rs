@@ -25,11 +25,9 @@ fn ok_json(out: &Output) -> Value {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
-        panic!("not JSON ({e}): {}", String::from_utf8_lossy(&out.stdout))
-    })
+    serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("not JSON ({e}): {}", String::from_utf8_lossy(&out.stdout)))
 }
-
 
 #[test]
 fn a_saved_fit_keeps_its_track_and_settings_and_exports_round_trip() {
@@ -38,7 +36,15 @@ fn a_saved_fit_keeps_its_track_and_settings_and_exports_round_trip() {
     let file = surfaces_support::articulation_data("cabinet_one/001.log");
     let fit = ok_json(&mantis(
         &store,
-        &["fit", "--save", "--sigma-pos", "0.02", "--format", "json", &file],
+        &[
+            "fit",
+            "--save",
+            "--sigma-pos",
+            "0.02",
+            "--format",
+            "json",
+            &file,
+        ],
     ));
     assert_eq!(fit["selected"], "revolute");
     let (track, model) = (
@@ -58,16 +64,40 @@ fn a_saved_fit_keeps_its_track_and_settings_and_exports_round_trip() {
     let csv = tmp.path().join("track.csv");
     let out = mantis(
         &store,
-        &["store", "export", "track", &track.to_string(), "--to", csv.to_str().unwrap()],
+        &[
+            "store",
+            "export",
+            "track",
+            &track.to_string(),
+            "--to",
+            csv.to_str().unwrap(),
+        ],
     );
-    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let again = ok_json(&mantis(
         &store,
-        &["fit", "--sigma-pos", "0.02", "--format", "json", csv.to_str().unwrap()],
+        &[
+            "fit",
+            "--sigma-pos",
+            "0.02",
+            "--format",
+            "json",
+            csv.to_str().unwrap(),
+        ],
     ));
     assert_eq!(again["selected"], "revolute");
     let r = |v: &Value| v["params"]["radius"].as_f64().unwrap();
-    assert!((r(&again) - r(&fit)).abs() < 1e-6, "{} vs {}", r(&again), r(&fit));
+    assert!(
+        (r(&again) - r(&fit)).abs() < 1e-6,
+        "{} vs {}",
+        r(&again),
+        r(&fit)
+    );
 
     // A model export is not overwritten without --force.
     let json_path = tmp.path().join("model.json");
@@ -113,33 +143,85 @@ fn real_demonstrations_import_export_and_import_again() {
         .join("../shared/data/demonstrations/tpgmm/sample1_Data.txt");
     let out = ok_json(&mantis(
         &store,
-        &["store", "import", "--demo", "--task", "reach", "--format", "json", demo.to_str().unwrap()],
+        &[
+            "store",
+            "import",
+            "--demo",
+            "--task",
+            "reach",
+            "--format",
+            "json",
+            demo.to_str().unwrap(),
+        ],
     ));
     let id = out["demonstrations"][0].as_i64().unwrap().to_string();
     let csv = tmp.path().join("demo.csv");
-    let out = mantis(&store, &["store", "export", "demo", &id, "--to", csv.to_str().unwrap()]);
-    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = mantis(
+        &store,
+        &[
+            "store",
+            "export",
+            "demo",
+            &id,
+            "--to",
+            csv.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let text = std::fs::read_to_string(&csv).unwrap();
     assert!(text.starts_with("t,x1,x2\n"), "{}", &text[..40]);
     assert_eq!(text.lines().count(), 201, "a header and 200 steps");
     let out = mantis(
         &store,
-        &["store", "import", "--demo", "--task", "reach", csv.to_str().unwrap()],
+        &[
+            "store",
+            "import",
+            "--demo",
+            "--task",
+            "reach",
+            csv.to_str().unwrap(),
+        ],
     );
-    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let demos = ok_json(&mantis(&store, &["store", "demos", "--format", "json"]));
     let demos = demos["demonstrations"].as_array().unwrap();
     assert_eq!(demos.len(), 2);
-    assert_eq!(demos[0]["data"]["rows"], demos[1]["data"]["rows"], "the round trip is exact");
+    assert_eq!(
+        demos[0]["data"]["rows"], demos[1]["data"]["rows"],
+        "the round trip is exact"
+    );
     assert_eq!(demos[0]["data"]["t_s"], demos[1]["data"]["t_s"]);
 
     // A ragged row is named and stores nothing more.
     let bad = tmp.path().join("bad.csv");
     std::fs::write(&bad, "t,x1,x2\n0,1,2\n0.1,1\n").unwrap();
-    let out = mantis(&store, &["store", "import", "--demo", "--task", "reach", bad.to_str().unwrap()]);
+    let out = mantis(
+        &store,
+        &[
+            "store",
+            "import",
+            "--demo",
+            "--task",
+            "reach",
+            bad.to_str().unwrap(),
+        ],
+    );
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{stderr}");
-    assert!(stderr.contains("bad.csv") && stderr.contains("line 3"), "{stderr}");
+    assert!(
+        stderr.contains("bad.csv") && stderr.contains("line 3"),
+        "{stderr}"
+    );
     let demos = ok_json(&mantis(&store, &["store", "demos", "--format", "json"]));
     assert_eq!(demos["demonstrations"].as_array().unwrap().len(), 2);
 }
@@ -153,11 +235,19 @@ fn a_bad_import_stores_nothing_and_a_foreign_file_is_left_alone() {
     let bad = tmp.path().join("bad.csv");
     std::fs::write(&bad, "t,x,y,z\n0,0,0,0\n1,nan,0,0\n").unwrap();
     let out = mantis(&store, &["store", "import", good.to_str().unwrap()]);
-    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let out = mantis(&store, &["store", "import", bad.to_str().unwrap()]);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{stderr}");
-    assert!(stderr.contains("bad.csv") && stderr.contains("line 3"), "{stderr}");
+    assert!(
+        stderr.contains("bad.csv") && stderr.contains("line 3"),
+        "{stderr}"
+    );
     let tracks = ok_json(&mantis(&store, &["store", "tracks", "--format", "json"]));
     let tracks = tracks["tracks"].as_array().unwrap();
     assert_eq!(tracks.len(), 1, "{tracks:?}");

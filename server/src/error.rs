@@ -155,7 +155,8 @@ pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
     let parsed: Result<T, _> = serde_path_to_error::deserialize(&mut *de);
     if parsed.is_ok() {
         // Trailing garbage after the value is malformed JSON too.
-        de.end().map_err(|e| ApiError::bad_request("invalid_json", format!("malformed JSON: {e}")))?;
+        de.end()
+            .map_err(|e| ApiError::bad_request("invalid_json", format!("malformed JSON: {e}")))?;
     }
     parsed.map_err(|e| {
         let path = e.path().to_string();

@@ -181,26 +181,44 @@ fn document_common_answers(doc: &mut utoipa::openapi::OpenApi) {
         ];
         for op in ops.into_iter().flatten() {
             let mut common: Vec<(&str, &str)> = vec![
-                ("401", "`unauthorized`: the server has a token and the request lacks it"),
-                ("503", "`overloaded` (too many requests in flight) or `timeout`"),
+                (
+                    "401",
+                    "`unauthorized`: the server has a token and the request lacks it",
+                ),
+                (
+                    "503",
+                    "`overloaded` (too many requests in flight) or `timeout`",
+                ),
             ];
             if op.request_body.is_some() {
                 common.extend([
                     ("400", "`invalid_json`: the body is not JSON"),
-                    ("413", "`body_too_large`: the body exceeds the server's limit"),
-                    ("422", "`invalid_body`: a field has the wrong type or value (named)"),
+                    (
+                        "413",
+                        "`body_too_large`: the body exceeds the server's limit",
+                    ),
+                    (
+                        "422",
+                        "`invalid_body`: a field has the wrong type or value (named)",
+                    ),
                 ]);
             }
             if path.contains('{') {
                 common.extend([
                     ("400", "`invalid_path`: a path parameter is malformed"),
-                    ("404", "no such session, scene or record; the message lists valid ones"),
+                    (
+                        "404",
+                        "no such session, scene or record; the message lists valid ones",
+                    ),
                 ]);
             }
             if path.contains("{id}") || path == "/api/v1/actions" {
                 common.extend([
                     ("409", "the session is not running or is emergency-stopped"),
-                    ("500", "the session's simulation failed (the server log has details)"),
+                    (
+                        "500",
+                        "the session's simulation failed (the server log has details)",
+                    ),
                 ]);
             }
             if path == "/api/v1/actions" {

@@ -286,7 +286,10 @@ async fn call_with(
     for (k, v) in headers {
         req = req.header(*k, *v);
     }
-    let resp = router.oneshot(req.body(Body::from(body)).unwrap()).await.unwrap();
+    let resp = router
+        .oneshot(req.body(Body::from(body)).unwrap())
+        .await
+        .unwrap();
     let status = resp.status();
     let headers = resp.headers().clone();
     let bytes = resp.into_body().collect().await.unwrap().to_bytes();
@@ -373,8 +376,16 @@ async fn a_wrong_value_is_422_naming_its_field() {
             r#"{"poses": [[0, 0, 0], [0, "x", 0]]}"#,
             "poses[1][1]",
         ),
-        ("/api/v1/sessions", r#"{"kind": "reach", "seed": -1}"#, "seed"),
-        ("/api/v1/sessions", r#"{"kind": "reach", "trials": 10000000000}"#, "trials"),
+        (
+            "/api/v1/sessions",
+            r#"{"kind": "reach", "seed": -1}"#,
+            "seed",
+        ),
+        (
+            "/api/v1/sessions",
+            r#"{"kind": "reach", "trials": 10000000000}"#,
+            "trials",
+        ),
     ];
     for (path, body, field) in cases {
         let (s, v) = call(&e, "POST", path, Some(body)).await;

@@ -56,7 +56,14 @@ fn body() -> impl Strategy<Value = Vec<u8>> {
     ];
     let sigma = prop_oneof![3 => Just(None), 1 => number().prop_map(Some)];
     let extra = prop_oneof![4 => Just(None), 1 => "[a-z]{1,6}".prop_map(Some)];
-    let json_body = (poses, models, sigma.clone(), sigma, prop::option::of(any::<u64>()), extra)
+    let json_body = (
+        poses,
+        models,
+        sigma.clone(),
+        sigma,
+        prop::option::of(any::<u64>()),
+        extra,
+    )
         .prop_map(|(poses, models, sp, so, seed, extra)| {
             let mut b = json!({ "poses": poses });
             if let Some(m) = models {
@@ -115,7 +122,9 @@ fn the_fit_endpoint_answers_every_body_without_a_server_error() {
             });
             let body_text = String::from_utf8_lossy(&bytes);
             let value = value.map_err(|e| {
-                TestCaseError::fail(format!("{status}: answer is not JSON ({e}) for {body_text}"))
+                TestCaseError::fail(format!(
+                    "{status}: answer is not JSON ({e}) for {body_text}"
+                ))
             })?;
             if status == StatusCode::OK {
                 fitted.set(fitted.get() + 1);
@@ -128,7 +137,10 @@ fn the_fit_endpoint_answers_every_body_without_a_server_error() {
                 );
                 prop_assert!(value["error"]["code"].is_string(), "{value}");
                 prop_assert!(
-                    !value["error"]["message"].as_str().unwrap_or_default().is_empty(),
+                    !value["error"]["message"]
+                        .as_str()
+                        .unwrap_or_default()
+                        .is_empty(),
                     "{value}"
                 );
             }
@@ -136,5 +148,9 @@ fn the_fit_endpoint_answers_every_body_without_a_server_error() {
         })
         .unwrap();
     // The generator is not all garbage: real fits ran.
-    assert!(fitted.get() >= 20, "only {} bodies were fitted", fitted.get());
+    assert!(
+        fitted.get() >= 20,
+        "only {} bodies were fitted",
+        fitted.get()
+    );
 }

@@ -108,7 +108,11 @@ fn table_4_2(runs: usize) {
             sigma_orient_rad: f64::to_radians(so),
             ..SampleSpec::default()
         };
-        let cfg = spec.fit_config();
+        // Every column is its model's own optimum, so no candidate may be cut short.
+        let cfg = FitConfig {
+            prune_hopeless: false,
+            ..spec.fit_config()
+        };
         let mut errs = vec![(Vec::new(), Vec::new()); 4];
         let mut selected = Vec::new();
         for fold in 0..runs {

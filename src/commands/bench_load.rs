@@ -30,7 +30,10 @@ pub fn run(rest: &[String]) -> ExitCode {
         (Err(code), _) | (_, Err(code)) => return code,
     };
     let data_dir = std::env::temp_dir().join(format!("mantis-bench-load-{}", std::process::id()));
-    let rt = match tokio::runtime::Builder::new_multi_thread().enable_all().build() {
+    let rt = match tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+    {
         Ok(rt) => rt,
         Err(e) => return super::failure(format!("bench load: async runtime: {e}")),
     };
@@ -124,14 +127,21 @@ impl std::fmt::Display for LoadReport {
 }
 
 async fn sim_time(engine: &Engine, id: &str) -> Result<f64, String> {
-    match engine.execute(Action::GetSession { session: id.into() }).await {
+    match engine
+        .execute(Action::GetSession { session: id.into() })
+        .await
+    {
         Ok(Outcome::Session(info)) => Ok(info.sim_time_s),
         Ok(other) => Err(format!("unexpected outcome {other:?}")),
         Err(e) => Err(e.to_string()),
     }
 }
 
-async fn load(clients: usize, requests: usize, data_dir: &std::path::Path) -> Result<LoadReport, String> {
+async fn load(
+    clients: usize,
+    requests: usize,
+    data_dir: &std::path::Path,
+) -> Result<LoadReport, String> {
     let records = Records::open(data_dir).map_err(|e| e.to_string())?;
     let engine = Engine::new(EngineConfig {
         records: Some(records),
@@ -152,7 +162,9 @@ async fn load(clients: usize, requests: usize, data_dir: &std::path::Path) -> Re
     }));
 
     let info = match engine
-        .execute(Action::StartSession(SessionSpec::new("teleop", "pr2", "kitchen")))
+        .execute(Action::StartSession(SessionSpec::new(
+            "teleop", "pr2", "kitchen",
+        )))
         .await
     {
         Ok(Outcome::Session(info)) => info,
@@ -195,7 +207,11 @@ async fn load(clients: usize, requests: usize, data_dir: &std::path::Path) -> Re
     let wall_s = w1.elapsed().as_secs_f64();
     let rtf_loaded = (sim_time(&engine, &id).await? - t1) / wall_s;
 
-    let _ = engine.execute(Action::StopSession { session: id.clone() }).await;
+    let _ = engine
+        .execute(Action::StopSession {
+            session: id.clone(),
+        })
+        .await;
     let status = engine.wait_finished(&id).await.map(|i| i.status);
     let _ = stop_tx.send(());
     let _ = server.await;

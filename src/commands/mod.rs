@@ -29,7 +29,9 @@ impl GlobalArgs {
     pub fn data_dir(&self) -> Result<PathBuf, std::process::ExitCode> {
         match &self.data_dir {
             Some(d) => Ok(d.clone()),
-            None => mantis_store::default_data_dir().map_err(|e| failure(format!("--data-dir: {e}"))),
+            None => {
+                mantis_store::default_data_dir().map_err(|e| failure(format!("--data-dir: {e}")))
+            }
         }
     }
 

@@ -47,8 +47,7 @@ pub(crate) fn server_config(
             "--max-body-mib: {max_body_mib} is not in (0, 4096]"
         )));
     }
-    if !(request_timeout_s.is_finite() && request_timeout_s > 0.0 && request_timeout_s <= 3600.0)
-    {
+    if !(request_timeout_s.is_finite() && request_timeout_s > 0.0 && request_timeout_s <= 3600.0) {
         return Err(super::bad_input(format!(
             "--request-timeout-s: {request_timeout_s} is not in (0, 3600]"
         )));
@@ -57,11 +56,17 @@ pub(crate) fn server_config(
         None => None,
         Some(path) => {
             let text = std::fs::read_to_string(path).map_err(|e| {
-                super::bad_input(format!("--token-file {}: cannot read it: {e}", path.display()))
+                super::bad_input(format!(
+                    "--token-file {}: cannot read it: {e}",
+                    path.display()
+                ))
             })?;
             let token = text.trim().to_owned();
             mantis_server::check_token(&token).map_err(|reason| {
-                super::bad_input(format!("--token-file {}: the token {reason}", path.display()))
+                super::bad_input(format!(
+                    "--token-file {}: the token {reason}",
+                    path.display()
+                ))
             })?;
             Some(token)
         }

@@ -126,7 +126,10 @@ pub fn run(global: &GlobalArgs, args: StoreArgs) -> ExitCode {
             if json {
                 println!("{}", json!({ "tracks": tracks }));
             } else {
-                println!("{:>5}  {:>7}  {:>8}  {:<9}  name", "id", "session", "samples", "complete");
+                println!(
+                    "{:>5}  {:>7}  {:>8}  {:<9}  name",
+                    "id", "session", "samples", "complete"
+                );
                 for t in &tracks {
                     let session = t.session_id.map_or("-".into(), |s| s.to_string());
                     println!(
@@ -140,7 +143,10 @@ pub fn run(global: &GlobalArgs, args: StoreArgs) -> ExitCode {
             if json {
                 println!("{}", json!({ "models": models }));
             } else {
-                println!("{:>5}  {:<13}  {:<10}  {:<12}  tracks", "id", "kind", "selected", "name");
+                println!(
+                    "{:>5}  {:<13}  {:<10}  {:<12}  tracks",
+                    "id", "kind", "selected", "name"
+                );
                 for m in &models {
                     let selected = m.model["selected"].as_str().unwrap_or("-");
                     println!(
@@ -167,7 +173,10 @@ pub fn run(global: &GlobalArgs, args: StoreArgs) -> ExitCode {
             if json {
                 println!("{}", json!({ "demonstrations": demos }));
             } else {
-                println!("{:>5}  {:<16}  {:<6}  {:>6}  columns", "id", "task", "robot", "steps");
+                println!(
+                    "{:>5}  {:<16}  {:<6}  {:>6}  columns",
+                    "id", "task", "robot", "steps"
+                );
                 for d in &demos {
                     let steps = d.data["t_s"].as_array().map_or(0, Vec::len);
                     println!(
@@ -211,9 +220,15 @@ pub fn run(global: &GlobalArgs, args: StoreArgs) -> ExitCode {
         StoreCommand::Check => store.integrity_check().and_then(|()| {
             let v = store.schema_version()?;
             if json {
-                println!("{}", json!({"path": store.path(), "schema_version": v, "integrity": "ok"}));
+                println!(
+                    "{}",
+                    json!({"path": store.path(), "schema_version": v, "integrity": "ok"})
+                );
             } else {
-                println!("{}: schema version {v}, integrity ok", store.path().display());
+                println!(
+                    "{}: schema version {v}, integrity ok",
+                    store.path().display()
+                );
             }
             Ok(())
         }),
@@ -351,7 +366,10 @@ fn export_rrd(store: &Store, id: i64, to: &Path, force: bool) -> ExitCode {
         Err(code) => return code,
     };
     if !name.to_ascii_lowercase().ends_with(".rrd") {
-        return bad_input(format!("--to {}: a Rerun recording ends in .rrd", to.display()));
+        return bad_input(format!(
+            "--to {}: a Rerun recording ends in .rrd",
+            to.display()
+        ));
     }
     let path = match mantis_store::safe_export_path(&dir, &name, force) {
         Ok(p) => p,
@@ -395,7 +413,9 @@ fn export_rrd(store: &Store, id: i64, to: &Path, force: bool) -> ExitCode {
                     entity: entity.clone(),
                     sim_time_s: s.t_s.unwrap_or(k as f64),
                     translation_m: s.position_m,
-                    rotation_xyzw: s.orientation_xyzw.unwrap_or(mantis_telemetry::IDENTITY_XYZW),
+                    rotation_xyzw: s
+                        .orientation_xyzw
+                        .unwrap_or(mantis_telemetry::IDENTITY_XYZW),
                 });
                 events += 1;
             }
@@ -445,7 +465,13 @@ fn entity_part(name: &str) -> String {
         .filter(|s| !s.is_empty())
         .map(|s| {
             s.chars()
-                .map(|c| if c.is_ascii_alphanumeric() || c == '_' || c == '-' { c } else { '_' })
+                .map(|c| {
+                    if c.is_ascii_alphanumeric() || c == '_' || c == '-' {
+                        c
+                    } else {
+                        '_'
+                    }
+                })
                 .collect::<String>()
         })
         .collect::<Vec<_>>()

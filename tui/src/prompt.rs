@@ -63,13 +63,18 @@ pub fn parse(line: &str, ctx: &PromptContext<'_>) -> Result<PromptCommand, Strin
         "records" => match args.as_slice() {
             [] => run(Action::ListRecords { limit: Some(10) }),
             [n] => run(Action::ListRecords {
-                limit: Some(n.parse().map_err(|_| format!("records: '{n}' is not a count"))?),
+                limit: Some(
+                    n.parse()
+                        .map_err(|_| format!("records: '{n}' is not a count"))?,
+                ),
             }),
             _ => Err("records [COUNT]".into()),
         },
         "record" => match args.as_slice() {
             [id] => run(Action::GetRecord {
-                record: id.parse().map_err(|_| format!("record: '{id}' is not a store id"))?,
+                record: id
+                    .parse()
+                    .map_err(|_| format!("record: '{id}' is not a store id"))?,
             }),
             _ => Err("record ID (the store id of a session: `records` lists them)".into()),
         },

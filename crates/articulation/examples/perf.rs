@@ -17,7 +17,9 @@ use std::process::Command;
 use std::time::Instant;
 
 use mantis_articulation::experiments::median;
-use mantis_articulation::structure::{MultiTrack, estimate_structure, minimum_spanning_tree};
+use mantis_articulation::structure::{
+    MultiTrack, estimate_structure, lazy_spanning_tree, minimum_spanning_tree,
+};
 use mantis_articulation::synth::{SampleSpec, Truth, sample};
 use mantis_articulation::{
     FitConfig, ModelKind, Observation, fit_and_select, fit_model, fit_report,
@@ -187,6 +189,8 @@ fn main() {
         .unwrap_or(21);
     let no_python = args.iter().any(|a| a == "--no-python");
     let full_structure = args.iter().any(|a| a == "--full-structure");
+    // `--per-model`: per-candidate times on every fit_all track (default: revolute tracks).
+    let per_model = args.iter().any(|a| a == "--per-model");
 
     let spec0 = SampleSpec::default();
     let cfg0 = FitConfig {
@@ -304,12 +308,26 @@ fn main() {
                 .map(|b| b.0.kind().name().to_string())
                 .unwrap_or_else(|e| e.to_string()),
             "structure" => {
-                let (kinds, tree) = pair_tree(t.multi.as_ref().expect("track"), cfg);
+                let mt = t.multi.as_ref().expect("track");
+                let (kinds, tree) = pair_tree(mt, cfg);
                 let rev = tree
                     .iter()
                     .filter(|&&e| kinds[e] == ModelKind::Revolute)
                     .count();
-                format!("tree: {rev}/{} revolute", tree.len())
+                // The same tree with the GP fitted only where it could still matter.
+                let lazy_ms = time_ms(r, || {
+                    let _ = lazy_spanning_tree(mt, cfg);
+                });
+                let lazy_cpu = CPU_MS.with(|m| m.get());
+                let lazy = lazy_spanning_tree(mt, cfg).expect("lazy tree");
+                let exact = lazy.models.iter().filter(|m| m.is_some()).count();
+                format!(
+                    "tree: {rev}/{} revolute; lazy_spanning_tree {lazy_ms:.3} ms (cpu {lazy_cpu:.3} ms), \
+                     same tree {}, {exact}/{} pairs fully fitted",
+                    tree.len(),
+                    lazy.tree == tree,
+                    lazy.pairs.len()
+                )
             }
             _ => String::new(),
         };
@@ -322,7 +340,7 @@ fn main() {
     // Per-candidate times on the revolute tracks, for diagnosis.
     for t in tasks
         .iter()
-        .filter(|t| t.kind == "fit_all" && t.name.contains("revolute"))
+        .filter(|t| t.kind == "fit_all" && (per_model || t.name.contains("revolute")))
     {
         let mut line = format!("  per model ({}):", t.name);
         for kind in ModelKind::ALL {
@@ -334,28 +352,58 @@ fn main() {
         eprintln!("{line}");
     }
 
-    // The whole structure estimate (DOFs and the closed-chain search included), one run, with
-    // `--full-structure`.
+    // Per-candidate times on an adjacent and a non-adjacent pair of the structure task.
+    for t in tasks.iter().filter(|t| per_model && t.kind == "structure") {
+        let mt = t.multi.as_ref().expect("structure track");
+        for (i, j) in [(0usize, 1usize), (0, 2), (0, 5)] {
+            let (z, _) = mt.relative(i, j);
+            let mut line = format!("  per model (pair {i}-{j}):");
+            for kind in ModelKind::ALL {
+                let ms = time_ms(runs.min(7), || {
+                    let _ = fit_model(kind, &z, &t.cfg);
+                });
+                let _ = write!(line, " {} {ms:.2} ms", kind.name());
+            }
+            let all = time_ms(runs.min(7), || {
+                let _ = fit_and_select(&z, &t.cfg);
+            });
+            let sel = fit_and_select(&z, &t.cfg)
+                .map(|b| b.0.kind().name())
+                .unwrap_or("-");
+            let _ = write!(line, " | fit_and_select {all:.2} ms -> {sel}");
+            eprintln!("{line}");
+        }
+    }
+
+    // The whole structure estimate (DOFs and the closed-chain search included), with
+    // `--full-structure` (median of runs/4, at most 5).
     let structure_ms = tasks
         .iter()
         .filter(|_| full_structure)
         .find(|t| t.kind == "structure")
         .and_then(|t| t.multi.as_ref().map(|mt| (mt, &t.cfg)))
         .map(|(mt, cfg)| {
-            let s = Instant::now();
-            let res = estimate_structure(mt, cfg);
-            let ms = s.elapsed().as_secs_f64() * 1e3;
-            let what = res
+            let structure_runs = runs.div_ceil(4).clamp(1, 5);
+            let ms = time_ms(structure_runs, || {
+                let _ = estimate_structure(mt, cfg);
+            });
+            let cpu = CPU_MS.with(|m| m.get());
+            let what = estimate_structure(mt, cfg)
                 .map(|s| {
                     format!(
-                        "{} edges, {} dofs, loop {}",
+                        "{} edges, {} dofs, loop {}, BIC {:.3} (tree {:.3}), {} graphs",
                         s.edges.len(),
                         s.dofs,
-                        s.is_loop
+                        s.is_loop,
+                        s.bic,
+                        s.tree_bic,
+                        s.evaluated_graphs
                     )
                 })
                 .unwrap_or_else(|e| e.to_string());
-            eprintln!("estimate_structure (one run): {ms:.1} ms ({what})");
+            eprintln!(
+                "estimate_structure (median of {structure_runs}): {ms:.1} ms (cpu {cpu:.1} ms) ({what})"
+            );
             ms
         });
 
@@ -431,7 +479,7 @@ fn main() {
     }
     if let Some(ms) = structure_ms {
         println!(
-            "estimate_structure 10 parts 100 (pair fits + DOFs + closed-chain search, one run) | | {ms:.1} ms | | "
+            "estimate_structure 10 parts 100 (pair fits + DOFs + closed-chain search) | | {ms:.1} ms | | "
         );
     }
     if let Some((ms, cpu)) = cabinet_ms {

@@ -19,9 +19,7 @@
 
 use std::collections::HashMap;
 
-use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
-use nalgebra::{DMatrix, DVector, SymmetricEigen, UnitQuaternion, Vector3};
-use nalgebra034 as na34;
+use nalgebra::{DMatrix, DVector, Matrix3, SymmetricEigen, UnitQuaternion, Vector3};
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 
@@ -192,7 +190,7 @@ pub struct GraphScore {
     pub link_dofs: usize,
     pub is_loop: bool,
     /// BIC for each D = 0..=link_dofs; +∞ where D is not admissible (trees have D = link_dofs)
-    /// or was not evaluated (the scan from D_links down stops after two worse counts).
+    /// or was not evaluated (the scan stops once a perfect-fit bound rules out larger D).
     pub dof_bics: Vec<f64>,
     /// Mean position error of the part poses x̂ against the observations at the selected D.
     pub pos_error_m: f64,
@@ -228,6 +226,10 @@ struct GraphCtx<'a> {
     /// q = mean + basis·s.
     mean: Vec<f64>,
     basis: DMatrix<f64>,
+    /// Per link: its traversal step, `None` for a closing edge.
+    step_of: Vec<Option<usize>>,
+    /// Per part: bit mask of the parts below it in the spanning tree (itself included).
+    subtree: Vec<u32>,
 }
 
 impl GraphCtx<'_> {
@@ -255,20 +257,35 @@ impl GraphCtx<'_> {
         }
     }
 
-    fn poses(&self, x: &[f64], root0: &Pose, q: &mut [f64], poses: &mut [Pose]) {
-        let rd = self.root_dims();
-        self.configuration(&x[rd..], q);
+    fn root_pose(&self, x: &[f64], root0: &Pose) -> Pose {
         let t = Vector3::new(x[0], x[1], x[2]);
-        let rot = if rd == 6 {
+        let rot = if self.root_dims() == 6 {
             UnitQuaternion::from_scaled_axis(Vector3::new(x[3], x[4], x[5])) * root0.rotation
         } else {
             UnitQuaternion::identity()
         };
-        poses[0] = Pose::new(root0.translation_m + t, rot);
-        for s in &self.steps {
-            let rel = self.link_pose(&self.links[s.slot], q);
-            poses[s.to] = self.chain(&poses[s.from], &rel, s.forward);
+        Pose::new(root0.translation_m + t, rot)
+    }
+
+    fn link_poses(&self, q: &[f64], out: &mut [Pose]) {
+        for (slot, l) in self.links.iter().enumerate() {
+            out[slot] = self.link_pose(l, q);
         }
+    }
+
+    /// Part poses from the root pose and the links' relative poses, along the spanning tree.
+    fn chain_poses(&self, root: Pose, link_poses: &[Pose], poses: &mut [Pose]) {
+        poses[0] = root;
+        for s in &self.steps {
+            poses[s.to] = self.chain(&poses[s.from], &link_poses[s.slot], s.forward);
+        }
+    }
+
+    fn poses(&self, x: &[f64], root0: &Pose, q: &mut [f64], poses: &mut [Pose]) {
+        self.configuration(&x[self.root_dims()..], q);
+        let mut lp = vec![Pose::identity(); self.links.len()];
+        self.link_poses(q, &mut lp);
+        self.chain_poses(self.root_pose(x, root0), &lp, poses);
     }
 
     fn relative(&self, a: &Pose, b: &Pose) -> Pose {
@@ -282,85 +299,419 @@ impl GraphCtx<'_> {
         }
     }
 
-    fn residuals(&self, x: &[f64], root0: &Pose, obs: &[Observation], out: &mut Vec<f64>) {
-        let mut q = vec![0.0; self.link_dofs];
-        let mut poses = vec![Pose::identity(); self.parts];
-        self.poses(x, root0, &mut q, &mut poses);
-        out.clear();
-        let (sp, so) = (self.noise.sigma_pos_m, self.noise.sigma_orient_rad);
-        let rot = self.noise.with_rotation;
-        let mut push = |a: &Pose, b: &Pose| {
-            let d = (a.translation_m - b.translation_m) / sp;
-            out.extend_from_slice(d.as_slice());
-            if rot {
-                let w = (b.rotation.inverse() * a.rotation).scaled_axis() / so;
-                out.extend_from_slice(w.as_slice());
-            }
+    /// Number of residuals: one block per observed part and per closing edge.
+    fn residual_len(&self) -> usize {
+        (self.parts + self.closures.len()) * if self.noise.with_rotation { 6 } else { 3 }
+    }
+
+    /// (a − b) in σ units: position difference, then log(b_R⁻¹·a_R) with rotation.
+    fn block_residual(&self, a: &Pose, b: &Pose, out: &mut [f64]) {
+        let d = (a.translation_m - b.translation_m) / self.noise.sigma_pos_m;
+        out[..3].copy_from_slice(d.as_slice());
+        if self.noise.with_rotation {
+            let w =
+                log_rotation(&(b.rotation.inverse() * a.rotation)) / self.noise.sigma_orient_rad;
+            out[3..6].copy_from_slice(w.as_slice());
+        }
+    }
+
+    /// Residuals in σ units: observed part poses against the chained poses, then every closing
+    /// edge's relative pose against its link model.
+    fn residuals_from(
+        &self,
+        poses: &[Pose],
+        link_poses: &[Pose],
+        obs: &[Observation],
+        out: &mut [f64],
+    ) {
+        let block = if self.noise.with_rotation { 6 } else { 3 };
+        let put = |k: usize, a: &Pose, b: &Pose, out: &mut [f64]| {
+            self.block_residual(a, b, &mut out[k * block..(k + 1) * block]);
         };
         for (k, y) in obs.iter().enumerate() {
             let yp = Pose::new(
                 y.position_m,
                 y.rotation.unwrap_or_else(UnitQuaternion::identity),
             );
-            push(&poses[k], &yp);
+            put(k, &poses[k], &yp, out);
         }
-        for &c in &self.closures {
-            let l = &self.links[c];
+        for (c, &slot) in self.closures.iter().enumerate() {
+            let l = &self.links[slot];
             let rel = self.relative(&poses[l.i], &poses[l.j]);
-            push(&rel, &self.link_pose(l, &q));
+            put(obs.len() + c, &rel, &link_poses[slot], out);
         }
     }
 }
 
-struct FrameProblem<'a> {
+/// The rotation vector of `r` (angle in [0, π]), as `UnitQuaternion::scaled_axis` but with one
+/// `atan2` instead of an `acos` and a normalisation.
+fn log_rotation(r: &UnitQuaternion<f64>) -> Vector3<f64> {
+    let q = r.quaternion();
+    let (w, v) = if q.w >= 0.0 {
+        (q.w, q.imag())
+    } else {
+        (-q.w, -q.imag())
+    };
+    let s = v.norm();
+    if s < 1e-12 {
+        // 2·atan2(s, w)/s → 2/w as the angle vanishes.
+        return v * (2.0 / w.max(1e-300));
+    }
+    v * (2.0 * s.atan2(w) / s)
+}
+
+/// J_r⁻¹(θ): log(exp(θ)·exp(δ)) ≈ θ + J_r⁻¹(θ)·δ.
+fn right_jacobian_inv(theta: &Vector3<f64>) -> Matrix3<f64> {
+    let a = theta.norm();
+    let w = theta.cross_matrix();
+    // 1/a² − (1 + cos a)/(2a·sin a), written with tan(a/2) so that it stays finite at π.
+    let c = if a < 1e-4 {
+        1.0 / 12.0 + a * a / 720.0
+    } else {
+        1.0 / (a * a) - 1.0 / (2.0 * a * (0.5 * a).tan())
+    };
+    Matrix3::identity() + 0.5 * w + c * w * w
+}
+
+/// The linearisation of one frame's residuals at its current part poses.
+struct FrameLinear<'a> {
+    ctx: &'a GraphCtx<'a>,
+    obs_len: usize,
+    poses: &'a [Pose],
+    /// J_r⁻¹(e_k)·R_kᵀ/σ_r per part: the rotation rows' response to a world-frame turn.
+    rot_maps: &'a [Matrix3<f64>],
+    link_poses: &'a [Pose],
+    base_r: &'a [f64],
+}
+
+impl FrameLinear<'_> {
+    fn block(&self) -> usize {
+        if self.ctx.noise.with_rotation { 6 } else { 3 }
+    }
+
+    /// ∂r/∂h when the parts in `set` move by the world-frame motion `delta` (for a parameter
+    /// step h): p ↦ Δ_R·p + Δ_t, R ↦ Δ_R·R.
+    fn moved_parts_column(&self, set: u32, delta: &Pose, h: f64, out: &mut [f64]) {
+        let ctx = self.ctx;
+        let block = self.block();
+        let rot = ctx.noise.with_rotation;
+        let sp = ctx.noise.sigma_pos_m;
+        out.fill(0.0);
+        let phi = if rot {
+            log_rotation(&delta.rotation) / h
+        } else {
+            Vector3::zeros()
+        };
+        let rho = delta.translation_m / h;
+        for k in 0..self.obs_len {
+            if set >> k & 1 == 0 {
+                continue;
+            }
+            let dp = (rho + phi.cross(&self.poses[k].translation_m)) / sp;
+            out[k * block..k * block + 3].copy_from_slice(dp.as_slice());
+            if rot {
+                let dr = self.rot_maps[k] * phi;
+                out[k * block + 3..k * block + 6].copy_from_slice(dr.as_slice());
+            }
+        }
+        // A closing edge sees the motion only when it moves one of its two parts.
+        for (c, &slot) in ctx.closures.iter().enumerate() {
+            let l = &ctx.links[slot];
+            let (mi, mj) = (set >> l.i & 1 == 1, set >> l.j & 1 == 1);
+            if mi == mj {
+                continue;
+            }
+            let moved = |k: usize, m: bool| {
+                if m {
+                    delta.compose(&self.poses[k])
+                } else {
+                    self.poses[k]
+                }
+            };
+            let rel = ctx.relative(&moved(l.i, mi), &moved(l.j, mj));
+            self.closure_difference(c, &rel, &self.link_poses[slot], h, out);
+        }
+    }
+
+    /// ∂r/∂h when the link of closing edge `slot` takes the pose `link_pose`.
+    fn closure_link_column(&self, slot: usize, link_pose: &Pose, h: f64, out: &mut [f64]) {
+        out.fill(0.0);
+        let ctx = self.ctx;
+        let c = ctx
+            .closures
+            .iter()
+            .position(|&s| s == slot)
+            .expect("a link off the spanning tree closes a loop");
+        let l = &ctx.links[slot];
+        let rel = ctx.relative(&self.poses[l.i], &self.poses[l.j]);
+        self.closure_difference(c, &rel, link_pose, h, out);
+    }
+
+    fn closure_difference(&self, c: usize, rel: &Pose, link_pose: &Pose, h: f64, out: &mut [f64]) {
+        let block = self.block();
+        let at = (self.obs_len + c) * block;
+        let mut r = [0.0; 6];
+        self.ctx.block_residual(rel, link_pose, &mut r[..block]);
+        for (o, (v, b)) in out[at..at + block]
+            .iter_mut()
+            .zip(r.iter().zip(&self.base_r[at..at + block]))
+        {
+            *o = (v - b) / h;
+        }
+    }
+}
+
+/// Stopping rules of the per-frame Levenberg–Marquardt: the cost is a sum of squares in σ units
+/// (χ² ≈ 60 per frame), so a relative change of 1e-5 is far below one nat of likelihood.
+const FRAME_FTOL: f64 = 1e-5;
+const FRAME_XTOL: f64 = 1e-5;
+const FRAME_GTOL: f64 = 1e-8;
+const FRAME_MAX_ITERATIONS: usize = 30;
+
+/// The state of one evaluation of the frame residuals, kept so that the Jacobian can reuse the
+/// link poses (the expensive part: GP and screw forwards).
+#[derive(Clone)]
+struct FrameEval {
+    q: Vec<f64>,
+    link_poses: Vec<Pose>,
+    root: Pose,
+    r: Vec<f64>,
+    cost: f64,
+}
+
+/// Levenberg–Marquardt on one frame's pose graph, with a Jacobian that is analytic in its
+/// structure and numerical only inside the link models: the root columns move no link, so they
+/// reuse the link poses; a configuration column perturbs only the links it touches (one
+/// forward per link DOF, not one per link and column).
+struct FrameSolver<'a> {
     ctx: &'a GraphCtx<'a>,
     obs: &'a [Observation],
     root0: Pose,
-    x: na34::DVector<f64>,
+    m: usize,
+    n: usize,
+    /// Column-major m × n.
+    jac: Vec<f64>,
+    poses: Vec<Pose>,
+    scratch_q: Vec<f64>,
+    /// Column-major m × link_dofs, the derivative by the stacked link configuration.
+    jac_q: Vec<f64>,
+    rot_maps: Vec<Matrix3<f64>>,
 }
 
-impl LeastSquaresProblem<f64, na34::Dyn, na34::Dyn> for FrameProblem<'_> {
-    type ResidualStorage = na34::storage::Owned<f64, na34::Dyn>;
-    type JacobianStorage = na34::storage::Owned<f64, na34::Dyn, na34::Dyn>;
-    type ParameterStorage = na34::storage::Owned<f64, na34::Dyn>;
-
-    fn set_params(&mut self, x: &na34::DVector<f64>) {
-        self.x.copy_from(x);
+impl<'a> FrameSolver<'a> {
+    fn new(ctx: &'a GraphCtx<'a>, obs: &'a [Observation], root0: Pose, n: usize) -> Self {
+        let m = ctx.residual_len();
+        Self {
+            ctx,
+            obs,
+            root0,
+            m,
+            n,
+            jac: vec![0.0; m * n],
+            poses: vec![Pose::identity(); ctx.parts],
+            scratch_q: vec![0.0; ctx.link_dofs],
+            jac_q: vec![0.0; m * ctx.link_dofs],
+            rot_maps: vec![Matrix3::zeros(); ctx.parts],
+        }
     }
 
-    fn params(&self) -> na34::DVector<f64> {
-        self.x.clone()
+    fn eval(&mut self, x: &[f64], out: &mut FrameEval) {
+        let ctx = self.ctx;
+        ctx.configuration(&x[ctx.root_dims()..], &mut out.q);
+        ctx.link_poses(&out.q, &mut out.link_poses);
+        out.root = ctx.root_pose(x, &self.root0);
+        ctx.chain_poses(out.root, &out.link_poses, &mut self.poses);
+        ctx.residuals_from(&self.poses, &out.link_poses, self.obs, &mut out.r);
+        let c = 0.5 * out.r.iter().map(|v| v * v).sum::<f64>();
+        out.cost = if c.is_finite() { c } else { f64::INFINITY };
     }
 
-    fn residuals(&self) -> Option<na34::DVector<f64>> {
-        let mut r = Vec::new();
-        self.ctx
-            .residuals(self.x.as_slice(), &self.root0, self.obs, &mut r);
-        r.iter()
-            .all(|v| v.is_finite())
-            .then(|| na34::DVector::from_vec(r))
+    fn new_eval(&self) -> FrameEval {
+        FrameEval {
+            q: vec![0.0; self.ctx.link_dofs],
+            link_poses: vec![Pose::identity(); self.ctx.links.len()],
+            root: Pose::identity(),
+            r: vec![0.0; self.m],
+            cost: f64::INFINITY,
+        }
     }
 
-    fn jacobian(&self) -> Option<na34::DMatrix<f64>> {
-        // Forward differences: the link models are black boxes (GP, screw projections).
-        let n = self.x.len();
-        let mut x = self.x.as_slice().to_vec();
-        let mut r0 = Vec::new();
-        self.ctx.residuals(&x, &self.root0, self.obs, &mut r0);
-        let m = r0.len();
-        let mut jac = na34::DMatrix::zeros(m, n);
-        let mut r1 = Vec::with_capacity(m);
-        for c in 0..n {
-            let h = 1e-6 * x[c].abs().max(1.0);
-            let keep = x[c];
-            x[c] += h;
-            self.ctx.residuals(&x, &self.root0, self.obs, &mut r1);
-            x[c] = keep;
-            for r in 0..m {
-                jac[(r, c)] = (r1[r] - r0[r]) / h;
+    /// Jacobian at `base` (evaluated at `x`); false if not finite. Every column is the effect of
+    /// a world-frame rigid motion Δ of a set of parts (the root: all parts; a tree link: the
+    /// subtree below it), so the part rows are analytic, −∂ of log(Y⁻¹R) by the right Jacobian's
+    /// inverse; only the link models (GP, screws) and the few loop-closing rows are
+    /// differenced. Each link DOF costs one forward of its own link.
+    fn jacobian(&mut self, x: &[f64], base: &FrameEval) -> bool {
+        let ctx = self.ctx;
+        let (m, rd) = (self.m, ctx.root_dims());
+        let d_obj = self.n - rd;
+        ctx.chain_poses(base.root, &base.link_poses, &mut self.poses);
+        if ctx.noise.with_rotation {
+            let so = ctx.noise.sigma_orient_rad;
+            for k in 0..self.obs.len() {
+                let th = Vector3::new(base.r[k * 6 + 3], base.r[k * 6 + 4], base.r[k * 6 + 5]) * so;
+                let rt = self.poses[k]
+                    .rotation
+                    .to_rotation_matrix()
+                    .into_inner()
+                    .transpose();
+                self.rot_maps[k] = right_jacobian_inv(&th) * rt / so;
             }
         }
-        jac.iter().all(|v| v.is_finite()).then_some(jac)
+        let frame = FrameLinear {
+            ctx,
+            obs_len: self.obs.len(),
+            poses: &self.poses,
+            rot_maps: &self.rot_maps,
+            link_poses: &base.link_poses,
+            base_r: &base.r,
+        };
+        // The root translation shifts every part position by the same vector and moves no
+        // relative pose: its columns are exactly 1/σ_pos on the part position rows.
+        let block = frame.block();
+        for c in 0..3 {
+            let col = &mut self.jac[c * m..(c + 1) * m];
+            col.fill(0.0);
+            for k in 0..self.obs.len() {
+                col[k * block + c] = 1.0 / ctx.noise.sigma_pos_m;
+            }
+        }
+        let all = u32::MAX;
+        let mut xp = x.to_vec();
+        for c in 3..rd {
+            let h = 1e-6 * x[c].abs().max(1.0);
+            xp[c] = x[c] + h;
+            let root = ctx.root_pose(&xp, &self.root0);
+            xp[c] = x[c];
+            let dr = root.rotation * base.root.rotation.inverse();
+            let delta = Pose::new(root.translation_m - dr * base.root.translation_m, dr);
+            frame.moved_parts_column(all, &delta, h, &mut self.jac[c * m..(c + 1) * m]);
+        }
+        if d_obj > 0 {
+            self.scratch_q.copy_from_slice(&base.q);
+            for (slot, l) in ctx.links.iter().enumerate() {
+                for k in l.offset..l.offset + l.dofs {
+                    let h = 1e-6 * base.q[k].abs().max(1.0);
+                    self.scratch_q[k] = base.q[k] + h;
+                    let lp = ctx.link_pose(l, &self.scratch_q);
+                    self.scratch_q[k] = base.q[k];
+                    let col = &mut self.jac_q[k * m..(k + 1) * m];
+                    match ctx.step_of[slot] {
+                        Some(si) => {
+                            let s = ctx.steps[si];
+                            let to = ctx.chain(&self.poses[s.from], &lp, s.forward);
+                            let delta = to.compose(&self.poses[s.to].inverse());
+                            frame.moved_parts_column(ctx.subtree[s.to], &delta, h, col);
+                        }
+                        None => frame.closure_link_column(slot, &lp, h, col),
+                    }
+                }
+            }
+            // ∂r/∂s = ∂r/∂q · basis.
+            for c in 0..d_obj {
+                let col = &mut self.jac[(rd + c) * m..(rd + c + 1) * m];
+                col.fill(0.0);
+                for k in 0..ctx.link_dofs {
+                    let b = ctx.basis[(k, c)];
+                    if b != 0.0 {
+                        let jq = &self.jac_q[k * m..(k + 1) * m];
+                        for (v, &j) in col.iter_mut().zip(jq) {
+                            *v += b * j;
+                        }
+                    }
+                }
+            }
+        }
+        self.jac.iter().all(|v| v.is_finite())
+    }
+
+    /// Minimise ½‖r(x)‖² from `x0` (Levenberg–Marquardt with Marquardt's diagonal scaling and
+    /// Nielsen's damping update). Returns the last accepted point.
+    fn solve(&mut self, x0: &[f64]) -> Vec<f64> {
+        let n = self.n;
+        let m = self.m;
+        let mut x = x0.to_vec();
+        let mut cur = self.new_eval();
+        self.eval(&x, &mut cur);
+        if !cur.cost.is_finite() {
+            return x;
+        }
+        let mut trial = self.new_eval();
+        let mut lambda = -1.0;
+        let mut nu = 2.0;
+        let mut xt = vec![0.0; n];
+        for _ in 0..FRAME_MAX_ITERATIONS {
+            if !self.jacobian(&x, &cur) {
+                break;
+            }
+            let mut a = DMatrix::<f64>::zeros(n, n);
+            let mut g = DVector::<f64>::zeros(n);
+            for c in 0..n {
+                let jc = &self.jac[c * m..(c + 1) * m];
+                g[c] = jc.iter().zip(&cur.r).map(|(j, r)| j * r).sum();
+                for c2 in 0..=c {
+                    let j2 = &self.jac[c2 * m..(c2 + 1) * m];
+                    let v: f64 = jc.iter().zip(j2).map(|(p, q)| p * q).sum();
+                    a[(c, c2)] = v;
+                    a[(c2, c)] = v;
+                }
+            }
+            if g.amax() <= FRAME_GTOL {
+                break;
+            }
+            let max_diag = (0..n).map(|c| a[(c, c)]).fold(0.0, f64::max);
+            if lambda < 0.0 {
+                lambda = 1e-3;
+            }
+            let mut accepted = false;
+            let mut converged = false;
+            for _ in 0..12 {
+                let mut damped = a.clone();
+                for c in 0..n {
+                    damped[(c, c)] += lambda * a[(c, c)].max(1e-9 * max_diag).max(1e-12);
+                }
+                let Some(chol) = damped.cholesky() else {
+                    lambda *= nu;
+                    nu *= 2.0;
+                    continue;
+                };
+                let delta = chol.solve(&(-&g));
+                for c in 0..n {
+                    xt[c] = x[c] + delta[c];
+                }
+                self.eval(&xt, &mut trial);
+                // Predicted reduction of the linear model: −(δᵀg + ½δᵀAδ).
+                let pred = -(delta.dot(&g) + 0.5 * delta.dot(&(&a * &delta)));
+                let actual = cur.cost - trial.cost;
+                if trial.cost < cur.cost {
+                    let rho = if pred > 0.0 { actual / pred } else { 1.0 };
+                    lambda *= (1.0 / 3.0f64).max(1.0 - (2.0 * rho - 1.0).powi(3));
+                    nu = 2.0;
+                    let step = delta.norm();
+                    let xn = xt.iter().map(|v| v * v).sum::<f64>().sqrt();
+                    converged = (actual <= FRAME_FTOL * cur.cost && pred <= FRAME_FTOL * cur.cost)
+                        || step <= FRAME_XTOL * (xn + FRAME_XTOL);
+                    x.copy_from_slice(&xt);
+                    std::mem::swap(&mut cur, &mut trial);
+                    accepted = true;
+                    break;
+                }
+                lambda *= nu;
+                nu *= 2.0;
+                // A step that no longer changes x cannot reduce the cost.
+                if delta.norm()
+                    <= FRAME_XTOL
+                        * 1e-3
+                        * (x.iter().map(|v| v * v).sum::<f64>().sqrt() + FRAME_XTOL)
+                {
+                    break;
+                }
+            }
+            if !accepted || converged {
+                break;
+            }
+        }
+        x
     }
 }
 
@@ -398,12 +749,43 @@ fn spanning_steps(parts: usize, links: &[Link]) -> (Vec<Step>, Vec<usize>) {
     (steps, closures)
 }
 
+/// [`spanning_steps`], plus each link's step (`None` for a closing edge) and each part's subtree
+/// as a bit mask.
+type Traversal = (Vec<Step>, Vec<usize>, Vec<Option<usize>>, Vec<u32>);
+
+fn traversal(parts: usize, links: &[Link]) -> Traversal {
+    let (steps, closures) = spanning_steps(parts, links);
+    let mut step_of = vec![None; links.len()];
+    for (si, st) in steps.iter().enumerate() {
+        step_of[st.slot] = Some(si);
+    }
+    // Breadth-first order: a step's own subtree steps come after it.
+    let mut subtree: Vec<u32> = (0..parts).map(|k| 1 << k).collect();
+    for st in steps.iter().rev() {
+        subtree[st.from] |= subtree[st.to];
+    }
+    (steps, closures, step_of, subtree)
+}
+
 /// Whole-object score of one graph; `None` when its edges do not connect all parts or no frame
 /// shows every part.
 pub fn evaluate_graph(
     frames: &ObjectFrames,
     pairs: &PairModels,
     mask: GraphMask,
+) -> Option<GraphScore> {
+    evaluate_graph_below(frames, pairs, mask, f64::INFINITY)
+}
+
+/// [`evaluate_graph`] for a caller that only needs scores below `threshold_bic`: the result is
+/// exact when the graph's BIC is below it, and otherwise some BIC ≥ `threshold_bic` (the D
+/// scan stops as soon as no further D can get below `threshold_bic`). The bounds on D rise with
+/// D, so every D up to the best one is still evaluated when that one is below the threshold.
+pub fn evaluate_graph_below(
+    frames: &ObjectFrames,
+    pairs: &PairModels,
+    mask: GraphMask,
+    threshold_bic: f64,
 ) -> Option<GraphScore> {
     if frames.is_empty() || !pairs.connects(mask) {
         return None;
@@ -423,7 +805,7 @@ pub fn evaluate_graph(
         offset += d;
     }
     let link_dofs = offset;
-    let (steps, closures) = spanning_steps(pairs.parts, &links);
+    let (steps, closures, step_of, subtree) = traversal(pairs.parts, &links);
     let is_loop = !closures.is_empty();
     let n = frames.len();
     let nf = n as f64;
@@ -458,27 +840,30 @@ pub fn evaluate_graph(
     };
 
     let params_links: usize = links.iter().map(|l| l.model.params_count).sum();
-    // Fewer DOFs first pay n·log n each and then lose the fit abruptly, so the BIC over D is
-    // scanned downwards from D_links and the scan stops after two counts that do not improve.
+    // The full configuration (D = D_links) comes first: its likelihood bounds that of every
+    // smaller D, whose configurations are a subset (a PCA subspace). Then D rises from 0, and
+    // the scan stops once that bound with D's own DOF and PCA costs, which grow with D, is no
+    // better than the best BIC found: no larger D can win.
     let candidates: Vec<usize> = if is_loop {
-        (0..=link_dofs).rev().collect()
+        std::iter::once(link_dofs).chain(0..link_dofs).collect()
     } else {
         vec![link_dofs]
     };
-    let mut worse_in_a_row = 0;
+    let mut full_data_ll: Option<f64> = None;
     let mut warm: Vec<Option<(Vec<f64>, Vec<f64>)>> = vec![None; n];
     let mut dof_bics = vec![f64::INFINITY; link_dofs + 1];
     let mut best: Option<(usize, f64, f64, usize, f64)> = None;
-    // The cost is a sum of squares in σ units, so a relative change of 1e-6 is far below one
-    // nat of likelihood; the default tolerances (~1e-14) would only spin on finite-difference
-    // noise.
-    let lm = LevenbergMarquardt::new()
-        .with_ftol(1e-6)
-        .with_xtol(1e-6)
-        .with_gtol(1e-8)
-        .with_patience(10);
     for d_obj in candidates {
         let full = d_obj == link_dofs;
+        if let (Some(ll_full), Some(b)) = (full_data_ll, best)
+            && !full
+        {
+            let bound = -2.0 * (ll_full - nf * d_obj as f64 * ln_n)
+                + (params_links + d_obj * link_dofs) as f64 * ln_n;
+            if bound >= b.1.min(threshold_bic) {
+                break;
+            }
+        }
         let (mean_d, basis) = if full {
             (
                 vec![0.0; link_dofs],
@@ -508,6 +893,8 @@ pub fn evaluate_graph(
             noise: frames.noise,
             mean: mean_d,
             basis,
+            step_of: step_of.clone(),
+            subtree: subtree.clone(),
         };
         let rd = ctx.root_dims();
         let mut ratios = Vec::with_capacity(n * pairs.parts);
@@ -517,7 +904,7 @@ pub fn evaluate_graph(
                 f[0].position_m,
                 f[0].rotation.unwrap_or_else(UnitQuaternion::identity),
             );
-            // Start from the solution at the previous (larger) D, projected, when there is one.
+            // Start from the solution at the full D, projected, when there is one.
             let mut x0 = vec![0.0; rd + d_obj];
             if let Some((root, q)) = &warm[r] {
                 x0[..rd].copy_from_slice(root);
@@ -537,23 +924,18 @@ pub fn evaluate_graph(
                     };
                 }
             }
-            let problem = FrameProblem {
-                ctx: &ctx,
-                obs: f,
-                root0,
-                x: na34::DVector::from_vec(x0.clone()),
-            };
-            let (solved, _report) = lm.minimize(problem);
-            let x = solved.x.as_slice();
+            let x = FrameSolver::new(&ctx, f, root0, rd + d_obj).solve(&x0);
             let x = if x.iter().all(|v| v.is_finite()) {
-                x.to_vec()
+                x
             } else {
                 x0
             };
             let mut q = vec![0.0; link_dofs];
             let mut poses = vec![Pose::identity(); pairs.parts];
             ctx.poses(&x, &root0, &mut q, &mut poses);
-            warm[r] = Some((x[..rd].to_vec(), q.clone()));
+            if full {
+                warm[r] = Some((x[..rd].to_vec(), q.clone()));
+            }
             for (k, y) in f.iter().enumerate() {
                 let ep = (poses[k].translation_m - y.position_m).norm();
                 let er = match (y.rotation, frames.noise.with_rotation) {
@@ -579,14 +961,11 @@ pub fn evaluate_graph(
         let bic = -2.0 * ll + params as f64 * ln_n;
         dof_bics[d_obj] = bic;
         let err = err_sum / ratios.len().max(1) as f64;
+        if full {
+            full_data_ll = Some(data_ll);
+        }
         if best.is_none_or(|b| bic < b.1) {
             best = Some((d_obj, bic, ll, params, err));
-            worse_in_a_row = 0;
-        } else {
-            worse_in_a_row += 1;
-            if worse_in_a_row >= 2 {
-                break;
-            }
         }
     }
     let (dofs, bic, log_likelihood, params, pos_error_m) = best?;
@@ -601,6 +980,30 @@ pub fn evaluate_graph(
         dof_bics,
         pos_error_m,
     })
+}
+
+/// The lowest whole-object BIC graph `mask` could reach: every part observation fitted
+/// exactly (each contributes at most [`NoiseModel::peak_ll`]; the mixture and the γ prior can
+/// only lower it) at the fewest admissible DOFs (0 for graphs with loops, Σ d_ij for trees)
+/// and without the PCA parameters. A graph whose bound is not below a score already reached
+/// cannot improve on it.
+pub fn graph_bic_lower_bound(frames: &ObjectFrames, pairs: &PairModels, mask: GraphMask) -> f64 {
+    let edges = pairs.edges_of(mask);
+    let nf = frames.len() as f64;
+    let ln_n = if frames.len() > 1 { nf.ln() } else { 0.0 };
+    let params: usize = edges
+        .iter()
+        .map(|&e| pairs.pairs[e].model.params_count)
+        .sum();
+    let link_dofs: usize = edges.iter().map(|&e| pairs.pairs[e].model.dofs()).sum();
+    // A connected graph on P parts with at least P edges has a cycle.
+    let dofs = if edges.len() >= pairs.parts {
+        0
+    } else {
+        link_dofs
+    };
+    let peak = nf * pairs.parts as f64 * frames.noise.peak_ll();
+    -2.0 * (peak - nf * dofs as f64 * ln_n) + params as f64 * ln_n
 }
 
 /// Outcome of a search over kinematic graphs.
@@ -641,10 +1044,17 @@ pub fn neighbourhood_search(
             if cache.contains_key(&g) || !pairs.connects(g) {
                 continue;
             }
+            // The search only moves to better graphs: one that cannot beat the current score
+            // even with a perfect fit is not evaluated (its edges' parameters outweigh every
+            // DOF it could remove).
+            if graph_bic_lower_bound(frames, pairs, g) >= current.bic {
+                continue;
+            }
             if cache.len() >= max_evaluations {
                 break 'outer;
             }
-            let s = evaluate_graph(frames, pairs, g);
+            // Only a graph better than the current one matters, and its score is exact.
+            let s = evaluate_graph_below(frames, pairs, g, current.bic);
             cache.insert(g, s.clone());
             if let Some(s) = s
                 && s.bic < current.bic
@@ -687,4 +1097,133 @@ pub fn enumerate_graphs(
         start: start_score,
         evaluations,
     }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiments::{four_bar, structure_config};
+
+    /// The structured Jacobian against central differences of the whole residual vector, on
+    /// the four-bar's loop graph (a closing revolute edge) with poses and with positions only,
+    /// at the full configuration and in a PCA-like subspace.
+    #[test]
+    fn frame_jacobian_matches_central_differences() {
+        for position_only in [false, true] {
+            let mut rng = StdRng::seed_from_u64(5);
+            let (mut mt, sigma) = four_bar(12, &mut rng);
+            if position_only {
+                for o in mt.frames.iter_mut().flatten().flatten() {
+                    o.rotation = None;
+                }
+            }
+            let cfg = structure_config(sigma);
+            let pairs = fit_pairs(&mt, &cfg).unwrap();
+            let frames = ObjectFrames::new(&mt, &cfg);
+            // Edges 0-1, 1-2, 2-3 and 0-3: a loop, so one edge closes it.
+            let mask = pairs
+                .pairs
+                .iter()
+                .enumerate()
+                .filter(|(_, p)| p.j == p.i + 1 || (p.i, p.j) == (0, 3))
+                .fold(0, |m, (e, _)| m | 1 << e);
+            let mut links = Vec::new();
+            let mut offset = 0;
+            for e in pairs.edges_of(mask) {
+                let pm = &pairs.pairs[e];
+                let d = pm.model.dofs();
+                links.push(Link {
+                    i: pm.i,
+                    j: pm.j,
+                    model: &pm.model,
+                    offset,
+                    dofs: d,
+                });
+                offset += d;
+            }
+            let (steps, closures, step_of, subtree) = traversal(pairs.parts, &links);
+            assert_eq!(closures.len(), 1);
+            for d_obj in [offset, 2] {
+                let basis = DMatrix::from_fn(offset, d_obj, |r, c| {
+                    if d_obj == offset {
+                        f64::from(u8::from(r == c))
+                    } else {
+                        0.3 + 0.2 * (r + 2 * c) as f64
+                    }
+                });
+                let ctx = GraphCtx {
+                    links: links.iter().map(|l| Link { ..*l }).collect(),
+                    steps: steps.clone(),
+                    closures: closures.clone(),
+                    parts: pairs.parts,
+                    link_dofs: offset,
+                    noise: frames.noise,
+                    mean: vec![0.1; offset],
+                    basis,
+                    step_of: step_of.clone(),
+                    subtree: subtree.clone(),
+                };
+                let f = &frames.frames[5];
+                let root0 = Pose::new(
+                    f[0].position_m,
+                    f[0].rotation.unwrap_or_else(UnitQuaternion::identity),
+                );
+                let rd = ctx.root_dims();
+                let n = rd + d_obj;
+                let x: Vec<f64> = (0..n)
+                    .map(|k| 0.01 * (k as f64 - 2.0) + if k >= rd { 0.5 } else { 0.0 })
+                    .collect();
+                let mut solver = FrameSolver::new(&ctx, f, root0, n);
+                let mut base = solver.new_eval();
+                solver.eval(&x, &mut base);
+                assert!(solver.jacobian(&x, &base));
+                let m = solver.m;
+                let (mut plus, mut minus) = (solver.new_eval(), solver.new_eval());
+                for c in 0..n {
+                    let h = 1e-6;
+                    let mut xp = x.clone();
+                    xp[c] += h;
+                    solver.eval(&xp, &mut plus);
+                    xp[c] -= 2.0 * h;
+                    solver.eval(&xp, &mut minus);
+                    let col = &solver.jac[c * m..(c + 1) * m];
+                    let scale = col.iter().map(|v| v.abs()).fold(1.0, f64::max);
+                    for (r, &analytic) in col.iter().enumerate() {
+                        let fd = (plus.r[r] - minus.r[r]) / (2.0 * h);
+                        assert!(
+                            (analytic - fd).abs() < 1e-4 * scale,
+                            "position_only {position_only}, D {d_obj}, column {c}, row {r}: \
+                             {analytic} vs {fd}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn log_rotation_matches_scaled_axis() {
+        let mut rng = StdRng::seed_from_u64(3);
+        for k in 0..2000 {
+            let axis = Vector3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0f64),
+            );
+            // Angles from 1e-9 rad up to just below π, and both quaternion signs.
+            let angle = match k % 4 {
+                0 => 1e-9 * rng.random_range(0.0..1.0f64),
+                1 => std::f64::consts::PI - 1e-7 * rng.random_range(0.0..1.0f64),
+                _ => rng.random_range(0.0..std::f64::consts::PI),
+            };
+            let r = UnitQuaternion::from_scaled_axis(axis.normalize() * angle);
+            let r = if k % 2 == 0 {
+                r
+            } else {
+                UnitQuaternion::new_unchecked(-r.into_inner())
+            };
+            let (a, b) = (log_rotation(&r), r.scaled_axis());
+            assert!((a - b).norm() < 1e-9, "{a:?} vs {b:?} at angle {angle}");
+        }
+    }
 }

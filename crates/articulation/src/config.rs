@@ -95,6 +95,13 @@ pub struct FitConfig {
     pub gp_max_latent_dims: usize,
     pub gp_latent_methods: Vec<LatentMethod>,
     pub lle_neighbours: usize,
+    /// Skip the refinement (MLESAC, Levenberg–Marquardt, the GP's hyper-parameter search) of
+    /// candidates that cannot be selected: those whose BIC even with every residual zero (the
+    /// lower bound of [`crate::fit::bic_lower_bound`]) is above the best BIC already found.
+    /// The selection is the same either way; such candidates are reported with a cheap
+    /// closed-form estimate and `pruned: true`. Off for experiments that compare every
+    /// candidate's own optimum.
+    pub prune_hopeless: bool,
 }
 
 impl Default for FitConfig {
@@ -104,7 +111,7 @@ impl Default for FitConfig {
             sigma_orient_rad: 10f64.to_radians(),
             models: ModelKind::ALL.to_vec(),
             mlesac_iterations: 100,
-            mlesac_min_iterations: 20,
+            mlesac_min_iterations: 10,
             helical_position_only: false,
             refine_iterations: 15,
             outlier_prior_weight: 100f64.ln() / 0.05,
@@ -113,6 +120,7 @@ impl Default for FitConfig {
             gp_max_latent_dims: 2,
             gp_latent_methods: vec![LatentMethod::Pca, LatentMethod::Lle],
             lle_neighbours: 8,
+            prune_hopeless: true,
         }
     }
 }

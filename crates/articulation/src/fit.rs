@@ -8,12 +8,12 @@ use serde::Serialize;
 
 use crate::config::{FitConfig, ModelKind};
 use crate::likelihood::{
-    NoiseModel, Score, bic, em_outlier_ratio, em_outlier_ratio_with, mixture_ll,
+    NoiseModel, Score, bic, em_outlier_ratio, em_outlier_ratio_with, mixture_ll_from_ratios,
     outlier_responsibility, score,
 };
 use crate::model::{Config, LinkModel, ModelParams};
 use crate::parametric::{Prismatic, Rigid, Screw};
-use crate::pose::Observation;
+use crate::pose::{Observation, rotation_angle_between};
 use crate::{FitError, gp};
 
 /// One model fitted to one track, with its evaluation.
@@ -34,6 +34,9 @@ pub struct FittedModel {
     pub configurations: Vec<Config>,
     /// Posterior probability that each observation is an outlier.
     pub outlier_prob: Vec<f64>,
+    /// Not refined, because even a perfect fit could not have been selected (see
+    /// [`FitConfig::prune_hopeless`]): the model is a cheap closed-form estimate.
+    pub pruned: bool,
 }
 
 impl FittedModel {
@@ -115,6 +118,47 @@ pub fn evaluate(
         config_range,
         configurations: residuals.iter().map(|r| r.q).collect(),
         outlier_prob,
+        pruned: false,
+    }
+}
+
+/// The lowest BIC a model with `dofs` DOFs and `params` parameters can reach on `n`
+/// observations: every residual zero and γ = 0, so each observation contributes
+/// [`NoiseModel::peak_ll`] (the mixture and the γ prior can only lower it), minus the
+/// configuration prior n·d·log n (eq. 4.27).
+pub fn bic_lower_bound(noise: &NoiseModel, n: usize, dofs: usize, params: usize) -> f64 {
+    let nf = n as f64;
+    let config_prior = if n > 1 {
+        nf * dofs as f64 * nf.ln()
+    } else {
+        0.0
+    };
+    bic(nf * noise.peak_ll() - config_prior, params, n)
+}
+
+/// The lowest BIC a candidate of `kind` could reach on `obs` ([`bic_lower_bound`] at its least
+/// complexity: for the GP one latent dimension and all the points it will store), without
+/// fitting it.
+pub fn candidate_bic_lower_bound(kind: ModelKind, obs: &[Observation], cfg: &FitConfig) -> f64 {
+    let noise = noise_for(obs, cfg);
+    let (dofs, params) = least_complexity(kind, obs.len(), &noise, cfg);
+    bic_lower_bound(&noise, obs.len(), dofs, params)
+}
+
+/// DOFs and parameter count of a candidate known before fitting it (for the GP the fewest:
+/// one latent dimension and all the points it will store).
+fn least_complexity(
+    kind: ModelKind,
+    n: usize,
+    noise: &NoiseModel,
+    cfg: &FitConfig,
+) -> (usize, usize) {
+    match kind {
+        ModelKind::Rigid => (0, 6),
+        ModelKind::Prismatic => (1, 9),
+        ModelKind::Revolute => (1, 12),
+        ModelKind::Helical => (1, 13),
+        ModelKind::Gp => (1, 2 + noise.dims() * n.min(cfg.gp_max_points)),
     }
 }
 
@@ -145,10 +189,16 @@ fn mlesac(
         obs
     };
     let (mut buf, mut ratios) = (Vec::with_capacity(scored.len()), Vec::new());
-    let ll_of = |h: &LinkModel, set: &[Observation], buf: &mut Vec<f64>, ratios: &mut Vec<f64>| {
+    // EM starts from the best hypothesis's γ: the likelihood is concave in γ, and good
+    // hypotheses have similar ratios, so fewer of the 10 iterations are needed.
+    let ll_of = |h: &LinkModel,
+                 set: &[Observation],
+                 gamma0: f64,
+                 buf: &mut Vec<f64>,
+                 ratios: &mut Vec<f64>| {
         log_ratios(h, set, noise, buf);
-        let gamma = em_outlier_ratio_with(buf, 0.5, 10, ratios);
-        let ll = mixture_ll(buf, noise.outlier_ll(), gamma)
+        let gamma = em_outlier_ratio_with(buf, gamma0, 10, ratios);
+        let ll = mixture_ll_from_ratios(ratios, noise.outlier_ll(), gamma)
             - cfg.outlier_prior_weight * gamma * set.len() as f64;
         (ll, gamma)
     };
@@ -159,11 +209,14 @@ fn mlesac(
     let mut attempts = 0;
     while it < needed.min(cfg.mlesac_iterations) && attempts < 3 * cfg.mlesac_iterations {
         attempts += 1;
+        // `None`: no model through the sample, or none that has every sample point as an
+        // inlier (it would not be all-inlier, so another is drawn).
         let Some(h) = hypothesis(rng, attempts) else {
             continue;
         };
         it += 1;
-        let (ll, gamma) = ll_of(&h, scored, &mut buf, &mut ratios);
+        let gamma0 = best.first().map_or(0.5, |b| b.1);
+        let (ll, gamma) = ll_of(&h, scored, gamma0, &mut buf, &mut ratios);
         if !ll.is_finite() {
             continue;
         }
@@ -188,8 +241,8 @@ fn mlesac(
         return best.into_iter().next().map(|(h, g, _)| (h, g));
     }
     best.into_iter()
-        .map(|(h, _, _)| {
-            let (ll, g) = ll_of(&h, obs, &mut buf, &mut ratios);
+        .map(|(h, g0, _)| {
+            let (ll, g) = ll_of(&h, obs, g0, &mut buf, &mut ratios);
             (h, g, ll)
         })
         .max_by(|a, b| a.2.total_cmp(&b.2))
@@ -241,6 +294,24 @@ fn refine(model: LinkModel, obs: &[Observation], noise: &NoiseModel, cfg: &FitCo
     )
 }
 
+/// [`refine`] of a start that is kept only if it ends above `target_ll`.
+fn refine_towards(
+    model: LinkModel,
+    obs: &[Observation],
+    noise: &NoiseModel,
+    cfg: &FitConfig,
+    target_ll: f64,
+) -> LinkModel {
+    crate::lm::refine_towards(
+        model,
+        obs,
+        noise,
+        cfg.outlier_prior_weight,
+        cfg.refine_iterations as usize,
+        Some(target_ll),
+    )
+}
+
 fn inlier_weights(model: &LinkModel, obs: &[Observation], noise: &NoiseModel) -> Vec<f64> {
     let mut buf = Vec::new();
     log_ratios(model, obs, noise, &mut buf);
@@ -257,17 +328,42 @@ fn data_ll(model: &LinkModel, obs: &[Observation], noise: &NoiseModel, cfg: &Fit
     score(&buf, noise, 0, cfg.outlier_prior_weight, gamma).data_ll
 }
 
-fn better(
-    a: LinkModel,
-    b: Option<LinkModel>,
+/// [`data_ll`] and [`inlier_weights`] from one pass over the track.
+fn assess(
+    model: &LinkModel,
+    obs: &[Observation],
+    noise: &NoiseModel,
+    cfg: &FitConfig,
+) -> (f64, Vec<f64>) {
+    let mut buf = Vec::new();
+    log_ratios(model, obs, noise, &mut buf);
+    let gamma = em_outlier_ratio(&buf, 0.5, 20);
+    let ll = score(&buf, noise, 0, cfg.outlier_prior_weight, gamma).data_ll;
+    for a in &mut buf {
+        *a = 1.0 - outlier_responsibility(*a, gamma);
+    }
+    (ll, buf)
+}
+
+/// The start with the highest data likelihood among a sampled hypothesis and the
+/// closed-form fits (`fit` of inlier weights) on its inliers and on all observations.
+fn best_start(
+    h: LinkModel,
+    fit: impl Fn(&[f64]) -> Option<LinkModel>,
     obs: &[Observation],
     noise: &NoiseModel,
     cfg: &FitConfig,
 ) -> LinkModel {
-    match b {
-        Some(b) if data_ll(&b, obs, noise, cfg) > data_ll(&a, obs, noise, cfg) => b,
-        _ => a,
+    let (h_ll, w) = assess(&h, obs, noise, cfg);
+    let mut best = (h, h_ll);
+    let all = vec![1.0; obs.len()];
+    for cand in [fit(&w), fit(&all)].into_iter().flatten() {
+        let ll = data_ll(&cand, obs, noise, cfg);
+        if ll > best.1 {
+            best = (cand, ll);
+        }
     }
+    best.0
 }
 
 /// Make q grow along the track and start at 0 at the first inlier, so configuration ranges
@@ -331,15 +427,20 @@ fn fit_rigid(
     )
     .map(|(m, _)| m)
     .unwrap_or_else(|| LinkModel::Rigid(Rigid::from_sample(&obs[0])));
-    // EM: the ML estimate for given responsibilities is the weighted mean.
+    // EM: the ML estimate for given responsibilities is the weighted mean. A step that does
+    // not raise the likelihood would be repeated unchanged, so it ends the loop.
     let mut current = best;
+    let (mut ll, mut w) = assess(&current, obs, noise, cfg);
     for _ in 0..5 {
-        let w = inlier_weights(&current, obs, noise);
         if w.iter().sum::<f64>() < 0.5 {
             break;
         }
         let next = LinkModel::Rigid(Rigid::weighted_fit(obs, &w));
-        current = better(current, Some(next), obs, noise, cfg);
+        let (ll2, w2) = assess(&next, obs, noise, cfg);
+        if ll2 <= ll {
+            break;
+        }
+        (current, ll, w) = (next, ll2, w2);
     }
     current
 }
@@ -350,22 +451,37 @@ fn fit_prismatic(
     cfg: &FitConfig,
     rng: &mut StdRng,
 ) -> Option<LinkModel> {
-    let n = obs.len();
-    let (h, _) = mlesac(
+    let max_turn_rad = 2.0 * noise.inlier_radius2().sqrt() * noise.sigma_orient_rad;
+    let h = mlesac(
         obs,
         noise,
         cfg,
         2,
         |r, _| {
             let [i, j] = spread_indices::<2>(r, obs, 4.0 * noise.sigma_pos_m);
+            // A prismatic link keeps its orientation: two inliers differ in it by at most twice
+            // the inlier radius.
+            if let (true, Some(a), Some(b)) =
+                (noise.with_rotation, obs[i].rotation, obs[j].rotation)
+                && rotation_angle_between(&a, &b) > max_turn_rad
+            {
+                return None;
+            }
             Prismatic::from_samples(&obs[i], &obs[j]).map(LinkModel::Prismatic)
         },
         rng,
-    )?;
-    let w = inlier_weights(&h, obs, noise);
-    let ls = Prismatic::weighted_fit(obs, &w).map(LinkModel::Prismatic);
-    let all = Prismatic::weighted_fit(obs, &vec![1.0; n]).map(LinkModel::Prismatic);
-    let start = better(better(h, ls, obs, noise, cfg), all, obs, noise, cfg);
+    )
+    .map(|(m, _)| m)
+    // Every sample may turn too much (a hinge's track): the closed-form line through all
+    // observations is then the start.
+    .or_else(|| Prismatic::weighted_fit(obs, &vec![1.0; obs.len()]).map(LinkModel::Prismatic))?;
+    let start = best_start(
+        h,
+        |w| Prismatic::weighted_fit(obs, w).map(LinkModel::Prismatic),
+        obs,
+        noise,
+        cfg,
+    );
     Some(normalise(refine(start, obs, noise, cfg), obs, noise))
 }
 
@@ -375,7 +491,6 @@ fn fit_revolute(
     cfg: &FitConfig,
     rng: &mut StdRng,
 ) -> Option<LinkModel> {
-    let n = obs.len();
     let full = noise.with_rotation;
     let (h, _) = mlesac(
         obs,
@@ -393,22 +508,23 @@ fn fit_revolute(
         },
         rng,
     )?;
-    let w = inlier_weights(&h, obs, noise);
-    let ls = Screw::weighted_circle_fit(obs, &w).map(LinkModel::Revolute);
-    let all = Screw::weighted_circle_fit(obs, &vec![1.0; n]).map(LinkModel::Revolute);
-    let start = better(better(h, ls, obs, noise, cfg), all, obs, noise, cfg);
+    let start = best_start(
+        h,
+        |w| Screw::weighted_circle_fit(obs, w).map(LinkModel::Revolute),
+        obs,
+        noise,
+        cfg,
+    );
     Some(normalise(refine(start, obs, noise, cfg), obs, noise))
 }
 
-fn fit_helical(
+/// The revolute fit with the least-squares pitch of the travel along its axis.
+fn helical_from_revolute(
+    m: &LinkModel,
     obs: &[Observation],
     noise: &NoiseModel,
-    cfg: &FitConfig,
-    rng: &mut StdRng,
-    revolute: Option<&LinkModel>,
 ) -> Option<LinkModel> {
-    // Start from the revolute fit with the least-squares pitch of the travel along its axis.
-    let from_revolute = revolute.and_then(|m| match m {
+    match m {
         LinkModel::Revolute(s) => {
             let w = inlier_weights(m, obs, noise);
             let (mut num, mut den) = (0.0, 0.0);
@@ -426,7 +542,17 @@ fn fit_helical(
             }))
         }
         _ => None,
-    });
+    }
+}
+
+fn fit_helical(
+    obs: &[Observation],
+    noise: &NoiseModel,
+    cfg: &FitConfig,
+    rng: &mut StdRng,
+    revolute: Option<&LinkModel>,
+) -> Option<LinkModel> {
+    let from_revolute = revolute.and_then(|m| helical_from_revolute(m, obs, noise));
     let sampled = if noise.with_rotation {
         mlesac(
             obs,
@@ -447,14 +573,19 @@ fn fit_helical(
     };
     // Both starts are refined: the turn each observation is projected onto makes the
     // likelihood of a screw piecewise smooth, and either start can sit in the better basin.
+    // The revolute start usually converges in a few steps; the sampled one is then only
+    // followed while it can still overtake it.
     let refined = match (from_revolute, sampled) {
-        (Some(a), Some(b)) => better(
-            refine(a, obs, noise, cfg),
-            Some(refine(b, obs, noise, cfg)),
-            obs,
-            noise,
-            cfg,
-        ),
+        (Some(a), Some(b)) => {
+            let a = refine(a, obs, noise, cfg);
+            let target = data_ll(&a, obs, noise, cfg);
+            let b = refine_towards(b, obs, noise, cfg, target);
+            if data_ll(&b, obs, noise, cfg) > target {
+                b
+            } else {
+                a
+            }
+        }
         (Some(a), None) | (None, Some(a)) => refine(a, obs, noise, cfg),
         (None, None) => return None,
     };
@@ -501,7 +632,26 @@ pub fn fit_model(
     cfg.validate()?;
     let noise = noise_for(obs, cfg);
     let mut rng = StdRng::seed_from_u64(cfg.seed ^ kind as u64);
-    fit_kind(kind, obs, &noise, cfg, &mut rng, None)
+    fit_kind(kind, obs, &noise, cfg, &mut rng, None, false)
+}
+
+/// The cheap estimate of a candidate that cannot be selected: the closed-form fit on all
+/// observations (the helical one from the revolute), without sampling or refinement.
+fn sketch(
+    kind: ModelKind,
+    obs: &[Observation],
+    noise: &NoiseModel,
+    revolute: Option<&LinkModel>,
+) -> Option<LinkModel> {
+    let ones = vec![1.0; obs.len()];
+    let m = match kind {
+        ModelKind::Rigid => LinkModel::Rigid(Rigid::weighted_fit(obs, &ones)),
+        ModelKind::Prismatic => LinkModel::Prismatic(Prismatic::weighted_fit(obs, &ones)?),
+        ModelKind::Revolute => LinkModel::Revolute(Screw::weighted_circle_fit(obs, &ones)?),
+        ModelKind::Helical => helical_from_revolute(revolute?, obs, noise)?,
+        ModelKind::Gp => return None,
+    };
+    Some(normalise(m, obs, noise))
 }
 
 fn fit_kind(
@@ -511,6 +661,7 @@ fn fit_kind(
     cfg: &FitConfig,
     rng: &mut StdRng,
     revolute: Option<&LinkModel>,
+    pruned: bool,
 ) -> Result<FittedModel, FitError> {
     if kind == ModelKind::Helical && !noise.with_rotation && !cfg.helical_position_only {
         return Err(FitError::NotApplicable {
@@ -532,6 +683,12 @@ fn fit_kind(
         reason: "no non-degenerate minimal sample (the observations do not move)".into(),
     };
     let model = match kind {
+        ModelKind::Gp if pruned => {
+            let mut f = gp::fit_gp_sketch(obs, noise, cfg)?;
+            f.pruned = true;
+            return Ok(f);
+        }
+        _ if pruned => sketch(kind, obs, noise, revolute).ok_or_else(degenerate)?,
         ModelKind::Rigid => fit_rigid(obs, noise, cfg, rng),
         ModelKind::Prismatic => fit_prismatic(obs, noise, cfg, rng).ok_or_else(degenerate)?,
         ModelKind::Revolute => fit_revolute(obs, noise, cfg, rng).ok_or_else(degenerate)?,
@@ -546,9 +703,10 @@ fn fit_kind(
             };
             fit_helical(obs, noise, cfg, rng, rev).ok_or_else(degenerate)?
         }
-        ModelKind::Gp => LinkModel::Gp(Box::new(gp::fit_gp(obs, noise, cfg)?)),
+        ModelKind::Gp => return gp::fit_gp_evaluated(obs, noise, cfg),
     };
-    let fitted = evaluate(model, obs, noise, cfg);
+    let mut fitted = evaluate(model, obs, noise, cfg);
+    fitted.pruned = pruned;
     // A screw whose travel along its axis over the observed range is within the noise is a
     // hinge fitted to noise: only the revolute model may claim it.
     if let (LinkModel::Helical(s), Some(r)) = (&fitted.model, fitted.config_range.first()) {
@@ -576,18 +734,26 @@ pub fn fit_all(obs: &[Observation], cfg: &FitConfig) -> Result<Vec<Candidate>, F
     kinds.sort();
     let mut out: Vec<Candidate> = Vec::with_capacity(kinds.len());
     let mut revolute: Option<LinkModel> = None;
+    let mut best_bic = f64::INFINITY;
     for kind in kinds {
         let mut rng = StdRng::seed_from_u64(cfg.seed ^ (kind as u64).wrapping_mul(0x9e37_79b9));
-        match fit_kind(kind, obs, &noise, cfg, &mut rng, revolute.as_ref()) {
+        let (dofs, params) = least_complexity(kind, obs.len(), &noise, cfg);
+        let pruned =
+            cfg.prune_hopeless && bic_lower_bound(&noise, obs.len(), dofs, params) > best_bic;
+        match fit_kind(kind, obs, &noise, cfg, &mut rng, revolute.as_ref(), pruned) {
             Ok(f) => {
                 if kind == ModelKind::Revolute {
                     revolute = Some(f.model.clone());
+                }
+                if !f.pruned && f.bic.is_finite() {
+                    best_bic = best_bic.min(f.bic);
                 }
                 // The screw's estimate with zero pitch seeds the hinge too: each refinement
                 // only finds a local optimum, and the hinge must never lose to a screw merely
                 // for having started worse. (When the screw explains no more than the hinge,
                 // the hinge already wins on parameters and the reseed is skipped.)
-                if let (ModelKind::Helical, LinkModel::Helical(s)) = (kind, &f.model)
+                if let (ModelKind::Helical, LinkModel::Helical(s), false) =
+                    (kind, &f.model, f.pruned)
                     && let Some(Candidate::Fitted(rev)) =
                         out.iter_mut().find(|c| c.kind() == ModelKind::Revolute)
                     && f.score.data_ll > rev.score.data_ll
@@ -596,9 +762,12 @@ pub fn fit_all(obs: &[Observation], cfg: &FitConfig) -> Result<Vec<Candidate>, F
                         pitch_m_per_rad: 0.0,
                         ..s.clone()
                     });
-                    let alt = normalise(refine(seed, obs, &noise, cfg), obs, &noise);
+                    let target = rev.score.data_ll;
+                    let alt =
+                        normalise(refine_towards(seed, obs, &noise, cfg, target), obs, &noise);
                     let alt = evaluate(alt, obs, &noise, cfg);
                     if alt.bic < rev.bic {
+                        best_bic = best_bic.min(alt.bic);
                         **rev = alt;
                     }
                 }
@@ -675,6 +844,9 @@ pub struct CandidateReport {
     pub params: Option<ModelParams>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reason: Option<String>,
+    /// The candidate could not have been selected (its BIC lower bound was above the winner's)
+    /// and was not refined: its numbers are those of a cheap estimate.
+    pub pruned: bool,
 }
 
 fn range0(f: &FittedModel) -> [f64; 2] {
@@ -701,6 +873,7 @@ impl CandidateReport {
                 config_range: Some(range0(f)),
                 params: Some(f.model.params()),
                 reason: None,
+                pruned: f.pruned,
             },
             Candidate::NotApplicable { kind, reason } => Self {
                 model: kind.name(),
@@ -715,6 +888,7 @@ impl CandidateReport {
                 config_range: None,
                 params: None,
                 reason: Some(reason.clone()),
+                pruned: false,
             },
         }
     }

@@ -3,8 +3,6 @@
 //! kernel from the configuration back to the pose (the forward kinematics). Hyper-parameters
 //! maximise the marginal likelihood; the noise is the known observation noise.
 
-use argmin::core::{CostFunction, Executor, State};
-use argmin::solver::neldermead::NelderMead;
 use nalgebra::{DMatrix, DVector, Quaternion, SymmetricEigen, UnitQuaternion, Vector3, Vector4};
 
 use crate::config::{FitConfig, LatentMethod};
@@ -251,22 +249,126 @@ fn se_gram(q: &[Config], d: usize, sf2: f64, ls: &[f64], noise2: f64) -> DMatrix
     k
 }
 
-impl CostFunction for Evidence<'_> {
-    type Param = Vec<f64>;
-    type Output = f64;
-    fn cost(&self, p: &Vec<f64>) -> Result<f64, argmin::core::Error> {
+impl Evidence<'_> {
+    fn cost(&self, p: &[f64]) -> f64 {
         let sf2 = (2.0 * p[0].clamp(-20.0, 10.0)).exp();
-        let ls: Vec<f64> = p[1..].iter().map(|x| x.clamp(-15.0, 10.0).exp()).collect();
+        let mut ls = [1.0; MAX_DOFS];
+        for (l, x) in ls.iter_mut().zip(&p[1..]) {
+            *l = x.clamp(-15.0, 10.0).exp();
+        }
         let k = se_gram(self.q, self.d, sf2, &ls, self.noise2);
         let Some(ch) = k.cholesky() else {
-            return Ok(1e300);
+            return 1e300;
         };
         let alpha = ch.solve(self.y);
         let logdet: f64 = ch.l_dirty().diagonal().iter().map(|x| x.ln()).sum::<f64>() * 2.0;
         let cols = self.y.ncols() as f64;
         let fit: f64 = self.y.iter().zip(alpha.iter()).map(|(a, b)| a * b).sum();
-        Ok(0.5 * fit + 0.5 * cols * logdet)
+        0.5 * fit + 0.5 * cols * logdet
     }
+}
+
+/// Nelder–Mead simplex minimisation (standard coefficients) from `x0` with initial edge
+/// `step`, until the standard deviation of the vertex costs falls below `sd_tol` or after
+/// `max_iters` iterations. The search space has 2-3 dimensions, so a plain implementation
+/// without allocations per step is cheaper than a general solver.
+fn nelder_mead(
+    f: impl Fn(&[f64]) -> f64,
+    x0: &[f64],
+    step: f64,
+    sd_tol: f64,
+    max_iters: usize,
+) -> Vec<f64> {
+    let n = x0.len();
+    let mut pts: Vec<Vec<f64>> = std::iter::once(x0.to_vec())
+        .chain((0..n).map(|i| {
+            let mut v = x0.to_vec();
+            v[i] += step;
+            v
+        }))
+        .collect();
+    let mut fs: Vec<f64> = pts.iter().map(|p| f(p)).collect();
+    let mut centroid = vec![0.0; n];
+    let mut trial = vec![0.0; n];
+    let mut trial2 = vec![0.0; n];
+    let along = |c: &[f64], w: &[f64], t: f64, out: &mut Vec<f64>| {
+        for i in 0..n {
+            out[i] = c[i] + t * (w[i] - c[i]);
+        }
+    };
+    for _ in 0..max_iters {
+        // Order best first.
+        let mut order: Vec<usize> = (0..=n).collect();
+        order.sort_by(|&a, &b| fs[a].total_cmp(&fs[b]));
+        pts = order.iter().map(|&i| pts[i].clone()).collect();
+        fs = order.iter().map(|&i| fs[i]).collect();
+        let mean = fs.iter().sum::<f64>() / (n + 1) as f64;
+        let sd = (fs.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n + 1) as f64).sqrt();
+        if sd < sd_tol {
+            break;
+        }
+        for (i, c) in centroid.iter_mut().enumerate() {
+            *c = pts[..n].iter().map(|p| p[i]).sum::<f64>() / n as f64;
+        }
+        let worst = pts[n].clone();
+        along(&centroid, &worst, -1.0, &mut trial);
+        let fr = f(&trial);
+        if fr < fs[0] {
+            along(&centroid, &worst, -2.0, &mut trial2);
+            let fe = f(&trial2);
+            if fe < fr {
+                pts[n].clone_from(&trial2);
+                fs[n] = fe;
+            } else {
+                pts[n].clone_from(&trial);
+                fs[n] = fr;
+            }
+        } else if fr < fs[n - 1] {
+            pts[n].clone_from(&trial);
+            fs[n] = fr;
+        } else {
+            // Contract towards the better of the worst vertex and its reflection.
+            let (t, fw) = if fr < fs[n] { (-0.5, fr) } else { (0.5, fs[n]) };
+            along(&centroid, &worst, t, &mut trial2);
+            let fc = f(&trial2);
+            if fc < fw {
+                pts[n].clone_from(&trial2);
+                fs[n] = fc;
+            } else {
+                // Shrink towards the best vertex.
+                let (best, rest) = pts.split_at_mut(1);
+                for (p, fk) in rest.iter_mut().zip(fs.iter_mut().skip(1)) {
+                    for (x, b) in p.iter_mut().zip(&best[0]) {
+                        *x = b + 0.5 * (*x - b);
+                    }
+                    *fk = f(p);
+                }
+            }
+        }
+    }
+    let best = (0..=n)
+        .min_by(|&a, &b| fs[a].total_cmp(&fs[b]))
+        .unwrap_or(0);
+    pts.swap_remove(best)
+}
+
+/// Diagonal of K⁻¹ from the Cholesky factor L (K = L·Lᵀ): the squared column norms of L⁻¹,
+/// found by forward substitution below the diagonal only (a sixth of a full inverse).
+fn inverse_diagonal(l: &DMatrix<f64>) -> Vec<f64> {
+    let m = l.nrows();
+    let mut out = vec![0.0; m];
+    let mut x = vec![0.0; m];
+    for (j, o) in out.iter_mut().enumerate() {
+        for i in j..m {
+            let mut s = if i == j { 1.0 } else { 0.0 };
+            for k in j..i {
+                s -= l[(i, k)] * x[k];
+            }
+            x[i] = s / l[(i, i)];
+        }
+        *o = x[j..].iter().map(|v| v * v).sum();
+    }
+    out
 }
 
 fn even_indices(n: usize, m: usize) -> Vec<usize> {
@@ -384,7 +486,9 @@ fn fit_variant(
     cfg: &FitConfig,
     method: LatentMethod,
     d: usize,
-) -> Option<GpModel> {
+    warm: Option<&[f64]>,
+    search: bool,
+) -> Option<(GpModel, Vec<f64>)> {
     let with_rotation = noise.with_rotation;
     let ref_rot = obs[0].rotation.unwrap_or_else(UnitQuaternion::identity);
     let rot_scale = noise.sigma_pos_m / noise.sigma_orient_rad;
@@ -448,24 +552,17 @@ fn fit_variant(
         d,
         noise2,
     };
-    let simplex: Vec<Vec<f64>> = std::iter::once(p0.clone())
-        .chain((0..p0.len()).map(|i| {
-            let mut v = p0.clone();
-            v[i] += 1.0;
-            v
-        }))
-        .collect();
-    let p = NelderMead::new(simplex)
-        .with_sd_tolerance(0.02)
-        .ok()
-        .and_then(|s| {
-            Executor::new(evidence, s)
-                .configure(|st| st.max_iters(30))
-                .run()
-                .ok()
-        })
-        .and_then(|r| r.state().get_best_param().cloned())
-        .unwrap_or(p0);
+    // A warm start (the other latent method's optimum at this dimension; LLE coordinates are
+    // scaled to the PCA spread) starts from a smaller simplex.
+    let (start, step) = match warm {
+        Some(w) if w.len() == p0.len() => (w.to_vec(), 0.3),
+        _ => (p0, 1.0),
+    };
+    let p = if search {
+        nelder_mead(|x| evidence.cost(x), &start, step, 0.02, 30)
+    } else {
+        start
+    };
     let sf2_pos = (2.0 * p[0].clamp(-20.0, 10.0)).exp();
     let mut length_scales = [1.0; MAX_DOFS];
     for j in 0..d {
@@ -474,13 +571,17 @@ fn fit_variant(
     let kpos = se_gram(&latent.train_q, d, sf2_pos, &length_scales, noise2);
     let chol_pos = kpos.cholesky()?;
     let alpha_pos = chol_pos.solve(&ypos);
-    let kinv_pos = chol_pos.inverse();
+    let kinv_pos = inverse_diagonal(chol_pos.l_dirty());
     let (sf2_rot, alpha_rot, kinv_rot) = if with_rotation {
         let var_rot = (yrot.iter().map(|x| x * x).sum::<f64>() / (4 * m) as f64).max(1e-8);
         let nr2 = (0.5 * noise.sigma_orient_rad).powi(2);
         let k = se_gram(&latent.train_q, d, var_rot, &length_scales, nr2);
         let ch = k.cholesky()?;
-        (var_rot, ch.solve(&yrot), Some(ch.inverse()))
+        (
+            var_rot,
+            ch.solve(&yrot),
+            Some(inverse_diagonal(ch.l_dirty())),
+        )
     } else {
         (0.0, DMatrix::zeros(m, 4), None)
     };
@@ -488,12 +589,12 @@ fn fit_variant(
     let mut loo = vec![None; obs.len()];
     for (s_i, &oi) in idx.iter().enumerate() {
         let pos = Vector3::from_fn(|c, _| {
-            mean_pos[c] + ypos[(s_i, c)] - alpha_pos[(s_i, c)] / kinv_pos[(s_i, s_i)]
+            mean_pos[c] + ypos[(s_i, c)] - alpha_pos[(s_i, c)] / kinv_pos[s_i]
         });
         let rot = match &kinv_rot {
             Some(kr) => {
                 let qv = Vector4::from_fn(|c, _| {
-                    mean_quat[c] + yrot[(s_i, c)] - alpha_rot[(s_i, c)] / kr[(s_i, s_i)]
+                    mean_quat[c] + yrot[(s_i, c)] - alpha_rot[(s_i, c)] / kr[s_i]
                 });
                 if qv.norm() > 1e-9 {
                     UnitQuaternion::from_quaternion(Quaternion::from(qv))
@@ -505,28 +606,31 @@ fn fit_variant(
         };
         loo[oi] = Some(Pose::new(pos, rot));
     }
-    Some(GpModel {
-        method,
-        d,
-        with_rotation,
-        feat_dims,
-        rot_scale,
-        ref_rot,
-        feat_mean: latent.feat_mean,
-        basis: latent.basis,
-        train_feat: feats,
-        train_q: latent.train_q,
-        lle_k,
-        length_scales,
-        sf2_pos,
-        sf2_rot,
-        mean_pos,
-        mean_quat,
-        alpha_pos,
-        alpha_rot,
-        n_fit: obs.len(),
-        loo,
-    })
+    Some((
+        GpModel {
+            method,
+            d,
+            with_rotation,
+            feat_dims,
+            rot_scale,
+            ref_rot,
+            feat_mean: latent.feat_mean,
+            basis: latent.basis,
+            train_feat: feats,
+            train_q: latent.train_q,
+            lle_k,
+            length_scales,
+            sf2_pos,
+            sf2_rot,
+            mean_pos,
+            mean_quat,
+            alpha_pos,
+            alpha_rot,
+            n_fit: obs.len(),
+            loo,
+        },
+        p,
+    ))
 }
 
 /// Fit the GP candidate: every configured latent method and dimension 1..=max, keeping the
@@ -536,29 +640,98 @@ pub fn fit_gp(
     noise: &NoiseModel,
     cfg: &FitConfig,
 ) -> Result<GpModel, FitError> {
-    let mut best: Option<(f64, GpModel, f64)> = None;
+    let fitted = fit_gp_evaluated(obs, noise, cfg)?;
+    match fitted.model {
+        LinkModel::Gp(g) => Ok(*g),
+        _ => unreachable!("the GP fit evaluates GP models only"),
+    }
+}
+
+/// [`fit_gp`] with the winning variant's evaluation (every variant is evaluated to compare
+/// them, so the caller need not evaluate the winner again).
+pub(crate) fn fit_gp_evaluated(
+    obs: &[Observation],
+    noise: &NoiseModel,
+    cfg: &FitConfig,
+) -> Result<fit::FittedModel, FitError> {
+    let mut best: Option<fit::FittedModel> = None;
     let max_d = cfg.gp_max_latent_dims.min(noise.dims());
     for d in 1..=max_d {
         // A higher-dimensional latent space is tried only when the lower one leaves
         // observations unexplained (it pays n·log n per extra dimension in the likelihood).
-        if d > 1 && best.as_ref().is_some_and(|b| b.2 < 0.05) {
+        if d > 1 && best.as_ref().is_some_and(|b| b.score.gamma < 0.05) {
             break;
         }
         if obs.len() < d + 2 {
             break;
         }
+        let mut warm: Option<Vec<f64>> = None;
         for &method in &cfg.gp_latent_methods {
-            let Some(g) = fit_variant(obs, noise, cfg, method, d) else {
+            let Some((g, p)) = fit_variant(obs, noise, cfg, method, d, warm.as_deref(), true)
+            else {
                 continue;
             };
-            let ev = fit::evaluate(LinkModel::Gp(Box::new(g.clone())), obs, noise, cfg);
-            if best.as_ref().is_none_or(|b| ev.bic < b.0) {
-                best = Some((ev.bic, g, ev.score.gamma));
+            warm.get_or_insert(p);
+            let ev = fit::evaluate(LinkModel::Gp(Box::new(g)), obs, noise, cfg);
+            if best.as_ref().is_none_or(|b| ev.bic < b.bic) {
+                best = Some(ev);
             }
         }
     }
-    best.map(|b| b.1).ok_or(FitError::NotApplicable {
+    best.ok_or(FitError::NotApplicable {
         model: "gp",
         reason: "no latent embedding could be computed".into(),
     })
+}
+
+/// A GP without the hyper-parameter search (the initial signal and length scales, the first
+/// latent method, d = 1): the cheap estimate reported for a candidate that cannot be selected.
+pub(crate) fn fit_gp_sketch(
+    obs: &[Observation],
+    noise: &NoiseModel,
+    cfg: &FitConfig,
+) -> Result<fit::FittedModel, FitError> {
+    cfg.gp_latent_methods
+        .iter()
+        .find_map(|&m| fit_variant(obs, noise, cfg, m, 1, None, false))
+        .map(|(g, _)| fit::evaluate(LinkModel::Gp(Box::new(g)), obs, noise, cfg))
+        .ok_or(FitError::NotApplicable {
+            model: "gp",
+            reason: "no latent embedding could be computed".into(),
+        })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nelder_mead_finds_the_minimum_of_a_rotated_quadratic() {
+        let f = |x: &[f64]| {
+            let (a, b) = (x[0] - 1.5, x[1] + 0.5);
+            (a + 0.5 * b).powi(2) + 3.0 * (b - 0.2 * a).powi(2)
+        };
+        let p = nelder_mead(f, &[0.0, 0.0], 1.0, 1e-12, 200);
+        assert!(
+            (p[0] - 1.5).abs() < 1e-4 && (p[1] + 0.5).abs() < 1e-4,
+            "{p:?}"
+        );
+    }
+
+    #[test]
+    fn inverse_diagonal_matches_the_full_inverse() {
+        let q: Vec<Config> = (0..12)
+            .map(|i| {
+                let mut c = [0.0; MAX_DOFS];
+                c[0] = 0.3 * i as f64;
+                c
+            })
+            .collect();
+        let k = se_gram(&q, 1, 0.7, &[0.8], 0.01);
+        let full = k.clone().cholesky().unwrap().inverse();
+        let l = k.cholesky().unwrap().l();
+        for (i, d) in inverse_diagonal(&l).iter().enumerate() {
+            assert!((d - full[(i, i)]).abs() < 1e-9 * full[(i, i)].abs(), "{i}");
+        }
+    }
 }

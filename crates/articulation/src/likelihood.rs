@@ -39,6 +39,12 @@ impl NoiseModel {
         l
     }
 
+    /// The largest log-likelihood one observation can have (a zero residual, no outliers):
+    /// the mixture and the γ prior only lower it.
+    pub fn peak_ll(&self) -> f64 {
+        self.log_norm()
+    }
+
     /// Squared Mahalanobis distance of a residual.
     pub fn mahalanobis2(&self, e_pos_m: f64, e_rot_rad: f64) -> f64 {
         let mut m = (e_pos_m / self.sigma_pos_m).powi(2);
@@ -61,6 +67,15 @@ impl NoiseModel {
             CHI2_997_DOF3
         };
         self.log_norm() - 0.5 * c
+    }
+
+    /// Squared Mahalanobis radius beyond which an observation is more likely an outlier.
+    pub fn inlier_radius2(&self) -> f64 {
+        if self.with_rotation {
+            CHI2_997_DOF6
+        } else {
+            CHI2_997_DOF3
+        }
     }
 
     /// `inlier_ll − outlier_ll` for one residual: the per-observation evidence for "inlier".
@@ -107,6 +122,18 @@ pub fn mixture_ll(log_ratios: &[f64], outlier_ll: f64, gamma: f64) -> f64 {
             .sum()
     };
     s + outlier_ll * log_ratios.len() as f64
+}
+
+/// [`mixture_ll`] from the likelihood ratios e^a that [`em_outlier_ratio_with`] leaves in its
+/// buffer: one log per observation and no exp.
+pub fn mixture_ll_from_ratios(ratios: &[f64], outlier_ll: f64, gamma: f64) -> f64 {
+    let s: f64 = if gamma >= 1.0 {
+        0.0
+    } else {
+        let g = gamma.max(0.0);
+        ratios.iter().map(|&e| (g + (1.0 - g) * e).ln()).sum()
+    };
+    s + outlier_ll * ratios.len() as f64
 }
 
 /// Posterior probability that each observation is an outlier.

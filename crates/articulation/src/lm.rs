@@ -12,7 +12,9 @@
 
 use nalgebra::{Matrix3, SMatrix, SVector, UnitQuaternion, Vector3};
 
-use crate::likelihood::{NoiseModel, em_outlier_ratio_with, mixture_ll, outlier_responsibility};
+use crate::likelihood::{
+    NoiseModel, em_outlier_ratio_with, mixture_ll_from_ratios, outlier_responsibility,
+};
 use crate::model::LinkModel;
 use crate::parametric::{Prismatic, Screw};
 use crate::pose::{Observation, axis_angle, orthonormal_basis};
@@ -51,7 +53,8 @@ fn objective(
     }
     // Warm-started: the likelihood is concave in γ, so the start only changes the iterations.
     let gamma = em_outlier_ratio_with(&out.a, gamma0, 30, ratios);
-    let ll = mixture_ll(&out.a, noise.outlier_ll(), gamma) - prior_w * gamma * obs.len() as f64;
+    let ll = mixture_ll_from_ratios(ratios, noise.outlier_ll(), gamma)
+        - prior_w * gamma * obs.len() as f64;
     let ll = if ll.is_finite() { ll } else { f64::MIN };
     (ll, gamma)
 }
@@ -209,6 +212,32 @@ pub(crate) fn refine(
     prior_w: f64,
     max_iters: usize,
 ) -> LinkModel {
+    refine_towards(model, obs, noise, prior_w, max_iters, None)
+}
+
+/// Below this estimated remaining gain (nats) the refinement stops: a twentieth of a nat is far
+/// below the log n / 2 that one parameter costs in the BIC, so no selection can turn on it.
+const REMAINING_GAIN_TOL: f64 = 0.05;
+
+/// The likelihood still to be gained if the per-step gains keep shrinking geometrically at the
+/// ratio of the last two (Aitken's estimate); `None` while they do not shrink clearly.
+fn remaining_gain(prev: f64, last: f64) -> Option<f64> {
+    let rho = last / prev;
+    (rho > 0.0 && rho < 0.9).then(|| last * rho / (1.0 - rho))
+}
+
+/// [`refine`] of a second start that only matters if it ends above `target_ll` (the data
+/// likelihood another start already reached): it is abandoned once its gains shrink
+/// geometrically and even ten times their extrapolated remainder would leave it more than a
+/// nat short.
+pub(crate) fn refine_towards(
+    model: LinkModel,
+    obs: &[Observation],
+    noise: &NoiseModel,
+    prior_w: f64,
+    max_iters: usize,
+    target_ll: Option<f64>,
+) -> LinkModel {
     if max_iters == 0 || obs.is_empty() {
         return model;
     }
@@ -225,6 +254,14 @@ pub(crate) fn refine(
     let mut cur = model;
     let (mut ll, mut gamma) = objective(&cur, obs, noise, prior_w, 0.5, &mut now, &mut ratios);
     let mut lambda = 1e-3;
+    let mut last_gain = f64::NAN;
+    // Rows of one observation's residual and parameter columns the model has.
+    let rows = if noise.with_rotation { 6 } else { 3 };
+    let cols = match cur {
+        LinkModel::Prismatic(_) => 7,
+        LinkModel::Revolute(_) => 10,
+        _ => NP,
+    };
     for _ in 0..max_iters {
         let basis = orthonormal_basis(&axis_of(&cur).expect("parametric"));
         let mut hess = Hess::zeros();
@@ -234,25 +271,36 @@ pub(crate) fn refine(
             if w < 1e-9 {
                 continue;
             }
-            let (r, j, jq) = linearize(&cur, z, noise, qi, &basis);
+            let (mut r, mut j, jq) = linearize(&cur, z, noise, qi, &basis);
             let hqq = jq.norm_squared();
-            let jt_r = j.tr_mul(&r);
-            // Position-only tracks have no orientation rows: half the Gram matrix work.
-            let jt_j = if noise.with_rotation {
-                j.tr_mul(&j)
-            } else {
-                let jp = j.fixed_rows::<3>(0);
-                jp.tr_mul(&jp)
-            };
             if hqq > 1e-12 {
-                // Eliminate q_i: H −= b·bᵀ/h_qq, g −= b·g_q/h_qq with b = Jᵀ·j_q.
-                let b = j.tr_mul(&jq);
-                let gq = jq.dot(&r);
-                hess += (jt_j - b * b.transpose() / hqq) * w;
-                grad += (jt_r - b * (gq / hqq)) * w;
-            } else {
-                hess += jt_j * w;
-                grad += jt_r * w;
+                // Eliminate q_i by projecting its direction out of the rows: with
+                // P = I − j_q·j_qᵀ/h_qq, (PJ)ᵀ(PJ) = JᵀJ − b·bᵀ/h_qq and (PJ)ᵀ(Pr) = Jᵀr − b·g_q/h_qq,
+                // b = Jᵀ·j_q (the Schur complement), at a quarter of the flops of forming both.
+                let gq = jq.dot(&r) / hqq;
+                for c in 0..cols {
+                    let bc = (0..rows).map(|k| j[(k, c)] * jq[k]).sum::<f64>() / hqq;
+                    for k in 0..rows {
+                        j[(k, c)] -= jq[k] * bc;
+                    }
+                }
+                for k in 0..rows {
+                    r[k] -= jq[k] * gq;
+                }
+            }
+            // Upper triangle only, over the rows and columns this model and track use.
+            for a in 0..cols {
+                let ja = j.column(a);
+                grad[a] += w * (0..rows).map(|k| ja[k] * r[k]).sum::<f64>();
+                for b in a..cols {
+                    let jb = j.column(b);
+                    hess[(a, b)] += w * (0..rows).map(|k| ja[k] * jb[k]).sum::<f64>();
+                }
+            }
+        }
+        for a in 0..cols {
+            for b in a + 1..cols {
+                hess[(b, a)] = hess[(a, b)];
             }
         }
         let trace = hess.trace().max(1e-300);
@@ -279,8 +327,19 @@ pub(crate) fn refine(
             let (ll2, gamma2) =
                 objective(&cand, obs, noise, prior_w, gamma, &mut next, &mut ratios);
             if ll2 > ll {
-                // Below a hundredth of a nat the BIC cannot change its mind.
-                converged = ll2 - ll < 1e-2;
+                // Below a hundredth of a nat the BIC cannot change its mind; on the slow,
+                // linear tail (a hinge fitted to a line keeps growing its radius) the
+                // extrapolated rest of the gains decides.
+                let gain = ll2 - ll;
+                let rest = remaining_gain(last_gain, gain);
+                converged = gain < 1e-2 || rest.is_some_and(|r| r < REMAINING_GAIN_TOL);
+                // A second start that cannot catch up is abandoned.
+                if let (Some(t), Some(r)) = (target_ll, rest)
+                    && ll2 + 10.0 * r.max(gain) + 1.0 < t
+                {
+                    converged = true;
+                }
+                last_gain = gain;
                 cur = cand;
                 ll = ll2;
                 gamma = gamma2;

@@ -9,8 +9,8 @@ use serde::Serialize;
 
 use crate::FitError;
 use crate::closed::{ObjectFrames, evaluate_graph, fit_pairs, neighbourhood_search};
-use crate::config::FitConfig;
-use crate::fit::{FittedModel, fit_and_select};
+use crate::config::{FitConfig, ModelKind};
+use crate::fit::{FittedModel, candidate_bic_lower_bound, fit_and_select};
 use crate::likelihood::{em_outlier_ratio, mixture_ll};
 use crate::model::{MAX_DOFS, ModelParams};
 use crate::pose::{Observation, Pose};
@@ -110,6 +110,137 @@ pub fn minimum_spanning_tree(p: usize, edges: &[(usize, usize, f64)]) -> Vec<usi
         }
     }
     chosen
+}
+
+/// A minimum spanning tree over pair BICs found with as few GP fits as possible.
+#[derive(Clone, Debug)]
+pub struct LazySpanningTree {
+    /// `(i, j)` of every pair seen together in at least 2 frames, in the order of
+    /// [`crate::closed::fit_pairs`].
+    pub pairs: Vec<(usize, usize)>,
+    /// The chosen pairs (indices into `pairs`), in the order Kruskal takes them: the same as
+    /// [`minimum_spanning_tree`] over the fully evaluated pair BICs.
+    pub tree: Vec<usize>,
+    /// The selected model of each pair whose exact BIC was needed (`None`: only bounded).
+    pub models: Vec<Option<FittedModel>>,
+}
+
+/// Kruskal's algorithm with lazily evaluated edge costs. Every pair is first fitted with the
+/// parametric candidates only; while the GP (the expensive candidate) could still win, the pair
+/// enters with the lower bound min(best parametric BIC, GP bound)
+/// ([`crate::fit::candidate_bic_lower_bound`]). The edge with the smallest key (ties by index)
+/// is taken next; a bounded one is then fitted with every candidate and put back with its exact
+/// BIC. An exact edge is only taken when every other key, and hence every other exact cost, is
+/// at least as large in (cost, index) order, so the edges are processed in the order of
+/// [`minimum_spanning_tree`] and the tree is the same. When the GP's bound is above the best
+/// parametric BIC, `fit_and_select` prunes it, and the parametric selection is already exact.
+pub fn lazy_spanning_tree(
+    track: &MultiTrack,
+    cfg: &FitConfig,
+) -> Result<LazySpanningTree, FitError> {
+    use std::cmp::Reverse;
+    use std::collections::BinaryHeap;
+    /// (key, pair index, exact) ordered by key then index; `f64` keys by `total_cmp`.
+    #[derive(PartialEq)]
+    struct Key(f64, usize, bool);
+    impl Eq for Key {}
+    impl PartialOrd for Key {
+        fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
+            Some(self.cmp(o))
+        }
+    }
+    impl Ord for Key {
+        fn cmp(&self, o: &Self) -> std::cmp::Ordering {
+            self.0.total_cmp(&o.0).then(self.1.cmp(&o.1))
+        }
+    }
+    cfg.validate()?;
+    let p = track.parts.len();
+    let with_gp = cfg.models.contains(&ModelKind::Gp);
+    let parametric = FitConfig {
+        models: cfg
+            .models
+            .iter()
+            .copied()
+            .filter(|&k| k != ModelKind::Gp)
+            .collect(),
+        ..cfg.clone()
+    };
+    let mut pairs = Vec::new();
+    let mut models = Vec::new();
+    let mut heap = BinaryHeap::new();
+    for i in 0..p {
+        for j in i + 1..p {
+            let (z, _) = track.relative(i, j);
+            if z.len() < 2 {
+                continue;
+            }
+            let e = pairs.len();
+            pairs.push((i, j));
+            let param = if parametric.models.is_empty() {
+                None
+            } else {
+                match fit_and_select(&z, &parametric) {
+                    Ok((m, _)) => Some(m),
+                    Err(FitError::NoApplicableModel { .. }) => None,
+                    Err(err) => return Err(err),
+                }
+            };
+            let param_bic = param.as_ref().map_or(f64::INFINITY, |m| m.bic);
+            let gp_bound = if with_gp {
+                candidate_bic_lower_bound(ModelKind::Gp, &z, cfg)
+            } else {
+                f64::INFINITY
+            };
+            if !with_gp || (cfg.prune_hopeless && gp_bound > param_bic) {
+                let Some(m) = param else {
+                    // No candidate applies: fit_and_select would fail on this pair too.
+                    return Err(fit_and_select(&z, cfg).err().unwrap_or_else(|| {
+                        FitError::BadStructure("pair without an applicable model".into())
+                    }));
+                };
+                heap.push(Reverse(Key(m.bic, e, true)));
+                models.push(Some(m));
+            } else {
+                heap.push(Reverse(Key(param_bic.min(gp_bound), e, false)));
+                models.push(None);
+            }
+        }
+    }
+    let mut parent: Vec<usize> = (0..p).collect();
+    fn find(parent: &mut [usize], mut x: usize) -> usize {
+        while parent[x] != x {
+            parent[x] = parent[parent[x]];
+            x = parent[x];
+        }
+        x
+    }
+    let mut tree = Vec::new();
+    while let Some(Reverse(Key(_, e, exact))) = heap.pop() {
+        let (i, j) = pairs[e];
+        let (ri, rj) = (find(&mut parent, i), find(&mut parent, j));
+        if ri == rj {
+            // Its cost cannot matter: the endpoints are already joined by cheaper edges.
+            continue;
+        }
+        if !exact {
+            let (z, _) = track.relative(i, j);
+            let (m, _) = fit_and_select(&z, cfg)?;
+            heap.push(Reverse(Key(m.bic, e, true)));
+            models[e] = Some(m);
+            continue;
+        }
+        parent[ri] = rj;
+        tree.push(e);
+        if tree.len() + 1 == p {
+            break;
+        }
+    }
+    Ok(LazySpanningTree {
+        pairs,
+        tree,
+        models,
+    })
 }
 
 /// Exhaustive search over all (p−1)-edge subsets that span the graph (for tests, small p).

@@ -140,3 +140,45 @@ fn position_only_four_bar_is_still_a_loop_with_one_dof() {
             .all(|e| e.model.kind() == ModelKind::Revolute)
     );
 }
+
+/// The lazily evaluated spanning tree (GP fitted only while it could still enter the tree) is
+/// the tree of the fully evaluated pair BICs, with the GP among the candidates.
+#[test]
+fn lazy_spanning_tree_equals_the_full_one() {
+    use mantis_articulation::FitConfig;
+    use mantis_articulation::structure::lazy_spanning_tree;
+    let mut rng = StdRng::seed_from_u64(41);
+    let objects = [
+        mantis_articulation::synth::yardstick_track(5, 40, &mut rng),
+        cabinet(30, &mut rng).0,
+        four_bar(30, &mut rng).0,
+    ];
+    for (k, mt) in objects.iter().enumerate() {
+        let cfg = FitConfig {
+            sigma_pos_m: 0.003,
+            sigma_orient_rad: 1f64.to_radians(),
+            ..FitConfig::default()
+        };
+        let pairs = fit_pairs(mt, &cfg).unwrap();
+        let full = minimum_spanning_tree(mt.parts.len(), &pairs.costs());
+        let lazy = lazy_spanning_tree(mt, &cfg).unwrap();
+        assert_eq!(lazy.tree, full, "object {k}");
+        assert_eq!(
+            lazy.pairs,
+            pairs.pairs.iter().map(|p| (p.i, p.j)).collect::<Vec<_>>()
+        );
+        // Every exactly fitted pair has the full fit's model and BIC.
+        for (e, m) in lazy.models.iter().enumerate() {
+            if let Some(m) = m {
+                assert_eq!(m.bic, pairs.pairs[e].model.bic, "object {k}, pair {e}");
+            }
+        }
+        for &e in &lazy.tree {
+            assert!(lazy.models[e].is_some());
+        }
+        // On the yardstick the pairs two joints apart never need their GP for the tree.
+        if k == 0 {
+            assert!(lazy.models.iter().any(Option::is_none));
+        }
+    }
+}

@@ -384,3 +384,58 @@ fn open_yardstick_is_a_chain_of_three_revolute_links_with_three_dofs() {
     );
     assert_eq!(s.dofs, 3);
 }
+
+/// Pruning candidates by their BIC lower bound never changes the selection: with and without
+/// it the same model wins with the same BIC, every pruned candidate's BIC is above the
+/// winner's, and its lower bound (a perfect fit) is below its own BIC.
+#[test]
+fn pruning_hopeless_candidates_keeps_the_selection() {
+    use mantis_articulation::fit::bic_lower_bound;
+    let mut pruned_seen = 0;
+    for (k, truth) in ["rigid", "prismatic", "revolute", "rollup"]
+        .iter()
+        .enumerate()
+    {
+        for (n, position_only) in [(30, false), (30, true), (120, false)] {
+            let t = Truth::standard(truth).unwrap();
+            let mut rng = StdRng::seed_from_u64(900 + k as u64 * 10 + n as u64);
+            let spec = SampleSpec {
+                n,
+                position_only,
+                ..SampleSpec::default()
+            };
+            let obs = sample(&t, &spec, &mut rng);
+            let on = cfg_for(&spec);
+            let off = FitConfig {
+                prune_hopeless: false,
+                ..on.clone()
+            };
+            let (a, cands) = fit_and_select(&obs, &on).unwrap();
+            let (b, _) = fit_and_select(&obs, &off).unwrap();
+            assert_eq!(a.kind(), b.kind(), "{truth} n={n} pos={position_only}");
+            assert!((a.bic - b.bic).abs() < 1e-9 * b.bic.abs().max(1.0));
+            assert!(!a.pruned);
+            for f in cands.iter().filter_map(|c| c.fitted()).filter(|f| f.pruned) {
+                pruned_seen += 1;
+                assert!(
+                    f.bic > a.bic,
+                    "{truth}: pruned {:?} {} <= {}",
+                    f.kind(),
+                    f.bic,
+                    a.bic
+                );
+                let lb = bic_lower_bound(&f.noise, f.n, f.dofs(), f.params_count);
+                assert!(
+                    lb <= f.bic,
+                    "{:?}: bound {lb} above its BIC {}",
+                    f.kind(),
+                    f.bic
+                );
+            }
+        }
+    }
+    assert!(
+        pruned_seen > 0,
+        "no candidate was pruned: the test checks nothing"
+    );
+}

@@ -16,8 +16,8 @@ use crate::action::{
     SessionSpec, SessionStatus,
 };
 use crate::error::EngineError;
-use crate::session::{BaseDrive, Jog, SessionCtx, SessionEnd, TelemetrySlot, lock};
 use crate::record::{self, Records};
+use crate::session::{BaseDrive, Jog, SessionCtx, SessionEnd, TelemetrySlot, lock};
 use crate::{reach, teleop};
 
 /// The application id the telemetry sinks show in the viewer.
@@ -345,10 +345,7 @@ impl Engine {
                         reason: format!("must be in 1..={MAX_RECORDS_LISTED}, got {limit}"),
                     });
                 }
-                let limit = limit as usize;
-                let mut rows = records.with(|s| s.list_sessions()).await?;
-                rows.reverse();
-                rows.truncate(limit);
+                let rows = records.with(move |s| s.recent_sessions(limit)).await?;
                 Ok(Outcome::Records(rows))
             }
             Action::GetRecord { record } => {

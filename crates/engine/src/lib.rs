@@ -21,8 +21,8 @@ mod teleop;
 mod viz;
 
 pub use action::{
-    Action, ActionKind, EngineEvent, EngineSnapshot, Outcome, SESSION_KINDS, SensorReading,
-    RecordView, SensorStreams, SessionId, SessionInfo, SessionSpec, SessionStatus, SessionView,
+    Action, ActionKind, EngineEvent, EngineSnapshot, Outcome, RecordView, SESSION_KINDS,
+    SensorReading, SensorStreams, SessionId, SessionInfo, SessionSpec, SessionStatus, SessionView,
 };
 pub use engine::{Engine, EngineConfig, TELEMETRY_APP_ID};
 pub use error::EngineError;

@@ -70,7 +70,9 @@ async fn a_teleop_session_leaves_its_tracks_and_streams_in_the_store() {
     let dir = tempfile::tempdir().unwrap();
     let engine = recording_engine(dir.path());
     let info = start(&engine).await;
-    let record = info.record.expect("a recording engine gives the session a store id");
+    let record = info
+        .record
+        .expect("a recording engine gives the session a store id");
     engine
         .execute(Action::JogEndEffector {
             session: info.id.clone(),
@@ -113,7 +115,10 @@ async fn a_teleop_session_leaves_its_tracks_and_streams_in_the_store() {
     assert!(last.t_s.unwrap() > first.t_s.unwrap());
 
     let streams = store.list_streams(record).unwrap();
-    let q = streams.iter().find(|s| s.name == "q").expect("joint stream");
+    let q = streams
+        .iter()
+        .find(|s| s.name == "q")
+        .expect("joint stream");
     assert!(q.complete && q.samples == ee.samples, "{q:?}");
     assert!(
         streams.iter().any(|s| s.name.starts_with("sensor/")),

@@ -34,16 +34,23 @@ pub struct DemoSeries {
 fn bad(path: &Path, line: usize, message: impl Into<String>) -> StoreError {
     StoreError::BadFile {
         path: path.to_path_buf(),
-        at: if line == 0 { String::new() } else { format!(" line {line}:") },
+        at: if line == 0 {
+            String::new()
+        } else {
+            format!(" line {line}:")
+        },
         message: message.into(),
     }
 }
 
 fn number(path: &Path, line: usize, what: &str, text: &str) -> Result<f64> {
-    let v: f64 = text
-        .trim()
-        .parse()
-        .map_err(|_| bad(path, line, format!("{what}: '{}' is not a number", text.trim())))?;
+    let v: f64 = text.trim().parse().map_err(|_| {
+        bad(
+            path,
+            line,
+            format!("{what}: '{}' is not a number", text.trim()),
+        )
+    })?;
     if !v.is_finite() {
         return Err(bad(path, line, format!("{what}: {v} is not finite")));
     }
@@ -71,7 +78,11 @@ impl DemoSeries {
                 return Err(bad(
                     path,
                     0,
-                    format!("rows[{i}] has {} values, the columns are {}", row.len(), self.columns.len()),
+                    format!(
+                        "rows[{i}] has {} values, the columns are {}",
+                        row.len(),
+                        self.columns.len()
+                    ),
                 ));
             }
             if !t.is_finite() || row.iter().any(|v| !v.is_finite()) {
@@ -89,7 +100,11 @@ impl DemoSeries {
 fn read_csv(path: &Path, lines: Vec<String>) -> Result<DemoSeries> {
     let header: Vec<String> = lines[0].split(',').map(|s| s.trim().to_owned()).collect();
     if header.first().map(String::as_str) != Some("t") {
-        return Err(bad(path, 1, "the header's first column must be `t` (seconds)"));
+        return Err(bad(
+            path,
+            1,
+            "the header's first column must be `t` (seconds)",
+        ));
     }
     if let Some(i) = header.iter().position(String::is_empty) {
         return Err(bad(path, 1, format!("header column {} has no name", i + 1)));
@@ -113,7 +128,11 @@ fn read_csv(path: &Path, lines: Vec<String>) -> Result<DemoSeries> {
         if let Some(prev) = t_s.last()
             && t <= *prev
         {
-            return Err(bad(path, line, format!("t: {t} does not increase (previous {prev})")));
+            return Err(bad(
+                path,
+                line,
+                format!("t: {t} does not increase (previous {prev})"),
+            ));
         }
         t_s.push(t);
         rows.push(
@@ -134,7 +153,11 @@ fn read_transposed(path: &Path, lines: Vec<String>) -> Result<DemoSeries> {
         if text.trim().is_empty() {
             continue;
         }
-        let what = if quantities.is_empty() { "t".to_owned() } else { format!("x{}", quantities.len()) };
+        let what = if quantities.is_empty() {
+            "t".to_owned()
+        } else {
+            format!("x{}", quantities.len())
+        };
         let row = text
             .split(',')
             .map(|f| number(path, k + 1, &what, f))
@@ -179,13 +202,18 @@ pub fn read_demonstration(path: &Path) -> Result<(DemoSeries, Option<String>, Op
         source,
     };
     let file = std::fs::File::open(path).map_err(io)?;
-    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("json")) {
-        let parsed: DemoJson = serde_json::from_reader(std::io::BufReader::new(file))
-            .map_err(|e| StoreError::ImportJson {
-                path: path.to_path_buf(),
-                line: e.line(),
-                column: e.column(),
-                message: e.to_string(),
+    if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("json"))
+    {
+        let parsed: DemoJson =
+            serde_json::from_reader(std::io::BufReader::new(file)).map_err(|e| {
+                StoreError::ImportJson {
+                    path: path.to_path_buf(),
+                    line: e.line(),
+                    column: e.column(),
+                    message: e.to_string(),
+                }
             })?;
         parsed.series.validate(path)?;
         return Ok((parsed.series, parsed.task, parsed.robot));
@@ -308,11 +336,18 @@ mod tests {
         let id = store
             .import_demonstration_file(&csv, Some("wipe"), Some("zora"), None)
             .unwrap();
-        let out = store.export_demonstration(id, dir.path(), "again.json", false).unwrap();
+        let out = store
+            .export_demonstration(id, dir.path(), "again.json", false)
+            .unwrap();
         let (c, task, robot) = read_demonstration(&out).unwrap();
         assert_eq!(c, a);
-        assert_eq!((task.as_deref(), robot.as_deref()), (Some("wipe"), Some("zora")));
-        let out = store.export_demonstration(id, dir.path(), "again.csv", false).unwrap();
+        assert_eq!(
+            (task.as_deref(), robot.as_deref()),
+            (Some("wipe"), Some("zora"))
+        );
+        let out = store
+            .export_demonstration(id, dir.path(), "again.csv", false)
+            .unwrap();
         assert_eq!(read_demonstration(&out).unwrap().0, a);
         assert!(matches!(
             store.export_demonstration(id, dir.path(), "again.csv", false),
@@ -332,12 +367,21 @@ mod tests {
             ("word_Data.txt", "0,1,2\n5,x,7\n", 2),
         ] {
             let p = file(dir.path(), name, text);
-            let e = store.import_demonstration_file(&p, Some("t"), None, None).unwrap_err();
+            let e = store
+                .import_demonstration_file(&p, Some("t"), None, None)
+                .unwrap_err();
             let msg = e.to_string();
-            assert!(msg.contains(&format!("line {line}")) && msg.contains(name), "{msg}");
+            assert!(
+                msg.contains(&format!("line {line}")) && msg.contains(name),
+                "{msg}"
+            );
         }
         let p = file(dir.path(), "notask.csv", "t,x\n0,1\n");
-        assert!(store.import_demonstration_file(&p, None, None, None).is_err());
+        assert!(
+            store
+                .import_demonstration_file(&p, None, None, None)
+                .is_err()
+        );
         assert!(store.list_demonstrations(None).unwrap().is_empty());
     }
 }

@@ -9,9 +9,9 @@
 //! CONTRACT's CSV (parsed by `mantis-tracks`), the articulation stack's text logs, or JSON;
 //! export names go through [`safe_export_path`]. The schema is described in `SCHEMA.md`.
 
+mod demo_io;
 mod io;
 mod recorder;
-mod demo_io;
 pub mod schema;
 
 use std::path::{Path, PathBuf};
@@ -21,10 +21,10 @@ use rusqlite::{Connection, OptionalExtension, Transaction, TransactionBehavior, 
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
+pub use demo_io::{DemoSeries, read_demonstration, series_of, write_demonstration_csv};
 pub use io::{
     read_track_json, safe_export_path, write_model_json, write_track_csv, write_track_json,
 };
-pub use demo_io::{DemoSeries, read_demonstration, series_of, write_demonstration_csv};
 pub use recorder::{FLUSH_INTERVAL, Recorder, Sample, StreamRecorder, TrackRecorder};
 pub use schema::SCHEMA_VERSION;
 
@@ -705,11 +705,20 @@ impl Store {
 
     /// All sessions, oldest first.
     pub fn list_sessions(&self) -> Result<Vec<SessionRecord>> {
-        let mut stmt = self.conn.prepare(&format!(
-            "SELECT {SESSION_COLUMNS} FROM sessions ORDER BY id"
+        self.query_sessions("ORDER BY id", -1)
+    }
+
+    /// The `limit` most recent sessions, newest first.
+    pub fn recent_sessions(&self, limit: u32) -> Result<Vec<SessionRecord>> {
+        self.query_sessions("ORDER BY id DESC", i64::from(limit))
+    }
+
+    fn query_sessions(&self, order: &str, limit: i64) -> Result<Vec<SessionRecord>> {
+        let mut stmt = self.conn.prepare_cached(&format!(
+            "SELECT {SESSION_COLUMNS} FROM sessions {order} LIMIT ?1"
         ))?;
         let rows = stmt
-            .query_map([], Self::session_from_row)?
+            .query_map([limit], Self::session_from_row)?
             .collect::<rusqlite::Result<Vec<_>>>()?;
         rows.into_iter().map(Self::finish_session_row).collect()
     }
