@@ -18,13 +18,18 @@ fn mantis(data_dir: &Path, args: &[&str]) -> Output {
         .expect("run mantis")
 }
 
-fn ok_json(out: &Output) -> Value {
+/// The command succeeded (else its stderr is the failure message).
+fn ok(out: &Output) {
     assert_eq!(
         out.status.code(),
         Some(0),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+}
+
+fn ok_json(out: &Output) -> Value {
+    ok(out);
     serde_json::from_slice(&out.stdout)
         .unwrap_or_else(|e| panic!("not JSON ({e}): {}", String::from_utf8_lossy(&out.stdout)))
 }
@@ -73,12 +78,7 @@ fn a_saved_fit_keeps_its_track_and_settings_and_exports_round_trip() {
             csv.to_str().unwrap(),
         ],
     );
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    ok(&out);
     let again = ok_json(&mantis(
         &store,
         &[
@@ -167,12 +167,7 @@ fn real_demonstrations_import_export_and_import_again() {
             csv.to_str().unwrap(),
         ],
     );
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    ok(&out);
     let text = std::fs::read_to_string(&csv).unwrap();
     assert!(text.starts_with("t,x1,x2\n"), "{}", &text[..40]);
     assert_eq!(text.lines().count(), 201, "a header and 200 steps");
@@ -187,12 +182,7 @@ fn real_demonstrations_import_export_and_import_again() {
             csv.to_str().unwrap(),
         ],
     );
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    ok(&out);
     let demos = ok_json(&mantis(&store, &["store", "demos", "--format", "json"]));
     let demos = demos["demonstrations"].as_array().unwrap();
     assert_eq!(demos.len(), 2);
@@ -235,12 +225,7 @@ fn a_bad_import_stores_nothing_and_a_foreign_file_is_left_alone() {
     let bad = tmp.path().join("bad.csv");
     std::fs::write(&bad, "t,x,y,z\n0,0,0,0\n1,nan,0,0\n").unwrap();
     let out = mantis(&store, &["store", "import", good.to_str().unwrap()]);
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    ok(&out);
     let out = mantis(&store, &["store", "import", bad.to_str().unwrap()]);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{stderr}");

@@ -215,6 +215,28 @@ struct Link<'a> {
     dofs: usize,
 }
 
+/// The graph's edges as links, each with the offset of its configuration in the stacked
+/// vector of all link configurations.
+fn links_of(pairs: &PairModels, mask: GraphMask) -> Vec<Link<'_>> {
+    let mut offset = 0;
+    pairs
+        .edges_of(mask)
+        .into_iter()
+        .map(|e| {
+            let pm = &pairs.pairs[e];
+            let link = Link {
+                i: pm.i,
+                j: pm.j,
+                model: &pm.model,
+                offset,
+                dofs: pm.model.dofs(),
+            };
+            offset += link.dofs;
+            link
+        })
+        .collect()
+}
+
 struct GraphCtx<'a> {
     links: Vec<Link<'a>>,
     steps: Vec<Step>,
@@ -790,21 +812,8 @@ pub fn evaluate_graph_below(
     if frames.is_empty() || !pairs.connects(mask) {
         return None;
     }
-    let mut links = Vec::new();
-    let mut offset = 0;
-    for e in pairs.edges_of(mask) {
-        let pm = &pairs.pairs[e];
-        let d = pm.model.dofs();
-        links.push(Link {
-            i: pm.i,
-            j: pm.j,
-            model: &pm.model,
-            offset,
-            dofs: d,
-        });
-        offset += d;
-    }
-    let link_dofs = offset;
+    let links = links_of(pairs, mask);
+    let link_dofs: usize = links.iter().map(|l| l.dofs).sum();
     let (steps, closures, step_of, subtree) = traversal(pairs.parts, &links);
     let is_loop = !closures.is_empty();
     let n = frames.len();
@@ -1127,20 +1136,8 @@ mod tests {
                 .enumerate()
                 .filter(|(_, p)| p.j == p.i + 1 || (p.i, p.j) == (0, 3))
                 .fold(0, |m, (e, _)| m | 1 << e);
-            let mut links = Vec::new();
-            let mut offset = 0;
-            for e in pairs.edges_of(mask) {
-                let pm = &pairs.pairs[e];
-                let d = pm.model.dofs();
-                links.push(Link {
-                    i: pm.i,
-                    j: pm.j,
-                    model: &pm.model,
-                    offset,
-                    dofs: d,
-                });
-                offset += d;
-            }
+            let links = links_of(&pairs, mask);
+            let offset: usize = links.iter().map(|l| l.dofs).sum();
             let (steps, closures, step_of, subtree) = traversal(pairs.parts, &links);
             assert_eq!(closures.len(), 1);
             for d_obj in [offset, 2] {
