@@ -127,6 +127,37 @@ fn a_saved_fit_keeps_its_track_and_settings_and_exports_round_trip() {
         serde_json::from_str(&std::fs::read_to_string(&json_path).unwrap()).unwrap();
     assert_eq!(exported["model"]["selected"], "revolute", "{exported}");
 
+    // Clusters stored as a learned prior.
+    let files: Vec<String> = [
+        "cabinet_one/001.log",
+        "cabinet_one/002.log",
+        "drawer_one/001.log",
+    ]
+    .iter()
+    .map(|f| surfaces_support::articulation_data(f))
+    .collect();
+    let mut args = vec!["cluster", "--save", "kitchen", "--format", "json"];
+    args.extend(files.iter().map(String::as_str));
+    let clustered = ok_json(&mantis(&store, &args));
+    let prior = clustered["stored"]["prior"].as_i64().unwrap();
+    let priors = ok_json(&mantis(&store, &["store", "priors", "--format", "json"]));
+    let p = &priors["priors"][0];
+    assert_eq!(
+        (p["id"].as_i64(), p["name"].as_str()),
+        (Some(prior), Some("kitchen"))
+    );
+    let members: usize = p["clusters"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["members"].as_array().unwrap().len())
+        .sum();
+    assert_eq!(members, 3, "{p}");
+    assert_eq!(
+        p["clusters"].as_array().unwrap().len(),
+        clustered["clusters"].as_array().unwrap().len()
+    );
+
     // Unknown ids are bad input.
     let out = mantis(&store, &["store", "show", "999"]);
     assert_eq!(out.status.code(), Some(2));

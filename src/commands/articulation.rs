@@ -84,6 +84,10 @@ pub struct ClusterArgs {
     /// (runs recorded from different robot positions then overlap), `none` keeps them as recorded.
     #[arg(long, value_enum, default_value_t = Align::Start)]
     pub align: Align,
+    /// Also store the clusters under --data-dir as the learned prior NAME (`mantis store
+    /// priors`); the JSON gains `"stored": {"prior": ID}`.
+    #[arg(long, value_name = "NAME")]
+    pub save: Option<String>,
     /// One-link track files, clustered in the order given.
     #[arg(required = true)]
     pub files: Vec<PathBuf>,
@@ -408,7 +412,7 @@ pub fn structure(_global: &GlobalArgs, args: StructureArgs) -> ExitCode {
     }
 }
 
-pub fn cluster(_global: &GlobalArgs, args: ClusterArgs) -> ExitCode {
+pub fn cluster(global: &GlobalArgs, args: ClusterArgs) -> ExitCode {
     let cfg = match config(&args.noise, args.models.as_deref()) {
         Ok(c) => c,
         Err(e) => return super::bad_input(e),
@@ -430,9 +434,37 @@ pub fn cluster(_global: &GlobalArgs, args: ClusterArgs) -> ExitCode {
         Err(e) => return super::bad_input(format!("clustering: {e}")),
     };
     let report = ClusterReport::new(&clusters, &names);
+    let stored = match &args.save {
+        None => None,
+        Some(name) => {
+            let settings = serde_json::json!({
+                "sigma_pos_m": args.noise.sigma_pos,
+                "sigma_orient_deg": args.noise.sigma_orient,
+                "models": args.models,
+                "align": format!("{:?}", args.align).to_lowercase(),
+                "files": names,
+            });
+            match super::store::save_prior(global, name, settings, &report) {
+                Ok(id) => Some(id),
+                Err(code) => return code,
+            }
+        }
+    };
     match args.noise.format {
-        OutputFormat::Json => print_json(&report),
+        OutputFormat::Json => {
+            let mut v = match serde_json::to_value(&report) {
+                Ok(v) => v,
+                Err(e) => return super::failure(format!("cannot serialise the result: {e}")),
+            };
+            if let Some(id) = stored {
+                v["stored"] = serde_json::json!({ "prior": id });
+            }
+            print_json(&v)
+        }
         OutputFormat::Text => {
+            if let Some(id) = stored {
+                println!("stored as prior {id} (mantis store priors)");
+            }
             println!(
                 "{} trajectories in {} clusters",
                 tracks.len(),

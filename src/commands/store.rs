@@ -478,6 +478,35 @@ fn entity_part(name: &str) -> String {
         .join("/")
 }
 
+/// `mantis cluster --save NAME`: the clusters as a learned prior, with their settings.
+pub fn save_prior(
+    global: &GlobalArgs,
+    name: &str,
+    settings: Value,
+    report: &mantis_articulation::cluster::ClusterReport,
+) -> Result<i64, ExitCode> {
+    let dir = global.data_dir()?;
+    let store = Store::open(&dir).map_err(|e| store_error(&e))?;
+    let clusters = report
+        .clusters
+        .iter()
+        .map(|c| mantis_store::PriorCluster {
+            model_kind: c.model.to_owned(),
+            model: serde_json::to_value(c).unwrap_or(Value::Null),
+            members: c.members.clone(),
+            observations: c.observations as i64,
+        })
+        .collect();
+    store
+        .save_clusters(&mantis_store::NewPriorSet {
+            name: name.to_owned(),
+            session_id: None,
+            settings,
+            clusters,
+        })
+        .map_err(|e| store_error(&e))
+}
+
 /// `mantis fit --save`: the track and the selected model with its settings, in the store.
 pub fn save_fit(
     global: &GlobalArgs,
