@@ -227,8 +227,14 @@ fn candidate_line(c: &CandidateReport) -> String {
         .orient_error_deg
         .map(|d| format!("{d:.2} deg"))
         .unwrap_or_else(|| "-".into());
+    // A pruned candidate's numbers are a quick estimate: even a perfect fit would lose.
+    let pruned = if c.pruned {
+        "  (not refined: cannot win)"
+    } else {
+        ""
+    };
     format!(
-        "  {:<10} BIC {:>12.1}  logL {:>12.1}  k {:>5}  outliers {:>5.1} %  pos err {:.4} m  orient err {}",
+        "  {:<10} BIC {:>12.1}  logL {:>12.1}  k {:>5}  outliers {:>5.1} %  pos err {:.4} m  orient err {}{pruned}",
         c.model,
         c.bic.unwrap_or(f64::NAN),
         c.log_likelihood.unwrap_or(f64::NAN),
