@@ -186,6 +186,19 @@ fn real_demonstrations_import_export_and_import_again() {
         ],
     ));
     let id = out["demonstrations"][0].as_i64().unwrap().to_string();
+    let import_demo = |file: &Path| {
+        mantis(
+            &store,
+            &[
+                "store",
+                "import",
+                "--demo",
+                "--task",
+                "reach",
+                file.to_str().unwrap(),
+            ],
+        )
+    };
     let csv = tmp.path().join("demo.csv");
     let out = mantis(
         &store,
@@ -202,17 +215,7 @@ fn real_demonstrations_import_export_and_import_again() {
     let text = std::fs::read_to_string(&csv).unwrap();
     assert!(text.starts_with("t,x1,x2\n"), "{}", &text[..40]);
     assert_eq!(text.lines().count(), 201, "a header and 200 steps");
-    let out = mantis(
-        &store,
-        &[
-            "store",
-            "import",
-            "--demo",
-            "--task",
-            "reach",
-            csv.to_str().unwrap(),
-        ],
-    );
+    let out = import_demo(&csv);
     ok(&out);
     let demos = ok_json(&mantis(&store, &["store", "demos", "--format", "json"]));
     let demos = demos["demonstrations"].as_array().unwrap();
@@ -226,17 +229,7 @@ fn real_demonstrations_import_export_and_import_again() {
     // A ragged row is named and stores nothing more.
     let bad = tmp.path().join("bad.csv");
     std::fs::write(&bad, "t,x1,x2\n0,1,2\n0.1,1\n").unwrap();
-    let out = mantis(
-        &store,
-        &[
-            "store",
-            "import",
-            "--demo",
-            "--task",
-            "reach",
-            bad.to_str().unwrap(),
-        ],
-    );
+    let out = import_demo(&bad);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{stderr}");
     assert!(

@@ -5,7 +5,7 @@
 //! session's loop never waits for SQLite and a crash loses at most the last ~100 ms.
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::{Arc, Mutex};
 
 use mantis_backends::api::{RobotDescription, RobotState, SensorKind};
@@ -24,7 +24,6 @@ const RECORD_PERIOD_S: f64 = 0.01;
 /// The engine's store. Calls are short SQLite transactions, made from blocking tasks.
 pub struct Records {
     store: Mutex<Store>,
-    db_path: PathBuf,
 }
 
 impl Records {
@@ -32,14 +31,8 @@ impl Records {
     pub fn open(data_dir: &Path) -> Result<Arc<Records>, StoreError> {
         let store = Store::open(data_dir)?;
         Ok(Arc::new(Records {
-            db_path: store.path().to_owned(),
             store: Mutex::new(store),
         }))
-    }
-
-    /// The database file.
-    pub fn path(&self) -> &Path {
-        &self.db_path
     }
 
     /// Runs `f` on the store from a blocking task.
