@@ -26,7 +26,7 @@ use rand::{RngExt, SeedableRng};
 use crate::FitError;
 use crate::config::FitConfig;
 use crate::fit::{FittedModel, fit_and_select};
-use crate::likelihood::{NoiseModel, em_outlier_ratio, score};
+use crate::likelihood::{NoiseModel, em_outlier_ratio, mixture_ll_upper_bound, score};
 use crate::pose::{Observation, Pose, rotation_angle_between};
 use crate::structure::{MultiTrack, relative_observation};
 
@@ -111,17 +111,28 @@ pub fn fit_pairs(track: &MultiTrack, cfg: &FitConfig) -> Result<PairModels, FitE
             "at most {MAX_PARTS} parts, got {p}"
         )));
     }
-    let mut pairs = Vec::new();
-    for i in 0..p {
-        for j in i + 1..p {
+    let observed: Vec<(usize, usize, Vec<Observation>)> = (0..p)
+        .flat_map(|i| (i + 1..p).map(move |j| (i, j)))
+        .filter_map(|(i, j)| {
             let (z, _) = track.relative(i, j);
-            if z.len() < 2 {
-                continue;
-            }
-            let (model, _) = fit_and_select(&z, cfg)?;
-            pairs.push(PairModel { i, j, model });
-        }
-    }
+            (z.len() >= 2).then_some((i, j, z))
+        })
+        .collect();
+    // In pair order, so the first error is the one a sequential loop would meet.
+    let fitted = crate::par::map(observed.len(), crate::par::threads(cfg.threads), |k| {
+        fit_and_select(&observed[k].2, cfg).map(|(model, _)| model)
+    });
+    let pairs = observed
+        .iter()
+        .zip(fitted)
+        .map(|(&(i, j, _), model)| {
+            Ok(PairModel {
+                i,
+                j,
+                model: model?,
+            })
+        })
+        .collect::<Result<_, FitError>>()?;
     Ok(PairModels { parts: p, pairs })
 }
 
@@ -133,6 +144,8 @@ pub struct ObjectFrames {
     /// Noise of one part observation; orientation is used when every part has it.
     pub noise: NoiseModel,
     pub outlier_prior_weight: f64,
+    /// Worker threads for scoring graphs ([`FitConfig::threads`] resolved).
+    pub threads: usize,
 }
 
 impl ObjectFrames {
@@ -148,6 +161,7 @@ impl ObjectFrames {
             frames,
             noise: NoiseModel::new(cfg.sigma_pos_m, cfg.sigma_orient_rad, with_rotation),
             outlier_prior_weight: cfg.outlier_prior_weight,
+            threads: crate::par::threads(cfg.threads),
         }
     }
 
@@ -194,6 +208,19 @@ pub struct GraphScore {
     pub dof_bics: Vec<f64>,
     /// Mean position error of the part poses x̂ against the observations at the selected D.
     pub pos_error_m: f64,
+    /// Every frame's solution at the full configuration, when it was solved on all frames.
+    pub full_solution: Option<std::sync::Arc<FullSolution>>,
+}
+
+/// The pose-graph solution of every frame at the full configuration D = D_links: the start
+/// for a graph that differs by an edge, whose optimum is usually a small step away (the new
+/// edge's own configuration starts from its observation).
+#[derive(Debug)]
+pub struct FullSolution {
+    /// `(pair, offset, dofs)` of each link in the stacked configuration.
+    links: Vec<(usize, usize, usize)>,
+    /// Per frame: the root parameters and the stacked link configuration.
+    frames: Vec<(Vec<f64>, Vec<f64>)>,
 }
 
 /// One traversal step of the spanning tree: the pose of `to` follows from `from` by a pair's
@@ -207,7 +234,10 @@ struct Step {
 }
 
 /// An edge of the graph with its slice of the stacked configuration.
+#[derive(Clone, Copy)]
 struct Link<'a> {
+    /// Index into [`PairModels::pairs`].
+    pair: usize,
     i: usize,
     j: usize,
     model: &'a FittedModel,
@@ -225,6 +255,7 @@ fn links_of(pairs: &PairModels, mask: GraphMask) -> Vec<Link<'_>> {
         .map(|e| {
             let pm = &pairs.pairs[e];
             let link = Link {
+                pair: e,
                 i: pm.i,
                 j: pm.j,
                 model: &pm.model,
@@ -800,14 +831,30 @@ pub fn evaluate_graph(
 }
 
 /// [`evaluate_graph`] for a caller that only needs scores below `threshold_bic`: the result is
-/// exact when the graph's BIC is below it, and otherwise some BIC ≥ `threshold_bic` (the D
-/// scan stops as soon as no further D can get below `threshold_bic`). The bounds on D rise with
-/// D, so every D up to the best one is still evaluated when that one is below the threshold.
+/// exact when the graph's BIC is below it, and otherwise either some BIC ≥ `threshold_bic` or
+/// `None`. Each D's frames stop as soon as the likelihood bound of
+/// [`mixture_ll_upper_bound`] (the frames not yet solved fitted perfectly, γ at its best) puts
+/// that D at or above the threshold, and the D scan stops once no further D can get below
+/// it. The bounds on D rise with D, so every D up to the best one is still evaluated when that
+/// one is below the threshold.
 pub fn evaluate_graph_below(
     frames: &ObjectFrames,
     pairs: &PairModels,
     mask: GraphMask,
     threshold_bic: f64,
+) -> Option<GraphScore> {
+    score_graph(frames, pairs, mask, threshold_bic, frames.threads, None)
+}
+
+/// [`evaluate_graph_below`] with the frames of each D solved on `threads` threads, and the
+/// full configuration started from `start` (another graph's solution on the same frames).
+fn score_graph(
+    frames: &ObjectFrames,
+    pairs: &PairModels,
+    mask: GraphMask,
+    threshold_bic: f64,
+    threads: usize,
+    start: Option<&FullSolution>,
 ) -> Option<GraphScore> {
     if frames.is_empty() || !pairs.connects(mask) {
         return None;
@@ -849,6 +896,10 @@ pub fn evaluate_graph_below(
     };
 
     let params_links: usize = links.iter().map(|l| l.model.params_count).sum();
+    let bic_at = |data_ll: f64, d: usize| {
+        let k_pca = if d == link_dofs { 0 } else { d * link_dofs };
+        -2.0 * (data_ll - nf * d as f64 * ln_n) + (params_links + k_pca) as f64 * ln_n
+    };
     // The full configuration (D = D_links) comes first: its likelihood bounds that of every
     // smaller D, whose configurations are a subset (a PCA subspace). Then D rises from 0, and
     // the scan stops once that bound with D's own DOF and PCA costs, which grow with D, is no
@@ -858,20 +909,30 @@ pub fn evaluate_graph_below(
     } else {
         vec![link_dofs]
     };
+    // The D ≥ 1 that the full configuration's likelihood bounds (D = 0 is scored apart).
+    let bounded_dofs = if is_loop { 1 } else { link_dofs }..=link_dofs;
+    let bounded = threshold_bic.is_finite();
+    let a_max = frames.noise.log_ratio(0.0, 0.0);
+    let outlier_ll = frames.noise.outlier_ll();
+    let parts = pairs.parts;
     let mut full_data_ll: Option<f64> = None;
+    // Set when the full configuration's frames already showed that no D ≥ 1 gets below the
+    // threshold: only D = 0 is left.
+    let mut only_rigid = false;
+    let mut full_solution = None;
     let mut warm: Vec<Option<(Vec<f64>, Vec<f64>)>> = vec![None; n];
     let mut dof_bics = vec![f64::INFINITY; link_dofs + 1];
     let mut best: Option<(usize, f64, f64, usize, f64)> = None;
     for d_obj in candidates {
         let full = d_obj == link_dofs;
+        if !full && only_rigid && d_obj > 0 {
+            break;
+        }
         if let (Some(ll_full), Some(b)) = (full_data_ll, best)
             && !full
+            && bic_at(ll_full, d_obj) >= b.1.min(threshold_bic)
         {
-            let bound = -2.0 * (ll_full - nf * d_obj as f64 * ln_n)
-                + (params_links + d_obj * link_dofs) as f64 * ln_n;
-            if bound >= b.1.min(threshold_bic) {
-                break;
-            }
+            break;
         }
         let (mean_d, basis) = if full {
             (
@@ -885,19 +946,10 @@ pub fn evaluate_graph_below(
             )
         };
         let ctx = GraphCtx {
-            links: links
-                .iter()
-                .map(|l| Link {
-                    i: l.i,
-                    j: l.j,
-                    model: l.model,
-                    offset: l.offset,
-                    dofs: l.dofs,
-                })
-                .collect(),
+            links: links.clone(),
             steps: steps.clone(),
             closures: closures.clone(),
-            parts: pairs.parts,
+            parts,
             link_dofs,
             noise: frames.noise,
             mean: mean_d,
@@ -906,9 +958,10 @@ pub fn evaluate_graph_below(
             subtree: subtree.clone(),
         };
         let rd = ctx.root_dims();
-        let mut ratios = Vec::with_capacity(n * pairs.parts);
-        let mut err_sum = 0.0;
-        for (r, f) in frames.frames.iter().enumerate() {
+        // One frame's pose graph: its solution (root, stacked q), the log ratio of every part
+        // observation and their summed position error.
+        let solve_frame = |r: usize| {
+            let f = &frames.frames[r];
             let root0 = Pose::new(
                 f[0].position_m,
                 f[0].rotation.unwrap_or_else(UnitQuaternion::identity),
@@ -921,6 +974,18 @@ pub fn evaluate_graph_below(
                     x0[rd + c] = (0..link_dofs)
                         .map(|k| ctx.basis[(k, c)] * (q[k] - ctx.mean[k]))
                         .sum();
+                }
+            } else if let (true, Some(st)) = (full, start) {
+                let (root, q) = &st.frames[r];
+                x0[..rd].copy_from_slice(root);
+                for l in &links {
+                    let from = st.links.iter().find(|s| s.0 == l.pair);
+                    for c in 0..l.dofs {
+                        x0[rd + l.offset + c] = match from {
+                            Some(&(_, off, _)) => q[off + c],
+                            None => q_obs[(r, l.offset + c)],
+                        };
+                    }
                 }
             } else {
                 for c in 0..d_obj {
@@ -940,20 +1005,85 @@ pub fn evaluate_graph_below(
                 x0
             };
             let mut q = vec![0.0; link_dofs];
-            let mut poses = vec![Pose::identity(); pairs.parts];
+            let mut poses = vec![Pose::identity(); parts];
             ctx.poses(&x, &root0, &mut q, &mut poses);
-            if full {
-                warm[r] = Some((x[..rd].to_vec(), q.clone()));
+            let mut err = 0.0;
+            let ratios: Vec<f64> = f
+                .iter()
+                .enumerate()
+                .map(|(k, y)| {
+                    let ep = (poses[k].translation_m - y.position_m).norm();
+                    let er = match (y.rotation, frames.noise.with_rotation) {
+                        (Some(ry), true) => rotation_angle_between(&ry, &poses[k].rotation),
+                        _ => 0.0,
+                    };
+                    err += ep;
+                    frames.noise.log_ratio(ep, er)
+                })
+                .collect();
+            ((x[..rd].to_vec(), q), ratios, err)
+        };
+        let mut ratios = Vec::with_capacity(n * parts);
+        let mut exp_ratios = Vec::new();
+        let mut err_sum = 0.0;
+        let mut solutions = Vec::new();
+        let mut solved_frames = 0;
+        let mut ruled_out = false;
+        while solved_frames < n {
+            // Below a threshold, frames are solved in growing batches with the bound checked
+            // in between (a hopeless D shows itself within a frame or two).
+            let end = if bounded {
+                (solved_frames + (solved_frames / 4).max(2)).min(n)
+            } else {
+                n
+            };
+            let batch = crate::par::map(end - solved_frames, threads, |k| {
+                solve_frame(solved_frames + k)
+            });
+            for (sol, rs, err) in batch {
+                if full {
+                    solutions.push(sol);
+                }
+                exp_ratios.extend(rs.iter().map(|a| a.min(700.0).exp()));
+                ratios.extend(rs);
+                err_sum += err;
             }
-            for (k, y) in f.iter().enumerate() {
-                let ep = (poses[k].translation_m - y.position_m).norm();
-                let er = match (y.rotation, frames.noise.with_rotation) {
-                    (Some(ry), true) => rotation_angle_between(&ry, &poses[k].rotation),
-                    _ => 0.0,
+            solved_frames = end;
+            if bounded && solved_frames < n {
+                let ll = mixture_ll_upper_bound(
+                    &exp_ratios,
+                    (n - solved_frames) * parts,
+                    a_max,
+                    outlier_ll,
+                    frames.outlier_prior_weight,
+                );
+                let reach = if full {
+                    bounded_dofs
+                        .clone()
+                        .map(|d| bic_at(ll, d))
+                        .fold(f64::INFINITY, f64::min)
+                } else {
+                    bic_at(full_data_ll.map_or(ll, |f| ll.min(f)), d_obj)
                 };
-                err_sum += ep;
-                ratios.push(frames.noise.log_ratio(ep, er));
+                if reach >= threshold_bic {
+                    ruled_out = true;
+                    break;
+                }
             }
+        }
+        // Frames are solved from the first, so solution k is frame k's.
+        if full && !ruled_out {
+            full_solution = Some(std::sync::Arc::new(FullSolution {
+                links: links.iter().map(|l| (l.pair, l.offset, l.dofs)).collect(),
+                frames: solutions.clone(),
+            }));
+        }
+        for (r, sol) in solutions.into_iter().enumerate() {
+            warm[r] = Some(sol);
+        }
+        if ruled_out {
+            only_rigid |= full;
+            continue;
         }
         let gamma = em_outlier_ratio(&ratios, 0.5, 50);
         let data_ll = score(
@@ -967,7 +1097,7 @@ pub fn evaluate_graph_below(
         let ll = data_ll - nf * d_obj as f64 * ln_n;
         let k_pca = if full { 0 } else { d_obj * link_dofs };
         let params = params_links + k_pca;
-        let bic = -2.0 * ll + params as f64 * ln_n;
+        let bic = bic_at(data_ll, d_obj);
         dof_bics[d_obj] = bic;
         let err = err_sum / ratios.len().max(1) as f64;
         if full {
@@ -988,6 +1118,7 @@ pub fn evaluate_graph_below(
         is_loop,
         dof_bics,
         pos_error_m,
+        full_solution,
     })
 }
 
@@ -1042,34 +1173,69 @@ pub fn neighbourhood_search(
     cache.insert(start, Some(start_score.clone()));
     let mut current = start_score.clone();
     let m = pairs.pairs.len();
+    let threads = frames.threads.max(1);
     'outer: loop {
         let mut order: Vec<usize> = (0..m).collect();
         for k in (1..order.len()).rev() {
             let r = rng.random_range(0..=k);
             order.swap(k, r);
         }
-        for e in order {
-            let g = current.mask ^ (1 << e);
-            if cache.contains_key(&g) || !pairs.connects(g) {
-                continue;
+        let mut next = 0;
+        loop {
+            // The next candidates in this order, as many as there are threads: they are
+            // scored at once, and taken in order as a sequential search would, so the
+            // outcome does not depend on the number of threads.
+            let mut batch = Vec::new();
+            let mut capped = false;
+            while batch.len() < threads && next < order.len() {
+                let g = current.mask ^ (1 << order[next]);
+                next += 1;
+                if cache.contains_key(&g) || !pairs.connects(g) {
+                    continue;
+                }
+                // The search only moves to better graphs: one that cannot beat the current
+                // score even with a perfect fit is not evaluated (its edges' parameters
+                // outweigh every DOF it could remove).
+                if graph_bic_lower_bound(frames, pairs, g) >= current.bic {
+                    continue;
+                }
+                if cache.len() + batch.len() >= max_evaluations {
+                    capped = true;
+                    break;
+                }
+                batch.push(g);
             }
-            // The search only moves to better graphs: one that cannot beat the current score
-            // even with a perfect fit is not evaluated (its edges' parameters outweigh every
-            // DOF it could remove).
-            if graph_bic_lower_bound(frames, pairs, g) >= current.bic {
-                continue;
-            }
-            if cache.len() >= max_evaluations {
-                break 'outer;
+            if batch.is_empty() {
+                if capped {
+                    break 'outer;
+                }
+                break;
             }
             // Only a graph better than the current one matters, and its score is exact.
-            let s = evaluate_graph_below(frames, pairs, g, current.bic);
-            cache.insert(g, s.clone());
-            if let Some(s) = s
-                && s.bic < current.bic
-            {
-                current = s;
-                continue 'outer;
+            let threshold = current.bic;
+            let scores = crate::par::map(batch.len(), threads, |k| {
+                score_graph(
+                    frames,
+                    pairs,
+                    batch[k],
+                    threshold,
+                    1,
+                    current.full_solution.as_deref(),
+                )
+            });
+            for (g, s) in batch.into_iter().zip(scores) {
+                // Candidates after the one the search moves on from were scored ahead of
+                // time; a sequential search would not have scored them, so they are dropped.
+                cache.insert(g, s.clone());
+                if let Some(s) = s
+                    && s.bic < current.bic
+                {
+                    current = s;
+                    continue 'outer;
+                }
+            }
+            if capped {
+                break 'outer;
             }
         }
         break;
@@ -1149,7 +1315,7 @@ mod tests {
                     }
                 });
                 let ctx = GraphCtx {
-                    links: links.iter().map(|l| Link { ..*l }).collect(),
+                    links: links.clone(),
                     steps: steps.clone(),
                     closures: closures.clone(),
                     parts: pairs.parts,

@@ -102,6 +102,9 @@ pub struct FitConfig {
     /// closed-form estimate and `pruned: true`. Off for experiments that compare every
     /// candidate's own optimum.
     pub prune_hopeless: bool,
+    /// Worker threads of the structure estimate (pair fits, graph scores); 0: every core.
+    /// The results are the same for any number.
+    pub threads: usize,
 }
 
 impl Default for FitConfig {
@@ -121,6 +124,7 @@ impl Default for FitConfig {
             gp_latent_methods: vec![LatentMethod::Pca, LatentMethod::Lle],
             lle_neighbours: 8,
             prune_hopeless: true,
+            threads: 0,
         }
     }
 }

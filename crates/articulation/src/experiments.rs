@@ -14,7 +14,9 @@ use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use serde::Serialize;
 
-use crate::closed::{ObjectFrames, enumerate_graphs, fit_pairs, neighbourhood_search};
+use crate::closed::{
+    ObjectFrames, enumerate_graphs, evaluate_graph, fit_pairs, neighbourhood_search,
+};
 use crate::cluster::{align_to_start, cluster_trajectories, fit_with_priors};
 use crate::config::{FitConfig, ModelKind};
 use crate::fit::fit_and_select;
@@ -365,17 +367,23 @@ pub fn loop_search_experiment(seed: u64, runs: usize) -> Vec<LoopSearchRow> {
         ) else {
             continue;
         };
+        // The search starts a graph's pose graphs from its neighbour's solution; the graph it
+        // selects is scored again as the enumeration scores every graph, so the two compare on
+        // the same optimisation.
+        let Some(search_best) = evaluate_graph(&frames, &pairs, search.best.mask) else {
+            continue;
+        };
         let opt = full.best.bic;
         let gap = |b: f64| (b - opt) / opt.abs().max(1e-12);
         rows.push(LoopSearchRow {
             run,
             n,
             tree_bic: search.start.bic,
-            search_bic: search.best.bic,
+            search_bic: search_best.bic,
             optimum_bic: opt,
             tree_gap: gap(search.start.bic),
-            search_gap: gap(search.best.bic),
-            search_optimal: search.best.mask == full.best.mask || search.best.bic <= opt + 1e-9,
+            search_gap: gap(search_best.bic),
+            search_optimal: search.best.mask == full.best.mask || search_best.bic <= opt + 1e-9,
             search_evaluations: search.evaluations,
             full_evaluations: full.evaluations,
             search_is_loop: search.best.is_loop,

@@ -5,7 +5,9 @@
 //! (analytic Jacobians) on a likelihood with Gaussian noise and uniform outliers (γ by EM),
 //! select one by BIC, find the kinematic structure of multi-part objects (spanning tree,
 //! closed chains by a pose graph and a neighbourhood search, DOFs), and learn priors by
-//! sequential clustering of trajectories. Pure computation: no IO, no threads.
+//! sequential clustering of trajectories. Pure computation: no IO; the structure search spreads
+//! its independent fits over scoped threads ([`par`]), with results that do not depend on the
+//! number of threads.
 
 pub mod closed;
 pub mod cluster;
@@ -16,6 +18,7 @@ pub mod gp;
 pub mod likelihood;
 pub mod lm;
 pub mod model;
+pub mod par;
 pub mod parametric;
 pub mod pose;
 pub mod structure;

@@ -136,6 +136,56 @@ pub fn mixture_ll_from_ratios(ratios: &[f64], outlier_ll: f64, gamma: f64) -> f6
     s + outlier_ll * ratios.len() as f64
 }
 
+/// An upper bound on the data log-likelihood `mixture_ll(a, o, γ) − w·γ·n` over every
+/// γ ∈ [0, 1] that `n = ratios.len() + unseen` observations can reach, given the likelihood
+/// ratios e^a of those seen so far and the largest log ratio `a_max` any other can have (a
+/// perfect fit). Each term log(γ + (1−γ)·e^a) is concave in γ and so is the sum; its maximum is
+/// bracketed by bisection on the derivative and bounded by the tangent at the bracket's left
+/// end, so the bound holds however the rest of the observations turn out.
+pub fn mixture_ll_upper_bound(
+    ratios: &[f64],
+    unseen: usize,
+    a_max: f64,
+    outlier_ll: f64,
+    w: f64,
+) -> f64 {
+    let n = (ratios.len() + unseen) as f64;
+    let (e_max, r) = (a_max.min(700.0).exp(), unseen as f64);
+    let value = |g: f64| {
+        ratios
+            .iter()
+            .map(|&e| (g + (1.0 - g) * e).ln())
+            .sum::<f64>()
+            + r * (g + (1.0 - g) * e_max).ln()
+            - w * g * n
+    };
+    let slope = |g: f64| {
+        ratios
+            .iter()
+            .map(|&e| (1.0 - e) / (g + (1.0 - g) * e))
+            .sum::<f64>()
+            + r * (1.0 - e_max) / (g + (1.0 - g) * e_max)
+            - w * n
+    };
+    let base = outlier_ll * n;
+    if slope(0.0) <= 0.0 {
+        return base + value(0.0);
+    }
+    if slope(1.0) >= 0.0 {
+        return base + value(1.0);
+    }
+    let (mut lo, mut hi) = (0.0f64, 1.0f64);
+    for _ in 0..40 {
+        let mid = 0.5 * (lo + hi);
+        if slope(mid) > 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    base + value(lo) + slope(lo) * (hi - lo)
+}
+
 /// Posterior probability that each observation is an outlier.
 pub fn outlier_responsibility(a: f64, gamma: f64) -> f64 {
     if gamma <= 0.0 {
@@ -229,6 +279,47 @@ mod tests {
         a.extend(std::iter::repeat_n(-50.0, 30));
         let g = em_outlier_ratio(&a, 0.5, 100);
         assert!((g - 0.3).abs() < 0.01, "{g}");
+    }
+
+    /// The bound is never below the likelihood at any γ, whatever the unseen observations
+    /// are, and it is tight once every observation has been seen.
+    #[test]
+    fn mixture_upper_bound_holds_and_is_tight() {
+        let noise = NoiseModel::new(0.01, 0.1, true);
+        let (o, w) = (noise.outlier_ll(), 92.0);
+        let a_max = noise.log_ratio(0.0, 0.0);
+        let all: Vec<f64> = (0..60)
+            .map(|k| match k % 5 {
+                0 => -300.0 + k as f64,
+                1 => a_max - 0.3 * k as f64,
+                _ => a_max - 0.05 * k as f64,
+            })
+            .collect();
+        let exact = |a: &[f64]| {
+            (0..=20_000)
+                .map(|i| {
+                    let g = i as f64 / 20_000.0;
+                    mixture_ll(a, o, g) - w * g * a.len() as f64
+                })
+                .fold(f64::NEG_INFINITY, f64::max)
+        };
+        for seen in [0, 1, 7, 30, 59, 60] {
+            let ratios: Vec<f64> = all[..seen].iter().map(|a| a.exp()).collect();
+            let bound = mixture_ll_upper_bound(&ratios, all.len() - seen, a_max, o, w);
+            // The unseen ones as bad as in `all`, or perfect: the bound covers both.
+            let mut perfect = all[..seen].to_vec();
+            perfect.resize(all.len(), a_max);
+            for a in [&all, &perfect] {
+                assert!(
+                    bound >= exact(a) - 1e-9,
+                    "seen {seen}: {bound} < {}",
+                    exact(a)
+                );
+            }
+            if seen == all.len() {
+                assert!(bound - exact(&all) < 1e-3, "{bound} vs {}", exact(&all));
+            }
+        }
     }
 
     #[test]

@@ -131,7 +131,29 @@ pub fn unit_quaternion_xyzw(q: [f64; 4]) -> Result<UnitQuaternion<f64>, String> 
 /// Geodesic angle between two rotations, radians in [0, π].
 pub fn rotation_angle_between(a: &UnitQuaternion<f64>, b: &UnitQuaternion<f64>) -> f64 {
     let d = a.quaternion().dot(b.quaternion()).abs().min(1.0);
-    2.0 * d.acos()
+    2.0 * acos_near_one(d)
+}
+
+/// acos(d) for d in [0, 1]. Residual rotations are mostly small, where
+/// acos(1 − x) = √(2x)·Σ_k C(2k, k)/(4^k·(2k+1))·(x/2)^k converges by a factor x/2 per term:
+/// seven terms reach double precision for x < 0.01 (angles below 16°) at a fraction of the
+/// cost of `acos`, which is most of a residual's time.
+fn acos_near_one(d: f64) -> f64 {
+    let x = 1.0 - d;
+    if x >= 0.01 {
+        return d.acos();
+    }
+    const C: [f64; 7] = [
+        1.0,
+        1.0 / 12.0,
+        3.0 / 160.0,
+        5.0 / 896.0,
+        35.0 / 18432.0,
+        63.0 / 90112.0,
+        231.0 / 851968.0,
+    ];
+    let poly = C.iter().rev().fold(0.0, |acc, &c| acc * x + c);
+    (2.0 * x).sqrt() * poly
 }
 
 /// Rotation by `angle_rad` about the unit `axis`.
@@ -160,7 +182,12 @@ pub fn twist_angle(r: &UnitQuaternion<f64>, axis: &Vector3<f64>) -> f64 {
 }
 
 pub fn wrap_angle(a: f64) -> f64 {
-    let mut a = a % std::f64::consts::TAU;
+    // `%` is the identity below 2π (and a call to fmod): skip it for the usual case.
+    let mut a = if a.abs() < std::f64::consts::TAU {
+        a
+    } else {
+        a % std::f64::consts::TAU
+    };
     if a > std::f64::consts::PI {
         a -= std::f64::consts::TAU;
     } else if a <= -std::f64::consts::PI {
@@ -171,7 +198,12 @@ pub fn wrap_angle(a: f64) -> f64 {
 
 /// `a` shifted by a multiple of 2π to lie closest to `reference`.
 pub fn unwrap_near(a: f64, reference: f64) -> f64 {
-    a + std::f64::consts::TAU * ((reference - a) / std::f64::consts::TAU).round()
+    let turns = (reference - a) / std::f64::consts::TAU;
+    // Rounds to 0 exactly when |turns| < ½: the usual case, without the call to `round`.
+    if turns.abs() < 0.5 {
+        return a;
+    }
+    a + std::f64::consts::TAU * turns.round()
 }
 
 /// Quaternion as `[qx, qy, qz, qw]`.
@@ -198,5 +230,30 @@ impl From<&Pose> for PoseJson {
             position: vec3(&p.translation_m),
             orientation: quat_xyzw(&p.rotation),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The series agrees with `acos` to a few ulps across its range and at the switch to it.
+    #[test]
+    fn acos_near_one_matches_acos() {
+        let mut worst = 0.0f64;
+        for k in 0..=200_000 {
+            // x = 1 − d from 0 up to past the switch at 0.01, denser near 0.
+            let x = 0.0102 * (k as f64 / 200_000.0).powi(3);
+            let d = 1.0 - x;
+            let (a, b) = (acos_near_one(d), d.acos());
+            worst = worst.max((a - b).abs() / b.max(1e-300));
+            assert!(
+                (a - b).abs() <= 4.0 * f64::EPSILON * b + 1e-300,
+                "d = {d}: {a} vs {b}"
+            );
+        }
+        assert!(worst < 1e-15, "{worst}");
+        assert_eq!(acos_near_one(1.0), 0.0);
+        assert_eq!(acos_near_one(0.0), 0.0f64.acos());
     }
 }

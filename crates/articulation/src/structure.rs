@@ -166,45 +166,49 @@ pub fn lazy_spanning_tree(
             .collect(),
         ..cfg.clone()
     };
+    let observed: Vec<(usize, usize, Vec<Observation>)> = (0..p)
+        .flat_map(|i| (i + 1..p).map(move |j| (i, j)))
+        .filter_map(|(i, j)| {
+            let (z, _) = track.relative(i, j);
+            (z.len() >= 2).then_some((i, j, z))
+        })
+        .collect();
+    let threads = crate::par::threads(cfg.threads);
+    let param_fits = crate::par::map(observed.len(), threads, |k| {
+        if parametric.models.is_empty() {
+            return Ok(None);
+        }
+        match fit_and_select(&observed[k].2, &parametric) {
+            Ok((m, _)) => Ok(Some(m)),
+            Err(FitError::NoApplicableModel { .. }) => Ok(None),
+            Err(err) => Err(err),
+        }
+    });
     let mut pairs = Vec::new();
     let mut models = Vec::new();
     let mut heap = BinaryHeap::new();
-    for i in 0..p {
-        for j in i + 1..p {
-            let (z, _) = track.relative(i, j);
-            if z.len() < 2 {
-                continue;
-            }
-            let e = pairs.len();
-            pairs.push((i, j));
-            let param = if parametric.models.is_empty() {
-                None
-            } else {
-                match fit_and_select(&z, &parametric) {
-                    Ok((m, _)) => Some(m),
-                    Err(FitError::NoApplicableModel { .. }) => None,
-                    Err(err) => return Err(err),
-                }
+    for ((i, j, z), param) in observed.iter().zip(param_fits) {
+        let param = param?;
+        let e = pairs.len();
+        pairs.push((*i, *j));
+        let param_bic = param.as_ref().map_or(f64::INFINITY, |m| m.bic);
+        let gp_bound = if with_gp {
+            candidate_bic_lower_bound(ModelKind::Gp, z, cfg)
+        } else {
+            f64::INFINITY
+        };
+        if !with_gp || (cfg.prune_hopeless && gp_bound > param_bic) {
+            let Some(m) = param else {
+                // No candidate applies: fit_and_select would fail on this pair too.
+                return Err(fit_and_select(z, cfg).err().unwrap_or_else(|| {
+                    FitError::BadStructure("pair without an applicable model".into())
+                }));
             };
-            let param_bic = param.as_ref().map_or(f64::INFINITY, |m| m.bic);
-            let gp_bound = if with_gp {
-                candidate_bic_lower_bound(ModelKind::Gp, &z, cfg)
-            } else {
-                f64::INFINITY
-            };
-            if !with_gp || (cfg.prune_hopeless && gp_bound > param_bic) {
-                let Some(m) = param else {
-                    // No candidate applies: fit_and_select would fail on this pair too.
-                    return Err(fit_and_select(&z, cfg).err().unwrap_or_else(|| {
-                        FitError::BadStructure("pair without an applicable model".into())
-                    }));
-                };
-                heap.push(Reverse(Key(m.bic, e, true)));
-                models.push(Some(m));
-            } else {
-                heap.push(Reverse(Key(param_bic.min(gp_bound), e, false)));
-                models.push(None);
-            }
+            heap.push(Reverse(Key(m.bic, e, true)));
+            models.push(Some(m));
+        } else {
+            heap.push(Reverse(Key(param_bic.min(gp_bound), e, false)));
+            models.push(None);
         }
     }
     let mut parent: Vec<usize> = (0..p).collect();
@@ -375,11 +379,14 @@ pub fn estimate_structure(track: &MultiTrack, cfg: &FitConfig) -> Result<Structu
         let thin = frames.thinned(SEARCH_MAX_FRAMES);
         neighbourhood_search(&thin, &pairs, tree_mask, cfg.seed, MAX_SEARCH_EVALUATIONS).and_then(
             |r| {
-                if thin.len() == frames.len() {
-                    return Some((r.best, r.start, r.evaluations));
-                }
+                // The search scored graphs only as far as needed to rank them (D values and
+                // frames that cannot win are cut short); the selected graph is scored in full.
                 let best = evaluate_graph(&frames, &pairs, r.best.mask)?;
-                let start = evaluate_graph(&frames, &pairs, tree_mask)?;
+                let start = if thin.len() == frames.len() {
+                    r.start
+                } else {
+                    evaluate_graph(&frames, &pairs, tree_mask)?
+                };
                 Some((best, start, r.evaluations))
             },
         )

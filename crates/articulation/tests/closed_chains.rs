@@ -182,3 +182,38 @@ fn lazy_spanning_tree_equals_the_full_one() {
         }
     }
 }
+
+/// The pair fits and the graph scores run on several threads; the structure, its scores and
+/// the number of graphs the search evaluated are the same, to the bit, for any thread count.
+#[test]
+fn structure_is_the_same_for_any_number_of_threads() {
+    let mut rng = StdRng::seed_from_u64(8);
+    let mt = mantis_articulation::synth::yardstick_track(6, 40, &mut rng);
+    let run = |threads: usize| {
+        let cfg = mantis_articulation::FitConfig {
+            sigma_pos_m: 0.002,
+            sigma_orient_rad: 1f64.to_radians(),
+            threads,
+            ..Default::default()
+        };
+        let s = estimate_structure(&mt, &cfg).unwrap();
+        let bits: Vec<u64> = s.dof_bics.iter().map(|b| b.to_bits()).collect();
+        let edges: Vec<_> = s
+            .edges
+            .iter()
+            .map(|e| (e.parent, e.child, e.model.kind(), e.model.bic.to_bits()))
+            .collect();
+        (
+            edges,
+            s.dofs,
+            s.is_loop,
+            s.bic.to_bits(),
+            bits,
+            s.evaluated_graphs,
+        )
+    };
+    let one = run(1);
+    for threads in [2, 3, 8] {
+        assert_eq!(run(threads), one, "{threads} threads");
+    }
+}
