@@ -97,3 +97,64 @@ fn drawer_one_is_prismatic() {
     let (_, hits, runs) = check("cabinet_one", ModelKind::Revolute, &cody);
     assert_eq!(hits, runs);
 }
+
+/// The kind and (for a hinge) the radius a track selects, for the consistency checks.
+fn selection(path: &Path, cfg: &FitConfig) -> (ModelKind, Option<f64>) {
+    let (best, _) = fit_and_select(&load(path), cfg).unwrap();
+    let radius = match best.model.params() {
+        ModelParams::Revolute { radius, .. } => Some(radius),
+        _ => None,
+    };
+    (best.kind(), radius)
+}
+
+/// The 23 marker-tracked kitchen sequences come as the recorded positions shifted to the
+/// origin (`.zero`) and thinned 4× and 8× (`.downsampled`, `.half`). Thinning a track must not
+/// change what it is: each sequence selects the same model in all three, and a door's radius
+/// moves by less than 3.5 %. Mostly doors, a few drawers, as the provenance says.
+#[test]
+fn kitchen_sequences_select_the_same_model_when_thinned() {
+    let cfg = FitConfig::default();
+    let (mut doors, mut drawers) = (0, 0);
+    for log in logs("kitchen") {
+        let zero = log.with_extension("log.zero");
+        let (kind, radius) = selection(&zero, &cfg);
+        for suffix in ["log.zero.downsampled", "log.zero.downsampled.half"] {
+            let thin = log.with_extension(suffix);
+            let (k, r) = selection(&thin, &cfg);
+            assert_eq!(
+                k,
+                kind,
+                "{}: {k:?} vs {kind:?} at full rate",
+                thin.display()
+            );
+            if let (Some(r), Some(r0)) = (r, radius) {
+                assert!(
+                    (r - r0).abs() < 0.035 * r0,
+                    "{}: radius {r:.3} vs {r0:.3} at full rate",
+                    thin.display()
+                );
+            }
+        }
+        match kind {
+            ModelKind::Revolute => doors += 1,
+            ModelKind::Prismatic => drawers += 1,
+            other => panic!("{}: {other:?}", zero.display()),
+        }
+    }
+    assert_eq!(doors + drawers, 23);
+    assert!(
+        doors > 2 * drawers && drawers > 0,
+        "{doors} doors, {drawers} drawers"
+    );
+}
+
+/// The synthetic cosine track is the original stack's example for the nonparametric model:
+/// no parametric link explains it at the default noise.
+#[test]
+fn cosine_tracks_select_the_gp() {
+    for log in logs("cosine-synth") {
+        let (kind, _) = selection(&log, &FitConfig::default());
+        assert_eq!(kind, ModelKind::Gp, "{}", log.display());
+    }
+}
