@@ -260,10 +260,25 @@ impl Evidence<'_> {
         let Some(ch) = k.cholesky() else {
             return 1e300;
         };
-        let alpha = ch.solve(self.y);
-        let logdet: f64 = ch.l_dirty().diagonal().iter().map(|x| x.ln()).sum::<f64>() * 2.0;
+        let l = ch.l_dirty();
+        let m = l.nrows();
+        let logdet: f64 = l.diagonal().iter().map(|x| x.ln()).sum::<f64>() * 2.0;
         let cols = self.y.ncols() as f64;
-        let fit: f64 = self.y.iter().zip(alpha.iter()).map(|(a, b)| a * b).sum();
+        // yᵀK⁻¹y = ‖L⁻¹y‖²: one forward substitution per column, by columns of L.
+        let mut fit = 0.0;
+        let mut x = [0.0; EVIDENCE_POINTS];
+        for c in 0..self.y.ncols() {
+            x[..m].copy_from_slice(self.y.column(c).as_slice());
+            for k in 0..m {
+                let xk = x[k] / l[(k, k)];
+                x[k] = xk;
+                fit += xk * xk;
+                let col = l.column(k);
+                for i in k + 1..m {
+                    x[i] -= col[i] * xk;
+                }
+            }
+        }
         0.5 * fit + 0.5 * cols * logdet
     }
 }
@@ -480,6 +495,41 @@ fn lle_latent(feats: &[Feat], dims: usize, d: usize, k: usize) -> Option<Latent>
     })
 }
 
+/// The indices of the stored (evenly thinned) observations and their features.
+fn stored_features(
+    obs: &[Observation],
+    noise: &NoiseModel,
+    cfg: &FitConfig,
+) -> (Vec<usize>, Vec<Feat>) {
+    let ref_rot = obs[0].rotation.unwrap_or_else(UnitQuaternion::identity);
+    let rot_scale = noise.sigma_pos_m / noise.sigma_orient_rad;
+    let idx = even_indices(obs.len(), cfg.gp_max_points);
+    let feats = idx
+        .iter()
+        .map(|&i| features(&obs[i], noise.with_rotation, &ref_rot, rot_scale))
+        .collect();
+    (idx, feats)
+}
+
+/// The first `d` coordinates of an LLE embedding computed for more: the same eigenvectors,
+/// so the same coordinates as an embedding computed for `d` alone.
+fn truncated(l: &Latent, d: usize) -> Latent {
+    Latent {
+        feat_mean: l.feat_mean,
+        basis: l.basis.clone(),
+        train_q: l
+            .train_q
+            .iter()
+            .map(|q| {
+                let mut t = [0.0; MAX_DOFS];
+                t[..d].copy_from_slice(&q[..d]);
+                t
+            })
+            .collect(),
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
 fn fit_variant(
     obs: &[Observation],
     noise: &NoiseModel,
@@ -488,21 +538,19 @@ fn fit_variant(
     d: usize,
     warm: Option<&[f64]>,
     search: bool,
+    lle: Option<&(usize, Latent)>,
 ) -> Option<(GpModel, Vec<f64>)> {
     let with_rotation = noise.with_rotation;
     let ref_rot = obs[0].rotation.unwrap_or_else(UnitQuaternion::identity);
     let rot_scale = noise.sigma_pos_m / noise.sigma_orient_rad;
     let feat_dims = if with_rotation { 6 } else { 3 };
-    let idx = even_indices(obs.len(), cfg.gp_max_points);
+    let (idx, feats) = stored_features(obs, noise, cfg);
     let stored: Vec<Observation> = idx.iter().map(|&i| obs[i]).collect();
-    let feats: Vec<Feat> = stored
-        .iter()
-        .map(|z| features(z, with_rotation, &ref_rot, rot_scale))
-        .collect();
     let lle_k = cfg.lle_neighbours.min(stored.len().saturating_sub(1));
-    let latent = match method {
-        LatentMethod::Pca => pca_latent(&feats, feat_dims, d),
-        LatentMethod::Lle => lle_latent(&feats, feat_dims, d, lle_k)?,
+    let latent = match (method, lle) {
+        (LatentMethod::Pca, _) => pca_latent(&feats, feat_dims, d),
+        (LatentMethod::Lle, Some((d_max, l))) if d <= *d_max => truncated(l, d),
+        (LatentMethod::Lle, _) => lle_latent(&feats, feat_dims, d, lle_k)?,
     };
     let m = stored.len();
     let mean_pos = stored.iter().map(|z| z.position_m).sum::<Vector3<f64>>() / m as f64;
@@ -656,6 +704,17 @@ pub(crate) fn fit_gp_evaluated(
 ) -> Result<fit::FittedModel, FitError> {
     let mut best: Option<fit::FittedModel> = None;
     let max_d = cfg.gp_max_latent_dims.min(noise.dims());
+    // One LLE eigen-decomposition serves every latent dimension.
+    let lle = if cfg.gp_latent_methods.contains(&LatentMethod::Lle) && max_d > 1 {
+        let (idx, feats) = stored_features(obs, noise, cfg);
+        let k = cfg.lle_neighbours.min(idx.len().saturating_sub(1));
+        let dims = if noise.with_rotation { 6 } else { 3 };
+        (1..=max_d)
+            .rev()
+            .find_map(|d| lle_latent(&feats, dims, d, k).map(|l| (d, l)))
+    } else {
+        None
+    };
     for d in 1..=max_d {
         // A higher-dimensional latent space is tried only when the lower one leaves
         // observations unexplained (it pays n·log n per extra dimension in the likelihood).
@@ -667,8 +726,16 @@ pub(crate) fn fit_gp_evaluated(
         }
         let mut warm: Option<Vec<f64>> = None;
         for &method in &cfg.gp_latent_methods {
-            let Some((g, p)) = fit_variant(obs, noise, cfg, method, d, warm.as_deref(), true)
-            else {
+            let Some((g, p)) = fit_variant(
+                obs,
+                noise,
+                cfg,
+                method,
+                d,
+                warm.as_deref(),
+                true,
+                lle.as_ref(),
+            ) else {
                 continue;
             };
             warm.get_or_insert(p);
@@ -693,7 +760,7 @@ pub(crate) fn fit_gp_sketch(
 ) -> Result<fit::FittedModel, FitError> {
     cfg.gp_latent_methods
         .iter()
-        .find_map(|&m| fit_variant(obs, noise, cfg, m, 1, None, false))
+        .find_map(|&m| fit_variant(obs, noise, cfg, m, 1, None, false, None))
         .map(|(g, _)| fit::evaluate(LinkModel::Gp(Box::new(g)), obs, noise, cfg))
         .ok_or(FitError::NotApplicable {
             model: "gp",
