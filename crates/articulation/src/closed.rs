@@ -111,13 +111,7 @@ pub fn fit_pairs(track: &MultiTrack, cfg: &FitConfig) -> Result<PairModels, FitE
             "at most {MAX_PARTS} parts, got {p}"
         )));
     }
-    let observed: Vec<(usize, usize, Vec<Observation>)> = (0..p)
-        .flat_map(|i| (i + 1..p).map(move |j| (i, j)))
-        .filter_map(|(i, j)| {
-            let (z, _) = track.relative(i, j);
-            (z.len() >= 2).then_some((i, j, z))
-        })
-        .collect();
+    let observed = track.observed_pairs();
     // In pair order, so the first error is the one a sequential loop would meet.
     let fitted = crate::par::map(observed.len(), crate::par::threads(cfg.threads), |k| {
         fit_and_select(&observed[k].2, cfg).map(|(model, _)| model)

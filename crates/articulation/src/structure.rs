@@ -55,6 +55,19 @@ impl MultiTrack {
         mt
     }
 
+    /// `(i, j, z_ij)` for every pair i < j seen together in at least 2 frames (the pairs a
+    /// link model can be fitted to), in the order i, then j.
+    pub fn observed_pairs(&self) -> Vec<(usize, usize, Vec<Observation>)> {
+        let p = self.parts.len();
+        (0..p)
+            .flat_map(|i| (i + 1..p).map(move |j| (i, j)))
+            .filter_map(|(i, j)| {
+                let (z, _) = self.relative(i, j);
+                (z.len() >= 2).then_some((i, j, z))
+            })
+            .collect()
+    }
+
     /// Relative observations z_ij = y_i ⊖ y_j at the frames where both parts are seen, and
     /// those frames' indices. Without orientation of part i, the relative position is taken in
     /// the world frame.
@@ -166,13 +179,7 @@ pub fn lazy_spanning_tree(
             .collect(),
         ..cfg.clone()
     };
-    let observed: Vec<(usize, usize, Vec<Observation>)> = (0..p)
-        .flat_map(|i| (i + 1..p).map(move |j| (i, j)))
-        .filter_map(|(i, j)| {
-            let (z, _) = track.relative(i, j);
-            (z.len() >= 2).then_some((i, j, z))
-        })
-        .collect();
+    let observed = track.observed_pairs();
     let threads = crate::par::threads(cfg.threads);
     let param_fits = crate::par::map(observed.len(), threads, |k| {
         if parametric.models.is_empty() {
