@@ -853,6 +853,7 @@ fn score_graph(
     if frames.is_empty() || !pairs.connects(mask) {
         return None;
     }
+    let start = start.filter(|s| s.frames.len() == frames.len());
     let links = links_of(pairs, mask);
     let link_dofs: usize = links.iter().map(|l| l.dofs).sum();
     let (steps, closures, step_of, subtree) = traversal(pairs.parts, &links);
@@ -1038,7 +1039,9 @@ fn score_graph(
                 if full {
                     solutions.push(sol);
                 }
-                exp_ratios.extend(rs.iter().map(|a| a.min(700.0).exp()));
+                if bounded {
+                    exp_ratios.extend(rs.iter().map(|a| a.min(700.0).exp()));
+                }
                 ratios.extend(rs);
                 err_sum += err;
             }
