@@ -241,6 +241,18 @@ fn structure_of_a_cabinet_with_two_drawers() {
     }
     assert_eq!(v["dofs"], 2);
     assert_eq!(v["loop"], false);
+    // One thread gives the same document as every core.
+    let one = json(&mantis(&[
+        "structure",
+        "--format",
+        "json",
+        "--sigma-pos",
+        "0.005",
+        "--threads",
+        "1",
+        p.to_str().unwrap(),
+    ]));
+    assert_eq!(one, v);
     let bad = temp_file("bad_structure.csv", "part,t,x,y,z\nbody,0,0,0,0\n");
     assert_bad_input(
         &mantis(&["structure", bad.to_str().unwrap()]),

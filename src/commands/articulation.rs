@@ -69,6 +69,10 @@ pub struct StructureArgs {
     /// Candidate models for each link, comma separated; default all.
     #[arg(long, value_name = "LIST")]
     pub models: Option<String>,
+    /// Threads for the pair fits and the graph search (0: every core); the result is the same
+    /// for any number.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub threads: usize,
     /// CSV with header t,part,x,y,z[,qx,qy,qz,qw].
     pub file: PathBuf,
 }
@@ -356,7 +360,10 @@ pub fn fit(global: &GlobalArgs, args: FitArgs) -> ExitCode {
 
 pub fn structure(_global: &GlobalArgs, args: StructureArgs) -> ExitCode {
     let cfg = match config(&args.noise, args.models.as_deref()) {
-        Ok(c) => c,
+        Ok(c) => FitConfig {
+            threads: args.threads,
+            ..c
+        },
         Err(e) => return super::bad_input(e),
     };
     let reader = match open(&args.file) {
