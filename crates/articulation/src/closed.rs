@@ -695,10 +695,10 @@ impl<'a> FrameSolver<'a> {
             let mut g = DVector::<f64>::zeros(n);
             for c in 0..n {
                 let jc = &self.jac[c * m..(c + 1) * m];
-                g[c] = jc.iter().zip(&cur.r).map(|(j, r)| j * r).sum();
+                g[c] = dot(jc, &cur.r);
                 for c2 in 0..=c {
                     let j2 = &self.jac[c2 * m..(c2 + 1) * m];
-                    let v: f64 = jc.iter().zip(j2).map(|(p, q)| p * q).sum();
+                    let v = dot(jc, j2);
                     a[(c, c2)] = v;
                     a[(c2, c)] = v;
                 }
@@ -760,6 +760,25 @@ impl<'a> FrameSolver<'a> {
         }
         x
     }
+}
+
+/// a·b with four running sums: a plain `sum()` of products is one dependent chain of adds
+/// (no reordering is allowed), which made the normal equations most of an LM iteration.
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0f64; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let tail: f64 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    for (x, y) in ca.zip(cb) {
+        for k in 0..4 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 /// Breadth-first spanning tree of the graph from part 0: traversal steps and closing edges.
