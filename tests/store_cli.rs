@@ -19,6 +19,15 @@ fn mantis(data_dir: &Path, args: &[&str]) -> Output {
 }
 
 /// The command succeeded (else its stderr is the failure message).
+/// `mantis store export KIND ID --to PATH [--force]` against the store in `data_dir`.
+fn export(data_dir: &Path, kind: &str, id: &str, to: &Path, force: bool) -> Output {
+    let mut args = vec!["store", "export", kind, id, "--to", to.to_str().unwrap()];
+    if force {
+        args.push("--force");
+    }
+    mantis(data_dir, &args)
+}
+
 fn ok(out: &Output) {
     assert_eq!(
         out.status.code(),
@@ -67,17 +76,7 @@ fn a_saved_fit_keeps_its_track_and_settings_and_exports_round_trip() {
 
     // The exported track fits to the same model.
     let csv = tmp.path().join("track.csv");
-    let out = mantis(
-        &store,
-        &[
-            "store",
-            "export",
-            "track",
-            &track.to_string(),
-            "--to",
-            csv.to_str().unwrap(),
-        ],
-    );
+    let out = export(&store, "track", &track.to_string(), &csv, false);
     ok(&out);
     let again = ok_json(&mantis(
         &store,
@@ -102,27 +101,14 @@ fn a_saved_fit_keeps_its_track_and_settings_and_exports_round_trip() {
     // A model export is not overwritten without --force.
     let json_path = tmp.path().join("model.json");
     let model_id = model.to_string();
-    let export = |force: bool| {
-        let mut args = vec![
-            "store",
-            "export",
-            "model",
-            &model_id,
-            "--to",
-            json_path.to_str().unwrap(),
-        ];
-        if force {
-            args.push("--force");
-        }
-        mantis(&store, &args)
-    };
-    assert_eq!(export(false).status.code(), Some(0));
+    let export_model = |force: bool| export(&store, "model", &model_id, &json_path, force);
+    assert_eq!(export_model(false).status.code(), Some(0));
     std::fs::write(&json_path, "mine").unwrap();
-    let out = export(false);
+    let out = export_model(false);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--force"));
     assert_eq!(std::fs::read_to_string(&json_path).unwrap(), "mine");
-    assert_eq!(export(true).status.code(), Some(0));
+    assert_eq!(export_model(true).status.code(), Some(0));
     let exported: Value =
         serde_json::from_str(&std::fs::read_to_string(&json_path).unwrap()).unwrap();
     assert_eq!(exported["model"]["selected"], "revolute", "{exported}");
@@ -200,17 +186,7 @@ fn real_demonstrations_import_export_and_import_again() {
         )
     };
     let csv = tmp.path().join("demo.csv");
-    let out = mantis(
-        &store,
-        &[
-            "store",
-            "export",
-            "demo",
-            &id,
-            "--to",
-            csv.to_str().unwrap(),
-        ],
-    );
+    let out = export(&store, "demo", &id, &csv, false);
     ok(&out);
     let text = std::fs::read_to_string(&csv).unwrap();
     assert!(text.starts_with("t,x1,x2\n"), "{}", &text[..40]);
