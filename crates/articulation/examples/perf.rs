@@ -1,7 +1,8 @@
 //! Speed benchmark of articulation fitting against a straightforward NumPy/SciPy baseline.
 //!
 //! `cargo run --release -p mantis-articulation --example perf [-- --runs N] [--no-python]
-//! [--full-structure]`
+//! [--full-structure] [--only NAME] [--estimate-only]` (`--estimate-only`: just the whole
+//! structure estimate, for profiling)
 //!
 //! Generates fixed-seed tracks (30 and 200 observations of rigid, prismatic and revolute
 //! links, full poses and positions only; a roll-up door of 1000 observations for the GP; a
@@ -280,7 +281,9 @@ fn main() {
     {
         tasks.retain(|t| t.name.contains(only.as_str()));
     }
-    for t in &mut tasks {
+    // `--estimate-only`: skip the per-task timings (for profiling the whole structure estimate).
+    let estimate_only = args.iter().any(|a| a == "--estimate-only");
+    for t in tasks.iter_mut().filter(|_| !estimate_only) {
         let r = match t.kind {
             "structure" => runs.div_ceil(4).max(3),
             "gp" => runs.div_ceil(2).max(3),

@@ -654,6 +654,9 @@ fn sketch(
     Some(normalise(m, obs, noise))
 }
 
+/// Travel along the axis over the observed range, in σ_pos, below which a screw is a hinge.
+const MIN_SCREW_TRAVEL_SIGMAS: f64 = 3.0;
+
 fn fit_kind(
     kind: ModelKind,
     obs: &[Observation],
@@ -708,16 +711,52 @@ fn fit_kind(
     let mut fitted = evaluate(model, obs, noise, cfg);
     fitted.pruned = pruned;
     // A screw whose travel along its axis over the observed range is within the noise is a
-    // hinge fitted to noise: only the revolute model may claim it.
+    // hinge fitted to noise: only the revolute model may claim it. (At 2σ, BIC's one-parameter
+    // margin still let a hinge of a 20-50 frame four-bar pass for a screw in ~3 % of links.)
     if let (LinkModel::Helical(s), Some(r)) = (&fitted.model, fitted.config_range.first()) {
         let travel_m = s.pitch_m_per_rad.abs() * (r[1] - r[0]).abs();
-        if travel_m < 2.0 * noise.sigma_pos_m {
+        if travel_m < MIN_SCREW_TRAVEL_SIGMAS * noise.sigma_pos_m {
             return Err(FitError::NotApplicable {
                 model: kind.name(),
                 reason: format!(
-                    "travel along the axis {travel_m:.4} m is below twice the position noise: a hinge"
+                    "travel along the axis {travel_m:.4} m is below {MIN_SCREW_TRAVEL_SIGMAS} times \
+                     the position noise: a hinge"
                 ),
             });
+        }
+        // Several turns are only believed when the turn's angles are seen too: a track that
+        // spans turns yet shows every observation at about the same angle of the turn is a
+        // translation that the choice of turn per observation has folded onto a thread.
+        if r[1] - r[0] > std::f64::consts::TAU {
+            let mut angles: Vec<f64> = fitted
+                .configurations
+                .iter()
+                .zip(&fitted.outlier_prob)
+                .filter(|(_, p)| **p < 0.5)
+                .map(|(q, _)| q[0].rem_euclid(std::f64::consts::TAU))
+                .collect();
+            angles.sort_by(f64::total_cmp);
+            let wrap_gap = angles
+                .first()
+                .zip(angles.last())
+                .map_or(std::f64::consts::TAU, |(a, b)| {
+                    a + std::f64::consts::TAU - b
+                });
+            let gap = angles
+                .windows(2)
+                .map(|w| w[1] - w[0])
+                .fold(wrap_gap, f64::max);
+            if gap > std::f64::consts::PI {
+                return Err(FitError::NotApplicable {
+                    model: kind.name(),
+                    reason: format!(
+                        "spans {:.1} turns but leaves {:.0}° of the turn unobserved: a \
+                         translation folded onto a thread",
+                        (r[1] - r[0]) / std::f64::consts::TAU,
+                        gap.to_degrees()
+                    ),
+                });
+            }
         }
     }
     Ok(fitted)
@@ -746,7 +785,7 @@ pub fn fit_all(obs: &[Observation], cfg: &FitConfig) -> Result<Vec<Candidate>, F
                     revolute = Some(f.model.clone());
                 }
                 if !f.pruned && f.bic.is_finite() {
-                    best_bic = best_bic.min(f.bic);
+                    best_bic = best_bic.min(selection_score(&f));
                 }
                 // The screw's estimate with zero pitch seeds the hinge too: each refinement
                 // only finds a local optimum, and the hinge must never lose to a screw merely
@@ -782,13 +821,28 @@ pub fn fit_all(obs: &[Observation], cfg: &FitConfig) -> Result<Vec<Candidate>, F
     Ok(out)
 }
 
-/// The candidate with the lowest BIC (eq. 4.35).
+/// Prior odds against a screw, as a BIC offset (2·4 nats: hinges taken ~50× more common than
+/// screws). A screw nests the hinge with one more parameter, and over a short arc a hinge's
+/// tilted plane is matched to within the noise by a screw about a slightly tilted axis, so
+/// BIC's one-parameter margin alone took ~1 in 12 hinges for screws; a real screw's travel over
+/// its turns wins by far more.
+pub const SCREW_PRIOR_BIC: f64 = 8.0;
+
+/// BIC plus the model prior ([`SCREW_PRIOR_BIC`]): what [`select`] minimises.
+pub fn selection_score(f: &FittedModel) -> f64 {
+    match f.kind() {
+        ModelKind::Helical => f.bic + SCREW_PRIOR_BIC,
+        _ => f.bic,
+    }
+}
+
+/// The candidate with the lowest BIC (eq. 4.35), a screw's raised by [`SCREW_PRIOR_BIC`].
 pub fn select(candidates: &[Candidate]) -> Option<&FittedModel> {
     candidates
         .iter()
         .filter_map(Candidate::fitted)
         .filter(|f| f.bic.is_finite())
-        .min_by(|a, b| a.bic.total_cmp(&b.bic))
+        .min_by(|a, b| selection_score(a).total_cmp(&selection_score(b)))
 }
 
 /// Fit all candidates and select one.

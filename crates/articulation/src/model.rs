@@ -125,6 +125,16 @@ impl LinkModel {
     }
 
     pub fn residual(&self, z: &Observation, noise: &NoiseModel) -> Residual {
+        if let LinkModel::Revolute(s) | LinkModel::Helical(s) = self {
+            let (q0, e_pos_m, e_rot_rad) = s.residual(z, noise);
+            let mut q = [0.0; MAX_DOFS];
+            q[0] = q0;
+            return Residual {
+                q,
+                e_pos_m,
+                e_rot_rad,
+            };
+        }
         let q = self.inverse(z, noise);
         let p = self.forward(&q);
         let e_pos_m = (z.position_m - p.translation_m).norm();

@@ -5,7 +5,7 @@
 use nalgebra::{Matrix3, SymmetricEigen, UnitQuaternion, Vector3};
 
 use crate::likelihood::NoiseModel;
-use crate::pose::{Observation, Pose, axis_angle, twist_angle, unwrap_near, wrap_angle};
+use crate::pose::{Observation, Pose, axis_angle, unwrap_near, wrap_angle};
 
 /// Weighted mean rotation (sign-aligned quaternion average, the chordal L2 mean).
 pub fn mean_rotation(obs: &[Observation], weights: &[f64]) -> UnitQuaternion<f64> {
@@ -168,6 +168,22 @@ pub struct Screw {
     pub pitch_m_per_rad: f64,
 }
 
+/// Travel per turn, in σ_pos, above which a screw's observations are assigned to turns by
+/// their travel along the axis.
+const MIN_TURN_TRAVEL_SIGMAS: f64 = 6.0;
+
+/// A projection onto a screw with the terms its residual reuses.
+struct Projection {
+    q: f64,
+    /// In-plane offsets from the axis of the reference position and of the observation.
+    v0p: Vector3<f64>,
+    vp: Vector3<f64>,
+    /// Travel of the observation along the axis from the reference position.
+    along_m: f64,
+    /// `(w, imag·u)` of z·R0⁻¹ when the orientation is used.
+    twist: Option<(f64, f64)>,
+}
+
 impl Screw {
     /// Circle through three positions (the thesis's minimal sample for revolute links).
     pub fn from_three_points(a: &Observation, b: &Observation, c: &Observation) -> Option<Self> {
@@ -292,11 +308,36 @@ impl Screw {
     /// angle seen in the position (precise when far from the axis), in the orientation and,
     /// for a screw, in the travel along the axis.
     pub fn inverse(&self, z: &Observation, noise: &NoiseModel) -> f64 {
+        self.project(z, noise).q
+    }
+
+    /// [`Self::inverse`] and the residual of `z` at that configuration: `(q, e_pos_m,
+    /// e_rot_rad)`, the same as comparing `z` with [`Self::forward`] of it, from the
+    /// projection's own terms (the position error splits into the travel along the axis and
+    /// the in-plane part; the quaternion dot product with R_u(q)·R0 is the one with R_u(q) of
+    /// z·R0⁻¹). This is the hot loop of MLESAC and of the refinement.
+    pub fn residual(&self, z: &Observation, noise: &NoiseModel) -> (f64, f64, f64) {
+        let p = self.project(z, noise);
+        let (s2, c2) = (0.5 * p.q).sin_cos();
+        let (s, c) = (2.0 * s2 * c2, (c2 - s2) * (c2 + s2));
+        let w = self.axis.cross(&p.v0p);
+        let in_plane = p.vp - p.v0p * c - w * s;
+        let along = p.along_m - self.pitch_m_per_rad * p.q;
+        let e_pos_m = (along * along + in_plane.norm_squared()).sqrt();
+        let e_rot_rad = match p.twist {
+            Some((dw, du)) => 2.0 * crate::pose::acos_near_one((dw * c2 + du * s2).abs().min(1.0)),
+            None => 0.0,
+        };
+        (p.q, e_pos_m, e_rot_rad)
+    }
+
+    fn project(&self, z: &Observation, noise: &NoiseModel) -> Projection {
         let u = self.axis;
         let v0 = self.reference.translation_m - self.axis_point;
         let v0p = v0 - u * u.dot(&v0);
         let v = z.position_m - self.axis_point;
-        let vp = v - u * u.dot(&v);
+        let along_v = u.dot(&v);
+        let vp = v - u * along_v;
         let r0 = v0p.norm();
         let sp2 = noise.sigma_pos_m * noise.sigma_pos_m;
         let mut w_sum = 0.0;
@@ -309,8 +350,13 @@ impl Screw {
             w_sum += w;
             q_ref = q_p;
         }
+        let mut twist = None;
         if let (Some(zr), true) = (z.rotation, noise.with_rotation) {
-            let q_r = twist_angle(&(zr * self.reference.rotation.inverse()), &u);
+            // Swing–twist of z·R0⁻¹ about u (as `twist_angle`), keeping its terms.
+            let d = (zr * self.reference.rotation.inverse()).into_inner();
+            let du = d.imag().dot(&u);
+            twist = Some((d.w, du));
+            let q_r = wrap_angle(2.0 * du.atan2(d.w));
             let q_r = if w_sum > 0.0 {
                 unwrap_near(q_r, q_ref)
             } else {
@@ -321,14 +367,18 @@ impl Screw {
             w_sum += w;
         }
         let mut q = if w_sum > 0.0 { q_sum / w_sum } else { 0.0 };
+        let along_m = along_v - u.dot(&v0);
         if self.pitch_m_per_rad != 0.0 {
-            let q_ax = u.dot(&(z.position_m - self.reference.translation_m)) / self.pitch_m_per_rad;
+            let q_ax = along_m / self.pitch_m_per_rad;
             let w_ax = self.pitch_m_per_rad * self.pitch_m_per_rad / sp2;
             // Several turns: the travel along the axis tells which one, but only when turns are
-            // far apart (6σ) compared with the noise; otherwise picking the turn per
-            // observation would fit the noise along the axis.
+            // far apart compared with the noise. Picking the turn per observation folds the
+            // error along the axis into ±half a turn's travel: unless that is beyond any
+            // inlier's error (5σ), a screw whose pitch sits just above the threshold explains
+            // noise (a drawer as a fine thread turning 20 times, a hinge as a 2 mm/rad screw).
             if w_sum > 0.0
-                && self.pitch_m_per_rad.abs() * std::f64::consts::TAU > 6.0 * noise.sigma_pos_m
+                && self.pitch_m_per_rad.abs() * std::f64::consts::TAU
+                    > MIN_TURN_TRAVEL_SIGMAS * noise.sigma_pos_m
             {
                 q = unwrap_near(q, q_ax);
             } else {
@@ -341,7 +391,13 @@ impl Screw {
         } else {
             q = wrap_angle(q);
         }
-        q
+        Projection {
+            q,
+            v0p,
+            vp,
+            along_m,
+            twist,
+        }
     }
 
     /// Re-base the reference pose at configuration `q` (same motion, shifted q).
@@ -358,6 +414,66 @@ impl Screw {
         Self {
             axis: -self.axis,
             ..self.clone()
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pose::rotation_angle_between;
+    use rand::rngs::StdRng;
+    use rand::{RngExt, SeedableRng};
+
+    /// The residual from the projection's terms equals comparing the observation with the
+    /// forward kinematics at the projected configuration, for hinges and screws, poses and
+    /// positions, near and far from the model, and on the axis.
+    #[test]
+    fn screw_residual_matches_forward_kinematics() {
+        let mut rng = StdRng::seed_from_u64(3);
+        for case in 0..400 {
+            let axis = Vector3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            )
+            .normalize();
+            let screw = Screw {
+                axis_point: Vector3::new(rng.random_range(-1.0..1.0), 0.3, -0.2),
+                axis,
+                reference: Pose::new(
+                    Vector3::new(rng.random_range(-1.0..1.0), 0.5, 0.1),
+                    crate::synth::random_rotation(&mut rng),
+                ),
+                pitch_m_per_rad: if case % 2 == 0 { 0.0 } else { 0.05 },
+            };
+            let q = rng.random_range(-3.0..3.0);
+            let spread = [0.0, 1e-3, 0.1, 1.0][case % 4];
+            let truth = screw.forward(q);
+            let mut z = Observation::pose(&crate::synth::perturb(&truth, spread, spread, &mut rng));
+            if case % 8 == 5 {
+                z.position_m = screw.axis_point + axis * 0.3;
+            }
+            for with_rotation in [true, false] {
+                let noise = NoiseModel::new(0.01, 0.05, with_rotation);
+                let (q_hat, e_pos, e_rot) = screw.residual(&z, &noise);
+                assert_eq!(q_hat, screw.inverse(&z, &noise));
+                let p = screw.forward(q_hat);
+                let e_pos_ref = (z.position_m - p.translation_m).norm();
+                let e_rot_ref = if with_rotation {
+                    rotation_angle_between(&z.rotation.unwrap(), &p.rotation)
+                } else {
+                    0.0
+                };
+                assert!(
+                    (e_pos - e_pos_ref).abs() < 1e-12,
+                    "case {case}: {e_pos} vs {e_pos_ref}"
+                );
+                assert!(
+                    (e_rot - e_rot_ref).abs() < 1e-7,
+                    "case {case}: {e_rot} vs {e_rot_ref}"
+                );
+            }
         }
     }
 }

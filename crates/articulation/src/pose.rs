@@ -138,7 +138,7 @@ pub fn rotation_angle_between(a: &UnitQuaternion<f64>, b: &UnitQuaternion<f64>) 
 /// acos(1 − x) = √(2x)·Σ_k C(2k, k)/(4^k·(2k+1))·(x/2)^k converges by a factor x/2 per term:
 /// seven terms reach double precision for x < 0.01 (angles below 16°) at a fraction of the
 /// cost of `acos`, which is most of a residual's time.
-fn acos_near_one(d: f64) -> f64 {
+pub(crate) fn acos_near_one(d: f64) -> f64 {
     let x = 1.0 - d;
     if x >= 0.01 {
         return d.acos();

@@ -10,7 +10,7 @@ use serde::Serialize;
 use crate::FitError;
 use crate::closed::{ObjectFrames, evaluate_graph, fit_pairs, neighbourhood_search};
 use crate::config::{FitConfig, ModelKind};
-use crate::fit::{FittedModel, candidate_bic_lower_bound, fit_and_select};
+use crate::fit::{FittedModel, candidate_bic_lower_bound, fit_and_select, selection_score};
 use crate::likelihood::{em_outlier_ratio, mixture_ll};
 use crate::model::{MAX_DOFS, ModelParams};
 use crate::pose::{Observation, Pose};
@@ -204,7 +204,9 @@ pub fn lazy_spanning_tree(
         } else {
             f64::INFINITY
         };
-        if !with_gp || (cfg.prune_hopeless && gp_bound > param_bic) {
+        // As in `fit_all`: the GP is pruned against the best parametric selection score.
+        let param_score = param.as_ref().map_or(f64::INFINITY, selection_score);
+        if !with_gp || (cfg.prune_hopeless && gp_bound > param_score) {
             let Some(m) = param else {
                 // No candidate applies: fit_and_select would fail on this pair too.
                 return Err(fit_and_select(z, cfg).err().unwrap_or_else(|| {

@@ -217,3 +217,45 @@ fn structure_is_the_same_for_any_number_of_threads() {
         assert_eq!(run(threads), one, "{threads} threads");
     }
 }
+
+/// With every candidate in the competition (the screw and the GP too, as `mantis structure`
+/// runs by default), the four-bar is a loop of four hinges with one DOF, the yardstick a chain
+/// of three hinges and the cabinet two drawers, for 20-100 frames and 12 seeds each. The
+/// screw used to take hinges and drawers by choosing each observation's turn from its noise
+/// along the axis (a drawer as a fine thread turning 20 times), and a hinge whose fitted pitch
+/// moved it by just over 2σ.
+#[test]
+fn synthetic_objects_are_right_with_every_candidate() {
+    let objects: [(&str, usize, bool, ModelKind); 3] = [
+        ("four_bar", 1, true, ModelKind::Revolute),
+        ("yardstick", 3, false, ModelKind::Revolute),
+        ("cabinet", 2, false, ModelKind::Prismatic),
+    ];
+    let mut wrong = Vec::new();
+    for (name, dofs, is_loop, link) in objects {
+        for n in [20usize, 30, 50, 100] {
+            for seed in 1..=12u64 {
+                let mut rng = StdRng::seed_from_u64(seed);
+                let (mt, sigma) = match name {
+                    "four_bar" => four_bar(n, &mut rng),
+                    "yardstick" => open_yardstick(n, &mut rng),
+                    _ => cabinet(n, &mut rng),
+                };
+                let cfg = mantis_articulation::FitConfig {
+                    sigma_pos_m: sigma,
+                    sigma_orient_rad: 1f64.to_radians(),
+                    ..Default::default()
+                };
+                let s = estimate_structure(&mt, &cfg).unwrap();
+                let kinds: Vec<_> = s.edges.iter().map(|e| e.model.kind()).collect();
+                if s.dofs != dofs || s.is_loop != is_loop || kinds.iter().any(|&k| k != link) {
+                    wrong.push(format!(
+                        "{name} n={n} seed={seed}: {} dofs, loop {}, {kinds:?}",
+                        s.dofs, s.is_loop
+                    ));
+                }
+            }
+        }
+    }
+    assert!(wrong.is_empty(), "{wrong:#?}");
+}

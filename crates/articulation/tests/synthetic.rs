@@ -439,3 +439,35 @@ fn pruning_hopeless_candidates_keeps_the_selection() {
         "no candidate was pruned: the test checks nothing"
     );
 }
+
+/// A hinge is not taken for a screw: 12 seeds at 1 mm / 0.2°, 1 mm / 1°, 5 mm / 1° and
+/// 20 mm / 4° noise, 30-100 observations, random and ordered, full poses (the screw needs
+/// orientations). Without the screw's prior (`fit::SCREW_PRIOR_BIC`) and its 3σ travel, about 1 in
+/// 12 of these hinges was selected as a screw.
+#[test]
+fn hinges_are_not_taken_for_screws() {
+    let truth = Truth::standard("revolute").unwrap();
+    let mut screws = Vec::new();
+    for (sigma, sigma_orient_deg) in [(0.001, 0.2), (0.001, 1.0), (0.005, 1.0), (0.02, 4.0)] {
+        for n in [30usize, 60, 100] {
+            for ordered in [false, true] {
+                for seed in 1..=12u64 {
+                    let mut rng = StdRng::seed_from_u64(seed * 7 + n as u64);
+                    let spec = SampleSpec {
+                        n,
+                        ordered,
+                        sigma_pos_m: sigma,
+                        sigma_orient_rad: f64::to_radians(sigma_orient_deg),
+                        ..SampleSpec::default()
+                    };
+                    let obs = sample(&truth, &spec, &mut rng);
+                    let (best, _) = fit_and_select(&obs, &cfg_for(&spec)).unwrap();
+                    if best.kind() != ModelKind::Revolute {
+                        screws.push((sigma, sigma_orient_deg, n, ordered, seed, best.kind()));
+                    }
+                }
+            }
+        }
+    }
+    assert!(screws.is_empty(), "{screws:?}");
+}
