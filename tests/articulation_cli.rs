@@ -4,7 +4,7 @@
 mod surfaces_support;
 
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::{Command, Output};
 
 fn mantis(args: &[&str]) -> Output {

@@ -543,6 +543,8 @@ struct FrameSolver<'a> {
     /// Column-major m × link_dofs, the derivative by the stacked link configuration.
     jac_q: Vec<f64>,
     rot_maps: Vec<Matrix3<f64>>,
+    /// Parts (bit k) whose observation is left out: the outliers of a first solve.
+    dropped: u32,
 }
 
 impl<'a> FrameSolver<'a> {
@@ -559,7 +561,18 @@ impl<'a> FrameSolver<'a> {
             scratch_q: vec![0.0; ctx.link_dofs],
             jac_q: vec![0.0; m * ctx.link_dofs],
             rot_maps: vec![Matrix3::zeros(); ctx.parts],
+            dropped: 0,
         }
+    }
+
+    /// The solver with the observations of the parts in `dropped` (bit k: part k) left out.
+    fn without(mut self, dropped: u32) -> Self {
+        self.dropped = dropped;
+        self
+    }
+
+    fn block(&self) -> usize {
+        if self.ctx.noise.with_rotation { 6 } else { 3 }
     }
 
     fn eval(&mut self, x: &[f64], out: &mut FrameEval) {
@@ -569,6 +582,12 @@ impl<'a> FrameSolver<'a> {
         out.root = ctx.root_pose(x, &self.root0);
         ctx.chain_poses(out.root, &out.link_poses, &mut self.poses);
         ctx.residuals_from(&self.poses, &out.link_poses, self.obs, &mut out.r);
+        if self.dropped != 0 {
+            let block = self.block();
+            for k in (0..self.obs.len()).filter(|k| self.dropped >> k & 1 == 1) {
+                out.r[k * block..(k + 1) * block].fill(0.0);
+            }
+        }
         let c = 0.5 * out.r.iter().map(|v| v * v).sum::<f64>();
         out.cost = if c.is_finite() { c } else { f64::INFINITY };
     }
@@ -669,6 +688,14 @@ impl<'a> FrameSolver<'a> {
                 }
             }
         }
+        if self.dropped != 0 {
+            let block = self.block();
+            for col in self.jac.chunks_exact_mut(m) {
+                for k in (0..self.obs.len()).filter(|k| self.dropped >> k & 1 == 1) {
+                    col[k * block..(k + 1) * block].fill(0.0);
+                }
+            }
+        }
         self.jac.iter().all(|v| v.is_finite())
     }
 
@@ -760,6 +787,48 @@ impl<'a> FrameSolver<'a> {
         }
         x
     }
+}
+
+/// Mean and principal axes (by falling variance) of the rows of `q` marked in `keep` (all rows
+/// when too few are); the identity for a tree, whose links move independently.
+fn principal_axes(q: &DMatrix<f64>, keep: &[bool], is_loop: bool) -> (DVector<f64>, DMatrix<f64>) {
+    let (n, d) = q.shape();
+    let kept = keep.iter().filter(|&&k| k).count();
+    let use_row = |r: usize| keep[r] || kept == 0;
+    let count = if kept == 0 { n } else { kept }.max(1) as f64;
+    let mean = DVector::from_fn(d, |c, _| {
+        (0..n)
+            .filter(|&r| use_row(r))
+            .map(|r| q[(r, c)])
+            .sum::<f64>()
+            / count
+    });
+    if !is_loop || d == 0 {
+        return (mean, DMatrix::identity(d, d));
+    }
+    let rows = DMatrix::from_fn(
+        n,
+        d,
+        |r, c| {
+            if use_row(r) { q[(r, c)] - mean[c] } else { 0.0 }
+        },
+    );
+    let eig = SymmetricEigen::new(rows.transpose() * &rows / count);
+    let mut order: Vec<usize> = (0..d).collect();
+    order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
+    (
+        mean,
+        DMatrix::from_fn(d, d, |r, c| eig.eigenvectors[(r, order[c])]),
+    )
+}
+
+/// A frame's log-likelihood under a nominal 10 % outlier ratio (up to a constant): how well a
+/// pose-graph solution explains the frame, with each outlier's cost bounded.
+fn frame_robust_ll(log_ratios: &[f64]) -> f64 {
+    log_ratios
+        .iter()
+        .map(|&a| (0.1 + 0.9 * a.min(700.0).exp()).ln())
+        .sum()
 }
 
 /// a·b with four running sums: a plain `sum()` of products is one dependent chain of adds
@@ -881,33 +950,29 @@ fn score_graph(
     let nf = n as f64;
     let ln_n = if n > 1 { nf.ln() } else { 0.0 };
 
-    // Stacked link configurations of the observations (eq. 4.55).
+    // Stacked link configurations of the observations (eq. 4.55). A frame where some link's
+    // relative observation is an outlier of its model has a meaningless configuration there;
+    // such frames are left out of the PCA (when enough others remain).
     let mut q_obs = DMatrix::<f64>::zeros(n, link_dofs);
+    let mut inlier_frame = vec![true; n];
     for (r, f) in frames.frames.iter().enumerate() {
         for l in &links {
             let z = relative_observation(&f[l.i], &f[l.j]);
-            let q = l.model.model.inverse(&z, &l.model.noise);
+            let res = l.model.model.residual(&z, &l.model.noise);
+            if l.model.noise.log_ratio(res.e_pos_m, res.e_rot_rad) < 0.0 {
+                inlier_frame[r] = false;
+            }
             for c in 0..l.dofs {
-                q_obs[(r, l.offset + c)] = q[c];
+                q_obs[(r, l.offset + c)] = res.q[c];
             }
         }
     }
-    let mean = DVector::from_fn(
-        link_dofs,
-        |c, _| {
-            if n > 0 { q_obs.column(c).mean() } else { 0.0 }
-        },
-    );
-    let centered = DMatrix::from_fn(n, link_dofs, |r, c| q_obs[(r, c)] - mean[c]);
-    let eigvec = if is_loop && link_dofs > 0 {
-        let cov = centered.transpose() * &centered / nf;
-        let eig = SymmetricEigen::new(cov);
-        let mut order: Vec<usize> = (0..link_dofs).collect();
-        order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
-        DMatrix::from_fn(link_dofs, link_dofs, |r, c| eig.eigenvectors[(r, order[c])])
-    } else {
-        DMatrix::identity(link_dofs, link_dofs)
-    };
+    let kept = inlier_frame.iter().filter(|&&k| k).count();
+    if 2 * kept < n || kept <= link_dofs {
+        inlier_frame.fill(true);
+    }
+    let (mut mean, mut eigvec) = principal_axes(&q_obs, &inlier_frame, is_loop);
+    let mut centered = DMatrix::from_fn(n, link_dofs, |r, c| q_obs[(r, c)] - mean[c]);
 
     let params_links: usize = links.iter().map(|l| l.model.params_count).sum();
     let bic_at = |data_ll: f64, d: usize| {
@@ -1012,29 +1077,59 @@ fn score_graph(
                     };
                 }
             }
-            let x = FrameSolver::new(&ctx, f, root0, rd + d_obj).solve(&x0);
-            let x = if x.iter().all(|v| v.is_finite()) {
-                x
-            } else {
-                x0
+            // The part poses at `x`, the log ratio of every part observation and their summed
+            // position error.
+            let assess = |x: &[f64]| {
+                let mut q = vec![0.0; link_dofs];
+                let mut poses = vec![Pose::identity(); parts];
+                ctx.poses(x, &root0, &mut q, &mut poses);
+                let mut err = 0.0;
+                let ratios: Vec<f64> = f
+                    .iter()
+                    .enumerate()
+                    .map(|(k, y)| {
+                        let ep = (poses[k].translation_m - y.position_m).norm();
+                        let er = match (y.rotation, frames.noise.with_rotation) {
+                            (Some(ry), true) => rotation_angle_between(&ry, &poses[k].rotation),
+                            _ => 0.0,
+                        };
+                        err += ep;
+                        frames.noise.log_ratio(ep, er)
+                    })
+                    .collect();
+                (q, ratios, err)
             };
-            let mut q = vec![0.0; link_dofs];
-            let mut poses = vec![Pose::identity(); parts];
-            ctx.poses(&x, &root0, &mut q, &mut poses);
-            let mut err = 0.0;
-            let ratios: Vec<f64> = f
+            // Least squares follows a gross outlier and spoils the frame's other parts: the
+            // parts beyond the inlier radius are left out and the frame solved again, from
+            // there, keeping the solution that explains the frame better (while most parts
+            // stay in, so that the rest still pins the pose).
+            let solve = |x0: &[f64], dropped: u32| {
+                let x = FrameSolver::new(&ctx, f, root0, rd + d_obj)
+                    .without(dropped)
+                    .solve(x0);
+                if x.iter().all(|v| v.is_finite()) {
+                    x
+                } else {
+                    x0.to_vec()
+                }
+            };
+            let x = solve(&x0, 0);
+            let (q, ratios, err) = assess(&x);
+            let mut best = (x, q, ratios, err);
+            let dropped = best
+                .2
                 .iter()
                 .enumerate()
-                .map(|(k, y)| {
-                    let ep = (poses[k].translation_m - y.position_m).norm();
-                    let er = match (y.rotation, frames.noise.with_rotation) {
-                        (Some(ry), true) => rotation_angle_between(&ry, &poses[k].rotation),
-                        _ => 0.0,
-                    };
-                    err += ep;
-                    frames.noise.log_ratio(ep, er)
-                })
-                .collect();
+                .filter(|(_, a)| **a < 0.0)
+                .fold(0u32, |m, (k, _)| m | 1 << k);
+            if dropped != 0 && 2 * dropped.count_ones() as usize <= parts {
+                let x2 = solve(&best.0, dropped);
+                let (q2, ratios2, err2) = assess(&x2);
+                if frame_robust_ll(&ratios2) > frame_robust_ll(&best.2) {
+                    best = (x2, q2, ratios2, err2);
+                }
+            }
+            let (x, q, ratios, err) = best;
             ((x[..rd].to_vec(), q), ratios, err)
         };
         let mut ratios = Vec::with_capacity(n * parts);
@@ -1100,6 +1195,23 @@ fn score_graph(
         if ruled_out {
             only_rigid |= full;
             continue;
+        }
+        // The subspaces come from the full configuration's joint solutions of the frames whose
+        // parts are all explained (a relative observation with an outlier in it gives its link
+        // a meaningless configuration), when there are enough of them.
+        if full && is_loop && solved_frames == n {
+            let clean: Vec<bool> = ratios
+                .chunks(parts)
+                .map(|c| c.iter().all(|&a| a >= 0.0))
+                .collect();
+            let kept = clean.iter().filter(|&&c| c).count();
+            if 2 * kept >= n && kept > link_dofs {
+                let q_joint = DMatrix::from_fn(n, link_dofs, |r, c| {
+                    warm[r].as_ref().map_or(q_obs[(r, c)], |w| w.1[c])
+                });
+                (mean, eigvec) = principal_axes(&q_joint, &clean, is_loop);
+                centered = DMatrix::from_fn(n, link_dofs, |r, c| q_joint[(r, c)] - mean[c]);
+            }
         }
         let gamma = em_outlier_ratio(&ratios, 0.5, 50);
         let data_ll = score(

@@ -259,3 +259,51 @@ fn synthetic_objects_are_right_with_every_candidate() {
     }
     assert!(wrong.is_empty(), "{wrong:#?}");
 }
+
+/// One part observation in ten replaced by a gross outlier (up to ±0.5 m on each axis): the
+/// four-bar is still found as a loop with one DOF, and the yardstick and cabinet keep their
+/// trees, over 40 and 100 frames and 8 seeds. Each frame's pose graph is solved again without
+/// the parts beyond the inlier radius (least squares had let one outlier spoil every part of
+/// its frame), and the loop's PCA comes from the frames whose parts are all explained; before,
+/// the four-bar came out as a tree in all 16 runs.
+#[test]
+fn structures_survive_gross_outliers() {
+    use rand::RngExt;
+    let objects: [(&str, usize, bool); 3] = [
+        ("four_bar", 1, true),
+        ("yardstick", 3, false),
+        ("cabinet", 2, false),
+    ];
+    let mut wrong = Vec::new();
+    for (name, dofs, is_loop) in objects {
+        for n in [40usize, 100] {
+            for seed in 1..=8u64 {
+                let mut rng = StdRng::seed_from_u64(seed);
+                let (mut mt, sigma) = match name {
+                    "four_bar" => four_bar(n, &mut rng),
+                    "yardstick" => open_yardstick(n, &mut rng),
+                    _ => cabinet(n, &mut rng),
+                };
+                for o in mt.frames.iter_mut().flatten().flatten() {
+                    if rng.random_range(0.0..1.0) < 0.1 {
+                        o.position_m +=
+                            nalgebra::Vector3::from_fn(|_, _| rng.random_range(-0.5..0.5));
+                    }
+                }
+                let cfg = mantis_articulation::FitConfig {
+                    sigma_pos_m: sigma,
+                    sigma_orient_rad: 1f64.to_radians(),
+                    ..Default::default()
+                };
+                let s = estimate_structure(&mt, &cfg).unwrap();
+                if s.dofs != dofs || s.is_loop != is_loop {
+                    wrong.push(format!(
+                        "{name} n={n} seed={seed}: {} dofs, loop {}",
+                        s.dofs, s.is_loop
+                    ));
+                }
+            }
+        }
+    }
+    assert!(wrong.is_empty(), "{wrong:#?}");
+}
