@@ -291,3 +291,82 @@ fn cluster_groups_runs_of_the_same_object() {
         assert!(c.get("params").is_some() && c.get("model").is_some());
     }
 }
+
+/// `mantis bench articulation` prints every reproduction table beside the thesis's numbers and
+/// writes one SVG per figure; bad options exit 2 with a line naming them.
+#[test]
+fn bench_articulation_prints_tables_and_writes_figures() {
+    let dir = std::env::temp_dir().join(format!("mantis-bench-plots-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = mantis(&[
+        "bench",
+        "articulation",
+        "--quick",
+        "--runs",
+        "2",
+        "--plots",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    for heading in [
+        "Table 4.2",
+        "Outlier sweep",
+        "Noise sweep",
+        "Fig. 4.24",
+        "Fig. 4.25",
+        "Fig. 4.26",
+        "Fig. 4.15",
+        "Fig. 4.18",
+        "full enumeration (ms)",
+        "82.6 %",
+    ] {
+        assert!(text.contains(heading), "{heading} missing from:\n{text}");
+    }
+    let figures = [
+        ("fig_4_15_priors.svg", "with learned priors"),
+        ("fig_4_18_loop_quality.svg", "neighbourhood search"),
+        ("fig_4_18_loop_time.svg", "full enumeration"),
+        ("fig_4_20_noise.svg", "gp (roll-up door)"),
+        ("fig_4_21_outlier_ratio.svg", "estimated"),
+        ("fig_4_22_outlier_error.svg", "revolute"),
+        ("fig_4_23_convergence.svg", "observations n"),
+        ("fig_4_24_runtime.svg", "all candidates"),
+        ("fig_4_25_rollup_sequence.svg", "prismatic"),
+        ("fig_4_26_sigma_sweep.svg", "thesis"),
+    ];
+    for (file, expect) in figures {
+        let svg = std::fs::read_to_string(dir.join(file)).unwrap_or_else(|e| panic!("{file}: {e}"));
+        assert!(
+            svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"),
+            "{file}"
+        );
+        assert!(svg.contains(expect), "{file} lacks {expect}");
+        assert!(
+            svg.contains("<polyline") || svg.contains("<line"),
+            "{file} draws nothing"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+
+    for (args, expect) in [
+        (vec!["--runs", "0"], "--runs"),
+        (vec!["--plots"], "--plots needs a directory"),
+        (
+            vec!["--plots", "/tmp/x", "--no-plots"],
+            "exclude each other",
+        ),
+        (vec!["--fast"], "unknown option --fast"),
+    ] {
+        let mut full = vec!["bench", "articulation"];
+        full.extend(args.iter().copied());
+        let out = mantis(&full);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(expect), "{args:?}: {err}");
+    }
+}

@@ -4,6 +4,7 @@ pub mod articulation;
 pub mod bench;
 pub mod bench_articulation;
 pub mod bench_load;
+pub mod bench_plots;
 pub mod run;
 pub mod serve;
 pub mod store;
