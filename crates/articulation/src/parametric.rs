@@ -432,12 +432,7 @@ mod tests {
     fn screw_residual_matches_forward_kinematics() {
         let mut rng = StdRng::seed_from_u64(3);
         for case in 0..400 {
-            let axis = Vector3::new(
-                rng.random_range(-1.0..1.0),
-                rng.random_range(-1.0..1.0),
-                rng.random_range(-1.0..1.0),
-            )
-            .normalize();
+            let axis = crate::synth::random_rotation(&mut rng) * Vector3::z();
             let screw = Screw {
                 axis_point: Vector3::new(rng.random_range(-1.0..1.0), 0.3, -0.2),
                 axis,
