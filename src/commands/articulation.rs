@@ -62,10 +62,37 @@ pub struct FitArgs {
     pub file: PathBuf,
 }
 
+/// [`NoiseArgs`] for several parts given as full poses. The orientation noise carries over the
+/// distance between two parts into their relative position (σ_r·d), so the one-link default of
+/// 10° (for hook tracks, whose orientation is not used) would call a 0.8 m-long object's
+/// relative positions 14 cm noisy; 3° is the thesis's checkerboard level.
+#[derive(Args, Debug, Clone)]
+pub struct StructureNoiseArgs {
+    /// Standard deviation of each part's position noise, metres.
+    #[arg(long, value_name = "M", default_value_t = 0.01)]
+    pub sigma_pos: f64,
+    /// Standard deviation of each part's orientation noise, degrees.
+    #[arg(long, value_name = "DEG", default_value_t = 3.0)]
+    pub sigma_orient: f64,
+    /// Output format.
+    #[arg(long, value_enum, default_value_t = OutputFormat::Text)]
+    pub format: OutputFormat,
+}
+
+impl From<&StructureNoiseArgs> for NoiseArgs {
+    fn from(n: &StructureNoiseArgs) -> Self {
+        Self {
+            sigma_pos: n.sigma_pos,
+            sigma_orient: n.sigma_orient,
+            format: n.format,
+        }
+    }
+}
+
 #[derive(Args, Debug)]
 pub struct StructureArgs {
     #[command(flatten)]
-    pub noise: NoiseArgs,
+    pub noise: StructureNoiseArgs,
     /// Candidate models for each link, comma separated; default all.
     #[arg(long, value_name = "LIST")]
     pub models: Option<String>,
@@ -359,7 +386,7 @@ pub fn fit(global: &GlobalArgs, args: FitArgs) -> ExitCode {
 }
 
 pub fn structure(_global: &GlobalArgs, args: StructureArgs) -> ExitCode {
-    let cfg = match config(&args.noise, args.models.as_deref()) {
+    let cfg = match config(&NoiseArgs::from(&args.noise), args.models.as_deref()) {
         Ok(c) => FitConfig {
             threads: args.threads,
             ..c

@@ -114,7 +114,8 @@ pub fn fit_pairs(track: &MultiTrack, cfg: &FitConfig) -> Result<PairModels, FitE
     let observed = track.observed_pairs();
     // In pair order, so the first error is the one a sequential loop would meet.
     let fitted = crate::par::map(observed.len(), crate::par::threads(cfg.threads), |k| {
-        fit_and_select(&observed[k].2, cfg).map(|(model, _)| model)
+        let z = &observed[k].2;
+        fit_and_select(z, &crate::structure::relative_config(z, cfg)).map(|(model, _)| model)
     });
     let pairs = observed
         .iter()

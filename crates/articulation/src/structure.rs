@@ -94,6 +94,27 @@ pub fn relative_observation(a: &Observation, b: &Observation) -> Observation {
     }
 }
 
+/// The fitting options for the relative observations `z` of a pair of parts. σ describes a
+/// relative observation, as in the thesis, except for what grows with the distance d between
+/// the parts: when orientations are observed, the parent's turn moves the child's relative
+/// position by σ_r·d, which is added to σ_pos. At 2° and 0.8 m between a cabinet and its
+/// drawer that is 2.8 cm where σ_pos is 5 mm: fitted at σ_pos alone, the drawer's line left most
+/// observations as outliers and a GP took the pair.
+pub fn relative_config(z: &[Observation], cfg: &FitConfig) -> FitConfig {
+    let with_rotation = !z.is_empty() && z.iter().all(Observation::has_rotation);
+    if !with_rotation {
+        return cfg.clone();
+    }
+    // The median, so that outliers do not widen the noise of the rest.
+    let mut d2: Vec<f64> = z.iter().map(|o| o.position_m.norm_squared()).collect();
+    let mid = d2.len() / 2;
+    let spread_m2 = *d2.select_nth_unstable_by(mid, f64::total_cmp).1;
+    FitConfig {
+        sigma_pos_m: (cfg.sigma_pos_m.powi(2) + cfg.sigma_orient_rad.powi(2) * spread_m2).sqrt(),
+        ..cfg.clone()
+    }
+}
+
 /// Kruskal's minimum spanning tree over `(i, j, cost)` edges of a graph with `p` vertices.
 /// Returns the chosen edges (as indices into `edges`); fewer than p−1 when disconnected.
 pub fn minimum_spanning_tree(p: usize, edges: &[(usize, usize, f64)]) -> Vec<usize> {
@@ -185,7 +206,10 @@ pub fn lazy_spanning_tree(
         if parametric.models.is_empty() {
             return Ok(None);
         }
-        match fit_and_select(&observed[k].2, &parametric) {
+        match fit_and_select(
+            &observed[k].2,
+            &relative_config(&observed[k].2, &parametric),
+        ) {
             Ok((m, _)) => Ok(Some(m)),
             Err(FitError::NoApplicableModel { .. }) => Ok(None),
             Err(err) => Err(err),
@@ -200,7 +224,7 @@ pub fn lazy_spanning_tree(
         pairs.push((*i, *j));
         let param_bic = param.as_ref().map_or(f64::INFINITY, |m| m.bic);
         let gp_bound = if with_gp {
-            candidate_bic_lower_bound(ModelKind::Gp, z, cfg)
+            candidate_bic_lower_bound(ModelKind::Gp, z, &relative_config(z, cfg))
         } else {
             f64::INFINITY
         };
@@ -209,9 +233,11 @@ pub fn lazy_spanning_tree(
         if !with_gp || (cfg.prune_hopeless && gp_bound > param_score) {
             let Some(m) = param else {
                 // No candidate applies: fit_and_select would fail on this pair too.
-                return Err(fit_and_select(z, cfg).err().unwrap_or_else(|| {
-                    FitError::BadStructure("pair without an applicable model".into())
-                }));
+                return Err(fit_and_select(z, &relative_config(z, cfg))
+                    .err()
+                    .unwrap_or_else(|| {
+                        FitError::BadStructure("pair without an applicable model".into())
+                    }));
             };
             heap.push(Reverse(Key(m.bic, e, true)));
             models.push(Some(m));
@@ -238,7 +264,7 @@ pub fn lazy_spanning_tree(
         }
         if !exact {
             let (z, _) = track.relative(i, j);
-            let (m, _) = fit_and_select(&z, cfg)?;
+            let (m, _) = fit_and_select(&z, &relative_config(&z, cfg))?;
             heap.push(Reverse(Key(m.bic, e, true)));
             models[e] = Some(m);
             continue;
@@ -444,7 +470,7 @@ pub fn estimate_structure(track: &MultiTrack, cfg: &FitConfig) -> Result<Structu
                 pm.model.clone()
             } else {
                 let (z, _) = track.relative(parent, child);
-                fit_and_select(&z, cfg)?.0
+                fit_and_select(&z, &relative_config(&z, cfg))?.0
             };
             edges.push(StructureEdge {
                 parent,
