@@ -20,6 +20,28 @@ fn sorted_links(s: &mantis_articulation::structure::Structure) -> Vec<(usize, us
     l
 }
 
+/// The synthetic objects of the sweeps with the DOFs and loop they must get.
+const OBJECTS: [(&str, usize, bool); 3] = [
+    ("four_bar", 1, true),
+    ("yardstick", 3, false),
+    ("cabinet", 2, false),
+];
+
+/// Object `name` of `n` frames drawn from `seed`, its σ_pos, and the generator, to perturb it.
+fn object(
+    name: &str,
+    n: usize,
+    seed: u64,
+) -> (mantis_articulation::structure::MultiTrack, f64, StdRng) {
+    let mut rng = StdRng::seed_from_u64(seed);
+    let (mt, sigma) = match name {
+        "four_bar" => four_bar(n, &mut rng),
+        "yardstick" => open_yardstick(n, &mut rng),
+        _ => cabinet(n, &mut rng),
+    };
+    (mt, sigma, rng)
+}
+
 #[test]
 fn closed_four_bar_is_a_loop_of_four_revolute_links_with_one_dof() {
     let mut rng = StdRng::seed_from_u64(7);
@@ -235,12 +257,7 @@ fn synthetic_objects_are_right_with_every_candidate() {
     for (name, dofs, is_loop, link) in objects {
         for n in [20usize, 30, 50, 100] {
             for seed in 1..=12u64 {
-                let mut rng = StdRng::seed_from_u64(seed);
-                let (mt, sigma) = match name {
-                    "four_bar" => four_bar(n, &mut rng),
-                    "yardstick" => open_yardstick(n, &mut rng),
-                    _ => cabinet(n, &mut rng),
-                };
+                let (mt, sigma, _) = object(name, n, seed);
                 let cfg = mantis_articulation::FitConfig {
                     sigma_pos_m: sigma,
                     sigma_orient_rad: 1f64.to_radians(),
@@ -270,21 +287,11 @@ fn synthetic_objects_are_right_with_every_candidate() {
 #[test]
 fn structures_survive_gross_outliers() {
     use rand::RngExt;
-    let objects: [(&str, usize, bool); 3] = [
-        ("four_bar", 1, true),
-        ("yardstick", 3, false),
-        ("cabinet", 2, false),
-    ];
     let mut wrong = Vec::new();
-    for (name, dofs, is_loop) in objects {
+    for (name, dofs, is_loop) in OBJECTS {
         for n in [40usize, 100] {
             for seed in 1..=8u64 {
-                let mut rng = StdRng::seed_from_u64(seed);
-                let (mut mt, sigma) = match name {
-                    "four_bar" => four_bar(n, &mut rng),
-                    "yardstick" => open_yardstick(n, &mut rng),
-                    _ => cabinet(n, &mut rng),
-                };
+                let (mut mt, sigma, mut rng) = object(name, n, seed);
                 for o in mt.frames.iter_mut().flatten().flatten() {
                     if rng.random_range(0.0..1.0) < 0.1 {
                         o.position_m +=
@@ -319,22 +326,12 @@ fn structures_survive_gross_outliers() {
 fn structures_are_right_at_checkerboard_noise() {
     use mantis_articulation::Pose;
     use mantis_articulation::synth::perturb;
-    let objects: [(&str, usize, bool); 3] = [
-        ("four_bar", 1, true),
-        ("yardstick", 3, false),
-        ("cabinet", 2, false),
-    ];
     let mut wrong = Vec::new();
     for (extra_pos_m, extra_deg) in [(0.005, 2.0), (0.01, 3.0)] {
-        for (name, dofs, is_loop) in objects {
+        for (name, dofs, is_loop) in OBJECTS {
             for n in [20usize, 40, 100] {
                 for seed in 1..=8u64 {
-                    let mut rng = StdRng::seed_from_u64(seed);
-                    let (mut mt, _) = match name {
-                        "four_bar" => four_bar(n, &mut rng),
-                        "yardstick" => open_yardstick(n, &mut rng),
-                        _ => cabinet(n, &mut rng),
-                    };
+                    let (mut mt, _, mut rng) = object(name, n, seed);
                     for o in mt.frames.iter_mut().flatten().flatten() {
                         let pose = Pose::new(o.position_m, o.rotation.unwrap());
                         let p = perturb(&pose, extra_pos_m, f64::to_radians(extra_deg), &mut rng);
