@@ -42,6 +42,24 @@ fn object(
     (mt, sigma, rng)
 }
 
+/// The structure of `mt` with every candidate at the given noise, unless it has `dofs` DOFs and
+/// is a loop exactly when `is_loop`: then a line saying what it got.
+fn misfit(
+    mt: &mantis_articulation::structure::MultiTrack,
+    sigma_pos_m: f64,
+    sigma_orient_deg: f64,
+    dofs: usize,
+    is_loop: bool,
+) -> Option<String> {
+    let cfg = mantis_articulation::FitConfig {
+        sigma_pos_m,
+        sigma_orient_rad: sigma_orient_deg.to_radians(),
+        ..Default::default()
+    };
+    let s = estimate_structure(mt, &cfg).unwrap();
+    (s.dofs != dofs || s.is_loop != is_loop).then(|| format!("{} dofs, loop {}", s.dofs, s.is_loop))
+}
+
 #[test]
 fn closed_four_bar_is_a_loop_of_four_revolute_links_with_one_dof() {
     let mut rng = StdRng::seed_from_u64(7);
@@ -298,17 +316,8 @@ fn structures_survive_gross_outliers() {
                             nalgebra::Vector3::from_fn(|_, _| rng.random_range(-0.5..0.5));
                     }
                 }
-                let cfg = mantis_articulation::FitConfig {
-                    sigma_pos_m: sigma,
-                    sigma_orient_rad: 1f64.to_radians(),
-                    ..Default::default()
-                };
-                let s = estimate_structure(&mt, &cfg).unwrap();
-                if s.dofs != dofs || s.is_loop != is_loop {
-                    wrong.push(format!(
-                        "{name} n={n} seed={seed}: {} dofs, loop {}",
-                        s.dofs, s.is_loop
-                    ));
+                if let Some(got) = misfit(&mt, sigma, 1.0, dofs, is_loop) {
+                    wrong.push(format!("{name} n={n} seed={seed}: {got}"));
                 }
             }
         }
@@ -337,16 +346,9 @@ fn structures_are_right_at_checkerboard_noise() {
                         let p = perturb(&pose, extra_pos_m, f64::to_radians(extra_deg), &mut rng);
                         (o.position_m, o.rotation) = (p.translation_m, Some(p.rotation));
                     }
-                    let cfg = mantis_articulation::FitConfig {
-                        sigma_pos_m: extra_pos_m,
-                        sigma_orient_rad: f64::to_radians(extra_deg),
-                        ..Default::default()
-                    };
-                    let s = estimate_structure(&mt, &cfg).unwrap();
-                    if s.dofs != dofs || s.is_loop != is_loop {
+                    if let Some(got) = misfit(&mt, extra_pos_m, extra_deg, dofs, is_loop) {
                         wrong.push(format!(
-                            "{name} {extra_pos_m} m / {extra_deg}° n={n} seed={seed}: {} dofs, loop {}",
-                            s.dofs, s.is_loop
+                            "{name} {extra_pos_m} m / {extra_deg}° n={n} seed={seed}: {got}"
                         ));
                     }
                 }
