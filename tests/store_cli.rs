@@ -158,20 +158,6 @@ fn real_demonstrations_import_export_and_import_again() {
     let store = tmp.path().join("store");
     let demo = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../shared/data/demonstrations/tpgmm/sample1_Data.txt");
-    let out = ok_json(&mantis(
-        &store,
-        &[
-            "store",
-            "import",
-            "--demo",
-            "--task",
-            "reach",
-            "--format",
-            "json",
-            demo.to_str().unwrap(),
-        ],
-    ));
-    let id = out["demonstrations"][0].as_i64().unwrap().to_string();
     let import_demo = |file: &Path| {
         mantis(
             &store,
@@ -181,10 +167,14 @@ fn real_demonstrations_import_export_and_import_again() {
                 "--demo",
                 "--task",
                 "reach",
+                "--format",
+                "json",
                 file.to_str().unwrap(),
             ],
         )
     };
+    let out = ok_json(&import_demo(&demo));
+    let id = out["demonstrations"][0].as_i64().unwrap().to_string();
     let csv = tmp.path().join("demo.csv");
     let out = export(&store, "demo", &id, &csv, false);
     ok(&out);
