@@ -657,6 +657,54 @@ fn sketch(
 /// Travel along the axis over the observed range, in σ_pos, below which a screw is a hinge.
 const MIN_SCREW_TRAVEL_SIGMAS: f64 = 3.0;
 
+/// Why a fitted screw is not one, if it is not:
+/// - its travel along the axis over the observed range is within the noise: a hinge fitted to
+///   noise, which only the revolute model may claim (at 2σ, BIC's one-parameter margin still
+///   let a hinge of a 20-50 frame four-bar pass for a screw in ~3 % of links);
+/// - it spans several turns yet shows every observation at about the same angle of the turn:
+///   a translation that the choice of turn per observation has folded onto a thread. Turns are
+///   only believed when the turn's angles are seen too.
+fn implausible_screw(fitted: &FittedModel, noise: &NoiseModel) -> Option<String> {
+    let (LinkModel::Helical(s), Some(r)) = (&fitted.model, fitted.config_range.first()) else {
+        return None;
+    };
+    let travel_m = s.pitch_m_per_rad.abs() * (r[1] - r[0]).abs();
+    if travel_m < MIN_SCREW_TRAVEL_SIGMAS * noise.sigma_pos_m {
+        return Some(format!(
+            "travel along the axis {travel_m:.4} m is below {MIN_SCREW_TRAVEL_SIGMAS} times the \
+             position noise: a hinge"
+        ));
+    }
+    let turn = std::f64::consts::TAU;
+    if r[1] - r[0] <= turn {
+        return None;
+    }
+    let mut angles: Vec<f64> = fitted
+        .configurations
+        .iter()
+        .zip(&fitted.outlier_prob)
+        .filter(|(_, p)| **p < 0.5)
+        .map(|(q, _)| q[0].rem_euclid(turn))
+        .collect();
+    angles.sort_by(f64::total_cmp);
+    let wrap_gap = angles
+        .first()
+        .zip(angles.last())
+        .map_or(turn, |(a, b)| a + turn - b);
+    let gap = angles
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .fold(wrap_gap, f64::max);
+    (gap > std::f64::consts::PI).then(|| {
+        format!(
+            "spans {:.1} turns but leaves {:.0}° of the turn unobserved: a translation folded \
+             onto a thread",
+            (r[1] - r[0]) / turn,
+            gap.to_degrees()
+        )
+    })
+}
+
 fn fit_kind(
     kind: ModelKind,
     obs: &[Observation],
@@ -710,54 +758,11 @@ fn fit_kind(
     };
     let mut fitted = evaluate(model, obs, noise, cfg);
     fitted.pruned = pruned;
-    // A screw whose travel along its axis over the observed range is within the noise is a
-    // hinge fitted to noise: only the revolute model may claim it. (At 2σ, BIC's one-parameter
-    // margin still let a hinge of a 20-50 frame four-bar pass for a screw in ~3 % of links.)
-    if let (LinkModel::Helical(s), Some(r)) = (&fitted.model, fitted.config_range.first()) {
-        let travel_m = s.pitch_m_per_rad.abs() * (r[1] - r[0]).abs();
-        if travel_m < MIN_SCREW_TRAVEL_SIGMAS * noise.sigma_pos_m {
-            return Err(FitError::NotApplicable {
-                model: kind.name(),
-                reason: format!(
-                    "travel along the axis {travel_m:.4} m is below {MIN_SCREW_TRAVEL_SIGMAS} times \
-                     the position noise: a hinge"
-                ),
-            });
-        }
-        // Several turns are only believed when the turn's angles are seen too: a track that
-        // spans turns yet shows every observation at about the same angle of the turn is a
-        // translation that the choice of turn per observation has folded onto a thread.
-        if r[1] - r[0] > std::f64::consts::TAU {
-            let mut angles: Vec<f64> = fitted
-                .configurations
-                .iter()
-                .zip(&fitted.outlier_prob)
-                .filter(|(_, p)| **p < 0.5)
-                .map(|(q, _)| q[0].rem_euclid(std::f64::consts::TAU))
-                .collect();
-            angles.sort_by(f64::total_cmp);
-            let wrap_gap = angles
-                .first()
-                .zip(angles.last())
-                .map_or(std::f64::consts::TAU, |(a, b)| {
-                    a + std::f64::consts::TAU - b
-                });
-            let gap = angles
-                .windows(2)
-                .map(|w| w[1] - w[0])
-                .fold(wrap_gap, f64::max);
-            if gap > std::f64::consts::PI {
-                return Err(FitError::NotApplicable {
-                    model: kind.name(),
-                    reason: format!(
-                        "spans {:.1} turns but leaves {:.0}° of the turn unobserved: a \
-                         translation folded onto a thread",
-                        (r[1] - r[0]) / std::f64::consts::TAU,
-                        gap.to_degrees()
-                    ),
-                });
-            }
-        }
+    if let Some(reason) = implausible_screw(&fitted, noise) {
+        return Err(FitError::NotApplicable {
+            model: kind.name(),
+            reason,
+        });
     }
     Ok(fitted)
 }
