@@ -285,6 +285,11 @@ impl GraphCtx<'_> {
         if self.noise.with_rotation { 6 } else { 3 }
     }
 
+    /// Residual rows per compared pose: position, and rotation when orientation is observed.
+    fn block(&self) -> usize {
+        if self.noise.with_rotation { 6 } else { 3 }
+    }
+
     fn configuration(&self, s: &[f64], q: &mut [f64]) {
         for (r, qr) in q.iter_mut().enumerate() {
             *qr = self.mean[r] + (0..s.len()).map(|c| self.basis[(r, c)] * s[c]).sum::<f64>();
@@ -349,7 +354,7 @@ impl GraphCtx<'_> {
 
     /// Number of residuals: one block per observed part and per closing edge.
     fn residual_len(&self) -> usize {
-        (self.parts + self.closures.len()) * if self.noise.with_rotation { 6 } else { 3 }
+        (self.parts + self.closures.len()) * self.block()
     }
 
     /// (a − b) in σ units: position difference, then log(b_R⁻¹·a_R) with rotation.
@@ -372,7 +377,7 @@ impl GraphCtx<'_> {
         obs: &[Observation],
         out: &mut [f64],
     ) {
-        let block = if self.noise.with_rotation { 6 } else { 3 };
+        let block = self.block();
         let put = |k: usize, a: &Pose, b: &Pose, out: &mut [f64]| {
             self.block_residual(a, b, &mut out[k * block..(k + 1) * block]);
         };
@@ -434,7 +439,7 @@ struct FrameLinear<'a> {
 
 impl FrameLinear<'_> {
     fn block(&self) -> usize {
-        if self.ctx.noise.with_rotation { 6 } else { 3 }
+        self.ctx.block()
     }
 
     /// ∂r/∂h when the parts in `set` move by the world-frame motion `delta` (for a parameter
@@ -573,7 +578,7 @@ impl<'a> FrameSolver<'a> {
     }
 
     fn block(&self) -> usize {
-        if self.ctx.noise.with_rotation { 6 } else { 3 }
+        self.ctx.block()
     }
 
     fn eval(&mut self, x: &[f64], out: &mut FrameEval) {
