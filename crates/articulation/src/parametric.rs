@@ -352,7 +352,7 @@ impl Screw {
         }
         let mut twist = None;
         if let (Some(zr), true) = (z.rotation, noise.with_rotation) {
-            // Swing–twist of z·R0⁻¹ about u (as `twist_angle`), keeping its terms.
+            // The twist of z·R0⁻¹ about u (swing–twist: 2·atan2(imag·u, w)), keeping its terms.
             let d = (zr * self.reference.rotation.inverse()).into_inner();
             let du = d.imag().dot(&u);
             twist = Some((d.w, du));
@@ -372,10 +372,10 @@ impl Screw {
             let q_ax = along_m / self.pitch_m_per_rad;
             let w_ax = self.pitch_m_per_rad * self.pitch_m_per_rad / sp2;
             // Several turns: the travel along the axis tells which one, but only when turns are
-            // far apart compared with the noise. Picking the turn per observation folds the
-            // error along the axis into ±half a turn's travel: unless that is beyond any
-            // inlier's error (5σ), a screw whose pitch sits just above the threshold explains
-            // noise (a drawer as a fine thread turning 20 times, a hinge as a 2 mm/rad screw).
+            // far apart (6σ) compared with the noise; otherwise picking the turn per
+            // observation would fit the noise along the axis. Picking it still folds that
+            // noise into ±half a turn, so a fit whose turns' angles are never seen (a drawer
+            // as a fine thread) is ruled out afterwards (`fit::implausible_screw`).
             if w_sum > 0.0
                 && self.pitch_m_per_rad.abs() * std::f64::consts::TAU
                     > MIN_TURN_TRAVEL_SIGMAS * noise.sigma_pos_m

@@ -173,14 +173,6 @@ pub fn orthonormal_basis(u: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
     (b1, b2)
 }
 
-/// Swing–twist: the angle of the twist of `r` about the unit `axis`, in (−π, π].
-pub fn twist_angle(r: &UnitQuaternion<f64>, axis: &Vector3<f64>) -> f64 {
-    let q = r.quaternion();
-    let proj = q.imag().dot(axis);
-    let a = 2.0 * proj.atan2(q.w);
-    wrap_angle(a)
-}
-
 pub fn wrap_angle(a: f64) -> f64 {
     // `%` is the identity below 2π (and a call to fmod): skip it for the usual case.
     let mut a = if a.abs() < std::f64::consts::TAU {
