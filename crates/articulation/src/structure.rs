@@ -201,15 +201,21 @@ pub fn lazy_spanning_tree(
         ..cfg.clone()
     };
     let observed = track.observed_pairs();
+    // Every candidate's options for each pair, and the parametric ones.
+    let pair_cfgs: Vec<FitConfig> = observed
+        .iter()
+        .map(|(_, _, z)| relative_config(z, cfg))
+        .collect();
     let threads = crate::par::threads(cfg.threads);
     let param_fits = crate::par::map(observed.len(), threads, |k| {
         if parametric.models.is_empty() {
             return Ok(None);
         }
-        match fit_and_select(
-            &observed[k].2,
-            &relative_config(&observed[k].2, &parametric),
-        ) {
+        let options = FitConfig {
+            models: parametric.models.clone(),
+            ..pair_cfgs[k].clone()
+        };
+        match fit_and_select(&observed[k].2, &options) {
             Ok((m, _)) => Ok(Some(m)),
             Err(FitError::NoApplicableModel { .. }) => Ok(None),
             Err(err) => Err(err),
@@ -224,7 +230,7 @@ pub fn lazy_spanning_tree(
         pairs.push((*i, *j));
         let param_bic = param.as_ref().map_or(f64::INFINITY, |m| m.bic);
         let gp_bound = if with_gp {
-            candidate_bic_lower_bound(ModelKind::Gp, z, &relative_config(z, cfg))
+            candidate_bic_lower_bound(ModelKind::Gp, z, &pair_cfgs[e])
         } else {
             f64::INFINITY
         };
@@ -233,11 +239,9 @@ pub fn lazy_spanning_tree(
         if !with_gp || (cfg.prune_hopeless && gp_bound > param_score) {
             let Some(m) = param else {
                 // No candidate applies: fit_and_select would fail on this pair too.
-                return Err(fit_and_select(z, &relative_config(z, cfg))
-                    .err()
-                    .unwrap_or_else(|| {
-                        FitError::BadStructure("pair without an applicable model".into())
-                    }));
+                return Err(fit_and_select(z, &pair_cfgs[e]).err().unwrap_or_else(|| {
+                    FitError::BadStructure("pair without an applicable model".into())
+                }));
             };
             heap.push(Reverse(Key(m.bic, e, true)));
             models.push(Some(m));
@@ -263,8 +267,7 @@ pub fn lazy_spanning_tree(
             continue;
         }
         if !exact {
-            let (z, _) = track.relative(i, j);
-            let (m, _) = fit_and_select(&z, &relative_config(&z, cfg))?;
+            let (m, _) = fit_and_select(&observed[e].2, &pair_cfgs[e])?;
             heap.push(Reverse(Key(m.bic, e, true)));
             models[e] = Some(m);
             continue;
