@@ -212,29 +212,29 @@ fn outlier_sweep(runs: usize) -> Vec<Figure> {
         "(thesis: error at γ=0.5 within 2× the outlier-free error; rigid robust to 0.95, prismatic 0.8, revolute 0.65)"
     );
     println!();
-    let mut ratio = Figure::new(
-        "fig_4_21_outlier_ratio.svg",
-        "Estimated against true outlier ratio (Fig. 4.21; n=100, σ=0.01 m)",
-        "true outlier ratio γ",
-        "estimated γ̂",
-    )
-    .with(Series::new(
-        "γ̂ = γ",
-        vec![(0.0, 0.0), (1.0, 1.0)],
-        Style::Lines,
-    ));
-    let mut error = Figure::new(
-        "fig_4_22_outlier_error.svg",
-        "Prediction error against outlier ratio (Fig. 4.22; thesis: ≤ 2× the outlier-free error at γ=0.5)",
-        "true outlier ratio γ",
-        "position error [m]",
-    )
-    .log_y();
-    for (m, (name, _)) in models.iter().enumerate() {
-        ratio = ratio.with(Series::new(*name, estimated[m].clone(), Style::Lines));
-        error = error.with(Series::new(*name, errors[m].clone(), Style::Lines));
-    }
-    vec![ratio, error]
+    let names = models.iter().map(|(name, _)| *name);
+    vec![
+        Figure::new(
+            "fig_4_21_outlier_ratio.svg",
+            "Estimated against true outlier ratio (Fig. 4.21; n=100, σ=0.01 m)",
+            "true outlier ratio γ",
+            "estimated γ̂",
+        )
+        .with(Series::new(
+            "γ̂ = γ",
+            vec![(0.0, 0.0), (1.0, 1.0)],
+            Style::Lines,
+        ))
+        .with_lines(names.clone(), &estimated),
+        Figure::new(
+            "fig_4_22_outlier_error.svg",
+            "Prediction error against outlier ratio (Fig. 4.22; thesis: ≤ 2× the outlier-free error at γ=0.5)",
+            "true outlier ratio γ",
+            "position error [m]",
+        )
+        .log_y()
+        .with_lines(names, &errors),
+    ]
 }
 
 fn noise_and_convergence(runs: usize) -> Vec<Figure> {
@@ -295,27 +295,26 @@ fn noise_and_convergence(runs: usize) -> Vec<Figure> {
     }
     println!("(thesis: all converge within 10-20 samples)");
     println!();
-    let mut fig_noise = Figure::new(
-        "fig_4_20_noise.svg",
-        "Prediction error against observation noise (Fig. 4.20; n=100)",
-        "σ_pos [m]",
-        "position error [m]",
-    )
-    .log_x()
-    .log_y();
-    let mut fig_conv = Figure::new(
-        "fig_4_23_convergence.svg",
-        "Prediction error against training samples (Fig. 4.23; σ=0.05 m; thesis: converged within 10-20)",
-        "observations n",
-        "position error [m]",
-    )
-    .log_x()
-    .log_y();
-    for (m, label) in labels.iter().enumerate() {
-        fig_noise = fig_noise.with(Series::new(*label, noise[m].clone(), Style::Lines));
-        fig_conv = fig_conv.with(Series::new(*label, convergence[m].clone(), Style::Lines));
-    }
-    vec![fig_noise, fig_conv]
+    vec![
+        Figure::new(
+            "fig_4_20_noise.svg",
+            "Prediction error against observation noise (Fig. 4.20; n=100)",
+            "σ_pos [m]",
+            "position error [m]",
+        )
+        .log_x()
+        .log_y()
+        .with_lines(labels, &noise),
+        Figure::new(
+            "fig_4_23_convergence.svg",
+            "Prediction error against training samples (Fig. 4.23; σ=0.05 m; thesis: converged within 10-20)",
+            "observations n",
+            "position error [m]",
+        )
+        .log_x()
+        .log_y()
+        .with_lines(labels, &convergence),
+    ]
 }
 
 /// Fig. 4.24: the time to fit and select every candidate against the number of observations.

@@ -82,6 +82,20 @@ impl Figure {
         self.series.push(series);
         self
     }
+
+    /// One line per name, from the matching entry of `series`.
+    pub fn with_lines<N: Into<String>>(
+        self,
+        names: impl IntoIterator<Item = N>,
+        series: &[Vec<(f64, f64)>],
+    ) -> Self {
+        names
+            .into_iter()
+            .zip(series)
+            .fold(self, |fig, (name, points)| {
+                fig.with(Series::new(name, points.clone(), Style::Lines))
+            })
+    }
 }
 
 fn label(v: f64) -> String {

@@ -61,12 +61,7 @@ impl NoiseModel {
 
     /// log p(z | v = 0), the uniform outlier density.
     pub fn outlier_ll(&self) -> f64 {
-        let c = if self.with_rotation {
-            CHI2_997_DOF6
-        } else {
-            CHI2_997_DOF3
-        };
-        self.log_norm() - 0.5 * c
+        self.log_norm() - 0.5 * self.inlier_radius2()
     }
 
     /// Squared Mahalanobis radius beyond which an observation is more likely an outlier.
@@ -80,12 +75,7 @@ impl NoiseModel {
 
     /// `inlier_ll − outlier_ll` for one residual: the per-observation evidence for "inlier".
     pub fn log_ratio(&self, e_pos_m: f64, e_rot_rad: f64) -> f64 {
-        let c = if self.with_rotation {
-            CHI2_997_DOF6
-        } else {
-            CHI2_997_DOF3
-        };
-        0.5 * (c - self.mahalanobis2(e_pos_m, e_rot_rad))
+        0.5 * (self.inlier_radius2() - self.mahalanobis2(e_pos_m, e_rot_rad))
     }
 }
 
