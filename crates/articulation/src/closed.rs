@@ -199,7 +199,8 @@ pub struct GraphScore {
     pub link_dofs: usize,
     pub is_loop: bool,
     /// BIC for each D = 0..=link_dofs; +∞ where D is not admissible (trees have D = link_dofs)
-    /// or was not evaluated (the scan stops once a perfect-fit bound rules out larger D).
+    /// or could not win (the scan stops once a perfect-fit bound rules out larger D, and a D's
+    /// frames stop once its bound is above the best D so far).
     pub dof_bics: Vec<f64>,
     /// Mean position error of the part poses x̂ against the observations at the selected D.
     pub pos_error_m: f64,
@@ -551,6 +552,8 @@ struct FrameSolver<'a> {
     rot_maps: Vec<Matrix3<f64>>,
     /// Parts (bit k) whose observation is left out: the outliers of a first solve.
     dropped: u32,
+    /// Scratch: the columns of J that touch one residual block.
+    touching: Vec<usize>,
 }
 
 impl<'a> FrameSolver<'a> {
@@ -568,6 +571,7 @@ impl<'a> FrameSolver<'a> {
             jac_q: vec![0.0; m * ctx.link_dofs],
             rot_maps: vec![Matrix3::zeros(); ctx.parts],
             dropped: 0,
+            touching: Vec::with_capacity(n),
         }
     }
 
@@ -705,11 +709,43 @@ impl<'a> FrameSolver<'a> {
         self.jac.iter().all(|v| v.is_finite())
     }
 
+    /// JᵀJ and Jᵀr, residual block by residual block over the columns that touch it: a
+    /// part's rows see the root and the links on its path to the root (and a closing edge's
+    /// those of its loop), so most of J is zero and a dense product did three times the work.
+    fn normal_equations(&mut self, r: &[f64]) -> (DMatrix<f64>, DVector<f64>) {
+        let (m, n, block) = (self.m, self.n, self.block());
+        let mut a = DMatrix::<f64>::zeros(n, n);
+        let mut g = DVector::<f64>::zeros(n);
+        let cols = &mut self.touching;
+        for rows in (0..m).step_by(block).map(|s| s..s + block) {
+            cols.clear();
+            cols.extend((0..n).filter(|&c| {
+                self.jac[c * m + rows.start..c * m + rows.end]
+                    .iter()
+                    .any(|v| *v != 0.0)
+            }));
+            let rb = &r[rows.clone()];
+            for (i, &ca) in cols.iter().enumerate() {
+                let ja = &self.jac[ca * m + rows.start..ca * m + rows.end];
+                g[ca] += dot(ja, rb);
+                for &cb in &cols[..=i] {
+                    let jb = &self.jac[cb * m + rows.start..cb * m + rows.end];
+                    a[(ca, cb)] += dot(ja, jb);
+                }
+            }
+        }
+        for c in 0..n {
+            for c2 in 0..c {
+                a[(c2, c)] = a[(c, c2)];
+            }
+        }
+        (a, g)
+    }
+
     /// Minimise ½‖r(x)‖² from `x0` (Levenberg–Marquardt with Marquardt's diagonal scaling and
     /// Nielsen's damping update). Returns the last accepted point.
     fn solve(&mut self, x0: &[f64]) -> Vec<f64> {
         let n = self.n;
-        let m = self.m;
         let mut x = x0.to_vec();
         let mut cur = self.new_eval();
         self.eval(&x, &mut cur);
@@ -720,22 +756,13 @@ impl<'a> FrameSolver<'a> {
         let mut lambda = -1.0;
         let mut nu = 2.0;
         let mut xt = vec![0.0; n];
+        let mut damped = vec![0.0; n * n];
+        let mut delta = vec![0.0; n];
         for _ in 0..FRAME_MAX_ITERATIONS {
             if !self.jacobian(&x, &cur) {
                 break;
             }
-            let mut a = DMatrix::<f64>::zeros(n, n);
-            let mut g = DVector::<f64>::zeros(n);
-            for c in 0..n {
-                let jc = &self.jac[c * m..(c + 1) * m];
-                g[c] = dot(jc, &cur.r);
-                for c2 in 0..=c {
-                    let j2 = &self.jac[c2 * m..(c2 + 1) * m];
-                    let v = dot(jc, j2);
-                    a[(c, c2)] = v;
-                    a[(c2, c)] = v;
-                }
-            }
+            let (a, g) = self.normal_equations(&cur.r);
             if g.amax() <= FRAME_GTOL {
                 break;
             }
@@ -746,28 +773,33 @@ impl<'a> FrameSolver<'a> {
             let mut accepted = false;
             let mut converged = false;
             for _ in 0..12 {
-                let mut damped = a.clone();
+                damped.copy_from_slice(a.as_slice());
                 for c in 0..n {
-                    damped[(c, c)] += lambda * a[(c, c)].max(1e-9 * max_diag).max(1e-12);
+                    damped[c * n + c] += lambda * a[(c, c)].max(1e-9 * max_diag).max(1e-12);
                 }
-                let Some(chol) = damped.cholesky() else {
+                for c in 0..n {
+                    delta[c] = -g[c];
+                }
+                if !cholesky_solve(&mut damped, n, &mut delta) {
                     lambda *= nu;
                     nu *= 2.0;
                     continue;
-                };
-                let delta = chol.solve(&(-&g));
+                }
                 for c in 0..n {
                     xt[c] = x[c] + delta[c];
                 }
                 self.eval(&xt, &mut trial);
                 // Predicted reduction of the linear model: −(δᵀg + ½δᵀAδ).
-                let pred = -(delta.dot(&g) + 0.5 * delta.dot(&(&a * &delta)));
+                let quad: f64 = (0..n)
+                    .map(|i| delta[i] * (0..n).map(|j| a[(i, j)] * delta[j]).sum::<f64>())
+                    .sum();
+                let pred = -(dot(&delta, g.as_slice()) + 0.5 * quad);
                 let actual = cur.cost - trial.cost;
                 if trial.cost < cur.cost {
                     let rho = if pred > 0.0 { actual / pred } else { 1.0 };
                     lambda *= (1.0 / 3.0f64).max(1.0 - (2.0 * rho - 1.0).powi(3));
                     nu = 2.0;
-                    let step = delta.norm();
+                    let step = dot(&delta, &delta).sqrt();
                     let xn = xt.iter().map(|v| v * v).sum::<f64>().sqrt();
                     converged = (actual <= FRAME_FTOL * cur.cost && pred <= FRAME_FTOL * cur.cost)
                         || step <= FRAME_XTOL * (xn + FRAME_XTOL);
@@ -779,7 +811,7 @@ impl<'a> FrameSolver<'a> {
                 lambda *= nu;
                 nu *= 2.0;
                 // A step that no longer changes x cannot reduce the cost.
-                if delta.norm()
+                if dot(&delta, &delta).sqrt()
                     <= FRAME_XTOL
                         * 1e-3
                         * (x.iter().map(|v| v * v).sum::<f64>().sqrt() + FRAME_XTOL)
@@ -837,23 +869,49 @@ fn frame_robust_ll(log_ratios: &[f64]) -> f64 {
         .sum()
 }
 
-/// a·b with four running sums: a plain `sum()` of products is one dependent chain of adds
-/// (no reordering is allowed), which made the normal equations most of an LM iteration.
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0f64; 4];
-    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
-    let tail: f64 = ca
-        .remainder()
-        .iter()
-        .zip(cb.remainder())
-        .map(|(x, y)| x * y)
-        .sum();
-    for (x, y) in ca.zip(cb) {
-        for k in 0..4 {
-            acc[k] += x[k] * y[k];
+/// Solve A·x = b in place (`a` column-major n × n, symmetric positive definite; `b` becomes x)
+/// by Cholesky; false when A is not positive definite. The LM step's system, without the
+/// allocations of a general decomposition per damping trial.
+fn cholesky_solve(a: &mut [f64], n: usize, b: &mut [f64]) -> bool {
+    // Lower factor in the lower triangle, column by column.
+    for j in 0..n {
+        let mut d = a[j * n + j];
+        for k in 0..j {
+            d -= a[k * n + j] * a[k * n + j];
+        }
+        if !(d > 0.0 && d.is_finite()) {
+            return false;
+        }
+        let l = d.sqrt();
+        a[j * n + j] = l;
+        for i in j + 1..n {
+            let mut v = a[j * n + i];
+            for k in 0..j {
+                v -= a[k * n + i] * a[k * n + j];
+            }
+            a[j * n + i] = v / l;
         }
     }
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+    for i in 0..n {
+        let mut v = b[i];
+        for k in 0..i {
+            v -= a[k * n + i] * b[k];
+        }
+        b[i] = v / a[i * n + i];
+    }
+    for i in (0..n).rev() {
+        let mut v = b[i];
+        for k in i + 1..n {
+            v -= a[i * n + k] * b[k];
+        }
+        b[i] = v / a[i * n + i];
+    }
+    true
+}
+
+/// a·b of short vectors (a residual block, the step).
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 /// Breadth-first spanning tree of the graph from part 0: traversal steps and closing edges.
@@ -931,7 +989,35 @@ pub fn evaluate_graph_below(
     mask: GraphMask,
     threshold_bic: f64,
 ) -> Option<GraphScore> {
-    score_graph(frames, pairs, mask, threshold_bic, frames.threads, None)
+    score_graph(
+        frames,
+        pairs,
+        mask,
+        threshold_bic,
+        frames.threads,
+        None,
+        None,
+    )
+}
+
+/// [`evaluate_graph`] that scores `likely_dofs` right after the full configuration (e.g. the D
+/// a search on fewer frames chose): the same score, but a good D found early bounds the others,
+/// whose frames then stop within a few.
+pub fn evaluate_graph_from(
+    frames: &ObjectFrames,
+    pairs: &PairModels,
+    mask: GraphMask,
+    likely_dofs: usize,
+) -> Option<GraphScore> {
+    score_graph(
+        frames,
+        pairs,
+        mask,
+        f64::INFINITY,
+        frames.threads,
+        None,
+        Some(likely_dofs),
+    )
 }
 
 /// [`evaluate_graph_below`] with the frames of each D solved on `threads` threads, and the
@@ -943,6 +1029,7 @@ fn score_graph(
     threshold_bic: f64,
     threads: usize,
     start: Option<&FullSolution>,
+    likely_dofs: Option<usize>,
 ) -> Option<GraphScore> {
     if frames.is_empty() || !pairs.connects(mask) {
         return None;
@@ -989,14 +1076,18 @@ fn score_graph(
     // smaller D, whose configurations are a subset (a PCA subspace). Then D rises from 0, and
     // the scan stops once that bound with D's own DOF and PCA costs, which grow with D, is no
     // better than the best BIC found: no larger D can win.
+    // A likely D goes second; the rest still rise, so the scan's stop stays valid for them.
+    let likely = likely_dofs.filter(|&d| is_loop && d < link_dofs);
     let candidates: Vec<usize> = if is_loop {
-        std::iter::once(link_dofs).chain(0..link_dofs).collect()
+        std::iter::once(link_dofs)
+            .chain(likely)
+            .chain((0..link_dofs).filter(|&d| Some(d) != likely))
+            .collect()
     } else {
         vec![link_dofs]
     };
     // The D ≥ 1 that the full configuration's likelihood bounds (D = 0 is scored apart).
     let bounded_dofs = if is_loop { 1 } else { link_dofs }..=link_dofs;
-    let bounded = threshold_bic.is_finite();
     let a_max = frames.noise.log_ratio(0.0, 0.0);
     let outlier_ll = frames.noise.outlier_ll();
     let parts = pairs.parts;
@@ -1010,14 +1101,15 @@ fn score_graph(
     let mut best: Option<(usize, f64, f64, usize, f64)> = None;
     for d_obj in candidates {
         let full = d_obj == link_dofs;
+        // (`continue`, not `break`: the likely D may come before smaller ones.)
         if !full && only_rigid && d_obj > 0 {
-            break;
+            continue;
         }
         if let (Some(ll_full), Some(b)) = (full_data_ll, best)
             && !full
             && bic_at(ll_full, d_obj) >= b.1.min(threshold_bic)
         {
-            break;
+            continue;
         }
         let (mean_d, basis) = if full {
             (
@@ -1144,6 +1236,10 @@ fn score_graph(
         let mut solutions = Vec::new();
         let mut solved_frames = 0;
         let mut ruled_out = false;
+        // A D that cannot beat the caller's threshold or the best D so far cannot be the
+        // result, so its frames stop as soon as the bound shows it (its BIC by D stays unknown).
+        let cut_bic = best.map_or(threshold_bic, |b| b.1.min(threshold_bic));
+        let bounded = cut_bic.is_finite();
         while solved_frames < n {
             // Below a threshold, frames are solved in growing batches with the bound checked
             // in between (a hopeless D shows itself within a frame or two).
@@ -1182,7 +1278,7 @@ fn score_graph(
                 } else {
                     bic_at(full_data_ll.map_or(ll, |f| ll.min(f)), d_obj)
                 };
-                if reach >= threshold_bic {
+                if reach >= cut_bic {
                     ruled_out = true;
                     break;
                 }
@@ -1355,6 +1451,7 @@ pub fn neighbourhood_search(
                     threshold,
                     1,
                     current.full_solution.as_deref(),
+                    Some(current.dofs),
                 )
             });
             for (g, s) in batch.into_iter().zip(scores) {
@@ -1496,6 +1593,24 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn cholesky_solve_solves_positive_definite_systems() {
+        let mut rng = StdRng::seed_from_u64(5);
+        for n in [1usize, 2, 7, 18] {
+            let b = DMatrix::<f64>::from_fn(n, n, |_, _| rng.random_range(-1.0..1.0));
+            let a = &b * b.transpose() + DMatrix::identity(n, n) * 0.1;
+            let rhs = DVector::<f64>::from_fn(n, |_, _| rng.random_range(-1.0..1.0));
+            let mut factor = a.as_slice().to_vec();
+            let mut x = rhs.as_slice().to_vec();
+            assert!(cholesky_solve(&mut factor, n, &mut x));
+            let residual = &a * DVector::from_vec(x) - &rhs;
+            assert!(residual.amax() < 1e-10, "n = {n}: {residual}");
+        }
+        // Not positive definite.
+        let mut a = vec![1.0, 2.0, 2.0, 1.0];
+        assert!(!cholesky_solve(&mut a, 2, &mut [1.0, 1.0]));
     }
 
     #[test]

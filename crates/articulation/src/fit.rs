@@ -15,6 +15,7 @@ use crate::model::{Config, LinkModel, ModelParams};
 use crate::parametric::{Prismatic, Rigid, Screw};
 use crate::pose::{Observation, rotation_angle_between};
 use crate::{FitError, gp};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
 /// One model fitted to one track, with its evaluation.
 #[derive(Clone, Debug)]
@@ -705,6 +706,137 @@ fn implausible_screw(fitted: &FittedModel, noise: &NoiseModel) -> Option<String>
     })
 }
 
+/// Observations a screw's axial travel is estimated on before fitting (evenly thinned).
+const TRAVEL_CHECK_POINTS: usize = 64;
+
+/// An upper bound (three standard errors) on the travel along the axis that a screw through
+/// `obs` shows over the observed turn, from the observations alone: for a screw about u,
+/// z_R·R_ref⁻¹ is a rotation about u by q − q_ref and u·z_p = c + h·q, so the rotations give the
+/// axis and each configuration, and a robust line through (q, u·z_p) gives the pitch h. Its
+/// error counts the noise of the line and the axis's own error, which tilts the circle of the
+/// positions into u·z_p (over a short arc the positions alone cannot tell that tilt from
+/// pitch; the orientations can). `None` when the observations do not settle it: no orientations, a
+/// turn within the orientation noise or beyond half a turn (the angles of several turns fold
+/// onto one), or fewer than half of the observations agreeing on one axis and line.
+fn screw_travel_bound_m(obs: &[Observation], noise: &NoiseModel) -> Option<f64> {
+    if !noise.with_rotation || obs.len() < 8 {
+        return None;
+    }
+    let n = obs.len();
+    let m = n.min(TRAVEL_CHECK_POINTS);
+    let sub: Vec<&Observation> = (0..m).map(|i| &obs[i * (n - 1) / (m - 1)]).collect();
+    let rots: Vec<UnitQuaternion<f64>> = sub.iter().map(|o| o.rotation).collect::<Option<_>>()?;
+    // Two observations' relative rotation carries the noise of both.
+    let pair_sigma_rad = std::f64::consts::SQRT_2 * noise.sigma_orient_rad;
+    let tol_rad = 4.0 * pair_sigma_rad;
+    let need = (m / 2).max(8);
+    // Rotation vectors relative to a reference observation and the axis most of them share
+    // (each long enough vector proposes its direction; the one most agree with wins). The
+    // reference is the one of five that most agree with, so that an outlier is not taken for it.
+    let relative_to = |r: usize| {
+        let inv = rots[r].inverse();
+        let w: Vec<Vector3<f64>> = rots.iter().map(|q| (q * inv).scaled_axis()).collect();
+        let agree = |u: &Vector3<f64>| -> Vec<bool> {
+            w.iter()
+                .map(|v| (v - u * u.dot(v)).norm() <= tol_rad)
+                .collect()
+        };
+        let count = |k: &[bool]| k.iter().filter(|k| **k).count();
+        let proposal = w
+            .iter()
+            .filter(|v| v.norm() > tol_rad)
+            .map(|v| v.normalize())
+            .max_by_key(|u| count(&agree(u)))?;
+        let keep = agree(&proposal);
+        let cov = w
+            .iter()
+            .zip(&keep)
+            .filter(|(_, k)| **k)
+            .fold(Matrix3::zeros(), |c, (v, _)| c + v * v.transpose());
+        let u = crate::parametric::sorted_eigen(&cov).1[0];
+        let keep = agree(&u);
+        Some((count(&keep), w, u, keep))
+    };
+    let (_, w, u, keep) = [0, m / 4, m / 2, 3 * m / 4, m - 1]
+        .into_iter()
+        .filter_map(relative_to)
+        .max_by_key(|c| c.0)?;
+    // (q, travel along u, in-plane position) of the observations on the axis.
+    let pts: Vec<(f64, f64, Vector3<f64>)> = w
+        .iter()
+        .zip(&sub)
+        .zip(&keep)
+        .filter(|(_, k)| **k)
+        .map(|((v, o), _)| {
+            let t = u.dot(&o.position_m);
+            (u.dot(v), t, o.position_m - u * t)
+        })
+        .collect();
+    if pts.len() < need {
+        return None;
+    }
+    let (q_min, q_max) = pts
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+            (a.min(p.0), b.max(p.0))
+        });
+    let span_rad = q_max - q_min;
+    let half_turn = std::f64::consts::PI;
+    if span_rad > half_turn
+        || q_min.abs().max(q_max.abs()) > 0.9 * half_turn
+        || span_rad < 4.0 * pair_sigma_rad
+    {
+        return None;
+    }
+    let median = |v: &mut Vec<f64>| {
+        let mid = v.len() / 2;
+        *v.select_nth_unstable_by(mid, f64::total_cmp).1
+    };
+    // Theil–Sen slope and chord radius over pairs a quarter of the span apart (robust to ~29 %
+    // outliers).
+    let mut slopes = Vec::with_capacity(pts.len() * pts.len() / 2);
+    let mut radii = Vec::with_capacity(pts.len() * pts.len() / 2);
+    for (a, pa) in pts.iter().enumerate() {
+        for pb in &pts[a + 1..] {
+            let dq = pb.0 - pa.0;
+            if dq.abs() >= 0.25 * span_rad {
+                slopes.push((pb.1 - pa.1) / dq);
+                radii.push((pb.2 - pa.2).norm() / (2.0 * (0.5 * dq).sin().abs()));
+            }
+        }
+    }
+    if slopes.is_empty() {
+        return None;
+    }
+    let pitch = median(&mut slopes);
+    let radius_m = median(&mut radii);
+    let res: Vec<f64> = pts.iter().map(|(q, t, _)| t - pitch * q).collect();
+    let centre = median(&mut res.clone());
+    let scale_m = 1.4826 * median(&mut res.iter().map(|r| (r - centre).abs()).collect());
+    let inliers: Vec<f64> = pts
+        .iter()
+        .zip(&res)
+        .filter(|(_, r)| (*r - centre).abs() <= 4.0 * scale_m + 1e-12)
+        .map(|(p, _)| p.0)
+        .collect();
+    if inliers.len() < need {
+        return None;
+    }
+    let k = inliers.len() as f64;
+    let mean_q = inliers.iter().sum::<f64>() / k;
+    let sd_q = (inliers.iter().map(|q| (q - mean_q).powi(2)).sum::<f64>() / k).sqrt();
+    if sd_q <= 0.0 {
+        return None;
+    }
+    // The line's noise (Theil–Sen is ~90 % as efficient as least squares on Gaussian noise)
+    // and the axis's: each of its two tilts, σ_r·√2 / (sd_q·√k), moves u·z_p by up to the
+    // radius per radian.
+    let se_line = 1.1 * scale_m / (sd_q * k.sqrt());
+    let se_tilt = radius_m * pair_sigma_rad / (sd_q * k.sqrt()) * std::f64::consts::SQRT_2;
+    let se_pitch = se_line.hypot(se_tilt);
+    Some((pitch.abs() + 3.0 * se_pitch) * span_rad)
+}
+
 fn fit_kind(
     kind: ModelKind,
     obs: &[Observation],
@@ -744,6 +876,20 @@ fn fit_kind(
         ModelKind::Prismatic => fit_prismatic(obs, noise, cfg, rng).ok_or_else(degenerate)?,
         ModelKind::Revolute => fit_revolute(obs, noise, cfg, rng).ok_or_else(degenerate)?,
         ModelKind::Helical => {
+            // Most tracks are hinges, drawers or links of a structure's pairs, which the check
+            // after the fit would rule out anyway: settled from the observations, they skip it.
+            if let Some(bound_m) = screw_travel_bound_m(obs, noise)
+                && bound_m < MIN_SCREW_TRAVEL_SIGMAS * noise.sigma_pos_m
+            {
+                return Err(FitError::NotApplicable {
+                    model: kind.name(),
+                    reason: format!(
+                        "travel along the rotation axis over the observed turn is at most \
+                         {bound_m:.4} m, below {MIN_SCREW_TRAVEL_SIGMAS} times the position \
+                         noise: a hinge"
+                    ),
+                });
+            }
             let own;
             let rev = match revolute {
                 Some(r) => Some(r),
@@ -970,4 +1116,171 @@ pub fn fit_report(observations: &[Observation], cfg: &FitConfig) -> Result<FitRe
         sigma_pos_m: cfg.sigma_pos_m,
         sigma_orient_deg: cfg.sigma_orient_rad.to_degrees(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pose::Pose;
+    use crate::synth::{SampleSpec, perturb, random_rotation};
+
+    /// `n` observations of a screw at `radius_m` from its axis turned over `span_rad`, with
+    /// noise and a share of gross outliers (anywhere within half a metre, any orientation).
+    fn screw_track(
+        pitch_m_per_rad: f64,
+        span_rad: f64,
+        radius_m: f64,
+        spec: &SampleSpec,
+        rng: &mut StdRng,
+    ) -> Vec<Observation> {
+        let axis = Vector3::new(0.1, -0.2, 1.0).normalize();
+        let axis_point = Vector3::new(0.2, 0.1, 0.0);
+        let (b1, _) = crate::pose::orthonormal_basis(&axis);
+        let s = Screw {
+            axis_point,
+            axis,
+            reference: Pose::new(
+                axis_point + b1 * radius_m + axis * 0.3,
+                UnitQuaternion::from_euler_angles(0.1, -0.2, 0.3),
+            ),
+            pitch_m_per_rad,
+        };
+        (0..spec.n)
+            .map(|_| {
+                let pose = if rng.random::<f64>() < spec.outlier_ratio {
+                    let t = axis_point
+                        + Vector3::new(
+                            rng.random_range(-0.5..0.5),
+                            rng.random_range(-0.5..0.5),
+                            rng.random_range(-0.2..0.8),
+                        );
+                    Pose::new(t, random_rotation(rng))
+                } else {
+                    let q = rng.random_range(0.0..span_rad);
+                    perturb(&s.forward(q), spec.sigma_pos_m, spec.sigma_orient_rad, rng)
+                };
+                Observation::pose(&pose)
+            })
+            .collect()
+    }
+
+    /// The selection score of the full screw fit (as it ran before the travel check), `None`
+    /// when its screw is implausible.
+    fn full_screw_fit(obs: &[Observation], cfg: &FitConfig) -> Option<f64> {
+        let noise = noise_for(obs, cfg);
+        let mut rng = StdRng::seed_from_u64(cfg.seed);
+        let rev = fit_revolute(obs, &noise, cfg, &mut rng);
+        let f = evaluate(
+            fit_helical(obs, &noise, cfg, &mut rng, rev.as_ref())?,
+            obs,
+            &noise,
+            cfg,
+        );
+        implausible_screw(&f, &noise)
+            .is_none()
+            .then(|| selection_score(&f))
+    }
+
+    fn rules_out(obs: &[Observation], noise: &NoiseModel) -> bool {
+        screw_travel_bound_m(obs, noise)
+            .is_some_and(|b| b < MIN_SCREW_TRAVEL_SIGMAS * noise.sigma_pos_m)
+    }
+
+    /// The travel check never rules out a screw that the full fit would have selected: screws
+    /// with 1-20 σ of travel over up to half a turn, 5 cm to 1 m from the axis, at three noise
+    /// levels, 12-100 observations, with and without 20 % outliers. (Ruling out any other
+    /// track can only remove a wrong screw.)
+    #[test]
+    fn travel_check_rules_out_no_screw_the_fit_would_select() {
+        let mut wrong = Vec::new();
+        let (mut screws, mut ruled_out) = (0, 0);
+        for (sigma, deg) in [(0.002, 0.5), (0.005, 1.0), (0.02, 4.0)] {
+            for n in [12usize, 30, 100] {
+                for outliers in [0.0, 0.2] {
+                    let spec = SampleSpec {
+                        n,
+                        sigma_pos_m: sigma,
+                        sigma_orient_rad: f64::to_radians(deg),
+                        outlier_ratio: outliers,
+                        ..SampleSpec::default()
+                    };
+                    let cfg = spec.fit_config();
+                    let noise = noise_for(&[Observation::pose(&Pose::identity())], &cfg);
+                    for seed in 1..=3u64 {
+                        let mut rng = StdRng::seed_from_u64(seed * 31 + n as u64);
+                        for travel_sigmas in [1.0, 3.0, 5.0, 20.0] {
+                            for span_rad in [0.5, 1.5, 3.0] {
+                                for radius_m in [0.05, 0.25, 1.0] {
+                                    let pitch = travel_sigmas * sigma / span_rad;
+                                    let obs =
+                                        screw_track(pitch, span_rad, radius_m, &spec, &mut rng);
+                                    screws += 1;
+                                    if !rules_out(&obs, &noise) {
+                                        continue;
+                                    }
+                                    ruled_out += 1;
+                                    let Some(screw) = full_screw_fit(&obs, &cfg) else {
+                                        continue;
+                                    };
+                                    let others = FitConfig {
+                                        models: vec![
+                                            ModelKind::Rigid,
+                                            ModelKind::Prismatic,
+                                            ModelKind::Revolute,
+                                            ModelKind::Gp,
+                                        ],
+                                        ..cfg.clone()
+                                    };
+                                    let best = fit_and_select(&obs, &others)
+                                        .map_or(f64::INFINITY, |b| selection_score(&b.0));
+                                    if screw < best {
+                                        wrong.push(format!(
+                                            "{travel_sigmas}σ over {span_rad} rad at {radius_m} m, σ \
+                                             {sigma}, n {n}, γ {outliers}, seed {seed}: screw \
+                                             {screw:.1} < {best:.1}"
+                                        ));
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        assert!(
+            wrong.is_empty(),
+            "{} ruled out wrongly:\n{}",
+            wrong.len(),
+            wrong.join("\n")
+        );
+        // Not vacuous: some screws of 1σ are ruled out (62 of the 1944 tracks; the check is
+        // conservative on single tracks, and settles structure pairs, below).
+        assert!(ruled_out >= 40, "{ruled_out} of {screws} ruled out");
+    }
+
+    /// The pairs of a 10-part yardstick (hinges, and pairs that turn about the same axis without
+    /// travel) are mostly settled before the screw is fitted: the speed-up of the structure.
+    #[test]
+    fn travel_check_settles_most_pairs_of_a_yardstick() {
+        let mut rng = StdRng::seed_from_u64(8);
+        let mt = crate::synth::yardstick_track(10, 100, &mut rng);
+        let cfg = FitConfig {
+            sigma_pos_m: 0.002,
+            sigma_orient_rad: 1f64.to_radians(),
+            ..FitConfig::default()
+        };
+        let pairs = mt.observed_pairs();
+        let settled = pairs
+            .iter()
+            .filter(|(_, _, z)| {
+                let c = crate::structure::relative_config(z, &cfg);
+                rules_out(z, &noise_for(z, &c))
+            })
+            .count();
+        assert!(
+            settled * 3 >= pairs.len() * 2,
+            "{settled} of {} pairs",
+            pairs.len()
+        );
+    }
 }

@@ -8,7 +8,9 @@ use nalgebra::{DMatrix, DVector, SymmetricEigen};
 use serde::Serialize;
 
 use crate::FitError;
-use crate::closed::{ObjectFrames, evaluate_graph, fit_pairs, neighbourhood_search};
+use crate::closed::{
+    ObjectFrames, evaluate_graph, evaluate_graph_from, fit_pairs, neighbourhood_search,
+};
 use crate::config::{FitConfig, ModelKind};
 use crate::fit::{FittedModel, candidate_bic_lower_bound, fit_and_select, selection_score};
 use crate::likelihood::{em_outlier_ratio, mixture_ll};
@@ -371,7 +373,9 @@ pub struct Structure {
 
 /// Largest number of graphs the neighbourhood search evaluates.
 pub const MAX_SEARCH_EVALUATIONS: usize = 200;
-/// Largest number of frames on which the search compares graphs.
+/// Largest number of frames on which the search compares graphs (evenly thinned; the chosen
+/// graph is then scored on all). At 30 the four-bar with 10 % gross outliers kept its tree in
+/// 2 of 16 runs of `tests/closed_chains.rs` (at 40, 1): the search's evidence grows with frames.
 pub const SEARCH_MAX_FRAMES: usize = 40;
 
 /// A track whose parts mix full poses and positions is reduced to positions, so that every
@@ -419,7 +423,7 @@ pub fn estimate_structure(track: &MultiTrack, cfg: &FitConfig) -> Result<Structu
             |r| {
                 // The search scored graphs only as far as needed to rank them (D values and
                 // frames that cannot win are cut short); the selected graph is scored in full.
-                let best = evaluate_graph(&frames, &pairs, r.best.mask)?;
+                let best = evaluate_graph_from(&frames, &pairs, r.best.mask, r.best.dofs)?;
                 let start = if thin.len() == frames.len() {
                     r.start
                 } else {
