@@ -780,11 +780,12 @@ impl<'a> FrameSolver<'a> {
                 for c in 0..n {
                     delta[c] = -g[c];
                 }
-                if !cholesky_solve(&mut damped, n, &mut delta) {
+                if !crate::dense::cholesky_in_place(&mut damped, n) {
                     lambda *= nu;
                     nu *= 2.0;
                     continue;
                 }
+                crate::dense::cholesky_solve(&damped, n, &mut delta);
                 for c in 0..n {
                     xt[c] = x[c] + delta[c];
                 }
@@ -867,46 +868,6 @@ fn frame_robust_ll(log_ratios: &[f64]) -> f64 {
         .iter()
         .map(|&a| (0.1 + 0.9 * a.min(700.0).exp()).ln())
         .sum()
-}
-
-/// Solve A·x = b in place (`a` column-major n × n, symmetric positive definite; `b` becomes x)
-/// by Cholesky; false when A is not positive definite. The LM step's system, without the
-/// allocations of a general decomposition per damping trial.
-fn cholesky_solve(a: &mut [f64], n: usize, b: &mut [f64]) -> bool {
-    // Lower factor in the lower triangle, column by column.
-    for j in 0..n {
-        let mut d = a[j * n + j];
-        for k in 0..j {
-            d -= a[k * n + j] * a[k * n + j];
-        }
-        if !(d > 0.0 && d.is_finite()) {
-            return false;
-        }
-        let l = d.sqrt();
-        a[j * n + j] = l;
-        for i in j + 1..n {
-            let mut v = a[j * n + i];
-            for k in 0..j {
-                v -= a[k * n + i] * a[k * n + j];
-            }
-            a[j * n + i] = v / l;
-        }
-    }
-    for i in 0..n {
-        let mut v = b[i];
-        for k in 0..i {
-            v -= a[k * n + i] * b[k];
-        }
-        b[i] = v / a[i * n + i];
-    }
-    for i in (0..n).rev() {
-        let mut v = b[i];
-        for k in i + 1..n {
-            v -= a[i * n + k] * b[k];
-        }
-        b[i] = v / a[i * n + i];
-    }
-    true
 }
 
 /// a·b of short vectors (a residual block, the step).
@@ -1593,24 +1554,6 @@ mod tests {
                 }
             }
         }
-    }
-
-    #[test]
-    fn cholesky_solve_solves_positive_definite_systems() {
-        let mut rng = StdRng::seed_from_u64(5);
-        for n in [1usize, 2, 7, 18] {
-            let b = DMatrix::<f64>::from_fn(n, n, |_, _| rng.random_range(-1.0..1.0));
-            let a = &b * b.transpose() + DMatrix::identity(n, n) * 0.1;
-            let rhs = DVector::<f64>::from_fn(n, |_, _| rng.random_range(-1.0..1.0));
-            let mut factor = a.as_slice().to_vec();
-            let mut x = rhs.as_slice().to_vec();
-            assert!(cholesky_solve(&mut factor, n, &mut x));
-            let residual = &a * DVector::from_vec(x) - &rhs;
-            assert!(residual.amax() < 1e-10, "n = {n}: {residual}");
-        }
-        // Not positive definite.
-        let mut a = vec![1.0, 2.0, 2.0, 1.0];
-        assert!(!cholesky_solve(&mut a, 2, &mut [1.0, 1.0]));
     }
 
     #[test]

@@ -103,23 +103,31 @@ pub fn four_bar(n: usize, rng: &mut StdRng) -> (MultiTrack, f64) {
 /// The first four segments of a yardstick (open chain of three revolute joints, three DOFs),
 /// opened segment by segment; markers in the middle of each 0.2 m segment.
 pub fn open_yardstick(n: usize, rng: &mut StdRng) -> (MultiTrack, f64) {
+    yardstick(3, n, rng)
+}
+
+/// A yardstick of `joints` hinges (`joints` + 1 segments, "s0" …), unfolded one joint after
+/// the other to 1.2 rad over `n` frames.
+pub fn yardstick(joints: usize, n: usize, rng: &mut StdRng) -> (MultiTrack, f64) {
     let sigma = 0.002;
     let seg_m = 0.2;
     let w = world();
-    let third = (n / 3).max(1) as f64;
+    let window = (n / joints.max(1)).max(1) as f64;
     let frames: Vec<Vec<Pose>> = (0..n)
         .map(|k| {
-            let s = |a: usize| ((k as f64 - third * a as f64) / third).clamp(0.0, 1.0) * 1.2;
+            let s = |a: usize| ((k as f64 - window * a as f64) / window).clamp(0.0, 1.0) * 1.2;
             let mut joint = w;
             let mut poses = vec![joint.compose(&at(0.5 * seg_m, 0.0, 0.0))];
-            for a in 0..3 {
+            for a in 0..joints {
                 joint = joint.compose(&at(seg_m, 0.0, s(a)));
                 poses.push(joint.compose(&at(0.5 * seg_m, 0.0, 0.0)));
             }
             poses
         })
         .collect();
-    (multi(&frames, &["s0", "s1", "s2", "s3"], sigma, rng), sigma)
+    let names: Vec<String> = (0..=joints).map(|i| format!("s{i}")).collect();
+    let names: Vec<&str> = names.iter().map(String::as_str).collect();
+    (multi(&frames, &names, sigma, rng), sigma)
 }
 
 /// A cabinet (0) with two drawers (1, 2) sliding in parallel, opened one after the other.

@@ -12,6 +12,7 @@
 pub mod closed;
 pub mod cluster;
 pub mod config;
+mod dense;
 pub mod experiments;
 pub mod fit;
 pub mod gp;

@@ -374,9 +374,21 @@ pub struct Structure {
 /// Largest number of graphs the neighbourhood search evaluates.
 pub const MAX_SEARCH_EVALUATIONS: usize = 200;
 /// Largest number of frames on which the search compares graphs (evenly thinned; the chosen
-/// graph is then scored on all). At 30 the four-bar with 10 % gross outliers kept its tree in
-/// 2 of 16 runs of `tests/closed_chains.rs` (at 40, 1): the search's evidence grows with frames.
+/// graph is then scored on all).
 pub const SEARCH_MAX_FRAMES: usize = 40;
+/// Fewest frames the search thins to for objects of many parts.
+pub const SEARCH_MIN_FRAMES: usize = 30;
+/// Part observations (frames × parts) the search aims for: BIC differences between graphs
+/// grow with the part observations, so an object of many parts tells its loops from fewer
+/// frames. A 10-part object is searched on 30 frames (a quarter of the cost of 40; on the
+/// benchmark yardstick the search then finds a better graph), objects of up to 7 parts on 40.
+/// All 30 frames for every object lost one more of the 16 outlier runs of the four-bar.
+pub const SEARCH_PART_OBSERVATIONS: usize = 300;
+
+/// The frames the search compares graphs on, for an object of `parts` parts.
+pub fn search_frames(parts: usize) -> usize {
+    (SEARCH_PART_OBSERVATIONS / parts.max(1)).clamp(SEARCH_MIN_FRAMES, SEARCH_MAX_FRAMES)
+}
 
 /// A track whose parts mix full poses and positions is reduced to positions, so that every
 /// relative observation and the whole-object likelihood use the same frames.
@@ -415,10 +427,10 @@ pub fn estimate_structure(track: &MultiTrack, cfg: &FitConfig) -> Result<Structu
     }
     let tree_mask = pairs.mask_of(&tree);
     let frames = ObjectFrames::new(&track, cfg);
-    // The search compares graphs on at most SEARCH_MAX_FRAMES frames (the cost of a graph is
+    // The search compares graphs on at most `search_frames` frames (the cost of a graph is
     // linear in them); the selected graph and the tree are then scored on all frames.
     let searched = if frames.len() >= 3 {
-        let thin = frames.thinned(SEARCH_MAX_FRAMES);
+        let thin = frames.thinned(search_frames(p));
         neighbourhood_search(&thin, &pairs, tree_mask, cfg.seed, MAX_SEARCH_EVALUATIONS).and_then(
             |r| {
                 // The search scored graphs only as far as needed to rank them (D values and

@@ -4,7 +4,9 @@ use mantis_articulation::ModelKind;
 use mantis_articulation::closed::{
     ObjectFrames, enumerate_graphs, evaluate_graph, fit_pairs, neighbourhood_search,
 };
-use mantis_articulation::experiments::{cabinet, four_bar, open_yardstick, structure_config};
+use mantis_articulation::experiments::{
+    cabinet, four_bar, open_yardstick, structure_config, yardstick,
+};
 use mantis_articulation::structure::StructureReport;
 use mantis_articulation::structure::{estimate_structure, minimum_spanning_tree};
 use rand::SeedableRng;
@@ -352,6 +354,115 @@ fn structures_are_right_at_checkerboard_noise() {
                         ));
                     }
                 }
+            }
+        }
+    }
+    assert!(wrong.is_empty(), "{wrong:#?}");
+}
+
+/// A yardstick of ten segments unfolded joint by joint is a chain of nine hinges with nine
+/// DOFs (no loop), for 60 and 100 frames: objects of many parts are searched on fewer frames
+/// (`structure::search_frames`, 30 for ten parts), which must still keep their trees.
+#[test]
+fn ten_part_yardstick_is_a_chain_of_nine_hinges() {
+    use mantis_articulation::structure::search_frames;
+    assert_eq!(search_frames(4), 40);
+    assert_eq!(search_frames(10), 30);
+    let mut wrong = Vec::new();
+    for n in [60usize, 100] {
+        for seed in 1..=3u64 {
+            let mut rng = StdRng::seed_from_u64(seed);
+            let (mt, sigma) = yardstick(9, n, &mut rng);
+            let cfg = mantis_articulation::FitConfig {
+                sigma_pos_m: sigma,
+                sigma_orient_rad: 1f64.to_radians(),
+                ..Default::default()
+            };
+            let s = estimate_structure(&mt, &cfg).unwrap();
+            let chain = sorted_links(&s)
+                == (0..9)
+                    .map(|i| (i, i + 1, ModelKind::Revolute))
+                    .collect::<Vec<_>>();
+            if !chain || s.dofs != 9 || s.is_loop {
+                wrong.push(format!(
+                    "n={n} seed={seed}: {} dofs, loop {}, {:?}",
+                    s.dofs,
+                    s.is_loop,
+                    sorted_links(&s)
+                ));
+            }
+        }
+    }
+    assert!(wrong.is_empty(), "{wrong:#?}");
+}
+
+/// A four-bar with a tail of six hinged segments hanging from its ground (ten parts, searched
+/// on 30 frames): still the loop of four hinges with the tail's chain of six, for 60 and 100
+/// frames. (Its DOFs come out 6, not 7, with 40 search frames as with 30: the whole-object PCA
+/// drops one of the tail's joints; see the report.)
+#[test]
+fn four_bar_with_a_six_segment_tail_keeps_its_loop() {
+    use mantis_articulation::structure::MultiTrack;
+    use mantis_articulation::synth::perturb;
+    use mantis_articulation::{Observation, Pose};
+    use nalgebra::{UnitQuaternion, Vector3};
+    use rand::RngExt;
+    let at = |x: f64, y: f64, yaw: f64| {
+        Pose::new(
+            Vector3::new(x, y, 0.0),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw),
+        )
+    };
+    let mut wrong = Vec::new();
+    for n in [60usize, 100] {
+        for seed in 1..=3u64 {
+            let mut rng = StdRng::seed_from_u64(seed);
+            let w = Pose::new(
+                Vector3::new(0.8, -0.3, 0.9),
+                UnitQuaternion::from_euler_angles(0.3, -0.2, 0.5),
+            );
+            let window = (n / 6) as f64;
+            let mut rows = Vec::new();
+            for k in 0..n {
+                let th =
+                    0.9 + 0.5 * (k as f64 / n as f64 * 9.0).sin() + rng.random_range(-0.05..0.05);
+                let mut poses = vec![
+                    w.compose(&at(0.2, -0.05, 0.0)),
+                    w.compose(&at(0.0, 0.0, th)).compose(&at(0.15, 0.0, 0.0)),
+                    w.compose(&at(0.3 * th.cos(), 0.3 * th.sin(), 0.0))
+                        .compose(&at(0.2, 0.02, 0.0)),
+                    w.compose(&at(0.4, 0.0, th)).compose(&at(0.15, 0.0, 0.0)),
+                ];
+                // The tail: from the ground's far end, away from the linkage.
+                let mut joint = w.compose(&at(0.0, -0.1, std::f64::consts::PI));
+                for a in 0..6 {
+                    let q = ((k as f64 - window * a as f64) / window).clamp(0.0, 1.0) * 1.0;
+                    joint = joint.compose(&at(0.2, 0.0, q));
+                    poses.push(joint.compose(&at(0.1, 0.0, 0.0)));
+                }
+                for (i, p) in poses.iter().enumerate() {
+                    let o = perturb(p, 0.002, 0.1f64.to_radians(), &mut rng);
+                    rows.push((k as f64 * 0.1, format!("p{i}"), Observation::pose(&o)));
+                }
+            }
+            let mt = MultiTrack::from_rows(rows);
+            let cfg = mantis_articulation::FitConfig {
+                sigma_pos_m: 0.002,
+                sigma_orient_rad: 1f64.to_radians(),
+                ..Default::default()
+            };
+            let s = estimate_structure(&mt, &cfg).unwrap();
+            let hinge = ModelKind::Revolute;
+            let mut want = vec![(0, 1, hinge), (0, 3, hinge), (0, 4, hinge), (1, 2, hinge)];
+            want.push((2, 3, hinge));
+            want.extend((4..9).map(|i| (i, i + 1, hinge)));
+            if !s.is_loop || sorted_links(&s) != want {
+                wrong.push(format!(
+                    "n={n} seed={seed}: {} dofs, loop {}, {:?}",
+                    s.dofs,
+                    s.is_loop,
+                    sorted_links(&s)
+                ));
             }
         }
     }
