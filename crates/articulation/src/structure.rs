@@ -438,6 +438,9 @@ pub fn estimate_structure(track: &MultiTrack, cfg: &FitConfig) -> Result<Structu
                 let best = evaluate_graph_from(&frames, &pairs, r.best.mask, r.best.dofs)?;
                 let start = if thin.len() == frames.len() {
                     r.start
+                } else if r.best.mask == tree_mask {
+                    // The search kept the tree: its full score is the one just computed.
+                    best.clone()
                 } else {
                     evaluate_graph(&frames, &pairs, tree_mask)?
                 };
