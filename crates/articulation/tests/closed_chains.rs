@@ -22,6 +22,11 @@ fn sorted_links(s: &mantis_articulation::structure::Structure) -> Vec<(usize, us
     l
 }
 
+/// DOFs, loop and links of a structure, for a failure message.
+fn described(s: &mantis_articulation::structure::Structure) -> String {
+    format!("{} dofs, loop {}, {:?}", s.dofs, s.is_loop, sorted_links(s))
+}
+
 /// The synthetic objects of the sweeps with the DOFs and loop they must get.
 const OBJECTS: [(&str, usize, bool); 3] = [
     ("four_bar", 1, true),
@@ -384,12 +389,7 @@ fn ten_part_yardstick_is_a_chain_of_nine_hinges() {
                     .map(|i| (i, i + 1, ModelKind::Revolute))
                     .collect::<Vec<_>>();
             if !chain || s.dofs != 9 || s.is_loop {
-                wrong.push(format!(
-                    "n={n} seed={seed}: {} dofs, loop {}, {:?}",
-                    s.dofs,
-                    s.is_loop,
-                    sorted_links(&s)
-                ));
+                wrong.push(format!("n={n} seed={seed}: {}", described(&s)));
             }
         }
     }
@@ -457,12 +457,7 @@ fn four_bar_with_a_six_segment_tail_keeps_its_loop() {
             want.push((2, 3, hinge));
             want.extend((4..9).map(|i| (i, i + 1, hinge)));
             if !s.is_loop || sorted_links(&s) != want {
-                wrong.push(format!(
-                    "n={n} seed={seed}: {} dofs, loop {}, {:?}",
-                    s.dofs,
-                    s.is_loop,
-                    sorted_links(&s)
-                ));
+                wrong.push(format!("n={n} seed={seed}: {}", described(&s)));
             }
         }
     }
