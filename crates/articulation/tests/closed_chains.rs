@@ -398,8 +398,8 @@ fn ten_part_yardstick_is_a_chain_of_nine_hinges() {
 
 /// A four-bar with a tail of six hinged segments hanging from its ground (ten parts, searched
 /// on 30 frames): still the loop of four hinges with the tail's chain of six, for 60 and 100
-/// frames. (Its DOFs come out 6, not 1 + 6, before and after the frame count changed: see the
-/// report's "Not done".)
+/// frames. (Its DOFs come out 6, not 1 + 6: in this motion the seventh is within the noise; see
+/// the report's "Not done".)
 #[test]
 fn four_bar_with_a_six_segment_tail_keeps_its_loop() {
     use mantis_articulation::structure::MultiTrack;
