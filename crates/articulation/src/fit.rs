@@ -736,17 +736,16 @@ fn screw_travel_bound_m(obs: &[Observation], noise: &NoiseModel) -> Option<f64> 
     let relative_to = |r: usize| {
         let inv = rots[r].inverse();
         let w: Vec<Vector3<f64>> = rots.iter().map(|q| (q * inv).scaled_axis()).collect();
-        let agree = |u: &Vector3<f64>| -> Vec<bool> {
-            w.iter()
-                .map(|v| (v - u * u.dot(v)).norm() <= tol_rad)
-                .collect()
-        };
+        // Whether rotation vector v lies along axis u, within the noise.
+        let along = |u: &Vector3<f64>, v: &Vector3<f64>| (v - u * u.dot(v)).norm() <= tol_rad;
+        let agree = |u: &Vector3<f64>| -> Vec<bool> { w.iter().map(|v| along(u, v)).collect() };
         let count = |k: &[bool]| k.iter().filter(|k| **k).count();
+        // Proposals are only counted (m² tests, no allocation); the winner's set is built once.
         let proposal = w
             .iter()
             .filter(|v| v.norm() > tol_rad)
             .map(|v| v.normalize())
-            .max_by_key(|u| count(&agree(u)))?;
+            .max_by_key(|u| w.iter().filter(|v| along(u, v)).count())?;
         let keep = agree(&proposal);
         let cov = w
             .iter()
