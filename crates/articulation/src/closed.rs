@@ -1,11 +1,12 @@
 //! Kinematic graphs with closed chains (sec. 4.2, eq. 4.47-4.56): the whole-object likelihood
-//! of a graph of link models, the randomized neighbourhood search over graphs that starts from
+//! of a graph of link models, the neighbourhood search over graphs that starts from
 //! the spanning tree, and the exhaustive enumeration it is checked against.
 //!
 //! Per frame the part poses are found by a pose-graph least-squares problem (Levenberg–Marquardt):
-//! the root pose and the object configuration are the unknowns, the part poses follow along a
-//! spanning tree of the graph, every observed part pose is a factor (eq. 4.47-4.49), and every
-//! edge that closes a loop is a factor between the two part poses it links. The configuration
+//! the root pose and the object configuration are the unknowns, the part poses follow along the
+//! graph's minimum spanning tree over pair BICs (its best links), every observed part pose is a
+//! factor (eq. 4.47-4.49), and every other edge closes a loop as a factor between the two part
+//! poses it links. The configuration
 //! is the stacked link configuration of eq. 4.55, restricted for graphs with loops to the
 //! D-dimensional PCA subspace of eq. 4.56. Trees have D = Σ d_ij (their links move
 //! independently, as the thesis states); for loops D minimises the BIC. The whole-object
@@ -875,10 +876,56 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
-/// Breadth-first spanning tree of the graph from part 0: traversal steps and closing edges.
+/// The slots of `links` that form the graph's minimum spanning tree over the pair BICs (ties by
+/// pair index): Kruskal's order, as for the spanning tree the search starts from.
+fn tree_slots(parts: usize, links: &[Link]) -> Vec<bool> {
+    let mut order: Vec<usize> = (0..links.len()).collect();
+    order.sort_by(|&a, &b| {
+        links[a]
+            .model
+            .bic
+            .total_cmp(&links[b].model.bic)
+            .then(links[a].pair.cmp(&links[b].pair))
+    });
+    let mut parent: Vec<usize> = (0..parts).collect();
+    fn find(parent: &mut [usize], mut x: usize) -> usize {
+        while parent[x] != x {
+            parent[x] = parent[parent[x]];
+            x = parent[x];
+        }
+        x
+    }
+    let mut tree = vec![false; links.len()];
+    for slot in order {
+        let (a, b) = (
+            find(&mut parent, links[slot].i),
+            find(&mut parent, links[slot].j),
+        );
+        if a != b {
+            parent[a] = b;
+            tree[slot] = true;
+        }
+    }
+    tree
+}
+
+/// The mask of [`tree_slots`]: the spanning tree whose part poses a graph's pose graph follows.
+pub fn traversal_tree(pairs: &PairModels, mask: GraphMask) -> GraphMask {
+    let links = links_of(pairs, mask);
+    spanning_steps(pairs.parts, &links)
+        .0
+        .iter()
+        .fold(0, |m, st| m | 1 << links[st.slot].pair)
+}
+
+/// The graph's traversal from part 0, breadth first along its minimum spanning tree over the
+/// pair BICs ([`tree_slots`]): traversal steps and closing edges. The part poses follow the best
+/// links, and every graph that contains the search's starting tree follows that tree, so its
+/// likelihood is bounded by the tree's ([`neighbourhood_search`]).
 fn spanning_steps(parts: usize, links: &[Link]) -> (Vec<Step>, Vec<usize>) {
     let mut seen = vec![false; parts];
-    let mut used = vec![false; links.len()];
+    // Edges off the tree are never traversal steps.
+    let mut used: Vec<bool> = tree_slots(parts, links).iter().map(|t| !t).collect();
     let mut steps = Vec::new();
     seen[0] = true;
     let mut queue = std::collections::VecDeque::from([0usize]);
@@ -905,7 +952,11 @@ fn spanning_steps(parts: usize, links: &[Link]) -> (Vec<Step>, Vec<usize>) {
             });
         }
     }
-    let closures = (0..links.len()).filter(|&s| !used[s]).collect();
+    let mut in_steps = vec![false; links.len()];
+    for st in &steps {
+        in_steps[st.slot] = true;
+    }
+    let closures = (0..links.len()).filter(|&s| !in_steps[s]).collect();
     (steps, closures)
 }
 
@@ -1322,10 +1373,7 @@ pub fn graph_bic_lower_bound(frames: &ObjectFrames, pairs: &PairModels, mask: Gr
     let edges = pairs.edges_of(mask);
     let nf = frames.len() as f64;
     let ln_n = if frames.len() > 1 { nf.ln() } else { 0.0 };
-    let params: usize = edges
-        .iter()
-        .map(|&e| pairs.pairs[e].model.params_count)
-        .sum();
+    let params = graph_params(pairs, mask);
     let link_dofs: usize = edges.iter().map(|&e| pairs.pairs[e].model.dofs()).sum();
     // A connected graph on P parts with at least P edges has a cycle.
     let dofs = if edges.len() >= pairs.parts {
@@ -1335,6 +1383,49 @@ pub fn graph_bic_lower_bound(frames: &ObjectFrames, pairs: &PairModels, mask: Gr
     };
     let peak = nf * pairs.parts as f64 * frames.noise.peak_ll();
     -2.0 * (peak - nf * dofs as f64 * ln_n) + params as f64 * ln_n
+}
+
+/// The pairs on the path between parts `a` and `b` in the tree `mask`.
+fn tree_path(pairs: &PairModels, mask: GraphMask, a: usize, b: usize) -> Vec<usize> {
+    // Depth-first from a, remembering the pair each part was reached by.
+    let mut via: Vec<Option<(usize, usize)>> = vec![None; pairs.parts];
+    let mut seen = vec![false; pairs.parts];
+    let mut stack = vec![a];
+    seen[a] = true;
+    let edges = pairs.edges_of(mask);
+    while let Some(u) = stack.pop() {
+        for &e in &edges {
+            let pm = &pairs.pairs[e];
+            let v = if pm.i == u {
+                pm.j
+            } else if pm.j == u {
+                pm.i
+            } else {
+                continue;
+            };
+            if !seen[v] {
+                seen[v] = true;
+                via[v] = Some((u, e));
+                stack.push(v);
+            }
+        }
+    }
+    let mut path = Vec::new();
+    let mut v = b;
+    while let Some((u, e)) = via[v] {
+        path.push(e);
+        v = u;
+    }
+    path
+}
+
+/// Σ k_ij over the edges of `mask`.
+fn graph_params(pairs: &PairModels, mask: GraphMask) -> usize {
+    pairs
+        .edges_of(mask)
+        .iter()
+        .map(|&e| pairs.pairs[e].model.params_count)
+        .sum()
 }
 
 /// Outcome of a search over kinematic graphs.
@@ -1347,10 +1438,14 @@ pub struct SearchResult {
     pub evaluations: usize,
 }
 
-/// Randomized neighbourhood search (sec. 4.2): from `start`, evaluate the graphs that differ by
-/// one edge (added, or removed while the graph stays connected) in a random order, move to the
-/// first that scores better, and stop when none does or after `max_evaluations` graphs. Never
-/// worse than `start`.
+/// Neighbourhood search (sec. 4.2): from `start`, evaluate the graphs that differ by one edge
+/// (added, best pair BIC first, or removed while the graph stays connected, worst first; the
+/// seed's random order breaks ties) and, from a tree, by one parametric link swapped for another
+/// of as many DOFs on the path it closes; move to the first that scores better, and stop when
+/// none does or after `max_evaluations` graphs. Never worse than `start`. A neighbour is not
+/// evaluated when a bound shows it cannot beat the current graph: its perfect-fit bound
+/// ([`graph_bic_lower_bound`]), or the likelihood of its traversal tree when that tree was
+/// scored, at D = 0.
 pub fn neighbourhood_search(
     frames: &ObjectFrames,
     pairs: &PairModels,
@@ -1362,6 +1457,20 @@ pub fn neighbourhood_search(
     let mut cache: HashMap<GraphMask, Option<GraphScore>> = HashMap::new();
     let start_score = evaluate_graph(frames, pairs, start)?;
     cache.insert(start, Some(start_score.clone()));
+    let nf = frames.len() as f64;
+    let ln_n = if frames.len() > 1 { nf.ln() } else { 0.0 };
+    // The data log-likelihood Σ log p(y | x̂) of each tree scored exactly. A graph with loops
+    // poses its parts along its traversal tree, with every link configuration free at D = D_links
+    // and the closing edges only pulling the poses away from the observations, so at any D
+    // its data likelihood is at most its tree's; at D = 0 it pays no DOFs, which bounds its BIC
+    // by −2·ll_tree + k·log n.
+    let mut tree_ll: HashMap<GraphMask, f64> = HashMap::new();
+    let note_tree = |s: &GraphScore, tree_ll: &mut HashMap<GraphMask, f64>| {
+        if !s.is_loop {
+            tree_ll.insert(s.mask, s.log_likelihood + nf * s.dofs as f64 * ln_n);
+        }
+    };
+    note_tree(&start_score, &mut tree_ll);
     let mut current = start_score.clone();
     let m = pairs.pairs.len();
     let threads = frames.threads.max(1);
@@ -1371,6 +1480,35 @@ pub fn neighbourhood_search(
             let r = rng.random_range(0..=k);
             order.swap(k, r);
         }
+        // The edges to add come first, best link first, then the edges to remove, worst link
+        // first (the random order only breaks ties): a loop closed by a well-fitting link is the
+        // likeliest improvement, and taking the first improvement in random order let a poor
+        // diagonal of the four-bar close its loop before the fourth hinge was tried.
+        let bic = |e: usize| pairs.pairs[e].model.bic;
+        let present = |e: usize| current.mask >> e & 1 == 1;
+        order.sort_by(|&a, &b| {
+            present(a).cmp(&present(b)).then(if present(a) {
+                bic(b).total_cmp(&bic(a))
+            } else {
+                bic(a).total_cmp(&bic(b))
+            })
+        });
+        let mut candidates: Vec<GraphMask> = order.iter().map(|&e| current.mask ^ 1 << e).collect();
+        // From a tree, an edge can also take the place of one on the path it would close. A
+        // gross outlier can give a wrong link the best pair BIC; every graph that keeps it then
+        // poses its parts along it, and the loop is only reached by swapping it out first.
+        // Only a parametric link swaps for one with as many DOFs: a GP or a link of more DOFs
+        // takes any pair's outliers into its flexibility, and would replace the right links.
+        if !current.is_loop {
+            let model = |e: usize| &pairs.pairs[e].model;
+            let parametric = |e: usize| model(e).kind() != crate::config::ModelKind::Gp;
+            for &e in order.iter().filter(|&&e| !present(e) && parametric(e)) {
+                let mut path = tree_path(pairs, current.mask, pairs.pairs[e].i, pairs.pairs[e].j);
+                path.retain(|&t| parametric(t) && model(t).dofs() == model(e).dofs());
+                path.sort_by(|&a, &b| bic(b).total_cmp(&bic(a)));
+                candidates.extend(path.into_iter().map(|t| current.mask ^ 1 << e ^ 1 << t));
+            }
+        }
         let mut next = 0;
         loop {
             // The next candidates in this order, as many as there are threads: they are
@@ -1378,16 +1516,24 @@ pub fn neighbourhood_search(
             // outcome does not depend on the number of threads.
             let mut batch = Vec::new();
             let mut capped = false;
-            while batch.len() < threads && next < order.len() {
-                let g = current.mask ^ (1 << order[next]);
+            while batch.len() < threads && next < candidates.len() {
+                let g = candidates[next];
                 next += 1;
                 if cache.contains_key(&g) || !pairs.connects(g) {
                     continue;
                 }
                 // The search only moves to better graphs: one that cannot beat the current
                 // score even with a perfect fit is not evaluated (its edges' parameters
-                // outweigh every DOF it could remove).
+                // outweigh every DOF it could remove), nor one whose tree's likelihood, with
+                // no DOF to pay for, is not enough.
                 if graph_bic_lower_bound(frames, pairs, g) >= current.bic {
+                    continue;
+                }
+                let tree = traversal_tree(pairs, g);
+                if let Some(&ll) = tree_ll.get(&tree)
+                    && g != tree
+                    && -2.0 * ll + graph_params(pairs, g) as f64 * ln_n >= current.bic
+                {
                     continue;
                 }
                 if cache.len() + batch.len() >= max_evaluations {
@@ -1418,6 +1564,10 @@ pub fn neighbourhood_search(
             for (g, s) in batch.into_iter().zip(scores) {
                 // Candidates after the one the search moves on from were scored ahead of
                 // time; a sequential search would not have scored them, so they are dropped.
+                // A score below the threshold is exact, and so is its tree's likelihood.
+                if let Some(s) = s.as_ref().filter(|s| s.bic < threshold) {
+                    note_tree(s, &mut tree_ll);
+                }
                 cache.insert(g, s.clone());
                 if let Some(s) = s
                     && s.bic < current.bic
