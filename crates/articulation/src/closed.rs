@@ -37,12 +37,100 @@ pub type GraphMask = u128;
 /// Largest number of parts a graph mask can hold.
 pub const MAX_PARTS: usize = 16;
 
-/// The selected model of one pair of parts, for z_ij = y_i ⊖ y_j with i < j.
+/// The selected model of one pair of parts, for z_ij = y_i ⊖ y_j with i < j. When the GP is
+/// known to be selected before its hyper-parameter search (its estimate without the search
+/// already beats every parametric candidate), the search runs only once the model is asked for:
+/// most pairs of a large object are never in a graph the structure search scores.
 #[derive(Clone, Debug)]
 pub struct PairModel {
     pub i: usize,
     pub j: usize,
-    pub model: FittedModel,
+    model: std::sync::OnceLock<FittedModel>,
+    pending: Option<Box<PendingGp>>,
+}
+
+/// A GP selected for a pair, not yet fitted: what its fit needs and what is known before it.
+#[derive(Clone, Debug)]
+struct PendingGp {
+    z: Vec<Observation>,
+    cfg: FitConfig,
+    /// The GP without the hyper-parameter search: one of the variants the fit compares, so the
+    /// selected GP's BIC is at most this one's.
+    sketch: FittedModel,
+    /// The GP's perfect-fit BIC bound ([`crate::fit::candidate_bic_lower_bound`]) and its fewest
+    /// parameters (one latent dimension).
+    min_bic: f64,
+    min_params: usize,
+}
+
+impl PairModel {
+    /// A pair whose model is already selected.
+    pub fn fitted(i: usize, j: usize, model: FittedModel) -> Self {
+        Self {
+            i,
+            j,
+            model: model.into(),
+            pending: None,
+        }
+    }
+
+    /// The selected model (the GP's hyper-parameter search runs here the first time, when it
+    /// was left pending).
+    pub fn model(&self) -> &FittedModel {
+        self.model.get_or_init(|| {
+            let p = self
+                .pending
+                .as_ref()
+                .expect("a pair without a model has a pending GP");
+            let noise = crate::fit::noise_for(&p.z, &p.cfg);
+            // With its sketch among the variants the fit cannot fail.
+            crate::gp::fit_gp_evaluated_from(&p.z, &noise, &p.cfg, Some(p.sketch.clone()))
+                .unwrap_or_else(|_| p.sketch.clone())
+        })
+    }
+
+    /// The BIC the search orders candidate edges by: the selected model's, or for a pending GP
+    /// that of its sketch (an upper bound), so the order does not depend on which pairs were
+    /// fitted so far.
+    pub fn order_bic(&self) -> f64 {
+        match &self.pending {
+            Some(p) => p.sketch.bic,
+            None => self.model().bic,
+        }
+    }
+
+    /// A lower bound on the selected model's BIC that needs no fit.
+    pub fn bic_lower_bound(&self) -> f64 {
+        match &self.pending {
+            Some(p) => p.min_bic,
+            None => self.model().bic,
+        }
+    }
+
+    /// Lower bounds on the selected model's parameter count and DOFs that need no fit.
+    pub fn min_params(&self) -> usize {
+        match &self.pending {
+            Some(p) => p.min_params,
+            None => self.model().params_count,
+        }
+    }
+
+    pub fn min_dofs(&self) -> usize {
+        match &self.pending {
+            Some(_) => 1,
+            None => self.model().dofs(),
+        }
+    }
+
+    /// Whether the selected model is a GP (known without fitting it).
+    pub fn is_gp(&self) -> bool {
+        self.pending.is_some() || self.model().kind() == crate::config::ModelKind::Gp
+    }
+
+    /// Whether the selected model is known without a fit still to run.
+    pub fn is_fitted(&self) -> bool {
+        self.model.get().is_some()
+    }
 }
 
 /// The link model of every pair of parts that is observed together.
@@ -53,9 +141,78 @@ pub struct PairModels {
 }
 
 impl PairModels {
-    /// `(i, j, BIC)` of every pair, for the spanning tree.
+    /// `(i, j, BIC)` of every pair, for the spanning tree (every pending GP is fitted).
     pub fn costs(&self) -> Vec<(usize, usize, f64)> {
-        self.pairs.iter().map(|e| (e.i, e.j, e.model.bic)).collect()
+        self.pairs
+            .iter()
+            .map(|e| (e.i, e.j, e.model().bic))
+            .collect()
+    }
+
+    /// The selected model of pair `e`.
+    pub fn model(&self, e: usize) -> &FittedModel {
+        self.pairs[e].model()
+    }
+
+    /// [`crate::structure::minimum_spanning_tree`] over the pair BICs, fitting a pending GP only
+    /// when Kruskal's algorithm reaches its lower bound (the same tree, see
+    /// [`crate::structure::lazy_spanning_tree`]).
+    pub fn spanning_tree(&self) -> Vec<usize> {
+        use std::cmp::Reverse;
+        use std::collections::BinaryHeap;
+        #[derive(PartialEq)]
+        struct Key(f64, usize, bool);
+        impl Eq for Key {}
+        impl PartialOrd for Key {
+            fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
+                Some(self.cmp(o))
+            }
+        }
+        impl Ord for Key {
+            fn cmp(&self, o: &Self) -> std::cmp::Ordering {
+                self.0.total_cmp(&o.0).then(self.1.cmp(&o.1))
+            }
+        }
+        let mut heap: BinaryHeap<Reverse<Key>> = self
+            .pairs
+            .iter()
+            .enumerate()
+            .map(|(e, pm)| {
+                let exact = pm.pending.is_none() || pm.is_fitted();
+                let key = if exact {
+                    pm.model().bic
+                } else {
+                    pm.bic_lower_bound()
+                };
+                Reverse(Key(key, e, exact))
+            })
+            .collect();
+        let mut parent: Vec<usize> = (0..self.parts).collect();
+        fn find(parent: &mut [usize], mut x: usize) -> usize {
+            while parent[x] != x {
+                parent[x] = parent[parent[x]];
+                x = parent[x];
+            }
+            x
+        }
+        let mut tree = Vec::new();
+        while let Some(Reverse(Key(_, e, exact))) = heap.pop() {
+            let pm = &self.pairs[e];
+            let (ri, rj) = (find(&mut parent, pm.i), find(&mut parent, pm.j));
+            if ri == rj {
+                continue;
+            }
+            if !exact {
+                heap.push(Reverse(Key(pm.model().bic, e, true)));
+                continue;
+            }
+            parent[ri] = rj;
+            tree.push(e);
+            if tree.len() + 1 == self.parts {
+                break;
+            }
+        }
+        tree
     }
 
     pub fn mask_of(&self, pair_indices: &[usize]) -> GraphMask {
@@ -116,20 +273,79 @@ pub fn fit_pairs(track: &MultiTrack, cfg: &FitConfig) -> Result<PairModels, FitE
     // In pair order, so the first error is the one a sequential loop would meet.
     let fitted = crate::par::map(observed.len(), crate::par::threads(cfg.threads), |k| {
         let z = &observed[k].2;
-        fit_and_select(z, &crate::structure::relative_config(z, cfg)).map(|(model, _)| model)
+        select_pair(z, &crate::structure::relative_config(z, cfg))
     });
     let pairs = observed
         .iter()
         .zip(fitted)
-        .map(|(&(i, j, _), model)| {
-            Ok(PairModel {
-                i,
-                j,
-                model: model?,
+        .map(|(&(i, j, _), selected)| {
+            Ok(match selected? {
+                Ok(model) => PairModel::fitted(i, j, model),
+                Err(pending) => PairModel {
+                    i,
+                    j,
+                    model: std::sync::OnceLock::new(),
+                    pending: Some(pending),
+                },
             })
         })
         .collect::<Result<_, FitError>>()?;
     Ok(PairModels { parts: p, pairs })
+}
+
+/// [`fit_and_select`] of one pair, except that a GP which its estimate without the
+/// hyper-parameter search already shows to be selected is left pending (`Err`).
+fn select_pair(
+    z: &[Observation],
+    cfg: &FitConfig,
+) -> Result<Result<FittedModel, Box<PendingGp>>, FitError> {
+    use crate::config::ModelKind;
+    use crate::fit::{candidate_bic_lower_bound, noise_for, select, selection_score};
+    let eager = || fit_and_select(z, cfg).map(|(m, _)| Ok(m));
+    let parametric: Vec<ModelKind> = cfg
+        .models
+        .iter()
+        .copied()
+        .filter(|&k| k != ModelKind::Gp)
+        .collect();
+    if !cfg.models.contains(&ModelKind::Gp) || parametric.is_empty() || !cfg.prune_hopeless {
+        return eager();
+    }
+    // The parametric candidates are fitted exactly as `fit_all` fits them before the GP.
+    let param_cfg = FitConfig {
+        models: parametric,
+        ..cfg.clone()
+    };
+    let candidates = match crate::fit::fit_all(z, &param_cfg) {
+        Ok(c) => c,
+        Err(_) => return eager(),
+    };
+    let param = select(&candidates).cloned();
+    let param_score = param.as_ref().map_or(f64::INFINITY, selection_score);
+    let noise = noise_for(z, cfg);
+    let min_bic = candidate_bic_lower_bound(ModelKind::Gp, z, cfg);
+    if min_bic > param_score {
+        // `fit_all` prunes the GP; its estimate cannot be selected either.
+        return Ok(Ok(param.expect("a finite score has a model")));
+    }
+    let sketch = crate::gp::fit_gp_sketch(z, &noise, cfg).ok();
+    if let Some(sk) = &sketch
+        && sk.bic < param_score
+    {
+        let min_params = crate::fit::least_complexity(ModelKind::Gp, z.len(), &noise, cfg).1;
+        return Ok(Err(Box::new(PendingGp {
+            z: z.to_vec(),
+            cfg: cfg.clone(),
+            sketch: sk.clone(),
+            min_bic,
+            min_params,
+        })));
+    }
+    match crate::gp::fit_gp_evaluated_from(z, &noise, cfg, sketch) {
+        Ok(gp) if gp.bic < param_score => Ok(Ok(gp)),
+        Ok(_) if param.is_some() => Ok(Ok(param.expect("checked"))),
+        _ => eager(),
+    }
 }
 
 /// The frames in which every part is observed: the data of the whole-object likelihood.
@@ -255,9 +471,9 @@ fn links_of(pairs: &PairModels, mask: GraphMask) -> Vec<Link<'_>> {
                 pair: e,
                 i: pm.i,
                 j: pm.j,
-                model: &pm.model,
+                model: pm.model(),
                 offset,
-                dofs: pm.model.dofs(),
+                dofs: pm.model().dofs(),
             };
             offset += link.dofs;
             link
@@ -918,6 +1134,37 @@ pub fn traversal_tree(pairs: &PairModels, mask: GraphMask) -> GraphMask {
         .fold(0, |m, st| m | 1 << links[st.slot].pair)
 }
 
+/// [`traversal_tree`] without fitting a pending GP: Kruskal's algorithm over the exact BICs and,
+/// for pending GPs, their lower bounds. When no pending GP enters the tree, their exact BICs
+/// (never below the bounds) would not let them in either, and the tree is the traversal tree;
+/// otherwise it is not known (`None`).
+fn known_traversal_tree(pairs: &PairModels, mask: GraphMask) -> Option<GraphMask> {
+    let mut edges = pairs.edges_of(mask);
+    let key = |e: usize| pairs.pairs[e].bic_lower_bound();
+    edges.sort_by(|&a, &b| key(a).total_cmp(&key(b)).then(a.cmp(&b)));
+    let mut parent: Vec<usize> = (0..pairs.parts).collect();
+    fn find(parent: &mut [usize], mut x: usize) -> usize {
+        while parent[x] != x {
+            parent[x] = parent[parent[x]];
+            x = parent[x];
+        }
+        x
+    }
+    let mut tree = 0;
+    for e in edges {
+        let pm = &pairs.pairs[e];
+        let (a, b) = (find(&mut parent, pm.i), find(&mut parent, pm.j));
+        if a != b {
+            if pm.pending.is_some() {
+                return None;
+            }
+            parent[a] = b;
+            tree |= 1 << e;
+        }
+    }
+    Some(tree)
+}
+
 /// The graph's traversal from part 0, breadth first along its minimum spanning tree over the
 /// pair BICs ([`tree_slots`]): traversal steps and closing edges. The part poses follow the best
 /// links, and every graph that contains the search's starting tree follows that tree, so its
@@ -1374,7 +1621,7 @@ pub fn graph_bic_lower_bound(frames: &ObjectFrames, pairs: &PairModels, mask: Gr
     let nf = frames.len() as f64;
     let ln_n = if frames.len() > 1 { nf.ln() } else { 0.0 };
     let params = graph_params(pairs, mask);
-    let link_dofs: usize = edges.iter().map(|&e| pairs.pairs[e].model.dofs()).sum();
+    let link_dofs: usize = edges.iter().map(|&e| pairs.pairs[e].min_dofs()).sum();
     // A connected graph on P parts with at least P edges has a cycle.
     let dofs = if edges.len() >= pairs.parts {
         0
@@ -1419,12 +1666,12 @@ fn tree_path(pairs: &PairModels, mask: GraphMask, a: usize, b: usize) -> Vec<usi
     path
 }
 
-/// Σ k_ij over the edges of `mask`.
+/// Σ k_ij over the edges of `mask` (a pending GP counts its fewest parameters).
 fn graph_params(pairs: &PairModels, mask: GraphMask) -> usize {
     pairs
         .edges_of(mask)
         .iter()
-        .map(|&e| pairs.pairs[e].model.params_count)
+        .map(|&e| pairs.pairs[e].min_params())
         .sum()
 }
 
@@ -1484,7 +1731,7 @@ pub fn neighbourhood_search(
         // first (the random order only breaks ties): a loop closed by a well-fitting link is the
         // likeliest improvement, and taking the first improvement in random order let a poor
         // diagonal of the four-bar close its loop before the fourth hinge was tried.
-        let bic = |e: usize| pairs.pairs[e].model.bic;
+        let bic = |e: usize| pairs.pairs[e].order_bic();
         let present = |e: usize| current.mask >> e & 1 == 1;
         order.sort_by(|&a, &b| {
             present(a).cmp(&present(b)).then(if present(a) {
@@ -1500,11 +1747,11 @@ pub fn neighbourhood_search(
         // Only a parametric link swaps for one with as many DOFs: a GP or a link of more DOFs
         // takes any pair's outliers into its flexibility, and would replace the right links.
         if !current.is_loop {
-            let model = |e: usize| &pairs.pairs[e].model;
-            let parametric = |e: usize| model(e).kind() != crate::config::ModelKind::Gp;
+            let parametric = |e: usize| !pairs.pairs[e].is_gp();
+            let dofs = |e: usize| pairs.model(e).dofs();
             for &e in order.iter().filter(|&&e| !present(e) && parametric(e)) {
                 let mut path = tree_path(pairs, current.mask, pairs.pairs[e].i, pairs.pairs[e].j);
-                path.retain(|&t| parametric(t) && model(t).dofs() == model(e).dofs());
+                path.retain(|&t| parametric(t) && dofs(t) == dofs(e));
                 path.sort_by(|&a, &b| bic(b).total_cmp(&bic(a)));
                 candidates.extend(path.into_iter().map(|t| current.mask ^ 1 << e ^ 1 << t));
             }
@@ -1529,8 +1776,8 @@ pub fn neighbourhood_search(
                 if graph_bic_lower_bound(frames, pairs, g) >= current.bic {
                     continue;
                 }
-                let tree = traversal_tree(pairs, g);
-                if let Some(&ll) = tree_ll.get(&tree)
+                if let Some(tree) = known_traversal_tree(pairs, g)
+                    && let Some(&ll) = tree_ll.get(&tree)
                     && g != tree
                     && -2.0 * ll + graph_params(pairs, g) as f64 * ln_n >= current.bic
                 {

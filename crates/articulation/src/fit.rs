@@ -148,7 +148,7 @@ pub fn candidate_bic_lower_bound(kind: ModelKind, obs: &[Observation], cfg: &Fit
 
 /// DOFs and parameter count of a candidate known before fitting it (for the GP the fewest:
 /// one latent dimension and all the points it will store).
-fn least_complexity(
+pub(crate) fn least_complexity(
     kind: ModelKind,
     n: usize,
     noise: &NoiseModel,

@@ -702,7 +702,20 @@ pub(crate) fn fit_gp_evaluated(
     noise: &NoiseModel,
     cfg: &FitConfig,
 ) -> Result<fit::FittedModel, FitError> {
-    let mut best: Option<fit::FittedModel> = None;
+    fit_gp_evaluated_from(obs, noise, cfg, fit_gp_sketch(obs, noise, cfg).ok())
+}
+
+/// [`fit_gp_evaluated`] with its variant without the hyper-parameter search ([`fit_gp_sketch`])
+/// already evaluated. That variant competes too: the search maximises the marginal likelihood,
+/// not the BIC, so its start can be the better model, and the GP is then never worse than the
+/// estimate a caller already has.
+pub(crate) fn fit_gp_evaluated_from(
+    obs: &[Observation],
+    noise: &NoiseModel,
+    cfg: &FitConfig,
+    sketch: Option<fit::FittedModel>,
+) -> Result<fit::FittedModel, FitError> {
+    let mut best: Option<fit::FittedModel> = sketch;
     let max_d = cfg.gp_max_latent_dims.min(noise.dims());
     // One LLE eigen-decomposition serves every latent dimension.
     let lle = if cfg.gp_latent_methods.contains(&LatentMethod::Lle) && max_d > 1 {

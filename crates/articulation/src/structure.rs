@@ -418,8 +418,8 @@ pub fn estimate_structure(track: &MultiTrack, cfg: &FitConfig) -> Result<Structu
     }
     let track = consistent(track);
     let pairs = fit_pairs(&track, cfg)?;
-    let costs = pairs.costs();
-    let tree = minimum_spanning_tree(p, &costs);
+    // The same tree as over every pair's BIC, without fitting the GPs left pending.
+    let tree = pairs.spanning_tree();
     if tree.len() + 1 < p {
         return Err(FitError::BadStructure(
             "the parts are not all observed together: no spanning tree".into(),
@@ -463,7 +463,7 @@ pub fn estimate_structure(track: &MultiTrack, cfg: &FitConfig) -> Result<Structu
                 *evaluations,
             ),
             None => {
-                let d: usize = tree.iter().map(|&e| pairs.pairs[e].model.dofs()).sum();
+                let d: usize = tree.iter().map(|&e| pairs.pairs[e].model().dofs()).sum();
                 (tree_mask, d, d, false, vec![], f64::NAN, f64::NAN, 0)
             }
         };
@@ -489,7 +489,7 @@ pub fn estimate_structure(track: &MultiTrack, cfg: &FitConfig) -> Result<Structu
             seen[child] = true;
             queue.push_back(child);
             let model = if parent == pm.i {
-                pm.model.clone()
+                pm.model().clone()
             } else {
                 let (z, _) = track.relative(parent, child);
                 fit_and_select(&z, &relative_config(&z, cfg))?.0
@@ -507,7 +507,7 @@ pub fn estimate_structure(track: &MultiTrack, cfg: &FitConfig) -> Result<Structu
             edges.push(StructureEdge {
                 parent: pm.i,
                 child: pm.j,
-                model: pm.model.clone(),
+                model: pm.model().clone(),
             });
         }
     }

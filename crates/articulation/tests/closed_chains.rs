@@ -188,6 +188,50 @@ fn position_only_four_bar_is_still_a_loop_with_one_dof() {
     );
 }
 
+/// A pair whose GP `fit_pairs` leaves pending (its estimate without the hyper-parameter search
+/// already beats every parametric candidate) gets, once asked for, the model and BIC that
+/// `fit_and_select` selects; the spanning tree over the pending GPs' bounds is the one over
+/// every pair's BIC, and on the yardstick it needs none of them.
+#[test]
+fn pending_gp_pairs_select_what_the_full_fit_selects() {
+    use mantis_articulation::FitConfig;
+    use mantis_articulation::fit::fit_and_select;
+    use mantis_articulation::structure::relative_config;
+    let mut rng = StdRng::seed_from_u64(43);
+    let objects = [
+        mantis_articulation::synth::yardstick_track(6, 50, &mut rng),
+        cabinet(30, &mut rng).0,
+        four_bar(30, &mut rng).0,
+        open_yardstick(40, &mut rng).0,
+    ];
+    for (k, mt) in objects.iter().enumerate() {
+        let cfg = FitConfig {
+            sigma_pos_m: 0.003,
+            sigma_orient_rad: 1f64.to_radians(),
+            ..FitConfig::default()
+        };
+        let pairs = fit_pairs(mt, &cfg).unwrap();
+        let pending = pairs.pairs.iter().filter(|p| !p.is_fitted()).count();
+        let tree = pairs.spanning_tree();
+        let fitted_for_tree = pairs.pairs.iter().filter(|p| !p.is_fitted()).count();
+        if k == 0 {
+            assert!(pending > 0, "the yardstick's distant pairs are GPs");
+            assert_eq!(fitted_for_tree, pending, "the tree needs no pending GP");
+        }
+        for (e, pm) in pairs.pairs.iter().enumerate() {
+            let (z, _) = mt.relative(pm.i, pm.j);
+            let (want, _) = fit_and_select(&z, &relative_config(&z, &cfg)).unwrap();
+            assert_eq!(pm.model().kind(), want.kind(), "object {k}, pair {e}");
+            assert_eq!(pm.model().bic, want.bic, "object {k}, pair {e}");
+        }
+        assert_eq!(
+            tree,
+            minimum_spanning_tree(mt.parts.len(), &pairs.costs()),
+            "object {k}"
+        );
+    }
+}
+
 /// The lazily evaluated spanning tree (GP fitted only while it could still enter the tree) is
 /// the tree of the fully evaluated pair BICs, with the GP among the candidates.
 #[test]
@@ -217,7 +261,7 @@ fn lazy_spanning_tree_equals_the_full_one() {
         // Every exactly fitted pair has the full fit's model and BIC.
         for (e, m) in lazy.models.iter().enumerate() {
             if let Some(m) = m {
-                assert_eq!(m.bic, pairs.pairs[e].model.bic, "object {k}, pair {e}");
+                assert_eq!(m.bic, pairs.model(e).bic, "object {k}, pair {e}");
             }
         }
         for &e in &lazy.tree {
