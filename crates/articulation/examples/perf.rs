@@ -1,14 +1,14 @@
 //! Speed benchmark of articulation fitting against a straightforward NumPy/SciPy baseline.
 //!
 //! `cargo run --release -p mantis-articulation --example perf [-- --runs N] [--no-python]
-//! [--full-structure] [--only NAME] [--estimate-only]` (`--estimate-only`: just the whole
-//! structure estimate, for profiling)
+//! [--only NAME] [--estimate-only]` (`--estimate-only`: just the whole structure estimate, for
+//! profiling; `--full-structure`, which used to turn that estimate on, is accepted and ignored)
 //!
 //! Generates fixed-seed tracks (30 and 200 observations of rigid, prismatic and revolute
 //! links, full poses and positions only; a roll-up door of 1000 observations for the GP; a
 //! 10-part yardstick with 100 frames for the structure), times the mantis fits (medians), writes
 //! the same tracks to a temporary directory and runs `benches/articulation/fit_baseline.py` on
-//! them with `$MANTIS_PYTHON` (default `/work/main/.venv/bin/python`), which prints its own
+//! them with `$MANTIS_PYTHON` (default: the checkout's `.venv/bin/python`), which prints its own
 //! medians as JSON. Prints one table: task | target | mantis | numpy/scipy | ratio.
 
 use std::collections::BTreeMap;
@@ -189,7 +189,6 @@ fn main() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(21);
     let no_python = args.iter().any(|a| a == "--no-python");
-    let full_structure = args.iter().any(|a| a == "--full-structure");
     // `--per-model`: per-candidate times on every fit_all track (default: revolute tracks).
     let per_model = args.iter().any(|a| a == "--per-model");
 
@@ -256,8 +255,10 @@ fn main() {
     {
         let mut rng = StdRng::seed_from_u64(8);
         tasks.push(Task {
+            // The same algorithm as the baseline: every pair fitted eagerly on one thread. The
+            // ≤ 100 ms target is the whole structure estimate's (`--full-structure`).
             name: "structure pairs+tree 10 parts 100".into(),
-            target_ms: Some(100.0),
+            target_ms: None,
             kind: "structure",
             cfg: FitConfig {
                 sigma_pos_m: 0.002,
@@ -378,11 +379,10 @@ fn main() {
         }
     }
 
-    // The whole structure estimate (DOFs and the closed-chain search included), with
-    // `--full-structure` (median of runs/4, at most 5).
+    // The whole structure estimate (DOFs and the closed-chain search included; median of
+    // runs/4, at most 5): it carries the ≤ 100 ms target.
     let structure_ms = tasks
         .iter()
-        .filter(|_| full_structure)
         .find(|t| t.kind == "structure")
         .and_then(|t| t.multi.as_ref().map(|mt| (mt, &t.cfg)))
         .map(|(mt, cfg)| {
@@ -432,8 +432,9 @@ fn main() {
         for (i, t) in tasks.iter().enumerate() {
             std::fs::write(dir.join(format!("{i:02}.json")), task_json(t)).expect("write track");
         }
-        let py = std::env::var("MANTIS_PYTHON")
-            .unwrap_or_else(|_| "/work/main/.venv/bin/python".to_string());
+        let py = std::env::var("MANTIS_PYTHON").unwrap_or_else(|_| {
+            concat!(env!("CARGO_MANIFEST_DIR"), "/../../.venv/bin/python").to_string()
+        });
         let script = repo_root().join("benches/articulation/fit_baseline.py");
         let out = Command::new(&py)
             .arg(&script)
@@ -482,7 +483,7 @@ fn main() {
     }
     if let Some(ms) = structure_ms {
         println!(
-            "estimate_structure 10 parts 100 (pair fits + DOFs + closed-chain search) | | {ms:.1} ms | | "
+            "estimate_structure 10 parts 100 (pair fits + DOFs + closed-chain search, all cores) | ≤ 100 ms | {ms:.1} ms | | "
         );
     }
     if let Some((ms, cpu)) = cabinet_ms {

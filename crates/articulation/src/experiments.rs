@@ -6,7 +6,7 @@
 //!   and drawer trajectories; a new door is observed up to 30-70 % of its range and the rest of
 //!   its trajectory is predicted with and without the priors (eq. 4.46).
 //! - [`loop_search_experiment`] (Fig. 4.18): on a closed four-bar linkage, the spanning tree,
-//!   the randomized neighbourhood search and the exhaustive enumeration of all graphs, with
+//!   the neighbourhood search and the exhaustive enumeration of all graphs, with
 //!   their BICs and the number of graphs each evaluates.
 
 use nalgebra::{UnitQuaternion, Vector3};
@@ -355,7 +355,7 @@ pub struct LoopSearchRow {
 pub const LOOP_SAMPLE_COUNTS: [usize; 4] = [10, 20, 30, 40];
 
 /// Fig. 4.18: for each run a closed four-bar with n = 10, 20, 30, 40 frames (cycled), the
-/// spanning tree, the randomized neighbourhood search from it, and the exhaustive enumeration
+/// spanning tree, the neighbourhood search from it, and the exhaustive enumeration
 /// of all 38 connected graphs.
 pub fn loop_search_experiment(seed: u64, runs: usize) -> Vec<LoopSearchRow> {
     let mut rows = Vec::new();

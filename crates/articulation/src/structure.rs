@@ -1,6 +1,6 @@
 //! Kinematic structure of multi-part objects (sec. 4.1.3, 4.2): link models for every pair of
 //! parts, the minimum spanning tree over −log posterior ≈ BIC (eq. 4.36-4.40) as the start of a
-//! randomized neighbourhood search over graphs with loops, scored by the whole-object
+//! neighbourhood search over graphs with loops, scored by the whole-object
 //! likelihood n^−nD·Π p(y | G, q̂) of a pose-graph fit (eq. 4.47-4.54, [`crate::closed`]), and
 //! the DOFs of the object (eq. 4.55-4.56).
 
