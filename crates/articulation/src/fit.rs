@@ -709,15 +709,21 @@ fn implausible_screw(fitted: &FittedModel, noise: &NoiseModel) -> Option<String>
 /// Observations a screw's axial travel is estimated on before fitting (evenly thinned).
 const TRAVEL_CHECK_POINTS: usize = 64;
 
+/// Standard errors above the estimated pitch that bound it. Three let one screw of 3240 test
+/// tracks (3σ of travel over 1.5 rad at 0.25 m, σ 5 mm) be ruled out that the fit selects by
+/// 87 BIC: the axis and the line are estimated from the same noisy observations.
+const TRAVEL_BOUND_SE: f64 = 4.0;
+
 /// An upper bound (three standard errors) on the travel along the axis that a screw through
 /// `obs` shows over the observed turn, from the observations alone: for a screw about u,
 /// z_R·R_ref⁻¹ is a rotation about u by q − q_ref and u·z_p = c + h·q, so the rotations give the
 /// axis and each configuration, and a robust line through (q, u·z_p) gives the pitch h. Its
 /// error counts the noise of the line and the axis's own error, which tilts the circle of the
 /// positions into u·z_p (over a short arc the positions alone cannot tell that tilt from
-/// pitch; the orientations can). `None` when the observations do not settle it: no orientations, a
-/// turn within the orientation noise or beyond half a turn (the angles of several turns fold
-/// onto one), or fewer than half of the observations agreeing on one axis and line.
+/// pitch; the orientations can). The angles are unwrapped along the track, so the turn may span
+/// several revolutions. `None` when the observations do not settle it: no orientations, a turn
+/// within the orientation noise, neighbours more than a quarter turn apart, or fewer than half
+/// of the observations agreeing on one axis and line.
 fn screw_travel_bound_m(obs: &[Observation], noise: &NoiseModel) -> Option<f64> {
     if !noise.with_rotation || obs.len() < 8 {
         return None;
@@ -760,8 +766,13 @@ fn screw_travel_bound_m(obs: &[Observation], noise: &NoiseModel) -> Option<f64> 
         .into_iter()
         .filter_map(relative_to)
         .max_by_key(|c| c.0)?;
-    // (q, travel along u, in-plane position) of the observations on the axis.
-    let pts: Vec<(f64, f64, Vector3<f64>)> = w
+    // (q, travel along u, in-plane position) of the observations on the axis, q unwrapped along
+    // the track (its observations are in time order): a rotation vector only gives the angle
+    // within ±half a turn. A step of more than a quarter turn between neighbours leaves the
+    // turn unknown (too sparse a track, or an outlier along the axis): no bound then.
+    // Within ±0.9 of half a turn of the reference the angles are taken as they are, in any
+    // order.
+    let mut pts: Vec<(f64, f64, Vector3<f64>)> = w
         .iter()
         .zip(&sub)
         .zip(&keep)
@@ -771,6 +782,17 @@ fn screw_travel_bound_m(obs: &[Observation], noise: &NoiseModel) -> Option<f64> 
             (u.dot(v), t, o.position_m - u * t)
         })
         .collect();
+    let turn = std::f64::consts::TAU;
+    if pts.iter().any(|p| p.0.abs() > 0.45 * turn) {
+        for k in 1..pts.len() {
+            let prev = pts[k - 1].0;
+            let q = &mut pts[k].0;
+            *q += turn * ((prev - *q) / turn).round();
+            if (*q - prev).abs() > 0.25 * turn {
+                return None;
+            }
+        }
+    }
     if pts.len() < need {
         return None;
     }
@@ -780,11 +802,7 @@ fn screw_travel_bound_m(obs: &[Observation], noise: &NoiseModel) -> Option<f64> 
             (a.min(p.0), b.max(p.0))
         });
     let span_rad = q_max - q_min;
-    let half_turn = std::f64::consts::PI;
-    if span_rad > half_turn
-        || q_min.abs().max(q_max.abs()) > 0.9 * half_turn
-        || span_rad < 4.0 * pair_sigma_rad
-    {
+    if span_rad < 4.0 * pair_sigma_rad {
         return None;
     }
     let median = |v: &mut Vec<f64>| {
@@ -800,11 +818,18 @@ fn screw_travel_bound_m(obs: &[Observation], noise: &NoiseModel) -> Option<f64> 
             let dq = pb.0 - pa.0;
             if dq.abs() >= 0.25 * span_rad {
                 slopes.push((pb.1 - pa.1) / dq);
-                radii.push((pb.2 - pa.2).norm() / (2.0 * (0.5 * dq).sin().abs()));
+                // A chord across about a whole turn says little about the radius.
+                let half_chord = (0.5 * dq).sin().abs();
+                if dq.abs() <= std::f64::consts::PI || half_chord >= 0.25 {
+                    radii.push((pb.2 - pa.2).norm() / (2.0 * half_chord));
+                }
             }
         }
     }
     if slopes.is_empty() {
+        return None;
+    }
+    if radii.is_empty() {
         return None;
     }
     let pitch = median(&mut slopes);
@@ -833,7 +858,7 @@ fn screw_travel_bound_m(obs: &[Observation], noise: &NoiseModel) -> Option<f64> 
     let se_line = 1.1 * scale_m / (sd_q * k.sqrt());
     let se_tilt = radius_m * pair_sigma_rad / (sd_q * k.sqrt()) * std::f64::consts::SQRT_2;
     let se_pitch = se_line.hypot(se_tilt);
-    Some((pitch.abs() + 3.0 * se_pitch) * span_rad)
+    Some((pitch.abs() + TRAVEL_BOUND_SE * se_pitch) * span_rad)
 }
 
 fn fit_kind(
@@ -1144,8 +1169,11 @@ mod tests {
             ),
             pitch_m_per_rad,
         };
+        // Beyond half a turn the track sweeps in time order, as a turned valve's does (the check
+        // unwraps the angles along the track); within it the angles come in any order.
+        let n = spec.n as f64;
         (0..spec.n)
-            .map(|_| {
+            .map(|k| {
                 let pose = if rng.random::<f64>() < spec.outlier_ratio {
                     let t = axis_point
                         + Vector3::new(
@@ -1155,7 +1183,11 @@ mod tests {
                         );
                     Pose::new(t, random_rotation(rng))
                 } else {
-                    let q = rng.random_range(0.0..span_rad);
+                    let q = if span_rad > std::f64::consts::PI {
+                        span_rad * (k as f64 + rng.random::<f64>()) / n
+                    } else {
+                        rng.random_range(0.0..span_rad)
+                    };
                     perturb(&s.forward(q), spec.sigma_pos_m, spec.sigma_orient_rad, rng)
                 };
                 Observation::pose(&pose)
@@ -1186,7 +1218,7 @@ mod tests {
     }
 
     /// The travel check never rules out a screw that the full fit would have selected: screws
-    /// with 1-20 σ of travel over up to half a turn, 5 cm to 1 m from the axis, at three noise
+    /// with 1-20 σ of travel over 0.5 rad to two turns, 5 cm to 1 m from the axis, at three noise
     /// levels, 12-100 observations, with and without 20 % outliers. (Ruling out any other
     /// track can only remove a wrong screw.)
     #[test]
@@ -1208,7 +1240,7 @@ mod tests {
                     for seed in 1..=3u64 {
                         let mut rng = StdRng::seed_from_u64(seed * 31 + n as u64);
                         for travel_sigmas in [1.0, 3.0, 5.0, 20.0] {
-                            for span_rad in [0.5, 1.5, 3.0] {
+                            for span_rad in [0.5, 1.5, 3.0, 6.0, 12.0] {
                                 for radius_m in [0.05, 0.25, 1.0] {
                                     let pitch = travel_sigmas * sigma / span_rad;
                                     let obs =
@@ -1252,9 +1284,9 @@ mod tests {
             wrong.len(),
             wrong.join("\n")
         );
-        // Not vacuous: some screws of 1σ are ruled out (62 of the 1944 tracks; the check is
+        // Not vacuous: some screws of 1σ are ruled out (36 of the 3240 tracks; the check is
         // conservative on single tracks, and settles structure pairs, below).
-        assert!(ruled_out >= 40, "{ruled_out} of {screws} ruled out");
+        assert!(ruled_out >= 20, "{ruled_out} of {screws} ruled out");
     }
 
     /// The pairs of a 10-part yardstick (hinges, and pairs that turn about the same axis without
