@@ -54,8 +54,9 @@ pub struct PairModel {
 struct PendingGp {
     z: Vec<Observation>,
     cfg: FitConfig,
-    /// The GP without the hyper-parameter search: one of the variants the fit compares, so the
-    /// selected GP's BIC is at most this one's.
+    /// The first of the GP's variants (in the fit's order, the one without the hyper-parameter
+    /// search first) that beat every parametric candidate: one of the variants the fit
+    /// compares, so the selected GP's BIC is at most this one's.
     sketch: FittedModel,
     /// The GP's perfect-fit BIC bound ([`crate::fit::candidate_bic_lower_bound`]) and its fewest
     /// parameters (one latent dimension).
@@ -83,15 +84,14 @@ impl PairModel {
                 .as_ref()
                 .expect("a pair without a model has a pending GP");
             let noise = crate::fit::noise_for(&p.z, &p.cfg);
-            // With its sketch among the variants the fit cannot fail.
-            crate::gp::fit_gp_evaluated_from(&p.z, &noise, &p.cfg, Some(p.sketch.clone()))
-                .unwrap_or_else(|_| p.sketch.clone())
+            // The fit `fit_and_select` runs; with its variants it cannot fail.
+            crate::gp::fit_gp_evaluated(&p.z, &noise, &p.cfg).unwrap_or_else(|_| p.sketch.clone())
         })
     }
 
     /// The BIC the search orders candidate edges by: the selected model's, or for a pending GP
-    /// that of its sketch (an upper bound), so the order does not depend on which pairs were
-    /// fitted so far.
+    /// that of the variant that showed it wins (an upper bound), so the order does not depend
+    /// on which pairs were fitted so far.
     pub fn order_bic(&self) -> f64 {
         match &self.pending {
             Some(p) => p.sketch.bic,
@@ -328,21 +328,21 @@ fn select_pair(
         // `fit_all` prunes the GP; its estimate cannot be selected either.
         return Ok(Ok(param.expect("a finite score has a model")));
     }
+    // The GP's variants in the fit's order (the one without the search first), until one beats
+    // the parametric candidates: the GP is then selected, and the rest can wait.
     let sketch = crate::gp::fit_gp_sketch(z, &noise, cfg).ok();
-    if let Some(sk) = &sketch
-        && sk.bic < param_score
-    {
-        let min_params = crate::fit::least_complexity(ModelKind::Gp, z.len(), &noise, cfg).1;
-        return Ok(Err(Box::new(PendingGp {
-            z: z.to_vec(),
-            cfg: cfg.clone(),
-            sketch: sk.clone(),
-            min_bic,
-            min_params,
-        })));
-    }
-    match crate::gp::fit_gp_evaluated_from(z, &noise, cfg, sketch) {
-        Ok(gp) if gp.bic < param_score => Ok(Ok(gp)),
+    match crate::gp::fit_gp_until(z, &noise, cfg, sketch, param_score) {
+        Ok((gp, true)) if gp.bic < param_score => Ok(Ok(gp)),
+        Ok((gp, false)) => {
+            let min_params = crate::fit::least_complexity(ModelKind::Gp, z.len(), &noise, cfg).1;
+            Ok(Err(Box::new(PendingGp {
+                z: z.to_vec(),
+                cfg: cfg.clone(),
+                sketch: gp,
+                min_bic,
+                min_params,
+            })))
+        }
         Ok(_) if param.is_some() => Ok(Ok(param.expect("checked"))),
         _ => eager(),
     }

@@ -715,50 +715,68 @@ pub(crate) fn fit_gp_evaluated_from(
     cfg: &FitConfig,
     sketch: Option<fit::FittedModel>,
 ) -> Result<fit::FittedModel, FitError> {
+    fit_gp_until(obs, noise, cfg, sketch, f64::NEG_INFINITY).map(|(f, _)| f)
+}
+
+/// [`fit_gp_evaluated_from`] that stops at the first variant whose BIC is below `stop_below`,
+/// for a caller that only asks whether the GP gets there: the best variant so far and whether
+/// every variant was evaluated (then it is the fit's result).
+pub(crate) fn fit_gp_until(
+    obs: &[Observation],
+    noise: &NoiseModel,
+    cfg: &FitConfig,
+    sketch: Option<fit::FittedModel>,
+    stop_below: f64,
+) -> Result<(fit::FittedModel, bool), FitError> {
     let mut best: Option<fit::FittedModel> = sketch;
+    let reached = |b: &Option<fit::FittedModel>| b.as_ref().is_some_and(|b| b.bic < stop_below);
     let max_d = cfg.gp_max_latent_dims.min(noise.dims());
-    // One LLE eigen-decomposition serves every latent dimension.
-    let lle = if cfg.gp_latent_methods.contains(&LatentMethod::Lle) && max_d > 1 {
+    // One LLE eigen-decomposition serves every latent dimension (made when first needed).
+    let shares_lle = cfg.gp_latent_methods.contains(&LatentMethod::Lle) && max_d > 1;
+    let mut lle: Option<Option<(usize, Latent)>> = None;
+    let shared_lle = || {
         let (idx, feats) = stored_features(obs, noise, cfg);
         let k = cfg.lle_neighbours.min(idx.len().saturating_sub(1));
         let dims = if noise.with_rotation { 6 } else { 3 };
         (1..=max_d)
             .rev()
             .find_map(|d| lle_latent(&feats, dims, d, k).map(|l| (d, l)))
-    } else {
-        None
     };
-    for d in 1..=max_d {
-        // A higher-dimensional latent space is tried only when the lower one leaves
-        // observations unexplained (it pays n·log n per extra dimension in the likelihood).
-        if d > 1 && best.as_ref().is_some_and(|b| b.score.gamma < 0.05) {
-            break;
-        }
-        if obs.len() < d + 2 {
-            break;
-        }
-        let mut warm: Option<Vec<f64>> = None;
-        for &method in &cfg.gp_latent_methods {
-            let Some((g, p)) = fit_variant(
-                obs,
-                noise,
-                cfg,
-                method,
-                d,
-                warm.as_deref(),
-                true,
-                lle.as_ref(),
-            ) else {
-                continue;
-            };
-            warm.get_or_insert(p);
-            let ev = fit::evaluate(LinkModel::Gp(Box::new(g)), obs, noise, cfg);
-            if best.as_ref().is_none_or(|b| ev.bic < b.bic) {
-                best = Some(ev);
+    if !reached(&best) {
+        'dims: for d in 1..=max_d {
+            // A higher-dimensional latent space is tried only when the lower one leaves
+            // observations unexplained (it pays n·log n per extra dimension in the likelihood).
+            if d > 1 && best.as_ref().is_some_and(|b| b.score.gamma < 0.05) {
+                break;
+            }
+            if obs.len() < d + 2 {
+                break;
+            }
+            let mut warm: Option<Vec<f64>> = None;
+            for &method in &cfg.gp_latent_methods {
+                let shared = if shares_lle && method == LatentMethod::Lle {
+                    lle.get_or_insert_with(shared_lle).as_ref()
+                } else {
+                    None
+                };
+                let Some((g, p)) =
+                    fit_variant(obs, noise, cfg, method, d, warm.as_deref(), true, shared)
+                else {
+                    continue;
+                };
+                warm.get_or_insert(p);
+                let ev = fit::evaluate(LinkModel::Gp(Box::new(g)), obs, noise, cfg);
+                if best.as_ref().is_none_or(|b| ev.bic < b.bic) {
+                    best = Some(ev);
+                }
+                if reached(&best) {
+                    break 'dims;
+                }
             }
         }
     }
-    best.ok_or(FitError::NotApplicable {
+    let complete = !reached(&best);
+    best.map(|b| (b, complete)).ok_or(FitError::NotApplicable {
         model: "gp",
         reason: "no latent embedding could be computed".into(),
     })
