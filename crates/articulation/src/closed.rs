@@ -158,61 +158,20 @@ impl PairModels {
     /// when Kruskal's algorithm reaches its lower bound (the same tree, see
     /// [`crate::structure::lazy_spanning_tree`]).
     pub fn spanning_tree(&self) -> Vec<usize> {
-        use std::cmp::Reverse;
-        use std::collections::BinaryHeap;
-        #[derive(PartialEq)]
-        struct Key(f64, usize, bool);
-        impl Eq for Key {}
-        impl PartialOrd for Key {
-            fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
-                Some(self.cmp(o))
-            }
-        }
-        impl Ord for Key {
-            fn cmp(&self, o: &Self) -> std::cmp::Ordering {
-                self.0.total_cmp(&o.0).then(self.1.cmp(&o.1))
-            }
-        }
-        let mut heap: BinaryHeap<Reverse<Key>> = self
-            .pairs
-            .iter()
-            .enumerate()
-            .map(|(e, pm)| {
-                let exact = pm.pending.is_none() || pm.is_fitted();
-                let key = if exact {
-                    pm.model().bic
+        let endpoints: Vec<(usize, usize)> = self.pairs.iter().map(|pm| (pm.i, pm.j)).collect();
+        crate::structure::lazy_kruskal(
+            self.parts,
+            &endpoints,
+            |e| {
+                let pm = &self.pairs[e];
+                if pm.pending.is_none() || pm.is_fitted() {
+                    (pm.model().bic, true)
                 } else {
-                    pm.bic_lower_bound()
-                };
-                Reverse(Key(key, e, exact))
-            })
-            .collect();
-        let mut parent: Vec<usize> = (0..self.parts).collect();
-        fn find(parent: &mut [usize], mut x: usize) -> usize {
-            while parent[x] != x {
-                parent[x] = parent[parent[x]];
-                x = parent[x];
-            }
-            x
-        }
-        let mut tree = Vec::new();
-        while let Some(Reverse(Key(_, e, exact))) = heap.pop() {
-            let pm = &self.pairs[e];
-            let (ri, rj) = (find(&mut parent, pm.i), find(&mut parent, pm.j));
-            if ri == rj {
-                continue;
-            }
-            if !exact {
-                heap.push(Reverse(Key(pm.model().bic, e, true)));
-                continue;
-            }
-            parent[ri] = rj;
-            tree.push(e);
-            if tree.len() + 1 == self.parts {
-                break;
-            }
-        }
-        tree
+                    (pm.bic_lower_bound(), false)
+                }
+            },
+            |e| self.model(e).bic,
+        )
     }
 
     pub fn mask_of(&self, pair_indices: &[usize]) -> GraphMask {

@@ -148,6 +148,69 @@ pub fn minimum_spanning_tree(p: usize, edges: &[(usize, usize, f64)]) -> Vec<usi
     chosen
 }
 
+/// Kruskal's algorithm over edges whose costs may be known only as lower bounds at first:
+/// `key(e)` is `(cost, exact)`, and `exact_cost(e)` gives the exact cost of an edge that was not.
+/// The edge with the smallest key (ties by index) is taken next; a bounded one is made exact and
+/// put back, so an exact edge is only taken when every other cost is at least as large in
+/// (cost, index) order, and the tree is that of [`minimum_spanning_tree`] over the exact costs.
+/// Only edges that reach the front of the queue are made exact.
+pub(crate) fn lazy_kruskal(
+    parts: usize,
+    endpoints: &[(usize, usize)],
+    key: impl Fn(usize) -> (f64, bool),
+    mut exact_cost: impl FnMut(usize) -> f64,
+) -> Vec<usize> {
+    use std::cmp::Reverse;
+    use std::collections::BinaryHeap;
+    /// (key, edge index, exact) ordered by key then index; `f64` keys by `total_cmp`.
+    #[derive(PartialEq)]
+    struct Key(f64, usize, bool);
+    impl Eq for Key {}
+    impl PartialOrd for Key {
+        fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
+            Some(self.cmp(o))
+        }
+    }
+    impl Ord for Key {
+        fn cmp(&self, o: &Self) -> std::cmp::Ordering {
+            self.0.total_cmp(&o.0).then(self.1.cmp(&o.1))
+        }
+    }
+    let mut heap: BinaryHeap<Reverse<Key>> = (0..endpoints.len())
+        .map(|e| {
+            let (cost, exact) = key(e);
+            Reverse(Key(cost, e, exact))
+        })
+        .collect();
+    let mut parent: Vec<usize> = (0..parts).collect();
+    fn find(parent: &mut [usize], mut x: usize) -> usize {
+        while parent[x] != x {
+            parent[x] = parent[parent[x]];
+            x = parent[x];
+        }
+        x
+    }
+    let mut tree = Vec::new();
+    while let Some(Reverse(Key(_, e, exact))) = heap.pop() {
+        let (i, j) = endpoints[e];
+        let (ri, rj) = (find(&mut parent, i), find(&mut parent, j));
+        if ri == rj {
+            // Its cost cannot matter: the endpoints are already joined by cheaper edges.
+            continue;
+        }
+        if !exact {
+            heap.push(Reverse(Key(exact_cost(e), e, true)));
+            continue;
+        }
+        parent[ri] = rj;
+        tree.push(e);
+        if tree.len() + 1 == parts {
+            break;
+        }
+    }
+    tree
+}
+
 /// A minimum spanning tree over pair BICs found with as few GP fits as possible.
 #[derive(Clone, Debug)]
 pub struct LazySpanningTree {
@@ -174,22 +237,6 @@ pub fn lazy_spanning_tree(
     track: &MultiTrack,
     cfg: &FitConfig,
 ) -> Result<LazySpanningTree, FitError> {
-    use std::cmp::Reverse;
-    use std::collections::BinaryHeap;
-    /// (key, pair index, exact) ordered by key then index; `f64` keys by `total_cmp`.
-    #[derive(PartialEq)]
-    struct Key(f64, usize, bool);
-    impl Eq for Key {}
-    impl PartialOrd for Key {
-        fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
-            Some(self.cmp(o))
-        }
-    }
-    impl Ord for Key {
-        fn cmp(&self, o: &Self) -> std::cmp::Ordering {
-            self.0.total_cmp(&o.0).then(self.1.cmp(&o.1))
-        }
-    }
     cfg.validate()?;
     let p = track.parts.len();
     let with_gp = cfg.models.contains(&ModelKind::Gp);
@@ -225,7 +272,7 @@ pub fn lazy_spanning_tree(
     });
     let mut pairs = Vec::new();
     let mut models = Vec::new();
-    let mut heap = BinaryHeap::new();
+    let mut keys = Vec::new();
     for ((i, j, z), param) in observed.iter().zip(param_fits) {
         let param = param?;
         let e = pairs.len();
@@ -245,40 +292,32 @@ pub fn lazy_spanning_tree(
                     FitError::BadStructure("pair without an applicable model".into())
                 }));
             };
-            heap.push(Reverse(Key(m.bic, e, true)));
+            keys.push((m.bic, true));
             models.push(Some(m));
         } else {
-            heap.push(Reverse(Key(param_bic.min(gp_bound), e, false)));
+            keys.push((param_bic.min(gp_bound), false));
             models.push(None);
         }
     }
-    let mut parent: Vec<usize> = (0..p).collect();
-    fn find(parent: &mut [usize], mut x: usize) -> usize {
-        while parent[x] != x {
-            parent[x] = parent[parent[x]];
-            x = parent[x];
-        }
-        x
-    }
-    let mut tree = Vec::new();
-    while let Some(Reverse(Key(_, e, exact))) = heap.pop() {
-        let (i, j) = pairs[e];
-        let (ri, rj) = (find(&mut parent, i), find(&mut parent, j));
-        if ri == rj {
-            // Its cost cannot matter: the endpoints are already joined by cheaper edges.
-            continue;
-        }
-        if !exact {
-            let (m, _) = fit_and_select(&observed[e].2, &pair_cfgs[e])?;
-            heap.push(Reverse(Key(m.bic, e, true)));
-            models[e] = Some(m);
-            continue;
-        }
-        parent[ri] = rj;
-        tree.push(e);
-        if tree.len() + 1 == p {
-            break;
-        }
+    let mut failed = None;
+    let tree = lazy_kruskal(
+        p,
+        &pairs,
+        |e| keys[e],
+        |e| match fit_and_select(&observed[e].2, &pair_cfgs[e]) {
+            Ok((m, _)) => {
+                let bic = m.bic;
+                models[e] = Some(m);
+                bic
+            }
+            Err(err) => {
+                failed.get_or_insert(err);
+                f64::INFINITY
+            }
+        },
+    );
+    if let Some(err) = failed {
+        return Err(err);
     }
     Ok(LazySpanningTree {
         pairs,

@@ -188,28 +188,44 @@ fn position_only_four_bar_is_still_a_loop_with_one_dof() {
     );
 }
 
+/// Objects for the spanning-tree tests (a yardstick of `segments` parts with distant pairs that
+/// only a GP explains, the cabinet, the four-bar and what `extra` adds), and the options they
+/// are fitted with.
+fn tree_objects(
+    seed: u64,
+    segments: usize,
+    extra: bool,
+) -> (
+    Vec<mantis_articulation::structure::MultiTrack>,
+    mantis_articulation::FitConfig,
+) {
+    let mut rng = StdRng::seed_from_u64(seed);
+    let mut objects = vec![
+        mantis_articulation::synth::yardstick_track(segments, 10 * segments - 10, &mut rng),
+        cabinet(30, &mut rng).0,
+        four_bar(30, &mut rng).0,
+    ];
+    if extra {
+        objects.push(open_yardstick(40, &mut rng).0);
+    }
+    let cfg = mantis_articulation::FitConfig {
+        sigma_pos_m: 0.003,
+        sigma_orient_rad: 1f64.to_radians(),
+        ..Default::default()
+    };
+    (objects, cfg)
+}
+
 /// A pair whose GP `fit_pairs` leaves pending (its estimate without the hyper-parameter search
 /// already beats every parametric candidate) gets, once asked for, the model and BIC that
 /// `fit_and_select` selects; the spanning tree over the pending GPs' bounds is the one over
 /// every pair's BIC, and on the yardstick it needs none of them.
 #[test]
 fn pending_gp_pairs_select_what_the_full_fit_selects() {
-    use mantis_articulation::FitConfig;
     use mantis_articulation::fit::fit_and_select;
     use mantis_articulation::structure::relative_config;
-    let mut rng = StdRng::seed_from_u64(43);
-    let objects = [
-        mantis_articulation::synth::yardstick_track(6, 50, &mut rng),
-        cabinet(30, &mut rng).0,
-        four_bar(30, &mut rng).0,
-        open_yardstick(40, &mut rng).0,
-    ];
+    let (objects, cfg) = tree_objects(43, 6, true);
     for (k, mt) in objects.iter().enumerate() {
-        let cfg = FitConfig {
-            sigma_pos_m: 0.003,
-            sigma_orient_rad: 1f64.to_radians(),
-            ..FitConfig::default()
-        };
         let pairs = fit_pairs(mt, &cfg).unwrap();
         let pending = pairs.pairs.iter().filter(|p| !p.is_fitted()).count();
         let tree = pairs.spanning_tree();
@@ -236,20 +252,9 @@ fn pending_gp_pairs_select_what_the_full_fit_selects() {
 /// the tree of the fully evaluated pair BICs, with the GP among the candidates.
 #[test]
 fn lazy_spanning_tree_equals_the_full_one() {
-    use mantis_articulation::FitConfig;
     use mantis_articulation::structure::lazy_spanning_tree;
-    let mut rng = StdRng::seed_from_u64(41);
-    let objects = [
-        mantis_articulation::synth::yardstick_track(5, 40, &mut rng),
-        cabinet(30, &mut rng).0,
-        four_bar(30, &mut rng).0,
-    ];
+    let (objects, cfg) = tree_objects(41, 5, false);
     for (k, mt) in objects.iter().enumerate() {
-        let cfg = FitConfig {
-            sigma_pos_m: 0.003,
-            sigma_orient_rad: 1f64.to_radians(),
-            ..FitConfig::default()
-        };
         let pairs = fit_pairs(mt, &cfg).unwrap();
         let full = minimum_spanning_tree(mt.parts.len(), &pairs.costs());
         let lazy = lazy_spanning_tree(mt, &cfg).unwrap();
