@@ -1052,76 +1052,35 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 }
 
 /// The slots of `links` that form the graph's minimum spanning tree over the pair BICs (ties by
-/// pair index): Kruskal's order, as for the spanning tree the search starts from.
+/// pair index, the order of the links): Kruskal's, as for the tree the search starts from.
 fn tree_slots(parts: usize, links: &[Link]) -> Vec<bool> {
-    let mut order: Vec<usize> = (0..links.len()).collect();
-    order.sort_by(|&a, &b| {
-        links[a]
-            .model
-            .bic
-            .total_cmp(&links[b].model.bic)
-            .then(links[a].pair.cmp(&links[b].pair))
-    });
-    let mut parent: Vec<usize> = (0..parts).collect();
-    fn find(parent: &mut [usize], mut x: usize) -> usize {
-        while parent[x] != x {
-            parent[x] = parent[parent[x]];
-            x = parent[x];
-        }
-        x
-    }
+    let costs: Vec<(usize, usize, f64)> = links.iter().map(|l| (l.i, l.j, l.model.bic)).collect();
     let mut tree = vec![false; links.len()];
-    for slot in order {
-        let (a, b) = (
-            find(&mut parent, links[slot].i),
-            find(&mut parent, links[slot].j),
-        );
-        if a != b {
-            parent[a] = b;
-            tree[slot] = true;
-        }
+    for slot in crate::structure::minimum_spanning_tree(parts, &costs) {
+        tree[slot] = true;
     }
     tree
 }
 
-/// The mask of [`tree_slots`]: the spanning tree whose part poses a graph's pose graph follows.
-pub fn traversal_tree(pairs: &PairModels, mask: GraphMask) -> GraphMask {
-    let links = links_of(pairs, mask);
-    spanning_steps(pairs.parts, &links)
-        .0
-        .iter()
-        .fold(0, |m, st| m | 1 << links[st.slot].pair)
-}
-
-/// [`traversal_tree`] without fitting a pending GP: Kruskal's algorithm over the exact BICs and,
-/// for pending GPs, their lower bounds. When no pending GP enters the tree, their exact BICs
-/// (never below the bounds) would not let them in either, and the tree is the traversal tree;
-/// otherwise it is not known (`None`).
+/// The tree a graph's part poses follow ([`tree_slots`]), found without fitting a pending GP:
+/// Kruskal's algorithm over the exact BICs and, for pending GPs, their lower bounds. When no
+/// pending GP enters the tree, their exact BICs (never below the bounds) would not let them in
+/// either, and it is the traversal tree; otherwise that is not known (`None`).
 fn known_traversal_tree(pairs: &PairModels, mask: GraphMask) -> Option<GraphMask> {
-    let mut edges = pairs.edges_of(mask);
-    let key = |e: usize| pairs.pairs[e].bic_lower_bound();
-    edges.sort_by(|&a, &b| key(a).total_cmp(&key(b)).then(a.cmp(&b)));
-    let mut parent: Vec<usize> = (0..pairs.parts).collect();
-    fn find(parent: &mut [usize], mut x: usize) -> usize {
-        while parent[x] != x {
-            parent[x] = parent[parent[x]];
-            x = parent[x];
-        }
-        x
-    }
-    let mut tree = 0;
-    for e in edges {
-        let pm = &pairs.pairs[e];
-        let (a, b) = (find(&mut parent, pm.i), find(&mut parent, pm.j));
-        if a != b {
-            if pm.pending.is_some() {
-                return None;
-            }
-            parent[a] = b;
-            tree |= 1 << e;
-        }
-    }
-    Some(tree)
+    let edges = pairs.edges_of(mask);
+    let costs: Vec<(usize, usize, f64)> = edges
+        .iter()
+        .map(|&e| {
+            let pm = &pairs.pairs[e];
+            (pm.i, pm.j, pm.bic_lower_bound())
+        })
+        .collect();
+    crate::structure::minimum_spanning_tree(pairs.parts, &costs)
+        .into_iter()
+        .map(|k| edges[k])
+        .try_fold(0, |tree, e| {
+            pairs.pairs[e].pending.is_none().then_some(tree | 1 << e)
+        })
 }
 
 /// The graph's traversal from part 0, breadth first along its minimum spanning tree over the
