@@ -696,31 +696,21 @@ pub fn fit_gp(
 }
 
 /// [`fit_gp`] with the winning variant's evaluation (every variant is evaluated to compare
-/// them, so the caller need not evaluate the winner again).
+/// them, so the caller need not evaluate the winner again). The variant without the
+/// hyper-parameter search ([`fit_gp_sketch`]) competes too: the search maximises the marginal
+/// likelihood, not the BIC, so its start can be the better model.
 pub(crate) fn fit_gp_evaluated(
     obs: &[Observation],
     noise: &NoiseModel,
     cfg: &FitConfig,
 ) -> Result<fit::FittedModel, FitError> {
-    fit_gp_evaluated_from(obs, noise, cfg, fit_gp_sketch(obs, noise, cfg).ok())
-}
-
-/// [`fit_gp_evaluated`] with its variant without the hyper-parameter search ([`fit_gp_sketch`])
-/// already evaluated. That variant competes too: the search maximises the marginal likelihood,
-/// not the BIC, so its start can be the better model, and the GP is then never worse than the
-/// estimate a caller already has.
-pub(crate) fn fit_gp_evaluated_from(
-    obs: &[Observation],
-    noise: &NoiseModel,
-    cfg: &FitConfig,
-    sketch: Option<fit::FittedModel>,
-) -> Result<fit::FittedModel, FitError> {
+    let sketch = fit_gp_sketch(obs, noise, cfg).ok();
     fit_gp_until(obs, noise, cfg, sketch, f64::NEG_INFINITY).map(|(f, _)| f)
 }
 
-/// [`fit_gp_evaluated_from`] that stops at the first variant whose BIC is below `stop_below`,
-/// for a caller that only asks whether the GP gets there: the best variant so far and whether
-/// every variant was evaluated (then it is the fit's result).
+/// [`fit_gp_evaluated`] from its `sketch`, stopping at the first variant whose BIC is below
+/// `stop_below`, for a caller that only asks whether the GP gets there: the best variant so far
+/// and whether every variant was evaluated (then it is the fit's result).
 pub(crate) fn fit_gp_until(
     obs: &[Observation],
     noise: &NoiseModel,
