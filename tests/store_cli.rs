@@ -156,8 +156,7 @@ fn a_saved_fit_keeps_its_track_and_settings_and_exports_round_trip() {
 fn real_demonstrations_import_export_and_import_again() {
     let tmp = tempfile::tempdir().unwrap();
     let store = tmp.path().join("store");
-    let demo = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/data/demonstrations/tpgmm/sample1_Data.txt");
+    let demo = mantis_testdata::data("demonstrations/tpgmm/sample1_Data.txt");
     let import_demo = |file: &Path| {
         mantis(
             &store,

@@ -245,12 +245,12 @@ fn print_sessions(sessions: &[SessionRecord], json: bool) {
         return;
     }
     println!(
-        "{:>5}  {:<6}  {:<8}  {:<6}  {:<8}  {:<10}  {:>9}  error",
+        "{:>5}  {:<6}  {:<8}  {:<6}  {:<8}  {:<11}  {:>9}  error",
         "id", "label", "kind", "robot", "scene", "status", "sim_s"
     );
     for s in sessions {
         println!(
-            "{:>5}  {:<6}  {:<8}  {:<6}  {:<8}  {:<10}  {:>9}  {}",
+            "{:>5}  {:<6}  {:<8}  {:<6}  {:<8}  {:<11}  {:>9}  {}",
             s.id,
             s.label.as_deref().unwrap_or("-"),
             s.kind,
@@ -483,7 +483,7 @@ pub fn save_prior(
     global: &GlobalArgs,
     name: &str,
     settings: Value,
-    report: &mantis_articulation::cluster::ClusterReport,
+    report: &mantis_articulation::ClusterReport,
 ) -> Result<i64, ExitCode> {
     let dir = global.data_dir()?;
     let store = Store::open(&dir).map_err(|e| store_error(&e))?;

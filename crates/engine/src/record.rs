@@ -1,8 +1,9 @@
 //! Recording sessions into the store: one `sessions` row per session, and while it runs a
 //! track per tool frame (`ee/<arm>`, world frame), a track of the base (`base`), the joint
 //! positions (`q`) and every sensor reading the console shows (`sensor/<name>`). Samples
-//! go through the store's recorders, which commit every 50 ms on their own threads, so the
-//! session's loop never waits for SQLite and a crash loses at most the last ~100 ms.
+//! go to the session's one store writer (one thread, one connection), which commits every
+//! 50 ms and creates new tracks and streams itself, so the session's loops never wait for
+//! SQLite and a crash loses at most the last ~100 ms.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -10,8 +11,8 @@ use std::sync::{Arc, Mutex};
 
 use mantis_backends::api::{RobotDescription, RobotState, SensorKind};
 use mantis_store::{
-    NewSession, SessionEnd, Store, StoreError, StreamRecorder, StreamSample, TrackRecorder,
-    TrackSample,
+    NewSession, SessionEnd, SessionRecorder, Store, StoreError, StreamRecorder, StreamSample,
+    TrackRecorder, TrackSample,
 };
 
 use crate::action::{SensorReading, SessionStatus};
@@ -52,44 +53,42 @@ impl Records {
     }
 }
 
-/// The recorders of one running session.
+/// The recorders of one running session, all fed to its one writer.
 pub(crate) struct Recording {
+    writer: SessionRecorder,
     ee: Vec<(String, TrackRecorder)>,
     base: Option<TrackRecorder>,
     q: StreamRecorder,
     sensors: BTreeMap<String, StreamRecorder>,
-    store: Arc<Records>,
-    record_id: i64,
     last_t_s: f64,
 }
 
 impl Recording {
-    /// Creates the session's tracks and streams (blocking: each opens a connection).
+    /// Starts the session's writer and its tracks and streams (blocking: the writer opens
+    /// a connection).
     fn open(
         records: &Arc<Records>,
         record_id: i64,
         d: &RobotDescription,
     ) -> Result<Recording, StoreError> {
-        let store = lock(&records.store);
+        let mut writer = lock(&records.store).session_recorder(Some(record_id))?;
         let mut ee = Vec::new();
         for e in &d.end_effectors {
-            let name = format!("ee/{}", e.arm);
-            ee.push((e.arm.clone(), store.track_recorder(Some(record_id), &name)?));
+            ee.push((e.arm.clone(), writer.track(&format!("ee/{}", e.arm))?));
         }
         let base = d
             .joints
             .iter()
             .any(|j| j.group == "base")
-            .then(|| store.track_recorder(Some(record_id), "base"))
+            .then(|| writer.track("base"))
             .transpose()?;
-        let q = store.stream_recorder(record_id, "q", Some("rad|m"))?;
+        let q = writer.stream("q", Some("rad|m"))?;
         Ok(Recording {
+            writer,
             ee,
             base,
             q,
             sensors: BTreeMap::new(),
-            store: records.clone(),
-            record_id,
             last_t_s: f64::NEG_INFINITY,
         })
     }
@@ -131,15 +130,10 @@ impl Recording {
             }
             let rec = match self.sensors.entry(r.name.clone()) {
                 std::collections::btree_map::Entry::Occupied(o) => o.into_mut(),
-                std::collections::btree_map::Entry::Vacant(v) => {
-                    let name = format!("sensor/{}", r.name);
-                    let rec = lock(&self.store.store).stream_recorder(
-                        self.record_id,
-                        &name,
-                        Some(reading_units(r.kind)),
-                    )?;
-                    v.insert(rec)
-                }
+                std::collections::btree_map::Entry::Vacant(v) => v.insert(
+                    self.writer
+                        .stream(&format!("sensor/{}", r.name), Some(reading_units(r.kind)))?,
+                ),
             };
             rec.push(StreamSample {
                 t_s: r.sim_time_s,
@@ -151,25 +145,18 @@ impl Recording {
 
     /// Commits what is left and marks every track and stream complete (blocking).
     fn finish(self) -> Result<(), StoreError> {
-        let mut first = Ok(());
-        let mut keep = |r: Result<u64, StoreError>| {
-            if let Err(e) = r
-                && first.is_ok()
-            {
-                first = Err(e);
-            }
-        };
-        for (_, rec) in self.ee {
-            keep(rec.finish());
-        }
-        if let Some(rec) = self.base {
-            keep(rec.finish());
-        }
-        keep(self.q.finish());
-        for (_, rec) in self.sensors {
-            keep(rec.finish());
-        }
-        first
+        let Recording {
+            writer,
+            ee,
+            base,
+            q,
+            sensors,
+            ..
+        } = self;
+        let done = writer.finish();
+        // Closed by the writer already: dropping them only lets it end.
+        drop((ee, base, q, sensors));
+        done
     }
 }
 
@@ -188,7 +175,7 @@ fn reading_units(kind: SensorKind) -> &'static str {
 pub(crate) async fn begin(records: &Arc<Records>, ctx: &SessionCtx) -> Result<i64, StoreError> {
     let row = NewSession {
         label: Some(ctx.id.clone()),
-        kind: ctx.spec.kind.clone(),
+        kind: ctx.spec.kind.to_string(),
         robot: ctx.spec.robot.clone(),
         scene: ctx.spec.scene.clone(),
         params: serde_json::to_value(&ctx.spec).unwrap_or_default(),
@@ -228,7 +215,10 @@ pub(crate) async fn finish(ctx: &Arc<SessionCtx>, status: SessionStatus) {
     };
     let end = SessionEnd {
         status: status.to_owned(),
-        outcome: info.result.clone(),
+        outcome: info
+            .result
+            .as_ref()
+            .and_then(|r| serde_json::to_value(r).ok()),
         error: (status == "failed").then(|| {
             info.message
                 .clone()

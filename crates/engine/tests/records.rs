@@ -8,15 +8,17 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use mantis_engine::{
-    Action, Engine, EngineConfig, Fault, Frame, Outcome, Records, SessionInfo, SessionSpec,
-    SessionStatus, SimFailure,
+    Action, Engine, EngineConfig, Fault, Frame, Outcome, Records, SessionInfo, SessionKind,
+    SessionSpec, SessionStatus, SimFailure,
 };
 use mantis_store::Store;
 
 async fn start(engine: &Engine) -> SessionInfo {
     match engine
         .execute(Action::StartSession(SessionSpec::new(
-            "teleop", "pr2", "kitchen",
+            SessionKind::Teleop,
+            "pr2",
+            "kitchen",
         )))
         .await
         .unwrap()
@@ -58,6 +60,18 @@ async fn stop(engine: &Engine, id: &str) {
     assert_eq!(done.status, SessionStatus::Stopped);
 }
 
+/// Open file descriptors of this process on the database file itself: one per SQLite
+/// connection.
+#[cfg(target_os = "linux")]
+fn connections_to(db: &std::path::Path) -> usize {
+    let db = db.canonicalize().unwrap();
+    std::fs::read_dir("/proc/self/fd")
+        .unwrap()
+        .filter_map(Result::ok)
+        .filter(|e| std::fs::read_link(e.path()).is_ok_and(|target| target == db))
+        .count()
+}
+
 fn recording_engine(dir: &std::path::Path) -> Arc<Engine> {
     Engine::new(EngineConfig {
         records: Some(Records::open(dir).unwrap()),
@@ -85,6 +99,12 @@ async fn a_teleop_session_leaves_its_tracks_and_streams_in_the_store() {
         .await
         .unwrap();
     run_for(&engine, &info.id, 0.8).await;
+    // The engine's store and the session's one writer, for every track and stream of a PR2.
+    #[cfg(target_os = "linux")]
+    assert_eq!(
+        connections_to(&dir.path().join(mantis_store::DB_FILE_NAME)),
+        2
+    );
     stop(&engine, &info.id).await;
 
     // A second connection, as `mantis store` or the sqlite3 shell would open it.
@@ -115,6 +135,7 @@ async fn a_teleop_session_leaves_its_tracks_and_streams_in_the_store() {
     assert!(last.t_s.unwrap() > first.t_s.unwrap());
 
     let streams = store.list_streams(record).unwrap();
+    assert!(streams.len() + tracks.len() >= 6, "{tracks:?} {streams:?}");
     let q = streams
         .iter()
         .find(|s| s.name == "q")

@@ -20,7 +20,9 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
-use crate::{DemonstrationRecord, NewDemonstration, Result, Store, StoreError};
+use crate::connection::Store;
+use crate::demonstrations::{DemonstrationRecord, NewDemonstration};
+use crate::error::{Result, StoreError, invalid};
 
 /// A demonstration's samples, as stored in its `data` JSON.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
@@ -269,7 +271,7 @@ impl Store {
         let task = task
             .map(str::to_owned)
             .or(file_task)
-            .ok_or_else(|| crate::invalid("task", "give --task (the file names none)"))?;
+            .ok_or_else(|| invalid("task", "give --task (the file names none)"))?;
         let mut data = serde_json::to_value(&series).unwrap_or(Value::Null);
         data["source"] = Value::String(path.display().to_string());
         self.save_demonstration(&NewDemonstration {

@@ -9,8 +9,12 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
-use crate::{
-    ModelRecord, Result, Store, StoreError, TrackRecord, TrackSample, TrackShape, write_tx,
+use crate::connection::{Store, write_tx};
+use crate::error::{Result, StoreError};
+use crate::models::ModelRecord;
+use crate::tracks::{
+    COMPLETE_TRACK_SQL, INSERT_TRACK_SAMPLE_SQL, TrackRecord, TrackSample, TrackShape,
+    insert_track, insert_track_sample,
 };
 
 /// Longest accepted export file name, in bytes (the usual file system limit).
@@ -177,7 +181,7 @@ pub(crate) fn write_atomically(
         let mut w = BufWriter::new(File::create(&tmp).map_err(io_err(&tmp))?);
         write(&mut w).map_err(io_err(&tmp))?;
         w.into_inner()
-            .map_err(|e| e.into_error())
+            .map_err(std::io::IntoInnerError::into_error)
             .and_then(|f| f.sync_all())
             .map_err(io_err(&tmp))?;
         if force {
@@ -218,8 +222,7 @@ impl Store {
         self.check_session(session_id)?;
         let stem = path
             .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "track".into());
+            .map_or_else(|| "track".into(), |s| s.to_string_lossy().into_owned());
         let source = path.display().to_string();
         let is_json = path
             .extension()
@@ -238,11 +241,11 @@ impl Store {
             source,
         })?;
         let tx = write_tx(&self.conn)?;
-        let id = Self::insert_track(&tx, session_id, &stem, &source)?;
+        let id = insert_track(&tx, session_id, &stem, &source)?;
         let mut shape = TrackShape::default();
         let mut seq = 0i64;
         {
-            let mut stmt = tx.prepare_cached(Self::INSERT_TRACK_SAMPLE_SQL)?;
+            let mut stmt = tx.prepare_cached(INSERT_TRACK_SAMPLE_SQL)?;
             for rec in mantis_tracks::LinkReader::new(BufReader::new(file)) {
                 let rec = rec.map_err(|source| StoreError::Import {
                     path: path.to_path_buf(),
@@ -266,7 +269,7 @@ impl Store {
                     },
                     other => other,
                 })?;
-                Self::insert_track_sample(&mut stmt, id, seq, &sample)?;
+                insert_track_sample(&mut stmt, id, seq, &sample)?;
                 seq += 1;
             }
         }
@@ -276,7 +279,7 @@ impl Store {
                 source: mantis_tracks::TrackError::Empty { line: 1 },
             });
         }
-        tx.execute("UPDATE tracks SET complete = 1 WHERE id = ?1", [id])?;
+        tx.execute(COMPLETE_TRACK_SQL, [id])?;
         tx.commit()?;
         Ok(id)
     }

@@ -1,19 +1,32 @@
-//! Crash-safe recording. The producer (a session's control loop) only validates a sample and
-//! sends it down a channel; a writer thread with its own connection commits what it has
+//! Crash-safe recording, one writer per session. A [`SessionRecorder`] owns one thread and
+//! one SQLite connection; every track and stream of the session is recorded through a
+//! [`Recorder`] handle that only validates a sample and sends it down the session's channel.
+//! The writer commits what it has, for all the session's recordings in one transaction,
 //! whenever the oldest uncommitted sample is [`FLUSH_INTERVAL`] old. So a sample is on disk
-//! at most ~50 ms (plus one commit) after `push`, whatever the producer's rate, and the
-//! control loop never waits for SQLite.
+//! at most ~50 ms (plus one commit) after `push`, whatever the producers' rates, and the
+//! control loop never waits for SQLite: even the rows of new tracks and streams are created
+//! by the writer.
+//!
+//! Each recording fails alone: a sample the database refuses (its track deleted under it)
+//! stops that recording, whose next `push` returns the error, and the session's others go on.
 
 use std::path::Path;
-use std::sync::mpsc::{self, RecvTimeoutError};
-use std::thread::JoinHandle;
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender, SyncSender};
+use std::sync::{Arc, OnceLock};
 use std::time::{Duration, Instant};
 
-use rusqlite::{Connection, params};
+use rusqlite::Connection;
 
-use crate::{
-    Result, Store, StoreError, StreamSample, TrackSample, TrackShape, check_finite, connect,
-    invalid, values_to_json, write_tx,
+use crate::connection::{Store, connect, write_tx};
+use crate::error::{Result, StoreError, invalid};
+use crate::owner::Owner;
+use crate::streams::{
+    COMPLETE_STREAM_SQL, INSERT_STREAM_SAMPLE_SQL, StreamSample, check_stream_name, insert_stream,
+    insert_stream_sample,
+};
+use crate::tracks::{
+    COMPLETE_TRACK_SQL, INSERT_TRACK_SAMPLE_SQL, TrackSample, TrackShape, check_track_name,
+    insert_track, insert_track_sample,
 };
 
 /// The longest a pushed sample waits before its transaction commits.
@@ -23,23 +36,31 @@ pub const FLUSH_INTERVAL: Duration = Duration::from_millis(50);
 const MAX_BATCH: usize = 5_000;
 
 mod private {
-    use super::*;
+    use crate::error::Result;
 
-    /// How one kind of sample is checked and stored (sealed: only tracks and streams).
+    /// What a recording holds.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub enum Kind {
+        Track,
+        Stream,
+    }
+
+    /// One sample on its way to the writer.
+    pub enum Pending {
+        Track(crate::tracks::TrackSample),
+        Stream(crate::streams::StreamSample),
+    }
+
+    /// How one kind of sample is checked and sent (sealed: only tracks and streams).
     pub trait SampleImpl: Send + Sized + 'static {
         type Shape: Default + Send;
-        const WHAT: &'static str;
-        const INSERT_SQL: &'static str;
-        const COMPLETE_SQL: &'static str;
+        const KIND: Kind;
         fn checked(self, shape: &mut Self::Shape, seq: u64) -> Result<Self>;
-        fn insert(
-            &self,
-            stmt: &mut rusqlite::CachedStatement<'_>,
-            owner: i64,
-            seq: i64,
-        ) -> rusqlite::Result<()>;
+        fn pending(self) -> Pending;
     }
 }
+
+use private::{Kind, Pending};
 
 /// A sample a [`Recorder`] can record: [`TrackSample`] or [`StreamSample`].
 pub trait Sample: private::SampleImpl {}
@@ -48,64 +69,189 @@ impl Sample for StreamSample {}
 
 impl private::SampleImpl for TrackSample {
     type Shape = TrackShape;
-    const WHAT: &'static str = "track";
-    const INSERT_SQL: &'static str = Store::INSERT_TRACK_SAMPLE_SQL;
-    const COMPLETE_SQL: &'static str = "UPDATE tracks SET complete = 1 WHERE id = ?1";
+    const KIND: Kind = Kind::Track;
     fn checked(self, shape: &mut TrackShape, seq: u64) -> Result<Self> {
         TrackSample::checked(self, shape, &format!("sample {seq}"))
     }
-    fn insert(
-        &self,
-        stmt: &mut rusqlite::CachedStatement<'_>,
-        owner: i64,
-        seq: i64,
-    ) -> rusqlite::Result<()> {
-        Store::insert_track_sample(stmt, owner, seq, self)
+    fn pending(self) -> Pending {
+        Pending::Track(self)
     }
 }
 
 impl private::SampleImpl for StreamSample {
     /// The stream's dimension, fixed by its first sample.
     type Shape = Option<usize>;
-    const WHAT: &'static str = "stream";
-    const INSERT_SQL: &'static str =
-        "INSERT INTO stream_samples (stream_id, seq, t_s, values_json) VALUES (?1, ?2, ?3, ?4)";
-    const COMPLETE_SQL: &'static str = "UPDATE streams SET complete = 1 WHERE id = ?1";
+    const KIND: Kind = Kind::Stream;
     fn checked(self, dim: &mut Option<usize>, seq: u64) -> Result<Self> {
-        check_finite(self.t_s, &format!("sample {seq} t_s"))?;
-        for (i, v) in self.values.iter().enumerate() {
-            check_finite(*v, &format!("sample {seq} values[{i}]"))?;
-        }
-        if self.values.is_empty() {
-            return Err(invalid(format!("sample {seq} values"), "empty"));
-        }
-        let want = *dim.get_or_insert(self.values.len());
-        if want != self.values.len() {
-            return Err(invalid(
-                format!("sample {seq} values"),
-                format!("{} values, but the stream has {want}", self.values.len()),
-            ));
-        }
-        Ok(self)
+        StreamSample::checked(self, dim, seq)
     }
-    fn insert(
-        &self,
-        stmt: &mut rusqlite::CachedStatement<'_>,
-        owner: i64,
-        seq: i64,
-    ) -> rusqlite::Result<()> {
-        stmt.execute(params![owner, seq, self.t_s, values_to_json(&self.values)])?;
-        Ok(())
+    fn pending(self) -> Pending {
+        Pending::Stream(self)
     }
 }
 
-/// Records one track or stream. Drop or [`finish`](Recorder::finish) commits what is left
-/// and marks the track complete; a process that dies leaves the committed prefix and
-/// `complete = 0`.
+impl Kind {
+    fn what(self) -> &'static str {
+        match self {
+            Kind::Track => "track",
+            Kind::Stream => "stream",
+        }
+    }
+}
+
+/// What the writer tells a recording's producer without being asked: why it takes no more
+/// samples.
+#[derive(Default)]
+struct SlotShared {
+    stopped: OnceLock<String>,
+}
+
+const FINISHED: &str = "already finished";
+const WRITER_GONE: &str = "the session's writer has stopped";
+
+enum Msg {
+    Open {
+        slot: usize,
+        kind: Kind,
+        name: String,
+        unit: Option<String>,
+        shared: Arc<SlotShared>,
+    },
+    Sample {
+        slot: usize,
+        sample: Pending,
+    },
+    Id {
+        slot: usize,
+        reply: SyncSender<Result<i64>>,
+    },
+    Close {
+        slot: usize,
+        reply: SyncSender<Result<u64>>,
+    },
+    Finish {
+        reply: SyncSender<Result<()>>,
+    },
+}
+
+/// The writer of one session's recordings: one thread, one connection. It runs while this
+/// handle or any of its recorders lives.
+pub struct SessionRecorder {
+    session_id: Option<i64>,
+    tx: Sender<Msg>,
+    slots: usize,
+}
+
+impl SessionRecorder {
+    fn start(db_path: &Path, session_id: Option<i64>, owner: Option<Arc<Owner>>) -> Result<Self> {
+        let conn = connect(db_path)?;
+        let (tx, rx) = mpsc::channel();
+        let label = session_id.map_or_else(|| "-".to_owned(), |id| id.to_string());
+        std::thread::Builder::new()
+            .name(format!("mantis-rec-{label}"))
+            .spawn(move || {
+                // The owner's lock outlives the store that took it while this session records.
+                let _owner = owner;
+                Writer {
+                    conn,
+                    session_id,
+                    slots: Vec::new(),
+                    pending: 0,
+                    oldest: None,
+                }
+                .run(&rx);
+            })
+            .map_err(|e| StoreError::RecorderStopped {
+                what: "session",
+                name: label,
+                message: format!("cannot start the writer thread: {e}"),
+            })?;
+        Ok(SessionRecorder {
+            session_id,
+            tx,
+            slots: 0,
+        })
+    }
+
+    /// The session recorded, if any.
+    pub fn session_id(&self) -> Option<i64> {
+        self.session_id
+    }
+
+    /// Starts recording a track (`name` e.g. `ee/r_arm`); never waits for the database.
+    pub fn track(&mut self, name: &str) -> Result<TrackRecorder> {
+        check_track_name(name)?;
+        self.open(name, None)
+    }
+
+    /// Starts recording a named scalar or vector stream (`unit` e.g. `N`, `rad`); never
+    /// waits for the database.
+    pub fn stream(&mut self, name: &str, unit: Option<&str>) -> Result<StreamRecorder> {
+        check_stream_name(name)?;
+        if self.session_id.is_none() {
+            return Err(invalid(
+                format!("stream {name}"),
+                "a stream belongs to a session",
+            ));
+        }
+        self.open(name, unit)
+    }
+
+    fn open<S: Sample>(&mut self, name: &str, unit: Option<&str>) -> Result<Recorder<S>> {
+        let shared = Arc::new(SlotShared::default());
+        let slot = self.slots;
+        self.tx
+            .send(Msg::Open {
+                slot,
+                kind: S::KIND,
+                name: name.to_owned(),
+                unit: unit.map(str::to_owned),
+                shared: shared.clone(),
+            })
+            .map_err(|_| stopped(S::KIND, name, WRITER_GONE))?;
+        self.slots += 1;
+        Ok(Recorder {
+            slot,
+            name: name.to_owned(),
+            tx: Some(self.tx.clone()),
+            shared,
+            shape: S::Shape::default(),
+            pushed: 0,
+        })
+    }
+
+    /// Commits what every recording of the session has left and marks them complete; the
+    /// first error of any of them is returned. Their recorders take no more samples.
+    pub fn finish(self) -> Result<()> {
+        let (reply, answer) = mpsc::sync_channel(1);
+        let gone = || StoreError::RecorderStopped {
+            what: "session",
+            name: self
+                .session_id
+                .map_or_else(|| "-".to_owned(), |id| id.to_string()),
+            message: WRITER_GONE.into(),
+        };
+        self.tx.send(Msg::Finish { reply }).map_err(|_| gone())?;
+        answer.recv().map_err(|_| gone())?
+    }
+}
+
+fn stopped(kind: Kind, name: &str, message: &str) -> StoreError {
+    StoreError::RecorderStopped {
+        what: kind.what(),
+        name: name.to_owned(),
+        message: message.to_owned(),
+    }
+}
+
+/// Records one track or stream of a session. Drop or [`finish`](Recorder::finish) commits
+/// what is left and marks the recording complete; a process that dies leaves the committed
+/// prefix and `complete = 0`.
 pub struct Recorder<S: Sample> {
-    id: i64,
-    tx: Option<mpsc::Sender<S>>,
-    writer: Option<JoinHandle<Result<u64>>>,
+    slot: usize,
+    name: String,
+    tx: Option<Sender<Msg>>,
+    shared: Arc<SlotShared>,
     shape: S::Shape,
     pushed: u64,
 }
@@ -114,29 +260,22 @@ pub type TrackRecorder = Recorder<TrackSample>;
 pub type StreamRecorder = Recorder<StreamSample>;
 
 impl<S: Sample> Recorder<S> {
-    pub(crate) fn start(db_path: &Path, id: i64) -> Result<Self> {
-        let conn = connect(db_path)?;
-        let (tx, rx) = mpsc::channel();
-        let writer = std::thread::Builder::new()
-            .name(format!("mantis-store-{}-{id}", S::WHAT))
-            .spawn(move || write_loop::<S>(conn, id, rx))
-            .map_err(|e| StoreError::RecorderStopped {
-                what: S::WHAT,
-                id,
-                message: format!("cannot start the writer thread: {e}"),
-            })?;
-        Ok(Recorder {
-            id,
-            tx: Some(tx),
-            writer: Some(writer),
-            shape: S::Shape::default(),
-            pushed: 0,
+    /// The store id of the track or stream, once the writer has created its row (this waits
+    /// for the writer).
+    pub fn id(&self) -> Result<i64> {
+        let tx = self.tx.as_ref().ok_or_else(|| self.stopped(FINISHED))?;
+        let (reply, answer) = mpsc::sync_channel(1);
+        tx.send(Msg::Id {
+            slot: self.slot,
+            reply,
         })
+        .map_err(|_| self.stopped(WRITER_GONE))?;
+        answer.recv().map_err(|_| self.stopped(WRITER_GONE))?
     }
 
-    /// The id of the track or stream being recorded.
-    pub fn id(&self) -> i64 {
-        self.id
+    /// The name of the track or stream.
+    pub fn name(&self) -> &str {
+        &self.name
     }
 
     /// Samples accepted so far.
@@ -146,18 +285,23 @@ impl<S: Sample> Recorder<S> {
 
     /// Validates and queues one sample; never blocks on the database. A sample that does not
     /// fit the recording (non-finite, other shape) is refused and the recording goes on; an
-    /// error of the writer is returned here once it has stopped.
+    /// error of the writer is returned here once the writer has met it.
     pub fn push(&mut self, sample: S) -> Result<()> {
         let sample = sample.checked(&mut self.shape, self.pushed)?;
+        if let Some(why) = self.shared.stopped.get() {
+            return Err(self.stopped(why));
+        }
         let Some(tx) = &self.tx else {
-            return Err(self.stopped("already finished"));
+            return Err(self.stopped(FINISHED));
         };
-        if tx.send(sample).is_err() {
-            self.tx = None;
-            return Err(match self.join() {
-                Err(e) => e,
-                Ok(_) => self.stopped("writer ended early"),
-            });
+        if tx
+            .send(Msg::Sample {
+                slot: self.slot,
+                sample: sample.pending(),
+            })
+            .is_err()
+        {
+            return Err(self.stopped(WRITER_GONE));
         }
         self.pushed += 1;
         Ok(())
@@ -165,94 +309,289 @@ impl<S: Sample> Recorder<S> {
 
     /// Commits the rest, marks the recording complete and returns how many samples it holds.
     pub fn finish(mut self) -> Result<u64> {
-        self.tx = None;
-        self.join()
+        self.close()
     }
 
     fn stopped(&self, message: &str) -> StoreError {
-        StoreError::RecorderStopped {
-            what: S::WHAT,
-            id: self.id,
-            message: message.into(),
-        }
+        stopped(S::KIND, &self.name, message)
     }
 
-    fn join(&mut self) -> Result<u64> {
-        match self.writer.take() {
-            None => Err(self.stopped("already finished")),
-            Some(h) => h
-                .join()
-                .unwrap_or_else(|_| Err(self.stopped("writer thread panicked"))),
-        }
+    fn close(&mut self) -> Result<u64> {
+        let tx = self.tx.take().ok_or_else(|| self.stopped(FINISHED))?;
+        let (reply, answer) = mpsc::sync_channel(1);
+        tx.send(Msg::Close {
+            slot: self.slot,
+            reply,
+        })
+        .map_err(|_| self.stopped(WRITER_GONE))?;
+        answer.recv().map_err(|_| self.stopped(WRITER_GONE))?
     }
 }
 
 impl<S: Sample> Drop for Recorder<S> {
     fn drop(&mut self) {
-        self.tx = None;
-        // Nobody is left to hear about a late write error.
-        let _ = self.join();
+        if self.tx.is_some() {
+            // Nobody is left to hear about a late write error.
+            let _ = self.close();
+        }
     }
 }
 
-fn flush<S: Sample>(
-    conn: &Connection,
-    id: i64,
-    buf: &mut Vec<S>,
-    next_seq: &mut i64,
-) -> Result<()> {
-    if buf.is_empty() {
-        return Ok(());
+/// One track or stream, as the writer sees it.
+struct Slot {
+    kind: Kind,
+    name: String,
+    /// `None` when its row could not be created.
+    id: Option<i64>,
+    pending: Vec<Pending>,
+    next_seq: i64,
+    closed: bool,
+    failure: Option<String>,
+    shared: Arc<SlotShared>,
+}
+
+impl Slot {
+    fn fail(&mut self, message: String) {
+        self.pending.clear();
+        let _ = self.shared.stopped.set(message.clone());
+        self.failure.get_or_insert(message);
     }
-    let tx = write_tx(conn)?;
-    {
-        let mut stmt = tx.prepare_cached(S::INSERT_SQL)?;
-        for (i, s) in buf.iter().enumerate() {
-            s.insert(&mut stmt, id, *next_seq + i as i64)?;
+
+    fn error(&self) -> StoreError {
+        stopped(
+            self.kind,
+            &self.name,
+            self.failure.as_deref().unwrap_or(FINISHED),
+        )
+    }
+}
+
+struct Writer {
+    conn: Connection,
+    session_id: Option<i64>,
+    slots: Vec<Slot>,
+    /// Samples waiting, over all slots.
+    pending: usize,
+    /// When the oldest waiting sample arrived.
+    oldest: Option<Instant>,
+}
+
+impl Writer {
+    fn run(mut self, rx: &Receiver<Msg>) {
+        loop {
+            let received = match self.oldest {
+                None => rx.recv().map_err(|_| RecvTimeoutError::Disconnected),
+                Some(t0) => {
+                    let wait = (t0 + FLUSH_INTERVAL).saturating_duration_since(Instant::now());
+                    if wait.is_zero() {
+                        Err(RecvTimeoutError::Timeout)
+                    } else {
+                        rx.recv_timeout(wait)
+                    }
+                }
+            };
+            match received {
+                Ok(msg) => self.handle(msg),
+                Err(RecvTimeoutError::Timeout) => self.flush(),
+                Err(RecvTimeoutError::Disconnected) => {
+                    self.flush();
+                    for slot in 0..self.slots.len() {
+                        let _ = self.close(slot);
+                    }
+                    return;
+                }
+            }
         }
     }
-    tx.commit()?;
-    *next_seq += buf.len() as i64;
-    buf.clear();
+
+    fn handle(&mut self, msg: Msg) {
+        match msg {
+            Msg::Open {
+                slot,
+                kind,
+                name,
+                unit,
+                shared,
+            } => {
+                debug_assert_eq!(slot, self.slots.len(), "slots open in order");
+                let created = match (kind, self.session_id) {
+                    (Kind::Track, session) => insert_track(&self.conn, session, &name, "recorded"),
+                    (Kind::Stream, Some(session)) => {
+                        insert_stream(&self.conn, session, &name, unit.as_deref())
+                    }
+                    (Kind::Stream, None) => Err(invalid("stream", "a stream belongs to a session")),
+                };
+                let mut s = Slot {
+                    kind,
+                    name,
+                    id: None,
+                    pending: Vec::new(),
+                    next_seq: 0,
+                    closed: false,
+                    failure: None,
+                    shared,
+                };
+                match created {
+                    Ok(id) => s.id = Some(id),
+                    Err(e) => s.fail(e.to_string()),
+                }
+                self.slots.push(s);
+            }
+            Msg::Sample { slot, sample } => {
+                let s = &mut self.slots[slot];
+                if s.failure.is_some() || s.closed {
+                    return;
+                }
+                s.pending.push(sample);
+                if self.pending == 0 {
+                    self.oldest = Some(Instant::now());
+                }
+                self.pending += 1;
+                if self.pending >= MAX_BATCH {
+                    self.flush();
+                }
+            }
+            Msg::Id { slot, reply } => {
+                let s = &self.slots[slot];
+                let _ = reply.send(s.id.ok_or_else(|| s.error()));
+            }
+            Msg::Close { slot, reply } => {
+                self.flush();
+                let _ = reply.send(self.close(slot));
+            }
+            Msg::Finish { reply } => {
+                self.flush();
+                let mut first = Ok(());
+                for slot in 0..self.slots.len() {
+                    if let Err(e) = self.close(slot)
+                        && first.is_ok()
+                    {
+                        first = Err(e);
+                    }
+                }
+                let _ = reply.send(first);
+            }
+        }
+    }
+
+    /// Marks the recording complete (once); its sample count, or why it failed.
+    fn close(&mut self, slot: usize) -> Result<u64> {
+        let s = &mut self.slots[slot];
+        if s.failure.is_some() {
+            return Err(s.error());
+        }
+        if !s.closed {
+            s.closed = true;
+            let _ = s.shared.stopped.set(FINISHED.into());
+            let sql = match s.kind {
+                Kind::Track => COMPLETE_TRACK_SQL,
+                Kind::Stream => COMPLETE_STREAM_SQL,
+            };
+            let id = s.id.expect("a slot without a row has failed");
+            if let Err(e) = self.conn.execute(sql, [id]) {
+                s.fail(e.to_string());
+                return Err(s.error());
+            }
+        }
+        Ok(s.next_seq as u64)
+    }
+
+    /// Commits every waiting sample in one transaction, each recording in its own savepoint
+    /// so that one refused sample fails its recording only.
+    fn flush(&mut self) {
+        if self.pending == 0 {
+            return;
+        }
+        self.pending = 0;
+        self.oldest = None;
+        let Writer { conn, slots, .. } = self;
+        let committed = (|| -> rusqlite::Result<()> {
+            let mut tx = write_tx(conn)?;
+            for s in slots.iter_mut() {
+                let Some(id) = s.id.filter(|_| !s.pending.is_empty()) else {
+                    continue;
+                };
+                let sp = tx.savepoint()?;
+                match insert_pending(&sp, s.kind, id, s.next_seq, &s.pending) {
+                    Ok(()) => sp.commit()?,
+                    // Dropping the savepoint rolls it back.
+                    Err(e) => s.fail(e.to_string()),
+                }
+            }
+            tx.commit()
+        })();
+        for s in slots.iter_mut().filter(|s| !s.pending.is_empty()) {
+            match &committed {
+                Ok(()) => {
+                    s.next_seq += s.pending.len() as i64;
+                    s.pending.clear();
+                }
+                Err(e) => s.fail(e.to_string()),
+            }
+        }
+    }
+}
+
+fn insert_pending(
+    conn: &Connection,
+    kind: Kind,
+    id: i64,
+    first_seq: i64,
+    pending: &[Pending],
+) -> rusqlite::Result<()> {
+    let mut stmt = conn.prepare_cached(match kind {
+        Kind::Track => INSERT_TRACK_SAMPLE_SQL,
+        Kind::Stream => INSERT_STREAM_SAMPLE_SQL,
+    })?;
+    for (seq, p) in (first_seq..).zip(pending) {
+        match p {
+            Pending::Track(s) => insert_track_sample(&mut stmt, id, seq, s)?,
+            Pending::Stream(s) => insert_stream_sample(&mut stmt, id, seq, s)?,
+        }
+    }
     Ok(())
 }
 
-fn write_loop<S: Sample>(conn: Connection, id: i64, rx: mpsc::Receiver<S>) -> Result<u64> {
-    let mut buf: Vec<S> = Vec::new();
-    let mut next_seq = 0i64;
-    let mut oldest: Option<Instant> = None;
-    loop {
-        let received = match oldest {
-            None => rx.recv().map_err(|_| RecvTimeoutError::Disconnected),
-            Some(t0) => {
-                let wait = (t0 + FLUSH_INTERVAL).saturating_duration_since(Instant::now());
-                if wait.is_zero() {
-                    Err(RecvTimeoutError::Timeout)
-                } else {
-                    rx.recv_timeout(wait)
-                }
-            }
-        };
-        match received {
-            Ok(s) => {
-                if buf.is_empty() {
-                    oldest = Some(Instant::now());
-                }
-                buf.push(s);
-                if buf.len() >= MAX_BATCH {
-                    flush(&conn, id, &mut buf, &mut next_seq)?;
-                    oldest = None;
-                }
-            }
-            Err(RecvTimeoutError::Timeout) => {
-                flush(&conn, id, &mut buf, &mut next_seq)?;
-                oldest = None;
-            }
-            Err(RecvTimeoutError::Disconnected) => {
-                flush(&conn, id, &mut buf, &mut next_seq)?;
-                conn.execute(S::COMPLETE_SQL, [id])?;
-                return Ok(next_seq as u64);
-            }
-        }
+impl Store {
+    /// Starts the writer of a session's recordings (of no session with `None`): one thread
+    /// and one connection for all its tracks and streams.
+    pub fn session_recorder(&self, session_id: Option<i64>) -> Result<SessionRecorder> {
+        self.check_session(session_id)?;
+        SessionRecorder::start(&self.path, session_id, self.owner_if_any())
+    }
+
+    /// Starts recording one track of `session_id` (or of no session) with a writer of its
+    /// own: samples pushed to the returned recorder are committed at least every
+    /// [`FLUSH_INTERVAL`]. A session's several recordings share one writer through
+    /// [`Store::session_recorder`].
+    pub fn track_recorder(&self, session_id: Option<i64>, name: &str) -> Result<TrackRecorder> {
+        check_track_name(name)?;
+        self.session_recorder(session_id)?.track(name)
+    }
+
+    /// Starts recording one named scalar or vector stream of a session (`unit` e.g. `N`,
+    /// `rad`) with a writer of its own.
+    pub fn stream_recorder(
+        &self,
+        session_id: i64,
+        name: &str,
+        unit: Option<&str>,
+    ) -> Result<StreamRecorder> {
+        check_stream_name(name)?;
+        self.session_recorder(Some(session_id))?.stream(name, unit)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn recorders_are_send() {
+        fn send<T: Send>() {}
+        send::<Store>();
+        send::<SessionRecorder>();
+        send::<TrackRecorder>();
+        send::<StreamRecorder>();
     }
 }

@@ -126,6 +126,19 @@ CREATE TABLE demonstration_tracks (
 CREATE INDEX models_by_kind ON models(kind);
 ",
     },
+    Migration {
+        version: 3,
+        description: "sessions.owner: the process running a session; open sessions of older builds become interrupted",
+        // Rows of older builds name no owner, so an open one cannot be told from a killed
+        // one: it is taken as interrupted (a process still running it sets its final status
+        // when it ends).
+        sql: "
+ALTER TABLE sessions ADD COLUMN owner TEXT;
+UPDATE sessions SET status = 'interrupted',
+    error_message = COALESCE(error_message, 'its process ended before the session did')
+    WHERE status IN ('starting', 'running', 'paused');
+",
+    },
 ];
 
 /// The newest schema version this build knows.
@@ -134,6 +147,13 @@ pub const SCHEMA_VERSION: i64 = MIGRATIONS[MIGRATIONS.len() - 1].version;
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_interrupting_migration_speaks_like_the_store() {
+        let v3 = MIGRATIONS.iter().find(|m| m.version == 3).unwrap().sql;
+        assert!(v3.contains(crate::owner::INTERRUPTED_MESSAGE));
+        assert!(v3.contains(crate::owner::OPEN_STATUSES_SQL));
+    }
 
     #[test]
     fn versions_are_consecutive_from_one() {

@@ -1,23 +1,28 @@
-//! A recording process killed with SIGKILL loses at most the last ~100 ms of samples and
-//! leaves a readable database. The test re-runs this test binary as the recording child
-//! (one ignored test, selected with `--exact --ignored` and an environment variable), kills
-//! it mid-recording, and compares what the child had pushed (a side file it appends to with
-//! one unbuffered write per sample) with what the database kept.
+//! A recording process killed with SIGKILL loses at most the last ~100 ms of samples, leaves a
+//! readable database, and its session is found `interrupted` by the next process to open the
+//! store, while the sessions of processes still alive stay as they are. The tests re-run this
+//! test binary as the child processes (ignored tests, selected with `--exact --ignored` and
+//! an environment variable), kill them mid-session, and compare what a child had pushed (a
+//! side file it appends to with one unbuffered write per sample) with what the database kept.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-use mantis_store::{NewSession, Store, TrackSample};
+use mantis_store::{NewSession, Store, StreamRecorder, StreamSample, TrackSample};
 
 const CHILD_ENV: &str = "MANTIS_STORE_TEST_RECORDER_DIR";
+const OWNER_ENV: &str = "MANTIS_STORE_TEST_OWNER_DIR";
+const OWNER_NAME_ENV: &str = "MANTIS_STORE_TEST_OWNER_NAME";
 const PUSHED_FILE: &str = "pushed.txt";
+/// Streams recorded beside the track by the killed child.
+const SIDE_STREAMS: usize = 11;
 
 /// The promise: samples older than this are on disk when the process dies.
 const PROMISED_LOSS_S: f64 = 0.100;
 /// Scheduling slack on a loaded 2-core machine (the writer thread may not run on time).
-/// Measured losses were 33-51 ms, also with two extra CPU hogs running.
+/// Measured losses were 12-47 ms on 2 cores at load average 5.
 const SCHEDULING_MARGIN_S: f64 = 0.050;
 
 fn now_unix_s() -> f64 {
@@ -44,7 +49,12 @@ fn recorder_child_process() {
             params: serde_json::json!({}),
         })
         .unwrap();
-    let mut rec = store.track_recorder(Some(sid), "until_killed").unwrap();
+    // A PR2's worth of recordings through the session's one writer: a track and 11 streams.
+    let mut writer = store.session_recorder(Some(sid)).unwrap();
+    let mut rec = writer.track("until_killed").unwrap();
+    let mut streams: Vec<StreamRecorder> = (0..SIDE_STREAMS)
+        .map(|i| writer.stream(&format!("side/{i}"), None).unwrap())
+        .collect();
     // std::fs::File has no user-space buffer: each write_all below is one write(2), in the
     // kernel's page cache as soon as it returns, so it survives SIGKILL.
     let mut pushed = std::fs::OpenOptions::new()
@@ -62,9 +72,68 @@ fn recorder_child_process() {
             orientation_xyzw: None,
         })
         .unwrap();
+        for s in &mut streams {
+            s.push(StreamSample {
+                t_s: t,
+                values: vec![t],
+            })
+            .unwrap();
+        }
         pushed.write_all(format!("{t}\n").as_bytes()).unwrap();
         std::thread::sleep(Duration::from_millis(1));
     }
+}
+
+/// A process that runs one session until told to stop (a `<name>.stop` file appears) or
+/// killed; it writes its session's id to `<name>.ready` once the session has begun.
+#[test]
+#[ignore = "child process of the interrupted-session tests"]
+fn session_owner_child_process() {
+    let (Some(dir), Some(name)) = (
+        std::env::var_os(OWNER_ENV),
+        std::env::var(OWNER_NAME_ENV).ok(),
+    ) else {
+        return;
+    };
+    let dir = PathBuf::from(dir);
+    let store = Store::open(&dir).unwrap();
+    let sid = store
+        .begin_session(&NewSession {
+            label: Some(name.clone()),
+            kind: "teleop".into(),
+            robot: "pr2".into(),
+            scene: "kitchen".into(),
+            params: serde_json::json!({}),
+        })
+        .unwrap();
+    let mut writer = store.session_recorder(Some(sid)).unwrap();
+    let mut q = writer.stream("q", Some("rad")).unwrap();
+    let ready = dir.join(format!("{name}.ready"));
+    std::fs::write(ready.with_extension("ready-new"), sid.to_string()).unwrap();
+    std::fs::rename(ready.with_extension("ready-new"), &ready).unwrap();
+    let started = Instant::now();
+    let mut t = 0.0;
+    while !dir.join(format!("{name}.stop")).exists() {
+        assert!(
+            started.elapsed() < Duration::from_secs(30),
+            "never told to stop"
+        );
+        q.push(mantis_store::StreamSample {
+            t_s: t,
+            values: vec![t],
+        })
+        .unwrap();
+        t += 0.01;
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    drop(q);
+    writer.finish().unwrap();
+    store
+        .finish_session(
+            sid,
+            &mantis_store::SessionEnd::completed(serde_json::json!({})),
+        )
+        .unwrap();
 }
 
 struct KillOnDrop(Child);
@@ -119,6 +188,9 @@ fn sigkill_during_recording_loses_at_most_100_ms() {
     let pushed = pushed_times(dir.path());
     let store = Store::open(dir.path()).unwrap();
     store.integrity_check().unwrap();
+    let sessions = store.list_sessions().unwrap();
+    assert_eq!(sessions.len(), 1);
+    assert_eq!(sessions[0].status, "interrupted", "{:?}", sessions[0]);
     let tracks = store.list_tracks(None).unwrap();
     assert_eq!(tracks.len(), 1);
     assert!(
@@ -133,6 +205,18 @@ fn sigkill_during_recording_loses_at_most_100_ms() {
         .map(|s| s.t_s.unwrap())
         .collect();
     assert!(stored.len() > 100, "only {} samples stored", stored.len());
+    // One writer commits all the session's recordings together: each stream holds the
+    // track's samples, give or take the one a commit fell between.
+    let streams = store.list_streams(sessions[0].id).unwrap();
+    assert_eq!(streams.len(), SIDE_STREAMS);
+    for s in &streams {
+        assert!(!s.complete, "{s:?}");
+        assert!(
+            s.samples.abs_diff(stored.len() as i64) <= 1,
+            "{s:?} vs {}",
+            stored.len()
+        );
+    }
     // What survived is exactly the oldest part of what was pushed, in order, without gaps.
     assert!(stored.len() <= pushed.len() + 1);
     assert_eq!(
@@ -161,4 +245,85 @@ fn sigkill_during_recording_loses_at_most_100_ms() {
         "lost {:.1} ms of samples",
         lost_s * 1e3
     );
+}
+
+fn spawn_owner(dir: &Path, name: &str) -> KillOnDrop {
+    let child = Command::new(std::env::current_exe().unwrap())
+        .args([
+            "session_owner_child_process",
+            "--exact",
+            "--ignored",
+            "--test-threads=1",
+        ])
+        .env(OWNER_ENV, dir)
+        .env(OWNER_NAME_ENV, name)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    KillOnDrop(child)
+}
+
+/// The session id the child wrote once its session had begun.
+fn wait_ready(dir: &Path, name: &str, child: &mut KillOnDrop) -> i64 {
+    let waiting = Instant::now();
+    loop {
+        if let Ok(text) = std::fs::read_to_string(dir.join(format!("{name}.ready"))) {
+            return text.parse().unwrap();
+        }
+        assert!(
+            waiting.elapsed() < Duration::from_secs(20),
+            "{name} never began its session"
+        );
+        if let Some(status) = child.0.try_wait().unwrap() {
+            panic!("{name} exited before its session began: {status}");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+fn status_of(dir: &Path, id: i64) -> String {
+    Store::open(dir).unwrap().get_session(id).unwrap().status
+}
+
+#[test]
+fn a_killed_owners_session_is_interrupted_and_a_live_owners_is_not() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut a = spawn_owner(dir.path(), "a");
+    let mut b = spawn_owner(dir.path(), "b");
+    let sa = wait_ready(dir.path(), "a", &mut a);
+    let sb = wait_ready(dir.path(), "b", &mut b);
+    assert_ne!(sa, sb);
+    // Two live processes share the data dir: opening it here touches neither session.
+    std::thread::sleep(Duration::from_millis(200));
+    assert_eq!(status_of(dir.path(), sa), "running");
+    assert_eq!(status_of(dir.path(), sb), "running");
+
+    a.0.kill().unwrap();
+    assert!(!a.0.wait().unwrap().success());
+    assert_eq!(status_of(dir.path(), sa), "interrupted");
+    assert_eq!(status_of(dir.path(), sb), "running");
+
+    // The live one ends as it means to, and the interrupted one stays interrupted.
+    std::fs::write(dir.path().join("b.stop"), "").unwrap();
+    let status = b.0.wait().unwrap();
+    assert!(status.success(), "{status}");
+    let store = Store::open(dir.path()).unwrap();
+    assert_eq!(store.get_session(sa).unwrap().status, "interrupted");
+    assert_eq!(store.get_session(sb).unwrap().status, "completed");
+    let q = store.list_streams(sb).unwrap();
+    assert!(q[0].complete && q[0].samples > 10, "{q:?}");
+    let killed_q = store.list_streams(sa).unwrap();
+    assert!(
+        !killed_q[0].complete && killed_q[0].samples > 10,
+        "{killed_q:?}"
+    );
+    store.integrity_check().unwrap();
+    // Both processes are gone: no lock file is left behind.
+    let locks: Vec<_> = std::fs::read_dir(dir.path().join(mantis_store::LOCKS_DIR_NAME))
+        .unwrap()
+        .filter_map(Result::ok)
+        .map(|e| e.file_name())
+        .collect();
+    assert!(locks.is_empty(), "{locks:?}");
 }

@@ -1,6 +1,7 @@
 //! The store on a real SQLite file in a temporary directory: sessions, tracks, streams,
 //! models, priors, demonstrations, migrations, import/export and bad input.
 
+use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use mantis_store::*;
@@ -91,6 +92,7 @@ fn data_dir_is_created_and_sessions_round_trip() {
 
     let e = store.set_session_status(id, "exploded").unwrap_err();
     assert!(e.to_string().contains("'exploded' is not one of"), "{e}");
+    assert!(e.to_string().ends_with("failed, interrupted"), "{e}");
     let e = store.get_session(99).unwrap_err();
     assert_eq!(e.to_string(), "session 99 not found in the store");
     assert!(matches!(
@@ -137,7 +139,7 @@ fn tracks_and_streams_are_recorded_and_read_back() {
     let other = store
         .add_track(None, "other", "api", &[pose(0.0, 1.0)])
         .unwrap();
-    let tid = rec.id();
+    let tid = rec.id().unwrap();
     assert_eq!(rec.finish().unwrap(), 300);
 
     let t = store.get_track(tid).unwrap();
@@ -176,7 +178,7 @@ fn tracks_and_streams_are_recorded_and_read_back() {
         e.to_string().contains("1 values, but the stream has 3"),
         "{e}"
     );
-    let stream_id = rec.id();
+    let stream_id = rec.id().unwrap();
     drop(rec);
     let s = store.get_stream(stream_id).unwrap();
     assert_eq!(s.samples.len(), 50);
@@ -374,14 +376,23 @@ fn schema_shape(db: &Path) -> Vec<String> {
 fn an_old_database_is_upgraded_and_keeps_its_rows() {
     let dir = tmp();
     let db = dir.path().join("old.db");
-    Connection::open(&db)
-        .unwrap()
-        .execute_batch(SCHEMA_V1_SQL)
-        .unwrap();
+    let old = Connection::open(&db).unwrap();
+    old.execute_batch(SCHEMA_V1_SQL).unwrap();
+    // A session its process never closed: older builds kept no owner to tell.
+    old.execute(
+        "INSERT INTO sessions VALUES (2, 's2', 'teleop', 'pr2', 'kitchen', '{}', 'running', NULL, NULL, 140.0, NULL, NULL)",
+        [],
+    )
+    .unwrap();
+    drop(old);
 
     let store = Store::open_in(&db).unwrap();
     assert_eq!(store.schema_version().unwrap(), SCHEMA_VERSION);
-    const { assert!(SCHEMA_VERSION >= 2) };
+    const { assert!(SCHEMA_VERSION >= 3) };
+    let open = store.get_session(2).unwrap();
+    assert_eq!(open.status, "interrupted");
+    assert!(open.error.unwrap().contains("process ended"));
+    assert!(open.finished_at_unix_s.is_none());
     let s = store.get_session(1).unwrap();
     assert_eq!(
         (s.robot.as_str(), s.params["trials"].as_i64()),
@@ -507,8 +518,7 @@ fn tracks_import_and_export_round_trip() {
 
 #[test]
 fn a_real_articulation_log_imports_like_mantis_tracks_reads_it() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data/articulation/kitchen/M2U00407.log.zero.downsampled");
+    let path = mantis_testdata::data("articulation/kitchen/M2U00407.log.zero.downsampled");
     let (records, n) = mantis_tracks::read_link_track(
         std::io::BufReader::new(std::fs::File::open(&path).unwrap()),
         usize::MAX,
@@ -542,7 +552,7 @@ fn bad_input_is_rolled_back_and_named() {
 
     let mut rows = String::from("t,x,y,z\n");
     for i in 0..1000 {
-        rows.push_str(&format!("{i},1,2,3\n"));
+        writeln!(rows, "{i},1,2,3").unwrap();
     }
     rows.push_str("1000,1,oops,3\n");
     let bad = write(dir.path(), "bad.csv", &rows);
@@ -648,7 +658,7 @@ fn export_names_are_checked() {
     );
     let leftovers: Vec<_> = std::fs::read_dir(d)
         .unwrap()
-        .filter_map(|e| e.ok())
+        .filter_map(Result::ok)
         .filter(|e| e.file_name().to_string_lossy().contains(".tmp-"))
         .collect();
     assert!(leftovers.is_empty());
@@ -682,7 +692,7 @@ fn a_recorder_reports_a_failed_write() {
     other.execute_batch("PRAGMA foreign_keys = ON").unwrap();
     std::thread::sleep(FLUSH_INTERVAL * 3);
     other
-        .execute("DELETE FROM tracks WHERE id = ?1", [rec.id()])
+        .execute("DELETE FROM tracks WHERE id = ?1", [rec.id().unwrap()])
         .unwrap();
     rec.push(pose(1.0, 0.0)).unwrap();
     std::thread::sleep(FLUSH_INTERVAL * 4);
@@ -693,4 +703,225 @@ fn a_recorder_reports_a_failed_write() {
     );
     assert!(rec.push(pose(3.0, 0.0)).is_err());
     assert!(rec.finish().is_err());
+}
+
+/// Open file descriptors of this process on `db` itself: one per SQLite connection (the
+/// `-wal` and `-shm` files are other paths).
+#[cfg(target_os = "linux")]
+fn connections_to(db: &Path) -> usize {
+    let db = db.canonicalize().unwrap();
+    std::fs::read_dir("/proc/self/fd")
+        .unwrap()
+        .filter_map(Result::ok)
+        .filter(|e| std::fs::read_link(e.path()).is_ok_and(|target| target == db))
+        .count()
+}
+
+#[cfg(target_os = "linux")]
+#[test]
+fn a_pr2_like_session_records_through_one_writer_connection() {
+    let dir = tmp();
+    let store = Store::open(dir.path()).unwrap();
+    let sid = session(&store);
+    assert_eq!(connections_to(store.path()), 1);
+
+    let mut writer = store.session_recorder(Some(sid)).unwrap();
+    let mut tracks: Vec<TrackRecorder> = ["ee/r_arm", "ee/l_arm", "base"]
+        .into_iter()
+        .map(|n| writer.track(n).unwrap())
+        .collect();
+    let mut streams: Vec<StreamRecorder> = std::iter::once("q".to_owned())
+        .chain((0..8).map(|i| format!("sensor/{i}")))
+        .map(|n| writer.stream(&n, Some("N")).unwrap())
+        .collect();
+    for i in 0..200 {
+        let t = i as f64 * 1e-3;
+        for r in &mut tracks {
+            r.push(pose(t, t)).unwrap();
+        }
+        for r in &mut streams {
+            r.push(StreamSample {
+                t_s: t,
+                values: vec![t, -t],
+            })
+            .unwrap();
+        }
+    }
+    let ids: Vec<i64> = tracks.iter().map(|r| r.id().unwrap()).collect();
+    streams[0].id().unwrap();
+    // The store's own connection and the session's writer: 12 recordings, one connection.
+    assert_eq!(connections_to(store.path()), 2);
+    // What counts connections sees a writer of its own as one more.
+    let alone = store.track_recorder(Some(sid), "alone").unwrap();
+    alone.id().unwrap();
+    assert_eq!(connections_to(store.path()), 3);
+    drop(alone);
+
+    writer.finish().unwrap();
+    let e = tracks[0].push(pose(1.0, 1.0)).unwrap_err();
+    assert!(e.to_string().contains("already finished"), "{e}");
+    for id in ids {
+        let t = store.track_info(id).unwrap();
+        assert!(t.complete && t.samples == 200, "{t:?}");
+    }
+    let listed = store.list_streams(sid).unwrap();
+    assert_eq!(listed.len(), 9);
+    assert!(
+        listed.iter().all(|s| s.complete && s.samples == 200),
+        "{listed:?}"
+    );
+    assert_eq!(tracks.pop().unwrap().finish().unwrap(), 200);
+    drop((tracks, streams));
+    // The writer ends with its last handle. (SQLite keeps a closed connection's file open
+    // while another connection of the process holds a lock on it, so count after the last.)
+    let db = store.path().to_path_buf();
+    drop(store);
+    let waiting = std::time::Instant::now();
+    while connections_to(&db) > 0 {
+        assert!(
+            waiting.elapsed() < std::time::Duration::from_secs(5),
+            "the session's writer kept its connection"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+}
+
+#[test]
+fn one_refused_recording_does_not_stop_the_others_of_its_session() {
+    let dir = tmp();
+    let store = Store::open(dir.path()).unwrap();
+    let sid = session(&store);
+    let mut writer = store.session_recorder(Some(sid)).unwrap();
+    let mut doomed = writer.track("doomed").unwrap();
+    let mut kept = writer.stream("kept", None).unwrap();
+    let doomed_id = doomed.id().unwrap();
+    store
+        .add_track(None, "unrelated", "api", &[pose(0.0, 0.0)])
+        .unwrap();
+    let other = Connection::open(store.path()).unwrap();
+    other
+        .busy_timeout(std::time::Duration::from_secs(5))
+        .unwrap();
+    other.execute_batch("PRAGMA foreign_keys = ON").unwrap();
+    other
+        .execute("DELETE FROM tracks WHERE id = ?1", [doomed_id])
+        .unwrap();
+    for i in 0..20 {
+        let t = f64::from(i);
+        doomed.push(pose(t, 0.0)).unwrap();
+        kept.push(StreamSample {
+            t_s: t,
+            values: vec![t],
+        })
+        .unwrap();
+    }
+    std::thread::sleep(FLUSH_INTERVAL * 4);
+    let e = doomed.push(pose(99.0, 0.0)).unwrap_err();
+    assert!(
+        e.to_string().contains("FOREIGN KEY constraint failed"),
+        "{e}"
+    );
+    assert!(e.to_string().contains("'doomed'"), "{e}");
+    kept.push(StreamSample {
+        t_s: 99.0,
+        values: vec![99.0],
+    })
+    .unwrap();
+    let kept_id = kept.id().unwrap();
+    assert_eq!(kept.finish().unwrap(), 21);
+    assert!(writer.finish().is_err(), "the session's first error");
+    let s = store.get_stream(kept_id).unwrap();
+    assert!(s.info.complete);
+    assert_eq!(s.samples.len(), 21);
+    assert_eq!(count(store.path(), "track_samples"), 1);
+}
+
+#[test]
+fn a_stream_needs_a_session_and_a_name() {
+    let dir = tmp();
+    let store = Store::open(dir.path()).unwrap();
+    let mut writer = store.session_recorder(None).unwrap();
+    assert!(writer.stream("q", None).is_err());
+    assert!(writer.track(" ").is_err());
+    let mut t = writer.track("free").unwrap();
+    t.push(pose(0.0, 0.0)).unwrap();
+    let id = t.id().unwrap();
+    drop(t);
+    assert_eq!(store.get_track(id).unwrap().info.session_id, None);
+    assert!(matches!(
+        store.session_recorder(Some(77)),
+        Err(StoreError::NotFound { id: 77, .. })
+    ));
+}
+
+/// Lock files (`*.lock`) in the data dir's lock folder.
+fn lock_files(dir: &Path) -> usize {
+    std::fs::read_dir(dir.join(LOCKS_DIR_NAME)).map_or(0, |d| {
+        d.filter_map(Result::ok)
+            .filter(|e| e.file_name().to_string_lossy().ends_with(".lock"))
+            .count()
+    })
+}
+
+#[test]
+fn sessions_of_an_ended_owner_are_interrupted_and_a_live_owners_kept() {
+    let dir = tmp();
+    let a = Store::open(dir.path()).unwrap();
+    let b = Store::open(dir.path()).unwrap();
+    // A store that only reads takes no lock.
+    assert_eq!(lock_files(dir.path()), 0);
+    let sa = session(&a);
+    let sb = session(&b);
+    a.set_session_status(sa, "paused").unwrap();
+    assert_eq!(lock_files(dir.path()), 2);
+    let reader = Store::open(dir.path()).unwrap();
+    assert_eq!(
+        reader.interrupt_ended_sessions().unwrap(),
+        Vec::<i64>::new()
+    );
+    assert_eq!(reader.get_session(sa).unwrap().status, "paused");
+
+    // Its owner gone (a dropped store lets go of its lock as a dead process does), the
+    // paused session is interrupted; the live owner's keeps running.
+    drop(a);
+    assert_eq!(lock_files(dir.path()), 1);
+    let after = Store::open(dir.path()).unwrap();
+    let s = after.get_session(sa).unwrap();
+    assert_eq!(s.status, "interrupted");
+    assert!(s.error.unwrap().contains("process ended"));
+    assert_eq!(after.get_session(sb).unwrap().status, "running");
+    assert_eq!(after.interrupt_ended_sessions().unwrap(), Vec::<i64>::new());
+
+    b.finish_session(sb, &SessionEnd::completed(json!({})))
+        .unwrap();
+    drop(b);
+    assert_eq!(lock_files(dir.path()), 0);
+    let statuses: Vec<String> = Store::open(dir.path())
+        .unwrap()
+        .list_sessions()
+        .unwrap()
+        .into_iter()
+        .map(|s| s.status)
+        .collect();
+    assert_eq!(statuses, ["interrupted", "completed"]);
+}
+
+#[test]
+fn a_session_recorder_keeps_its_owner_alive_after_the_store_is_gone() {
+    let dir = tmp();
+    let store = Store::open(dir.path()).unwrap();
+    let sid = session(&store);
+    let mut writer = store.session_recorder(Some(sid)).unwrap();
+    let mut rec = writer.track("late").unwrap();
+    drop(store);
+    rec.push(pose(0.0, 0.0)).unwrap();
+    let other = Store::open(dir.path()).unwrap();
+    assert_eq!(other.get_session(sid).unwrap().status, "running");
+    drop((rec, writer));
+    let waiting = std::time::Instant::now();
+    while lock_files(dir.path()) > 0 {
+        assert!(waiting.elapsed() < std::time::Duration::from_secs(5));
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    assert_eq!(other.interrupt_ended_sessions().unwrap(), vec![sid]);
 }
