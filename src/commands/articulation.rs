@@ -9,11 +9,10 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Args, ValueEnum};
-use mantis_articulation::cluster::{ClusterReport, cluster_trajectories};
-use mantis_articulation::structure::{MultiTrack, StructureReport, estimate_structure};
 use mantis_articulation::{
-    CandidateReport, FitConfig, FitError, FitReport, ModelKind, ModelParams, Observation,
-    fit_report,
+    ArticulationError, CandidateReport, ClusterReport, FitConfig, FitReport, ModelKind,
+    ModelParams, MultiTrack, Observation, StructureReport, align_to_start, cluster_trajectories,
+    estimate_structure, fit_report,
 };
 
 use super::GlobalArgs;
@@ -256,8 +255,7 @@ fn candidate_line(c: &CandidateReport) -> String {
     }
     let orient = c
         .orient_error_deg
-        .map(|d| format!("{d:.2} deg"))
-        .unwrap_or_else(|| "-".into());
+        .map_or_else(|| "-".into(), |d| format!("{d:.2} deg"));
     // A pruned candidate's numbers are a quick estimate: even a perfect fit would lose.
     let pruned = if c.pruned {
         "  (not refined: cannot win)"
@@ -321,14 +319,16 @@ fn print_json(v: &impl serde::Serialize) -> ExitCode {
 }
 
 /// Too few samples or an unusable track is bad input (2); anything else is a failure (1).
-fn report_fit_error(path: &Path, e: &FitError) -> ExitCode {
+fn report_fit_error(path: &Path, e: &ArticulationError) -> ExitCode {
     match e {
-        FitError::NoObservations
-        | FitError::NoApplicableModel { .. }
-        | FitError::BadObservation(_)
-        | FitError::BadStructure(_)
-        | FitError::NotApplicable { .. }
-        | FitError::BadConfig(_) => super::bad_input(format!("{}: {e}", path.display())),
+        ArticulationError::NoObservations
+        | ArticulationError::NoApplicableModel { .. }
+        | ArticulationError::BadObservation(_)
+        | ArticulationError::BadStructure(_)
+        | ArticulationError::NotApplicable { .. }
+        | ArticulationError::BadConfig { .. } => {
+            super::bad_input(format!("{}: {e}", path.display()))
+        }
     }
 }
 
@@ -462,7 +462,7 @@ pub fn cluster(global: &GlobalArgs, args: ClusterArgs) -> ExitCode {
     for f in &args.files {
         match read_link_file(f) {
             Ok((obs, _)) => tracks.push(match args.align {
-                Align::Start => mantis_articulation::cluster::align_to_start(&obs),
+                Align::Start => align_to_start(&obs),
                 Align::None => obs,
             }),
             Err(e) => return super::bad_input(e),

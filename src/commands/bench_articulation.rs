@@ -7,14 +7,16 @@
 //! `bench-articulation`). The NumPy/SciPy baseline ratio is measured by
 //! `cargo run --release -p mantis-articulation --example perf`.
 
+use std::fmt::Write as _;
 use std::process::ExitCode;
 use std::time::Instant;
 
 use mantis_articulation::rand::SeedableRng;
 use mantis_articulation::rand::rngs::StdRng;
-use mantis_articulation::structure::estimate_structure;
 use mantis_articulation::synth::{SampleSpec, Truth, prediction_error, sample};
-use mantis_articulation::{FitConfig, ModelKind, Observation, fit_and_select, fit_model};
+use mantis_articulation::{
+    FitConfig, ModelKind, Observation, estimate_structure, fit_and_select, fit_model,
+};
 
 use mantis_articulation::experiments::{median, outlier_cell};
 
@@ -91,7 +93,7 @@ fn timings(runs: usize) {
         let _ = fit_model(ModelKind::Gp, &obs, &cfg);
     });
     println!("gp on 1000 obs: {ms:.1} ms");
-    let mt = mantis_articulation::synth::yardstick_track(10, 100, &mut rng);
+    let mt = mantis_articulation::experiments::yardstick_track(10, 100, &mut rng);
     let cfg = FitConfig {
         sigma_pos_m: 0.002,
         sigma_orient_rad: 1f64.to_radians(),
@@ -169,7 +171,7 @@ fn table_4_2(runs: usize) {
                 median(errs[i].1.clone())
             )
         };
-        selected.sort();
+        selected.sort_unstable();
         selected.dedup();
         println!(
             "{label} | {sp} m, {so}° | {} | {} | {} | {} | {}",
@@ -202,7 +204,7 @@ fn outlier_sweep(runs: usize) -> Vec<Figure> {
         let mut row = format!("{gamma:.2}");
         for (m, (name, kind)) in models.iter().enumerate() {
             let (g, e) = outlier_cell(name, *kind, gamma, runs).expect("standard truth");
-            row += &format!(" | {g:.2} / {e:.4} m");
+            write!(row, " | {g:.2} / {e:.4} m").expect("writing to a String");
             estimated[m].push((gamma, g));
             errors[m].push((gamma, e));
         }
@@ -266,7 +268,12 @@ fn noise_and_convergence(runs: usize) -> Vec<Figure> {
         }
         row
     };
-    let cells = |row: &[f64]| row.iter().map(|e| format!(" | {e:.4}")).collect::<String>();
+    let cells = |row: &[f64]| {
+        row.iter().fold(String::new(), |mut s, e| {
+            write!(s, " | {e:.4}").expect("writing to a String");
+            s
+        })
+    };
     let mut noise = vec![Vec::new(); names.len()];
     for s in [0.001, 0.01, 0.05, 0.1, 0.5] {
         let row = run(SampleSpec {
@@ -518,13 +525,12 @@ fn prior_table(runs: usize) -> Vec<Figure> {
 
 /// Fig. 4.18: loop search from the spanning tree against enumerating every graph.
 fn loop_table(runs: usize) -> Vec<Figure> {
-    use mantis_articulation::closed::{
-        ObjectFrames, enumerate_graphs, fit_pairs, neighbourhood_search,
-    };
     use mantis_articulation::experiments::{
         LOOP_SAMPLE_COUNTS, LoopSearchRow, four_bar, loop_search_experiment, structure_config,
     };
-    use mantis_articulation::structure::minimum_spanning_tree;
+    use mantis_articulation::{
+        ObjectFrames, enumerate_graphs, fit_pairs, minimum_spanning_tree, neighbourhood_search,
+    };
     let t0 = Instant::now();
     let rows = loop_search_experiment(5, runs.max(4));
     let wall_s = t0.elapsed().as_secs_f64();

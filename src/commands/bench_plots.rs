@@ -181,7 +181,7 @@ pub fn write_svg(fig: &Figure, dir: &Path) -> anyhow::Result<PathBuf> {
         }
         None => label(if fig.y_log { 10f64.powf(*v) } else { *v }),
     };
-    let y_labels = fig.y_categories.as_ref().map_or(8, |c| c.len());
+    let y_labels = fig.y_categories.as_ref().map_or(8, Vec::len);
     chart
         .configure_mesh()
         .x_desc(fig.x_label.as_str())

@@ -1,29 +1,33 @@
-//! Speed benchmark of articulation fitting against a straightforward NumPy/SciPy baseline.
+//! Speed benchmark of articulation fitting against its baseline, the NumPy/SciPy implementation
+//! of the same fits in `benches/articulation/fit_baseline.py` (rigid, prismatic, revolute and a
+//! 1-D PCA GP by `scipy.optimize.least_squares`, every structure pair fitted eagerly on one
+//! thread).
 //!
 //! `cargo run --release -p mantis-articulation --example perf [-- --runs N] [--no-python]
-//! [--only NAME] [--estimate-only]` (`--estimate-only`: just the whole structure estimate, for
-//! profiling; `--full-structure`, which used to turn that estimate on, is accepted and ignored)
+//! [--only NAME] [--estimate-only] [--per-model]` (`--estimate-only`: just the whole structure
+//! estimate, for profiling)
 //!
 //! Generates fixed-seed tracks (30 and 200 observations of rigid, prismatic and revolute
 //! links, full poses and positions only; a roll-up door of 1000 observations for the GP; a
 //! 10-part yardstick with 100 frames for the structure), times the mantis fits (medians), writes
-//! the same tracks to a temporary directory and runs `benches/articulation/fit_baseline.py` on
-//! them with `$MANTIS_PYTHON` (default: the checkout's `.venv/bin/python`), which prints its own
-//! medians as JSON. Prints one table: task | target | mantis | numpy/scipy | ratio.
+//! the same tracks to a temporary directory and runs the baseline on them with `$MANTIS_PYTHON`
+//! (default: the checkout's `.venv/bin/python`), which prints its own medians as JSON. Prints
+//! one table: task | target | mantis | numpy/scipy | ratio. The `mantis fit` path is timed on
+//! `articulation/cabinet_one/001.log` of the recorded data set (`mantis-testdata`); without it
+//! the example says where it looked and exits with 2. `benches/fit.rs` measures the same fits
+//! with criterion.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Command, ExitCode};
 use std::time::Instant;
 
-use mantis_articulation::experiments::median;
-use mantis_articulation::structure::{
-    MultiTrack, estimate_structure, lazy_spanning_tree, minimum_spanning_tree,
-};
+use mantis_articulation::experiments::{median, yardstick_track};
 use mantis_articulation::synth::{SampleSpec, Truth, sample};
 use mantis_articulation::{
-    FitConfig, ModelKind, Observation, fit_and_select, fit_model, fit_report,
+    FitConfig, ModelKind, MultiTrack, Observation, estimate_structure, fit_and_select, fit_model,
+    fit_report, lazy_spanning_tree, minimum_spanning_tree,
 };
 use rand::SeedableRng;
 use rand::rngs::StdRng;
@@ -124,37 +128,34 @@ fn task_json(t: &Task) -> String {
         t.cfg.mlesac_min_iterations,
         t.cfg.gp_max_points
     );
-    match &t.multi {
-        Some(mt) => {
-            s += "\"frames\":[";
-            for (fi, f) in mt.frames.iter().enumerate() {
-                if fi > 0 {
+    if let Some(mt) = &t.multi {
+        s += "\"frames\":[";
+        for (fi, f) in mt.frames.iter().enumerate() {
+            if fi > 0 {
+                s.push(',');
+            }
+            s.push('[');
+            for (pi, o) in f.iter().enumerate() {
+                if pi > 0 {
                     s.push(',');
                 }
-                s.push('[');
-                for (pi, o) in f.iter().enumerate() {
-                    if pi > 0 {
-                        s.push(',');
-                    }
-                    match o {
-                        Some(o) => obs_json(o, &mut s),
-                        None => s += "null",
-                    }
+                match o {
+                    Some(o) => obs_json(o, &mut s),
+                    None => s += "null",
                 }
-                s.push(']');
             }
-            s += "]}";
+            s.push(']');
         }
-        None => {
-            s += "\"obs\":[";
-            for (i, o) in t.obs.iter().enumerate() {
-                if i > 0 {
-                    s.push(',');
-                }
-                obs_json(o, &mut s);
+        s += "]}";
+    } else {
+        s += "\"obs\":[";
+        for (i, o) in t.obs.iter().enumerate() {
+            if i > 0 {
+                s.push(',');
             }
-            s += "]}";
+            obs_json(o, &mut s);
         }
+        s += "]}";
     }
     s
 }
@@ -180,7 +181,14 @@ fn repo_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-fn main() {
+fn main() -> ExitCode {
+    let cabinet = match mantis_testdata::try_data("articulation/cabinet_one/001.log") {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("perf: {e}");
+            return ExitCode::from(2);
+        }
+    };
     let args: Vec<String> = std::env::args().skip(1).collect();
     let runs: usize = args
         .iter()
@@ -256,7 +264,7 @@ fn main() {
         let mut rng = StdRng::seed_from_u64(8);
         tasks.push(Task {
             // The same algorithm as the baseline: every pair fitted eagerly on one thread. The
-            // ≤ 100 ms target is the whole structure estimate's (`--full-structure`).
+            // ≤ 100 ms target is the whole structure estimate's (timed below).
             name: "structure pairs+tree 10 parts 100".into(),
             target_ms: None,
             kind: "structure",
@@ -266,9 +274,7 @@ fn main() {
                 ..FitConfig::default()
             },
             obs: Vec::new(),
-            multi: Some(mantis_articulation::synth::yardstick_track(
-                10, 100, &mut rng,
-            )),
+            multi: Some(yardstick_track(10, 100, &mut rng)),
             mantis_ms: f64::NAN,
             mantis_cpu_ms: f64::NAN,
         });
@@ -306,11 +312,10 @@ fn main() {
                 })
             }
         };
-        t.mantis_cpu_ms = CPU_MS.with(|m| m.get());
+        t.mantis_cpu_ms = CPU_MS.with(std::cell::Cell::get);
         let sel = match t.kind {
             "fit_all" => fit_and_select(obs, cfg)
-                .map(|b| b.0.kind().name().to_string())
-                .unwrap_or_else(|e| e.to_string()),
+                .map_or_else(|e| e.to_string(), |b| b.0.kind().name().to_string()),
             "structure" => {
                 let mt = t.multi.as_ref().expect("track");
                 let (kinds, tree) = pair_tree(mt, cfg);
@@ -322,7 +327,7 @@ fn main() {
                 let lazy_ms = time_ms(r, || {
                     let _ = lazy_spanning_tree(mt, cfg);
                 });
-                let lazy_cpu = CPU_MS.with(|m| m.get());
+                let lazy_cpu = CPU_MS.with(std::cell::Cell::get);
                 let lazy = lazy_spanning_tree(mt, cfg).expect("lazy tree");
                 let exact = lazy.models.iter().filter(|m| m.is_some()).count();
                 format!(
@@ -371,9 +376,7 @@ fn main() {
             let all = time_ms(runs.min(7), || {
                 let _ = fit_and_select(&z, &t.cfg);
             });
-            let sel = fit_and_select(&z, &t.cfg)
-                .map(|b| b.0.kind().name())
-                .unwrap_or("-");
+            let sel = fit_and_select(&z, &t.cfg).map_or("-", |b| b.0.kind().name());
             let _ = write!(line, " | fit_and_select {all:.2} ms -> {sel}");
             eprintln!("{line}");
         }
@@ -390,9 +393,10 @@ fn main() {
             let ms = time_ms(structure_runs, || {
                 let _ = estimate_structure(mt, cfg);
             });
-            let cpu = CPU_MS.with(|m| m.get());
-            let what = estimate_structure(mt, cfg)
-                .map(|s| {
+            let cpu = CPU_MS.with(std::cell::Cell::get);
+            let what = estimate_structure(mt, cfg).map_or_else(
+                |e| e.to_string(),
+                |s| {
                     format!(
                         "{} edges, {} dofs, loop {}, BIC {:.3} (tree {:.3}), {} graphs",
                         s.edges.len(),
@@ -402,8 +406,8 @@ fn main() {
                         s.tree_bic,
                         s.evaluated_graphs
                     )
-                })
-                .unwrap_or_else(|e| e.to_string());
+                },
+            );
             eprintln!(
                 "estimate_structure (median of {structure_runs}): {ms:.1} ms (cpu {cpu:.1} ms) ({what})"
             );
@@ -411,7 +415,6 @@ fn main() {
         });
 
     // The `mantis fit` path on a real 99-observation track: read, parse, fit, report.
-    let cabinet = repo_root().join("../shared/data/articulation/cabinet_one/001.log");
     let cabinet_ms = std::fs::read_to_string(&cabinet).ok().map(|text| {
         let wall = time_ms(runs, || {
             let (recs, _) = mantis_tracks::read_link_track(text.as_bytes(), usize::MAX)
@@ -422,7 +425,7 @@ fn main() {
                 .collect();
             let _ = fit_report(&obs, &FitConfig::default());
         });
-        (wall, CPU_MS.with(|m| m.get()))
+        (wall, CPU_MS.with(std::cell::Cell::get))
     });
 
     let mut python: BTreeMap<String, f64> = BTreeMap::new();
@@ -467,7 +470,7 @@ fn main() {
         println!(
             "{} | {} | {:.3} ms ({:.3}) | {} | {}",
             t.name,
-            t.target_ms.map_or("".into(), |x| format!("≤ {x} ms")),
+            t.target_ms.map_or(String::new(), |x| format!("≤ {x} ms")),
             t.mantis_ms,
             t.mantis_cpu_ms,
             py.map_or("n/a".into(), |p| format!(
@@ -492,4 +495,5 @@ fn main() {
         );
     }
     println!("(medians of {runs} runs; structure and gp fewer; baseline medians of its own runs)");
+    ExitCode::SUCCESS
 }

@@ -4,6 +4,8 @@
 //!
 //! `cargo run --release -p mantis-articulation --example quality [-- --runs N]`
 
+use std::fmt::Write as _;
+
 use mantis_articulation::synth::{SampleSpec, Truth, prediction_error, sample};
 use mantis_articulation::{ModelKind, fit_model};
 use rand::SeedableRng;
@@ -31,7 +33,7 @@ fn main() {
         let mut row = format!("{gamma:.2}");
         for (name, kind) in kinds {
             let (g, e) = outlier_cell(name, kind, gamma, runs).expect("standard truth");
-            row += &format!(" | {g:.2} / {e:.4}");
+            let _ = write!(row, " | {g:.2} / {e:.4}");
         }
         println!("{row}");
     }
@@ -64,7 +66,7 @@ fn main() {
                 }
                 cell.push(format!("{:.4}", median(e)));
             }
-            row += &format!(" | {}", cell.join(" / "));
+            let _ = write!(row, " | {}", cell.join(" / "));
         }
         println!("{row}");
     }

@@ -1,19 +1,25 @@
 //! Prints the closed-chain and prior experiments (thesis Fig. 4.15, 4.16-4.18) with wall times:
-//! `cargo run --release -p mantis-articulation --example repro_closed [runs]`.
+//! `cargo run --release -p mantis-articulation --example repro_closed [runs]`. The priors on
+//! recorded tracks read `articulation/` of the recorded data set (`mantis-testdata`); without
+//! it the example says where it looked and exits with 2.
 
+use std::path::PathBuf;
+use std::process::ExitCode;
 use std::time::Instant;
 
-use mantis_articulation::closed::{
-    ObjectFrames, enumerate_graphs, fit_pairs, neighbourhood_search,
-};
 use mantis_articulation::experiments::{
     cabinet, four_bar, loop_search_experiment, open_yardstick, prior_prediction_experiment,
     prior_prediction_leave_one_out, structure_config, thin_track,
 };
 use mantis_articulation::rand::SeedableRng;
 use mantis_articulation::rand::rngs::StdRng;
-use mantis_articulation::structure::{MultiTrack, estimate_structure, minimum_spanning_tree};
-use mantis_articulation::{FitConfig, ModelKind, Observation};
+use mantis_articulation::{
+    FitConfig, ModelKind, MultiTrack, ObjectFrames, Observation, enumerate_graphs,
+    estimate_structure, fit_pairs, minimum_spanning_tree, neighbourhood_search,
+};
+
+/// Cody's recorded objects the prior experiment clusters.
+const CODY_OBJECTS: [&str; 3] = ["cabinet_one", "cabinet_two", "drawer_one"];
 
 fn show(name: &str, mt: &MultiTrack, sigma: f64) {
     let t = Instant::now();
@@ -48,11 +54,22 @@ fn show(name: &str, mt: &MultiTrack, sigma: f64) {
     );
 }
 
-fn main() {
+fn main() -> ExitCode {
     let runs: usize = std::env::args()
         .nth(1)
         .and_then(|a| a.parse().ok())
         .unwrap_or(8);
+    let dirs: Vec<PathBuf> = match CODY_OBJECTS
+        .iter()
+        .map(|obj| mantis_testdata::try_data(format!("articulation/{obj}")))
+        .collect()
+    {
+        Ok(d) => d,
+        Err(e) => {
+            eprintln!("repro_closed: {e}");
+            return ExitCode::from(2);
+        }
+    };
 
     println!("## Structures (Fig. 4.16-4.17)");
     println!(
@@ -152,15 +169,10 @@ fn main() {
     // The same on Cody's recorded tracks (cabinet_one, cabinet_two, drawer_one: 30 runs of 3
     // objects), leave-one-out, σ_pos 0.05 m as in the thesis (env PRIOR_SIGMA overrides), tracks
     // thinned to 30 points.
-    let dir =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/articulation");
     let mut tracks = Vec::new();
-    for obj in ["cabinet_one", "cabinet_two", "drawer_one"] {
-        let Ok(entries) = std::fs::read_dir(dir.join(obj)) else {
-            println!("(no {obj} data under {})", dir.display());
-            return;
-        };
-        let mut paths: Vec<_> = entries
+    for dir in &dirs {
+        let mut paths: Vec<_> = std::fs::read_dir(dir)
+            .expect("a data folder that exists is readable")
             .filter_map(|e| e.ok().map(|e| e.path()))
             .filter(|p| p.extension().is_some_and(|e| e == "log"))
             .collect();
@@ -189,14 +201,13 @@ fn main() {
         models: vec![ModelKind::Rigid, ModelKind::Prismatic, ModelKind::Revolute],
         ..FitConfig::default()
     };
-    let names = ["cabinet_one", "cabinet_two", "drawer_one"];
+    let names = CODY_OBJECTS;
     let aligned: Vec<_> = tracks
         .iter()
-        .map(|t| mantis_articulation::cluster::align_to_start(t))
+        .map(|t| mantis_articulation::align_to_start(t))
         .collect();
     let t = Instant::now();
-    let clusters =
-        mantis_articulation::cluster::cluster_trajectories(&aligned, &cfg).expect("clusters");
+    let clusters = mantis_articulation::cluster_trajectories(&aligned, &cfg).expect("clusters");
     println!(
         "\nAlgorithm 2 on all {} tracks ({:.1} s): {} clusters",
         aligned.len(),
@@ -238,4 +249,5 @@ fn main() {
         );
     }
     println!("experiment {total:.1} s");
+    ExitCode::SUCCESS
 }

@@ -5,12 +5,14 @@
 
 use serde::Serialize;
 
-use crate::FitError;
 use crate::config::FitConfig;
-use crate::fit::{FittedModel, fit_and_select};
+use crate::error::ArticulationError;
+use crate::evaluate::FittedModel;
+use crate::fit::fit_and_select;
 use crate::model::ModelParams;
 use crate::pose::Observation;
 
+/// Trajectories that share one model.
 #[derive(Clone, Debug)]
 pub struct Cluster {
     /// Indices of the member trajectories, in the order they were seen.
@@ -32,12 +34,12 @@ fn summary(m: &FittedModel) -> (f64, usize) {
 /// One step of Algorithm 2: a new cluster for `new`, or `new` merged into an existing one,
 /// whichever gives the lower BIC of the whole set. Returns the index of the cluster `new`
 /// went to.
-pub fn add_trajectory(
+fn add_trajectory(
     clusters: &mut Vec<Cluster>,
     index: usize,
     new: &[Observation],
     cfg: &FitConfig,
-) -> Result<usize, FitError> {
+) -> Result<usize, ArticulationError> {
     let n_total: usize = clusters.iter().map(|c| c.data.len()).sum::<usize>() + new.len();
     let base: Vec<(f64, usize)> = clusters.iter().map(|c| summary(&c.model)).collect();
     let (alone, _) = fit_and_select(new, cfg)?;
@@ -59,22 +61,19 @@ pub fn add_trajectory(
             best = Some((j, joint, m));
         }
     }
-    Ok(match best {
-        Some((j, data, model)) => {
-            let c = &mut clusters[j];
-            c.members.push(index);
-            c.data = data;
-            c.model = model;
-            j
-        }
-        None => {
-            clusters.push(Cluster {
-                members: vec![index],
-                data: new.to_vec(),
-                model: alone,
-            });
-            clusters.len() - 1
-        }
+    Ok(if let Some((j, data, model)) = best {
+        let c = &mut clusters[j];
+        c.members.push(index);
+        c.data = data;
+        c.model = model;
+        j
+    } else {
+        clusters.push(Cluster {
+            members: vec![index],
+            data: new.to_vec(),
+            model: alone,
+        });
+        clusters.len() - 1
     })
 }
 
@@ -98,7 +97,7 @@ pub fn align_to_start(track: &[Observation]) -> Vec<Observation> {
 pub fn cluster_trajectories(
     tracks: &[Vec<Observation>],
     cfg: &FitConfig,
-) -> Result<Vec<Cluster>, FitError> {
+) -> Result<Vec<Cluster>, ArticulationError> {
     cfg.validate()?;
     let mut clusters = Vec::new();
     for (i, t) in tracks.iter().enumerate() {
@@ -120,7 +119,7 @@ pub fn fit_with_priors(
     partial: &[Observation],
     priors: &[Cluster],
     cfg: &FitConfig,
-) -> Result<PriorFit, FitError> {
+) -> Result<PriorFit, ArticulationError> {
     let mut clusters = priors.to_vec();
     let before = clusters.len();
     let j = add_trajectory(&mut clusters, usize::MAX, partial, cfg)?;

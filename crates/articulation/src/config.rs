@@ -1,72 +1,14 @@
 //! Fitting options with validated defaults.
 
-use serde::Serialize;
+use crate::error::ArticulationError;
+use crate::kinds::{LatentMethod, MAX_DOFS, ModelKind};
 
-use crate::FitError;
+/// What [`FitConfig::validate`] accepts for `gp_max_latent_dims` (1..=[`MAX_DOFS`]).
+const LATENT_DIMS_VALID: &str = "1..=4";
 
-/// The candidate link models.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum ModelKind {
-    Rigid,
-    Prismatic,
-    Revolute,
-    /// Screw joint: rotation about an axis coupled with translation along it (not in the thesis).
-    Helical,
-    /// Gaussian process over a latent configuration found by PCA or LLE.
-    Gp,
-}
-
-impl ModelKind {
-    pub const ALL: [ModelKind; 5] = [
-        ModelKind::Rigid,
-        ModelKind::Prismatic,
-        ModelKind::Revolute,
-        ModelKind::Helical,
-        ModelKind::Gp,
-    ];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            ModelKind::Rigid => "rigid",
-            ModelKind::Prismatic => "prismatic",
-            ModelKind::Revolute => "revolute",
-            ModelKind::Helical => "helical",
-            ModelKind::Gp => "gp",
-        }
-    }
-
-    /// Accepts the thesis's and the original stack's synonyms too.
-    pub fn parse(s: &str) -> Option<ModelKind> {
-        match s.trim().to_ascii_lowercase().as_str() {
-            "rigid" => Some(ModelKind::Rigid),
-            "prismatic" => Some(ModelKind::Prismatic),
-            "revolute" | "rotational" => Some(ModelKind::Revolute),
-            "helical" | "screw" => Some(ModelKind::Helical),
-            "gp" | "pca_gp" | "lle_gp" => Some(ModelKind::Gp),
-            _ => None,
-        }
-    }
-
-    /// Fewest observations from which the model can be estimated.
-    pub fn min_observations(self) -> usize {
-        match self {
-            ModelKind::Rigid => 1,
-            ModelKind::Prismatic => 2,
-            ModelKind::Revolute => 3,
-            ModelKind::Helical => 4,
-            ModelKind::Gp => 3,
-        }
-    }
-}
-
-/// Which dimensionality reductions the GP candidate tries for its latent configuration.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum LatentMethod {
-    Pca,
-    Lle,
-}
+/// The names [`FitConfig::parse_models`] accepts.
+const MODEL_NAMES: &str =
+    "rigid, prismatic, revolute (rotational), helical (screw), gp (pca_gp, lle_gp)";
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct FitConfig {
@@ -97,7 +39,7 @@ pub struct FitConfig {
     pub lle_neighbours: usize,
     /// Skip the refinement (MLESAC, Levenberg–Marquardt, the GP's hyper-parameter search) of
     /// candidates that cannot be selected: those whose BIC even with every residual zero (the
-    /// lower bound of [`crate::fit::bic_lower_bound`]) is above the best BIC already found.
+    /// lower bound of [`crate::bic_lower_bound`]) is above the best BIC already found.
     /// The selection is the same either way; such candidates are reported with a cheap
     /// closed-form estimate and `pruned: true`. Off for experiments that compare every
     /// candidate's own optimum.
@@ -130,61 +72,120 @@ impl Default for FitConfig {
 }
 
 impl FitConfig {
-    pub fn validate(&self) -> Result<(), FitError> {
-        let bad = |m: String| Err(FitError::BadConfig(m));
-        if !(self.sigma_pos_m.is_finite() && self.sigma_pos_m > 0.0) {
-            return bad(format!("sigma_pos_m must be > 0, got {}", self.sigma_pos_m));
+    pub fn validate(&self) -> Result<(), ArticulationError> {
+        let bad = |field: &'static str, value: String, valid: &'static str| {
+            Err(ArticulationError::BadConfig {
+                field,
+                value,
+                valid,
+            })
+        };
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        if !positive(self.sigma_pos_m) {
+            return bad(
+                "sigma_pos_m",
+                self.sigma_pos_m.to_string(),
+                "a finite number > 0",
+            );
         }
-        if !(self.sigma_orient_rad.is_finite() && self.sigma_orient_rad > 0.0) {
-            return bad(format!(
-                "sigma_orient_rad must be > 0, got {}",
-                self.sigma_orient_rad
-            ));
+        if !positive(self.sigma_orient_rad) {
+            return bad(
+                "sigma_orient_rad",
+                self.sigma_orient_rad.to_string(),
+                "a finite number > 0",
+            );
         }
         if self.models.is_empty() {
-            return bad("models must not be empty".into());
+            return bad("models", "[]".into(), "at least one model");
         }
         if self.mlesac_iterations == 0 {
-            return bad("mlesac_iterations must be >= 1".into());
+            return bad("mlesac_iterations", "0".into(), ">= 1");
         }
         if !(self.outlier_prior_weight.is_finite() && self.outlier_prior_weight >= 0.0) {
-            return bad("outlier_prior_weight must be >= 0".into());
+            return bad(
+                "outlier_prior_weight",
+                self.outlier_prior_weight.to_string(),
+                "a finite number >= 0",
+            );
         }
         if self.gp_max_points < 3 {
-            return bad("gp_max_points must be >= 3".into());
+            return bad("gp_max_points", self.gp_max_points.to_string(), ">= 3");
         }
-        if !(1..=crate::MAX_DOFS).contains(&self.gp_max_latent_dims) {
-            return bad(format!(
-                "gp_max_latent_dims must be in 1..={}",
-                crate::MAX_DOFS
-            ));
+        if !(1..=MAX_DOFS).contains(&self.gp_max_latent_dims) {
+            return bad(
+                "gp_max_latent_dims",
+                self.gp_max_latent_dims.to_string(),
+                LATENT_DIMS_VALID,
+            );
         }
         if self.gp_latent_methods.is_empty() && self.models.contains(&ModelKind::Gp) {
-            return bad("gp_latent_methods must not be empty when gp is a candidate".into());
+            return bad(
+                "gp_latent_methods",
+                "[]".into(),
+                "at least one method when gp is a candidate",
+            );
         }
         if self.lle_neighbours < 2 {
-            return bad("lle_neighbours must be >= 2".into());
+            return bad("lle_neighbours", self.lle_neighbours.to_string(), ">= 2");
         }
         Ok(())
     }
 
     /// Parse a comma list such as `rigid,prismatic,revolute`.
-    pub fn parse_models(list: &str) -> Result<Vec<ModelKind>, FitError> {
+    pub fn parse_models(list: &str) -> Result<Vec<ModelKind>, ArticulationError> {
         let mut out = Vec::new();
         for item in list.split(',').filter(|s| !s.trim().is_empty()) {
-            let kind = ModelKind::parse(item).ok_or_else(|| {
-                FitError::BadConfig(format!(
-                    "unknown model '{}' (known: rigid, prismatic, revolute, helical, gp)",
-                    item.trim()
-                ))
+            let kind = ModelKind::parse(item).ok_or_else(|| ArticulationError::BadConfig {
+                field: "models",
+                value: format!("'{}'", item.trim()),
+                valid: MODEL_NAMES,
             })?;
             if !out.contains(&kind) {
                 out.push(kind);
             }
         }
         if out.is_empty() {
-            return Err(FitError::BadConfig("empty model list".into()));
+            return Err(ArticulationError::BadConfig {
+                field: "models",
+                value: format!("'{list}'"),
+                valid: "a comma list of at least one model",
+            });
         }
         Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_valid_latent_dimensions_are_those_of_max_dofs() {
+        assert_eq!(LATENT_DIMS_VALID, format!("1..={MAX_DOFS}"));
+    }
+
+    #[test]
+    fn bad_values_are_named_with_their_range() {
+        let cfg = FitConfig {
+            sigma_pos_m: -1.0,
+            ..FitConfig::default()
+        };
+        assert_eq!(
+            cfg.validate(),
+            Err(ArticulationError::BadConfig {
+                field: "sigma_pos_m",
+                value: "-1".into(),
+                valid: "a finite number > 0",
+            })
+        );
+        let e = FitConfig::parse_models("rigid,door").unwrap_err();
+        assert!(e.to_string().contains("'door'"), "{e}");
+        assert!(matches!(
+            FitConfig::parse_models(" ,"),
+            Err(ArticulationError::BadConfig {
+                field: "models",
+                ..
+            })
+        ));
     }
 }

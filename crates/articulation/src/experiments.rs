@@ -1,6 +1,7 @@
 //! Reproductions of the thesis's experiments on priors and loops (sec. 4.4.2-4.4.3), as pure
 //! functions over fixed-seed synthetic objects returning result rows; callers print and time
-//! them (`mantis bench articulation`, `examples/repro_closed.rs`).
+//! them (`mantis bench articulation`, `examples/repro_closed.rs`). The synthetic multi-part
+//! objects they use are here too.
 //!
 //! - [`prior_prediction_experiment`] (Fig. 4.15): priors learned by Algorithm 2 from full door
 //!   and drawer trajectories; a new door is observed up to 30-70 % of its range and the rest of
@@ -18,145 +19,19 @@ use crate::closed::{
     ObjectFrames, enumerate_graphs, evaluate_graph, fit_pairs, neighbourhood_search,
 };
 use crate::cluster::{align_to_start, cluster_trajectories, fit_with_priors};
-use crate::config::{FitConfig, ModelKind};
-use crate::fit::fit_and_select;
+use crate::config::FitConfig;
+use crate::error::ArticulationError;
+use crate::fit::{fit_and_select, fit_model};
+use crate::kinds::ModelKind;
 use crate::likelihood::NoiseModel;
 use crate::model::LinkModel;
-use crate::pose::{Observation, Pose};
-use crate::structure::{MultiTrack, minimum_spanning_tree};
-use crate::synth::perturb;
+use crate::pose::{Observation, Pose, perturb};
+use crate::spanning_tree::minimum_spanning_tree;
+use crate::synth::{SampleSpec, Truth, prediction_error, sample};
 
-/// Structure fitting options for the synthetic objects: the parametric candidates only (the
-/// objects are made of them) and the given position noise; 1° orientation noise.
-pub fn structure_config(sigma_pos_m: f64) -> FitConfig {
-    FitConfig {
-        sigma_pos_m,
-        sigma_orient_rad: 1f64.to_radians(),
-        models: vec![ModelKind::Rigid, ModelKind::Prismatic, ModelKind::Revolute],
-        ..FitConfig::default()
-    }
-}
-
-/// Observations of several parts from world poses (orientation noise 0.1°, small enough that
-/// its lever arm over the object stays below σ).
-fn multi(frames: &[Vec<Pose>], names: &[&str], sigma_pos_m: f64, rng: &mut StdRng) -> MultiTrack {
-    let mut rows = Vec::new();
-    for (t, f) in frames.iter().enumerate() {
-        for (i, p) in f.iter().enumerate() {
-            let n = perturb(p, sigma_pos_m, 0.1f64.to_radians(), rng);
-            rows.push((t as f64 * 0.1, names[i].to_string(), Observation::pose(&n)));
-        }
-    }
-    MultiTrack::from_rows(rows)
-}
-
-fn world() -> Pose {
-    Pose::new(
-        Vector3::new(0.8, -0.3, 0.9),
-        UnitQuaternion::from_euler_angles(0.3, -0.2, 0.5),
-    )
-}
-
-fn at(x: f64, y: f64, yaw: f64) -> Pose {
-    Pose::new(
-        Vector3::new(x, y, 0.0),
-        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw),
-    )
-}
-
-/// A closed four-bar (parallelogram) linkage, like the thesis's yardstick with its fifth
-/// segment taped to the first: ground (0), crank (1), coupler (2), rocker (3), four revolute
-/// joints, one DOF; the crank swings over 0.4-1.4 rad. Returns the track and its σ_pos.
-pub fn four_bar(n: usize, rng: &mut StdRng) -> (MultiTrack, f64) {
-    let sigma = 0.002;
-    let (crank_m, ground_m) = (0.3, 0.4);
-    let w = world();
-    let frames: Vec<Vec<Pose>> = (0..n)
-        .map(|k| {
-            let th = 0.9
-                + 0.5 * (k as f64 / n.max(1) as f64 * 9.0).sin()
-                + rng.random_range(-0.05..0.05);
-            let ground = w.compose(&at(0.5 * ground_m, -0.05, 0.0));
-            let crank = w
-                .compose(&at(0.0, 0.0, th))
-                .compose(&at(0.5 * crank_m, 0.0, 0.0));
-            let coupler = w
-                .compose(&at(crank_m * th.cos(), crank_m * th.sin(), 0.0))
-                .compose(&at(0.5 * ground_m, 0.02, 0.0));
-            let rocker = w
-                .compose(&at(ground_m, 0.0, th))
-                .compose(&at(0.5 * crank_m, 0.0, 0.0));
-            vec![ground, crank, coupler, rocker]
-        })
-        .collect();
-    (
-        multi(
-            &frames,
-            &["ground", "crank", "coupler", "rocker"],
-            sigma,
-            rng,
-        ),
-        sigma,
-    )
-}
-
-/// The first four segments of a yardstick (open chain of three revolute joints, three DOFs),
-/// opened segment by segment; markers in the middle of each 0.2 m segment.
-pub fn open_yardstick(n: usize, rng: &mut StdRng) -> (MultiTrack, f64) {
-    yardstick(3, n, rng)
-}
-
-/// A yardstick of `joints` hinges (`joints` + 1 segments, "s0" …), unfolded one joint after
-/// the other to 1.2 rad over `n` frames.
-pub fn yardstick(joints: usize, n: usize, rng: &mut StdRng) -> (MultiTrack, f64) {
-    let sigma = 0.002;
-    let seg_m = 0.2;
-    let w = world();
-    let window = (n / joints.max(1)).max(1) as f64;
-    let frames: Vec<Vec<Pose>> = (0..n)
-        .map(|k| {
-            let s = |a: usize| ((k as f64 - window * a as f64) / window).clamp(0.0, 1.0) * 1.2;
-            let mut joint = w;
-            let mut poses = vec![joint.compose(&at(0.5 * seg_m, 0.0, 0.0))];
-            for a in 0..joints {
-                joint = joint.compose(&at(seg_m, 0.0, s(a)));
-                poses.push(joint.compose(&at(0.5 * seg_m, 0.0, 0.0)));
-            }
-            poses
-        })
-        .collect();
-    let names: Vec<String> = (0..=joints).map(|i| format!("s{i}")).collect();
-    let names: Vec<&str> = names.iter().map(String::as_str).collect();
-    (multi(&frames, &names, sigma, rng), sigma)
-}
-
-/// A cabinet (0) with two drawers (1, 2) sliding in parallel, opened one after the other.
-pub fn cabinet(n: usize, rng: &mut StdRng) -> (MultiTrack, f64) {
-    let sigma = 0.003;
-    let w = world();
-    let half = (n / 2).max(2);
-    let frames: Vec<Vec<Pose>> = (0..n)
-        .map(|k| {
-            let phase = |k: usize| 0.4 * (k as f64 / (half - 1) as f64 * 3.1).sin();
-            let (a, b) = if k < half {
-                (0.0, phase(k))
-            } else {
-                (phase(k - half), 0.0)
-            };
-            let slide = |d: f64, z: f64| {
-                w.compose(&Pose::new(
-                    Vector3::new(d, 0.0, z),
-                    UnitQuaternion::identity(),
-                ))
-            };
-            vec![w, slide(a, 0.8), slide(b, 0.4)]
-        })
-        .collect();
-    (
-        multi(&frames, &["body", "drawer_top", "drawer_low"], sigma, rng),
-        sigma,
-    )
-}
+pub use crate::objects::{
+    cabinet, four_bar, open_yardstick, structure_config, yardstick, yardstick_track,
+};
 
 /// One row of the Fig. 4.15 reproduction.
 #[derive(Clone, Debug, Serialize)]
@@ -423,7 +298,7 @@ pub fn prior_prediction_leave_one_out(
     held_out: Option<usize>,
     cfg: &FitConfig,
     seed: u64,
-) -> Result<Vec<PriorRow>, crate::FitError> {
+) -> Result<Vec<PriorRow>, ArticulationError> {
     let fractions = [0.3, 0.4, 0.5, 0.6, 0.7];
     let aligned: Vec<Vec<Observation>> = tracks.iter().map(|t| align_to_start(t)).collect();
     let mut rng = StdRng::seed_from_u64(seed);
@@ -490,20 +365,20 @@ pub fn median(mut v: Vec<f64>) -> f64 {
 /// (seeds 200, 201, …) of the estimated γ and of the prediction error against the noise-free
 /// truth. None for an unknown truth name.
 pub fn outlier_cell(truth: &str, kind: ModelKind, gamma: f64, runs: usize) -> Option<(f64, f64)> {
-    let t = crate::synth::Truth::standard(truth)?;
+    let t = Truth::standard(truth)?;
     let (mut g, mut e) = (Vec::new(), Vec::new());
     for r in 0..runs {
         let mut rng = StdRng::seed_from_u64(200 + r as u64);
-        let spec = crate::synth::SampleSpec {
+        let spec = SampleSpec {
             n: 100,
             sigma_pos_m: 0.01,
             outlier_ratio: gamma,
-            ..crate::synth::SampleSpec::default()
+            ..SampleSpec::default()
         };
-        let obs = crate::synth::sample(&t, &spec, &mut rng);
-        if let Ok(f) = crate::fit::fit_model(kind, &obs, &spec.fit_config()) {
+        let obs = sample(&t, &spec, &mut rng);
+        if let Ok(f) = fit_model(kind, &obs, &spec.fit_config()) {
             g.push(f.score.gamma);
-            e.push(crate::synth::prediction_error(&f.model, &t, &f.noise, 100, &mut rng).0);
+            e.push(prediction_error(&f.model, &t, &f.noise, 100, &mut rng).0);
         }
     }
     Some((median(g), median(e)))

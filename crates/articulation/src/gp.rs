@@ -1,220 +1,20 @@
-//! The nonparametric link model (eq. 4.23-4.25): a latent configuration from PCA or LLE
-//! (the inverse kinematics), and Gaussian-process regression with a squared-exponential
-//! kernel from the configuration back to the pose (the forward kinematics). Hyper-parameters
-//! maximise the marginal likelihood; the noise is the known observation noise.
+//! The fit of the nonparametric link model (eq. 4.23-4.25): the latent configuration of the
+//! stored observations by PCA or LLE, and the GP's hyper-parameters by maximising the marginal
+//! likelihood (the noise is the known observation noise). Every latent method and dimension is
+//! a variant; the one with the lowest BIC is the fit.
 
-use nalgebra::{DMatrix, DVector, Quaternion, SymmetricEigen, UnitQuaternion, Vector3, Vector4};
+use nalgebra::{DMatrix, Quaternion, SymmetricEigen, UnitQuaternion, Vector3, Vector4};
 
-use crate::config::{FitConfig, LatentMethod};
+use crate::config::FitConfig;
+use crate::error::{ArticulationError, Inapplicable};
+use crate::evaluate::{FittedModel, evaluate};
+use crate::kinds::{Config, LatentMethod, MAX_DOFS, ModelKind};
 use crate::likelihood::NoiseModel;
-use crate::model::{Config, LinkModel, MAX_DOFS};
+use crate::model::{Feat, GpModel, LinkModel, MAX_FEAT, dist2, features, weights_for};
 use crate::pose::{Observation, Pose};
-use crate::{FitError, fit};
 
-const MAX_FEAT: usize = 6;
 /// Most stored points the marginal likelihood is evaluated on during the hyper-parameter search.
 const EVIDENCE_POINTS: usize = 25;
-type Feat = [f64; MAX_FEAT];
-
-#[derive(Clone, Debug)]
-pub struct GpModel {
-    method: LatentMethod,
-    d: usize,
-    with_rotation: bool,
-    feat_dims: usize,
-    /// Orientation features are log-map vectors scaled by σ_pos/σ_orient so that one unit of
-    /// noise weighs the same in position and orientation.
-    rot_scale: f64,
-    ref_rot: UnitQuaternion<f64>,
-    feat_mean: Feat,
-    /// PCA: d principal directions.
-    basis: Vec<Feat>,
-    /// LLE: stored features and their latent coordinates.
-    train_feat: Vec<Feat>,
-    train_q: Vec<Config>,
-    lle_k: usize,
-    length_scales: [f64; MAX_DOFS],
-    sf2_pos: f64,
-    sf2_rot: f64,
-    mean_pos: Vector3<f64>,
-    mean_quat: Vector4<f64>,
-    alpha_pos: DMatrix<f64>,
-    alpha_rot: DMatrix<f64>,
-    /// Number of observations the model was fitted on, and for each the index of its stored
-    /// point (if stored) with the leave-one-out prediction there.
-    n_fit: usize,
-    loo: Vec<Option<Pose>>,
-}
-
-impl GpModel {
-    pub fn latent_dims(&self) -> usize {
-        self.d
-    }
-
-    pub fn latent_method(&self) -> LatentMethod {
-        self.method
-    }
-
-    pub fn stored_points(&self) -> usize {
-        self.train_q.len()
-    }
-
-    pub fn length_scales(&self) -> &[f64] {
-        &self.length_scales[..self.d]
-    }
-
-    pub fn signal_std(&self) -> f64 {
-        self.sf2_pos.sqrt()
-    }
-
-    /// Signal standard deviation of the quaternion outputs (0 for position-only tracks).
-    pub fn rotation_signal_std(&self) -> f64 {
-        self.sf2_rot.sqrt()
-    }
-
-    fn features(&self, z: &Observation) -> Feat {
-        features(z, self.with_rotation, &self.ref_rot, self.rot_scale)
-    }
-
-    fn kernel(&self, a: &[f64], b: &[f64]) -> f64 {
-        let mut s = 0.0;
-        for j in 0..self.d {
-            let t = (a[j] - b[j]) / self.length_scales[j];
-            s += t * t;
-        }
-        (-0.5 * s).exp()
-    }
-
-    /// The leave-one-out prediction for observation `i` of the `n` the model was fitted on:
-    /// scoring stored points by it keeps the GP from being rewarded for memorising noise.
-    pub fn loo_prediction(&self, i: usize, n: usize) -> Option<Pose> {
-        if n != self.n_fit {
-            return None;
-        }
-        self.loo.get(i).copied().flatten()
-    }
-
-    /// Inverse kinematics: the latent configuration of an observation.
-    pub fn inverse(&self, z: &Observation) -> Config {
-        let f = self.features(z);
-        let mut q = [0.0; MAX_DOFS];
-        match self.method {
-            LatentMethod::Pca => {
-                for (j, b) in self.basis.iter().enumerate() {
-                    q[j] = (0..self.feat_dims)
-                        .map(|i| b[i] * (f[i] - self.feat_mean[i]))
-                        .sum();
-                }
-            }
-            LatentMethod::Lle => {
-                let w = reconstruction_weights(&f, &self.train_feat, self.feat_dims, self.lle_k);
-                for (i, wi) in w {
-                    for (qj, tj) in q.iter_mut().zip(&self.train_q[i]).take(self.d) {
-                        *qj += wi * tj;
-                    }
-                }
-            }
-        }
-        q
-    }
-
-    /// Forward kinematics: GP mean at q; the quaternion is re-normalised (the thesis
-    /// ortho-normalises the 12 predicted matrix entries; normalising 4 is the same idea).
-    pub fn forward(&self, q: &[f64]) -> Pose {
-        let m = self.train_q.len();
-        let mut pos = self.mean_pos;
-        let mut quat = self.mean_quat;
-        for i in 0..m {
-            let k = self.kernel(q, &self.train_q[i]);
-            if k < 1e-12 {
-                continue;
-            }
-            for c in 0..3 {
-                pos[c] += self.sf2_pos * k * self.alpha_pos[(i, c)];
-            }
-            if self.with_rotation {
-                for c in 0..4 {
-                    quat[c] += self.sf2_rot * k * self.alpha_rot[(i, c)];
-                }
-            }
-        }
-        let rot = if self.with_rotation && quat.norm() > 1e-9 {
-            UnitQuaternion::from_quaternion(Quaternion::from(quat))
-        } else {
-            UnitQuaternion::identity()
-        };
-        Pose::new(pos, rot)
-    }
-}
-
-fn features(
-    z: &Observation,
-    with_rotation: bool,
-    ref_rot: &UnitQuaternion<f64>,
-    rot_scale: f64,
-) -> Feat {
-    let mut f = [0.0; MAX_FEAT];
-    f[..3].copy_from_slice(z.position_m.as_slice());
-    if with_rotation && let Some(r) = z.rotation {
-        let v = (ref_rot.inverse() * r).scaled_axis() * rot_scale;
-        f[3..6].copy_from_slice(v.as_slice());
-    }
-    f
-}
-
-fn dist2(a: &Feat, b: &Feat, dims: usize) -> f64 {
-    (0..dims).map(|i| (a[i] - b[i]).powi(2)).sum()
-}
-
-/// LLE reconstruction weights of `f` from its k nearest neighbours among `train`.
-fn reconstruction_weights(f: &Feat, train: &[Feat], dims: usize, k: usize) -> Vec<(usize, f64)> {
-    let mut nn: Vec<(f64, usize)> = train
-        .iter()
-        .enumerate()
-        .map(|(i, t)| (dist2(f, t, dims), i))
-        .collect();
-    let k = k.min(nn.len());
-    nn.select_nth_unstable_by(k.saturating_sub(1), |a, b| a.0.total_cmp(&b.0));
-    nn.truncate(k);
-    let idx: Vec<usize> = nn.iter().map(|x| x.1).collect();
-    weights_for(f, train, &idx, dims)
-}
-
-fn weights_for(f: &Feat, train: &[Feat], idx: &[usize], dims: usize) -> Vec<(usize, f64)> {
-    let k = idx.len();
-    let mut c = DMatrix::zeros(k, k);
-    for a in 0..k {
-        for b in 0..k {
-            c[(a, b)] = (0..dims)
-                .map(|i| (train[idx[a]][i] - f[i]) * (train[idx[b]][i] - f[i]))
-                .sum();
-        }
-    }
-    let tr = c.trace();
-    let reg = if tr > 0.0 { 1e-3 * tr } else { 1e-9 };
-    for a in 0..k {
-        c[(a, a)] += reg;
-    }
-    let ones = DVector::from_element(k, 1.0);
-    let w = c
-        .cholesky()
-        .map(|ch| ch.solve(&ones))
-        .unwrap_or_else(|| ones.clone());
-    let s = w.sum();
-    idx.iter()
-        .zip(w.iter())
-        .map(|(&i, &wi)| {
-            (
-                i,
-                if s.abs() > 1e-300 {
-                    wi / s
-                } else {
-                    1.0 / k as f64
-                },
-            )
-        })
-        .collect()
-}
 
 /// Negative log marginal likelihood of the position outputs for hyper-parameters
 /// `p = [log σ_f, log l_1 … log l_d]`.
@@ -682,20 +482,7 @@ fn fit_variant(
 }
 
 /// Fit the GP candidate: every configured latent method and dimension 1..=max, keeping the
-/// variant with the lowest BIC.
-pub fn fit_gp(
-    obs: &[Observation],
-    noise: &NoiseModel,
-    cfg: &FitConfig,
-) -> Result<GpModel, FitError> {
-    let fitted = fit_gp_evaluated(obs, noise, cfg)?;
-    match fitted.model {
-        LinkModel::Gp(g) => Ok(*g),
-        _ => unreachable!("the GP fit evaluates GP models only"),
-    }
-}
-
-/// [`fit_gp`] with the winning variant's evaluation (every variant is evaluated to compare
+/// variant with the lowest BIC, with its evaluation (every variant is evaluated to compare
 /// them, so the caller need not evaluate the winner again). The variant without the
 /// hyper-parameter search ([`fit_gp_sketch`]) competes too: the search maximises the marginal
 /// likelihood, not the BIC, so its start can be the better model.
@@ -703,7 +490,7 @@ pub(crate) fn fit_gp_evaluated(
     obs: &[Observation],
     noise: &NoiseModel,
     cfg: &FitConfig,
-) -> Result<fit::FittedModel, FitError> {
+) -> Result<FittedModel, ArticulationError> {
     let sketch = fit_gp_sketch(obs, noise, cfg).ok();
     fit_gp_until(obs, noise, cfg, sketch, f64::NEG_INFINITY).map(|(f, _)| f)
 }
@@ -715,11 +502,11 @@ pub(crate) fn fit_gp_until(
     obs: &[Observation],
     noise: &NoiseModel,
     cfg: &FitConfig,
-    sketch: Option<fit::FittedModel>,
+    sketch: Option<FittedModel>,
     stop_below: f64,
-) -> Result<(fit::FittedModel, bool), FitError> {
-    let mut best: Option<fit::FittedModel> = sketch;
-    let reached = |b: &Option<fit::FittedModel>| b.as_ref().is_some_and(|b| b.bic < stop_below);
+) -> Result<(FittedModel, bool), ArticulationError> {
+    let mut best: Option<FittedModel> = sketch;
+    let reached = |b: &Option<FittedModel>| b.as_ref().is_some_and(|b| b.bic < stop_below);
     let max_d = cfg.gp_max_latent_dims.min(noise.dims());
     // One LLE eigen-decomposition serves every latent dimension (made when first needed).
     let shares_lle = cfg.gp_latent_methods.contains(&LatentMethod::Lle) && max_d > 1;
@@ -755,7 +542,7 @@ pub(crate) fn fit_gp_until(
                     continue;
                 };
                 warm.get_or_insert(p);
-                let ev = fit::evaluate(LinkModel::Gp(Box::new(g)), obs, noise, cfg);
+                let ev = evaluate(LinkModel::Gp(Box::new(g)), obs, noise, cfg);
                 if best.as_ref().is_none_or(|b| ev.bic < b.bic) {
                     best = Some(ev);
                 }
@@ -766,10 +553,11 @@ pub(crate) fn fit_gp_until(
         }
     }
     let complete = !reached(&best);
-    best.map(|b| (b, complete)).ok_or(FitError::NotApplicable {
-        model: "gp",
-        reason: "no latent embedding could be computed".into(),
-    })
+    best.map(|b| (b, complete))
+        .ok_or(ArticulationError::NotApplicable {
+            model: ModelKind::Gp,
+            reason: Inapplicable::NoLatentEmbedding,
+        })
 }
 
 /// A GP without the hyper-parameter search (the initial signal and length scales, the first
@@ -778,14 +566,14 @@ pub(crate) fn fit_gp_sketch(
     obs: &[Observation],
     noise: &NoiseModel,
     cfg: &FitConfig,
-) -> Result<fit::FittedModel, FitError> {
+) -> Result<FittedModel, ArticulationError> {
     cfg.gp_latent_methods
         .iter()
         .find_map(|&m| fit_variant(obs, noise, cfg, m, 1, None, false, None))
-        .map(|(g, _)| fit::evaluate(LinkModel::Gp(Box::new(g)), obs, noise, cfg))
-        .ok_or(FitError::NotApplicable {
-            model: "gp",
-            reason: "no latent embedding could be computed".into(),
+        .map(|(g, _)| evaluate(LinkModel::Gp(Box::new(g)), obs, noise, cfg))
+        .ok_or(ArticulationError::NotApplicable {
+            model: ModelKind::Gp,
+            reason: Inapplicable::NoLatentEmbedding,
         })
 }
 

@@ -6,51 +6,74 @@
 //! select one by BIC, find the kinematic structure of multi-part objects (spanning tree,
 //! closed chains by a pose graph and a neighbourhood search, DOFs), and learn priors by
 //! sequential clustering of trajectories. Pure computation: no IO; the structure search spreads
-//! its independent fits over scoped threads ([`par`]), with results that do not depend on the
-//! number of threads.
+//! its independent fits over scoped threads, with results that do not depend on the number of
+//! threads.
+//!
+//! The modules are private and form layers: each imports only modules before it in this order
+//! (leaves first); modules named on one line without "then" do not import each other. Inside
+//! `fit` and `closed` the files keep the order their module comments give.
+//!
+//! 1. leaves: `kinds` (model kinds, `MAX_DOFS`), then `error`, then `config`, `pose`,
+//!    `likelihood`; `dense` and `par` (numerical and threading helpers) stand alone;
+//! 2. `model`: what each link model is (forward and inverse kinematics, residuals);
+//! 3. `synth` (synthetic single links) and `evaluate` (a model scored on a track);
+//! 4. `parametric`, `gp`, `lm`: estimating the models from observations;
+//! 5. `fit`: fitting and selecting the candidates of one track (MLESAC, the screw travel
+//!    check, one candidate, selection, report);
+//! 6. `multitrack`, then `spanning_tree`; `cluster` (learned priors);
+//! 7. `objects`: synthetic multi-part objects;
+//! 8. `closed`: closed chains (pair models, pose graph, graph score, graph search);
+//! 9. `structure`: the structure estimate and its report;
+//! 10. `experiments`: the thesis's experiments.
+//!
+//! The public surface is re-exported here; [`synth`] and [`experiments`] stay namespaces for
+//! the tests, examples and benchmarks.
 
-pub mod closed;
-pub mod cluster;
-pub mod config;
+mod closed;
+mod cluster;
+mod config;
 mod dense;
+mod error;
+mod evaluate;
 pub mod experiments;
-pub mod fit;
-pub mod gp;
-pub mod likelihood;
-pub mod lm;
-pub mod model;
-pub mod par;
-pub mod parametric;
-pub mod pose;
-pub mod structure;
+mod fit;
+mod gp;
+mod kinds;
+mod likelihood;
+mod lm;
+mod model;
+mod multitrack;
+mod objects;
+mod par;
+mod parametric;
+mod pose;
+mod spanning_tree;
+mod structure;
 pub mod synth;
 
-/// Re-exported so callers (the CLI's benchmarks) use the same versions.
-pub use nalgebra;
+/// Re-exported so callers (the CLI's benchmarks) seed the same generator.
 pub use rand;
 
-pub use config::{FitConfig, LatentMethod, ModelKind};
-pub use fit::{
-    Candidate, CandidateReport, FitReport, FittedModel, evaluate, fit_all, fit_and_select,
-    fit_model, fit_report, select,
+pub use closed::{
+    GraphMask, GraphScore, ObjectFrames, PairModel, PairModels, SearchResult, enumerate_graphs,
+    evaluate_graph, fit_pairs, neighbourhood_search,
 };
-pub use likelihood::NoiseModel;
-pub use model::{Config, LinkModel, MAX_DOFS, ModelParams};
-pub use pose::{Observation, Pose};
-
-/// Why a fit could not be made. Messages carry what was wrong and with which numbers.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum FitError {
-    #[error("bad configuration: {0}")]
-    BadConfig(String),
-    #[error("bad observation: {0}")]
-    BadObservation(String),
-    #[error("no observations")]
-    NoObservations,
-    #[error("model {model} not applicable: {reason}")]
-    NotApplicable { model: &'static str, reason: String },
-    #[error("no candidate model applies to {n} observations ({reasons})")]
-    NoApplicableModel { n: usize, reasons: String },
-    #[error("bad structure input: {0}")]
-    BadStructure(String),
-}
+pub use cluster::{
+    Cluster, ClusterReport, ClusterReportEntry, PriorFit, align_to_start, cluster_trajectories,
+    fit_with_priors,
+};
+pub use config::FitConfig;
+pub use error::{ArticulationError, Inapplicable, ObservationError, StructureError};
+pub use evaluate::{FittedModel, bic_lower_bound};
+pub use fit::{Candidate, CandidateReport, FitReport, fit_and_select, fit_model, fit_report};
+pub use kinds::{Config, LatentMethod, MAX_DOFS, ModelKind};
+pub use likelihood::{NoiseModel, Score};
+pub use model::{GpModel, LinkModel, ModelParams, Prismatic, Residual, Rigid, Screw};
+pub use multitrack::{MultiTrack, relative_config};
+pub use pose::{Observation, Pose, PoseJson};
+pub use spanning_tree::{
+    LazySpanningTree, brute_force_spanning_tree, lazy_spanning_tree, minimum_spanning_tree,
+};
+pub use structure::{
+    EdgeReport, Structure, StructureEdge, StructureReport, estimate_structure, search_frames,
+};

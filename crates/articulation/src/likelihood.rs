@@ -46,17 +46,12 @@ impl NoiseModel {
     }
 
     /// Squared Mahalanobis distance of a residual.
-    pub fn mahalanobis2(&self, e_pos_m: f64, e_rot_rad: f64) -> f64 {
+    fn mahalanobis2(&self, e_pos_m: f64, e_rot_rad: f64) -> f64 {
         let mut m = (e_pos_m / self.sigma_pos_m).powi(2);
         if self.with_rotation {
             m += (e_rot_rad / self.sigma_orient_rad).powi(2);
         }
         m
-    }
-
-    /// log p(z | Δ, v = 1).
-    pub fn inlier_ll(&self, e_pos_m: f64, e_rot_rad: f64) -> f64 {
-        self.log_norm() - 0.5 * self.mahalanobis2(e_pos_m, e_rot_rad)
     }
 
     /// log p(z | v = 0), the uniform outlier density.
@@ -73,7 +68,8 @@ impl NoiseModel {
         }
     }
 
-    /// `inlier_ll − outlier_ll` for one residual: the per-observation evidence for "inlier".
+    /// log p(z | inlier) − log p(z | outlier) for one residual: the per-observation evidence
+    /// for "inlier".
     pub fn log_ratio(&self, e_pos_m: f64, e_rot_rad: f64) -> f64 {
         0.5 * (self.inlier_radius2() - self.mahalanobis2(e_pos_m, e_rot_rad))
     }
@@ -317,6 +313,7 @@ mod tests {
         let noise = NoiseModel::new(0.01, 0.1, false);
         let a = [noise.log_ratio(0.0, 0.0)];
         let l = mixture_ll(&a, noise.outlier_ll(), 0.5);
-        assert!(l < noise.inlier_ll(0.0, 0.0) && l > noise.outlier_ll());
+        // The inlier density at a zero residual is the peak.
+        assert!(l < noise.peak_ll() && l > noise.outlier_ll());
     }
 }

@@ -15,8 +15,7 @@ use nalgebra::{Matrix3, SMatrix, SVector, UnitQuaternion, Vector3};
 use crate::likelihood::{
     NoiseModel, em_outlier_ratio_with, mixture_ll_from_ratios, outlier_responsibility,
 };
-use crate::model::LinkModel;
-use crate::parametric::{Prismatic, Screw};
+use crate::model::{LinkModel, Prismatic, Screw};
 use crate::pose::{Observation, axis_angle, orthonormal_basis};
 
 /// Largest parameter count (helical with orientation: 2 axis point, 2 axis direction,

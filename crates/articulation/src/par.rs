@@ -9,7 +9,7 @@ pub fn threads(requested: usize) -> usize {
     if requested > 0 {
         return requested;
     }
-    std::thread::available_parallelism().map_or(1, |n| n.get())
+    std::thread::available_parallelism().map_or(1, std::num::NonZero::get)
 }
 
 /// `(0..n).map(f)` on up to `threads` threads (the caller's among them), in index order.

@@ -1,9 +1,12 @@
-//! Poses in SE(3) and observations of a link (full pose or position only).
+//! Poses in SE(3) and observations of a link (full pose or position only), the angle helpers
+//! the models share, and Gaussian perturbations for synthetic observations.
 
-use nalgebra::{Quaternion, Unit, UnitQuaternion, Vector3};
+use nalgebra::{Quaternion, Unit, UnitQuaternion, Vector3, Vector4};
+use rand::rngs::StdRng;
+use rand_distr::{Distribution, Normal};
 use serde::Serialize;
 
-use crate::FitError;
+use crate::error::{ArticulationError, ObservationError};
 
 /// A rigid transform `parent_from_child`: rotate by `rotation`, then translate by `translation_m`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -28,6 +31,7 @@ impl Pose {
     }
 
     /// `self ⊕ other`: composition of `a_from_b` with `b_from_c`.
+    #[must_use]
     pub fn compose(&self, other: &Pose) -> Pose {
         Pose {
             translation_m: self.translation_m + self.rotation * other.translation_m,
@@ -35,6 +39,7 @@ impl Pose {
         }
     }
 
+    #[must_use]
     pub fn inverse(&self) -> Pose {
         let r_inv = self.rotation.inverse();
         Pose {
@@ -44,15 +49,9 @@ impl Pose {
     }
 
     /// `self ⊖ other` = self⁻¹ · other (the thesis's inverse composition).
+    #[must_use]
     pub fn between(&self, other: &Pose) -> Pose {
         self.inverse().compose(other)
-    }
-
-    /// `[x, y, z, qx, qy, qz, qw]`.
-    pub fn to_array(&self) -> [f64; 7] {
-        let t = self.translation_m;
-        let q = self.rotation.quaternion();
-        [t.x, t.y, t.z, q.i, q.j, q.k, q.w]
     }
 }
 
@@ -65,7 +64,7 @@ pub struct Observation {
 }
 
 /// How far a quaternion's norm may be from 1 and still be normalised rather than rejected.
-pub const QUATERNION_NORM_TOLERANCE: f64 = 0.01;
+const QUATERNION_NORM_TOLERANCE: f64 = 0.01;
 
 impl Observation {
     pub fn position(position_m: Vector3<f64>) -> Self {
@@ -83,28 +82,22 @@ impl Observation {
     }
 
     /// `[x, y, z]` or `[x, y, z, qx, qy, qz, qw]`; the quaternion is normalised when its norm is
-    /// within [`QUATERNION_NORM_TOLERANCE`] of 1, rejected otherwise.
-    pub fn from_slice(values: &[f64]) -> Result<Observation, FitError> {
-        if values.len() != 3 && values.len() != 7 {
-            return Err(FitError::BadObservation(format!(
-                "expected 3 or 7 values, got {}",
-                values.len()
-            )));
-        }
+    /// within `QUATERNION_NORM_TOLERANCE` (0.01) of 1, rejected otherwise.
+    pub fn from_slice(values: &[f64]) -> Result<Observation, ArticulationError> {
         const NAMES: [&str; 7] = ["x", "y", "z", "qx", "qy", "qz", "qw"];
-        for (v, name) in values.iter().zip(NAMES) {
-            if !v.is_finite() {
-                return Err(FitError::BadObservation(format!(
-                    "{name} is not finite ({v})"
-                )));
+        if values.len() != 3 && values.len() != 7 {
+            return Err(ObservationError::ValueCount { got: values.len() }.into());
+        }
+        for (&value, field) in values.iter().zip(NAMES) {
+            if !value.is_finite() {
+                return Err(ObservationError::NotFinite { field, value }.into());
             }
         }
         let position_m = Vector3::new(values[0], values[1], values[2]);
         if values.len() == 3 {
             return Ok(Self::position(position_m));
         }
-        let rotation = unit_quaternion_xyzw([values[3], values[4], values[5], values[6]])
-            .map_err(FitError::BadObservation)?;
+        let rotation = unit_quaternion_xyzw([values[3], values[4], values[5], values[6]])?;
         Ok(Self {
             position_m,
             rotation: Some(rotation),
@@ -117,13 +110,14 @@ impl Observation {
 }
 
 /// Normalise `[qx, qy, qz, qw]` if its norm is within tolerance of 1.
-pub fn unit_quaternion_xyzw(q: [f64; 4]) -> Result<UnitQuaternion<f64>, String> {
+fn unit_quaternion_xyzw(q: [f64; 4]) -> Result<UnitQuaternion<f64>, ObservationError> {
     let quat = Quaternion::new(q[3], q[0], q[1], q[2]);
     let norm = quat.norm();
     if !norm.is_finite() || (norm - 1.0).abs() > QUATERNION_NORM_TOLERANCE {
-        return Err(format!(
-            "quaternion norm {norm:.6} is not within {QUATERNION_NORM_TOLERANCE} of 1"
-        ));
+        return Err(ObservationError::QuaternionNorm {
+            norm,
+            tolerance: QUATERNION_NORM_TOLERANCE,
+        });
     }
     Ok(UnitQuaternion::from_quaternion(quat))
 }
@@ -139,10 +133,6 @@ pub fn rotation_angle_between(a: &UnitQuaternion<f64>, b: &UnitQuaternion<f64>) 
 /// seven terms reach double precision for x < 0.01 (angles below 16°) at a fraction of the
 /// cost of `acos`, which is most of a residual's time.
 pub(crate) fn acos_near_one(d: f64) -> f64 {
-    let x = 1.0 - d;
-    if x >= 0.01 {
-        return d.acos();
-    }
     const C: [f64; 7] = [
         1.0,
         1.0 / 12.0,
@@ -150,8 +140,12 @@ pub(crate) fn acos_near_one(d: f64) -> f64 {
         5.0 / 896.0,
         35.0 / 18432.0,
         63.0 / 90112.0,
-        231.0 / 851968.0,
+        231.0 / 851_968.0,
     ];
+    let x = 1.0 - d;
+    if x >= 0.01 {
+        return d.acos();
+    }
     let poly = C.iter().rev().fold(0.0, |acc, &c| acc * x + c);
     (2.0 * x).sqrt() * poly
 }
@@ -223,6 +217,25 @@ impl From<&Pose> for PoseJson {
             orientation: quat_xyzw(&p.rotation),
         }
     }
+}
+
+/// A rotation drawn uniformly from SO(3) (a normalised Gaussian quaternion).
+pub fn random_rotation(rng: &mut StdRng) -> UnitQuaternion<f64> {
+    let n = Normal::new(0.0, 1.0).expect("unit normal");
+    let v = Vector4::new(n.sample(rng), n.sample(rng), n.sample(rng), n.sample(rng));
+    UnitQuaternion::from_quaternion(Quaternion::from(v.normalize()))
+}
+
+/// Gaussian perturbation of a pose (isotropic in position and in rotation vector).
+pub fn perturb(pose: &Pose, sigma_pos_m: f64, sigma_orient_rad: f64, rng: &mut StdRng) -> Pose {
+    let np = Normal::new(0.0, sigma_pos_m.max(0.0)).expect("sigma >= 0");
+    let nr = Normal::new(0.0, sigma_orient_rad.max(0.0)).expect("sigma >= 0");
+    let dt = Vector3::new(np.sample(rng), np.sample(rng), np.sample(rng));
+    let dr = Vector3::new(nr.sample(rng), nr.sample(rng), nr.sample(rng));
+    Pose::new(
+        pose.translation_m + dt,
+        UnitQuaternion::from_scaled_axis(dr) * pose.rotation,
+    )
 }
 
 #[cfg(test)]

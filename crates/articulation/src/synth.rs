@@ -1,14 +1,17 @@
-//! Synthetic mechanisms with known ground truth (the thesis's Fig. 4.19 and sec. 4.4),
+//! Synthetic single links with known ground truth (the thesis's Fig. 4.19 and sec. 4.4),
 //! sampled with Gaussian noise and uniform outliers from a caller-seeded generator. Used by the
-//! tests and by `mantis bench articulation`.
+//! tests and by `mantis bench articulation`; the synthetic multi-part objects are in
+//! [`crate::experiments`].
 
 use nalgebra::{UnitQuaternion, Vector3};
 use rand::RngExt;
 use rand::rngs::StdRng;
-use rand_distr::{Distribution, Normal};
 
-use crate::parametric::{Prismatic, Rigid, Screw};
+use crate::config::FitConfig;
+use crate::likelihood::NoiseModel;
+use crate::model::{LinkModel, Prismatic, Rigid, Screw};
 use crate::pose::{Observation, Pose, axis_angle};
+pub use crate::pose::{perturb, random_rotation};
 
 /// A ground-truth link: configuration → pose, over a configuration interval.
 #[derive(Clone, Debug)]
@@ -144,35 +147,17 @@ impl Default for SampleSpec {
 impl SampleSpec {
     /// The fit settings that assume the noise the samples were drawn with (floored, so a
     /// noise-free spec still gets a usable likelihood).
-    pub fn fit_config(&self) -> crate::FitConfig {
-        crate::FitConfig {
+    pub fn fit_config(&self) -> FitConfig {
+        FitConfig {
             sigma_pos_m: self.sigma_pos_m.max(1e-4),
             sigma_orient_rad: self.sigma_orient_rad.max(1e-3),
-            ..crate::FitConfig::default()
+            ..FitConfig::default()
         }
     }
 }
 
-pub fn random_rotation(rng: &mut StdRng) -> UnitQuaternion<f64> {
-    let n = Normal::new(0.0, 1.0).expect("unit normal");
-    let v = nalgebra::Vector4::new(n.sample(rng), n.sample(rng), n.sample(rng), n.sample(rng));
-    UnitQuaternion::from_quaternion(nalgebra::Quaternion::from(v.normalize()))
-}
-
-/// Gaussian perturbation of a pose (isotropic in position and in rotation vector).
-pub fn perturb(pose: &Pose, sigma_pos_m: f64, sigma_orient_rad: f64, rng: &mut StdRng) -> Pose {
-    let np = Normal::new(0.0, sigma_pos_m.max(0.0)).expect("sigma >= 0");
-    let nr = Normal::new(0.0, sigma_orient_rad.max(0.0)).expect("sigma >= 0");
-    let dt = Vector3::new(np.sample(rng), np.sample(rng), np.sample(rng));
-    let dr = Vector3::new(nr.sample(rng), nr.sample(rng), nr.sample(rng));
-    Pose::new(
-        pose.translation_m + dt,
-        UnitQuaternion::from_scaled_axis(dr) * pose.rotation,
-    )
-}
-
 /// Configurations spread over the truth's range.
-pub fn configurations(truth: &Truth, n: usize, ordered: bool, rng: &mut StdRng) -> Vec<Vec<f64>> {
+fn configurations(truth: &Truth, n: usize, ordered: bool, rng: &mut StdRng) -> Vec<Vec<f64>> {
     let range = truth.range();
     (0..n)
         .map(|i| {
@@ -234,9 +219,9 @@ pub fn sample(truth: &Truth, spec: &SampleSpec, rng: &mut StdRng) -> Vec<Observa
 /// Mean position and orientation error of `model` against noise-free test poses of `truth`:
 /// each clean pose is projected onto the model (the thesis's prediction error).
 pub fn prediction_error(
-    model: &crate::model::LinkModel,
+    model: &LinkModel,
     truth: &Truth,
-    noise: &crate::likelihood::NoiseModel,
+    noise: &NoiseModel,
     n_test: usize,
     rng: &mut StdRng,
 ) -> (f64, f64) {
@@ -255,35 +240,4 @@ pub fn prediction_error(
     }
     let n = qs.len().max(1) as f64;
     (ep / n, er / n)
-}
-
-/// An open chain of `parts` 0.2 m segments with revolute joints about z, every joint
-/// moving along its own sine, observed as full poses with 2 mm / 2 mrad noise (the
-/// benchmarks' 10-part structure).
-pub fn yardstick_track(parts: usize, n: usize, rng: &mut StdRng) -> crate::structure::MultiTrack {
-    let half = Pose::new(Vector3::new(0.1, 0.0, 0.0), UnitQuaternion::identity());
-    let mut rows = Vec::new();
-    for k in 0..n {
-        let mut joint = Pose::identity();
-        rows.push((
-            k as f64,
-            "p0".to_string(),
-            Observation::pose(&perturb(&half, 0.002, 0.002, rng)),
-        ));
-        for i in 1..parts {
-            let q = (k as f64 / n as f64 * 3.0 + i as f64).sin() * 0.8;
-            joint = joint
-                .compose(&Pose::new(
-                    Vector3::new(0.2, 0.0, 0.0),
-                    UnitQuaternion::identity(),
-                ))
-                .compose(&Pose::new(
-                    Vector3::zeros(),
-                    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), q),
-                ));
-            let p = perturb(&joint.compose(&half), 0.002, 0.002, rng);
-            rows.push((k as f64, format!("p{i}"), Observation::pose(&p)));
-        }
-    }
-    crate::structure::MultiTrack::from_rows(rows)
 }

@@ -1,18 +1,18 @@
 //! Closed kinematic chains, graph search and the experiments (fixed seeds, small objects).
 
 use mantis_articulation::ModelKind;
-use mantis_articulation::closed::{
-    ObjectFrames, enumerate_graphs, evaluate_graph, fit_pairs, neighbourhood_search,
-};
+use mantis_articulation::StructureReport;
 use mantis_articulation::experiments::{
     cabinet, four_bar, open_yardstick, structure_config, yardstick,
 };
-use mantis_articulation::structure::StructureReport;
-use mantis_articulation::structure::{estimate_structure, minimum_spanning_tree};
+use mantis_articulation::{
+    ObjectFrames, enumerate_graphs, evaluate_graph, fit_pairs, neighbourhood_search,
+};
+use mantis_articulation::{estimate_structure, minimum_spanning_tree};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 
-fn sorted_links(s: &mantis_articulation::structure::Structure) -> Vec<(usize, usize, ModelKind)> {
+fn sorted_links(s: &mantis_articulation::Structure) -> Vec<(usize, usize, ModelKind)> {
     let mut l: Vec<_> = s
         .edges
         .iter()
@@ -23,7 +23,7 @@ fn sorted_links(s: &mantis_articulation::structure::Structure) -> Vec<(usize, us
 }
 
 /// DOFs, loop and links of a structure, for a failure message.
-fn described(s: &mantis_articulation::structure::Structure) -> String {
+fn described(s: &mantis_articulation::Structure) -> String {
     format!("{} dofs, loop {}, {:?}", s.dofs, s.is_loop, sorted_links(s))
 }
 
@@ -35,11 +35,7 @@ const OBJECTS: [(&str, usize, bool); 3] = [
 ];
 
 /// Object `name` of `n` frames drawn from `seed`, its σ_pos, and the generator, to perturb it.
-fn object(
-    name: &str,
-    n: usize,
-    seed: u64,
-) -> (mantis_articulation::structure::MultiTrack, f64, StdRng) {
+fn object(name: &str, n: usize, seed: u64) -> (mantis_articulation::MultiTrack, f64, StdRng) {
     let mut rng = StdRng::seed_from_u64(seed);
     let (mt, sigma) = match name {
         "four_bar" => four_bar(n, &mut rng),
@@ -52,7 +48,7 @@ fn object(
 /// The structure of `mt` with every candidate at the given noise, unless it has `dofs` DOFs and
 /// is a loop exactly when `is_loop`: then a line saying what it got.
 fn misfit(
-    mt: &mantis_articulation::structure::MultiTrack,
+    mt: &mantis_articulation::MultiTrack,
     sigma_pos_m: f64,
     sigma_orient_deg: f64,
     dofs: usize,
@@ -196,12 +192,12 @@ fn tree_objects(
     segments: usize,
     extra: bool,
 ) -> (
-    Vec<mantis_articulation::structure::MultiTrack>,
+    Vec<mantis_articulation::MultiTrack>,
     mantis_articulation::FitConfig,
 ) {
     let mut rng = StdRng::seed_from_u64(seed);
     let mut objects = vec![
-        mantis_articulation::synth::yardstick_track(segments, 10 * segments - 10, &mut rng),
+        mantis_articulation::experiments::yardstick_track(segments, 10 * segments - 10, &mut rng),
         cabinet(30, &mut rng).0,
         four_bar(30, &mut rng).0,
     ];
@@ -222,8 +218,8 @@ fn tree_objects(
 /// every pair's BIC, and on the yardstick it needs none of them.
 #[test]
 fn pending_gp_pairs_select_what_the_full_fit_selects() {
-    use mantis_articulation::fit::fit_and_select;
-    use mantis_articulation::structure::relative_config;
+    use mantis_articulation::fit_and_select;
+    use mantis_articulation::relative_config;
     let (objects, cfg) = tree_objects(43, 6, true);
     for (k, mt) in objects.iter().enumerate() {
         let pairs = fit_pairs(mt, &cfg).unwrap();
@@ -252,7 +248,7 @@ fn pending_gp_pairs_select_what_the_full_fit_selects() {
 /// the tree of the fully evaluated pair BICs, with the GP among the candidates.
 #[test]
 fn lazy_spanning_tree_equals_the_full_one() {
-    use mantis_articulation::structure::lazy_spanning_tree;
+    use mantis_articulation::lazy_spanning_tree;
     let (objects, cfg) = tree_objects(41, 5, false);
     for (k, mt) in objects.iter().enumerate() {
         let pairs = fit_pairs(mt, &cfg).unwrap();
@@ -284,7 +280,7 @@ fn lazy_spanning_tree_equals_the_full_one() {
 #[test]
 fn structure_is_the_same_for_any_number_of_threads() {
     let mut rng = StdRng::seed_from_u64(8);
-    let mt = mantis_articulation::synth::yardstick_track(6, 40, &mut rng);
+    let mt = mantis_articulation::experiments::yardstick_track(6, 40, &mut rng);
     let run = |threads: usize| {
         let cfg = mantis_articulation::FitConfig {
             sigma_pos_m: 0.002,
@@ -316,10 +312,10 @@ fn structure_is_the_same_for_any_number_of_threads() {
 
 /// With every candidate in the competition (the screw and the GP too, as `mantis structure`
 /// runs by default), the four-bar is a loop of four hinges with one DOF, the yardstick a chain
-/// of three hinges and the cabinet two drawers, for 20-100 frames and 12 seeds each. The
-/// screw used to take hinges and drawers by choosing each observation's turn from its noise
-/// along the axis (a drawer as a fine thread turning 20 times), and a hinge whose fitted pitch
-/// moved it by just over 2σ.
+/// of three hinges and the cabinet two drawers, for 20-100 frames and 12 seeds each. Without
+/// its checks the screw takes hinges and drawers by choosing each observation's turn from its
+/// noise along the axis (a drawer as a fine thread turning 20 times), and a hinge whose fitted
+/// pitch moves it by just over 2σ.
 #[test]
 fn synthetic_objects_are_right_with_every_candidate() {
     let objects: [(&str, usize, bool, ModelKind); 3] = [
@@ -422,7 +418,7 @@ fn structures_are_right_at_checkerboard_noise() {
 /// (`structure::search_frames`, 30 for ten parts), which must still keep their trees.
 #[test]
 fn ten_part_yardstick_is_a_chain_of_nine_hinges() {
-    use mantis_articulation::structure::search_frames;
+    use mantis_articulation::search_frames;
     assert_eq!(search_frames(4), 40);
     assert_eq!(search_frames(10), 30);
     let mut wrong = Vec::new();
@@ -454,7 +450,7 @@ fn ten_part_yardstick_is_a_chain_of_nine_hinges() {
 /// the report's "Not done".)
 #[test]
 fn four_bar_with_a_six_segment_tail_keeps_its_loop() {
-    use mantis_articulation::structure::MultiTrack;
+    use mantis_articulation::MultiTrack;
     use mantis_articulation::synth::perturb;
     use mantis_articulation::{Observation, Pose};
     use nalgebra::{UnitQuaternion, Vector3};

@@ -1,11 +1,11 @@
 //! Learned priors (Algorithm 2, eq. 4.46) on fixed-seed door and drawer trajectories.
 
-use mantis_articulation::cluster::{align_to_start, cluster_trajectories, fit_with_priors};
 use mantis_articulation::experiments::{
     PRIOR_NOISE_POS_M, PRIOR_SIGMA_POS_M, PRIOR_TRACK_LEN, noisy_positions, opening_positions,
     prior_prediction_experiment, projection_error,
 };
 use mantis_articulation::{FitConfig, ModelKind, Observation, fit_and_select};
+use mantis_articulation::{align_to_start, cluster_trajectories, fit_with_priors};
 use nalgebra::Vector3;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
@@ -43,7 +43,7 @@ fn algorithm_2_groups_runs_of_the_same_mechanism() {
         .iter()
         .map(|c| {
             let mut m = c.members.clone();
-            m.sort();
+            m.sort_unstable();
             (c.model.kind(), m)
         })
         .collect();
@@ -115,17 +115,17 @@ fn prior_experiment_cuts_the_prediction_error() {
     assert!(mean > 1.5, "{rows:?}");
 }
 
-/// Cody's cabinet door and drawer runs (shared/data/articulation), thinned to 30 points.
+/// Cody's cabinet door and drawer runs (`articulation/` of the recorded data), thinned to 30
+/// points.
 fn cody_tracks() -> Vec<Vec<Observation>> {
-    let dir =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/articulation");
     let mut per_object = Vec::new();
     for obj in ["cabinet_one", "drawer_one"] {
-        let mut paths: Vec<_> = std::fs::read_dir(dir.join(obj))
-            .unwrap()
-            .map(|e| e.unwrap().path())
-            .filter(|p| p.extension().is_some_and(|e| e == "log"))
-            .collect();
+        let mut paths: Vec<_> =
+            std::fs::read_dir(mantis_testdata::data(format!("articulation/{obj}")))
+                .unwrap()
+                .map(|e| e.unwrap().path())
+                .filter(|p| p.extension().is_some_and(|e| e == "log"))
+                .collect();
         paths.sort();
         per_object.push(
             paths

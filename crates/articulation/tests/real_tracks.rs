@@ -1,12 +1,9 @@
-//! The real tracks of the original articulation stack (shared/data/articulation).
+//! The real tracks of the original articulation stack (`articulation/` of the recorded data
+//! set, found through `mantis-testdata`).
 
 use std::path::{Path, PathBuf};
 
 use mantis_articulation::{FitConfig, ModelKind, ModelParams, Observation, fit_and_select};
-
-fn data_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/articulation")
-}
 
 fn load(path: &Path) -> Vec<Observation> {
     let f = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
@@ -17,11 +14,12 @@ fn load(path: &Path) -> Vec<Observation> {
 }
 
 fn logs(dir: &str) -> Vec<PathBuf> {
-    let mut v: Vec<PathBuf> = std::fs::read_dir(data_dir().join(dir))
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "log"))
-        .collect();
+    let mut v: Vec<PathBuf> =
+        std::fs::read_dir(mantis_testdata::data(format!("articulation/{dir}")))
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|e| e == "log"))
+            .collect();
     v.sort();
     v
 }

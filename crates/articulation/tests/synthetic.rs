@@ -1,11 +1,11 @@
 //! Fixed-seed synthetic mechanisms with known ground truth, and invariants.
 
-use mantis_articulation::structure::{
-    MultiTrack, brute_force_spanning_tree, estimate_structure, minimum_spanning_tree,
-};
 use mantis_articulation::synth::{SampleSpec, Truth, perturb, prediction_error, sample};
 use mantis_articulation::{
     FitConfig, LinkModel, ModelKind, Observation, Pose, fit_and_select, fit_model,
+};
+use mantis_articulation::{
+    MultiTrack, brute_force_spanning_tree, estimate_structure, minimum_spanning_tree,
 };
 use nalgebra::{UnitQuaternion, Vector3};
 use rand::rngs::StdRng;
@@ -390,7 +390,7 @@ fn open_yardstick_is_a_chain_of_three_revolute_links_with_three_dofs() {
 /// winner's, and its lower bound (a perfect fit) is below its own BIC.
 #[test]
 fn pruning_hopeless_candidates_keeps_the_selection() {
-    use mantis_articulation::fit::bic_lower_bound;
+    use mantis_articulation::bic_lower_bound;
     let mut pruned_seen = 0;
     for (k, truth) in ["rigid", "prismatic", "revolute", "rollup"]
         .iter()
@@ -442,8 +442,8 @@ fn pruning_hopeless_candidates_keeps_the_selection() {
 
 /// A hinge is not taken for a screw: 12 seeds at 1 mm / 0.2°, 1 mm / 1°, 5 mm / 1° and
 /// 20 mm / 4° noise, 30-100 observations, random and ordered, full poses (the screw needs
-/// orientations). Without the screw's prior (`fit::SCREW_PRIOR_BIC`) and its 3σ travel, about 1 in
-/// 12 of these hinges was selected as a screw.
+/// orientations). Without the screw's prior (`SCREW_PRIOR_BIC`, 8) and its 3σ travel, about 1
+/// in 12 of these hinges is selected as a screw.
 #[test]
 fn hinges_are_not_taken_for_screws() {
     let truth = Truth::standard("revolute").unwrap();

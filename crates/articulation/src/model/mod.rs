@@ -1,21 +1,26 @@
-//! The candidate models behind one type: forward kinematics, projection (inverse kinematics),
-//! Jacobian and the residual of an observation against the model.
+//! What a link model is: the candidate models behind one type, with forward kinematics,
+//! projection (inverse kinematics), Jacobian and the residual of an observation against the
+//! model, one file per kind. How they are estimated from observations is above this layer
+//! (`parametric`, `gp`, `lm`).
 
-use nalgebra::Vector3;
+mod gp;
+mod prismatic;
+mod rigid;
+mod screw;
+
 use serde::Serialize;
 
-use crate::config::ModelKind;
-use crate::gp::GpModel;
+pub use gp::GpModel;
+pub(crate) use gp::{Feat, MAX_FEAT, dist2, features, weights_for};
+pub use prismatic::Prismatic;
+pub use rigid::Rigid;
+pub use screw::Screw;
+
+use crate::kinds::{Config, LatentMethod, MAX_DOFS, ModelKind};
 use crate::likelihood::NoiseModel;
-use crate::parametric::{Prismatic, Rigid, Screw};
-use crate::pose::{Observation, Pose, PoseJson, rotation_angle_between, vec3};
+use crate::pose::{Observation, Pose, PoseJson, quat_xyzw, rotation_angle_between, vec3};
 
-/// Largest configuration dimension any model uses.
-pub const MAX_DOFS: usize = 4;
-
-/// A link configuration; only the first `dofs()` entries are meaningful.
-pub type Config = [f64; MAX_DOFS];
-
+/// One fitted link model of any kind.
 #[derive(Clone, Debug)]
 pub enum LinkModel {
     Rigid(Rigid),
@@ -99,7 +104,7 @@ impl LinkModel {
 
     /// Residual of observation `i` of the `n` the model was fitted on: like [`Self::residual`],
     /// but a GP scores its own stored points by leave-one-out prediction.
-    pub fn training_residual(
+    pub(crate) fn training_residual(
         &self,
         i: usize,
         n: usize,
@@ -166,12 +171,12 @@ impl LinkModel {
         match self {
             LinkModel::Rigid(m) => ModelParams::Rigid {
                 position: vec3(&m.pose.translation_m),
-                orientation: crate::pose::quat_xyzw(&m.pose.rotation),
+                orientation: quat_xyzw(&m.pose.rotation),
             },
             LinkModel::Prismatic(m) => ModelParams::Prismatic {
                 origin: vec3(&m.origin.translation_m),
                 axis_dir: vec3(&m.axis),
-                origin_orientation: crate::pose::quat_xyzw(&m.origin.rotation),
+                origin_orientation: quat_xyzw(&m.origin.rotation),
             },
             LinkModel::Revolute(m) => ModelParams::Revolute {
                 axis_point: vec3(&m.axis_foot()),
@@ -225,23 +230,9 @@ pub enum ModelParams {
     },
     Gp {
         latent_dims: usize,
-        latent_method: crate::config::LatentMethod,
+        latent_method: LatentMethod,
         stored_points: usize,
         length_scales: Vec<f64>,
         signal_std: f64,
     },
-}
-
-/// Largest distance between the positions (for scaling).
-pub fn extent_m(obs: &[Observation]) -> f64 {
-    if obs.is_empty() {
-        return 0.0;
-    }
-    let mut lo = Vector3::repeat(f64::INFINITY);
-    let mut hi = Vector3::repeat(f64::NEG_INFINITY);
-    for o in obs {
-        lo = lo.inf(&o.position_m);
-        hi = hi.sup(&o.position_m);
-    }
-    (hi - lo).norm()
 }
