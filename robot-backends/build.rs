@@ -29,9 +29,7 @@ fn main() {
     let workspace = manifest.parent().unwrap().to_path_buf();
 
     println!("cargo:rerun-if-env-changed=MANTIS_VENV");
-    let venv = std::env::var("MANTIS_VENV")
-        .map(PathBuf::from)
-        .unwrap_or_else(|_| workspace.join(".venv"));
+    let venv = std::env::var("MANTIS_VENV").map_or_else(|_| workspace.join(".venv"), PathBuf::from);
     println!("cargo:rustc-env=MANTIS_VENV_DEFAULT={}", venv.display());
 
     pyo3_build_config::add_libpython_rpath_link_args();

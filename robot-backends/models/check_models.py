@@ -1,10 +1,13 @@
 #!/usr/bin/env python3
 """Checks the MJCF models against the joint tables, independently of the Rust code.
 
-Run:  /work/main/.venv/bin/python robot-backends/models/check_models.py [--quick]
+Run from the repository root:
+    .venv/bin/python robot-backends/models/check_models.py [--quick] [--data DIR]
+DIR is the recorded data set holding robots/*_joint_table.txt; without --data it is
+$MANTIS_SHARED_DATA, else ../shared/data beside the checkout (where the tests look too).
 
-1. kinematics: forward kinematics re-implemented here from the text tables in
-   shared/data/robots/ (plus the documented mounts and tool offsets) must equal MuJoCo's body
+1. kinematics: forward kinematics re-implemented here from the text tables in the data
+   set's robots/ (plus the documented mounts and tool offsets) must equal MuJoCo's body
    poses of every chain link and tool site (relative to base_link) for random joint values
    and random base poses, within 1 mm / 1 mrad;
 2. hold: every robot + kitchen composition steps 5 s with the actuators holding the start
@@ -24,7 +27,24 @@ import numpy as np
 import mujoco
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-DATA = os.path.normpath(os.path.join(HERE, "..", "..", "..", "shared", "data", "robots"))
+
+
+def data_dir(argv):
+    """The data set's robots/ folder: --data DIR, else $MANTIS_SHARED_DATA, else beside the checkout."""
+    if "--data" in argv:
+        i = argv.index("--data")
+        if i + 1 >= len(argv):
+            sys.exit("--data needs a folder")
+        root = argv[i + 1]
+    else:
+        root = os.environ.get("MANTIS_SHARED_DATA") or os.path.join(HERE, "..", "..", "..", "shared", "data")
+    robots = os.path.normpath(os.path.join(root, "robots"))
+    if not os.path.isdir(robots):
+        sys.exit(f"recorded data not found at {robots} (pass --data DIR or set MANTIS_SHARED_DATA)")
+    return robots
+
+
+DATA = data_dir(sys.argv)
 ROBOTS = ["pr2", "cody", "zora"]
 OBJECTS = ["cabinet_door_left", "cabinet_door_right", "drawer", "dishwasher_door", "dishwasher_tray",
            "fridge_door", "microwave_door", "sliding_door"]

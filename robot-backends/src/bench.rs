@@ -1,6 +1,7 @@
-//! Stepping benchmark (not a test): the SimHandle against a plain Python `mj_step` loop on
-//! the same model and thread, and a 1 kHz control loop through the handle. The lead's
-//! `mantis bench sim` prints it.
+//! The stepping benchmark that `mantis bench sim` prints: the SimHandle against a plain
+//! Python `mj_step` loop on the same model and thread, and a 1 kHz control loop through the
+//! handle and on the simulation thread. (What single commands cost is the criterion bench
+//! `benches/round_trips.rs`.)
 
 use std::time::Instant;
 

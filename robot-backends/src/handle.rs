@@ -4,42 +4,14 @@ use std::sync::mpsc;
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 
-use crate::api::*;
-use crate::pending::{Pending, Reply};
-use crate::{BackendError, IkReport, SimConfig};
+use mantis_robot::{Pending, Reply};
 
-/// A controller to run on the simulation thread (see [`SimHandle::run_controller`]).
-pub(crate) struct ControllerRun {
-    pub duration_s: f64,
-    pub period_s: f64,
-    pub controller: Box<dyn JointController>,
-}
-
-/// One message to the simulation thread; answers come back through the `Reply`.
-pub(crate) enum Command {
-    State(Reply<RobotState>),
-    Step(f64, Reply<RobotState>),
-    RunController(ControllerRun, Reply<ControllerReport>),
-    SetJointTargets(Vec<(String, f64)>, Reply<()>),
-    SetJointPositions(Vec<(String, f64)>, Reply<()>),
-    SetObjectPositions(Vec<(String, f64)>, Reply<()>),
-    SetBaseVelocity([f64; 3], Reply<()>),
-    SetBasePose(BasePose, Reply<()>),
-    SetGripper(String, f64, Reply<()>),
-    SetEeTarget(String, Pose, Reply<IkReport>),
-    Render(String, ImageKind, Reply<Image>),
-    Markers(String, MarkerNoise, Reply<Vec<MarkerObservation>>),
-    Wrench(String, Reply<Wrench>),
-    Tactile(Reply<Vec<TactileArray>>),
-    GripperState(String, Reply<GripperState>),
-    Accelerometer(String, Reply<[f64; 3]>),
-    InjectFault(Fault, Reply<()>),
-    ClearFaults(Reply<()>),
-    Reset(u64, Reply<RobotState>),
-    ExecPython(String, Reply<String>),
-    PythonStepRate(usize, Reply<f64>),
-    Shutdown,
-}
+use crate::api::{
+    BasePose, ControllerReport, Fault, GripperState, IkReport, Image, ImageKind, JointController,
+    MarkerNoise, MarkerObservation, Pose, RobotDescription, RobotState, TactileArray, Wrench,
+};
+use crate::command::{Command, ControllerRun};
+use crate::{BackendError, SimConfig};
 
 struct Inner {
     tx: mpsc::Sender<Command>,
@@ -68,7 +40,7 @@ impl std::fmt::Debug for SimHandle {
         f.debug_struct("SimHandle")
             .field("robot", &self.description.robot)
             .field("scene", &self.description.scene)
-            .finish()
+            .finish_non_exhaustive()
     }
 }
 
@@ -180,6 +152,12 @@ impl SimHandle {
     /// Position-servo targets by joint name (radians or metres).
     pub fn set_joint_targets(&self, targets: Vec<(String, f64)>) -> Pending<()> {
         self.send(|r| Command::SetJointTargets(targets, r))
+    }
+
+    /// Every servo's target becomes its joint's current position (gripper openings
+    /// included), so the robot holds the pose it is in.
+    pub fn hold_position(&self) -> Pending<()> {
+        self.send(Command::HoldPosition)
     }
 
     /// Teleports joints (velocities zeroed, servo targets set to the same positions).

@@ -9,7 +9,16 @@
 //! started once per process from the project's venv (baked in at build time, overridable
 //! with `MANTIS_VENV`); a missing venv or `mujoco` module is a
 //! [`BackendError::PythonEnvironment`] naming the repair command. Everything a caller sees
-//! is the plain data of [`api`].
+//! is the plain data of [`api`] (the vocabulary of `mantis-robot`, re-exported), and
+//! [`SimHandle`] implements every capability trait of `mantis-robot` (`StateReader`,
+//! `JointArm`, `CartesianArm`, `Gripper`, `MobileBase`, `Sensors`, `Faults`,
+//! `Simulation`), so its safety wrappers and sessions written against the traits drive it.
+//!
+//! Layers, each importing only those below: `handle` (the caller's side) and `sim` (the
+//! simulation thread, itself layered) over `command` (the messages between them), `models`
+//! (embedded MJCF), `robots` (MJCF names of the tool frames), `mujoco` (helpers over the
+//! bindings) and `python` (the interpreter and its errors); `capabilities` maps the traits
+//! onto the handle, and `bench` measures it.
 //!
 //! Names the models provide (see `RobotDescription` for the full lists):
 //!
@@ -42,21 +51,23 @@
 
 pub mod api;
 pub mod bench;
-mod describe;
-mod error;
-mod faults;
+mod capabilities;
+mod command;
 mod handle;
 mod models;
-mod pending;
+mod mujoco;
 mod python;
 mod robots;
-mod sensors;
 mod sim;
 
 pub use api::*;
-pub use error::BackendError;
 pub use handle::SimHandle;
-pub use pending::Pending;
+/// The backend's errors are the robot capabilities' errors.
+pub use mantis_robot::RobotError as BackendError;
+pub use mantis_robot::{
+    CartesianArm, EmergencyStop, Faults, Gripper, JointArm, JointLimits, LimitPolicy, MobileBase,
+    Pending, Robot, Sensors, Simulation, StateReader,
+};
 
 use serde::{Deserialize, Serialize};
 
@@ -82,21 +93,9 @@ impl Default for SimConfig {
     }
 }
 
-/// What inverse kinematics achieved for a Cartesian end-effector target.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct IkReport {
-    pub converged: bool,
-    /// Joint targets that were sent to the position servos (also when not converged: the
-    /// closest configuration found).
-    pub q_target: Vec<(String, f64)>,
-    pub pos_error_m: f64,
-    pub orient_error_rad: f64,
-    pub iterations: usize,
-}
-
 /// The robots this backend can simulate.
 pub fn robots() -> &'static [&'static str] {
-    &["pr2", "cody", "zora"]
+    &mantis_robot::definitions::ROBOTS
 }
 
 /// The scenes embedded in the binary (`models/scenes/*.xml`).

@@ -28,7 +28,7 @@ pub(crate) fn scene_names() -> &'static [&'static str] {
 pub(crate) fn scene_xml(scene: &str) -> Result<&'static str, BackendError> {
     file(&format!("scenes/{scene}.xml")).ok_or_else(|| BackendError::UnknownScene {
         name: scene.to_string(),
-        valid: scene_names().iter().map(|s| s.to_string()).collect(),
+        valid: scene_names().iter().map(ToString::to_string).collect(),
     })
 }
 
@@ -88,7 +88,7 @@ pub(crate) fn compose(
     }
     let robot_file = format!("robots/{robot}.xml");
     if !assets.contains_key(&robot_file) {
-        let mut valid: Vec<String> = crate::robots().iter().map(|s| s.to_string()).collect();
+        let mut valid: Vec<String> = crate::robots().iter().map(ToString::to_string).collect();
         for p in assets.keys() {
             if let Some(n) = p
                 .strip_prefix("robots/")

@@ -1,5 +1,6 @@
 //! Starting the embedded interpreter from the project's venv, and turning Python
-//! exceptions into [`BackendError`]s.
+//! exceptions into [`BackendError`]s. The bottom layer of the backend: it depends on nothing
+//! else of it.
 
 use std::ffi::CString;
 use std::path::PathBuf;
@@ -12,8 +13,7 @@ use crate::BackendError;
 /// The venv in use: `MANTIS_VENV` at run time, else the one baked in at build time.
 pub fn venv_path() -> PathBuf {
     std::env::var_os("MANTIS_VENV")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("MANTIS_VENV_DEFAULT")))
+        .map_or_else(|| PathBuf::from(env!("MANTIS_VENV_DEFAULT")), PathBuf::from)
 }
 
 const WARNING_HOOK: &str = r#"
@@ -40,6 +40,20 @@ pub(crate) fn take_warnings(py: Python<'_>) -> Vec<String> {
         .unwrap_or_default()
 }
 
+/// [`BackendError::PythonEnvironment`] with `detail` squeezed onto one line and the command
+/// that repairs the venv.
+fn environment_error(detail: impl AsRef<str>) -> BackendError {
+    let detail = detail
+        .as_ref()
+        .split_whitespace()
+        .collect::<Vec<_>>()
+        .join(" ");
+    BackendError::PythonEnvironment {
+        detail,
+        fix: "scripts/dev setup".to_string(),
+    }
+}
+
 static READY: OnceLock<Result<(), BackendError>> = OnceLock::new();
 
 /// Starts the interpreter once per process, checks that `mujoco` and `numpy` import, and
@@ -52,7 +66,7 @@ fn start() -> Result<(), BackendError> {
     let venv = venv_path();
     let python = venv.join("bin").join("python");
     if !python.exists() {
-        return Err(BackendError::environment(format!(
+        return Err(environment_error(format!(
             "no Python venv at {} (set MANTIS_VENV to use another one)",
             venv.display()
         )));
@@ -77,10 +91,10 @@ fn start() -> Result<(), BackendError> {
                  if p not in sys.path: site.addsitedir(p)\n",
             venv = venv.display().to_string()
         );
-        run(py, &code).map_err(|e| BackendError::environment(format!("{e}")))?;
+        run(py, &code).map_err(|e| environment_error(format!("{e}")))?;
         for module in ["numpy", "mujoco"] {
             py.import(module).map_err(|e| {
-                BackendError::environment(format!(
+                environment_error(format!(
                     "cannot import `{module}` from the venv at {}: {e}",
                     venv.display()
                 ))
@@ -88,7 +102,7 @@ fn start() -> Result<(), BackendError> {
         }
         // MuJoCo prints warnings to stdout, which would scribble over the console UI; keep
         // the latest few per thread instead, for the error that reports a divergence.
-        run(py, WARNING_HOOK).map_err(|e| BackendError::environment(format!("{e}")))?;
+        run(py, WARNING_HOOK).map_err(|e| environment_error(format!("{e}")))?;
         Ok(())
     })
 }
@@ -98,25 +112,28 @@ fn start() -> Result<(), BackendError> {
 unsafe fn init_from_config(python: &std::path::Path) -> Result<(), BackendError> {
     use pyo3::ffi;
     let exe = CString::new(python.to_string_lossy().as_bytes())
-        .map_err(|_| BackendError::environment("venv path contains a NUL byte"))?;
+        .map_err(|_| environment_error("venv path contains a NUL byte"))?;
     let mut config = std::mem::MaybeUninit::<ffi::PyConfig>::zeroed();
     unsafe {
         ffi::PyConfig_InitPythonConfig(config.as_mut_ptr());
         let config_ptr = config.as_mut_ptr();
         // The executable decides sys.prefix: next to it Python finds pyvenv.cfg and with it
         // the venv's site-packages.
-        let status =
-            ffi::PyConfig_SetBytesString(config_ptr, &mut (*config_ptr).executable, exe.as_ptr());
+        let status = ffi::PyConfig_SetBytesString(
+            config_ptr,
+            &raw mut (*config_ptr).executable,
+            exe.as_ptr(),
+        );
         if ffi::PyStatus_Exception(status) != 0 {
             ffi::PyConfig_Clear(config_ptr);
-            return Err(BackendError::environment(status_message(&status)));
+            return Err(environment_error(status_message(&status)));
         }
         // Keep the host program's signal handlers (Ctrl-C belongs to the TUI / server).
         (*config_ptr).install_signal_handlers = 0;
         let status = ffi::Py_InitializeFromConfig(config_ptr);
         ffi::PyConfig_Clear(config_ptr);
         if ffi::PyStatus_Exception(status) != 0 {
-            return Err(BackendError::environment(format!(
+            return Err(environment_error(format!(
                 "cannot start Python from {}: {}",
                 python.display(),
                 status_message(&status)

@@ -6,7 +6,11 @@ use mantis_backends::*;
 
 #[test]
 fn a_venv_without_mujoco_names_the_repair_command() {
-    let real = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../.venv");
+    // The venv the backend itself would use: `MANTIS_VENV`, else the one baked in at build time.
+    let real = std::env::var_os("MANTIS_VENV").map_or_else(
+        || env!("MANTIS_VENV_DEFAULT").into(),
+        std::path::PathBuf::from,
+    );
     let cfg = std::fs::read_to_string(real.join("pyvenv.cfg")).expect("the project venv exists");
     let home = cfg
         .lines()

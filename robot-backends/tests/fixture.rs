@@ -1,5 +1,6 @@
 //! The backend's mechanics on a tiny test robot (tests/fixtures): commands, errors,
-//! divergence, Python exceptions. Real MuJoCo, no models from the models helper needed.
+//! divergence, Python exceptions. Real MuJoCo on a model small enough to load in
+//! milliseconds, independent of the shipped robots.
 
 use mantis_backends::*;
 
@@ -388,7 +389,7 @@ fn markers_in_view_unless_occluded() {
         .wait()
         .unwrap();
     let mut links: Vec<&str> = seen.iter().map(|m| m.link.as_str()).collect();
-    links.sort();
+    links.sort_unstable();
     assert_eq!(links, ["link_1", "link_2"]);
     // The noise-free marker pose is the site pose seen from the camera (MuJoCo camera frame:
     // looking along -z).

@@ -63,7 +63,7 @@ fn kinematics_match_the_robots_own_chains() {
                 let named: Vec<(String, f64)> = chain
                     .joint_names()
                     .iter()
-                    .map(|n| n.to_string())
+                    .map(ToString::to_string)
                     .zip(q.iter().copied())
                     .collect();
                 sim.set_joint_positions(named).wait().unwrap();
@@ -97,11 +97,9 @@ fn kinematics_match_the_robots_own_chains() {
 
 #[test]
 fn zora_chain_matches_the_schunk_joint_table() {
-    let path = format!(
-        "{}/../../shared/data/robots/schunk_lwa_joint_table.txt",
-        env!("CARGO_MANIFEST_DIR")
-    );
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("cannot read {path}: {e}"));
+    let path = mantis_testdata::data("robots/schunk_lwa_joint_table.txt");
+    let text = std::fs::read_to_string(&path)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
     let rows = mantis_math::joint_table::parse_schunk_table(&text).unwrap();
     let chain = mantis_math::robots::zora_arm();
     assert_eq!(rows.len(), chain.len());
@@ -530,4 +528,53 @@ fn zora_faults_and_ik() {
         sim.set_ee_target("leg", Pose::IDENTITY).wait(),
         Err(BackendError::UnknownSensor { .. })
     ));
+}
+
+#[test]
+fn every_arm_waits_in_its_ready_pose_ahead_of_the_robot() {
+    for robot in robots() {
+        let sim = spawn(robot);
+        let d = sim.description().clone();
+        let mut ready = Vec::new();
+        for ee in &d.end_effectors {
+            assert_eq!(
+                ee.ready_q.len(),
+                ee.chain_joints.len(),
+                "{robot} {}",
+                ee.arm
+            );
+            ready.extend(
+                ee.chain_joints
+                    .iter()
+                    .cloned()
+                    .zip(ee.ready_q.iter().copied()),
+            );
+        }
+        sim.set_joint_positions(ready.clone()).wait().unwrap();
+        // The servos hold it: nothing sags, nothing collides at the start pose.
+        let s = sim.step(1.0).wait().unwrap();
+        for (name, q) in &ready {
+            let k = d.joints.iter().position(|j| j.name == *name).unwrap();
+            assert!(
+                (s.q[k] - q).abs() < 0.01,
+                "{robot} {name}: {} != {q}",
+                s.q[k]
+            );
+        }
+        let world_from_base = pose_of(&s.world_from_links, "base_link").to_isometry();
+        for (arm, chain) in mantis_math::robots::arms(robot).unwrap() {
+            let ee = d.end_effectors.iter().find(|e| e.arm == arm).unwrap();
+            let base_from_tool =
+                world_from_base.inverse() * pose_of(&s.world_from_ee, arm).to_isometry();
+            let model = chain.fk(&ee.ready_q).unwrap();
+            assert!(
+                (base_from_tool.translation.vector - model.translation.vector).norm() < 0.01,
+                "{robot} {arm}"
+            );
+            assert!(
+                base_from_tool.translation.x > 0.4,
+                "{robot} {arm}: {base_from_tool}"
+            );
+        }
+    }
 }

@@ -1,13 +1,14 @@
-//! Faults (thesis sec. 3.3: the robot must notice that its body changed) and IK targets.
+//! Faults (thesis sec. 3.3: the robot must notice that its body changed): model parameters
+//! patched, remembered, and restored.
 
-use nalgebra::{Isometry3, Quaternion, UnitQuaternion, Vector3};
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use numpy::{PyArrayDyn, PyArrayMethods};
 use pyo3::prelude::*;
 
-use crate::api::*;
+use super::model::{Saved, Sim};
+use crate::BackendError;
+use crate::api::{Fault, SimFailure};
 use crate::python::PyResultExt;
-use crate::sim::{Saved, Sim};
-use crate::{BackendError, IkReport};
 
 /// Damping and friction loss that pin a blocked joint (N m s/rad, N m): far beyond what any
 /// servo of these robots can produce.
@@ -58,7 +59,7 @@ impl<'py> Sim<'py> {
         Ok(s[index..index + len].to_vec())
     }
 
-    pub(crate) fn inject_fault(&mut self, fault: &Fault) -> Result<(), BackendError> {
+    pub(super) fn inject_fault(&mut self, fault: &Fault) -> Result<(), BackendError> {
         match fault {
             Fault::BlockJoint { joint } => {
                 let slot = self.joint_slot(joint)?;
@@ -84,12 +85,7 @@ impl<'py> Sim<'py> {
                 self.bend(slot, *angle_rad)?;
             }
             Fault::SwapTool { arm, length_m } => {
-                let Some(a) = self.arms.iter().position(|a| a.arm == *arm) else {
-                    return Err(BackendError::UnknownSensor {
-                        name: arm.clone(),
-                        valid: self.arms.iter().map(|a| a.arm.clone()).collect(),
-                    });
-                };
+                let a = self.arm_index(arm)?;
                 if !length_m.is_finite() {
                     return Err(BackendError::invalid(
                         "tool length",
@@ -175,7 +171,7 @@ impl<'py> Sim<'py> {
         Ok(())
     }
 
-    pub(crate) fn clear_faults(&mut self) -> Result<(), BackendError> {
+    pub(super) fn clear_faults(&mut self) -> Result<(), BackendError> {
         while let Some(s) = self.saved.pop() {
             let a = self.model_array(s.array)?;
             let mut rw = a.readwrite();
@@ -187,82 +183,5 @@ impl<'py> Sim<'py> {
         self.blocked.clear();
         self.raise_on_step = false;
         self.forward()
-    }
-
-    pub(crate) fn set_ee_target(
-        &mut self,
-        arm: &str,
-        world_from_ee: &Pose,
-    ) -> Result<IkReport, BackendError> {
-        let Some(a) = self.arms.iter().position(|x| x.arm == arm) else {
-            return Err(BackendError::UnknownSensor {
-                name: arm.to_string(),
-                valid: self.arms.iter().map(|a| a.arm.clone()).collect(),
-            });
-        };
-        let Some(chain) = self.arms[a].chain.clone() else {
-            return Err(BackendError::invalid(
-                format!("end-effector target for `{arm}`"),
-                "this arm has no kinematic model",
-            ));
-        };
-        if !world_from_ee
-            .position_m
-            .iter()
-            .chain(world_from_ee.orientation_xyzw.iter())
-            .all(|v| v.is_finite())
-        {
-            return Err(BackendError::invalid(
-                "end-effector target",
-                "pose is not finite",
-            ));
-        }
-        let target: Isometry3<f64> = self.base_iso().inverse() * world_from_ee.to_isometry();
-        let qpos = self.read(&self.qpos)?;
-        // Start inside the limits even if the sim drifted slightly past one.
-        let seed: Vec<f64> = chain
-            .joints
-            .iter()
-            .zip(&self.arms[a].chain_slots)
-            .map(|(j, &s)| {
-                let q = qpos[self.joints[s].qadr];
-                j.limits.map_or(q, |[lo, hi]| q.clamp(lo, hi))
-            })
-            .collect();
-        let config = mantis_math::IkConfig::default();
-        let (sol, converged) = match mantis_math::solve_ik(
-            &chain,
-            &mantis_math::IkTarget::Pose(target),
-            &seed,
-            &config,
-        ) {
-            Ok(sol) => (sol, true),
-            Err(mantis_math::IkError::NotConverged { best, .. }) => (best, false),
-            Err(e) => return Err(BackendError::invalid("end-effector target", e.to_string())),
-        };
-        let targets: Vec<(String, f64)> = chain
-            .joints
-            .iter()
-            .zip(&sol.q)
-            .map(|(j, q)| (j.name.clone(), *q))
-            .collect();
-        let acts: Vec<(usize, f64)> = self.arms[a]
-            .chain_slots
-            .iter()
-            .zip(&sol.q)
-            .filter_map(|(&s, &q)| self.joints[s].pos_act.map(|act| (act, q)))
-            .collect();
-        self.write(&self.ctrl, |ctrl| {
-            for (act, q) in acts {
-                ctrl[act] = q;
-            }
-        })?;
-        Ok(IkReport {
-            converged,
-            q_target: targets,
-            pos_error_m: sol.pos_error_m,
-            orient_error_rad: sol.orient_error_rad,
-            iterations: sol.iterations,
-        })
     }
 }

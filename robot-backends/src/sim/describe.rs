@@ -1,59 +1,48 @@
-//! Reads the loaded model into a [`RobotDescription`] and the index tables of [`Sim`].
+//! Reads the loaded model into a [`RobotDescription`](crate::api::RobotDescription) and the
+//! index tables of [`Sim`], by the models' naming conventions (`models/README.md`) and the
+//! robots' definitions of `mantis-robot`.
 
-use numpy::{PyArrayDyn, PyArrayMethods};
+use mantis_robot::definitions;
+use numpy::PyArrayMethods;
 use pyo3::prelude::*;
 
+use super::model::{ArmSlot, IMAGE_HEIGHT, IMAGE_WIDTH, JointSlot, ObjectSlot, Sim, TactileSlot};
 use crate::BackendError;
-use crate::api::*;
+use crate::api::{
+    BaseKind, EndEffectorInfo, GeomInfo, GeomShape, JointInfo, JointKind, ObjectInfo, Pose,
+    SensorInfo, SensorKind,
+};
+use crate::mujoco::{
+    JNT_HINGE, JNT_SLIDE, OBJ_GEOM, enum_value, iso_from_xpos_xmat, model_f64s,
+    pose_from_xpos_xquat,
+};
 use crate::python::PyResultExt;
 use crate::robots;
-use crate::sim::{ArmSlot, JNT_HINGE, JNT_SLIDE, JointSlot, ObjectSlot, Sim, iso_from_xpos_xmat};
 
 fn model_error(detail: String) -> BackendError {
     BackendError::invalid("robot model", detail)
 }
 
-fn f64s(
-    np: &Bound<'_, PyModule>,
-    m: &Bound<'_, PyAny>,
-    name: &str,
-) -> Result<Vec<f64>, BackendError> {
-    let py = m.py();
-    (|| -> PyResult<Vec<f64>> {
-        let a = np.call_method1("ascontiguousarray", (m.getattr(name)?, "float64"))?;
-        let a = a.call_method0("ravel")?.cast_into::<PyArrayDyn<f64>>()?;
-        let ro = a.readonly();
-        Ok(ro.as_slice().map(<[f64]>::to_vec).unwrap_or_default())
-    })()
-    .py_err(py)
+impl Sim<'_> {
+    /// Fills the description and the slots of the loaded model.
+    pub(super) fn describe(&mut self, np: &Bound<'_, PyModule>) -> Result<(), BackendError> {
+        describe(self, np)
+    }
 }
 
-fn enum_value(
-    mj: &Bound<'_, PyModule>,
-    enum_name: &str,
-    value: &str,
-) -> Result<usize, BackendError> {
-    let py = mj.py();
-    mj.getattr(enum_name)
-        .and_then(|e| e.getattr(value))
-        .and_then(|v| v.call_method0("__int__"))
-        .and_then(|v| v.extract())
-        .py_err(py)
-}
-
-pub(crate) fn describe(sim: &mut Sim<'_>, np: &Bound<'_, PyModule>) -> Result<(), BackendError> {
+fn describe(sim: &mut Sim<'_>, np: &Bound<'_, PyModule>) -> Result<(), BackendError> {
     let meta = &sim.meta;
     let robot = sim.desc.robot.clone();
     let base_body = meta
         .body("base_link")
         .ok_or_else(|| model_error(format!("robot `{robot}` has no body `base_link`")))?;
-    let spec = robots::spec(&robot);
+    let definition = definitions::definition(&robot);
 
     // Joints of the robot, in model order.
     let mut joints = Vec::new();
     let mut infos = Vec::new();
-    let act_forcerange = f64s(np, &sim.m, "actuator_forcerange")?;
-    let act_forcelimited = f64s(np, &sim.m, "actuator_forcelimited")?;
+    let act_forcerange = model_f64s(np, &sim.m, "actuator_forcerange")?;
+    let act_forcelimited = model_f64s(np, &sim.m, "actuator_forcelimited")?;
     let chains: Vec<(&'static str, mantis_math::KinematicChain)> =
         mantis_math::robots::arms(&robot).unwrap_or_default();
     for j in 0..meta.jnt_names.len() {
@@ -66,8 +55,10 @@ pub(crate) fn describe(sim: &mut Sim<'_>, np: &Bound<'_, PyModule>) -> Result<()
         let group = chains
             .iter()
             .find(|(_, c)| c.joint_index(&name).is_some() && name != "torso_lift_joint")
-            .map(|(arm, _)| arm.to_string())
-            .unwrap_or_else(|| robots::group_of(&name));
+            .map_or_else(
+                || definitions::joint_group(&name),
+                |(arm, _)| arm.to_string(),
+            );
         let max_effort = pos_act
             .filter(|a| act_forcelimited.get(*a).is_some_and(|v| *v != 0.0))
             .map(|a| {
@@ -84,7 +75,7 @@ pub(crate) fn describe(sim: &mut Sim<'_>, np: &Bound<'_, PyModule>) -> Result<()
             },
             group,
             limits: meta.jnt_limited[j].then_some(meta.jnt_range[j]),
-            max_velocity: robots::max_velocity(&robot, &name),
+            max_velocity: definitions::max_joint_velocity(&robot, &name),
             max_effort,
         });
         joints.push(JointSlot {
@@ -121,16 +112,13 @@ pub(crate) fn describe(sim: &mut Sim<'_>, np: &Bound<'_, PyModule>) -> Result<()
     // Arms.
     let mut arms = Vec::new();
     let mut end_effectors = Vec::new();
-    let arm_specs: Vec<(String, String, String)> = match &spec {
-        Some(s) => s
+    let arm_specs: Vec<(String, String, String)> = match definition {
+        Some(d) => d
             .arms
             .iter()
             .map(|a| {
-                (
-                    a.arm.to_string(),
-                    a.tool_site.to_string(),
-                    a.tool.to_string(),
-                )
+                let site = robots::tool_site(&robot, a.arm).unwrap_or_default();
+                (a.arm.to_string(), site.to_string(), a.tool.to_string())
             })
             .collect(),
         // Unknown (test) robots: one arm if there is a tool frame of the conventional name.
@@ -166,10 +154,7 @@ pub(crate) fn describe(sim: &mut Sim<'_>, np: &Bound<'_, PyModule>) -> Result<()
                 chain_slots.push(slot);
             }
         }
-        let gripper_group = match arm.strip_suffix("arm") {
-            Some(side) => format!("{side}gripper"),
-            None => format!("{arm}_gripper"),
-        };
+        let gripper_group = definitions::gripper_group(&arm);
         let fingers: Vec<usize> = infos
             .iter()
             .enumerate()
@@ -183,7 +168,13 @@ pub(crate) fn describe(sim: &mut Sim<'_>, np: &Bound<'_, PyModule>) -> Result<()
             tool,
             chain_joints: chain
                 .as_ref()
-                .map(|c| c.joint_names().iter().map(|s| s.to_string()).collect())
+                .map(|c| c.joint_names().iter().map(ToString::to_string).collect())
+                .unwrap_or_default(),
+            ready_q: definition
+                .and_then(|d| d.arm(&arm))
+                .map(|a| a.ready_q)
+                .filter(|q| chain.as_ref().is_some_and(|c| c.len() == q.len()))
+                .map(<[f64]>::to_vec)
                 .unwrap_or_default(),
         });
         arms.push(ArmSlot {
@@ -200,7 +191,7 @@ pub(crate) fn describe(sim: &mut Sim<'_>, np: &Bound<'_, PyModule>) -> Result<()
     // Objects of the scene: body <o>, joint <o>_joint, site <o>_handle.
     let mut objects = Vec::new();
     let mut object_infos = Vec::new();
-    let qpos0 = f64s(np, &sim.m, "qpos0")?;
+    let qpos0 = model_f64s(np, &sim.m, "qpos0")?;
     {
         let sp = sim.site_xpos.readonly();
         let sm = sim.site_xmat.readonly();
@@ -250,13 +241,13 @@ pub(crate) fn describe(sim: &mut Sim<'_>, np: &Bound<'_, PyModule>) -> Result<()
         sensors.push(SensorInfo {
             name: cam.clone(),
             kind: SensorKind::RgbCamera,
-            shape: vec![crate::sim::IMAGE_HEIGHT, crate::sim::IMAGE_WIDTH, 3],
+            shape: vec![IMAGE_HEIGHT, IMAGE_WIDTH, 3],
             units: "u8 rgb".into(),
         });
         sensors.push(SensorInfo {
             name: cam.clone(),
             kind: SensorKind::DepthCamera,
-            shape: vec![crate::sim::IMAGE_HEIGHT, crate::sim::IMAGE_WIDTH],
+            shape: vec![IMAGE_HEIGHT, IMAGE_WIDTH],
             units: "m".into(),
         });
         if has_markers {
@@ -274,7 +265,7 @@ pub(crate) fn describe(sim: &mut Sim<'_>, np: &Bound<'_, PyModule>) -> Result<()
             });
         }
     }
-    let sensor_type = f64s(np, &sim.m, "sensor_type")?;
+    let sensor_type = model_f64s(np, &sim.m, "sensor_type")?;
     let accel_type = enum_value(&sim.mj, "mjtSensor", "mjSENS_ACCELEROMETER")?;
     for (i, name) in meta.sensor_names.iter().enumerate() {
         if let Some(base) = name.strip_suffix("_force")
@@ -296,7 +287,7 @@ pub(crate) fn describe(sim: &mut Sim<'_>, np: &Bound<'_, PyModule>) -> Result<()
             });
         }
     }
-    let tactile = crate::sensors::discover_tactile(sim, np)?;
+    let tactile = discover_tactile(sim, np)?;
     for t in &tactile {
         sensors.push(SensorInfo {
             name: t.name.clone(),
@@ -319,7 +310,7 @@ pub(crate) fn describe(sim: &mut Sim<'_>, np: &Bound<'_, PyModule>) -> Result<()
     // Geoms.
     let geoms = read_geoms(sim, np)?;
 
-    sim.desc.base = spec.map(|s| s.base).unwrap_or(BaseKind::Holonomic);
+    sim.desc.base = definition.map_or(BaseKind::Holonomic, |d| d.base);
     sim.desc.joints = infos;
     sim.desc.links = link_bodies
         .iter()
@@ -332,30 +323,28 @@ pub(crate) fn describe(sim: &mut Sim<'_>, np: &Bound<'_, PyModule>) -> Result<()
     sim.arms = arms;
     sim.objects = objects;
     sim.tactile = tactile;
-    sim.set_layout(
-        joints,
-        base_body,
-        base_q,
-        base_acts,
-        link_bodies,
-        named_bodies,
-    );
+    sim.joints = joints;
+    sim.base_body = base_body;
+    sim.base_q = base_q;
+    sim.base_acts = base_acts;
+    sim.link_bodies = link_bodies;
+    sim.named_bodies = named_bodies;
     Ok(())
 }
 
 fn read_geoms(sim: &Sim<'_>, np: &Bound<'_, PyModule>) -> Result<Vec<GeomInfo>, BackendError> {
     let m = &sim.m;
     let meta = &sim.meta;
-    let gtype = f64s(np, m, "geom_type")?;
-    let size = f64s(np, m, "geom_size")?;
-    let pos = f64s(np, m, "geom_pos")?;
-    let quat = f64s(np, m, "geom_quat")?;
-    let rgba = f64s(np, m, "geom_rgba")?;
+    let gtype = model_f64s(np, m, "geom_type")?;
+    let size = model_f64s(np, m, "geom_size")?;
+    let pos = model_f64s(np, m, "geom_pos")?;
+    let quat = model_f64s(np, m, "geom_quat")?;
+    let rgba = model_f64s(np, m, "geom_rgba")?;
     let mut names = Vec::new();
     let f = sim.mj.getattr("mj_id2name").py_err(sim.py)?;
     for g in 0..gtype.len() {
         let n: Option<String> = f
-            .call1((m, crate::sim::OBJ_GEOM, g))
+            .call1((m, OBJ_GEOM, g))
             .and_then(|n| n.extract())
             .py_err(sim.py)?;
         names.push(n);
@@ -388,11 +377,59 @@ fn read_geoms(sim: &Sim<'_>, np: &Bound<'_, PyModule>) -> Result<Vec<GeomInfo>, 
             body,
             shape,
             size_m: [size[3 * g], size[3 * g + 1], size[3 * g + 2]],
-            body_from_geom: crate::sim::pose_from_xpos_xquat(
-                &pos[3 * g..3 * g + 3],
-                &quat[4 * g..4 * g + 4],
-            ),
+            body_from_geom: pose_from_xpos_xquat(&pos[3 * g..3 * g + 3], &quat[4 * g..4 * g + 4]),
             rgba: c,
+        });
+    }
+    Ok(out)
+}
+
+fn discover_tactile(
+    sim: &Sim<'_>,
+    np: &Bound<'_, PyModule>,
+) -> Result<Vec<TactileSlot>, BackendError> {
+    let m = &sim.m;
+    let tactile_type = enum_value(&sim.mj, "mjtSensor", "mjSENS_TACTILE")?;
+    let read = |name: &str| model_f64s(np, m, name);
+    let stype = read("sensor_type")?;
+    let objid = read("sensor_objid")?;
+    let refid = read("sensor_refid")?;
+    let vertadr = read("mesh_vertadr")?;
+    let vertnum = read("mesh_vertnum")?;
+    let vert = read("mesh_vert")?;
+    let geom_body = &sim.meta.geom_bodyid;
+    let mut out = Vec::new();
+    for (i, name) in sim.meta.sensor_names.iter().enumerate() {
+        if stype[i] as usize != tactile_type {
+            continue;
+        }
+        let mesh = objid[i] as usize;
+        let (va, vn) = (vertadr[mesh] as usize, vertnum[mesh] as usize);
+        let v = |k: usize, c: usize| vert[3 * (va + k) + c];
+        // A builtin plate lists its taxels row by row: the first row is the run of vertices
+        // that share the coordinate vertices 0 and 1 have in common.
+        let cols = (0..3)
+            .filter(|&c| vn > 1 && (v(0, c) - v(1, c)).abs() < 1e-12)
+            .map(|c| {
+                (1..vn)
+                    .find(|&k| (v(k, c) - v(0, c)).abs() > 1e-12)
+                    .unwrap_or(vn)
+            })
+            .min()
+            .unwrap_or(vn)
+            .max(1);
+        let rows = vn / cols;
+        let pad_geom = refid[i].max(0.0) as usize;
+        out.push(TactileSlot {
+            name: name.clone(),
+            rows,
+            cols,
+            adr: sim.meta.sensor_adr[i],
+            pad_body: geom_body.get(pad_geom).copied().unwrap_or(0),
+            touch_adr: name
+                .strip_suffix("_tactile")
+                .and_then(|b| sim.meta.sensor(&format!("{b}_touch")))
+                .map(|t| sim.meta.sensor_adr[t]),
         });
     }
     Ok(out)

@@ -1,4 +1,4 @@
-//! Cameras, markers, force-torque, tactile arrays, accelerometers and grippers.
+//! Cameras, markers, force-torque, tactile arrays and accelerometers.
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use numpy::{PyArray1, PyArrayDyn, PyArrayMethods};
@@ -6,91 +6,15 @@ use pyo3::prelude::*;
 use rand::RngExt;
 use rand_distr::{Distribution, Normal};
 
+use super::model::{IMAGE_HEIGHT, IMAGE_WIDTH, Sim};
 use crate::BackendError;
-use crate::api::*;
+use crate::api::{
+    Image, ImageKind, MarkerNoise, MarkerObservation, Pose, SensorKind, TactileArray, Wrench,
+};
+use crate::mujoco::iso_from_xpos_xmat;
 use crate::python::PyResultExt;
-use crate::sim::{IMAGE_HEIGHT, IMAGE_WIDTH, Sim, iso_from_xpos_xmat};
 
-/// A MuJoCo `tactile` sensor: depth per taxel, turned into forces with the contact force
-/// on the pad's body.
-pub(crate) struct TactileSlot {
-    pub name: String,
-    pub rows: usize,
-    pub cols: usize,
-    pub adr: usize,
-    /// Body whose contacts load this pad.
-    pub pad_body: usize,
-    /// `<name without _tactile>_touch`: the pad's total normal force, if the model has it.
-    pub touch_adr: Option<usize>,
-}
-
-pub(crate) fn discover_tactile(
-    sim: &Sim<'_>,
-    np: &Bound<'_, PyModule>,
-) -> Result<Vec<TactileSlot>, BackendError> {
-    let py = sim.py;
-    let m = &sim.m;
-    let tactile_type: usize = sim
-        .mj
-        .getattr("mjtSensor")
-        .and_then(|e| e.getattr("mjSENS_TACTILE"))
-        .and_then(|v| v.call_method0("__int__"))
-        .and_then(|v| v.extract())
-        .py_err(py)?;
-    let read = |name: &str| -> Result<Vec<f64>, BackendError> {
-        (|| -> PyResult<Vec<f64>> {
-            let a = np.call_method1("ascontiguousarray", (m.getattr(name)?, "float64"))?;
-            let a = a.call_method0("ravel")?.cast_into::<PyArrayDyn<f64>>()?;
-            let ro = a.readonly();
-            Ok(ro.as_slice().map(<[f64]>::to_vec).unwrap_or_default())
-        })()
-        .py_err(py)
-    };
-    let stype = read("sensor_type")?;
-    let objid = read("sensor_objid")?;
-    let refid = read("sensor_refid")?;
-    let vertadr = read("mesh_vertadr")?;
-    let vertnum = read("mesh_vertnum")?;
-    let vert = read("mesh_vert")?;
-    let geom_body = &sim.meta.geom_bodyid;
-    let mut out = Vec::new();
-    for (i, name) in sim.meta.sensor_names.iter().enumerate() {
-        if stype[i] as usize != tactile_type {
-            continue;
-        }
-        let mesh = objid[i] as usize;
-        let (va, vn) = (vertadr[mesh] as usize, vertnum[mesh] as usize);
-        let v = |k: usize, c: usize| vert[3 * (va + k) + c];
-        // A builtin plate lists its taxels row by row: the first row is the run of vertices
-        // that share the coordinate vertices 0 and 1 have in common.
-        let cols = (0..3)
-            .filter(|&c| vn > 1 && (v(0, c) - v(1, c)).abs() < 1e-12)
-            .map(|c| {
-                (1..vn)
-                    .find(|&k| (v(k, c) - v(0, c)).abs() > 1e-12)
-                    .unwrap_or(vn)
-            })
-            .min()
-            .unwrap_or(vn)
-            .max(1);
-        let rows = vn / cols;
-        let pad_geom = refid[i].max(0.0) as usize;
-        out.push(TactileSlot {
-            name: name.clone(),
-            rows,
-            cols,
-            adr: sim.meta.sensor_adr[i],
-            pad_body: geom_body.get(pad_geom).copied().unwrap_or(0),
-            touch_adr: name
-                .strip_suffix("_tactile")
-                .and_then(|b| sim.meta.sensor(&format!("{b}_touch")))
-                .map(|t| sim.meta.sensor_adr[t]),
-        });
-    }
-    Ok(out)
-}
-
-const FORCE_HELPER: &str = r#"
+const FORCE_HELPER: &str = r"
 def _mantis_body_normal_force(m, d, body, _buf=np.zeros(6)):
     total = 0.0
     gb = m.geom_bodyid
@@ -100,7 +24,7 @@ def _mantis_body_normal_force(m, d, body, _buf=np.zeros(6)):
             mujoco.mj_contactForce(m, d, i, _buf)
             total += abs(_buf[0])
     return total
-"#;
+";
 
 impl<'py> Sim<'py> {
     fn sensor_slice(&self, adr: usize, dim: usize) -> Result<Vec<f64>, BackendError> {
@@ -158,7 +82,7 @@ impl<'py> Sim<'py> {
         Ok(r)
     }
 
-    pub(crate) fn render(&mut self, camera: &str, kind: ImageKind) -> Result<Image, BackendError> {
+    pub(super) fn render(&mut self, camera: &str, kind: ImageKind) -> Result<Image, BackendError> {
         self.camera_id(camera)?;
         let r = self.renderer()?;
         let py = self.py;
@@ -199,7 +123,7 @@ impl<'py> Sim<'py> {
     }
 
     /// `world_from_camera` in MuJoCo's camera convention: x right, y up, looking along -z.
-    pub(crate) fn world_from_camera(&self, cam: usize) -> Result<Isometry3<f64>, BackendError> {
+    pub(super) fn world_from_camera(&self, cam: usize) -> Result<Isometry3<f64>, BackendError> {
         let p = self.read(&self.cam_xpos)?;
         let r = self.read(&self.cam_xmat)?;
         Ok(iso_from_xpos_xmat(
@@ -208,7 +132,7 @@ impl<'py> Sim<'py> {
         ))
     }
 
-    pub(crate) fn markers(
+    pub(super) fn markers(
         &mut self,
         camera: &str,
         noise: &MarkerNoise,
@@ -350,14 +274,14 @@ impl<'py> Sim<'py> {
         if !(0.0..1.0 - 1e-6).contains(&x) {
             return Ok(false);
         }
-        let g = geomid.readonly().as_slice().map(|s| s[0]).unwrap_or(-1);
+        let g = geomid.readonly().as_slice().map_or(-1, |s| s[0]);
         let hit_body = usize::try_from(g)
             .ok()
             .and_then(|g| self.meta.geom_bodyid.get(g).copied());
         Ok(hit_body != Some(cam_body))
     }
 
-    pub(crate) fn wrench(&self, sensor: &str) -> Result<Wrench, BackendError> {
+    pub(super) fn wrench(&self, sensor: &str) -> Result<Wrench, BackendError> {
         let base = sensor.strip_suffix("_force").unwrap_or(sensor);
         let (Some(f), Some(t)) = (
             self.meta.sensor(&format!("{base}_force")),
@@ -376,7 +300,7 @@ impl<'py> Sim<'py> {
         })
     }
 
-    pub(crate) fn accelerometer(&self, sensor: &str) -> Result<[f64; 3], BackendError> {
+    pub(super) fn accelerometer(&self, sensor: &str) -> Result<[f64; 3], BackendError> {
         let valid = self.sensor_names_of(SensorKind::Accelerometer);
         let Some(s) = valid
             .iter()
@@ -393,7 +317,7 @@ impl<'py> Sim<'py> {
         Ok([v[0], v[1], v[2]])
     }
 
-    pub(crate) fn tactile(&mut self) -> Result<Vec<TactileArray>, BackendError> {
+    pub(super) fn tactile(&mut self) -> Result<Vec<TactileArray>, BackendError> {
         if self.tactile.is_empty() {
             return Ok(Vec::new());
         }
@@ -442,95 +366,5 @@ impl<'py> Sim<'py> {
             });
         }
         Ok(out)
-    }
-
-    fn arm_index(&self, arm: &str) -> Result<usize, BackendError> {
-        self.arms
-            .iter()
-            .position(|a| a.arm == arm)
-            .ok_or_else(|| BackendError::UnknownSensor {
-                name: arm.to_string(),
-                valid: self.arms.iter().map(|a| a.arm.clone()).collect(),
-            })
-    }
-
-    fn gripper_arm(&self, arm: &str) -> Result<usize, BackendError> {
-        let i = self.arm_index(arm)?;
-        if self.arms[i].fingers.is_empty() {
-            return Err(BackendError::UnknownSensor {
-                name: arm.to_string(),
-                valid: self
-                    .arms
-                    .iter()
-                    .filter(|a| !a.fingers.is_empty())
-                    .map(|a| a.arm.clone())
-                    .collect(),
-            });
-        }
-        Ok(i)
-    }
-
-    /// Finger opening range: the sum of the finger joints' ranges.
-    fn opening_range(&self, arm: usize) -> [f64; 2] {
-        let mut lo = 0.0;
-        let mut hi = 0.0;
-        for &f in &self.arms[arm].fingers {
-            let r = self.meta.jnt_range[self.joints[f].jnt];
-            lo += r[0];
-            hi += r[1];
-        }
-        [lo, hi]
-    }
-
-    pub(crate) fn set_gripper(&mut self, arm: &str, opening_m: f64) -> Result<(), BackendError> {
-        let i = self.gripper_arm(arm)?;
-        if !opening_m.is_finite() {
-            return Err(BackendError::invalid(
-                "gripper opening",
-                format!("{opening_m} is not finite"),
-            ));
-        }
-        let [lo, hi] = self.opening_range(i);
-        let opening = opening_m.clamp(lo, hi);
-        // Every finger joint moves outward by its share of the opening.
-        let arm = &self.arms[i];
-        if let Some(a) = arm.gripper_act {
-            return self.write(&self.ctrl, |ctrl| ctrl[a] = opening);
-        }
-        let share = opening / arm.fingers.len() as f64;
-        self.write(&self.ctrl, |ctrl| {
-            for &a in &arm.finger_acts {
-                ctrl[a] = share;
-            }
-        })
-    }
-
-    pub(crate) fn gripper_state(&self, arm: &str) -> Result<GripperState, BackendError> {
-        let i = self.gripper_arm(arm)?;
-        let qpos = self.read(&self.qpos)?;
-        let qvel = self.read(&self.qvel)?;
-        let a = &self.arms[i];
-        let opening_m = a.fingers.iter().map(|&f| qpos[self.joints[f].qadr]).sum();
-        let velocity_m_s = a.fingers.iter().map(|&f| qvel[self.joints[f].dadr]).sum();
-        let force = self.d.getattr("actuator_force").py_err(self.py)?;
-        let force = force
-            .cast_into::<PyArrayDyn<f64>>()
-            .map_err(|e| BackendError::invalid("actuator_force", e.to_string()))?;
-        let ro = force.readonly();
-        let f = ro
-            .as_slice()
-            .map_err(|e| BackendError::invalid("actuator_force", e.to_string()))?;
-        // Squeezing drives the fingers inward: the grip force is the servo force toward closing.
-        let force_n = a
-            .gripper_act
-            .into_iter()
-            .chain(a.finger_acts.iter().copied())
-            .map(|act| (-f[act]).max(0.0))
-            .fold(0.0, f64::max);
-        Ok(GripperState {
-            opening_m,
-            velocity_m_s,
-            force_n,
-        })
     }
 }
