@@ -4,7 +4,7 @@
 
 mod surfaces_support;
 
-use mantis_engine::{Action, ActionKind, Fault, Frame, SessionSpec};
+use mantis_engine::{Action, ActionKind, Fault, Frame, SessionKind, SessionSpec};
 use mantis_tui::crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
 use mantis_tui::{App, Effect};
 use serde_json::{Value, json};
@@ -94,7 +94,7 @@ fn sample(kind: ActionKind) -> Action {
         },
         ActionKind::ListKinds => Action::ListKinds,
         ActionKind::StartSession => {
-            Action::StartSession(SessionSpec::new("reach", "r2d2", "kitchen"))
+            Action::StartSession(SessionSpec::new(SessionKind::Reach, "r2d2", "kitchen"))
         }
         ActionKind::PauseSession => Action::PauseSession { session },
         ActionKind::ResumeSession => Action::ResumeSession { session },

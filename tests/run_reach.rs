@@ -1,5 +1,6 @@
 //! End to end: `mantis run reach` drives the real simulator through the engine and reports
-//! every kitchen handle; bad names exit 2 with the valid names listed.
+//! every kitchen handle; `--trials N --seed S` runs N trials with seeds S, S+1, …; the text
+//! report is a table in millimetres; bad names exit 2 with the valid names listed.
 
 use std::process::{Command, Output};
 
@@ -84,19 +85,59 @@ fn text_output_is_a_table_of_objects() {
     let out = mantis(&["run", "reach", "--robot", "pr2", "--object", "drawer"]);
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert_eq!(out.status.code(), Some(0), "{stdout}");
-    assert!(
-        stdout.contains("object") && stdout.contains("distance_m"),
+    let heading = stdout.lines().find(|l| l.starts_with("object")).unwrap();
+    let columns: Vec<&str> = heading.split_whitespace().collect();
+    assert_eq!(
+        columns,
+        [
+            "object",
+            "distance_mm",
+            "reached",
+            "arm",
+            "approach",
+            "outward_deg",
+            "note"
+        ],
         "{stdout}"
     );
     let row = stdout.lines().find(|l| l.starts_with("drawer")).unwrap();
-    assert!(row.contains("yes"), "{stdout}");
-    assert!(stdout.contains("1/1 reached"), "{stdout}");
+    let cells: Vec<&str> = row.split_whitespace().collect();
+    let distance_mm: f64 = cells[1].parse().unwrap();
+    assert!((0.0..=20.0).contains(&distance_mm), "{stdout}");
+    assert_eq!(
+        cells[1],
+        format!("{distance_mm:.1}"),
+        "one decimal: {stdout}"
+    );
+    assert_eq!(cells[2], "yes", "{stdout}");
+    assert!(cells[5].parse::<i32>().is_ok(), "whole degrees: {stdout}");
+    assert!(stdout.contains("1/1 reached (tolerance 20 mm)"), "{stdout}");
+}
+
+#[test]
+fn trials_run_with_consecutive_seeds() {
+    let out = mantis(&[
+        "run", "reach", "--object", "drawer", "--trials", "2", "--seed", "3", "--format", "json",
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{stdout}");
+    let r: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    let trials = r["trials"].as_array().unwrap_or_else(|| panic!("{r}"));
+    let seeds: Vec<u64> = trials.iter().map(|t| t["seed"].as_u64().unwrap()).collect();
+    assert_eq!(seeds, [3, 4], "{r}");
+    assert_eq!(r["objects"], trials[0]["objects"], "{r}");
+    for t in trials {
+        assert_eq!(t["objects"][0]["object"], "drawer", "{t}");
+        assert_eq!(t["objects"][0]["reached"], true, "{t}");
+    }
 }
 
 #[test]
 fn bad_names_exit_2_listing_the_valid_ones() {
-    let cases: [(&[&str], &str); 4] = [
+    let cases: [(&[&str], &str); 6] = [
         (&["run", "fly"], "reach"),
+        (&["run", "teleop"], "reach"),
+        (&["run", "reach", "--trials", "0"], "trials"),
         (&["run", "reach", "--robot", "r2d2"], "pr2, cody, zora"),
         (&["run", "reach", "--scene", "garage"], "kitchen"),
         (&["run", "reach", "--object", "oven"], "dishwasher_door"),

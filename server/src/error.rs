@@ -1,9 +1,10 @@
 //! One error shape for every failure: `{"error": {"code": "snake_case", "message": "..."}}`.
 //!
-//! Engine errors carry their own code and status; axum's rejections (bad JSON, bad path,
-//! unknown route, wrong method) are turned into the same shape by the extractors and
-//! fallbacks here. A 5xx never shows its cause to the client: the cause goes to the
-//! server's log and the client sees a generic message.
+//! Engine errors carry their own code; the HTTP status of each is decided here
+//! ([`status_of`]). axum's rejections (bad JSON, bad path, unknown route, wrong method) are
+//! turned into the same shape by the extractors and fallbacks here. A 5xx never shows its
+//! cause to the client: the cause goes to the server's log and the client sees a generic
+//! message.
 
 use axum::body::Bytes;
 use axum::extract::rejection::BytesRejection;
@@ -11,7 +12,7 @@ use axum::extract::{FromRequest, FromRequestParts, Request};
 use axum::http::StatusCode;
 use axum::http::request::Parts;
 use axum::response::{IntoResponse, Response};
-use mantis_engine::EngineError;
+use mantis_engine::{BackendError, EngineError, UnknownKind};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 use utoipa::ToSchema;
@@ -82,10 +83,43 @@ impl ApiError {
     }
 }
 
+/// The HTTP status an engine error answers with: 404 for unknown ids, 422 for bad names
+/// and values, 409 for a request the session's state refuses, 429 when the engine is
+/// full, 5xx for failures of the machinery.
+pub fn status_of(e: &EngineError) -> StatusCode {
+    match e {
+        EngineError::UnknownSession { .. } | EngineError::UnknownRecord { .. } => {
+            StatusCode::NOT_FOUND
+        }
+        EngineError::UnknownKind { .. }
+        | EngineError::UnknownRobot { .. }
+        | EngineError::UnknownScene { .. }
+        | EngineError::UnknownObject { .. }
+        | EngineError::UnknownArm { .. }
+        | EngineError::InvalidArgument { .. }
+        | EngineError::InvalidStreamTarget { .. }
+        | EngineError::WrongKind { .. } => StatusCode::UNPROCESSABLE_ENTITY,
+        EngineError::EmergencyStopped { .. }
+        | EngineError::NotRunning { .. }
+        | EngineError::NoStore => StatusCode::CONFLICT,
+        EngineError::Busy { .. } => StatusCode::TOO_MANY_REQUESTS,
+        EngineError::Telemetry(_) => StatusCode::BAD_GATEWAY,
+        EngineError::Backend(b) => match b {
+            BackendError::UnknownJoint { .. } | BackendError::UnknownSensor { .. } => {
+                StatusCode::UNPROCESSABLE_ENTITY
+            }
+            BackendError::PythonEnvironment { .. } => StatusCode::SERVICE_UNAVAILABLE,
+            BackendError::Timeout { .. } => StatusCode::GATEWAY_TIMEOUT,
+            _ => StatusCode::INTERNAL_SERVER_ERROR,
+        },
+        // Task failures, the store, and whatever the engine adds before this server knows it.
+        _ => StatusCode::INTERNAL_SERVER_ERROR,
+    }
+}
+
 impl From<EngineError> for ApiError {
     fn from(e: EngineError) -> Self {
-        let status =
-            StatusCode::from_u16(e.http_status()).unwrap_or(StatusCode::INTERNAL_SERVER_ERROR);
+        let status = status_of(&e);
         if status.is_server_error() {
             // The engine's message may hold Python tracebacks or file paths.
             ApiError {
@@ -101,6 +135,12 @@ impl From<EngineError> for ApiError {
         } else {
             ApiError::new(status, e.code(), e.to_string())
         }
+    }
+}
+
+impl From<UnknownKind> for ApiError {
+    fn from(e: UnknownKind) -> Self {
+        ApiError::from(EngineError::from(e))
     }
 }
 
@@ -223,4 +263,73 @@ pub async fn method_not_allowed(method: axum::http::Method, uri: axum::http::Uri
             uri.path()
         ),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use mantis_engine::SessionKind;
+
+    use super::*;
+
+    #[test]
+    fn the_server_decides_the_status_of_each_engine_error() {
+        let cases = [
+            (
+                EngineError::UnknownSession {
+                    id: "s9".into(),
+                    valid: vec!["s1".into()],
+                },
+                StatusCode::NOT_FOUND,
+            ),
+            (
+                EngineError::from("fly".parse::<SessionKind>().unwrap_err()),
+                StatusCode::UNPROCESSABLE_ENTITY,
+            ),
+            (
+                EngineError::EmergencyStopped {
+                    session: "s1".into(),
+                },
+                StatusCode::CONFLICT,
+            ),
+            (
+                EngineError::Busy {
+                    reason: "full".into(),
+                },
+                StatusCode::TOO_MANY_REQUESTS,
+            ),
+            (
+                EngineError::Backend(BackendError::Stopped),
+                StatusCode::INTERNAL_SERVER_ERROR,
+            ),
+            (
+                EngineError::Backend(BackendError::Timeout {
+                    what: "state".into(),
+                }),
+                StatusCode::GATEWAY_TIMEOUT,
+            ),
+        ];
+        for (e, status) in cases {
+            assert_eq!(status_of(&e), status, "{e}");
+            // Client errors are the engine's bad input, and the other way round.
+            assert_eq!(
+                status.is_client_error() && status != StatusCode::TOO_MANY_REQUESTS,
+                e.is_bad_input(),
+                "{e}"
+            );
+        }
+    }
+
+    #[test]
+    fn an_unknown_kind_answers_unknown_kind_with_the_valid_names() {
+        let err = ApiError::from("fly".parse::<SessionKind>().unwrap_err());
+        assert_eq!(
+            (err.status, err.code.as_str()),
+            (StatusCode::UNPROCESSABLE_ENTITY, "unknown_kind")
+        );
+        assert!(err.message.contains("teleop, reach"), "{}", err.message);
+        let err = ApiError::from(EngineError::Backend(BackendError::Stopped));
+        assert_eq!(err.status, StatusCode::INTERNAL_SERVER_ERROR);
+        assert!(!err.message.contains("thread"), "{}", err.message);
+        assert!(err.internal.is_some_and(|c| c.contains("thread")));
+    }
 }

@@ -1,11 +1,12 @@
-//! `mantis run KIND`: a headless session through the actions engine, then its summary.
+//! `mantis run KIND`: a headless session through the actions engine (`--trials N --seed S`
+//! runs N trials with seeds S, S+1, …), then its report: the kind's JSON, or its tables.
 
 use std::process::ExitCode;
 use std::str::FromStr;
 
 use clap::Args;
 use mantis_engine::{
-    Action, Engine, EngineConfig, EngineError, Outcome, SessionSpec, SessionStatus,
+    Action, Engine, EngineConfig, EngineError, Outcome, SessionKind, SessionSpec, SessionStatus,
 };
 use mantis_telemetry::SinkSpec;
 
@@ -13,7 +14,7 @@ use super::GlobalArgs;
 
 #[derive(Args, Debug)]
 pub struct RunArgs {
-    /// Session kind: reach (more kinds arrive with later steps).
+    /// Session kind: one that ends by itself (reach).
     pub kind: String,
     #[arg(long, default_value = "pr2")]
     pub robot: String,
@@ -21,8 +22,10 @@ pub struct RunArgs {
     pub scene: String,
     #[arg(long)]
     pub object: Option<String>,
+    /// Trials to run (1 to 1000); trial k runs with seed `--seed` + k.
     #[arg(long, default_value_t = 1)]
     pub trials: u32,
+    /// The seed of the first trial.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     #[arg(long, default_value = "text", value_parser = ["text", "json"])]
@@ -36,24 +39,35 @@ pub struct RunArgs {
     pub sensor_rate_hz: f64,
 }
 
-/// Session kinds that end by themselves (a headless run waits for them): all but teleop.
-fn headless_kinds() -> Vec<&'static str> {
-    mantis_engine::SESSION_KINDS
+/// Session kinds that end by themselves (a headless run waits for them).
+fn headless_kinds() -> Vec<SessionKind> {
+    SessionKind::ALL
         .iter()
         .copied()
-        .filter(|k| *k != "teleop")
+        .filter(|k| k.ends_by_itself())
         .collect()
 }
 
-pub fn run(global: &GlobalArgs, args: RunArgs) -> ExitCode {
+/// The kind named on the command line, if a headless run can wait for it.
+fn headless_kind(name: &str) -> Result<SessionKind, String> {
     let kinds = headless_kinds();
-    if !kinds.contains(&args.kind.as_str()) {
-        return super::bad_input(format!(
-            "unknown session kind '{}' for `mantis run` (valid: {})",
-            args.kind,
-            kinds.join(", ")
-        ));
+    match name.parse::<SessionKind>() {
+        Ok(kind) if kinds.contains(&kind) => Ok(kind),
+        _ => {
+            let names: Vec<&str> = kinds.iter().map(|k| k.as_str()).collect();
+            Err(format!(
+                "unknown session kind '{name}' for `mantis run` (valid: {})",
+                names.join(", ")
+            ))
+        }
     }
+}
+
+pub fn run(global: &GlobalArgs, args: RunArgs) -> ExitCode {
+    let kind = match headless_kind(&args.kind) {
+        Ok(kind) => kind,
+        Err(e) => return super::bad_input(e),
+    };
     let sink_spec = match SinkSpec::from_str(&global.rerun) {
         Ok(s) => s,
         Err(e) => return super::bad_input(e),
@@ -71,7 +85,7 @@ pub fn run(global: &GlobalArgs, args: RunArgs) -> ExitCode {
         Err(e) => return super::failure(e),
     };
     let spec = SessionSpec {
-        kind: args.kind.clone(),
+        kind,
         robot: args.robot.clone(),
         scene: args.scene.clone(),
         object: args.object.clone(),
@@ -131,41 +145,17 @@ pub fn run(global: &GlobalArgs, args: RunArgs) -> ExitCode {
         return super::failure(format!("session ended {} without a result", info.status));
     };
     if args.format == "json" {
-        println!("{result}");
+        match serde_json::to_string(&result) {
+            Ok(json) => println!("{json}"),
+            Err(e) => return super::failure(format!("cannot serialise the report: {e}")),
+        }
     } else {
-        print_reach_table(&result);
+        let tables: Vec<String> = result.tables().iter().map(ToString::to_string).collect();
+        print!("{}", tables.join("\n"));
     }
     ExitCode::SUCCESS
 }
 
 fn one_line(e: &EngineError) -> String {
     e.to_string().lines().collect::<Vec<_>>().join(" ")
-}
-
-fn print_reach_table(result: &serde_json::Value) {
-    let robot = result["robot"].as_str().unwrap_or("?");
-    let scene = result["scene"].as_str().unwrap_or("?");
-    println!("reach: {robot} in {scene}");
-    println!(
-        "{:<22} {:<8} {:>12}  {:<6} note",
-        "object", "reached", "distance_m", "arm"
-    );
-    let empty = Vec::new();
-    let objects = result["objects"].as_array().unwrap_or(&empty);
-    for o in objects {
-        println!(
-            "{:<22} {:<8} {:>12.4}  {:<6} {}",
-            o["object"].as_str().unwrap_or("?"),
-            if o["reached"] == true { "yes" } else { "no" },
-            o["distance_m"].as_f64().unwrap_or(f64::NAN),
-            o["arm"].as_str().unwrap_or("-"),
-            o["note"].as_str().unwrap_or("")
-        );
-    }
-    let reached = objects.iter().filter(|o| o["reached"] == true).count();
-    println!(
-        "{reached}/{} reached (tolerance {} m)",
-        objects.len(),
-        mantis_engine::REACHED_TOLERANCE_M
-    );
 }

@@ -6,8 +6,8 @@ use std::collections::VecDeque;
 
 use crossterm::event::{Event, KeyCode, KeyEvent, KeyEventKind};
 use mantis_engine::{
-    Action, ActionKind, EngineError, EngineEvent, EngineSnapshot, Frame, Outcome, SessionId,
-    SessionSpec, SessionStatus,
+    Action, ActionKind, EngineError, EngineEvent, EngineSnapshot, Frame, Models, Outcome,
+    SessionId, SessionKind, SessionSpec, SessionStatus,
 };
 
 use crate::keymap::{self, Intent};
@@ -67,7 +67,7 @@ pub struct App {
     pub mode: Mode,
     /// The session keys act on.
     pub selected: Option<SessionId>,
-    /// The teleop session the console opened (stopped on quit).
+    /// The session the console opened for its motion keys (stopped on quit).
     pub own_sessions: Vec<SessionId>,
     pub arms: Vec<String>,
     pub arm_index: usize,
@@ -75,8 +75,8 @@ pub struct App {
     pub frame: Frame,
     speed_index: usize,
     pub log: VecDeque<String>,
-    /// The latest `get_models` answer, for the models pane.
-    pub models: Option<(SessionId, serde_json::Value)>,
+    /// The latest `get_models` answer, for the results pane.
+    pub models: Option<Models>,
     pub serve: ServeStatus,
     /// Measured redraws per second (the runner updates it).
     pub redraw_hz: f64,
@@ -85,7 +85,7 @@ pub struct App {
     /// Status of the selected session in the latest snapshot (`p` toggles on it).
     pub selected_status: Option<SessionStatus>,
     /// Kind of the selected session in the latest snapshot.
-    pub selected_kind: Option<String>,
+    pub selected_kind: Option<SessionKind>,
     pub pending: usize,
     pub quit: bool,
 }
@@ -114,14 +114,15 @@ impl App {
         }
     }
 
-    /// The first effects: open the console's teleop session.
+    /// The first effects: open the console's own session, the live robot its keys move.
     pub fn startup(&mut self) -> Vec<Effect> {
+        let kind = SessionKind::Teleop;
         self.push_log(format!(
-            "opening a teleop session on {} in {}",
+            "opening a {kind} session on {} in {}",
             self.robot, self.scene
         ));
         vec![self.execute(Action::StartSession(SessionSpec::new(
-            "teleop",
+            kind,
             &self.robot,
             &self.scene,
         )))]
@@ -160,7 +161,7 @@ impl App {
                 .sessions
                 .iter()
                 .rev()
-                .find(|s| s.info.spec.kind == "teleop" && !s.info.status.is_final())
+                .find(|s| takes_motion(s.info.spec.kind) && !s.info.status.is_final())
                 .or(snap.sessions.last())
                 .map(|s| s.info.id.clone());
         }
@@ -169,7 +170,7 @@ impl App {
             .as_ref()
             .and_then(|id| snap.sessions.iter().find(|s| &s.info.id == id));
         self.selected_status = view.map(|v| v.info.status);
-        self.selected_kind = view.map(|v| v.info.spec.kind.clone());
+        self.selected_kind = view.map(|v| v.info.spec.kind);
         let arms: Vec<String> = view
             .and_then(|s| s.description.as_ref())
             .map(|d| d.end_effectors.iter().map(|e| e.arm.clone()).collect())
@@ -289,12 +290,12 @@ impl App {
         self.selected.clone()
     }
 
-    /// Motion keys move the selected session's robot when it is a teleop session, else
-    /// the console's own teleop robot (so watching a reach session does not take the
+    /// Motion keys move the selected session's robot when its kind takes motion commands,
+    /// else the console's own robot (so watching a reach session does not take the
     /// controls away).
     fn motion_session_or_log(&mut self) -> Option<SessionId> {
-        let selected_is_teleop = self.selected_kind.as_deref().is_none_or(|k| k == "teleop");
-        if !selected_is_teleop
+        let selected_moves = self.selected_kind.is_none_or(takes_motion);
+        if !selected_moves
             && let Some(own) = self.own_sessions.first()
             && self.session_ids.contains(own)
         {
@@ -408,9 +409,9 @@ impl App {
             }
             Intent::StartReach | Intent::StartTeleop => {
                 let kind = if intent == Intent::StartReach {
-                    "reach"
+                    SessionKind::Reach
                 } else {
-                    "teleop"
+                    SessionKind::Teleop
                 };
                 self.push_log(format!(
                     "starting {kind} on {} in {}",
@@ -464,7 +465,7 @@ impl App {
         self.pending = self.pending.saturating_sub(1);
         let kind = reply.action.kind();
         match reply.result {
-            Ok(outcome) => self.on_outcome(kind, &reply.action, outcome),
+            Ok(outcome) => self.on_outcome(kind, outcome),
             Err(e) => {
                 // Jogs repeat many times a second while e-stopped: say it once per burst.
                 let line = format!("{}: {} [{}]", kind.as_str(), e, e.code());
@@ -475,7 +476,7 @@ impl App {
         }
     }
 
-    fn on_outcome(&mut self, kind: ActionKind, action: &Action, outcome: Outcome) {
+    fn on_outcome(&mut self, kind: ActionKind, outcome: Outcome) {
         match outcome {
             Outcome::Robots(v) => self.push_log(format!("robots: {}", v.join(", "))),
             Outcome::Scenes(v) => self.push_log(format!("scenes: {}", v.join(", "))),
@@ -483,7 +484,7 @@ impl App {
             Outcome::Kinds(v) => self.push_log(format!("session kinds: {}", v.join(", "))),
             Outcome::Session(info) => {
                 if kind == ActionKind::StartSession {
-                    if info.spec.kind == "teleop" && self.own_sessions.is_empty() {
+                    if takes_motion(info.spec.kind) && self.own_sessions.is_empty() {
                         self.own_sessions.push(info.id.clone());
                     }
                     self.selected = Some(info.id.clone());
@@ -525,10 +526,13 @@ impl App {
                     q.join(", ")
                 ));
             }
-            Outcome::Models(v) => {
-                let session = action.session().unwrap_or_default().to_owned();
-                self.push_log(format!("models of {session} updated"));
-                self.models = Some((session, v));
+            Outcome::Models(models) => {
+                self.push_log(format!(
+                    "models of {}: {} object(s)",
+                    models.session,
+                    models.objects.len()
+                ));
+                self.models = Some(models);
             }
             Outcome::Records(rows) => {
                 if rows.is_empty() {
@@ -586,13 +590,18 @@ impl App {
                 let result = info
                     .result
                     .as_ref()
-                    .map(|r| format!(" result: {r}"))
+                    .map(|r| format!(": {}", r.headline()))
                     .unwrap_or_default();
                 self.push_log(format!("[{}] {}{result}", info.id, info.status));
             }
             _ => {}
         }
     }
+}
+
+/// Whether sessions of `kind` take the motion keys (jog, gripper, base).
+fn takes_motion(kind: SessionKind) -> bool {
+    kind.accepts().iter().any(|a| a.is_motion())
 }
 
 #[cfg(test)]
@@ -683,7 +692,7 @@ mod tests {
         let mut app = app();
         app.own_sessions = vec!["s1".into()];
         app.selected = Some("s2".into());
-        app.selected_kind = Some("reach".into());
+        app.selected_kind = Some(SessionKind::Reach);
         match press(&mut app, KeyCode::Up).as_slice() {
             [
                 Effect::Execute(Action::DriveBase {

@@ -9,6 +9,7 @@
 
 pub mod app;
 pub mod keymap;
+pub mod panes;
 pub mod prompt;
 mod run;
 pub mod ui;

@@ -1,7 +1,7 @@
 //! The `:` prompt: a small command language that reaches every engine action, so nothing
 //! is out of reach for lack of a key.
 
-use mantis_engine::{Action, Fault, Frame, SessionSpec, SimFailure};
+use mantis_engine::{Action, Fault, Frame, SessionKind, SessionSpec, SimFailure};
 
 /// Defaults the prompt fills in: the selected session and arm, the console's robot and
 /// scene.
@@ -171,7 +171,7 @@ pub fn parse(line: &str, ctx: &PromptContext<'_>) -> Result<PromptCommand, Strin
         other => Err(format!(
             "unknown command '{other}' (valid: start, pause, resume, stop, select, sessions, \
              session, state, models, robots, scenes, kinds, objects, jog, gripper, base, estop, \
-             release, fault, clear, stream, action, help, quit)"
+             release, fault, clear, stream, sensors, records, record, action, help, quit)"
         )),
     }
 }
@@ -197,47 +197,48 @@ fn number(what: &str, s: &str) -> Result<f64, String> {
 }
 
 fn parse_spec(args: &[&str], ctx: &PromptContext<'_>) -> Result<SessionSpec, String> {
-    let mut positional = Vec::new();
-    let mut spec = SessionSpec::new("", ctx.robot, ctx.scene);
-    for a in args {
-        match a.split_once('=') {
-            Some(("seed", v)) => {
-                spec.seed = v
-                    .parse()
-                    .map_err(|_| format!("seed: '{v}' is not an integer"))?
-            }
-            Some(("trials", v)) => {
-                spec.trials = v
-                    .parse()
-                    .map_err(|_| format!("trials: '{v}' is not an integer"))?
-            }
-            Some(("object", v)) => spec.object = Some(v.to_owned()),
-            Some(("robot", v)) => spec.robot = v.to_owned(),
-            Some(("scene", v)) => spec.scene = v.to_owned(),
-            Some((k, _)) => {
-                return Err(format!(
-                    "start: unknown option '{k}' (valid: seed, trials, object, robot, scene)"
-                ));
-            }
-            None => positional.push(*a),
-        }
-    }
+    let (options, positional): (Vec<&str>, Vec<&str>) = args.iter().partition(|a| a.contains('='));
     let mut pos = positional.into_iter();
-    spec.kind = pos
+    let kind = pos
         .next()
         .ok_or("start KIND [ROBOT] [SCENE] [OBJECT] [seed=N] [trials=N]")?
-        .to_owned();
+        .parse::<SessionKind>()
+        .map_err(|e| format!("start: {e}"))?;
+    let mut spec = SessionSpec::new(kind, ctx.robot, ctx.scene);
     if let Some(r) = pos.next() {
-        spec.robot = r.to_owned();
+        r.clone_into(&mut spec.robot);
     }
     if let Some(s) = pos.next() {
-        spec.scene = s.to_owned();
+        s.clone_into(&mut spec.scene);
     }
     if let Some(o) = pos.next() {
         spec.object = Some(o.to_owned());
     }
     if let Some(extra) = pos.next() {
         return Err(format!("start: unexpected '{extra}'"));
+    }
+    for a in options {
+        match a.split_once('=') {
+            Some(("seed", v)) => {
+                spec.seed = v
+                    .parse()
+                    .map_err(|_| format!("seed: '{v}' is not an integer"))?;
+            }
+            Some(("trials", v)) => {
+                spec.trials = v
+                    .parse()
+                    .map_err(|_| format!("trials: '{v}' is not an integer"))?;
+            }
+            Some(("object", v)) => spec.object = Some(v.to_owned()),
+            Some(("robot", v)) => v.clone_into(&mut spec.robot),
+            Some(("scene", v)) => v.clone_into(&mut spec.scene),
+            Some((k, _)) => {
+                return Err(format!(
+                    "start: unknown option '{k}' (valid: seed, trials, object, robot, scene)"
+                ));
+            }
+            None => {}
+        }
     }
     Ok(spec)
 }
@@ -342,13 +343,13 @@ mod tests {
     }
 
     #[test]
-    fn the_brief_examples_parse() {
+    fn the_documented_examples_parse() {
         let Action::StartSession(spec) = action("start reach cody kitchen") else {
             panic!()
         };
         assert_eq!(
-            (spec.kind.as_str(), spec.robot.as_str(), spec.scene.as_str()),
-            ("reach", "cody", "kitchen")
+            (spec.kind, spec.robot.as_str(), spec.scene.as_str()),
+            (SessionKind::Reach, "cody", "kitchen")
         );
         assert_eq!(
             action("fault block_joint r_elbow_flex_joint"),
@@ -379,16 +380,16 @@ mod tests {
             }
         );
         assert_eq!(
-            action("stream save=/tmp/x.rrd"),
+            action("stream save=run.rrd"),
             Action::SetStream {
-                target: "save=/tmp/x.rrd".into()
+                target: "save=run.rrd".into()
             }
         );
     }
 
     #[test]
     fn defaults_come_from_the_context_and_options_override_them() {
-        let Action::StartSession(spec) = action("start door object=drawer seed=7 trials=3") else {
+        let Action::StartSession(spec) = action("start reach object=drawer seed=7 trials=3") else {
             panic!()
         };
         assert_eq!(spec.robot, "pr2");
@@ -433,6 +434,8 @@ mod tests {
     fn bad_lines_say_what_is_valid() {
         let err = parse("fly away", &ctx()).unwrap_err();
         assert!(err.contains("start") && err.contains("jog"), "{err}");
+        let err = parse("start fly", &ctx()).unwrap_err();
+        assert!(err.contains("valid: teleop, reach"), "{err}");
         let err = parse("jog frame=moon", &ctx()).unwrap_err();
         assert!(err.contains("world, base, tool"), "{err}");
         let err = parse("base 1 x 0", &ctx()).unwrap_err();

@@ -6,12 +6,13 @@ use std::sync::Arc;
 use mantis_backends::api::{Fault, Frame, RobotDescription, RobotState, SensorKind};
 use mantis_store::{SessionRecord, StreamInfo, TrackInfo};
 use serde::{Deserialize, Serialize};
+use strum::VariantArray;
+
+use crate::kind::SessionKind;
+use crate::report::{Models, SessionReport};
 
 /// Short session identifier, e.g. `"s1"`.
 pub type SessionId = String;
-
-/// Session kinds the engine knows, in the order they are offered to users.
-pub const SESSION_KINDS: &[&str] = &["teleop", "reach"];
 
 fn default_robot() -> String {
     "pr2".to_owned()
@@ -26,8 +27,7 @@ fn default_trials() -> u32 {
 /// What to start: a session kind on a robot in a scene.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub struct SessionSpec {
-    /// `teleop` or `reach` (see [`SESSION_KINDS`]).
-    pub kind: String,
+    pub kind: SessionKind,
     #[serde(default = "default_robot")]
     pub robot: String,
     #[serde(default = "default_scene")]
@@ -35,22 +35,30 @@ pub struct SessionSpec {
     /// Restrict the session to one object of the scene.
     #[serde(default)]
     pub object: Option<String>,
+    /// The seed of the first trial; trial k runs with `seed + k`.
     #[serde(default)]
     pub seed: u64,
+    /// Trials for kinds that repeat (1 ..= 1000).
     #[serde(default = "default_trials")]
     pub trials: u32,
 }
 
 impl SessionSpec {
-    pub fn new(kind: &str, robot: &str, scene: &str) -> SessionSpec {
+    pub fn new(kind: SessionKind, robot: &str, scene: &str) -> SessionSpec {
         SessionSpec {
-            kind: kind.to_owned(),
+            kind,
             robot: robot.to_owned(),
             scene: scene.to_owned(),
             object: None,
             seed: 0,
             trials: 1,
         }
+    }
+
+    /// The seed of each trial: `seed`, `seed + 1`, … (wrapping).
+    pub fn trial_seeds(&self) -> impl Iterator<Item = u64> + use<> {
+        let seed = self.seed;
+        (0..u64::from(self.trials)).map(move |k| seed.wrapping_add(k))
     }
 }
 
@@ -103,8 +111,8 @@ pub struct SessionInfo {
     /// Latest human-readable note: the current step, or why the session failed.
     pub message: Option<String>,
     pub estopped: bool,
-    /// The session's result JSON once it has one (reach: `{"kind":"reach","objects":[…]}`).
-    pub result: Option<serde_json::Value>,
+    /// The session's report once it has one (reach: `{"kind":"reach","objects":[…]}`).
+    pub result: Option<SessionReport>,
     /// Simulated time of the session's sim when it started running.
     pub started_at_sim_s: f64,
     /// Simulated time of the latest state.
@@ -194,8 +202,24 @@ pub enum EngineEvent {
 }
 
 /// One typed action per operation. JSON: `{"action": "jog_end_effector", "session": "s1", …}`.
-#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+///
+/// [`ActionKind`] is derived from this list: its variants, [`ActionKind::ALL`] and
+/// [`ActionKind::as_str`] (the serde tag) follow every change here.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, strum::EnumDiscriminants)]
 #[serde(tag = "action", rename_all = "snake_case")]
+#[strum_discriminants(
+    name(ActionKind),
+    doc = "Fieldless mirror of [`Action`]; `as_str()` is the serde tag.",
+    derive(
+        Serialize,
+        Deserialize,
+        Hash,
+        strum::VariantArray,
+        strum::IntoStaticStr
+    ),
+    serde(rename_all = "snake_case"),
+    strum(serialize_all = "snake_case")
+)]
 pub enum Action {
     ListRobots,
     ListScenes,
@@ -303,88 +327,13 @@ fn default_frame() -> Frame {
     Frame::World
 }
 
-/// Fieldless mirror of [`Action`]; `as_str()` is the serde tag.
-#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Hash)]
-#[serde(rename_all = "snake_case")]
-pub enum ActionKind {
-    ListRobots,
-    ListScenes,
-    ListObjects,
-    ListKinds,
-    StartSession,
-    PauseSession,
-    ResumeSession,
-    StopSession,
-    ListSessions,
-    GetSession,
-    GetState,
-    JogEndEffector,
-    SetGripper,
-    DriveBase,
-    EmergencyStop,
-    ReleaseStop,
-    InjectFault,
-    ClearFaults,
-    GetModels,
-    SetStream,
-    StreamSensors,
-    ListRecords,
-    GetRecord,
-}
-
 impl ActionKind {
-    pub const ALL: &'static [ActionKind] = &[
-        ActionKind::ListRobots,
-        ActionKind::ListScenes,
-        ActionKind::ListObjects,
-        ActionKind::ListKinds,
-        ActionKind::StartSession,
-        ActionKind::PauseSession,
-        ActionKind::ResumeSession,
-        ActionKind::StopSession,
-        ActionKind::ListSessions,
-        ActionKind::GetSession,
-        ActionKind::GetState,
-        ActionKind::JogEndEffector,
-        ActionKind::SetGripper,
-        ActionKind::DriveBase,
-        ActionKind::EmergencyStop,
-        ActionKind::ReleaseStop,
-        ActionKind::InjectFault,
-        ActionKind::ClearFaults,
-        ActionKind::GetModels,
-        ActionKind::SetStream,
-        ActionKind::StreamSensors,
-        ActionKind::ListRecords,
-        ActionKind::GetRecord,
-    ];
+    /// Every action, in the order of [`Action`].
+    pub const ALL: &'static [ActionKind] = <ActionKind as VariantArray>::VARIANTS;
 
+    /// The serde tag (`jog_end_effector`).
     pub fn as_str(self) -> &'static str {
-        match self {
-            ActionKind::ListRobots => "list_robots",
-            ActionKind::ListScenes => "list_scenes",
-            ActionKind::ListObjects => "list_objects",
-            ActionKind::ListKinds => "list_kinds",
-            ActionKind::StartSession => "start_session",
-            ActionKind::PauseSession => "pause_session",
-            ActionKind::ResumeSession => "resume_session",
-            ActionKind::StopSession => "stop_session",
-            ActionKind::ListSessions => "list_sessions",
-            ActionKind::GetSession => "get_session",
-            ActionKind::GetState => "get_state",
-            ActionKind::JogEndEffector => "jog_end_effector",
-            ActionKind::SetGripper => "set_gripper",
-            ActionKind::DriveBase => "drive_base",
-            ActionKind::EmergencyStop => "emergency_stop",
-            ActionKind::ReleaseStop => "release_stop",
-            ActionKind::InjectFault => "inject_fault",
-            ActionKind::ClearFaults => "clear_faults",
-            ActionKind::GetModels => "get_models",
-            ActionKind::SetStream => "set_stream",
-            ActionKind::StreamSensors => "stream_sensors",
-            ActionKind::ListRecords => "list_records",
-            ActionKind::GetRecord => "get_record",
-        }
+        self.into()
     }
 
     /// Actions that move the robot: refused while a session is emergency-stopped.
@@ -418,31 +367,7 @@ impl std::str::FromStr for ActionKind {
 
 impl Action {
     pub fn kind(&self) -> ActionKind {
-        match self {
-            Action::ListRobots => ActionKind::ListRobots,
-            Action::ListScenes => ActionKind::ListScenes,
-            Action::ListObjects { .. } => ActionKind::ListObjects,
-            Action::ListKinds => ActionKind::ListKinds,
-            Action::StartSession(_) => ActionKind::StartSession,
-            Action::PauseSession { .. } => ActionKind::PauseSession,
-            Action::ResumeSession { .. } => ActionKind::ResumeSession,
-            Action::StopSession { .. } => ActionKind::StopSession,
-            Action::ListSessions => ActionKind::ListSessions,
-            Action::GetSession { .. } => ActionKind::GetSession,
-            Action::GetState { .. } => ActionKind::GetState,
-            Action::JogEndEffector { .. } => ActionKind::JogEndEffector,
-            Action::SetGripper { .. } => ActionKind::SetGripper,
-            Action::DriveBase { .. } => ActionKind::DriveBase,
-            Action::EmergencyStop { .. } => ActionKind::EmergencyStop,
-            Action::ReleaseStop { .. } => ActionKind::ReleaseStop,
-            Action::InjectFault { .. } => ActionKind::InjectFault,
-            Action::ClearFaults { .. } => ActionKind::ClearFaults,
-            Action::GetModels { .. } => ActionKind::GetModels,
-            Action::SetStream { .. } => ActionKind::SetStream,
-            Action::StreamSensors { .. } => ActionKind::StreamSensors,
-            Action::ListRecords { .. } => ActionKind::ListRecords,
-            Action::GetRecord { .. } => ActionKind::GetRecord,
-        }
+        ActionKind::from(self)
     }
 
     /// The session the action addresses, if it addresses exactly one.
@@ -474,11 +399,12 @@ pub enum Outcome {
     Robots(Vec<String>),
     Scenes(Vec<String>),
     Objects(Vec<String>),
+    /// Session kinds by name, in the order they are offered.
     Kinds(Vec<String>),
     Session(SessionInfo),
     Sessions(Vec<SessionInfo>),
     State(Arc<RobotState>),
-    Models(serde_json::Value),
+    Models(Models),
     /// Stored sessions, newest first.
     Records(Vec<SessionRecord>),
     Record(RecordView),
@@ -506,7 +432,7 @@ mod tests {
             assert_eq!(k.as_str().parse::<ActionKind>().unwrap(), *k);
         }
         let mut tags: Vec<_> = ActionKind::ALL.iter().map(|k| k.as_str()).collect();
-        tags.sort();
+        tags.sort_unstable();
         tags.dedup();
         assert_eq!(tags.len(), ActionKind::ALL.len());
     }
@@ -518,7 +444,7 @@ mod tests {
             Action::ListObjects {
                 scene: "kitchen".into(),
             },
-            Action::StartSession(SessionSpec::new("teleop", "pr2", "kitchen")),
+            Action::StartSession(SessionSpec::new(SessionKind::Teleop, "pr2", "kitchen")),
             Action::JogEndEffector {
                 session: "s1".into(),
                 arm: "r_arm".into(),
@@ -549,18 +475,48 @@ mod tests {
     #[test]
     fn start_session_accepts_the_contract_body_with_defaults() {
         let a: Action = serde_json::from_str(
-            r#"{"action":"start_session","kind":"door","robot":"cody","scene":"kitchen","object":"drawer"}"#,
+            r#"{"action":"start_session","kind":"reach","robot":"cody","scene":"kitchen","object":"drawer"}"#,
         )
         .unwrap();
         let Action::StartSession(spec) = a else {
             panic!("wrong variant")
         };
+        assert_eq!(spec.kind, SessionKind::Reach);
         assert_eq!(spec.object.as_deref(), Some("drawer"));
         assert_eq!(spec.trials, 1);
         let spec: SessionSpec = serde_json::from_str(r#"{"kind":"reach"}"#).unwrap();
         assert_eq!(
             (spec.robot.as_str(), spec.scene.as_str()),
             ("pr2", "kitchen")
+        );
+        let err = serde_json::from_str::<SessionSpec>(r#"{"kind":"fly"}"#).unwrap_err();
+        assert!(err.to_string().contains("valid: teleop, reach"), "{err}");
+    }
+
+    #[test]
+    fn trials_run_with_consecutive_seeds() {
+        let spec = SessionSpec {
+            seed: 7,
+            trials: 3,
+            ..SessionSpec::new(SessionKind::Reach, "pr2", "kitchen")
+        };
+        assert_eq!(spec.trial_seeds().collect::<Vec<_>>(), [7, 8, 9]);
+        let last = SessionSpec {
+            seed: u64::MAX,
+            trials: 2,
+            ..spec
+        };
+        assert_eq!(last.trial_seeds().collect::<Vec<_>>(), [u64::MAX, 0]);
+    }
+
+    #[test]
+    fn action_kinds_follow_the_actions_in_order() {
+        assert_eq!(ActionKind::ALL.first(), Some(&ActionKind::ListRobots));
+        assert_eq!(ActionKind::ALL.last(), Some(&ActionKind::GetRecord));
+        assert_eq!(ActionKind::JogEndEffector.as_str(), "jog_end_effector");
+        assert_eq!(
+            Action::GetRecord { record: 1 }.kind(),
+            ActionKind::GetRecord
         );
     }
 

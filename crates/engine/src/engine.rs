@@ -1,4 +1,6 @@
-//! The engine: the session registry and the one `execute` entry point.
+//! The engine: the session registry and the one `execute` entry point. It runs what every
+//! session shares (the simulation's life, pause, resume, stop, the emergency stop, faults,
+//! sensors, recording) and hands the rest to the session's kind plug-in; it names no kind.
 
 use std::collections::VecDeque;
 use std::str::FromStr;
@@ -6,19 +8,22 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use mantis_backends::api::Pose;
 use mantis_backends::{SimConfig, SimHandle};
 use mantis_telemetry::{NoopTelemetry, SinkSpec, Telemetry};
 use tokio::sync::broadcast;
 
 use crate::action::{
-    Action, EngineEvent, EngineSnapshot, Outcome, RecordView, SESSION_KINDS, SessionInfo,
-    SessionSpec, SessionStatus,
+    Action, EngineEvent, EngineSnapshot, Outcome, RecordView, SessionInfo, SessionSpec,
+    SessionStatus,
 };
 use crate::error::EngineError;
+use crate::kind::SessionKind;
+use crate::motion::hold_targets;
+use crate::plugin::SessionPlugin;
 use crate::record::{self, Records};
-use crate::session::{BaseDrive, Jog, SessionCtx, SessionEnd, TelemetrySlot, lock};
-use crate::{reach, teleop};
+use crate::report::Models;
+use crate::session::{SessionCtx, SessionEnd, TelemetrySlot, lock};
+use crate::sessions;
 
 /// The application id the telemetry sinks show in the viewer.
 pub const TELEMETRY_APP_ID: &str = "mantis";
@@ -41,13 +46,20 @@ impl Default for EngineConfig {
     }
 }
 
+/// One session: the state every session has, and its kind's plug-in.
+#[derive(Clone)]
+struct Live {
+    ctx: Arc<SessionCtx>,
+    plugin: Arc<dyn SessionPlugin>,
+}
+
 /// Owns the sessions; each session owns its own simulation (an isolated MuJoCo instance)
 /// and runs on its own tokio task.
 pub struct Engine {
     max_sessions: usize,
     telemetry: Arc<TelemetrySlot>,
     stream: Mutex<String>,
-    sessions: Mutex<Vec<Arc<SessionCtx>>>,
+    sessions: Mutex<Vec<Live>>,
     next_id: AtomicU64,
     events: broadcast::Sender<EngineEvent>,
     log: Mutex<VecDeque<String>>,
@@ -60,9 +72,6 @@ pub const MAX_TRIALS: u32 = 1000;
 
 /// Most stored sessions one `ListRecords` returns.
 pub const MAX_RECORDS_LISTED: u32 = 10_000;
-
-/// The longest a jog or a base drive may last in one action.
-const MAX_COMMAND_DURATION_S: f64 = 60.0;
 
 impl Engine {
     /// Must be called inside a tokio runtime (sessions are spawned on it).
@@ -93,7 +102,7 @@ impl Engine {
     pub fn snapshot(&self) -> EngineSnapshot {
         let sessions = lock(&self.sessions).clone();
         EngineSnapshot {
-            sessions: sessions.iter().map(|s| s.view()).collect(),
+            sessions: sessions.iter().map(|s| s.ctx.view()).collect(),
             stream: lock(&self.stream).clone(),
             log: lock(&self.log).iter().cloned().collect(),
         }
@@ -112,7 +121,7 @@ impl Engine {
 
     /// Waits until the session reaches a final status and returns its info.
     pub async fn wait_finished(&self, session: &str) -> Result<SessionInfo, EngineError> {
-        let ctx = self.session(session)?;
+        let ctx = self.session(session)?.ctx;
         ctx.wait_status(SessionStatus::is_final).await;
         Ok(ctx.info())
     }
@@ -131,16 +140,20 @@ impl Engine {
         });
     }
 
-    fn session(&self, id: &str) -> Result<Arc<SessionCtx>, EngineError> {
+    fn session(&self, id: &str) -> Result<Live, EngineError> {
         let sessions = lock(&self.sessions);
         sessions
             .iter()
-            .find(|s| s.id == id)
+            .find(|s| s.ctx.id == id)
             .cloned()
             .ok_or_else(|| EngineError::UnknownSession {
                 id: id.to_owned(),
-                valid: sessions.iter().map(|s| s.id.clone()).collect(),
+                valid: sessions.iter().map(|s| s.ctx.id.clone()).collect(),
             })
+    }
+
+    fn ctx(&self, id: &str) -> Result<Arc<SessionCtx>, EngineError> {
+        self.session(id).map(|s| s.ctx)
     }
 
     /// The one entry point. Never blocks the caller's thread on the simulation.
@@ -151,10 +164,10 @@ impl Engine {
             Action::ListObjects { scene } => {
                 Ok(Outcome::Objects(mantis_backends::scene_objects(&scene)?))
             }
-            Action::ListKinds => Ok(Outcome::Kinds(owned(SESSION_KINDS))),
+            Action::ListKinds => Ok(Outcome::Kinds(SessionKind::names())),
             Action::StartSession(spec) => self.start(spec).await.map(Outcome::Session),
             Action::PauseSession { session } => {
-                let ctx = self.session(&session)?;
+                let ctx = self.ctx(&session)?;
                 match ctx.status() {
                     SessionStatus::Running => {
                         ctx.set_paused(true);
@@ -167,7 +180,7 @@ impl Engine {
                 Ok(Outcome::Session(ctx.info()))
             }
             Action::ResumeSession { session } => {
-                let ctx = self.session(&session)?;
+                let ctx = self.ctx(&session)?;
                 match ctx.status() {
                     SessionStatus::Paused => {
                         ctx.set_status(SessionStatus::Running);
@@ -180,7 +193,7 @@ impl Engine {
                 Ok(Outcome::Session(ctx.info()))
             }
             Action::StopSession { session } => {
-                let ctx = self.session(&session)?;
+                let ctx = self.ctx(&session)?;
                 if !ctx.status().is_final() {
                     ctx.request_stop();
                     // The task ends at its next tick; a wedged simulation must not hang
@@ -194,91 +207,35 @@ impl Engine {
                 Ok(Outcome::Session(ctx.info()))
             }
             Action::ListSessions => Ok(Outcome::Sessions(
-                lock(&self.sessions).iter().map(|s| s.info()).collect(),
+                lock(&self.sessions).iter().map(|s| s.ctx.info()).collect(),
             )),
-            Action::GetSession { session } => Ok(Outcome::Session(self.session(&session)?.info())),
+            Action::GetSession { session } => Ok(Outcome::Session(self.ctx(&session)?.info())),
             Action::GetState { session } => {
-                let ctx = self.session(&session)?;
+                let ctx = self.ctx(&session)?;
                 if let Some(state) = ctx.latest_state() {
                     return Ok(Outcome::State(state));
                 }
                 let state = ctx.sim()?.state().wait_async().await?;
                 Ok(Outcome::State(ctx.publish_state(state, false)))
             }
-            Action::JogEndEffector {
-                session,
-                arm,
-                frame,
-                linear_m_s,
-                angular_rad_s,
-                duration_s,
-            } => {
-                let ctx = self.motion_session(&session)?;
-                check_arm(&ctx, &arm)?;
-                check_finite("linear_m_s", &linear_m_s)?;
-                check_finite("angular_rad_s", &angular_rad_s)?;
-                check_duration(duration_s)?;
-                let mut cmds = lock(&ctx.teleop);
-                cmds.jogs.insert(
-                    arm,
-                    Jog {
-                        frame,
-                        linear_m_s,
-                        angular_rad_s,
-                        until_sim_s: None,
-                        duration_s,
-                    },
-                );
-                Ok(Outcome::Ack)
-            }
-            Action::SetGripper {
-                session,
-                arm,
-                opening_m,
-            } => {
-                let ctx = self.motion_session(&session)?;
-                check_arm(&ctx, &arm)?;
-                check_finite("opening_m", &[opening_m])?;
-                let sim = ctx.sim()?;
-                let _gate = ctx.motion_gate.lock().await;
-                if ctx.estopped() {
-                    return Err(EngineError::EmergencyStopped { session });
-                }
-                sim.set_gripper(&arm, opening_m).wait_async().await?;
-                Ok(Outcome::Ack)
-            }
-            Action::DriveBase {
-                session,
-                vx_m_s,
-                vy_m_s,
-                wz_rad_s,
-                duration_s,
-            } => {
-                let ctx = self.motion_session(&session)?;
-                check_finite("velocity", &[vx_m_s, vy_m_s, wz_rad_s])?;
-                check_duration(duration_s)?;
-                lock(&ctx.teleop).base = Some(BaseDrive {
-                    v: [vx_m_s, vy_m_s, wz_rad_s],
-                    duration_s,
-                    until_sim_s: None,
-                });
-                Ok(Outcome::Ack)
-            }
+            action @ (Action::JogEndEffector { .. }
+            | Action::SetGripper { .. }
+            | Action::DriveBase { .. }) => self.kind_command(action).await,
             Action::EmergencyStop { session } => {
                 let targets = self.targets(session.as_deref())?;
                 let mut infos = Vec::new();
-                for ctx in targets {
-                    if !ctx.status().is_final() {
-                        estop(&ctx).await?;
+                for live in targets {
+                    if !live.ctx.status().is_final() {
+                        estop(&live).await?;
                     }
-                    infos.push(ctx.info());
+                    infos.push(live.ctx.info());
                 }
                 Ok(Outcome::Sessions(infos))
             }
             Action::ReleaseStop { session } => {
                 let targets = self.targets(session.as_deref())?;
                 let mut infos = Vec::new();
-                for ctx in targets {
+                for Live { ctx, .. } in targets {
                     if ctx.estopped() {
                         ctx.set_estop(false);
                         ctx.log_line("emergency stop released");
@@ -288,7 +245,7 @@ impl Engine {
                 Ok(Outcome::Sessions(infos))
             }
             Action::InjectFault { session, fault } => {
-                let ctx = self.session(&session)?;
+                let ctx = self.ctx(&session)?;
                 let sim = ctx.sim()?;
                 let text = serde_json::to_string(&fault).unwrap_or_default();
                 sim.inject_fault(fault).wait_async().await?;
@@ -300,7 +257,7 @@ impl Engine {
                 sensors,
                 rate_hz,
             } => {
-                let ctx = self.session(&session)?;
+                let ctx = self.ctx(&session)?;
                 let d = ctx
                     .description()
                     .ok_or_else(|| EngineError::InvalidArgument {
@@ -321,20 +278,19 @@ impl Engine {
                 Ok(Outcome::Ack)
             }
             Action::ClearFaults { session } => {
-                let ctx = self.session(&session)?;
+                let ctx = self.ctx(&session)?;
                 ctx.sim()?.clear_faults().wait_async().await?;
                 ctx.log_line("faults cleared");
                 Ok(Outcome::Ack)
             }
             Action::GetModels { session } => {
-                let ctx = self.session(&session)?;
-                Ok(Outcome::Models(serde_json::json!({
-                    "session": ctx.id,
-                    "kind": ctx.spec.kind,
-                    "robot": ctx.spec.robot,
-                    "objects": [],
-                    "note": format!("{} sessions learn no models; door, calibration and touch sessions do", ctx.spec.kind),
-                })))
+                let Live { ctx, plugin } = self.session(&session)?;
+                Ok(Outcome::Models(Models {
+                    session: ctx.id.clone(),
+                    kind: ctx.spec.kind,
+                    robot: ctx.spec.robot.clone(),
+                    objects: plugin.models(),
+                }))
             }
             Action::ListRecords { limit } => {
                 let records = self.records.clone().ok_or(EngineError::NoStore)?;
@@ -363,19 +319,18 @@ impl Engine {
             }
             Action::SetStream { target } => {
                 let spec =
-                    SinkSpec::from_str(&target).map_err(|e| EngineError::InvalidArgument {
-                        field: "target".into(),
-                        reason: e.to_string(),
+                    SinkSpec::from_str(&target).map_err(|e| EngineError::InvalidStreamTarget {
+                        target: target.clone(),
+                        source: Arc::new(e),
                     })?;
                 // Spawning a viewer or connecting can take seconds.
                 let sink = tokio::task::spawn_blocking(move || {
                     mantis_telemetry::open_sink(&spec, TELEMETRY_APP_ID)
                 })
                 .await
-                .map_err(|e| EngineError::Telemetry(e.to_string()))?
-                .map_err(|e| EngineError::Telemetry(e.to_string()))?;
+                .map_err(|e| EngineError::task("opening the telemetry sink", e))??;
                 let old = self.telemetry.swap(sink);
-                *lock(&self.stream) = target.clone();
+                lock(&self.stream).clone_from(&target);
                 tokio::task::spawn_blocking(move || {
                     let _ = old.flush();
                 });
@@ -385,47 +340,41 @@ impl Engine {
         }
     }
 
-    fn targets(&self, session: Option<&str>) -> Result<Vec<Arc<SessionCtx>>, EngineError> {
+    fn targets(&self, session: Option<&str>) -> Result<Vec<Live>, EngineError> {
         match session {
             Some(id) => Ok(vec![self.session(id)?]),
             None => Ok(lock(&self.sessions).clone()),
         }
     }
 
-    /// The session a teleop motion command addresses: running, teleop, not e-stopped.
-    fn motion_session(&self, id: &str) -> Result<Arc<SessionCtx>, EngineError> {
-        let ctx = self.session(id)?;
-        if ctx.estopped() {
-            return Err(EngineError::EmergencyStopped {
-                session: id.to_owned(),
-            });
+    /// An action only some kinds accept: to the session's plug-in, once the session runs,
+    /// is not emergency-stopped (for motion) and is of a kind that accepts it.
+    async fn kind_command(&self, action: Action) -> Result<Outcome, EngineError> {
+        let kind = action.kind();
+        let id = action.session().unwrap_or_default().to_owned();
+        let Live { ctx, plugin } = self.session(&id)?;
+        if kind.is_motion() && ctx.estopped() {
+            return Err(EngineError::EmergencyStopped { session: id });
         }
         let status = ctx.status();
         if status != SessionStatus::Running {
             return Err(EngineError::NotRunning {
-                session: id.to_owned(),
+                session: id,
                 status,
             });
         }
-        if ctx.spec.kind != "teleop" {
-            return Err(EngineError::InvalidArgument {
-                field: "session".into(),
-                reason: format!(
-                    "{id} is a {} session; motion commands need a teleop session",
-                    ctx.spec.kind
-                ),
+        if !plugin.accepts().contains(&kind) {
+            return Err(EngineError::WrongKind {
+                session: id,
+                kind: ctx.spec.kind,
+                action: kind,
+                accepted_by: SessionKind::accepting(kind),
             });
         }
-        Ok(ctx)
+        plugin.command(&ctx, action).await
     }
 
     fn validate(spec: &SessionSpec) -> Result<(), EngineError> {
-        if !SESSION_KINDS.contains(&spec.kind.as_str()) {
-            return Err(EngineError::UnknownKind {
-                name: spec.kind.clone(),
-                valid: owned(SESSION_KINDS),
-            });
-        }
         if !mantis_backends::robots().contains(&spec.robot.as_str()) {
             return Err(EngineError::UnknownRobot {
                 name: spec.robot.clone(),
@@ -452,9 +401,12 @@ impl Engine {
 
     async fn start(&self, spec: SessionSpec) -> Result<SessionInfo, EngineError> {
         Self::validate(&spec)?;
-        let ctx = {
+        let live = {
             let mut sessions = lock(&self.sessions);
-            let active = sessions.iter().filter(|s| !s.status().is_final()).count();
+            let active = sessions
+                .iter()
+                .filter(|s| !s.ctx.status().is_final())
+                .count();
             if active >= self.max_sessions {
                 return Err(EngineError::Busy {
                     reason: format!(
@@ -464,6 +416,7 @@ impl Engine {
                 });
             }
             let id = format!("s{}", self.next_id.fetch_add(1, Ordering::Relaxed));
+            let plugin: Arc<dyn SessionPlugin> = Arc::from(sessions::open(spec.kind));
             let ctx = Arc::new(SessionCtx::new(
                 id,
                 spec,
@@ -471,9 +424,13 @@ impl Engine {
                 self.telemetry.clone(),
                 self.records.clone(),
             ));
-            sessions.push(ctx.clone());
-            ctx
+            sessions.push(Live {
+                ctx: ctx.clone(),
+                plugin: plugin.clone(),
+            });
+            Live { ctx, plugin }
         };
+        let Live { ctx, plugin } = live;
         if let Some(records) = &self.records {
             match record::begin(records, &ctx).await {
                 Ok(id) => ctx.set_record_id(id),
@@ -485,16 +442,12 @@ impl Engine {
             "starting {} on {} in {}",
             ctx.spec.kind, ctx.spec.robot, ctx.spec.scene
         ));
-        let task_ctx = ctx.clone();
-        let body = self.runtime.spawn(run_session(task_ctx));
+        let body = self.runtime.spawn(run_session(ctx.clone(), plugin));
         let watcher_ctx = ctx.clone();
         // A panicking session body must still end as `failed`, not vanish.
         self.runtime.spawn(async move {
             if let Err(e) = body.await {
-                let err = EngineError::SessionFailed {
-                    session: watcher_ctx.id.clone(),
-                    message: format!("session task ended abnormally: {e}"),
-                };
+                let err = EngineError::task(format!("session {}", watcher_ctx.id), e);
                 end_session(&watcher_ctx, SessionStatus::Failed, Some(err)).await;
                 if let Some(sim) = watcher_ctx.take_sim() {
                     let _ = tokio::task::spawn_blocking(move || sim.shutdown()).await;
@@ -512,54 +465,16 @@ impl Engine {
 }
 
 fn owned(names: &[&str]) -> Vec<String> {
-    names.iter().map(|s| s.to_string()).collect()
+    names.iter().map(|s| (*s).to_owned()).collect()
 }
 
-fn check_arm(ctx: &SessionCtx, arm: &str) -> Result<(), EngineError> {
-    let Some(d) = ctx.description() else {
-        return Ok(());
-    };
-    if d.end_effectors.iter().any(|e| e.arm == arm) {
-        return Ok(());
-    }
-    Err(EngineError::UnknownArm {
-        name: arm.to_owned(),
-        valid: d.end_effectors.iter().map(|e| e.arm.clone()).collect(),
-    })
-}
-
-fn check_finite(field: &str, values: &[f64]) -> Result<(), EngineError> {
-    if values.iter().all(|v| v.is_finite()) {
-        Ok(())
-    } else {
-        Err(EngineError::InvalidArgument {
-            field: field.to_owned(),
-            reason: "every component must be a finite number".into(),
-        })
-    }
-}
-
-fn check_duration(duration_s: f64) -> Result<(), EngineError> {
-    if duration_s.is_finite() && duration_s > 0.0 && duration_s <= MAX_COMMAND_DURATION_S {
-        Ok(())
-    } else {
-        Err(EngineError::InvalidArgument {
-            field: "duration_s".into(),
-            reason: format!("must be in (0, {MAX_COMMAND_DURATION_S}] seconds, got {duration_s}"),
-        })
-    }
-}
-
-/// Freezes a session: arm targets = current q, base velocity 0, pending jogs dropped.
-async fn estop(ctx: &SessionCtx) -> Result<(), EngineError> {
+/// Freezes a session: the kind drops its queued motion, then arm targets = current q and
+/// base velocity 0.
+async fn estop(live: &Live) -> Result<(), EngineError> {
+    let ctx = &live.ctx;
     ctx.set_estop(true);
     let _gate = ctx.motion_gate.lock().await;
-    {
-        let mut cmds = lock(&ctx.teleop);
-        cmds.jogs.clear();
-        cmds.base = None;
-        cmds.base_from_target.clear();
-    }
+    live.plugin.on_emergency_stop();
     let Ok(sim) = ctx.sim() else {
         // Still starting: the session body checks the flag before it moves.
         return Ok(());
@@ -574,21 +489,8 @@ async fn estop(ctx: &SessionCtx) -> Result<(), EngineError> {
     Ok(())
 }
 
-/// Position targets that hold every servoed joint (all but the base) where it is.
-pub(crate) fn hold_targets(
-    d: &mantis_backends::api::RobotDescription,
-    q: &[f64],
-) -> Vec<(String, f64)> {
-    d.joints
-        .iter()
-        .zip(q)
-        .filter(|(j, _)| j.group != "base" && !j.group.ends_with("gripper"))
-        .map(|(j, q)| (j.name.clone(), *q))
-        .collect()
-}
-
 /// The life of one session: start the simulation, run the kind's body, record the end.
-async fn run_session(ctx: Arc<SessionCtx>) {
+async fn run_session(ctx: Arc<SessionCtx>, plugin: Arc<dyn SessionPlugin>) {
     let cfg = SimConfig {
         robot: ctx.spec.robot.clone(),
         scene: ctx.spec.scene.clone(),
@@ -599,10 +501,7 @@ async fn run_session(ctx: Arc<SessionCtx>) {
         Ok(Ok(sim)) => sim,
         Ok(Err(e)) => return end_session(&ctx, SessionStatus::Failed, Some(e.into())).await,
         Err(e) => {
-            let err = EngineError::SessionFailed {
-                session: ctx.id.clone(),
-                message: format!("simulation start-up ended abnormally: {e}"),
-            };
+            let err = EngineError::task(format!("the simulation start-up of {}", ctx.id), e);
             return end_session(&ctx, SessionStatus::Failed, Some(err)).await;
         }
     };
@@ -619,14 +518,7 @@ async fn run_session(ctx: Arc<SessionCtx>) {
             SessionStatus::Running
         });
         ctx.log_line(format!("{} running", ctx.spec.kind));
-        match ctx.spec.kind.as_str() {
-            "teleop" => teleop::run(&ctx, &sim).await,
-            "reach" => reach::run(&ctx, &sim).await,
-            other => Err(SessionEnd::Failed(EngineError::UnknownKind {
-                name: other.to_owned(),
-                valid: owned(SESSION_KINDS),
-            })),
-        }
+        plugin.run(&ctx, &sim).await
     }
     .await;
     match end {
@@ -656,16 +548,4 @@ async fn end_session(ctx: &Arc<SessionCtx>, status: SessionStatus, failure: Opti
     }
     record::finish(ctx, status).await;
     ctx.set_status(status);
-}
-
-/// The arm's tool frame in a state, if reported.
-pub(crate) fn ee_pose<'a>(
-    state: &'a mantis_backends::api::RobotState,
-    arm: &str,
-) -> Option<&'a Pose> {
-    state
-        .world_from_ee
-        .iter()
-        .find(|(a, _)| a == arm)
-        .map(|(_, p)| p)
 }

@@ -2,36 +2,51 @@
 //! executes them, so the console and the HTTP server are thin front ends over the same
 //! behaviour. The engine owns the sessions; each session owns its own simulation (an
 //! isolated MuJoCo instance behind a [`mantis_backends::SimHandle`]) and runs on its own
-//! tokio task, so no action ever blocks its caller on the physics. Session kinds: `teleop`
-//! (the live robot: the simulation advances in real time while jog, gripper and base
-//! commands act on it) and `reach` (the smoke session: the base is placed in front of each
-//! handle and the robot's own arm model touches it). Emergency stop freezes motion at once;
-//! telemetry (robot links, scene geometry, object joints) goes to a sink that can be
-//! swapped at run time.
+//! tokio task, so no action ever blocks its caller on the physics. Each [`SessionKind`] is
+//! a plug-in (its body, the actions only it accepts, what an emergency stop drops, its
+//! models, its typed [`SessionReport`]): `teleop` (the live robot: the simulation advances
+//! in real time while jog, gripper and base commands act on it) and `reach` (the smoke
+//! session: the base is placed in front of each handle and the robot's own arm model
+//! touches it). Emergency stop freezes motion at once; telemetry (robot links, scene
+//! geometry, object joints) goes to a sink that can be swapped at run time.
+//!
+//! Layers, each file importing only those below it: the vocabulary (`kind`, `table`, the
+//! kinds' report types such as `sessions/reach/report.rs`, then `report`, `action`,
+//! `error`); the shared session state (`session`, with `record`) and leaf helpers
+//! (`motion`, `viz`, `sensors`); the plug-in trait (`plugin`); the kinds
+//! (`sessions/teleop.rs`, `sessions/reach/`) and their registry (`sessions/mod.rs`); the
+//! engine (`engine`).
 
 mod action;
 mod engine;
 mod error;
-pub mod plan;
-mod reach;
+mod kind;
+mod motion;
+mod plugin;
 mod record;
+mod report;
 mod sensors;
 mod session;
-mod teleop;
+mod sessions;
+mod table;
 mod viz;
 
 pub use action::{
-    Action, ActionKind, EngineEvent, EngineSnapshot, Outcome, RecordView, SESSION_KINDS,
-    SensorReading, SensorStreams, SessionId, SessionInfo, SessionSpec, SessionStatus, SessionView,
+    Action, ActionKind, EngineEvent, EngineSnapshot, Outcome, RecordView, SensorReading,
+    SensorStreams, SessionId, SessionInfo, SessionSpec, SessionStatus, SessionView,
 };
-pub use engine::{Engine, EngineConfig, TELEMETRY_APP_ID};
+pub use engine::{Engine, EngineConfig, MAX_RECORDS_LISTED, MAX_TRIALS, TELEMETRY_APP_ID};
 pub use error::EngineError;
-pub use reach::REACHED_TOLERANCE_M;
+pub use kind::{SessionKind, UnknownKind};
 pub use record::Records;
+pub use report::{Models, ObjectModel, SessionReport};
+pub use sessions::reach::report::{Approach, HandleModel, ReachObject, ReachReport, ReachTrial};
+pub use table::{Align, Column, ReportTable, TableLines};
 // Stored records, re-exported for the front ends that show them.
 pub use mantis_store::{SessionRecord, StoreError, StreamInfo, TrackInfo};
 
 // The vocabulary actions carry, re-exported so front ends need not name the backend crate.
+pub use mantis_backends::BackendError;
 pub use mantis_backends::api::{
-    Fault, Frame, RobotDescription, RobotState, SensorKind, SimFailure,
+    BasePose, Fault, Frame, Pose, RobotDescription, RobotState, SensorKind, SimFailure,
 };

@@ -265,7 +265,7 @@ impl SensorLogger {
                                 height,
                                 data_m,
                             },
-                        })
+                        });
                     })
                 }
                 "tactile" => {
@@ -291,7 +291,7 @@ impl SensorLogger {
                     scalars(
                         &["opening_m", "velocity_m_s", "force_n"],
                         &[g.opening_m, g.velocity_m_s, g.force_n],
-                    )
+                    );
                 }),
                 "accelerometer" => sim
                     .accelerometer(name)

@@ -1,12 +1,13 @@
-//! One session's shared state: what front ends read (status, progress, latest state, log)
-//! and the control flags the session's task obeys (pause, stop, emergency stop).
+//! One session's shared state, whatever its kind: what front ends read (status, progress,
+//! latest state, log, report) and the control flags the session's task obeys (pause, stop,
+//! emergency stop). The engine and every session kind build on it; it knows no kind.
 
-use std::collections::{BTreeMap, VecDeque};
+use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard, OnceLock, RwLock};
 use std::time::{Duration, Instant};
 
-use mantis_backends::api::{Frame, RobotDescription, RobotState};
+use mantis_backends::api::{RobotDescription, RobotState};
 use mantis_backends::{BackendError, SimHandle};
 use mantis_telemetry::Telemetry;
 use tokio::sync::{Notify, broadcast, watch};
@@ -17,13 +18,14 @@ use crate::action::{
 };
 use crate::error::EngineError;
 use crate::record::{Recording, Records};
+use crate::report::SessionReport;
 
 /// How many log lines each session keeps for the snapshot.
 const LOG_LINES_KEPT: usize = 200;
 
 pub(crate) fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     // Every critical section here only assigns plain data; a panic cannot leave it torn.
-    m.lock().unwrap_or_else(|p| p.into_inner())
+    m.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
 /// The engine's current telemetry sink, swappable at run time. Sessions read it at every
@@ -41,14 +43,20 @@ impl TelemetrySlot {
         }
     }
     pub fn get(&self) -> Arc<dyn Telemetry> {
-        self.sink.read().unwrap_or_else(|p| p.into_inner()).clone()
+        self.sink
+            .read()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .clone()
     }
     pub fn epoch(&self) -> u64 {
         self.epoch.load(Ordering::Acquire)
     }
     pub fn swap(&self, new: Arc<dyn Telemetry>) -> Arc<dyn Telemetry> {
         let old = std::mem::replace(
-            &mut *self.sink.write().unwrap_or_else(|p| p.into_inner()),
+            &mut *self
+                .sink
+                .write()
+                .unwrap_or_else(std::sync::PoisonError::into_inner),
             new,
         );
         self.epoch.fetch_add(1, Ordering::AcqRel);
@@ -75,39 +83,11 @@ impl From<EngineError> for SessionEnd {
     }
 }
 
-/// A Cartesian jog of one arm, active until `until_sim_s`.
-#[derive(Clone, Debug)]
-pub(crate) struct Jog {
-    pub frame: Frame,
-    pub linear_m_s: [f64; 3],
-    pub angular_rad_s: [f64; 3],
-    /// Set by the teleop loop on its first tick (sim time of the state it saw).
-    pub until_sim_s: Option<f64>,
-    pub duration_s: f64,
-}
-
-#[derive(Clone, Debug)]
-pub(crate) struct BaseDrive {
-    pub v: [f64; 3],
-    pub duration_s: f64,
-    pub until_sim_s: Option<f64>,
-}
-
-/// Teleop commands waiting for (or being executed by) the teleop loop.
-#[derive(Default, Debug)]
-pub(crate) struct TeleopCommands {
-    pub jogs: BTreeMap<String, Jog>,
-    pub base: Option<BaseDrive>,
-    /// Per arm, the commanded tool pose in the base frame: jogs integrate it rather than
-    /// the measured pose, so servo sag does not accumulate and the base carries the target.
-    pub base_from_target: BTreeMap<String, nalgebra::Isometry3<f64>>,
-}
-
 struct Mutable {
     status: SessionStatus,
     progress: f64,
     message: Option<String>,
-    result: Option<serde_json::Value>,
+    result: Option<SessionReport>,
     started_at_sim_s: f64,
     sim_time_s: f64,
 }
@@ -128,7 +108,6 @@ pub(crate) struct SessionCtx {
     /// Held while motion commands are sent, so an emergency stop cannot interleave with a
     /// half-sent jog: after `estop()` returns, no earlier motion command is still in flight.
     pub motion_gate: tokio::sync::Mutex<()>,
-    pub teleop: Mutex<TeleopCommands>,
     status_tx: watch::Sender<SessionStatus>,
     /// The error that ended the session, for `StartSession` to return.
     failure: Mutex<Option<EngineError>>,
@@ -174,7 +153,6 @@ impl SessionCtx {
             stop: AtomicBool::new(false),
             wake: Notify::new(),
             motion_gate: tokio::sync::Mutex::new(()),
-            teleop: Mutex::new(TeleopCommands::default()),
             status_tx: watch::channel(SessionStatus::Starting).0,
             failure: Mutex::new(None),
             events,
@@ -285,7 +263,7 @@ impl SessionCtx {
             let mut m = lock(&self.m);
             m.progress = progress.clamp(0.0, 1.0);
             if message.is_some() {
-                m.message = message.clone();
+                m.message.clone_from(&message);
             }
         }
         self.emit(EngineEvent::SessionProgress {
@@ -295,7 +273,7 @@ impl SessionCtx {
         });
     }
 
-    pub fn set_result(&self, result: serde_json::Value) {
+    pub fn set_result(&self, result: SessionReport) {
         lock(&self.m).result = Some(result);
     }
 

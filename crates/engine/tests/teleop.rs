@@ -7,14 +7,16 @@ use std::time::Duration;
 
 use mantis_engine::{
     Action, Engine, EngineConfig, EngineError, Fault, Frame, Outcome, RobotState, SensorKind,
-    SessionInfo, SessionSpec, SessionStatus,
+    SessionInfo, SessionKind, SessionSpec, SessionStatus,
 };
 use mantis_telemetry::{MemoryTelemetry, TelemetryEvent};
 
 async fn start(engine: &Engine, robot: &str) -> SessionInfo {
     match engine
         .execute(Action::StartSession(SessionSpec::new(
-            "teleop", robot, "kitchen",
+            SessionKind::Teleop,
+            robot,
+            "kitchen",
         )))
         .await
         .unwrap()
@@ -150,7 +152,8 @@ async fn pr2_teleop_jogs_stops_pauses_and_takes_faults() {
         .await
         .unwrap_err();
     assert!(matches!(err, EngineError::EmergencyStopped { .. }), "{err}");
-    assert_eq!((err.code(), err.http_status()), ("emergency_stopped", 409));
+    assert_eq!(err.code(), "emergency_stopped");
+    assert!(err.is_bad_input());
     let err = engine
         .execute(Action::DriveBase {
             session: id.clone(),
@@ -239,7 +242,7 @@ async fn pr2_teleop_jogs_stops_pauses_and_takes_faults() {
         .await
         .unwrap();
 
-    // Models: teleop learns none, and says so.
+    // Models: teleop builds none.
     let Outcome::Models(models) = engine
         .execute(Action::GetModels {
             session: id.clone(),
@@ -249,8 +252,11 @@ async fn pr2_teleop_jogs_stops_pauses_and_takes_faults() {
     else {
         panic!("not models")
     };
-    assert_eq!(models["objects"], serde_json::json!([]));
-    assert!(models["note"].is_string());
+    assert_eq!(
+        (models.session.as_str(), models.kind, models.robot.as_str()),
+        (id.as_str(), SessionKind::Teleop, "pr2")
+    );
+    assert!(models.objects.is_empty(), "{models:?}");
 
     // Sensors: the console's readings arrive on their own; images and tactile arrays are
     // streamed only on request, under sensors/<session>/.
@@ -418,26 +424,29 @@ async fn sessions_are_isolated_and_bad_names_are_listed() {
         max_sessions: 2,
         ..EngineConfig::default()
     });
+    // A kind is a name in a request: an unknown one is refused while parsing, by name.
+    let err = serde_json::from_value::<Action>(serde_json::json!(
+        {"action": "start_session", "kind": "fly"}
+    ))
+    .unwrap_err();
+    assert!(err.to_string().contains("valid: teleop, reach"), "{err}");
+    let err = EngineError::from("fly".parse::<SessionKind>().unwrap_err());
+    assert_eq!(err.code(), "unknown_kind");
     let bad = [
         (
-            SessionSpec::new("fly", "pr2", "kitchen"),
-            "unknown_kind",
-            "teleop",
-        ),
-        (
-            SessionSpec::new("teleop", "r2d2", "kitchen"),
+            SessionSpec::new(SessionKind::Teleop, "r2d2", "kitchen"),
             "unknown_robot",
             "cody",
         ),
         (
-            SessionSpec::new("teleop", "pr2", "garage"),
+            SessionSpec::new(SessionKind::Teleop, "pr2", "garage"),
             "unknown_scene",
             "kitchen",
         ),
         (
             SessionSpec {
                 object: Some("oven".into()),
-                ..SessionSpec::new("reach", "pr2", "kitchen")
+                ..SessionSpec::new(SessionKind::Reach, "pr2", "kitchen")
             },
             "unknown_object",
             "dishwasher_door",
@@ -448,7 +457,8 @@ async fn sessions_are_isolated_and_bad_names_are_listed() {
             .execute(Action::StartSession(spec))
             .await
             .unwrap_err();
-        assert_eq!((err.code(), err.http_status()), (code, 422), "{err}");
+        assert_eq!(err.code(), code, "{err}");
+        assert!(err.is_bad_input(), "{err}");
         assert!(err.to_string().contains(listed), "{err}");
     }
     let err = engine
@@ -457,13 +467,15 @@ async fn sessions_are_isolated_and_bad_names_are_listed() {
         })
         .await
         .unwrap_err();
-    assert_eq!((err.code(), err.http_status()), ("unknown_session", 404));
+    assert_eq!(err.code(), "unknown_session");
 
     let a = start(&engine, "pr2").await.id;
     let b = start(&engine, "cody").await.id;
     let err = engine
         .execute(Action::StartSession(SessionSpec::new(
-            "teleop", "pr2", "kitchen",
+            SessionKind::Teleop,
+            "pr2",
+            "kitchen",
         )))
         .await
         .unwrap_err();
@@ -543,7 +555,8 @@ async fn stream_target_swaps_at_run_time_and_bad_targets_are_refused() {
         })
         .await
         .unwrap_err();
-    assert_eq!((err.code(), err.http_status()), ("invalid_argument", 422));
+    assert_eq!(err.code(), "invalid_argument");
+    assert!(err.is_bad_input());
     assert!(err.to_string().contains("save=FILE.rrd"), "{err}");
     assert_eq!(engine.snapshot().stream, "off");
     let Outcome::Robots(robots) = engine.execute(Action::ListRobots).await.unwrap() else {

@@ -6,22 +6,21 @@ use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vecto
 
 /// One primitive of an object, posed in the world.
 #[derive(Clone, Copy, Debug)]
-pub struct PlacedGeom {
-    pub world_from_geom: Isometry3<f64>,
-    pub shape: GeomShape,
-    pub size_m: [f64; 3],
+pub(crate) struct PlacedGeom {
+    pub(crate) world_from_geom: Isometry3<f64>,
+    pub(crate) shape: GeomShape,
+    pub(crate) size_m: [f64; 3],
 }
 
 impl PlacedGeom {
     /// Half-extents along the geom's own axes (capsules/cylinders: radius, radius, half-length).
-    pub fn half_extents_m(&self) -> Vector3<f64> {
+    pub(crate) fn half_extents_m(&self) -> Vector3<f64> {
         let [a, b, c] = self.size_m;
         match self.shape {
-            GeomShape::Box => Vector3::new(a, b, c),
             GeomShape::Sphere => Vector3::new(a, a, a),
             GeomShape::Capsule => Vector3::new(a, a, b + a),
             GeomShape::Cylinder => Vector3::new(a, a, b),
-            GeomShape::Plane | GeomShape::Mesh => Vector3::new(a, b, c),
+            GeomShape::Box | GeomShape::Plane | GeomShape::Mesh => Vector3::new(a, b, c),
         }
     }
 
@@ -31,7 +30,7 @@ impl PlacedGeom {
     }
 
     /// The world direction of the geom's longest axis.
-    pub fn long_axis(&self) -> Vector3<f64> {
+    pub(crate) fn long_axis(&self) -> Vector3<f64> {
         let h = self.half_extents_m();
         let i = if h.x >= h.y && h.x >= h.z {
             0
@@ -45,7 +44,7 @@ impl PlacedGeom {
 }
 
 /// Unit horizontal part of `v`, if it has one worth trusting.
-pub fn horizontal(v: &Vector3<f64>) -> Option<Vector3<f64>> {
+pub(crate) fn horizontal(v: &Vector3<f64>) -> Option<Vector3<f64>> {
     let h = Vector3::new(v.x, v.y, 0.0);
     let n = h.norm();
     (n > 0.3 * v.norm().max(1e-12) && n > 1e-9).then(|| h / n)
@@ -55,7 +54,10 @@ pub fn horizontal(v: &Vector3<f64>) -> Option<Vector3<f64>> {
 /// free space a robot stands in. A door or a drawer front is the object's flattest large
 /// box; its thinnest axis is the face normal and the handle sits on the outer side of it.
 /// Objects without such a panel (a tray) face along handle − object centre.
-pub fn outward_direction(handle_world: &Point3<f64>, geoms: &[PlacedGeom]) -> Option<Vector3<f64>> {
+pub(crate) fn outward_direction(
+    handle_world: &Point3<f64>,
+    geoms: &[PlacedGeom],
+) -> Option<Vector3<f64>> {
     let panel = geoms
         .iter()
         .filter(|g| g.shape == GeomShape::Box)
@@ -96,7 +98,7 @@ pub fn outward_direction(handle_world: &Point3<f64>, geoms: &[PlacedGeom]) -> Op
 
 /// The base pose from which the handle appears at `(ahead_m, left_m)` in the base frame,
 /// with the robot facing against `outward` (towards the object).
-pub fn base_pose_facing(
+pub(crate) fn base_pose_facing(
     handle_world: &Point3<f64>,
     outward: &Vector3<f64>,
     ahead_m: f64,
@@ -113,18 +115,11 @@ pub fn base_pose_facing(
     }
 }
 
-pub fn world_from_base(base: &BasePose) -> Isometry3<f64> {
-    Isometry3::from_parts(
-        Translation3::new(base.x_m, base.y_m, 0.0),
-        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), base.yaw_rad),
-    )
-}
-
 /// A tool pose whose x axis (the approach axis of PR2's and Zora's gripper frames) points
 /// along `approach` and whose z axis is as close as possible to `up_hint` (for a gripper:
 /// along the handle bar, so the fingers close across it), placed `back_off_m` before
 /// `target` along the approach.
-pub fn tool_pose_toward(
+pub(crate) fn tool_pose_toward(
     target: &Point3<f64>,
     approach: &Vector3<f64>,
     up_hint: &Vector3<f64>,
@@ -149,20 +144,10 @@ pub fn tool_pose_toward(
     )
 }
 
-/// The torso height (clamped to `limits`) that brings a shoulder, now at `shoulder_z_m`
-/// with the torso at `torso_now_m`, to `wanted_z_m`.
-pub fn torso_for_height(
-    shoulder_z_m: f64,
-    torso_now_m: f64,
-    wanted_z_m: f64,
-    limits: [f64; 2],
-) -> f64 {
-    (torso_now_m + wanted_z_m - shoulder_z_m).clamp(limits[0], limits[1])
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::motion::world_from_planar_base;
     use std::f64::consts::FRAC_PI_2;
 
     fn door_facing_minus_x() -> Vec<PlacedGeom> {
@@ -210,7 +195,7 @@ mod tests {
         let out = Vector3::new(-1.0, 0.0, 0.0);
         for (ahead, left) in [(0.6, -0.19), (0.5, 0.0), (0.7, 0.3)] {
             let base = base_pose_facing(&handle, &out, ahead, left);
-            let h_base = world_from_base(&base).inverse() * handle;
+            let h_base = world_from_planar_base(&base).inverse() * handle;
             assert!((h_base.x - ahead).abs() < 1e-12 && (h_base.y - left).abs() < 1e-12);
             assert!(base.yaw_rad.abs() < 1e-12);
         }
@@ -233,12 +218,5 @@ mod tests {
         // A right-handed frame even when the hint is parallel to the approach.
         let pose = tool_pose_toward(&target, &Vector3::z(), &Vector3::z(), 0.0);
         assert!((pose.rotation.to_rotation_matrix().matrix().determinant() - 1.0).abs() < 1e-9);
-    }
-
-    #[test]
-    fn torso_is_clamped() {
-        assert!((torso_for_height(1.0, 0.1, 1.2, [0.0, 0.31]) - 0.3).abs() < 1e-12);
-        assert_eq!(torso_for_height(1.0, 0.1, 2.0, [0.0, 0.31]), 0.31);
-        assert_eq!(torso_for_height(1.0, 0.1, 0.0, [0.0, 0.31]), 0.0);
     }
 }

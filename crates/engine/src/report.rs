@@ -1,0 +1,77 @@
+//! What sessions hand back: the typed report a finished session leaves (its `result`),
+//! and the models a session has built so far (`GetModels`). Each kind owns its types (in
+//! its folder under `sessions/`); these enums name them, with the tables front ends show.
+
+use serde::{Deserialize, Serialize};
+
+use crate::kind::SessionKind;
+use crate::sessions::reach::report::{HandleModel, ReachReport};
+use crate::table::ReportTable;
+
+/// A finished session's result. JSON: the kind's report with `"kind"` naming the kind
+/// (reach: `{"kind": "reach", "objects": [{"object", "reached", "distance_m", …}, …], …}`).
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum SessionReport {
+    Reach(ReachReport),
+}
+
+impl SessionReport {
+    /// The kind that wrote the report.
+    pub fn kind(&self) -> SessionKind {
+        match self {
+            SessionReport::Reach(_) => SessionKind::Reach,
+        }
+    }
+
+    /// One line for logs and status bars.
+    pub fn headline(&self) -> String {
+        match self {
+            SessionReport::Reach(r) => r.headline(),
+        }
+    }
+
+    /// The report as tables, as `mantis run --format text` prints it and the console draws it.
+    pub fn tables(&self) -> Vec<ReportTable> {
+        match self {
+            SessionReport::Reach(r) => r.tables(),
+        }
+    }
+}
+
+/// One model a session has built of an object of the scene. JSON: `{"model": "handle", …}`.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(tag = "model", rename_all = "snake_case")]
+pub enum ObjectModel {
+    /// Where a handle is and which way it faces (reach).
+    Handle(HandleModel),
+}
+
+/// What a session has modelled so far (`GetModels`).
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct Models {
+    /// The session's id (`s1`).
+    pub session: String,
+    pub kind: SessionKind,
+    pub robot: String,
+    /// In the order the session built them; empty for kinds that model nothing (teleop).
+    pub objects: Vec<ObjectModel>,
+}
+
+impl Models {
+    /// The models as tables, one per type of model.
+    pub fn tables(&self) -> Vec<ReportTable> {
+        let handles: Vec<&HandleModel> = self
+            .objects
+            .iter()
+            .map(|m| match m {
+                ObjectModel::Handle(h) => h,
+            })
+            .collect();
+        let mut tables = Vec::new();
+        if !handles.is_empty() {
+            tables.push(HandleModel::table(&handles));
+        }
+        tables
+    }
+}

@@ -1,0 +1,163 @@
+//! Hooking a bar with a J hook (Cody's `r_hook_tip`): the bar crosses the hook's plane and
+//! enters the cradle over the lip, so the tool passes beside the bar, slides under it and
+//! rises into it. Base placements, sides and shaft tilts are searched until the arm's own
+//! chain solves every pose on the way.
+
+use mantis_math::IkTarget;
+use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+
+use super::arm::{ArmModel, solve};
+use super::geometry;
+use super::plan::{PRE_GRASP_BACK_OFF_M, Plan, retract_back_offs};
+use super::report::Approach;
+use crate::motion::world_from_planar_base;
+
+/// Where the bar sits relative to the hook's cradle before it drops in: this far towards
+/// the wrist (above the lip's top, clear of the crank), metres.
+const HOOK_ABOVE_LIP_M: [f64; 2] = [0.045, 0.035];
+/// Sideways clearance of the lip from the bar before the hook slides under it, metres.
+const HOOK_LIP_CLEAR_M: f64 = 0.07;
+/// Shaft tilts towards the panel to try, radians: 0 lays the shaft along the panel (the lip
+/// then needs the least room behind the bar), larger angles keep the forearm off the panel.
+const HOOK_TILTS_RAD: [f64; 7] = [0.785, 1.047, 0.262, 0.12, 0.0, 0.524, 1.309];
+/// Hook plans tried per object (each a different base, side or tilt).
+pub(super) const HOOK_ATTEMPTS: usize = 4;
+
+/// A hook's way onto a bar: pre-grasp, the two waypoints (beside the bar, under it), touch.
+type HookPoses = (Isometry3<f64>, [Isometry3<f64>; 2], Isometry3<f64>);
+
+/// World poses of a hook's tool frame (`r_hook_tip`: x along the shaft, z from shaft to
+/// lip, origin in the cradle) that hook a bar along `bar` on a panel facing away from
+/// `into`: returns (pre-grasp, [beside the bar, under it], touch). The bar lies along the
+/// tool's y, so it crosses the hook's plane; the lip passes between bar and panel.
+fn hook_poses(
+    handle: &Point3<f64>,
+    into: &Vector3<f64>,
+    bar: &Vector3<f64>,
+    tilt_rad: f64,
+    above_lip_m: f64,
+) -> Option<HookPoses> {
+    // The bar and the approach must be perpendicular for the hook's plane to exist.
+    let into = (into - bar * bar.dot(into)).try_normalize(1e-6)?;
+    let along_panel = bar.cross(&into);
+    let x = along_panel * tilt_rad.cos() + into * tilt_rad.sin();
+    let y = *bar;
+    let z = x.cross(&y);
+    let rot = UnitQuaternion::from_rotation_matrix(&Rotation3::from_basis_unchecked(&[x, y, z]));
+    let at = |p: Vector3<f64>| Isometry3::from_parts(Translation3::from(p), rot);
+    let touch = handle.coords;
+    let under = touch + x * above_lip_m;
+    let beside = under - z * HOOK_LIP_CLEAR_M;
+    let pre = beside - into * PRE_GRASP_BACK_OFF_M;
+    Some((at(pre), [at(beside), at(under)], at(touch)))
+}
+
+/// Base placements and hook orientations for a hook arm, first plan whose pre-grasp,
+/// waypoints and touch all solve on the arm's own chain.
+#[allow(
+    clippy::too_many_arguments,
+    reason = "the placement search's grid and the arm's state, each used once"
+)]
+pub(super) fn plan_hook(
+    arm: &ArmModel,
+    q_home: &[f64],
+    base_link_offset: &Isometry3<f64>,
+    handle_p: &Point3<f64>,
+    outward: &Vector3<f64>,
+    bar: &Vector3<f64>,
+    aheads: &[f64],
+    laterals: &[f64],
+    skip: usize,
+    seed: u64,
+) -> Option<Plan> {
+    let into = -outward;
+    let mut best: Option<Plan> = None;
+    let mut feasible = 0;
+    for &ahead in aheads {
+        for &left in laterals {
+            let base = geometry::base_pose_facing(handle_p, outward, ahead, left);
+            let world_from_base = world_from_planar_base(&base) * base_link_offset;
+            let inv = world_from_base.inverse();
+            let shoulder =
+                world_from_base * Point3::from(arm.chain.fk_all(q_home)[0].translation.vector);
+            // The shaft points away from the shoulder first: the wrist then stays on the
+            // robot's side of the bar.
+            let mut signs = [1.0, -1.0];
+            if let Some((_, _, t)) =
+                hook_poses(handle_p, &into, bar, HOOK_TILTS_RAD[0], HOOK_ABOVE_LIP_M[0])
+            {
+                let x = t.rotation * Vector3::x();
+                if x.dot(&(handle_p - shoulder)) < 0.0 {
+                    signs = [-1.0, 1.0];
+                }
+            }
+            for sign in signs {
+                for (&tilt, &above) in HOOK_TILTS_RAD
+                    .iter()
+                    .flat_map(|t| HOOK_ABOVE_LIP_M.iter().map(move |a| (t, a)))
+                {
+                    let Some((pre, vias, touch)) =
+                        hook_poses(handle_p, &into, &(bar * sign), tilt, above)
+                    else {
+                        continue;
+                    };
+                    let Ok(pre_sol) = solve(&arm.chain, &IkTarget::Pose(inv * pre), q_home, seed)
+                    else {
+                        continue;
+                    };
+                    let mut q = pre_sol.q.clone();
+                    let mut q_via = Vec::new();
+                    let mut ok = true;
+                    for via in &vias {
+                        if let Ok(s) = solve(&arm.chain, &IkTarget::Pose(inv * via), &q, seed) {
+                            q.clone_from(&s.q);
+                            q_via.push(s.q);
+                        } else {
+                            ok = false;
+                            break;
+                        }
+                    }
+                    if !ok {
+                        continue;
+                    }
+                    let q_retract = retract_back_offs(ahead, 0.0)
+                        .find_map(|back| {
+                            let mut w_r = pre;
+                            w_r.translation.vector -= into * back;
+                            solve(&arm.chain, &IkTarget::Pose(inv * w_r), &pre_sol.q, seed).ok()
+                        })
+                        .map_or_else(|| pre_sol.q.clone(), |s| s.q);
+                    let target = IkTarget::Pose(inv * touch);
+                    let (touch_q, err, solved) = match solve(&arm.chain, &target, &q, seed) {
+                        Ok(t) => (t.q, t.pos_error_m, true),
+                        Err(t) => (t.q, t.pos_error_m, false),
+                    };
+                    let plan = Plan {
+                        arm: arm.arm.clone(),
+                        base,
+                        world_from_base,
+                        approach: Approach::Hook,
+                        q_retract,
+                        q_pre: pre_sol.q,
+                        q_via,
+                        q_touch: touch_q,
+                        target,
+                        ik_pos_error_m: err,
+                    };
+                    if solved {
+                        if feasible == skip {
+                            return Some(plan);
+                        }
+                        feasible += 1;
+                        continue;
+                    }
+                    if best.as_ref().is_none_or(|b| err < b.ik_pos_error_m) {
+                        best = Some(plan);
+                    }
+                }
+            }
+        }
+    }
+    // The closest unsolved plan is offered once, as a last resort.
+    if feasible == skip { best } else { None }
+}
