@@ -3,7 +3,7 @@
 
 mod surfaces_support;
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use mantis_engine::ActionKind;
 use serde_json::{Value, json};
@@ -18,7 +18,7 @@ fn start_teleop(c: &Client, robot: &str) -> String {
     let id = v["id"].as_str().expect("id").to_owned();
     c.wait_for(
         &format!("/api/v1/sessions/{id}"),
-        Duration::from_secs(60),
+        Duration::from_mins(1),
         |v| v["status"] == "running",
     );
     id
@@ -193,7 +193,7 @@ fn reach_session_completes_with_a_result() {
     let id = v["id"].as_str().unwrap().to_owned();
     let done = c.wait_for(
         &format!("/api/v1/sessions/{id}"),
-        Duration::from_secs(120),
+        Duration::from_mins(2),
         |v| v["status"] == "completed" || v["status"] == "failed",
     );
     assert_eq!(done["status"], "completed", "{done}");
@@ -205,50 +205,90 @@ fn reach_session_completes_with_a_result() {
     assert!(objects[0]["distance_m"].is_number(), "{done}");
 }
 
-fn percentile(sorted: &[f64], p: f64) -> f64 {
-    sorted[((sorted.len() - 1) as f64 * p).round() as usize]
+/// The keys of `api` (a dedicated route's answer) are those of `engine` (the same value
+/// as the engine's outcome), at every depth: the API's types drop nothing and invent
+/// nothing.
+fn same_keys(api: &Value, engine: &Value, at: &str) {
+    match (api, engine) {
+        (Value::Object(a), Value::Object(e)) => {
+            let keys = |m: &serde_json::Map<String, Value>| {
+                m.keys().cloned().collect::<std::collections::BTreeSet<_>>()
+            };
+            assert_eq!(keys(a), keys(e), "keys of {at}");
+            for (k, v) in a {
+                same_keys(v, &e[k], &format!("{at}.{k}"));
+            }
+        }
+        (Value::Array(a), Value::Array(e)) => {
+            for (i, (x, y)) in a.iter().zip(e).enumerate() {
+                same_keys(x, y, &format!("{at}[{i}]"));
+            }
+        }
+        (Value::Object(_) | Value::Array(_), _) | (_, Value::Object(_) | Value::Array(_)) => {
+            panic!("{at}: {api} where the engine has {engine}")
+        }
+        _ => {}
+    }
 }
 
-/// Latency of the API while a teleop session runs (its sim advancing in real time):
-/// `cargo test --test http_api -- --ignored --nocapture api_latency`.
+/// Every dedicated route answers what the engine's outcome holds, key for key, as the
+/// generic endpoint shows it.
 #[test]
-#[ignore = "benchmark: prints numbers"]
-fn api_latency_under_a_running_session() {
+fn dedicated_routes_answer_the_engines_outcome() {
     let server = Server::start();
     let c = Client::new(&server);
     let id = start_teleop(&c, "pr2");
-    let measure = |name: &str, f: &dyn Fn() -> u16| {
-        let mut ms = Vec::new();
-        for _ in 0..300 {
-            let t = Instant::now();
-            assert_eq!(f(), 200);
-            ms.push(t.elapsed().as_secs_f64() * 1e3);
-        }
-        ms.sort_by(f64::total_cmp);
-        println!(
-            "{name:<28} n={} p50={:.2} ms p95={:.2} ms max={:.2} ms",
-            ms.len(),
-            percentile(&ms, 0.5),
-            percentile(&ms, 0.95),
-            ms[ms.len() - 1]
-        );
-    };
-    measure("GET /health", &|| c.get("/api/v1/health").0);
-    measure("GET /sessions/{id}", &|| {
-        c.get(&format!("/api/v1/sessions/{id}")).0
-    });
-    measure("GET /sessions/{id}/state", &|| {
-        c.get(&format!("/api/v1/sessions/{id}/state")).0
-    });
-    let jog = json!({"arm": "r_arm", "linear_m_s": [0.0, 0.0, 0.01], "duration_s": 0.1});
-    measure("POST /sessions/{id}/jog", &|| {
-        c.post(&format!("/api/v1/sessions/{id}/jog"), &jog).0
-    });
-    let gripper = json!({"arm": "r_arm", "opening_m": 0.05});
-    measure("POST /sessions/{id}/gripper", &|| {
-        c.post(&format!("/api/v1/sessions/{id}/gripper"), &gripper)
-            .0
-    });
+    let (s, v) = c.post(
+        &format!("/api/v1/sessions/{id}/jog"),
+        &json!({"arm": "r_arm", "linear_m_s": [0.0, 0.0, 0.02], "duration_s": 0.2}),
+    );
+    assert_eq!(s, 200, "{v}");
+    std::thread::sleep(Duration::from_millis(300));
+    let (_, info) = c.get(&format!("/api/v1/sessions/{id}"));
+    let record = info["record"].as_i64().expect("a store id");
+    let cases = [
+        (
+            format!("/api/v1/sessions/{id}"),
+            json!({"action": "get_session", "session": id}),
+            None,
+        ),
+        (
+            "/api/v1/sessions".to_owned(),
+            json!({"action": "list_sessions"}),
+            Some("sessions"),
+        ),
+        (
+            format!("/api/v1/sessions/{id}/state"),
+            json!({"action": "get_state", "session": id}),
+            None,
+        ),
+        (
+            format!("/api/v1/sessions/{id}/models"),
+            json!({"action": "get_models", "session": id}),
+            None,
+        ),
+        (
+            "/api/v1/records".to_owned(),
+            json!({"action": "list_records"}),
+            Some("records"),
+        ),
+        (
+            format!("/api/v1/records/{record}"),
+            json!({"action": "get_record", "record": record}),
+            None,
+        ),
+    ];
+    for (path, action, list) in cases {
+        let (s, api) = c.get(&path);
+        assert_eq!(s, 200, "{path}: {api}");
+        let (s, outcome) = c.post("/api/v1/actions", &action);
+        assert_eq!(s, 200, "{action}: {outcome}");
+        let engine = &outcome["data"];
+        let api = list.map_or(&api, |name| &api[name]);
+        same_keys(api, engine, &path);
+    }
+    let (s, v) = c.post(&format!("/api/v1/sessions/{id}/stop"), &json!({}));
+    assert_eq!((s, v["status"].as_str()), (200, Some("stopped")), "{v}");
 }
 
 #[test]
@@ -384,8 +424,9 @@ fn a_killed_server_loses_at_most_the_last_100_ms_of_its_recording() {
     };
     assert_eq!(store(&["check"])["integrity"], "ok");
     let shown = store(&["show", &record.to_string()]);
-    // Nobody could mark the end: the row still says running, the tracks are incomplete.
-    assert_eq!(shown["session"]["status"], "running", "{shown}");
+    // The killed server could not mark the end: the next process to open the store found
+    // its owner gone and marked the session interrupted; the tracks stay incomplete.
+    assert_eq!(shown["session"]["status"], "interrupted", "{shown}");
     let ee = shown["tracks"]
         .as_array()
         .unwrap()

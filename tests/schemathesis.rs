@@ -1,7 +1,8 @@
 //! Schemathesis (from PyPI, pinned in `python/requirements.lock`) against the OpenAPI
 //! document a real `mantis serve` serves: generated valid and invalid requests to every
 //! operation must never get a 5xx, must get only documented status codes, and must answer
-//! JSON. `PUT /api/v1/stream` is left out: a valid body there (`spawn`) starts a viewer.
+//! JSON of the documented schema. `PUT /api/v1/stream` is left out: a valid body there
+//! (`spawn`) starts a viewer.
 
 mod surfaces_support;
 
@@ -11,9 +12,10 @@ use std::process::Command;
 use surfaces_support::Server;
 
 fn venv_bin(name: &str) -> PathBuf {
-    let venv = std::env::var("MANTIS_VENV")
-        .map(PathBuf::from)
-        .unwrap_or_else(|_| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(".venv"));
+    let venv = std::env::var("MANTIS_VENV").map_or_else(
+        |_| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(".venv"),
+        PathBuf::from,
+    );
     venv.join("bin").join(name)
 }
 
@@ -28,7 +30,7 @@ fn schemathesis_finds_no_server_error_and_no_undocumented_answer() {
         .args(["--url", &server.base])
         .args([
             "--checks",
-            "not_a_server_error,status_code_conformance,content_type_conformance",
+            "not_a_server_error,status_code_conformance,content_type_conformance,response_schema_conformance",
         ])
         .args(["--exclude-path", "/api/v1/stream"])
         .args(["--phases", "examples,coverage,fuzzing"])

@@ -120,16 +120,14 @@ pub(crate) async fn guard(State(g): State<Guard>, req: Request, next: Next) -> R
         return resp;
     }
     let deadline = tokio::time::Instant::now() + g.timeout;
-    let permit = match tokio::time::timeout_at(deadline, g.slots.clone().acquire_owned()).await {
-        Ok(Ok(p)) => p,
-        _ => {
-            return ApiError::new(
-                StatusCode::SERVICE_UNAVAILABLE,
-                "overloaded",
-                "too many requests in flight; retry later",
-            )
-            .into_response();
-        }
+    let Ok(Ok(permit)) = tokio::time::timeout_at(deadline, g.slots.clone().acquire_owned()).await
+    else {
+        return ApiError::new(
+            StatusCode::SERVICE_UNAVAILABLE,
+            "overloaded",
+            "too many requests in flight; retry later",
+        )
+        .into_response();
     };
     let resp = match tokio::time::timeout_at(deadline, next.run(req)).await {
         Ok(resp) => resp,
@@ -183,8 +181,10 @@ mod tests {
         assert!(check_token("short").is_err());
         assert!(check_token("has a space in it, long enough").is_err());
         assert!(check_token("0123456789abcdef").is_ok());
-        let mut cfg = ServerConfig::default();
-        cfg.max_in_flight = 0;
+        let cfg = ServerConfig {
+            max_in_flight: 0,
+            ..ServerConfig::default()
+        };
         assert_eq!(cfg.validate().unwrap_err().field, "max_in_flight");
     }
 }

@@ -3,7 +3,9 @@
 //! its request into one [`mantis_engine::Action`], awaits [`Engine::execute`] and shapes
 //! the [`mantis_engine::Outcome`] into JSON; `POST /api/v1/actions` takes any serialized
 //! action, so nothing the engine offers is out of reach. The OpenAPI document is generated
-//! from the handlers' own annotations (utoipa), so it cannot drift from the routes.
+//! from the handlers' own annotations and the API's own request and answer types (utoipa),
+//! so it cannot drift from the routes; every answer body is a named schema and every
+//! operation has its own id, so client generators take it as it is.
 //! Every error, including axum's own rejections and unknown routes, answers
 //! `{"error": {"code": "snake_case", "message": "…"}}`; a 5xx hides its cause from the
 //! client and hands it to the server's log.
@@ -33,18 +35,17 @@ use mantis_engine::{ActionKind, Engine};
 use utoipa::OpenApi;
 use utoipa_axum::router::OpenApiRouter;
 
-pub use error::{ApiError, ErrorBody, ErrorDetail};
+use error::{ErrorBody, ErrorDetail};
 pub use guard::{ConfigError, ServerConfig, check_token};
-pub use routes::actions::outcome_json;
 
 /// Where the server reports what it does not tell clients (the causes of 5xx answers).
 pub type LogFn = Arc<dyn Fn(String) + Send + Sync>;
 
 /// Shared by every handler.
 #[derive(Clone)]
-pub struct AppState {
-    pub engine: Arc<Engine>,
-    pub log: LogFn,
+pub(crate) struct AppState {
+    pub(crate) engine: Arc<Engine>,
+    pub(crate) log: LogFn,
 }
 
 #[derive(OpenApi)]
@@ -54,7 +55,8 @@ pub struct AppState {
         description = "Operate simulated mobile manipulators and learn their models. Every \
                        error is `{\"error\": {\"code\", \"message\"}}`.",
     ),
-    components(schemas(ErrorBody, ErrorDetail)),
+    // `Pose` is named by the pose lists of `RobotState`, whose schema is written by hand.
+    components(schemas(ErrorBody, ErrorDetail, routes::state::Pose)),
     tags(
         (name = "meta", description = "health and this document"),
         (name = "catalog", description = "robots, scenes, objects, session kinds"),
@@ -109,7 +111,7 @@ pub fn openapi() -> utoipa::openapi::OpenApi {
 fn api_router() -> OpenApiRouter<AppState> {
     use utoipa_axum::routes;
     let mut doc = ApiDoc::openapi();
-    doc.info.version = env!("CARGO_PKG_VERSION").to_owned();
+    env!("CARGO_PKG_VERSION").clone_into(&mut doc.info.version);
     let mut router = OpenApiRouter::with_openapi(doc)
         .routes(routes!(routes::meta::health))
         .routes(routes!(routes::meta::openapi_doc))
@@ -142,7 +144,7 @@ fn api_router() -> OpenApiRouter<AppState> {
         ))
         .routes(routes!(
             routes::actions::execute,
-            routes::actions::list_kinds
+            routes::actions::list_actions
         ))
         .routes(routes!(routes::articulation::fit))
         .routes(routes!(routes::records::list))
@@ -171,7 +173,7 @@ fn document_common_answers(doc: &mut utoipa::openapi::OpenApi) {
                 .build(),
         )
     };
-    for (path, item) in doc.paths.paths.iter_mut() {
+    for (path, item) in &mut doc.paths.paths {
         let ops = [
             &mut item.get,
             &mut item.put,

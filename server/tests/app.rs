@@ -263,6 +263,21 @@ async fn articulation_fit_selects_prismatic_for_a_straight_track() {
     let dot = (dir[0] * 0.6 + dir[1] * 0.8).abs();
     assert!((dot - 1.0).abs() < 1e-3, "axis {dir:?}");
     assert!(v["candidates"].as_array().unwrap().len() >= 3);
+    // The API's report has the keys of the library's, at every depth.
+    let observations: Vec<_> = poses
+        .iter()
+        .map(|p| {
+            let p: Vec<f64> = serde_json::from_value(p.clone()).unwrap();
+            mantis_articulation::Observation::from_slice(&p).unwrap()
+        })
+        .collect();
+    let cfg = mantis_articulation::FitConfig {
+        sigma_pos_m: 0.005,
+        sigma_orient_rad: 5f64.to_radians(),
+        ..mantis_articulation::FitConfig::default()
+    };
+    let direct = mantis_articulation::fit_report(&observations, &cfg).unwrap();
+    assert_eq!(keys(&v), keys(&serde_json::to_value(&direct).unwrap()));
 
     let (s, v) = call(
         &e,
@@ -273,6 +288,85 @@ async fn articulation_fit_selects_prismatic_for_a_straight_track() {
     .await;
     assert_eq!(s, StatusCode::UNPROCESSABLE_ENTITY);
     assert!(assert_error(&v, "invalid_pose").contains("poses[0]"));
+}
+
+/// Every key path of `v` (`a.b[].c`), arrays by their items.
+fn keys(v: &Value) -> std::collections::BTreeSet<String> {
+    fn walk(v: &Value, at: &str, out: &mut std::collections::BTreeSet<String>) {
+        match v {
+            Value::Object(m) => {
+                for (k, x) in m {
+                    let path = format!("{at}.{k}");
+                    walk(x, &path, out);
+                    out.insert(path);
+                }
+            }
+            Value::Array(items) => {
+                for x in items {
+                    walk(x, &format!("{at}[]"), out);
+                }
+            }
+            _ => {}
+        }
+    }
+    let mut out = std::collections::BTreeSet::new();
+    walk(v, "", &mut out);
+    out
+}
+
+/// What client generators need: every operation has its own id and a tag, every answer
+/// with a body names its schema (no anonymous objects, which generators name after the
+/// operation and may collide), and the parameters say where they go.
+#[tokio::test]
+async fn every_operation_has_an_id_and_every_answer_a_named_schema() {
+    let e = engine();
+    let (_, doc) = call(&e, "GET", "/api/v1/openapi.json", None).await;
+    let mut ids = std::collections::BTreeSet::new();
+    for (path, item) in doc["paths"].as_object().unwrap() {
+        for (method, op) in item.as_object().unwrap() {
+            let at = format!("{method} {path}");
+            let id = op["operationId"]
+                .as_str()
+                .unwrap_or_else(|| panic!("{at}: no id"));
+            assert!(ids.insert(id.to_owned()), "{at}: operation id {id} repeats");
+            assert!(op["tags"][0].is_string(), "{at}: no tag");
+            for (status, answer) in op["responses"].as_object().unwrap() {
+                let schema = &answer["content"]["application/json"]["schema"];
+                let name = schema["$ref"].as_str().unwrap_or_default();
+                assert!(
+                    name.starts_with("#/components/schemas/"),
+                    "{at} {status}: the answer's schema is not named: {schema}"
+                );
+                let name = name.trim_start_matches("#/components/schemas/");
+                assert!(
+                    doc["components"]["schemas"][name].is_object(),
+                    "{at} {status}: no schema {name}"
+                );
+            }
+            for p in op["parameters"].as_array().into_iter().flatten() {
+                let (name, place) = (p["name"].as_str().unwrap(), p["in"].as_str().unwrap());
+                let in_path = path.contains(&format!("{{{name}}}"));
+                assert_eq!(place == "path", in_path, "{at}: parameter {p}");
+            }
+        }
+    }
+    let limit = &doc["paths"]["/api/v1/records"]["get"]["parameters"][0];
+    assert_eq!(
+        (&limit["name"], &limit["in"], &limit["required"]),
+        (&json!("limit"), &json!("query"), &json!(false)),
+        "{limit}"
+    );
+    assert_eq!(
+        limit["schema"]["maximum"],
+        json!(mantis_engine::MAX_RECORDS_LISTED),
+        "{limit}"
+    );
+    let trials = &doc["components"]["schemas"]["CreateSession"]["properties"]["trials"];
+    assert_eq!(
+        trials["maximum"],
+        json!(mantis_engine::MAX_TRIALS),
+        "{trials}"
+    );
 }
 
 async fn call_with(

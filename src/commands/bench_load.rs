@@ -1,21 +1,28 @@
-//! `mantis bench load [CLIENTS [REQUESTS]]`: the HTTP API under load while a session runs.
+//! `mantis bench load [CLIENTS [REQUESTS]]`: the HTTP API's latency while a session runs.
 //! One process serves the API on a loopback port exactly as `mantis serve` does (same
-//! router, same guard, a real socket) with a PR2 teleop session running; CLIENTS threads
-//! with their own keep-alive connections each send REQUESTS GETs over the read endpoints.
-//! Reported: latency percentiles, status counts, and the session's real-time factor
-//! (simulated / wall seconds) before and during the load. Exit 1 when a target is missed
-//! (any 5xx, p99 ≥ 20 ms, real-time factor down by 20 % or more).
+//! router, same guard, a real socket) with a PR2 teleop session running. First one client
+//! sends 300 requests to each of the endpoints a teleop client uses most (reads, jog,
+//! gripper): p50, p95 and max per endpoint. Then CLIENTS threads with their own keep-alive
+//! connections each send REQUESTS GETs over the read endpoints. Reported: the
+//! per-endpoint table, the load's latency percentiles and status counts, and the
+//! session's real-time factor (simulated / wall seconds) before and during the load.
+//! Exit 1 when a target is missed (a single-client request not answered 2xx, any 5xx
+//! under load, p99 ≥ 20 ms, real-time factor down by 20 % or more).
 
 use std::process::ExitCode;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use mantis_engine::{Action, Engine, EngineConfig, Outcome, Records, SessionSpec, SessionStatus};
+use mantis_engine::{
+    Action, Engine, EngineConfig, Outcome, Records, SessionKind, SessionSpec, SessionStatus,
+};
 
 const P99_TARGET_MS: f64 = 20.0;
 const RTF_DROP_TARGET: f64 = 0.20;
 /// Wall time over which the quiet real-time factor is measured.
 const QUIET_S: f64 = 3.0;
+/// Requests per endpoint of the single-client table.
+const SINGLE_CLIENT_REQUESTS: usize = 300;
 
 pub fn run(rest: &[String]) -> ExitCode {
     let parse = |i: usize, default: usize| match rest.get(i).map(|s| s.parse::<usize>()) {
@@ -52,7 +59,26 @@ pub fn run(rest: &[String]) -> ExitCode {
     }
 }
 
+/// The single-client latencies of one endpoint.
+struct EndpointLatency {
+    /// `METHOD path`, with `{id}` for the session.
+    name: String,
+    /// Sorted, of the requests answered 2xx.
+    latencies_ms: Vec<f64>,
+    /// Requests answered otherwise, or not at all.
+    failed: usize,
+}
+
+/// The `p` quantile (0..1) of `sorted`, NaN when empty.
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    match sorted.len() {
+        0 => f64::NAN,
+        n => sorted[((p * (n - 1) as f64).round() as usize).min(n - 1)],
+    }
+}
+
 struct LoadReport {
+    endpoints: Vec<EndpointLatency>,
     clients: usize,
     requests: usize,
     wall_s: f64,
@@ -67,17 +93,14 @@ struct LoadReport {
 
 impl LoadReport {
     fn pct(&self, p: f64) -> f64 {
-        let n = self.latencies_ms.len();
-        if n == 0 {
-            return f64::NAN;
-        }
-        self.latencies_ms[((p * (n - 1) as f64).round() as usize).min(n - 1)]
+        percentile(&self.latencies_ms, p)
     }
     fn rtf_drop(&self) -> f64 {
         1.0 - self.rtf_loaded / self.rtf_quiet
     }
     fn passed(&self) -> bool {
-        self.server_errors == 0
+        self.endpoints.iter().all(|e| e.failed == 0)
+            && self.server_errors == 0
             && self.transport_errors == 0
             && self.pct(0.99) < P99_TARGET_MS
             && self.rtf_drop() < RTF_DROP_TARGET
@@ -88,6 +111,26 @@ impl std::fmt::Display for LoadReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let total = self.latencies_ms.len();
         let verdict = |ok: bool| if ok { "met" } else { "NOT met" };
+        writeln!(
+            f,
+            "HTTP latency: one client, {SINGLE_CLIENT_REQUESTS} requests per endpoint, PR2 teleop session running"
+        )?;
+        writeln!(
+            f,
+            "  {:<36} {:>8} {:>8} {:>8} {:>7}",
+            "endpoint", "p50 ms", "p95 ms", "max ms", "failed"
+        )?;
+        for e in &self.endpoints {
+            writeln!(
+                f,
+                "  {:<36} {:>8.2} {:>8.2} {:>8.2} {:>7}",
+                e.name,
+                percentile(&e.latencies_ms, 0.5),
+                percentile(&e.latencies_ms, 0.95),
+                e.latencies_ms.last().copied().unwrap_or(f64::NAN),
+                e.failed
+            )?;
+        }
         writeln!(
             f,
             "HTTP load: {} clients x {} GETs = {total} requests in {:.1} s ({:.0} req/s), PR2 teleop session running",
@@ -163,7 +206,9 @@ async fn load(
 
     let info = match engine
         .execute(Action::StartSession(SessionSpec::new(
-            "teleop", "pr2", "kitchen",
+            SessionKind::Teleop,
+            "pr2",
+            "kitchen",
         )))
         .await
     {
@@ -180,6 +225,12 @@ async fn load(
     let rtf_quiet = (sim_time(&engine, &id).await? - t0) / w0.elapsed().as_secs_f64();
 
     let base = format!("http://{addr}");
+    let endpoints = {
+        let (base, id) = (base.clone(), id.clone());
+        tokio::task::spawn_blocking(move || single_client(&base, &id))
+            .await
+            .map_err(|e| e.to_string())?
+    };
     let paths = Arc::new(vec![
         "/api/v1/health".to_owned(),
         "/api/v1/sessions".to_owned(),
@@ -220,6 +271,7 @@ async fn load(
     }
 
     let mut report = LoadReport {
+        endpoints,
         clients,
         requests,
         wall_s,
@@ -242,6 +294,58 @@ async fn load(
     Ok(report)
 }
 
+/// One client, one endpoint after the other: the latency of each request alone.
+fn single_client(base: &str, id: &str) -> Vec<EndpointLatency> {
+    let agent = agent();
+    let jog =
+        serde_json::json!({"arm": "r_arm", "linear_m_s": [0.0, 0.0, 0.01], "duration_s": 0.1});
+    let gripper = serde_json::json!({"arm": "r_arm", "opening_m": 0.05});
+    let endpoints: [(&str, &str, Option<&serde_json::Value>); 6] = [
+        ("GET", "/api/v1/health", None),
+        ("GET", "/api/v1/sessions/{id}", None),
+        ("GET", "/api/v1/sessions/{id}/state", None),
+        ("GET", "/api/v1/sessions/{id}/sensors", None),
+        ("POST", "/api/v1/sessions/{id}/jog", Some(&jog)),
+        ("POST", "/api/v1/sessions/{id}/gripper", Some(&gripper)),
+    ];
+    endpoints
+        .iter()
+        .map(|(method, path, body)| {
+            let url = format!("{base}{}", path.replace("{id}", id));
+            let mut e = EndpointLatency {
+                name: format!("{method:<4} {path}"),
+                latencies_ms: Vec::with_capacity(SINGLE_CLIENT_REQUESTS),
+                failed: 0,
+            };
+            for _ in 0..SINGLE_CLIENT_REQUESTS {
+                let start = Instant::now();
+                let answer = match body {
+                    Some(b) => agent.post(&url).send_json(b),
+                    None => agent.get(&url).call(),
+                };
+                match answer {
+                    Ok(mut resp) if resp.status().is_success() => {
+                        let _ = resp.body_mut().read_to_vec();
+                        e.latencies_ms.push(start.elapsed().as_secs_f64() * 1e3);
+                    }
+                    _ => e.failed += 1,
+                }
+            }
+            e.latencies_ms.sort_by(f64::total_cmp);
+            e
+        })
+        .collect()
+}
+
+/// A client with its own keep-alive connection that returns every status as data.
+fn agent() -> ureq::Agent {
+    let config = ureq::Agent::config_builder()
+        .http_status_as_error(false)
+        .timeout_global(Some(Duration::from_secs(10)))
+        .build();
+    ureq::Agent::new_with_config(config)
+}
+
 #[derive(Default)]
 struct ClientResult {
     latencies_ms: Vec<f64>,
@@ -253,11 +357,7 @@ struct ClientResult {
 
 /// One client: its own connection (kept alive), requests back to back.
 fn client(base: &str, paths: &[String], index: usize, requests: usize) -> ClientResult {
-    let config = ureq::Agent::config_builder()
-        .http_status_as_error(false)
-        .timeout_global(Some(Duration::from_secs(10)))
-        .build();
-    let agent = ureq::Agent::new_with_config(config);
+    let agent = agent();
     let mut r = ClientResult {
         latencies_ms: Vec::with_capacity(requests),
         ..ClientResult::default()

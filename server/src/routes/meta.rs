@@ -4,6 +4,7 @@ use std::sync::OnceLock;
 
 use axum::Json;
 use serde::Serialize;
+use serde_json::Value;
 use utoipa::ToSchema;
 
 #[derive(Serialize, ToSchema)]
@@ -14,8 +15,14 @@ pub struct Health {
     pub version: &'static str,
 }
 
+/// An OpenAPI 3.1 document.
+#[derive(Serialize, ToSchema)]
+#[serde(transparent)]
+#[schema(value_type = Object)]
+pub struct OpenApiDocument(Value);
+
 /// Is the server up?
-#[utoipa::path(get, path = "/api/v1/health", tag = "meta",
+#[utoipa::path(get, path = "/api/v1/health", tag = "meta", operation_id = "health",
     responses((status = 200, description = "the server is up", body = Health)))]
 pub async fn health() -> Json<Health> {
     Json(Health {
@@ -25,12 +32,10 @@ pub async fn health() -> Json<Health> {
 }
 
 /// This document: every endpoint, generated from the handlers.
-#[utoipa::path(get, path = "/api/v1/openapi.json", tag = "meta",
-    responses((status = 200, description = "OpenAPI 3 document", body = Object)))]
-pub async fn openapi_doc() -> Json<serde_json::Value> {
-    static DOC: OnceLock<serde_json::Value> = OnceLock::new();
-    Json(
-        DOC.get_or_init(|| serde_json::to_value(crate::openapi()).unwrap_or_default())
-            .clone(),
-    )
+#[utoipa::path(get, path = "/api/v1/openapi.json", tag = "meta", operation_id = "get_openapi",
+    responses((status = 200, description = "the OpenAPI document of this API", body = OpenApiDocument)))]
+pub async fn openapi_doc() -> Json<OpenApiDocument> {
+    static DOC: OnceLock<Value> = OnceLock::new();
+    let doc = DOC.get_or_init(|| serde_json::to_value(crate::openapi()).unwrap_or_default());
+    Json(OpenApiDocument(doc.clone()))
 }

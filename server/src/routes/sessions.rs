@@ -1,166 +1,263 @@
-//! Sessions: start one, list them, look at one, pause, resume, stop it, read its state
-//! and its learned models.
+//! Sessions: start one, list them, look at one, pause, resume, stop it, read its state,
+//! its learned models and its sensors.
 
 use axum::Json;
 use axum::extract::State;
 use axum::http::StatusCode;
-use mantis_engine::{Action, Outcome, SessionSpec};
-use serde::Deserialize;
+use mantis_engine::{Action, Outcome, SessionKind};
+use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use utoipa::ToSchema;
 
-use super::{run, unexpected};
+use super::state::RobotState;
+use super::{api_view, run, unexpected};
 use crate::AppState;
 use crate::error::{ApiError, ApiJson, ApiPath, ErrorBody};
-use crate::routes::actions::outcome_json;
 
-/// The body of `POST /api/v1/sessions` (the engine's `SessionSpec`).
-#[derive(Deserialize, ToSchema)]
-#[allow(dead_code)] // documents the shape; the handler parses `SessionSpec` itself
+/// What to start (the body of `POST /api/v1/sessions`). Fields left out take the
+/// engine's defaults.
+#[derive(Serialize, Deserialize, ToSchema)]
 pub struct CreateSession {
     /// Session kind: `teleop`, `reach`, … (`GET /api/v1/kinds`).
     #[schema(example = "reach")]
     pub kind: String,
     /// Robot name (`GET /api/v1/robots`); default `pr2`.
+    #[serde(skip_serializing_if = "Option::is_none")]
     #[schema(example = "cody")]
     pub robot: Option<String>,
     /// Scene name (`GET /api/v1/scenes`); default `kitchen`.
+    #[serde(skip_serializing_if = "Option::is_none")]
     #[schema(example = "kitchen")]
     pub scene: Option<String>,
     /// Restrict the session to one object of the scene.
+    #[serde(skip_serializing_if = "Option::is_none")]
     #[schema(example = "drawer")]
     pub object: Option<String>,
-    /// Random seed of the session's simulation; default 0.
+    /// The seed of the first trial (trial k runs with `seed + k`); default 0.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub seed: Option<u64>,
     /// Trials for kinds that repeat; default 1.
+    #[serde(skip_serializing_if = "Option::is_none")]
     #[schema(minimum = 1, maximum = 1000)]
     pub trials: Option<u32>,
 }
 
+impl CreateSession {
+    /// The engine's spec, with its defaults for what was left out. An unknown kind is the
+    /// engine's own error, naming the valid kinds.
+    fn into_spec(self) -> Result<mantis_engine::SessionSpec, ApiError> {
+        self.kind.parse::<SessionKind>()?;
+        api_view(&self)
+    }
+}
+
+/// What a session was started with, defaults filled in.
+#[derive(Serialize, Deserialize, ToSchema)]
+pub struct SessionSpec {
+    #[schema(example = "reach")]
+    pub kind: String,
+    #[schema(example = "pr2")]
+    pub robot: String,
+    #[schema(example = "kitchen")]
+    pub scene: String,
+    #[schema(required = true)]
+    pub object: Option<String>,
+    pub seed: u64,
+    pub trials: u32,
+}
+
+/// Where a session is in its life. `stopped`, `completed` and `failed` are final.
+#[derive(Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum SessionStatus {
+    Starting,
+    Running,
+    Paused,
+    Stopped,
+    Completed,
+    Failed,
+}
+
+/// One session.
+#[derive(Serialize, Deserialize, ToSchema)]
+pub struct Session {
+    #[schema(example = "s1")]
+    pub id: String,
+    pub spec: SessionSpec,
+    pub status: SessionStatus,
+    /// 0..1; teleop sessions stay at 0 (they never complete by themselves).
+    pub progress: f64,
+    /// Latest note: the current step, or why the session failed.
+    #[schema(required = true)]
+    pub message: Option<String>,
+    /// Emergency-stopped: motion is refused until released.
+    pub estopped: bool,
+    /// The kind's report once the session has one; `kind` names the kind (reach:
+    /// `{"kind": "reach", "objects": [{"object", "reached", "distance_m"}, …]}`).
+    #[schema(required = true, value_type = Option<Object>)]
+    pub result: Option<Value>,
+    /// Simulated time of the session's simulation when it started running.
+    pub started_at_sim_s: f64,
+    /// Simulated time of the latest state.
+    pub sim_time_s: f64,
+    /// Wall-clock seconds since the session was created.
+    pub wall_elapsed_s: f64,
+    /// The session's id in the store (`GET /api/v1/records/{record}`), when the server
+    /// records.
+    #[schema(required = true)]
+    pub record: Option<i64>,
+}
+
+/// Every session, running or finished.
+#[derive(Serialize, Deserialize, ToSchema)]
+pub struct SessionList {
+    pub sessions: Vec<Session>,
+}
+
+/// What a session has modelled so far.
+#[derive(Serialize, Deserialize, ToSchema)]
+pub struct SessionModels {
+    #[schema(example = "s1")]
+    pub session: String,
+    #[schema(example = "reach")]
+    pub kind: String,
+    #[schema(example = "pr2")]
+    pub robot: String,
+    /// In the order the session built them, each tagged by `model` (reach: `{"model":
+    /// "handle", "object", …}`); empty for kinds that model nothing (teleop).
+    #[schema(value_type = Vec<Object>)]
+    pub objects: Vec<Value>,
+}
+
 /// Start a session; it runs on its own simulation until it completes or is stopped.
-#[utoipa::path(post, path = "/api/v1/sessions", tag = "sessions",
+#[utoipa::path(post, path = "/api/v1/sessions", tag = "sessions", operation_id = "start_session",
     request_body = CreateSession,
     responses(
-        (status = 201, description = "the new session (`id`, `spec`, `status`, `progress`, …)", body = Object),
+        (status = 201, description = "the new session", body = Session),
         (status = 400, description = "malformed JSON", body = ErrorBody),
         (status = 422, description = "unknown kind, robot, scene or object; the message lists the valid names", body = ErrorBody),
         (status = 429, description = "too many sessions are active", body = ErrorBody),
     ))]
 pub async fn create(
     State(state): State<AppState>,
-    ApiJson(spec): ApiJson<SessionSpec>,
-) -> Result<(StatusCode, Json<Value>), ApiError> {
+    ApiJson(body): ApiJson<CreateSession>,
+) -> Result<(StatusCode, Json<Session>), ApiError> {
+    let spec = body.into_spec()?;
     match run(&state, Action::StartSession(spec)).await? {
-        Outcome::Session(info) => Ok((StatusCode::CREATED, Json(session_json(&info)))),
+        Outcome::Session(info) => Ok((StatusCode::CREATED, Json(api_view(&info)?))),
         other => Err(unexpected("start_session", &other)),
     }
 }
 
 /// Every session, running or finished.
-#[utoipa::path(get, path = "/api/v1/sessions", tag = "sessions",
-    responses((status = 200, description = "`{\"sessions\": [...]}`", body = Object)))]
-pub async fn list(State(state): State<AppState>) -> Result<Json<Value>, ApiError> {
-    Ok(Json(outcome_json(run(&state, Action::ListSessions).await?)))
+#[utoipa::path(get, path = "/api/v1/sessions", tag = "sessions", operation_id = "list_sessions",
+    responses((status = 200, description = "the sessions", body = SessionList)))]
+pub async fn list(State(state): State<AppState>) -> Result<Json<SessionList>, ApiError> {
+    match run(&state, Action::ListSessions).await? {
+        Outcome::Sessions(infos) => Ok(Json(SessionList {
+            sessions: api_view(&infos)?,
+        })),
+        other => Err(unexpected("list_sessions", &other)),
+    }
 }
 
 /// One session: status, progress, message, e-stop flag and, once it has one, its result.
-#[utoipa::path(get, path = "/api/v1/sessions/{id}", tag = "sessions",
+#[utoipa::path(get, path = "/api/v1/sessions/{id}", tag = "sessions", operation_id = "get_session",
     params(("id" = String, Path, description = "session id, e.g. `s1`")),
     responses(
-        (status = 200, description = "the session", body = Object),
+        (status = 200, description = "the session", body = Session),
         (status = 404, description = "unknown session; the message lists the valid ids", body = ErrorBody),
     ))]
 pub async fn get(
     State(state): State<AppState>,
     ApiPath(id): ApiPath<String>,
-) -> Result<Json<Value>, ApiError> {
+) -> Result<Json<Session>, ApiError> {
     session_outcome(&state, Action::GetSession { session: id }).await
 }
 
 /// Pause a running session (its simulation stops advancing).
-#[utoipa::path(post, path = "/api/v1/sessions/{id}/pause", tag = "sessions",
+#[utoipa::path(post, path = "/api/v1/sessions/{id}/pause", tag = "sessions", operation_id = "pause_session",
     params(("id" = String, Path, description = "session id")),
     responses(
-        (status = 200, description = "the session", body = Object),
+        (status = 200, description = "the session", body = Session),
         (status = 404, description = "unknown session", body = ErrorBody),
         (status = 409, description = "the session is not running", body = ErrorBody),
     ))]
 pub async fn pause(
     State(state): State<AppState>,
     ApiPath(id): ApiPath<String>,
-) -> Result<Json<Value>, ApiError> {
+) -> Result<Json<Session>, ApiError> {
     session_outcome(&state, Action::PauseSession { session: id }).await
 }
 
 /// Resume a paused session.
-#[utoipa::path(post, path = "/api/v1/sessions/{id}/resume", tag = "sessions",
+#[utoipa::path(post, path = "/api/v1/sessions/{id}/resume", tag = "sessions", operation_id = "resume_session",
     params(("id" = String, Path, description = "session id")),
     responses(
-        (status = 200, description = "the session", body = Object),
+        (status = 200, description = "the session", body = Session),
         (status = 404, description = "unknown session", body = ErrorBody),
         (status = 409, description = "the session is finished", body = ErrorBody),
     ))]
 pub async fn resume(
     State(state): State<AppState>,
     ApiPath(id): ApiPath<String>,
-) -> Result<Json<Value>, ApiError> {
+) -> Result<Json<Session>, ApiError> {
     session_outcome(&state, Action::ResumeSession { session: id }).await
 }
 
 /// Stop a session for good; answers once it has stopped.
-#[utoipa::path(post, path = "/api/v1/sessions/{id}/stop", tag = "sessions",
+#[utoipa::path(post, path = "/api/v1/sessions/{id}/stop", tag = "sessions", operation_id = "stop_session",
     params(("id" = String, Path, description = "session id")),
     responses(
-        (status = 200, description = "the session", body = Object),
+        (status = 200, description = "the session", body = Session),
         (status = 404, description = "unknown session", body = ErrorBody),
     ))]
 pub async fn stop(
     State(state): State<AppState>,
     ApiPath(id): ApiPath<String>,
-) -> Result<Json<Value>, ApiError> {
+) -> Result<Json<Session>, ApiError> {
     session_outcome(&state, Action::StopSession { session: id }).await
 }
 
 /// The latest robot state of a session: joints, base pose, tool frames, objects.
-#[utoipa::path(get, path = "/api/v1/sessions/{id}/state", tag = "sessions",
+#[utoipa::path(get, path = "/api/v1/sessions/{id}/state", tag = "sessions", operation_id = "get_state",
     params(("id" = String, Path, description = "session id")),
     responses(
-        (status = 200, description = "`RobotState` (`sim_time_s`, `q`, `qd`, `effort`, `base`, …)", body = Object),
+        (status = 200, description = "the robot's latest state", body = RobotState),
         (status = 404, description = "unknown session", body = ErrorBody),
     ))]
 pub async fn state(
     State(state): State<AppState>,
     ApiPath(id): ApiPath<String>,
-) -> Result<Json<Value>, ApiError> {
-    Ok(Json(outcome_json(
-        run(&state, Action::GetState { session: id }).await?,
-    )))
+) -> Result<Json<RobotState>, ApiError> {
+    match run(&state, Action::GetState { session: id }).await? {
+        Outcome::State(robot) => Ok(Json(api_view(robot.as_ref())?)),
+        other => Err(unexpected("get_state", &other)),
+    }
 }
 
-/// What the session has learned so far (articulation models, body schema, …).
-#[utoipa::path(get, path = "/api/v1/sessions/{id}/models", tag = "sessions",
+/// What the session has modelled so far (reach: the handles it found, where they are and
+/// which way they face).
+#[utoipa::path(get, path = "/api/v1/sessions/{id}/models", tag = "sessions", operation_id = "get_models",
     params(("id" = String, Path, description = "session id")),
     responses(
-        (status = 200, description = "the session's models", body = Object),
+        (status = 200, description = "the session's models", body = SessionModels),
         (status = 404, description = "unknown session", body = ErrorBody),
     ))]
 pub async fn models(
     State(state): State<AppState>,
     ApiPath(id): ApiPath<String>,
-) -> Result<Json<Value>, ApiError> {
-    Ok(Json(outcome_json(
-        run(&state, Action::GetModels { session: id }).await?,
-    )))
+) -> Result<Json<SessionModels>, ApiError> {
+    match run(&state, Action::GetModels { session: id }).await? {
+        Outcome::Models(models) => Ok(Json(api_view(&models)?)),
+        other => Err(unexpected("get_models", &other)),
+    }
 }
 
-pub(crate) fn session_json(info: &mantis_engine::SessionInfo) -> Value {
-    serde_json::to_value(info).unwrap_or_default()
-}
-
-async fn session_outcome(state: &AppState, action: Action) -> Result<Json<Value>, ApiError> {
+async fn session_outcome(state: &AppState, action: Action) -> Result<Json<Session>, ApiError> {
     let kind = action.kind();
     match run(state, action).await? {
-        Outcome::Session(info) => Ok(Json(session_json(&info))),
+        Outcome::Session(info) => Ok(Json(api_view(&info)?)),
         other => Err(unexpected(kind.as_str(), &other)),
     }
 }
@@ -184,13 +281,46 @@ fn default_rate_hz() -> f64 {
     5.0
 }
 
+/// Sensors a session streams under `sensors/<session>/…`, and how often.
+#[derive(Serialize, Deserialize, ToSchema)]
+pub struct SensorStreams {
+    /// `name:kind` of each streamed sensor (e.g. `head_camera:rgb_camera`).
+    pub sensors: Vec<String>,
+    /// Readings per simulated second.
+    pub rate_hz: f64,
+}
+
+/// One sensor's latest values.
+#[derive(Serialize, Deserialize, ToSchema)]
+pub struct SensorReading {
+    #[schema(example = "r_gripper_motor_accelerometer")]
+    pub name: String,
+    /// `force_torque`, `gripper`, `accelerometer`, `tactile`, …
+    #[schema(example = "accelerometer")]
+    pub kind: String,
+    pub sim_time_s: f64,
+    /// force-torque: fx fy fz (N) tx ty tz (N m); gripper: opening (m), velocity (m/s),
+    /// force (N); accelerometer: ax ay az (m/s^2); tactile: total force (N), largest
+    /// taxel (N), taxels in contact.
+    pub values: Vec<f64>,
+}
+
+/// A session's latest sensor readings and what it streams.
+#[derive(Serialize, Deserialize, ToSchema)]
+pub struct SessionSensors {
+    #[schema(example = "s1")]
+    pub session: String,
+    pub streams: SensorStreams,
+    pub readings: Vec<SensorReading>,
+}
+
 /// Stream a session's sensors (camera and depth images, tactile arrays, forces) to the
 /// telemetry sink under `sensors/<session>/…`.
-#[utoipa::path(put, path = "/api/v1/sessions/{id}/sensors", tag = "sessions",
+#[utoipa::path(put, path = "/api/v1/sessions/{id}/sensors", tag = "sessions", operation_id = "stream_sensors",
     params(("id" = String, Path, description = "session id")),
     request_body = SensorsBody,
     responses(
-        (status = 200, description = "`{\"streams\": {...}, \"readings\": [...]}`", body = Object),
+        (status = 200, description = "what the session streams now, and its latest readings", body = SessionSensors),
         (status = 404, description = "unknown session", body = ErrorBody),
         (status = 422, description = "unknown sensor (the valid ones are listed) or bad rate", body = ErrorBody),
     ))]
@@ -198,7 +328,7 @@ pub async fn sensors(
     State(state): State<AppState>,
     ApiPath(id): ApiPath<String>,
     ApiJson(b): ApiJson<SensorsBody>,
-) -> Result<Json<Value>, ApiError> {
+) -> Result<Json<SessionSensors>, ApiError> {
     run(
         &state,
         Action::StreamSensors {
@@ -208,20 +338,20 @@ pub async fn sensors(
         },
     )
     .await?;
-    Ok(Json(sensors_json(&state, &id)))
+    sensors_of(&state, id)
 }
 
 /// The session's latest sensor readings and what it streams.
-#[utoipa::path(get, path = "/api/v1/sessions/{id}/sensors", tag = "sessions",
+#[utoipa::path(get, path = "/api/v1/sessions/{id}/sensors", tag = "sessions", operation_id = "get_sensors",
     params(("id" = String, Path, description = "session id")),
     responses(
-        (status = 200, description = "`{\"streams\": {...}, \"readings\": [{name, kind, sim_time_s, values}]}`", body = Object),
+        (status = 200, description = "the latest readings and what the session streams", body = SessionSensors),
         (status = 404, description = "unknown session", body = ErrorBody),
     ))]
 pub async fn sensor_readings(
     State(state): State<AppState>,
     ApiPath(id): ApiPath<String>,
-) -> Result<Json<Value>, ApiError> {
+) -> Result<Json<SessionSensors>, ApiError> {
     // Unknown ids get the engine's own 404 with the valid ids.
     run(
         &state,
@@ -230,15 +360,21 @@ pub async fn sensor_readings(
         },
     )
     .await?;
-    Ok(Json(sensors_json(&state, &id)))
+    sensors_of(&state, id)
 }
 
-fn sensors_json(state: &AppState, id: &str) -> Value {
+fn sensors_of(state: &AppState, id: String) -> Result<Json<SessionSensors>, ApiError> {
     let snap = state.engine.snapshot();
-    let view = snap.sessions.iter().find(|v| v.info.id == id);
-    serde_json::json!({
-        "session": id,
-        "streams": view.map(|v| serde_json::to_value(&v.streams).unwrap_or_default()),
-        "readings": view.map(|v| serde_json::to_value(&v.sensors).unwrap_or_default()),
-    })
+    // Gone between the two reads: as unknown as any other id.
+    let Some(view) = snap.sessions.iter().find(|v| v.info.id == id) else {
+        return Err(ApiError::not_found(
+            "unknown_session",
+            format!("no session {id}"),
+        ));
+    };
+    Ok(Json(SessionSensors {
+        session: id,
+        streams: api_view(&view.streams)?,
+        readings: api_view(&view.sensors)?,
+    }))
 }

@@ -5,13 +5,11 @@ use axum::Json;
 use axum::extract::State;
 use mantis_engine::{Action, Fault, Frame};
 use serde::Deserialize;
-use serde_json::Value;
 use utoipa::ToSchema;
 
-use super::run;
+use super::{Ack, run_ack};
 use crate::AppState;
 use crate::error::{ApiError, ApiJson, ApiPath, ErrorBody};
-use crate::routes::actions::outcome_json;
 
 /// Cartesian velocity of one arm's tool for a while; a new jog of the same arm replaces
 /// the running one.
@@ -50,6 +48,10 @@ pub struct GripperBody {
 
 /// Base-frame velocity for a while (a differential drive ignores `vy_m_s`).
 #[derive(Deserialize, ToSchema)]
+#[allow(
+    clippy::struct_field_names,
+    reason = "the JSON keys name their units, as every key of the API does"
+)]
 pub struct BaseBody {
     #[serde(default)]
     #[schema(example = 0.2)]
@@ -62,14 +64,12 @@ pub struct BaseBody {
     pub duration_s: f64,
 }
 
-const ACK: &str = "`{\"ok\": true}`";
-
 /// Jog the tool of one arm (teleop sessions).
-#[utoipa::path(post, path = "/api/v1/sessions/{id}/jog", tag = "teleop",
+#[utoipa::path(post, path = "/api/v1/sessions/{id}/jog", tag = "teleop", operation_id = "jog_end_effector",
     params(("id" = String, Path, description = "session id")),
     request_body = JogBody,
     responses(
-        (status = 200, description = ACK, body = Object),
+        (status = 200, description = "accepted", body = Ack),
         (status = 404, description = "unknown session", body = ErrorBody),
         (status = 409, description = "emergency-stopped or not running", body = ErrorBody),
         (status = 422, description = "unknown arm or bad numbers", body = ErrorBody),
@@ -78,7 +78,7 @@ pub async fn jog(
     State(state): State<AppState>,
     ApiPath(id): ApiPath<String>,
     ApiJson(b): ApiJson<JogBody>,
-) -> Result<Json<Value>, ApiError> {
+) -> Result<Json<Ack>, ApiError> {
     let action = Action::JogEndEffector {
         session: id,
         arm: b.arm,
@@ -87,15 +87,15 @@ pub async fn jog(
         angular_rad_s: b.angular_rad_s,
         duration_s: b.duration_s,
     };
-    Ok(Json(outcome_json(run(&state, action).await?)))
+    run_ack(&state, action).await
 }
 
 /// Open or close a gripper (teleop sessions).
-#[utoipa::path(post, path = "/api/v1/sessions/{id}/gripper", tag = "teleop",
+#[utoipa::path(post, path = "/api/v1/sessions/{id}/gripper", tag = "teleop", operation_id = "set_gripper",
     params(("id" = String, Path, description = "session id")),
     request_body = GripperBody,
     responses(
-        (status = 200, description = ACK, body = Object),
+        (status = 200, description = "accepted", body = Ack),
         (status = 404, description = "unknown session", body = ErrorBody),
         (status = 409, description = "emergency-stopped or not running", body = ErrorBody),
         (status = 422, description = "unknown arm or bad opening", body = ErrorBody),
@@ -104,21 +104,21 @@ pub async fn gripper(
     State(state): State<AppState>,
     ApiPath(id): ApiPath<String>,
     ApiJson(b): ApiJson<GripperBody>,
-) -> Result<Json<Value>, ApiError> {
+) -> Result<Json<Ack>, ApiError> {
     let action = Action::SetGripper {
         session: id,
         arm: b.arm,
         opening_m: b.opening_m,
     };
-    Ok(Json(outcome_json(run(&state, action).await?)))
+    run_ack(&state, action).await
 }
 
 /// Drive the mobile base (teleop sessions).
-#[utoipa::path(post, path = "/api/v1/sessions/{id}/base", tag = "teleop",
+#[utoipa::path(post, path = "/api/v1/sessions/{id}/base", tag = "teleop", operation_id = "drive_base",
     params(("id" = String, Path, description = "session id")),
     request_body = BaseBody,
     responses(
-        (status = 200, description = ACK, body = Object),
+        (status = 200, description = "accepted", body = Ack),
         (status = 404, description = "unknown session", body = ErrorBody),
         (status = 409, description = "emergency-stopped or not running", body = ErrorBody),
         (status = 422, description = "bad numbers", body = ErrorBody),
@@ -127,7 +127,7 @@ pub async fn base(
     State(state): State<AppState>,
     ApiPath(id): ApiPath<String>,
     ApiJson(b): ApiJson<BaseBody>,
-) -> Result<Json<Value>, ApiError> {
+) -> Result<Json<Ack>, ApiError> {
     let action = Action::DriveBase {
         session: id,
         vx_m_s: b.vx_m_s,
@@ -135,7 +135,7 @@ pub async fn base(
         wz_rad_s: b.wz_rad_s,
         duration_s: b.duration_s,
     };
-    Ok(Json(outcome_json(run(&state, action).await?)))
+    run_ack(&state, action).await
 }
 
 /// Inject a fault: `{"fault": "block_joint", "joint": …}`,
@@ -143,12 +143,12 @@ pub async fn base(
 /// `{"fault": "swap_tool", "arm": …, "length_m": …}`, or to break the simulation itself
 /// `{"fault": "simulation_failure", "failure": "python_exception|nan_state|thread_death"}`
 /// (the session then fails and keeps its recorded data).
-#[utoipa::path(post, path = "/api/v1/sessions/{id}/faults", tag = "teleop",
+#[utoipa::path(post, path = "/api/v1/sessions/{id}/faults", tag = "teleop", operation_id = "inject_fault",
     params(("id" = String, Path, description = "session id")),
     request_body(content = Object, description = "a `Fault`",
         example = json!({"fault": "block_joint", "joint": "r_elbow_flex_joint"})),
     responses(
-        (status = 200, description = ACK, body = Object),
+        (status = 200, description = "accepted", body = Ack),
         (status = 404, description = "unknown session", body = ErrorBody),
         (status = 422, description = "unknown fault, joint or arm", body = ErrorBody),
     ))]
@@ -156,23 +156,21 @@ pub async fn inject_fault(
     State(state): State<AppState>,
     ApiPath(id): ApiPath<String>,
     ApiJson(fault): ApiJson<Fault>,
-) -> Result<Json<Value>, ApiError> {
+) -> Result<Json<Ack>, ApiError> {
     let action = Action::InjectFault { session: id, fault };
-    Ok(Json(outcome_json(run(&state, action).await?)))
+    run_ack(&state, action).await
 }
 
 /// Clear every injected fault of a session.
-#[utoipa::path(delete, path = "/api/v1/sessions/{id}/faults", tag = "teleop",
+#[utoipa::path(delete, path = "/api/v1/sessions/{id}/faults", tag = "teleop", operation_id = "clear_faults",
     params(("id" = String, Path, description = "session id")),
     responses(
-        (status = 200, description = ACK, body = Object),
+        (status = 200, description = "accepted", body = Ack),
         (status = 404, description = "unknown session", body = ErrorBody),
     ))]
 pub async fn clear_faults(
     State(state): State<AppState>,
     ApiPath(id): ApiPath<String>,
-) -> Result<Json<Value>, ApiError> {
-    Ok(Json(outcome_json(
-        run(&state, Action::ClearFaults { session: id }).await?,
-    )))
+) -> Result<Json<Ack>, ApiError> {
+    run_ack(&state, Action::ClearFaults { session: id }).await
 }
