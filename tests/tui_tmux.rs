@@ -1,10 +1,12 @@
 //! The console in a real terminal: the `mantis` binary inside a detached tmux session of
 //! fixed size, typed at with `send-keys` and read with `capture-pane`. Also checks that a
-//! session started over the console's own HTTP listener shows up on its screen.
+//! session started over the console's own HTTP listener shows up on its screen, and that
+//! an 80×24 terminal still shows every joint gauge of the arm and the whole key hints.
 
 mod surfaces_support;
 
 use std::process::Command;
+use std::sync::{Mutex, MutexGuard, PoisonError};
 use std::time::{Duration, Instant};
 
 use serde_json::json;
@@ -12,11 +14,20 @@ use surfaces_support::Client;
 
 struct Tmux {
     name: String,
+    /// One console at a time: the redraw rate measured is then the console's own, not
+    /// what is left beside another simulation.
+    _one_at_a_time: MutexGuard<'static, ()>,
 }
 
+static CONSOLES: Mutex<()> = Mutex::new(());
+
 impl Tmux {
-    fn start(command: &str) -> Tmux {
-        let name = format!("mantis-tui-test-{}", std::process::id());
+    /// Runs `command` in a detached session of `width`×`height` cells, named after the
+    /// test process and `tag` so tests running at once do not share one.
+    fn start(tag: &str, width: u16, height: u16, command: &str) -> Tmux {
+        let one_at_a_time = CONSOLES.lock().unwrap_or_else(PoisonError::into_inner);
+        let name = format!("mantis-tui-test-{}-{tag}", std::process::id());
+        let (width, height) = (width.to_string(), height.to_string());
         let status = Command::new("tmux")
             .args([
                 "new-session",
@@ -24,16 +35,19 @@ impl Tmux {
                 "-s",
                 &name,
                 "-x",
-                "200",
+                &width,
                 "-y",
-                "50",
+                &height,
                 command,
             ])
             .env("MUJOCO_GL", "egl")
             .status()
             .expect("run tmux (the console test needs it: apt-get install tmux)");
         assert!(status.success(), "tmux new-session failed");
-        Tmux { name }
+        Tmux {
+            name,
+            _one_at_a_time: one_at_a_time,
+        }
     }
 
     fn keys(&self, keys: &[&str]) {
@@ -95,6 +109,23 @@ fn joint_values(screen: &str) -> Vec<(String, f64)> {
         .collect()
 }
 
+/// `name value` of the compact gauges of an 80-column robot pane (`r_shoulder_pan  -0.500
+/// -2.28━━━───+0.71`): a name, a number, then a bar, all inside the pane's borders.
+fn gauge_values(screen: &str) -> Vec<(String, f64)> {
+    screen
+        .lines()
+        .filter_map(|l| {
+            let pane = l.trim_start_matches('│').split('│').next()?;
+            let mut words = pane.split_whitespace();
+            let name = words.next()?;
+            let value_text = words.next()?;
+            let value = value_text.parse::<f64>().ok()?;
+            let after = &pane[pane.find(value_text)? + value_text.len()..];
+            (after.contains('━') || after.contains('─')).then(|| (name.to_owned(), value))
+        })
+        .collect()
+}
+
 fn field_after<'a>(screen: &'a str, marker: &str) -> Option<&'a str> {
     let start = screen.find(marker)? + marker.len();
     screen[start..].split_whitespace().next()
@@ -104,10 +135,15 @@ fn field_after<'a>(screen: &'a str, marker: &str) -> Option<&'a str> {
 fn console_teleop_http_estop_and_quit_in_a_real_terminal() {
     let bin = env!("CARGO_BIN_EXE_mantis");
     let data_dir = tempfile::tempdir().unwrap();
-    let tmux = Tmux::start(&format!(
-        "MANTIS_DATA_DIR={} {bin} tui --robot pr2 --scene kitchen --serve 127.0.0.1:0; echo \"mantis exited $?\"; sleep 60",
-        data_dir.path().display()
-    ));
+    let tmux = Tmux::start(
+        "200x50",
+        200,
+        50,
+        &format!(
+            "MANTIS_DATA_DIR={} {bin} tui --robot pr2 --scene kitchen --serve 127.0.0.1:0; echo \"mantis exited $?\"; sleep 60",
+            data_dir.path().display()
+        ),
+    );
     let screen = tmux.wait_for("the teleop session to run", Duration::from_secs(90), |s| {
         s.contains("s1 teleop pr2@kitchen running") && !joint_values(s).is_empty()
     });
@@ -183,6 +219,103 @@ fn console_teleop_http_estop_and_quit_in_a_real_terminal() {
         s.contains("EMERGENCY STOP every session")
     });
     tmux.keys(&["Enter"]);
+    tmux.keys(&["q"]);
+    tmux.wait_for("the process to exit", Duration::from_secs(30), |s| {
+        s.contains("mantis exited 0")
+    });
+}
+
+/// The 80×24 default of many terminals: the compact gauges of every joint of the arm and
+/// the whole key hints are on screen, they follow the keys, and the E-STOP banner shows.
+#[test]
+fn console_at_80x24_shows_every_gauge_and_the_whole_status_line() {
+    const PR2_RIGHT_ARM: [&str; 7] = [
+        "r_shoulder_pan",
+        "r_shoulder_lift",
+        "r_upper_arm_roll",
+        "r_elbow_flex",
+        "r_forearm_roll",
+        "r_wrist_flex",
+        "r_wrist_roll",
+    ];
+    const HINTS: &str =
+        " SPACE  e-stop  x release  wasdrf/uoikjl jog  g/h grip  : prompt  ? help  q quit";
+    let bin = env!("CARGO_BIN_EXE_mantis");
+    let data_dir = tempfile::tempdir().unwrap();
+    let tmux = Tmux::start(
+        "80x24",
+        80,
+        24,
+        &format!(
+            "MANTIS_DATA_DIR={} {bin} tui --robot pr2 --scene kitchen; echo \"mantis exited $?\"; sleep 60",
+            data_dir.path().display()
+        ),
+    );
+    let gauged = |s: &str| {
+        let names: Vec<String> = gauge_values(s).into_iter().map(|(n, _)| n).collect();
+        PR2_RIGHT_ARM
+            .iter()
+            .all(|j| names.iter().any(|n| n == j || *n == format!("{j}_joint")))
+    };
+    let screen = tmux.wait_for(
+        "the teleop session and its gauges",
+        Duration::from_secs(90),
+        |s| s.contains("s1 teleop pr2@kitchen running") && gauged(s),
+    );
+    let lines: Vec<&str> = screen.lines().collect();
+    assert_eq!(lines.len(), 24, "{screen}");
+    assert_eq!(lines[23].trim_end(), HINTS, "{screen}");
+    assert!(
+        lines[0].starts_with(" MANTIS  s1 teleop pr2@kitchen running | arm r_arm"),
+        "{screen}"
+    );
+    assert!(
+        lines[1].starts_with("┌ Robot ") && lines[1].ends_with('┐'),
+        "{screen}"
+    );
+
+    let before = gauge_values(&screen);
+    for _ in 0..20 {
+        tmux.keys(&["r"]);
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let moved = tmux.wait_for("a gauge to follow the keys", Duration::from_secs(10), |s| {
+        before
+            .iter()
+            .zip(gauge_values(s))
+            .any(|((na, a), (nb, b))| *na == nb && (a - b).abs() > 0.005)
+    });
+    assert!(gauged(&moved), "{moved}");
+
+    tmux.keys(&["Space"]);
+    let stopped = tmux.wait_for("the E-STOP banner", Duration::from_secs(10), |s| {
+        s.lines()
+            .next()
+            .unwrap_or("")
+            .starts_with(" E-STOP (x releases) ")
+    });
+    assert!(gauged(&stopped), "{stopped}");
+    assert!(
+        stopped
+            .lines()
+            .next()
+            .unwrap_or("")
+            .contains(" s1 teleop pr2@kitchen running "),
+        "{stopped}"
+    );
+    assert_eq!(
+        stopped.lines().nth(23).unwrap_or("").trim_end(),
+        HINTS,
+        "{stopped}"
+    );
+    tmux.keys(&["x"]);
+    tmux.wait_for("the release confirmation", Duration::from_secs(10), |s| {
+        s.contains("Release the emergency stop?")
+    });
+    tmux.keys(&["Enter"]);
+    tmux.wait_for("the banner to go", Duration::from_secs(10), |s| {
+        !s.lines().next().unwrap_or("").contains("E-STOP")
+    });
     tmux.keys(&["q"]);
     tmux.wait_for("the process to exit", Duration::from_secs(30), |s| {
         s.contains("mantis exited 0")

@@ -5,6 +5,12 @@
 //! tool pose, gripper, objects, sensors) beside the sessions and models panes, the log,
 //! and a bottom line that is either the key hints or the `:` prompt. Overlays: help,
 //! release confirmation.
+//!
+//! The layout adapts down to 80×24: one-line lines lose their least important pieces
+//! first (the E-STOP banner last), never half a word; gauges become compact
+//! (`name value lo━━──hi`) where the full label would leave no bar; the sessions table
+//! keeps id, kind, status and progress; the log wraps; the help shows its short form.
+//! Below 80×24 the screen says it is too small.
 
 use mantis_engine::{EngineSnapshot, Frame, SensorKind, SensorReading, SessionStatus, SessionView};
 use ratatui::Frame as UiFrame;
@@ -15,16 +21,30 @@ use ratatui::text::{Line, Span};
 use ratatui::widgets::{Block, Cell, Clear, LineGauge, Paragraph, Row, Table, Wrap};
 
 use crate::app::{App, Mode, ServeStatus};
-use crate::keymap::{BINDINGS, CTRL_BINDINGS, PROMPT_HELP};
+use crate::keymap::{BINDINGS, Binding, CTRL_BINDINGS, PROMPT_HELP};
+
+/// The smallest terminal the screen is laid out for; below it the console says so instead.
+pub const MIN_WIDTH: u16 = 80;
+pub const MIN_HEIGHT: u16 = 24;
+/// From this height on the log pane gets its full height.
+const TALL_HEIGHT: u16 = 30;
+/// Gauges with the full label (name, value, limits) from this pane width on.
+const WIDE_GAUGE_WIDTH: usize = 61;
 
 pub fn draw(f: &mut UiFrame<'_>, app: &App, snap: &EngineSnapshot) {
+    let area = f.area();
+    if area.width < MIN_WIDTH || area.height < MIN_HEIGHT {
+        draw_too_small(f, area, snap);
+        return;
+    }
+    let log_rows = if area.height >= TALL_HEIGHT { 8 } else { 5 };
     let [header, body, log, bottom] = Layout::vertical([
         Constraint::Length(1),
         Constraint::Min(8),
-        Constraint::Length(8),
+        Constraint::Length(log_rows),
         Constraint::Length(1),
     ])
-    .areas(f.area());
+    .areas(area);
     let selected = app
         .selected
         .as_ref()
@@ -40,8 +60,8 @@ pub fn draw(f: &mut UiFrame<'_>, app: &App, snap: &EngineSnapshot) {
     draw_log(f, log, app);
     draw_bottom(f, bottom, app);
     match app.mode {
-        Mode::Help => draw_help(f, f.area()),
-        Mode::ConfirmRelease => draw_confirm(f, f.area(), snap),
+        Mode::Help => draw_help(f, area),
+        Mode::ConfirmRelease => draw_confirm(f, area, snap),
         _ => {}
     }
 }
@@ -59,42 +79,76 @@ fn draw_header(
     snap: &EngineSnapshot,
     selected: Option<&SessionView>,
 ) {
-    // The stop banner comes first so no terminal width can hide it.
-    let mut spans = Vec::new();
+    // The stop banner ranks first so no terminal width can hide it; then what the keys act
+    // on, then what the process is connected to.
+    let mut pieces = Vec::new();
     if any_estopped(snap) {
-        spans.push(Span::styled(
-            " E-STOP (x releases) ",
-            Style::new().bold().fg(Color::White).bg(Color::Red),
+        let banner = Style::new().bold().fg(Color::White).bg(Color::Red);
+        pieces.push(Piece::new(
+            0,
+            vec![
+                vec![
+                    Span::styled(" E-STOP (x releases) ", banner),
+                    Span::raw(" "),
+                ],
+                vec![Span::styled(" E-STOP ", banner), Span::raw(" ")],
+            ],
         ));
-        spans.push(Span::raw(" "));
     }
-    spans.push(Span::styled(" MANTIS ", Style::new().bold().reversed()));
-    let session = match selected {
-        Some(s) => format!(
-            " {} {} {}@{} {} ",
-            s.info.id, s.info.spec.kind, s.info.spec.robot, s.info.spec.scene, s.info.status
+    pieces.push(Piece::new(
+        5,
+        vec![vec![Span::styled(
+            " MANTIS ",
+            Style::new().bold().reversed(),
+        )]],
+    ));
+    pieces.push(match selected {
+        Some(s) => {
+            let i = &s.info;
+            Piece::text(
+                1,
+                &[
+                    format!(
+                        " {} {} {}@{} {} ",
+                        i.id, i.spec.kind, i.spec.robot, i.spec.scene, i.status
+                    ),
+                    format!(" {} {} {} ", i.id, i.spec.kind, i.status),
+                ],
+            )
+        }
+        None => Piece::text(
+            1,
+            &[
+                format!(" {}@{} (no session) ", app.robot, app.scene),
+                format!(" {} (no session) ", app.robot),
+            ],
         ),
-        None => format!(" {}@{} (no session) ", app.robot, app.scene),
-    };
-    spans.push(Span::raw(session));
+    });
+    let arm = app.arm().unwrap_or("-");
+    pieces.push(Piece::text(
+        2,
+        &[format!("| arm {arm} "), format!("| {arm} ")],
+    ));
     let frame = match app.frame {
         Frame::Tool => "tool",
         Frame::Base => "base",
         Frame::World => "world",
     };
-    spans.push(Span::raw(format!(
-        "| arm {} | frame {frame} | speed x{} | stream {} | api {} | ui {:.0} Hz ",
-        app.arm().unwrap_or("-"),
-        app.speed_scale(),
-        snap.stream,
-        match &app.serve {
-            ServeStatus::Off => "off".to_owned(),
-            ServeStatus::Listening(a) => a.clone(),
-            ServeStatus::Failed(_) => "failed".to_owned(),
-        },
-        app.redraw_hz
-    )));
-    f.render_widget(Line::from(spans), area);
+    pieces.push(Piece::text(3, &[format!("| frame {frame} ")]));
+    let speed = app.speed_scale();
+    pieces.push(Piece::text(
+        4,
+        &[format!("| speed x{speed} "), format!("| x{speed} ")],
+    ));
+    pieces.push(Piece::text(7, &[format!("| stream {} ", snap.stream)]));
+    let api = match &app.serve {
+        ServeStatus::Off => "off".to_owned(),
+        ServeStatus::Listening(a) => a.clone(),
+        ServeStatus::Failed(_) => "failed".to_owned(),
+    };
+    pieces.push(Piece::text(6, &[format!("| api {api} ")]));
+    pieces.push(Piece::text(8, &[format!("| ui {:.0} Hz ", app.redraw_hz)]));
+    f.render_widget(fit(pieces, usize::from(area.width)), area);
 }
 
 fn draw_robot(f: &mut UiFrame<'_>, area: Rect, app: &App, selected: Option<&SessionView>) {
@@ -103,7 +157,8 @@ fn draw_robot(f: &mut UiFrame<'_>, area: Rect, app: &App, selected: Option<&Sess
     f.render_widget(block, area);
     let Some(view) = selected else {
         f.render_widget(
-            Paragraph::new("no session: n starts a reach session, `: start teleop` a teleop one"),
+            Paragraph::new("no session: n starts a reach session, `: start teleop` a teleop one")
+                .wrap(Wrap { trim: true }),
             inner,
         );
         return;
@@ -115,6 +170,7 @@ fn draw_robot(f: &mut UiFrame<'_>, area: Rect, app: &App, selected: Option<&Sess
         );
         return;
     };
+    let width = usize::from(inner.width);
     // The joints of the selected arm's chain first: those are the ones the keys move.
     let chain: Vec<&str> = desc
         .end_effectors
@@ -124,23 +180,48 @@ fn draw_robot(f: &mut UiFrame<'_>, area: Rect, app: &App, selected: Option<&Sess
         .unwrap_or_default();
     let mut lines: Vec<Line> = Vec::new();
     let b = state.base;
-    lines.push(Line::from(format!(
-        "t {:8.2} s  base x {:+.3} m  y {:+.3} m  yaw {:+.3} rad",
-        state.sim_time_s, b.x_m, b.y_m, b.yaw_rad
-    )));
+    lines.push(fit(
+        vec![
+            Piece::text(
+                1,
+                &[
+                    format!("t {:8.2} s  ", state.sim_time_s),
+                    format!("t {:.2} s  ", state.sim_time_s),
+                ],
+            ),
+            Piece::text(
+                0,
+                &[
+                    format!(
+                        "base x {:+.3} m  y {:+.3} m  yaw {:+.3} rad",
+                        b.x_m, b.y_m, b.yaw_rad
+                    ),
+                    format!(
+                        "base ({:+.3}, {:+.3}) m  yaw {:+.3} rad",
+                        b.x_m, b.y_m, b.yaw_rad
+                    ),
+                ],
+            ),
+        ],
+        width,
+    ));
     if let Some((_, ee)) = state
         .world_from_ee
         .iter()
         .find(|(arm, _)| Some(arm.as_str()) == app.arm())
     {
         let p = ee.position_m;
-        lines.push(Line::from(format!(
-            "tool {} at ({:+.3}, {:+.3}, {:+.3}) m",
-            app.arm().unwrap_or("-"),
-            p[0],
-            p[1],
-            p[2]
-        )));
+        let at = format!("({:+.3}, {:+.3}, {:+.3}) m", p[0], p[1], p[2]);
+        lines.push(fit(
+            vec![Piece::text(
+                0,
+                &[
+                    format!("tool {} at {at}", app.arm().unwrap_or("-")),
+                    format!("tool {at}"),
+                ],
+            )],
+            width,
+        ));
     }
     let grippers: Vec<String> = desc
         .joints
@@ -149,52 +230,54 @@ fn draw_robot(f: &mut UiFrame<'_>, area: Rect, app: &App, selected: Option<&Sess
         .filter(|(j, _)| j.group.ends_with("gripper"))
         .map(|(j, q)| format!("{} {:.3}", j.name, q))
         .collect();
-    if !grippers.is_empty() {
-        lines.push(Line::from(format!("gripper {}", grippers.join("  "))));
+    if let Some((first, others)) = grippers.split_first() {
+        let mut pieces = vec![Piece::text(0, &[format!("gripper {first}")])];
+        pieces.extend(others.iter().map(|g| Piece::text(1, &[format!("  {g}")])));
+        lines.push(fit(pieces, width));
     }
-    let header_rows = lines.len() as u16;
-    let gauge_rows = chain.len() as u16;
+    let header_rows = u16::try_from(lines.len()).unwrap_or(u16::MAX);
+    let gauge_room = inner.height.saturating_sub(header_rows);
+    let gauge_rows = u16::try_from(chain.len())
+        .unwrap_or(u16::MAX)
+        .min(gauge_room);
     let [top, gauges, rest] = Layout::vertical([
         Constraint::Length(header_rows),
-        Constraint::Length(gauge_rows.min(inner.height.saturating_sub(header_rows))),
+        Constraint::Length(gauge_rows),
         Constraint::Min(0),
     ])
     .areas(inner);
     f.render_widget(Paragraph::new(lines), top);
-    for (row, name) in chain.iter().enumerate() {
-        let row = row as u16;
-        if row >= gauges.height {
-            break;
-        }
-        let Some(i) = desc.joints.iter().position(|j| j.name == *name) else {
-            continue;
-        };
-        let q = state.q.get(i).copied().unwrap_or(f64::NAN);
-        let (ratio, limits) = match desc.joints[i].limits {
-            Some([lo, hi]) if hi > lo => (
-                ((q - lo) / (hi - lo)).clamp(0.0, 1.0),
-                format!("[{lo:+.2},{hi:+.2}]"),
-            ),
-            _ => {
-                let wrapped = (q + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU);
-                (wrapped / std::f64::consts::TAU, "continuous".to_owned())
-            }
-        };
-        let near_limit = !(0.02..=0.98).contains(&ratio) && limits != "continuous";
-        let color = if near_limit {
-            Color::Yellow
-        } else {
-            Color::Cyan
-        };
+    let gauges_shown: Vec<JointGauge> = chain
+        .iter()
+        .filter_map(|name| {
+            let i = desc.joints.iter().position(|j| j.name == *name)?;
+            let q = state.q.get(i).copied().unwrap_or(f64::NAN);
+            Some(JointGauge::new(name, q, desc.joints[i].limits))
+        })
+        .collect();
+    // When the chain is longer than the room, the last row says how many are left out.
+    let fits = gauges_shown.len() <= usize::from(gauges.height);
+    let shown = if fits {
+        gauges_shown.len()
+    } else {
+        usize::from(gauges.height.saturating_sub(1))
+    };
+    let wide = usize::from(gauges.width) >= WIDE_GAUGE_WIDTH;
+    let names = gauge_names(&gauges_shown[..shown], usize::from(gauges.width));
+    for (row, gauge) in (0u16..).zip(&gauges_shown[..shown]) {
         let rect = Rect::new(gauges.x, gauges.y + row, gauges.width, 1);
-        let gauge = LineGauge::default()
-            .ratio(ratio)
-            .label(format!("{:<22.22} {q:+7.3} {limits:<13}", name))
-            .filled_style(Style::new().fg(color))
-            .unfilled_style(Style::new().fg(Color::DarkGray))
-            .filled_symbol(symbols::line::THICK.horizontal)
-            .unfilled_symbol(symbols::line::NORMAL.horizontal);
-        f.render_widget(gauge, rect);
+        if wide {
+            f.render_widget(gauge.wide(), rect);
+        } else {
+            f.render_widget(gauge.compact(names, usize::from(gauges.width)), rect);
+        }
+    }
+    if !fits {
+        let row = u16::try_from(shown).unwrap_or(u16::MAX);
+        f.render_widget(
+            Line::from(format!("+{} more joints", gauges_shown.len() - shown).dark_gray()),
+            Rect::new(gauges.x, gauges.y + row, gauges.width, 1),
+        );
     }
     let mut more: Vec<Line> = Vec::new();
     let others = desc.joints.len().saturating_sub(chain.len());
@@ -233,6 +316,144 @@ fn draw_robot(f: &mut UiFrame<'_>, area: Rect, app: &App, selected: Option<&Sess
         )));
     }
     f.render_widget(Paragraph::new(more).wrap(Wrap { trim: true }), rest);
+}
+
+/// One joint between its limits, drawn as one line.
+struct JointGauge<'a> {
+    name: &'a str,
+    q: f64,
+    /// Where `q` sits between the limits, 0..=1 (continuous joints: in [-π, π)).
+    ratio: f64,
+    /// `None` for a continuous joint.
+    limits: Option<[f64; 2]>,
+}
+
+/// Columns of a compact gauge besides its name and bar: value, limits, spaces.
+const COMPACT_GAUGE_FIXED: usize = 1 + 7 + 1 + 5 + 5;
+/// The narrowest bar worth drawing.
+const MIN_BAR: usize = 6;
+
+impl<'a> JointGauge<'a> {
+    fn new(name: &'a str, q: f64, limits: Option<[f64; 2]>) -> JointGauge<'a> {
+        let gauge = match limits {
+            Some([lo, hi]) if hi > lo => JointGauge {
+                name,
+                q,
+                ratio: ((q - lo) / (hi - lo)).clamp(0.0, 1.0),
+                limits: Some([lo, hi]),
+            },
+            _ => {
+                let wrapped = (q + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU);
+                JointGauge {
+                    name,
+                    q,
+                    ratio: wrapped / std::f64::consts::TAU,
+                    limits: None,
+                }
+            }
+        };
+        // A state without this joint's value draws an empty bar rather than no screen.
+        if gauge.ratio.is_finite() {
+            gauge
+        } else {
+            JointGauge {
+                ratio: 0.0,
+                ..gauge
+            }
+        }
+    }
+
+    fn color(&self) -> Color {
+        let near_limit = self.limits.is_some() && !(0.02..=0.98).contains(&self.ratio);
+        if near_limit {
+            Color::Yellow
+        } else {
+            Color::Cyan
+        }
+    }
+
+    /// Name, value and limits as a label, then the bar.
+    fn wide(&self) -> LineGauge<'static> {
+        let limits = match self.limits {
+            Some([lo, hi]) => format!("[{lo:+.2},{hi:+.2}]"),
+            None => "continuous".to_owned(),
+        };
+        LineGauge::default()
+            .ratio(self.ratio)
+            .label(format!("{:<22.22} {:+7.3} {limits:<13}", self.name, self.q))
+            .filled_style(Style::new().fg(self.color()))
+            .unfilled_style(Style::new().fg(Color::DarkGray))
+            .filled_symbol(symbols::line::THICK.horizontal)
+            .unfilled_symbol(symbols::line::NORMAL.horizontal)
+    }
+
+    /// `name value lo━━━━───hi` in `width` columns, named as [`gauge_names`] says.
+    fn compact(&self, (name_width, strip): (usize, bool), width: usize) -> Line<'static> {
+        let (lo, hi) = match self.limits {
+            Some([lo, hi]) => (format!("{lo:+.2}"), format!("{hi:+.2}")),
+            None => ("-π".to_owned(), "+π".to_owned()),
+        };
+        let bar = width.saturating_sub(name_width + COMPACT_GAUGE_FIXED);
+        #[allow(
+            clippy::cast_possible_truncation,
+            clippy::cast_sign_loss,
+            clippy::cast_precision_loss,
+            reason = "a ratio in 0..=1 of a bar of a few dozen cells"
+        )]
+        let filled = ((self.ratio * bar as f64).floor() as usize).min(bar);
+        let dim = Style::new().fg(Color::DarkGray);
+        Line::from(vec![
+            Span::raw(format!(
+                "{:<name_width$} ",
+                shorten(display_name(self.name, strip), name_width)
+            )),
+            Span::raw(format!("{:+7.3} ", self.q)),
+            Span::styled(format!("{lo:>5}"), dim),
+            Span::styled(
+                symbols::line::THICK.horizontal.repeat(filled),
+                Style::new().fg(self.color()),
+            ),
+            Span::styled(symbols::line::NORMAL.horizontal.repeat(bar - filled), dim),
+            Span::styled(format!("{hi:<5}"), dim),
+        ])
+    }
+}
+
+/// How compact gauges in `width` columns name their joints: the column's width, and whether
+/// the names lose their `_joint` suffix (all of them, when the full names would leave the
+/// bars too short). Names still too long are cut, marked `…`.
+fn gauge_names(gauges: &[JointGauge<'_>], width: usize) -> (usize, bool) {
+    let longest = |strip: bool| {
+        gauges
+            .iter()
+            .map(|g| display_name(g.name, strip).chars().count())
+            .max()
+            .unwrap_or(0)
+    };
+    let room = width.saturating_sub(COMPACT_GAUGE_FIXED + MIN_BAR);
+    let full = longest(false);
+    if full + 4 <= room {
+        return (full, false);
+    }
+    (longest(true).min(room), true)
+}
+
+fn display_name(name: &str, strip_suffix: bool) -> &str {
+    if strip_suffix {
+        name.strip_suffix("_joint").unwrap_or(name)
+    } else {
+        name
+    }
+}
+
+/// `name` in at most `width` characters, cut with `…` if it is longer.
+fn shorten(name: &str, width: usize) -> String {
+    if name.chars().count() <= width {
+        return name.to_owned();
+    }
+    let mut cut: String = name.chars().take(width.saturating_sub(1)).collect();
+    cut.push('…');
+    cut
 }
 
 /// One sensor's latest values in the units of its kind.
@@ -285,6 +506,31 @@ fn status_style(status: SessionStatus) -> Style {
 }
 
 fn draw_sessions(f: &mut UiFrame<'_>, area: Rect, app: &App, snap: &EngineSnapshot) {
+    // Columns by what matters most when the pane is narrow: which session, what, in which
+    // state, how far; the robot and the note only where there is room.
+    let width = area.width.saturating_sub(2);
+    let kind_width = snap
+        .sessions
+        .iter()
+        .map(|s| s.info.spec.kind.to_string().chars().count())
+        .max()
+        .unwrap_or(0)
+        .clamp(6, 14);
+    let kind_width = u16::try_from(kind_width).unwrap_or(14);
+    let mut used = 4 + 1 + kind_width;
+    let status_width = if used + 1 + 14 + 1 + 4 <= width {
+        14
+    } else {
+        9
+    };
+    used += 1 + status_width;
+    let progress_width = if used + 1 + 10 <= width { 10 } else { 4 };
+    used += 1 + progress_width;
+    let with_robot = used + 1 + 5 <= width;
+    if with_robot {
+        used += 1 + 5;
+    }
+    let with_note = used + 1 + 4 <= width;
     let rows: Vec<Row> = snap
         .sessions
         .iter()
@@ -295,123 +541,97 @@ fn draw_sessions(f: &mut UiFrame<'_>, area: Rect, app: &App, snap: &EngineSnapsh
             } else {
                 " "
             };
-            let status = if i.estopped && !i.status.is_final() {
-                format!("{} E-STOP", i.status)
-            } else {
-                i.status.to_string()
+            let stopped = i.estopped && !i.status.is_final();
+            let status = match (stopped, status_width >= 14) {
+                (true, true) => format!("{} E-STOP", i.status),
+                (true, false) => "E-STOP".to_owned(),
+                (false, _) => i.status.to_string(),
             };
-            let bar_len = 5usize;
-            let filled = ((i.progress.clamp(0.0, 1.0) * bar_len as f64).round()) as usize;
-            let bar = format!("{}{}", "█".repeat(filled), "░".repeat(bar_len - filled));
-            Row::new(vec![
+            let progress = i.progress.clamp(0.0, 1.0);
+            let percent = format!("{:>3.0}%", progress * 100.0);
+            let progress = if progress_width >= 10 {
+                let bar_len = 5usize;
+                #[allow(
+                    clippy::cast_possible_truncation,
+                    clippy::cast_sign_loss,
+                    clippy::cast_precision_loss,
+                    reason = "a fraction in 0..=1 of five cells"
+                )]
+                let filled = ((progress * bar_len as f64).round() as usize).min(bar_len);
+                format!(
+                    "{}{} {percent}",
+                    "█".repeat(filled),
+                    "░".repeat(bar_len - filled)
+                )
+            } else {
+                percent
+            };
+            let mut cells = vec![
                 Cell::from(format!("{mark}{}", i.id)),
-                Cell::from(i.spec.kind.clone()),
-                Cell::from(i.spec.robot.clone()),
-                Cell::from(status).style(status_style(i.status)),
-                Cell::from(format!("{bar}{:>4.0}%", i.progress * 100.0)),
-                Cell::from(i.message.clone().unwrap_or_default()),
-            ])
+                Cell::from(i.spec.kind.to_string()),
+            ];
+            if with_robot {
+                cells.push(Cell::from(i.spec.robot.clone()));
+            }
+            cells.push(Cell::from(status).style(status_style(i.status)));
+            cells.push(Cell::from(progress));
+            if with_note {
+                cells.push(Cell::from(i.message.clone().unwrap_or_default()));
+            }
+            Row::new(cells)
         })
         .collect();
-    let table = Table::new(
-        rows,
-        [
-            Constraint::Length(4),
-            Constraint::Length(6),
-            Constraint::Length(5),
-            Constraint::Length(14),
-            Constraint::Length(10),
-            Constraint::Fill(1),
-        ],
-    )
-    .header(
-        Row::new(vec!["id", "kind", "robot", "status", "progress", "note"])
-            .style(Style::new().bold()),
-    )
-    .block(Block::bordered().title(" Sessions (Shift-Tab selects) "));
+    let mut widths = vec![Constraint::Length(4), Constraint::Length(kind_width)];
+    let mut header = vec!["id", "kind"];
+    if with_robot {
+        widths.push(Constraint::Length(5));
+        header.push("robot");
+    }
+    widths.extend([
+        Constraint::Length(status_width),
+        Constraint::Length(progress_width),
+    ]);
+    header.extend([
+        "status",
+        if progress_width >= 10 {
+            "progress"
+        } else {
+            "done"
+        },
+    ]);
+    if with_note {
+        widths.push(Constraint::Fill(1));
+        header.push("note");
+    }
+    let title = if area.width >= 32 {
+        " Sessions (Shift-Tab selects) "
+    } else {
+        " Sessions "
+    };
+    let table = Table::new(rows, widths)
+        .header(Row::new(header).style(Style::new().bold()))
+        .block(Block::bordered().title(title));
     f.render_widget(table, area);
 }
 
+/// The results pane: drawn by the selected session's kind (`panes/`).
 fn draw_models(f: &mut UiFrame<'_>, area: Rect, app: &App, selected: Option<&SessionView>) {
-    let mut lines: Vec<Line> = Vec::new();
-    if let Some(view) = selected
-        && let Some(result) = &view.info.result
-    {
-        lines.push(Line::from("result:".bold()));
-        lines.extend(summarize(result, 0));
-    }
-    match &app.models {
-        Some((id, models)) if selected.is_some_and(|v| &v.info.id == id) => {
-            lines.push(Line::from(format!("models of {id}:").bold()));
-            lines.extend(summarize(models, 0));
-        }
-        _ => lines.push(Line::from(
-            "models: m fetches the selected session's models".dark_gray(),
-        )),
-    }
-    f.render_widget(
-        Paragraph::new(lines)
-            .wrap(Wrap { trim: false })
-            .block(Block::bordered().title(" Models & results ")),
-        area,
-    );
-}
-
-/// A compact, indented view of a JSON value for a small pane.
-fn summarize(v: &serde_json::Value, depth: usize) -> Vec<Line<'static>> {
-    use serde_json::Value;
-    let pad = "  ".repeat(depth);
-    let scalar = |v: &Value| match v {
-        Value::Number(n) => n.as_f64().map_or(n.to_string(), |x| {
-            if x.fract() == 0.0 {
-                format!("{x:.0}")
-            } else {
-                format!("{x:.4}")
-            }
-        }),
-        Value::String(s) => s.clone(),
-        other => other.to_string(),
-    };
-    let mut out = Vec::new();
-    match v {
-        Value::Object(map) => {
-            for (k, v) in map {
-                match v {
-                    Value::Object(_) | Value::Array(_) if depth < 3 => {
-                        out.push(Line::from(format!("{pad}{k}:")));
-                        out.extend(summarize(v, depth + 1));
-                    }
-                    _ => out.push(Line::from(format!("{pad}{k}: {}", scalar(v)))),
-                }
-            }
-        }
-        Value::Array(items) => {
-            for item in items {
-                match item {
-                    Value::Object(map) => {
-                        let parts: Vec<String> = map
-                            .iter()
-                            .map(|(k, v)| format!("{k}={}", scalar(v)))
-                            .collect();
-                        out.push(Line::from(format!("{pad}- {}", parts.join(" "))));
-                    }
-                    other => out.push(Line::from(format!("{pad}- {}", scalar(other)))),
-                }
-            }
-        }
-        other => out.push(Line::from(format!("{pad}{}", scalar(other)))),
-    }
-    out
+    crate::panes::draw(f, area, app, selected);
 }
 
 fn draw_log(f: &mut UiFrame<'_>, area: Rect, app: &App) {
-    let height = area.height.saturating_sub(2) as usize;
-    let lines: Vec<Line> = app
-        .log
-        .iter()
-        .skip(app.log.len().saturating_sub(height))
-        .map(|l| Line::from(l.clone()))
-        .collect();
+    let height = usize::from(area.height.saturating_sub(2));
+    let width = usize::from(area.width.saturating_sub(2));
+    // The newest lines, wrapped at spaces so a narrow terminal cuts no word off.
+    let mut rows: Vec<String> = Vec::new();
+    for entry in app.log.iter().rev() {
+        if rows.len() >= height {
+            break;
+        }
+        rows.extend(wrap_words(entry, width).into_iter().rev());
+    }
+    rows.truncate(height);
+    let lines: Vec<Line> = rows.into_iter().rev().map(Line::from).collect();
     f.render_widget(
         Paragraph::new(lines).block(Block::bordered().title(" Log ")),
         area,
@@ -419,28 +639,59 @@ fn draw_log(f: &mut UiFrame<'_>, area: Rect, app: &App) {
 }
 
 fn draw_bottom(f: &mut UiFrame<'_>, area: Rect, app: &App) {
-    let line = match &app.mode {
-        Mode::Prompt(text) => Line::from(vec![
-            Span::styled(":", Style::new().bold()),
-            Span::raw(text.clone()),
-            Span::styled("█", Style::new().add_modifier(Modifier::SLOW_BLINK)),
-        ]),
-        _ => Line::from(vec![
-            Span::styled(
-                " SPACE ",
-                Style::new().bold().fg(Color::White).bg(Color::Red),
-            ),
-            Span::raw(
-                " e-stop  x release  wasdrf/uoikjl jog  g/h grip  arrows base  : prompt  ? help  q quit",
-            ),
-            Span::raw(if app.pending > 0 {
-                format!("  ({} pending)", app.pending)
-            } else {
-                String::new()
-            }),
-        ]),
+    let width = usize::from(area.width);
+    let line = if let Mode::Prompt(text) = &app.mode {
+        prompt_line(text, width)
+    } else {
+        hints_line(app, width)
     };
     f.render_widget(line, area);
+}
+
+/// The prompt being typed. A line longer than the terminal scrolls: its end, where one
+/// types, stays visible.
+fn prompt_line(text: &str, width: usize) -> Line<'static> {
+    let room = width.saturating_sub(2);
+    let count = text.chars().count();
+    let shown = if count > room {
+        let tail: String = text.chars().skip(count + 1 - room).collect();
+        format!("…{tail}")
+    } else {
+        text.to_owned()
+    };
+    Line::from(vec![
+        Span::styled(":", Style::new().bold()),
+        Span::raw(shown),
+        Span::styled("█", Style::new().add_modifier(Modifier::SLOW_BLINK)),
+    ])
+}
+
+/// The key hints: the stop and how to release it first, then how to get help and out,
+/// then the motion keys.
+fn hints_line(app: &App, width: usize) -> Line<'static> {
+    let mut pieces = vec![
+        Piece::new(
+            0,
+            vec![vec![
+                Span::styled(
+                    " SPACE ",
+                    Style::new().bold().fg(Color::White).bg(Color::Red),
+                ),
+                Span::raw(" e-stop"),
+            ]],
+        ),
+        Piece::text(1, &["  x release".to_owned()]),
+        Piece::text(5, &["  wasdrf/uoikjl jog".to_owned()]),
+        Piece::text(6, &["  g/h grip".to_owned()]),
+        Piece::text(7, &["  arrows base".to_owned()]),
+        Piece::text(4, &["  : prompt".to_owned()]),
+        Piece::text(2, &["  ? help".to_owned()]),
+        Piece::text(3, &["  q quit".to_owned()]),
+    ];
+    if app.pending > 0 {
+        pieces.push(Piece::text(8, &[format!("  ({} pending)", app.pending)]));
+    }
+    fit(pieces, width)
 }
 
 fn centered(area: Rect, width: u16, height: u16) -> Rect {
@@ -455,10 +706,18 @@ fn centered(area: Rect, width: u16, height: u16) -> Rect {
 }
 
 fn draw_help(f: &mut UiFrame<'_>, area: Rect) {
-    let keys: Vec<Line> = BINDINGS
+    let bindings: Vec<&Binding> = BINDINGS
         .iter()
         .chain(CTRL_BINDINGS)
         .filter(|b| !b.label.is_empty())
+        .collect();
+    let height = u16::try_from(bindings.len().max(PROMPT_HELP.len() + 3) + 2).unwrap_or(u16::MAX);
+    if area.width < 118 || area.height < height {
+        draw_compact_help(f, area, &bindings);
+        return;
+    }
+    let keys: Vec<Line> = bindings
+        .iter()
         .map(|b| {
             Line::from(vec![
                 Span::styled(format!("{:>12} ", b.label), Style::new().bold()),
@@ -478,7 +737,6 @@ fn draw_help(f: &mut UiFrame<'_>, area: Rect) {
     prompt.push(Line::from(
         "any key closes this help; SPACE still stops".dark_gray(),
     ));
-    let height = keys.len().max(prompt.len()) as u16 + 2;
     let rect = centered(area, 118, height);
     f.render_widget(Clear, rect);
     let block = Block::bordered().title(" Keys ");
@@ -488,6 +746,50 @@ fn draw_help(f: &mut UiFrame<'_>, area: Rect) {
         Layout::horizontal([Constraint::Length(66), Constraint::Fill(1)]).areas(inner);
     f.render_widget(Paragraph::new(keys), left);
     f.render_widget(Paragraph::new(prompt).wrap(Wrap { trim: false }), right);
+}
+
+/// The help of a terminal too small for the full one: the keys in two columns with their
+/// briefs, then the prompt's verbs.
+fn draw_compact_help(f: &mut UiFrame<'_>, area: Rect, bindings: &[&Binding]) {
+    let inner_width = usize::from(area.width.min(80).saturating_sub(2));
+    let key_line = |b: &Binding| {
+        Line::from(vec![
+            Span::styled(format!("{:>12} ", b.label), Style::new().bold()),
+            Span::raw(b.brief),
+        ])
+    };
+    let rows = bindings.len().div_ceil(2);
+    let (first, second) = bindings.split_at(rows);
+    let mut lines: Vec<Line> = Vec::new();
+    lines.push(Line::from("after : (Enter runs, Esc leaves)".bold()));
+    let verbs = crate::keymap::prompt_verbs().join(" ");
+    lines.extend(wrap_words(&verbs, inner_width).into_iter().map(Line::from));
+    lines.push(Line::from(
+        "(a terminal of 120×32 shows their arguments)".dark_gray(),
+    ));
+    lines.push(Line::from(
+        "any key closes this help; SPACE still stops".dark_gray(),
+    ));
+    let text_rows = u16::try_from(lines.len()).unwrap_or(u16::MAX);
+    let key_rows = u16::try_from(rows).unwrap_or(u16::MAX);
+    let rect = centered(area, 80, key_rows + text_rows + 2);
+    f.render_widget(Clear, rect);
+    let block = Block::bordered().title(" Keys ");
+    let inner = block.inner(rect);
+    f.render_widget(block, rect);
+    let [keys, text] =
+        Layout::vertical([Constraint::Length(key_rows), Constraint::Fill(1)]).areas(inner);
+    let [left, right] =
+        Layout::horizontal([Constraint::Percentage(50), Constraint::Percentage(50)]).areas(keys);
+    f.render_widget(
+        Paragraph::new(first.iter().map(|b| key_line(b)).collect::<Vec<_>>()),
+        left,
+    );
+    f.render_widget(
+        Paragraph::new(second.iter().map(|b| key_line(b)).collect::<Vec<_>>()),
+        right,
+    );
+    f.render_widget(Paragraph::new(lines), text);
 }
 
 fn draw_confirm(f: &mut UiFrame<'_>, area: Rect, snap: &EngineSnapshot) {
@@ -516,4 +818,183 @@ fn draw_confirm(f: &mut UiFrame<'_>, area: Rect, snap: &EngineSnapshot) {
         Paragraph::new(text).block(Block::bordered().title(" Confirm ").red()),
         rect,
     );
+}
+
+/// What a terminal smaller than [`MIN_WIDTH`]×[`MIN_HEIGHT`] shows instead of a broken
+/// layout. The keys still work, the emergency stop first.
+fn draw_too_small(f: &mut UiFrame<'_>, area: Rect, snap: &EngineSnapshot) {
+    let mut lines = Vec::new();
+    if any_estopped(snap) {
+        lines.push(Line::from(Span::styled(
+            " E-STOP (x releases) ",
+            Style::new().bold().fg(Color::White).bg(Color::Red),
+        )));
+    }
+    lines.push(Line::from(
+        format!("terminal too small: {}×{}", area.width, area.height).bold(),
+    ));
+    lines.push(Line::from(format!(
+        "the console needs {MIN_WIDTH}×{MIN_HEIGHT}"
+    )));
+    lines.push(Line::from("SPACE stops every session, q quits"));
+    let rows = u16::try_from(lines.len()).unwrap_or(u16::MAX);
+    let rect = centered(area, area.width, rows);
+    f.render_widget(
+        Paragraph::new(lines).centered().wrap(Wrap { trim: true }),
+        rect,
+    );
+}
+
+/// A part of a one-line text, shortened or left out when the line is too narrow.
+struct Piece {
+    /// Lower ranks are kept longer.
+    rank: u8,
+    /// The piece's forms, longest first.
+    forms: Vec<Vec<Span<'static>>>,
+}
+
+impl Piece {
+    fn new(rank: u8, forms: Vec<Vec<Span<'static>>>) -> Piece {
+        Piece { rank, forms }
+    }
+
+    fn text(rank: u8, forms: &[String]) -> Piece {
+        Piece::new(
+            rank,
+            forms.iter().map(|s| vec![Span::raw(s.clone())]).collect(),
+        )
+    }
+}
+
+fn spans_width(spans: &[Span<'_>]) -> usize {
+    spans.iter().map(Span::width).sum()
+}
+
+/// The pieces that fit in `width` columns, in their order. Taken by rank, each in its
+/// longest form that still fits; the first piece that fits in no form ends the line, so a
+/// piece is never shown without the pieces of lower rank. Pieces are whole words: the line
+/// loses pieces, never half a word.
+fn fit(pieces: Vec<Piece>, width: usize) -> Line<'static> {
+    let mut order: Vec<usize> = (0..pieces.len()).collect();
+    order.sort_by_key(|&i| pieces[i].rank);
+    let mut chosen: Vec<Option<usize>> = vec![None; pieces.len()];
+    let mut used = 0;
+    for i in order {
+        let form = pieces[i]
+            .forms
+            .iter()
+            .position(|form| used + spans_width(form) <= width);
+        let Some(form) = form else { break };
+        used += spans_width(&pieces[i].forms[form]);
+        chosen[i] = Some(form);
+    }
+    let spans: Vec<Span<'static>> = pieces
+        .into_iter()
+        .zip(chosen)
+        .filter_map(|(piece, form)| piece.forms.into_iter().nth(form?))
+        .flatten()
+        .collect();
+    Line::from(spans)
+}
+
+/// `text` in lines of at most `width` columns, broken at spaces; a word longer than a line
+/// is broken where the line ends.
+fn wrap_words(text: &str, width: usize) -> Vec<String> {
+    if text.chars().count() <= width {
+        return vec![text.to_owned()];
+    }
+    let mut lines = Vec::new();
+    if width == 0 {
+        return lines;
+    }
+    let mut line = String::new();
+    for word in text.split(' ').filter(|w| !w.is_empty()) {
+        let mut word: Vec<char> = word.chars().collect();
+        let line_len = line.chars().count();
+        if line_len > 0 && line_len + 1 + word.len() <= width {
+            line.push(' ');
+            line.extend(&word);
+            continue;
+        }
+        if line_len > 0 {
+            lines.push(std::mem::take(&mut line));
+        }
+        while word.len() > width {
+            lines.push(word.drain(..width).collect());
+        }
+        line.extend(&word);
+    }
+    if !line.is_empty() || lines.is_empty() {
+        lines.push(line);
+    }
+    lines
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn text(line: &Line<'_>) -> String {
+        line.spans.iter().map(|s| s.content.as_ref()).collect()
+    }
+
+    fn pieces() -> Vec<Piece> {
+        vec![
+            Piece::text(0, &["[stop]".to_owned()]),
+            Piece::text(3, &[" low".to_owned()]),
+            Piece::text(1, &[" session long".to_owned(), " session".to_owned()]),
+            Piece::text(2, &[" hints".to_owned()]),
+        ]
+    }
+
+    #[test]
+    fn a_line_keeps_its_pieces_by_rank_and_cuts_none() {
+        assert_eq!(text(&fit(pieces(), 80)), "[stop] low session long hints");
+        // Too narrow for everything: the highest rank goes first.
+        assert_eq!(text(&fit(pieces(), 25)), "[stop] session long hints");
+        // Each piece takes its longest form that fits, by rank.
+        assert_eq!(text(&fit(pieces(), 20)), "[stop] session long");
+        assert_eq!(text(&fit(pieces(), 14)), "[stop] session");
+        // A piece of a higher rank never shows without those of lower ranks.
+        assert_eq!(text(&fit(pieces(), 13)), "[stop]");
+        assert_eq!(text(&fit(pieces(), 5)), "");
+    }
+
+    #[test]
+    fn words_wrap_at_spaces_and_long_words_where_the_line_ends() {
+        assert_eq!(wrap_words("a  b", 10), vec!["a  b"]);
+        assert_eq!(
+            wrap_words("arm: no ready pose after 13 attempts", 12),
+            vec!["arm: no", "ready pose", "after 13", "attempts"]
+        );
+        assert_eq!(wrap_words("abcdefghij k", 4), vec!["abcd", "efgh", "ij k"]);
+        assert!(wrap_words("anything", 0).is_empty());
+    }
+
+    #[test]
+    fn compact_gauges_fit_their_row_and_shorten_names_only_when_needed() {
+        let gauges = vec![
+            JointGauge::new("r_shoulder_pan_joint", -0.5, Some([-2.28, 0.71])),
+            JointGauge::new("r_forearm_roll_joint", 0.4, None),
+        ];
+        let wide = gauge_names(&gauges, 56);
+        assert_eq!(wide, (20, false));
+        let narrow = gauge_names(&gauges, 44);
+        assert_eq!(narrow, (14, true));
+        for width in [30, 44, 56] {
+            let names = gauge_names(&gauges, width);
+            for g in &gauges {
+                let line = g.compact(names, width);
+                assert_eq!(line.width(), width, "{}", text(&line));
+            }
+        }
+        let line = text(&gauges[0].compact(narrow, 44));
+        assert!(line.starts_with("r_shoulder_pan  -0.500 -2.28━"), "{line}");
+        assert!(line.ends_with("─+0.71"), "{line}");
+        let line = text(&gauges[1].compact(narrow, 44));
+        assert!(
+            line.contains("   -π━") && line.ends_with("─+π   "),
+            "{line}"
+        );
+    }
 }

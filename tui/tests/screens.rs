@@ -2,6 +2,7 @@
 //! snapshots (insta). The engine snapshot is built by hand, so every number is fixed and
 //! the layout is what is under test; `live.rs` renders a real engine's session.
 
+use std::f64::consts::FRAC_1_SQRT_2;
 use std::sync::Arc;
 
 use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
@@ -10,8 +11,9 @@ use mantis_backends::api::{
     SensorInfo, SensorKind,
 };
 use mantis_engine::{
-    EngineSnapshot, RobotDescription, RobotState, SensorReading, SensorStreams, SessionInfo,
-    SessionSpec, SessionStatus, SessionView,
+    Approach, EngineSnapshot, ReachObject, ReachReport, ReachTrial, RobotDescription, RobotState,
+    SensorReading, SensorStreams, SessionInfo, SessionKind, SessionReport, SessionSpec,
+    SessionStatus, SessionView,
 };
 use mantis_tui::{App, ServeStatus, ui};
 use ratatui::Terminal;
@@ -56,11 +58,13 @@ fn description() -> RobotDescription {
                 arm: "r_arm".into(),
                 tool: "gripper".into(),
                 chain_joints: arm.iter().map(|(n, _)| (*n).to_owned()).collect(),
+                ready_q: vec![],
             },
             EndEffectorInfo {
                 arm: "l_arm".into(),
                 tool: "gripper".into(),
                 chain_joints: vec![],
+                ready_q: vec![],
             },
         ],
         joints,
@@ -118,7 +122,7 @@ fn state() -> RobotState {
     }
 }
 
-fn info(id: &str, kind: &str, status: SessionStatus, progress: f64) -> SessionInfo {
+fn info(id: &str, kind: SessionKind, status: SessionStatus, progress: f64) -> SessionInfo {
     SessionInfo {
         record: None,
         id: id.into(),
@@ -134,14 +138,52 @@ fn info(id: &str, kind: &str, status: SessionStatus, progress: f64) -> SessionIn
     }
 }
 
+fn reached(object: &str, distance_m: f64, outward: [f64; 2]) -> ReachObject {
+    ReachObject {
+        object: object.into(),
+        reached: distance_m <= 0.02,
+        distance_m,
+        arm: Some("r_arm".into()),
+        approach: Some(Approach::Pose),
+        base: Some(BasePose::default()),
+        ik_pos_error_m: Some(2.5e-4),
+        outward: Some(outward),
+        note: (distance_m > 0.02).then(|| {
+            "IK solved; the tool stopped 0.031 m from the handle site (in contact with the \
+             handle or the scene)"
+                .into()
+        }),
+    }
+}
+
+/// A finished reach over three handles, one missed.
+fn reach_report() -> SessionReport {
+    let objects = vec![
+        reached(
+            "drawer",
+            0.004_2,
+            [-0.999_998_963_139_966_8, -0.001_440_041_315_848_546],
+        ),
+        reached("cabinet_door_right", 0.011_9, [0.0, -1.0]),
+        reached("fridge_door", 0.031, [-FRAC_1_SQRT_2, FRAC_1_SQRT_2]),
+    ];
+    SessionReport::Reach(ReachReport::from_trials(
+        "pr2",
+        "kitchen",
+        vec![ReachTrial {
+            seed: 0,
+            reached_count: 2,
+            objects,
+        }],
+    ))
+}
+
 fn snapshot(estopped: bool) -> EngineSnapshot {
-    let mut teleop = info("s1", "teleop", SessionStatus::Running, 0.0);
+    let mut teleop = info("s1", SessionKind::Teleop, SessionStatus::Running, 0.0);
     teleop.estopped = estopped;
-    let mut reach = info("s2", "reach", SessionStatus::Completed, 1.0);
+    let mut reach = info("s2", SessionKind::Reach, SessionStatus::Completed, 1.0);
     reach.message = Some("done".into());
-    reach.result = Some(serde_json::json!({"kind": "reach", "objects": [
-        {"object": "drawer", "reached": true, "distance_m": 0.004}
-    ]}));
+    reach.result = Some(reach_report());
     let d = Arc::new(description());
     EngineSnapshot {
         sessions: vec![
@@ -267,4 +309,56 @@ fn prompt_and_release_confirmation() {
     let screen = render(&app, &snap);
     assert!(screen.contains("Release the emergency stop?"), "{screen}");
     insta::assert_snapshot!("confirm_release", screen);
+}
+
+/// The results pane of a reach session at the smallest screen: an aligned table in
+/// millimetres and degrees, never the report's raw JSON.
+#[test]
+fn reach_results_are_a_table_at_80_by_24() {
+    let snap = snapshot(false);
+    let mut app = app(&snap);
+    app.selected = Some("s2".into());
+    app.sync(&snap);
+    let mut terminal = Terminal::new(TestBackend::new(80, 24)).unwrap();
+    terminal.draw(|f| ui::draw(f, &app, &snap)).unwrap();
+    let buf = terminal.backend().buffer().clone();
+    let screen: String = (0..buf.area.height)
+        .map(|y| {
+            let row: String = (0..buf.area.width).map(|x| buf[(x, y)].symbol()).collect();
+            row.trim_end().to_owned() + "\n"
+        })
+        .collect();
+    assert!(screen.contains("2/3 handles reached"), "{screen}");
+    assert!(screen.contains("distance_mm"), "{screen}");
+    assert!(
+        !screen.contains("0.9999") && !screen.contains("outward=["),
+        "{screen}"
+    );
+    insta::assert_snapshot!("reach_results_80x24", screen);
+}
+
+/// Each kind's pane, at the width of the results pane in an 80-column terminal.
+#[test]
+fn each_kind_has_its_pane() {
+    let snap = snapshot(false);
+    let text = |view: &SessionView, width: usize| -> Vec<String> {
+        mantis_tui::panes::lines(view, None, width)
+            .iter()
+            .map(|l| l.spans.iter().map(|s| s.content.as_ref()).collect())
+            .collect()
+    };
+    let teleop = text(&snap.sessions[0], 31);
+    assert!(
+        teleop.iter().any(|l| l.contains("runs until stopped")),
+        "{teleop:?}"
+    );
+    let reach = text(&snap.sessions[1], 31);
+    assert_eq!(reach[0], "2/3 handles reached by pr2 in…");
+    assert_eq!(reach[1], "object              distance_mm");
+    assert_eq!(reach[2], "drawer                      4.2");
+    assert!(reach.iter().all(|l| l.chars().count() <= 31), "{reach:?}");
+    let wide = text(&snap.sessions[1], 100);
+    let row = wide.iter().find(|l| l.starts_with("fridge_door")).unwrap();
+    let cells: Vec<&str> = row.split_whitespace().take(6).collect();
+    assert_eq!(cells, ["fridge_door", "31.0", "no", "r_arm", "pose", "135"]);
 }
