@@ -3,6 +3,7 @@
 
 mod surfaces_support;
 
+use std::fmt::Write as _;
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::{Command, Output};
@@ -145,12 +146,14 @@ fn full_pose_csv_with_header() {
     for i in 0..40 {
         let a = i as f64 * 0.04;
         let (s, c) = ((0.5 * a).sin(), (0.5 * a).cos());
-        text += &format!(
-            "{},{},{},0.8,0,0,{s},{c}\n",
+        writeln!(
+            text,
+            "{},{},{},0.8,0,0,{s},{c}",
             i as f64 * 0.1,
             0.5 * a.cos(),
             0.5 * a.sin()
-        );
+        )
+        .unwrap();
     }
     let p = temp_file("door.csv", &text);
     let v = json(&mantis(&["fit", "--format", "json", p.to_str().unwrap()]));
@@ -219,8 +222,11 @@ fn structure_of_a_cabinet_with_two_drawers() {
             (0.02 * (k - 20) as f64, 0.4)
         };
         let t = k as f64 * 0.1;
-        text +=
-            &format!("{t},body,0,0,0\n{t},drawer_top,{a},0,0.8\n{t},drawer_low,{b},0.001,0.4\n");
+        writeln!(
+            text,
+            "{t},body,0,0,0\n{t},drawer_top,{a},0,0.8\n{t},drawer_low,{b},0.001,0.4"
+        )
+        .unwrap();
     }
     let p = temp_file("cabinet.csv", &text);
     let v = json(&mantis(&[

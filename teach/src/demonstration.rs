@@ -151,6 +151,7 @@ impl Demonstration {
     }
 
     /// The same samples with time stamps shifted so that the first one is 0 s.
+    #[must_use]
     pub fn shifted_to_zero(&self) -> Self {
         let t0 = self.time_s[0];
         Self {

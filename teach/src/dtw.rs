@@ -99,8 +99,10 @@ pub fn ddtw_derivatives(demo: &Demonstration) -> Result<DMatrix<f64>> {
         let back = t[i] - t[i - 1];
         let span = t[i + 1] - t[i - 1];
         for d in 0..demo.dim() {
-            out[(i, d)] =
-                ((x[(i, d)] - x[(i - 1, d)]) / back + (x[(i + 1, d)] - x[(i - 1, d)]) / span) / 2.0;
+            out[(i, d)] = f64::midpoint(
+                (x[(i, d)] - x[(i - 1, d)]) / back,
+                (x[(i + 1, d)] - x[(i - 1, d)]) / span,
+            );
         }
     }
     // K&P: the end points take their neighbour's estimate.
@@ -376,7 +378,7 @@ mod tests {
         assert_eq!(*path.pairs.last().unwrap(), (n - 1, m - 1));
         for w in path.pairs.windows(2) {
             let (di, dj) = (w[1].0 - w[0].0, w[1].1 - w[0].1);
-            assert!(matches!((di, dj), (1, 0) | (0, 1) | (1, 1)));
+            assert!(matches!((di, dj), (1, 0 | 1) | (0, 1)));
         }
         assert!(path.pairs.iter().all(|&(i, j)| in_band(i, j, n, m, band)));
         let along: f64 = path.pairs.iter().map(|&(i, j)| c[(i, j)]).sum();
@@ -450,9 +452,9 @@ mod tests {
             for _ in 0..60 {
                 let mid = 0.5 * (lo + hi);
                 if warp(mid, amplitude) < t {
-                    lo = mid
+                    lo = mid;
                 } else {
-                    hi = mid
+                    hi = mid;
                 }
             }
             worst_time = worst_time.max((alignment.warped_time_s[1][i] - lo).abs());

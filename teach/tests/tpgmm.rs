@@ -1,5 +1,5 @@
 //! The full learning pipeline on real demonstrations: four 2-D demonstrations with two task
-//! frames each (`/work/shared/data/demonstrations/tpgmm`, see its PROVENANCE entry). Frame 1
+//! frames each (`demonstrations/tpgmm` of the recorded data set, see its PROVENANCE entry). Frame 1
 //! is where every demonstration starts, frame 2 (placed differently each time) where it
 //! ends, so the frame-relative constraints must be tight at those ends.
 
@@ -12,7 +12,7 @@ use mantis_teach::{
 use nalgebra::DMatrix;
 
 fn data_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/demonstrations/tpgmm")
+    mantis_testdata::data("demonstrations/tpgmm")
 }
 
 /// Comma-separated rows of numbers.

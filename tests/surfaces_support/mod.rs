@@ -9,11 +9,9 @@ use std::time::{Duration, Instant};
 
 use serde_json::Value;
 
-/// A file of the real articulation tracks in `../shared/data/articulation`.
+/// A file of the real articulation tracks (`articulation/` of the recorded data set).
 pub fn articulation_data(rel: &str) -> String {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/data/articulation")
-        .join(rel)
+    mantis_testdata::data(std::path::Path::new("articulation").join(rel))
         .display()
         .to_string()
 }
@@ -91,7 +89,7 @@ impl Client {
     pub fn for_base(base: &str) -> Client {
         let config = ureq::Agent::config_builder()
             .http_status_as_error(false)
-            .timeout_global(Some(Duration::from_secs(60)))
+            .timeout_global(Some(Duration::from_mins(1)))
             .build();
         Client {
             agent: ureq::Agent::new_with_config(config),

@@ -45,7 +45,7 @@ fn main() {
                         }
                     }
                     Err(mantis_math::IkError::NotConverged { best, .. }) => {
-                        worst = worst.max(best.pos_error_m)
+                        worst = worst.max(best.pos_error_m);
                     }
                     Err(e) => panic!("{e}"),
                 }

@@ -22,11 +22,8 @@ fn all_chains() -> Vec<KinematicChain> {
 }
 
 fn table(name: &str) -> String {
-    let path = format!(
-        "{}/../../../shared/data/robots/{name}",
-        env!("CARGO_MANIFEST_DIR")
-    );
-    std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("cannot read {path}: {e}"))
+    let path = mantis_testdata::data(format!("robots/{name}"));
+    std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()))
 }
 
 fn iso_close(a: &Isometry3<f64>, b: &Isometry3<f64>, tol: f64) -> bool {

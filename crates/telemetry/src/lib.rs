@@ -375,7 +375,7 @@ impl MemoryTelemetry {
         // A panic while holding the lock cannot leave the Vec half-written.
         self.events
             .lock()
-            .unwrap_or_else(|poisoned| poisoned.into_inner())
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
     }
 }
 
@@ -393,7 +393,7 @@ impl Telemetry for MemoryTelemetry {
 
 impl<T: Telemetry + ?Sized> Telemetry for Arc<T> {
     fn log(&self, event: TelemetryEvent) {
-        (**self).log(event)
+        (**self).log(event);
     }
     fn flush(&self) -> Result<(), TelemetryError> {
         (**self).flush()

@@ -63,7 +63,7 @@ impl Shared {
         *self
             .last_sink_error
             .lock()
-            .unwrap_or_else(|p| p.into_inner()) = Some(format!("{entity}: {err}"));
+            .unwrap_or_else(std::sync::PoisonError::into_inner) = Some(format!("{entity}: {err}"));
     }
 }
 
@@ -300,7 +300,7 @@ impl Telemetry for RerunTelemetry {
             .shared
             .last_sink_error
             .lock()
-            .unwrap_or_else(|p| p.into_inner())
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
             .take();
         match last {
             Some(detail) => Err(TelemetryError::Sink {
@@ -549,9 +549,10 @@ pub fn rerun_cli_path() -> Option<PathBuf> {
     if let Some(p) = std::env::var_os("MANTIS_RERUN_BIN") {
         return Some(PathBuf::from(p));
     }
-    let venv = std::env::var_os("MANTIS_VENV")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../.venv"));
+    let venv = std::env::var_os("MANTIS_VENV").map_or_else(
+        || Path::new(env!("CARGO_MANIFEST_DIR")).join("../../.venv"),
+        PathBuf::from,
+    );
     if let Some(p) = venv_rerun_cli(&venv) {
         return Some(p);
     }

@@ -217,10 +217,28 @@ fn a_foreign_root_is_a_caller_bug_caught_in_debug_builds() {
 }
 
 #[test]
-#[cfg_attr(debug_assertions, should_panic(expected = "telemetry caller bug"))]
-fn the_noop_sink_checks_roots_in_debug_builds() {
+fn the_noop_sink_checks_roots_in_debug_builds_and_drops_in_release() {
+    let outcome = std::panic::catch_unwind(|| {
+        NoopTelemetry.log(TelemetryEvent::Scalar {
+            entity: "robot/x".into(),
+            sim_time_s: 0.0,
+            value: 1.0,
+        });
+    });
+    if cfg!(debug_assertions) {
+        let payload = outcome.expect_err("a bad root must panic in debug builds");
+        let message = payload
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| payload.downcast_ref::<&str>().copied())
+            .unwrap_or_default();
+        assert!(message.contains("telemetry caller bug"), "{message}");
+    } else {
+        assert!(outcome.is_ok(), "release builds drop a bad event");
+    }
+    // A good event passes in every build.
     NoopTelemetry.log(TelemetryEvent::Scalar {
-        entity: "robot/x".into(),
+        entity: "metrics/x".into(),
         sim_time_s: 0.0,
         value: 1.0,
     });

@@ -16,7 +16,9 @@ mod common;
 static PORT_CHOICE: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 fn port_lock() -> std::sync::MutexGuard<'static, ()> {
-    PORT_CHOICE.lock().unwrap_or_else(|p| p.into_inner())
+    PORT_CHOICE
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
 #[test]
@@ -72,7 +74,7 @@ impl Viewer {
         // Generous: the binary starts in ~1 s, but CI machines are shared.
         while TcpStream::connect_timeout(&addr, Duration::from_millis(200)).is_err() {
             assert!(
-                start.elapsed() < Duration::from_secs(60),
+                start.elapsed() < Duration::from_mins(1),
                 "rerun did not listen on {port}"
             );
             std::thread::sleep(Duration::from_millis(100));
@@ -184,18 +186,43 @@ fn connect_rejects_urls_that_are_not_a_viewer_proxy() {
 
 #[test]
 fn spawn_without_a_display_fails_clearly() {
-    let headless =
-        std::env::var_os("DISPLAY").is_none() && std::env::var_os("WAYLAND_DISPLAY").is_none();
-    let default_port_taken =
+    // The display is a property of the process, so the check runs in a child without one.
+    let out = Command::new(std::env::current_exe().unwrap())
+        .args([
+            "--exact",
+            "spawn_in_a_process_without_a_display",
+            "--ignored",
+            "--nocapture",
+        ])
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success() && stdout.contains("1 passed"),
+        "child failed:\n{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+#[ignore = "child process of spawn_without_a_display_fails_clearly"]
+fn spawn_in_a_process_without_a_display() {
+    assert!(
+        std::env::var_os("DISPLAY").is_none() && std::env::var_os("WAYLAND_DISPLAY").is_none(),
+        "run through spawn_without_a_display_fails_clearly, which removes the display"
+    );
+    let viewer_listening =
         TcpStream::connect_timeout(&([127, 0, 0, 1], 9876).into(), Duration::from_millis(300))
             .is_ok();
-    if !headless || default_port_taken {
-        eprintln!("skipped: a display is present or a viewer already listens on 9876");
+    let result = open_sink(&SinkSpec::Spawn, "t");
+    if viewer_listening {
+        // A viewer already on the default port is reused; no display is needed for that.
+        assert!(result.is_ok(), "{:?}", result.err());
         return;
     }
-    let err = open_sink(&SinkSpec::Spawn, "t")
-        .err()
-        .expect("no display, no viewer");
+    let err = result.err().expect("no display, no viewer");
     assert!(matches!(err, TelemetryError::SpawnFailed { .. }), "{err:?}");
     assert!(err.to_string().contains("no graphical display"), "{err}");
 }

@@ -29,7 +29,11 @@ impl fmt::Display for MissingData {
         } else {
             format!("the default beside the checkout; set {DATA_ENV} to the data folder")
         };
-        write!(f, "recorded data not found at {} ({origin})", self.path.display())
+        write!(
+            f,
+            "recorded data not found at {} ({origin})",
+            self.path.display()
+        )
     }
 }
 
@@ -104,7 +108,10 @@ mod tests {
             panic!("a file that does not exist was found");
         };
         let line = e.to_string();
-        assert!(line.contains("no/such/file.log") || line.contains("shared/data"), "{line}");
+        assert!(
+            line.contains("no/such/file.log") || line.contains("shared/data"),
+            "{line}"
+        );
         assert!(line.contains(DATA_ENV), "{line}");
         assert!(!line.contains('\n'), "{line}");
     }

@@ -307,28 +307,27 @@ impl<R: BufRead> LinkReader<R> {
                 return Ok(None);
             };
             let fields = split_fields(&text);
-            let format = match &self.format {
-                Some(f) => f.clone(),
-                None => {
-                    if !looks_numeric(fields[0]) {
-                        let f = parse_link_header(&fields, line)?;
-                        self.format = Some(f);
-                        continue;
-                    }
-                    if ![3, 7, 9].contains(&fields.len()) {
-                        return Err(TrackError::Line {
-                            line,
-                            message: format!(
-                                "{} columns; expected 3 (x y z), 7 (x y z qx qy qz qw) or 9 (plus width height)",
-                                fields.len()
-                            ),
-                        });
-                    }
-                    let f = LinkFormat::Text(fields.len());
-                    self.format = Some(f.clone());
-                    self.first_data_line = line;
-                    f
+            let format = if let Some(f) = &self.format {
+                f.clone()
+            } else {
+                if !looks_numeric(fields[0]) {
+                    let f = parse_link_header(&fields, line)?;
+                    self.format = Some(f);
+                    continue;
                 }
+                if ![3, 7, 9].contains(&fields.len()) {
+                    return Err(TrackError::Line {
+                        line,
+                        message: format!(
+                            "{} columns; expected 3 (x y z), 7 (x y z qx qy qz qw) or 9 (plus width height)",
+                            fields.len()
+                        ),
+                    });
+                }
+                let f = LinkFormat::Text(fields.len());
+                self.format = Some(f.clone());
+                self.first_data_line = line;
+                f
             };
             return match format {
                 LinkFormat::Text(cols) => {
@@ -513,40 +512,36 @@ impl<R: BufRead> PartsReader<R> {
             return Ok(None);
         };
         let fields: Vec<&str> = text.split(',').map(str::trim).collect();
-        let with_orientation = match self.with_orientation {
-            Some(w) => w,
-            None => {
-                let names: Vec<String> = fields.iter().map(|f| f.to_ascii_lowercase()).collect();
-                let w = match names.join(",").as_str() {
-                    "t,part,x,y,z" => false,
-                    "t,part,x,y,z,qx,qy,qz,qw" => true,
-                    other => {
-                        let expected = ["t", "part", "x", "y", "z", "qx", "qy", "qz", "qw"];
-                        let field = names
-                            .iter()
-                            .zip(expected)
-                            .find(|(a, b)| a.as_str() != *b)
-                            // An empty name would make "field : ..."; name the column instead.
-                            .map(|(a, b)| {
+        let Some(with_orientation) = self.with_orientation else {
+            let names: Vec<String> = fields.iter().map(|f| f.to_ascii_lowercase()).collect();
+            let w = match names.join(",").as_str() {
+                "t,part,x,y,z" => false,
+                "t,part,x,y,z,qx,qy,qz,qw" => true,
+                other => {
+                    let expected = ["t", "part", "x", "y", "z", "qx", "qy", "qz", "qw"];
+                    let field = names
+                        .iter()
+                        .zip(expected)
+                        .find(|(a, b)| a.as_str() != *b)
+                        .map_or_else(
+                            || other.to_string(),
+                            |(a, b)| {
                                 if a.is_empty() {
                                     b.to_string()
                                 } else {
                                     a.clone()
                                 }
-                            })
-                            .unwrap_or_else(|| other.to_string());
-                        return Err(TrackError::Field {
-                            line,
-                            field,
-                            message: format!(
-                                "header must be t,part,x,y,z[,qx,qy,qz,qw], got '{text}'"
-                            ),
-                        });
-                    }
-                };
-                self.with_orientation = Some(w);
-                return self.next_record();
-            }
+                            },
+                        );
+                    return Err(TrackError::Field {
+                        line,
+                        field,
+                        message: format!("header must be t,part,x,y,z[,qx,qy,qz,qw], got '{text}'"),
+                    });
+                }
+            };
+            self.with_orientation = Some(w);
+            return self.next_record();
         };
         let cols = if with_orientation { 9 } else { 5 };
         if fields.len() != cols {

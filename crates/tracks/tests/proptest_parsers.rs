@@ -12,13 +12,17 @@ use mantis_tracks::{
 };
 use proptest::prelude::*;
 use proptest::sample::Index;
-use proptest::test_runner::RngSeed;
+use proptest::test_runner::{FileFailurePersistence, RngSeed};
 
 fn config() -> ProptestConfig {
     ProptestConfig {
         cases: 256,
         rng_seed: RngSeed::Fixed(0x7261_636b),
-        failure_persistence: None,
+        // A failing case is saved beside this file and replayed first on every later run;
+        // the saved cases are committed with the fix.
+        failure_persistence: Some(Box::new(FileFailurePersistence::WithSource(
+            "proptest-regressions",
+        ))),
         ..ProptestConfig::default()
     }
 }
@@ -27,9 +31,17 @@ fn norm(q: &[f64; 4]) -> f64 {
     q.iter().map(|c| c * c).sum::<f64>().sqrt()
 }
 
+#[allow(
+    clippy::naive_bytecount,
+    reason = "test inputs are a few kB; a byte-counting dependency is not worth it"
+)]
+fn newlines_in(bytes: &[u8]) -> usize {
+    bytes.iter().filter(|&&b| b == b'\n').count()
+}
+
 /// Lines of the input as the parser counts them (a last line without `\n` counts).
 fn lines_in(bytes: &[u8]) -> usize {
-    let newlines = bytes.iter().filter(|&&b| b == b'\n').count();
+    let newlines = newlines_in(bytes);
     let tail = bytes.last().is_some_and(|&b| b != b'\n');
     (newlines + usize::from(tail)).max(1)
 }
@@ -685,14 +697,14 @@ fn check_corrupted<T>(
                     prop_assert!(
                         shown.starts_with(&format!("line {line}, field {field}:")),
                         "{shown}"
-                    )
+                    );
                 }
                 Expect::Norm => {
                     prop_assert!(
                         shown.starts_with(&format!("line {line}, field qx,qy,qz,qw:"))
                             && shown.contains("quaternion norm"),
                         "{shown}"
-                    )
+                    );
                 }
                 _ => {}
             }
@@ -769,7 +781,7 @@ impl PartsTrack {
             .filter(|&(ti, pi)| self.present[ti * MAX_PARTS + pi])
             .map(|(ti, pi)| (self.order[ti * MAX_PARTS + pi], ti, pi))
             .collect();
-        cells.sort();
+        cells.sort_unstable();
         cells.into_iter().map(|(_, ti, pi)| (ti, pi)).collect()
     }
 
@@ -993,7 +1005,7 @@ proptest! {
         let e = read_link_track(reader, usize::MAX)
             .err()
             .ok_or_else(|| TestCaseError::fail("a failing reader gave a track"))?;
-        let line = bytes[..at].iter().filter(|&&b| b == b'\n').count() + 1;
+        let line = newlines_in(&bytes[..at]) + 1;
         prop_assert!(matches!(e, TrackError::Io { .. }), "{}", e);
         prop_assert_eq!(e.line(), line, "{}", e);
     }

@@ -9,9 +9,10 @@ use mantis_telemetry::{Shape, TelemetryEvent};
 
 /// `MANTIS_VENV`, else `<workspace>/.venv`.
 pub fn venv() -> PathBuf {
-    std::env::var_os("MANTIS_VENV")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../.venv"))
+    std::env::var_os("MANTIS_VENV").map_or_else(
+        || Path::new(env!("CARGO_MANIFEST_DIR")).join("../../.venv"),
+        PathBuf::from,
+    )
 }
 
 pub fn python() -> PathBuf {
