@@ -84,7 +84,8 @@ impl ApiError {
 }
 
 /// The HTTP status an engine error answers with: 404 for unknown ids, 422 for bad names
-/// and values, 409 for a request the session's state refuses, 429 when the engine is
+/// and values (a joint target outside its limits among them), 409 for a request the
+/// session's state refuses (an engaged emergency stop among them), 429 when the engine is
 /// full, 5xx for failures of the machinery.
 pub fn status_of(e: &EngineError) -> StatusCode {
     match e {
@@ -105,9 +106,11 @@ pub fn status_of(e: &EngineError) -> StatusCode {
         EngineError::Busy { .. } => StatusCode::TOO_MANY_REQUESTS,
         EngineError::Telemetry(_) => StatusCode::BAD_GATEWAY,
         EngineError::Backend(b) => match b {
-            BackendError::UnknownJoint { .. } | BackendError::UnknownSensor { .. } => {
-                StatusCode::UNPROCESSABLE_ENTITY
-            }
+            BackendError::UnknownJoint { .. }
+            | BackendError::UnknownSensor { .. }
+            | BackendError::OutOfLimit { .. } => StatusCode::UNPROCESSABLE_ENTITY,
+            // The robot's own emergency stop refused a motion: the session's state, as above.
+            BackendError::EmergencyStopped { .. } => StatusCode::CONFLICT,
             BackendError::PythonEnvironment { .. } => StatusCode::SERVICE_UNAVAILABLE,
             BackendError::Timeout { .. } => StatusCode::GATEWAY_TIMEOUT,
             _ => StatusCode::INTERNAL_SERVER_ERROR,
@@ -306,6 +309,20 @@ mod tests {
                     what: "state".into(),
                 }),
                 StatusCode::GATEWAY_TIMEOUT,
+            ),
+            (
+                EngineError::from(BackendError::OutOfLimit {
+                    joint: "r_elbow_flex_joint".into(),
+                    target: 1.0,
+                    limits: [-2.3, 0.0],
+                }),
+                StatusCode::UNPROCESSABLE_ENTITY,
+            ),
+            (
+                EngineError::from(BackendError::EmergencyStopped {
+                    command: "set_joint_targets",
+                }),
+                StatusCode::CONFLICT,
             ),
         ];
         for (e, status) in cases {

@@ -101,6 +101,7 @@ pub fn run(global: &GlobalArgs, args: RunArgs) -> ExitCode {
             telemetry: telemetry.clone(),
             max_sessions: 1,
             records: Some(records),
+            ..EngineConfig::default()
         });
         engine.set_stream_label(sink_spec.to_string());
         let Outcome::Session(info) = engine.execute(Action::StartSession(spec)).await? else {

@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use mantis_backends::{SimConfig, SimHandle};
+use mantis_robot::{EmergencyStop, Faults, JointLimits, LimitPolicy, StateReader};
 use mantis_telemetry::{NoopTelemetry, SinkSpec, Telemetry};
 use tokio::sync::broadcast;
 
@@ -16,9 +16,9 @@ use crate::action::{
     Action, EngineEvent, EngineSnapshot, Outcome, RecordView, SessionInfo, SessionSpec,
     SessionStatus,
 };
+use crate::backend::{Backend, MujocoBackend};
 use crate::error::EngineError;
 use crate::kind::SessionKind;
-use crate::motion::hold_targets;
 use crate::plugin::SessionPlugin;
 use crate::record::{self, Records};
 use crate::report::Models;
@@ -34,6 +34,8 @@ pub struct EngineConfig {
     pub max_sessions: usize,
     /// Where sessions are recorded; `None` records nothing.
     pub records: Option<Arc<Records>>,
+    /// Opens each session's robot: MuJoCo unless told otherwise.
+    pub backend: Arc<dyn Backend>,
 }
 
 impl Default for EngineConfig {
@@ -42,6 +44,7 @@ impl Default for EngineConfig {
             telemetry: Arc::new(NoopTelemetry),
             max_sessions: 8,
             records: None,
+            backend: Arc::new(MujocoBackend),
         }
     }
 }
@@ -65,6 +68,7 @@ pub struct Engine {
     log: Mutex<VecDeque<String>>,
     runtime: tokio::runtime::Handle,
     records: Option<Arc<Records>>,
+    backend: Arc<dyn Backend>,
 }
 
 /// Most trials one session may run (a typo of a few digits must not queue days of work).
@@ -87,6 +91,7 @@ impl Engine {
             log: Mutex::new(VecDeque::new()),
             runtime: tokio::runtime::Handle::current(),
             records: cfg.records,
+            backend: cfg.backend,
         })
     }
 
@@ -215,7 +220,7 @@ impl Engine {
                 if let Some(state) = ctx.latest_state() {
                     return Ok(Outcome::State(state));
                 }
-                let state = ctx.sim()?.state().wait_async().await?;
+                let state = ctx.robot()?.state().wait_async().await?;
                 Ok(Outcome::State(ctx.publish_state(state, false)))
             }
             action @ (Action::JogEndEffector { .. }
@@ -237,6 +242,9 @@ impl Engine {
                 let mut infos = Vec::new();
                 for Live { ctx, .. } in targets {
                     if ctx.estopped() {
+                        if let Ok(robot) = ctx.robot() {
+                            robot.release();
+                        }
                         ctx.set_estop(false);
                         ctx.log_line("emergency stop released");
                     }
@@ -246,9 +254,9 @@ impl Engine {
             }
             Action::InjectFault { session, fault } => {
                 let ctx = self.ctx(&session)?;
-                let sim = ctx.sim()?;
+                let robot = ctx.robot()?;
                 let text = serde_json::to_string(&fault).unwrap_or_default();
-                sim.inject_fault(fault).wait_async().await?;
+                robot.inject_fault(fault).wait_async().await?;
                 ctx.log_line(format!("fault injected: {text}"));
                 Ok(Outcome::Ack)
             }
@@ -279,7 +287,7 @@ impl Engine {
             }
             Action::ClearFaults { session } => {
                 let ctx = self.ctx(&session)?;
-                ctx.sim()?.clear_faults().wait_async().await?;
+                ctx.robot()?.clear_faults().wait_async().await?;
                 ctx.log_line("faults cleared");
                 Ok(Outcome::Ack)
             }
@@ -442,15 +450,17 @@ impl Engine {
             "starting {} on {} in {}",
             ctx.spec.kind, ctx.spec.robot, ctx.spec.scene
         ));
-        let body = self.runtime.spawn(run_session(ctx.clone(), plugin));
+        let body = self
+            .runtime
+            .spawn(run_session(ctx.clone(), plugin, self.backend.clone()));
         let watcher_ctx = ctx.clone();
         // A panicking session body must still end as `failed`, not vanish.
         self.runtime.spawn(async move {
             if let Err(e) = body.await {
                 let err = EngineError::task(format!("session {}", watcher_ctx.id), e);
                 end_session(&watcher_ctx, SessionStatus::Failed, Some(err)).await;
-                if let Some(sim) = watcher_ctx.take_sim() {
-                    let _ = tokio::task::spawn_blocking(move || sim.shutdown()).await;
+                if let Some(robot) = watcher_ctx.take_robot() {
+                    let _ = tokio::task::spawn_blocking(move || drop(robot)).await;
                 }
             }
         });
@@ -468,48 +478,51 @@ fn owned(names: &[&str]) -> Vec<String> {
     names.iter().map(|s| (*s).to_owned()).collect()
 }
 
-/// Freezes a session: the kind drops its queued motion, then arm targets = current q and
-/// base velocity 0.
+/// Freezes a session: the kind drops its queued motion, then the robot's emergency stop is
+/// engaged (base velocity 0, every servo holding its joint's current position, motion
+/// refused until released).
 async fn estop(live: &Live) -> Result<(), EngineError> {
     let ctx = &live.ctx;
     ctx.set_estop(true);
     let _gate = ctx.motion_gate.lock().await;
     live.plugin.on_emergency_stop();
-    let Ok(sim) = ctx.sim() else {
-        // Still starting: the session body checks the flag before it moves.
+    let Ok(robot) = ctx.robot() else {
+        // Still starting: the robot just opened holds still, and the session body checks
+        // the flag before it moves.
         return Ok(());
     };
-    let hold = sim.set_base_velocity(0.0, 0.0, 0.0);
-    let state = sim.state().wait_async().await?;
-    hold.wait_async().await?;
-    let targets = hold_targets(sim.description(), &state.q);
-    sim.set_joint_targets(targets).wait_async().await?;
+    robot.engage().wait_async().await?;
+    let state = robot.state().wait_async().await?;
     ctx.publish_state(state, true);
     ctx.log_line("EMERGENCY STOP: motion frozen");
     Ok(())
 }
 
-/// The life of one session: start the simulation, run the kind's body, record the end.
-async fn run_session(ctx: Arc<SessionCtx>, plugin: Arc<dyn SessionPlugin>) {
-    let cfg = SimConfig {
-        robot: ctx.spec.robot.clone(),
-        scene: ctx.spec.scene.clone(),
-        seed: ctx.spec.seed,
-        timestep_s: None,
-    };
-    let sim = match tokio::task::spawn_blocking(move || SimHandle::spawn(cfg)).await {
-        Ok(Ok(sim)) => sim,
+/// The life of one session: open the robot, run the kind's body, record the end.
+async fn run_session(
+    ctx: Arc<SessionCtx>,
+    plugin: Arc<dyn SessionPlugin>,
+    backend: Arc<dyn Backend>,
+) {
+    let spec = ctx.spec.clone();
+    let robot = match tokio::task::spawn_blocking(move || backend.open(&spec)).await {
+        Ok(Ok(robot)) => robot,
         Ok(Err(e)) => return end_session(&ctx, SessionStatus::Failed, Some(e.into())).await,
         Err(e) => {
             let err = EngineError::task(format!("the simulation start-up of {}", ctx.id), e);
             return end_session(&ctx, SessionStatus::Failed, Some(err)).await;
         }
     };
-    ctx.set_description(sim.description().clone());
-    record::start(&ctx, sim.description().clone()).await;
-    ctx.set_sim(sim.clone());
+    // Clamped, as the servos' own ranges did before the limits were checked here.
+    let robot = Arc::new(EmergencyStop::new(JointLimits::new(
+        robot,
+        LimitPolicy::Clamp,
+    )));
+    ctx.set_description(robot.description().clone());
+    record::start(&ctx, robot.description().clone()).await;
+    ctx.set_robot(robot.clone());
     let end = async {
-        let state = sim.state().wait_async().await?;
+        let state = robot.state().wait_async().await?;
         ctx.set_started_at(state.sim_time_s);
         ctx.publish_state(state, true);
         ctx.set_status(if ctx.paused() {
@@ -518,7 +531,7 @@ async fn run_session(ctx: Arc<SessionCtx>, plugin: Arc<dyn SessionPlugin>) {
             SessionStatus::Running
         });
         ctx.log_line(format!("{} running", ctx.spec.kind));
-        plugin.run(&ctx, &sim).await
+        plugin.run(&ctx, &*robot).await
     }
     .await;
     match end {
@@ -534,9 +547,10 @@ async fn run_session(ctx: Arc<SessionCtx>, plugin: Arc<dyn SessionPlugin>) {
         }
         Err(SessionEnd::Failed(e)) => end_session(&ctx, SessionStatus::Failed, Some(e)).await,
     }
-    drop(sim);
-    if let Some(sim) = ctx.take_sim() {
-        let _ = tokio::task::spawn_blocking(move || sim.shutdown()).await;
+    drop(robot);
+    // The last handle shuts the robot down, which may wait for its thread.
+    if let Some(robot) = ctx.take_robot() {
+        let _ = tokio::task::spawn_blocking(move || drop(robot)).await;
     }
 }
 
@@ -549,3 +563,7 @@ async fn end_session(ctx: &Arc<SessionCtx>, status: SessionStatus, failure: Opti
     record::finish(ctx, status).await;
     ctx.set_status(status);
 }
+
+#[cfg(test)]
+#[path = "engine_tests.rs"]
+mod tests;

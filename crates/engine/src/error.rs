@@ -175,6 +175,8 @@ impl EngineError {
                 BackendError::PythonEnvironment { .. } => "python_environment",
                 BackendError::Stopped => "simulation_stopped",
                 BackendError::Timeout { .. } => "timeout",
+                BackendError::OutOfLimit { .. } => "out_of_limit",
+                BackendError::EmergencyStopped { .. } => "emergency_stopped",
                 _ => "backend_error",
             },
         }
@@ -199,7 +201,10 @@ impl EngineError {
             | EngineError::UnknownRecord { .. } => true,
             EngineError::Backend(b) => matches!(
                 b,
-                BackendError::UnknownJoint { .. } | BackendError::UnknownSensor { .. }
+                BackendError::UnknownJoint { .. }
+                    | BackendError::UnknownSensor { .. }
+                    | BackendError::OutOfLimit { .. }
+                    | BackendError::EmergencyStopped { .. }
             ),
             EngineError::Busy { .. }
             | EngineError::Telemetry(_)

@@ -1,7 +1,8 @@
 //! The actions engine of Mantis: one typed [`Action`] per operation and one [`Engine`] that
 //! executes them, so the console and the HTTP server are thin front ends over the same
 //! behaviour. The engine owns the sessions; each session owns its own simulation (an
-//! isolated MuJoCo instance behind a [`mantis_backends::SimHandle`]) and runs on its own
+//! isolated MuJoCo instance by default, any [`Backend`] of the `mantis-robot` capabilities
+//! inside its joint limits and emergency stop) and runs on its own
 //! tokio task, so no action ever blocks its caller on the physics. Each [`SessionKind`] is
 //! a plug-in (its body, the actions only it accepts, what an emergency stop drops, its
 //! models, its typed [`SessionReport`]): `teleop` (the live robot: the simulation advances
@@ -12,12 +13,13 @@
 //!
 //! Layers, each file importing only those below it: the vocabulary (`kind`, `table`, the
 //! kinds' report types such as `sessions/reach/report.rs`, then `report`, `action`,
-//! `error`); the shared session state (`session`, with `record`) and leaf helpers
+//! `error`); where robots come from (`backend`); the shared session state (`session`, with `record`) and leaf helpers
 //! (`motion`, `viz`, `sensors`); the plug-in trait (`plugin`); the kinds
 //! (`sessions/teleop.rs`, `sessions/reach/`) and their registry (`sessions/mod.rs`); the
 //! engine (`engine`).
 
 mod action;
+mod backend;
 mod engine;
 mod error;
 mod kind;
@@ -35,6 +37,7 @@ pub use action::{
     Action, ActionKind, EngineEvent, EngineSnapshot, Outcome, RecordView, SensorReading,
     SensorStreams, SessionId, SessionInfo, SessionSpec, SessionStatus, SessionView,
 };
+pub use backend::{Backend, KinematicBackend, MujocoBackend};
 pub use engine::{Engine, EngineConfig, MAX_RECORDS_LISTED, MAX_TRIALS, TELEMETRY_APP_ID};
 pub use error::EngineError;
 pub use kind::{SessionKind, UnknownKind};

@@ -1,6 +1,6 @@
 //! Small facts about a robot's state and commands that the engine and every session kind
-//! share: frames read from a state, the targets that hold a robot still, which backend
-//! errors end a simulation, and the checks a motion command's arguments pass.
+//! share: frames read from a state, which backend errors end a simulation, and the checks a
+//! motion command's arguments pass.
 
 use mantis_backends::BackendError;
 use mantis_backends::api::{BasePose, Pose, RobotDescription, RobotState};
@@ -38,16 +38,6 @@ pub(crate) fn world_from_base(state: &RobotState) -> Isometry3<f64> {
             || world_from_planar_base(&state.base),
             |(_, p)| p.to_isometry(),
         )
-}
-
-/// Position targets that hold every servoed joint (all but the base) where it is.
-pub(crate) fn hold_targets(d: &RobotDescription, q: &[f64]) -> Vec<(String, f64)> {
-    d.joints
-        .iter()
-        .zip(q)
-        .filter(|(j, _)| j.group != "base" && !j.group.ends_with("gripper"))
-        .map(|(j, q)| (j.name.clone(), *q))
-        .collect()
 }
 
 /// Errors after which the simulation cannot go on.

@@ -7,7 +7,7 @@
 use std::future::Future;
 use std::pin::Pin;
 
-use mantis_backends::SimHandle;
+use mantis_robot::Robot;
 
 use crate::action::{Action, ActionKind, Outcome};
 use crate::error::EngineError;
@@ -35,7 +35,7 @@ pub(crate) trait SessionPlugin: Send + Sync {
     fn run<'a>(
         &'a self,
         ctx: &'a SessionCtx,
-        sim: &'a SimHandle,
+        robot: &'a dyn Robot,
     ) -> BoxFuture<'a, Result<SessionReport, SessionEnd>>;
 
     /// One of the [`accepts`](Self::accepts) actions, addressed to this session while it

@@ -5,8 +5,8 @@
 
 use std::collections::HashSet;
 
-use mantis_backends::SimHandle;
 use mantis_backends::api::{Image, ImageKind, RobotDescription, SensorKind, TactileArray};
+use mantis_robot::Robot;
 use mantis_telemetry::TelemetryEvent;
 
 use crate::action::{SensorReading, SensorStreams};
@@ -129,19 +129,19 @@ impl SensorLogger {
     pub async fn tick(
         &mut self,
         ctx: &SessionCtx,
-        sim: &SimHandle,
+        robot: &dyn Robot,
         d: &RobotDescription,
         t_s: f64,
     ) -> Result<(), SessionEnd> {
         if t_s - self.last_reading_s >= READING_PERIOD_S * 0.99 {
             self.last_reading_s = t_s;
-            let readings = self.readings(ctx, sim, d, t_s).await?;
+            let readings = self.readings(ctx, robot, d, t_s).await?;
             ctx.set_sensor_readings(readings);
         }
         let streams = lock(&ctx.streams).clone();
         if !streams.sensors.is_empty() && t_s - self.last_stream_s >= 0.99 / streams.rate_hz {
             self.last_stream_s = t_s;
-            self.stream(ctx, sim, &streams, t_s).await?;
+            self.stream(ctx, robot, &streams, t_s).await?;
         }
         Ok(())
     }
@@ -149,7 +149,7 @@ impl SensorLogger {
     async fn readings(
         &mut self,
         ctx: &SessionCtx,
-        sim: &SimHandle,
+        robot: &dyn Robot,
         d: &RobotDescription,
         t_s: f64,
     ) -> Result<Vec<SensorReading>, SessionEnd> {
@@ -161,24 +161,24 @@ impl SensorLogger {
                 continue;
             }
             let values = match s.kind {
-                SensorKind::ForceTorque => sim.wrench(&s.name).wait_async().await.map(|w| {
+                SensorKind::ForceTorque => robot.wrench(&s.name).wait_async().await.map(|w| {
                     let [fx, fy, fz] = w.force_n;
                     let [tx, ty, tz] = w.torque_nm;
                     vec![fx, fy, fz, tx, ty, tz]
                 }),
-                SensorKind::Gripper => sim
+                SensorKind::Gripper => robot
                     .gripper_state(&s.name)
                     .wait_async()
                     .await
                     .map(|g| vec![g.opening_m, g.velocity_m_s, g.force_n]),
-                SensorKind::Accelerometer => sim
+                SensorKind::Accelerometer => robot
                     .accelerometer(&s.name)
                     .wait_async()
                     .await
                     .map(|a| a.to_vec()),
                 SensorKind::Tactile => {
                     if tactile.is_none() {
-                        match sim.tactile().wait_async().await {
+                        match robot.tactile().wait_async().await {
                             Ok(t) => tactile = Some(t),
                             Err(e) => {
                                 self.failed_once(ctx, &key, e);
@@ -210,7 +210,7 @@ impl SensorLogger {
     async fn stream(
         &mut self,
         ctx: &SessionCtx,
-        sim: &SimHandle,
+        robot: &dyn Robot,
         streams: &SensorStreams,
         t_s: f64,
     ) -> Result<(), SessionEnd> {
@@ -241,36 +241,40 @@ impl SensorLogger {
                     } else {
                         ImageKind::Depth
                     };
-                    sim.render(name, image_kind).wait_async().await.map(|img| {
-                        tel.log(match img {
-                            Image::Rgb {
-                                width,
-                                height,
-                                data,
-                            } => TelemetryEvent::ImageRgb {
-                                entity: format!("{base}/rgb"),
-                                sim_time_s: t_s,
-                                width,
-                                height,
-                                data,
-                            },
-                            Image::Depth {
-                                width,
-                                height,
-                                data_m,
-                            } => TelemetryEvent::Depth {
-                                entity: format!("{base}/depth_m"),
-                                sim_time_s: t_s,
-                                width,
-                                height,
-                                data_m,
-                            },
-                        });
-                    })
+                    robot
+                        .render(name, image_kind)
+                        .wait_async()
+                        .await
+                        .map(|img| {
+                            tel.log(match img {
+                                Image::Rgb {
+                                    width,
+                                    height,
+                                    data,
+                                } => TelemetryEvent::ImageRgb {
+                                    entity: format!("{base}/rgb"),
+                                    sim_time_s: t_s,
+                                    width,
+                                    height,
+                                    data,
+                                },
+                                Image::Depth {
+                                    width,
+                                    height,
+                                    data_m,
+                                } => TelemetryEvent::Depth {
+                                    entity: format!("{base}/depth_m"),
+                                    sim_time_s: t_s,
+                                    width,
+                                    height,
+                                    data_m,
+                                },
+                            });
+                        })
                 }
                 "tactile" => {
                     if tactile.is_none() {
-                        tactile = Some(sim.tactile().wait_async().await.unwrap_or_default());
+                        tactile = Some(robot.tactile().wait_async().await.unwrap_or_default());
                     }
                     if let Some(a) = tactile.iter().flatten().find(|a| a.name == name) {
                         tel.log(TelemetryEvent::Tactile {
@@ -283,17 +287,17 @@ impl SensorLogger {
                     }
                     Ok(())
                 }
-                "force_torque" => sim.wrench(name).wait_async().await.map(|w| {
+                "force_torque" => robot.wrench(name).wait_async().await.map(|w| {
                     scalars(&["force_x_n", "force_y_n", "force_z_n"], &w.force_n);
                     scalars(&["torque_x_nm", "torque_y_nm", "torque_z_nm"], &w.torque_nm);
                 }),
-                "gripper" => sim.gripper_state(name).wait_async().await.map(|g| {
+                "gripper" => robot.gripper_state(name).wait_async().await.map(|g| {
                     scalars(
                         &["opening_m", "velocity_m_s", "force_n"],
                         &[g.opening_m, g.velocity_m_s, g.force_n],
                     );
                 }),
-                "accelerometer" => sim
+                "accelerometer" => robot
                     .accelerometer(name)
                     .wait_async()
                     .await

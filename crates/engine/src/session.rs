@@ -7,8 +7,9 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard, OnceLock, RwLock};
 use std::time::{Duration, Instant};
 
+use mantis_backends::BackendError;
 use mantis_backends::api::{RobotDescription, RobotState};
-use mantis_backends::{BackendError, SimHandle};
+use mantis_robot::{EmergencyStop, JointLimits, Robot};
 use mantis_telemetry::Telemetry;
 use tokio::sync::{Notify, broadcast, watch};
 
@@ -64,6 +65,10 @@ impl TelemetrySlot {
     }
 }
 
+/// The robot a session drives: its backend inside the joint limits (clamped, as the servos'
+/// own ranges always did) and the emergency stop, so every backend gets both.
+pub(crate) type SessionRobot = EmergencyStop<JointLimits<Arc<dyn Robot>>>;
+
 /// Why a session body returned early.
 #[derive(Debug)]
 pub(crate) enum SessionEnd {
@@ -100,7 +105,7 @@ pub(crate) struct SessionCtx {
     state: Mutex<Option<Arc<RobotState>>>,
     description: OnceLock<Arc<RobotDescription>>,
     log: Mutex<VecDeque<String>>,
-    sim: Mutex<Option<SimHandle>>,
+    robot: Mutex<Option<Arc<SessionRobot>>>,
     estop: AtomicBool,
     paused: AtomicBool,
     stop: AtomicBool,
@@ -147,7 +152,7 @@ impl SessionCtx {
             state: Mutex::new(None),
             description: OnceLock::new(),
             log: Mutex::new(VecDeque::new()),
-            sim: Mutex::new(None),
+            robot: Mutex::new(None),
             estop: AtomicBool::new(false),
             paused: AtomicBool::new(false),
             stop: AtomicBool::new(false),
@@ -325,17 +330,17 @@ impl SessionCtx {
         self.description.get().cloned()
     }
 
-    pub fn set_sim(&self, sim: SimHandle) {
-        *lock(&self.sim) = Some(sim);
+    pub fn set_robot(&self, robot: Arc<SessionRobot>) {
+        *lock(&self.robot) = Some(robot);
     }
 
-    pub fn take_sim(&self) -> Option<SimHandle> {
-        lock(&self.sim).take()
+    pub fn take_robot(&self) -> Option<Arc<SessionRobot>> {
+        lock(&self.robot).take()
     }
 
-    /// A clone of the session's simulation handle, while it has one.
-    pub fn sim(&self) -> Result<SimHandle, EngineError> {
-        lock(&self.sim)
+    /// The session's robot, while it has one.
+    pub fn robot(&self) -> Result<Arc<SessionRobot>, EngineError> {
+        lock(&self.robot)
             .clone()
             .ok_or_else(|| EngineError::NotRunning {
                 session: self.id.clone(),

@@ -7,8 +7,8 @@ use std::collections::BTreeMap;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use mantis_backends::SimHandle;
 use mantis_backends::api::{Frame, Pose, RobotDescription, RobotState};
+use mantis_robot::{Gripper, Robot};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
 use crate::action::{Action, ActionKind, Outcome};
@@ -106,9 +106,9 @@ impl SessionPlugin for Teleop {
     fn run<'a>(
         &'a self,
         ctx: &'a SessionCtx,
-        sim: &'a SimHandle,
+        robot: &'a dyn Robot,
     ) -> BoxFuture<'a, Result<SessionReport, SessionEnd>> {
-        Box::pin(self.run_loop(ctx, sim))
+        Box::pin(self.run_loop(ctx, robot))
     }
 
     fn command<'a>(
@@ -161,12 +161,12 @@ impl Teleop {
             } => {
                 check_arm(ctx.description().as_deref(), &arm)?;
                 check_finite("opening_m", &[opening_m])?;
-                let sim = ctx.sim()?;
+                let robot = ctx.robot()?;
                 let _gate = ctx.motion_gate.lock().await;
                 if ctx.estopped() {
                     return Err(EngineError::EmergencyStopped { session });
                 }
-                sim.set_gripper(&arm, opening_m).wait_async().await?;
+                robot.set_gripper(&arm, opening_m).wait_async().await?;
                 Ok(Outcome::Ack)
             }
             Action::DriveBase {
@@ -195,11 +195,11 @@ impl Teleop {
     async fn run_loop(
         &self,
         ctx: &SessionCtx,
-        sim: &SimHandle,
+        robot: &dyn Robot,
     ) -> Result<SessionReport, SessionEnd> {
-        let d = sim.description().clone();
-        ready_pose(ctx, sim, &d).await?;
-        let mut state = ctx.publish_state(sim.state().wait_async().await?, true);
+        let d = robot.description().clone();
+        ready_pose(ctx, robot, &d).await?;
+        let mut state = ctx.publish_state(robot.state().wait_async().await?, true);
         let mut logger = StateLogger::new(TELEMETRY_PERIOD_S, &ctx.id);
         logger.maybe_log(&ctx.telemetry, &d, &state, true, 0.0);
         let mut sensors = SensorLogger::new(&ctx.id);
@@ -221,13 +221,13 @@ impl Teleop {
             {
                 let _gate = ctx.motion_gate.lock().await;
                 if !ctx.estopped() {
-                    self.apply_commands(ctx, sim, &state, dt_s).await?;
+                    self.apply_commands(ctx, robot, &state, dt_s).await?;
                 }
             }
             // A late tick is split so telemetry still sees every period of simulated time.
             let pieces = (dt_s / TELEMETRY_PERIOD_S).ceil().max(1.0);
             for _ in 0..pieces as usize {
-                let next = sim.step(dt_s / pieces).wait_async().await?;
+                let next = robot.step(dt_s / pieces).wait_async().await?;
                 let broadcast = last_broadcast.elapsed() >= BROADCAST_PERIOD;
                 if broadcast {
                     last_broadcast = Instant::now();
@@ -235,7 +235,7 @@ impl Teleop {
                 state = ctx.publish_state(next, broadcast);
                 logger.maybe_log(&ctx.telemetry, &d, &state, false, dt_s / pieces);
             }
-            sensors.tick(ctx, sim, &d, state.sim_time_s).await?;
+            sensors.tick(ctx, robot, &d, state.sim_time_s).await?;
         }
     }
 
@@ -243,7 +243,7 @@ impl Teleop {
     async fn apply_commands(
         &self,
         ctx: &SessionCtx,
-        sim: &SimHandle,
+        robot: &dyn Robot,
         state: &RobotState,
         dt_s: f64,
     ) -> Result<(), SessionEnd> {
@@ -310,10 +310,10 @@ impl Teleop {
             }
         }
         if let Some([vx, vy, wz]) = base_velocity {
-            sim.set_base_velocity(vx, vy, wz).wait_async().await?;
+            robot.set_base_velocity(vx, vy, wz).wait_async().await?;
         }
         for (arm, world_from_target, previous) in ee_targets {
-            match sim
+            match robot
                 .set_ee_target(&arm, Pose::from_isometry(&world_from_target))
                 .wait_async()
                 .await
@@ -342,17 +342,25 @@ impl Teleop {
 /// stretched arm from which no forward jog is possible. The session has just started at the
 /// origin, clear of the scene, so the arm is teleported.
 async fn ready_pose(
-    _ctx: &SessionCtx,
-    sim: &SimHandle,
+    ctx: &SessionCtx,
+    robot: &dyn Robot,
     d: &RobotDescription,
 ) -> Result<(), SessionEnd> {
     let q_ready = ready_targets(d);
-    if !q_ready.is_empty() {
-        sim.set_joint_positions(q_ready.clone())
-            .wait_async()
-            .await?;
-        sim.set_joint_targets(q_ready).wait_async().await?;
+    if q_ready.is_empty() {
+        return Ok(());
     }
+    let _gate = ctx.motion_gate.lock().await;
+    if ctx.estopped() {
+        // Stopped before the first tick: the robot stays where it started.
+        ctx.log_line("ready pose skipped: emergency stop engaged");
+        return Ok(());
+    }
+    robot
+        .set_joint_positions(q_ready.clone())
+        .wait_async()
+        .await?;
+    robot.set_joint_targets(q_ready).wait_async().await?;
     Ok(())
 }
 

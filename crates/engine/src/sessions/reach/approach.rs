@@ -4,8 +4,8 @@
 
 use std::sync::Arc;
 
-use mantis_backends::SimHandle;
 use mantis_backends::api::{BasePose, ObjectInfo, RobotDescription, RobotState};
+use mantis_robot::Robot;
 
 use super::arm::{ArmModel, chain_q, shift, solve, targets};
 use super::handle::distance;
@@ -33,7 +33,7 @@ const CORRECTIONS: usize = 3;
 /// obeying pause, stop and the emergency stop before each move.
 pub(super) struct Runner<'a> {
     pub ctx: &'a SessionCtx,
-    pub sim: &'a SimHandle,
+    pub robot: &'a dyn Robot,
     pub d: RobotDescription,
     pub logger: StateLogger,
     pub sensors: SensorLogger,
@@ -45,12 +45,12 @@ impl Runner<'_> {
     /// Advances the simulation by `duration_s` and publishes the state.
     pub async fn step(&mut self, duration_s: f64) -> Result<Arc<RobotState>, SessionEnd> {
         self.ctx.checkpoint().await?;
-        let s = self.sim.step(duration_s).wait_async().await?;
+        let s = self.robot.step(duration_s).wait_async().await?;
         let s = self.ctx.publish_state(s, true);
         self.logger
             .maybe_log(&self.ctx.telemetry, &self.d, &s, false, duration_s);
         self.sensors
-            .tick(self.ctx, self.sim, &self.d, s.sim_time_s)
+            .tick(self.ctx, self.robot, &self.d, s.sim_time_s)
             .await?;
         Ok(s)
     }
@@ -75,7 +75,7 @@ impl Runner<'_> {
     async fn command(&mut self, arm: &ArmModel, q: &[f64]) -> Result<(), SessionEnd> {
         self.ctx.checkpoint().await?;
         let _gate = self.ctx.motion_gate.lock().await;
-        self.sim
+        self.robot
             .set_joint_targets(targets(arm, q))
             .wait_async()
             .await?;
@@ -137,13 +137,16 @@ impl Runner<'_> {
                 .iter()
                 .map(|o| (o.name.clone(), o.q))
                 .collect();
-            self.sim
+            self.robot
                 .set_base_velocity(0.0, 0.0, 0.0)
                 .wait_async()
                 .await?;
-            self.sim.set_base_pose(initial.base).wait_async().await?;
-            self.sim.set_joint_positions(joints).wait_async().await?;
-            self.sim.set_object_positions(objects).wait_async().await?;
+            self.robot.set_base_pose(initial.base).wait_async().await?;
+            self.robot.set_joint_positions(joints).wait_async().await?;
+            self.robot
+                .set_object_positions(objects)
+                .wait_async()
+                .await?;
         }
         self.step(CHUNK_S).await?;
         Ok(())
@@ -153,11 +156,11 @@ impl Runner<'_> {
     pub async fn place_base(&mut self, base: BasePose) -> Result<(), SessionEnd> {
         self.ctx.checkpoint().await?;
         let _gate = self.ctx.motion_gate.lock().await;
-        self.sim
+        self.robot
             .set_base_velocity(0.0, 0.0, 0.0)
             .wait_async()
             .await?;
-        self.sim.set_base_pose(base).wait_async().await?;
+        self.robot.set_base_pose(base).wait_async().await?;
         Ok(())
     }
 }
@@ -176,7 +179,7 @@ pub(super) async fn execute_plan(
     if arm.tool == "gripper" {
         // Open so the handle bar fits between the fingers; a robot without a gripper
         // actuator on this arm simply has nothing to open.
-        let _ = r.sim.set_gripper(&arm.arm, 0.08).wait_async().await;
+        let _ = r.robot.set_gripper(&arm.arm, 0.08).wait_async().await;
     }
     r.step(0.2).await?;
     r.move_to(arm, &plan.q_pre).await?;

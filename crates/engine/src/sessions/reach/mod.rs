@@ -22,8 +22,8 @@ pub(crate) mod report;
 use std::collections::HashMap;
 use std::sync::Mutex;
 
-use mantis_backends::SimHandle;
 use mantis_backends::api::{ObjectInfo, RobotState};
+use mantis_robot::Robot;
 use nalgebra::{Isometry3, Vector3};
 
 use self::approach::{CHUNK_S, Runner, execute_plan};
@@ -53,9 +53,9 @@ impl SessionPlugin for Reach {
     fn run<'a>(
         &'a self,
         ctx: &'a SessionCtx,
-        sim: &'a SimHandle,
+        robot: &'a dyn Robot,
     ) -> BoxFuture<'a, Result<SessionReport, SessionEnd>> {
-        Box::pin(async move { self.sweeps(ctx, sim).await.map(SessionReport::Reach) })
+        Box::pin(async move { self.sweeps(ctx, robot).await.map(SessionReport::Reach) })
     }
 
     fn models(&self) -> Vec<ObjectModel> {
@@ -88,8 +88,8 @@ impl Reach {
         }
     }
 
-    async fn sweeps(&self, ctx: &SessionCtx, sim: &SimHandle) -> Result<ReachReport, SessionEnd> {
-        let d = sim.description().clone();
+    async fn sweeps(&self, ctx: &SessionCtx, robot: &dyn Robot) -> Result<ReachReport, SessionEnd> {
+        let d = robot.description().clone();
         let arms = arm_models(&d)?;
         let objects: Vec<ObjectInfo> = d
             .objects
@@ -99,7 +99,7 @@ impl Reach {
             .collect();
         let mut runner = Runner {
             ctx,
-            sim,
+            robot,
             d: d.clone(),
             logger: StateLogger::new(CHUNK_S, &ctx.id),
             sensors: SensorLogger::new(&ctx.id),
