@@ -8,7 +8,7 @@ use axum::http::{Request, StatusCode};
 use http_body_util::BodyExt;
 use mantis_engine::{Engine, EngineConfig};
 use proptest::prelude::*;
-use proptest::test_runner::{RngSeed, TestRunner};
+use proptest::test_runner::{FileFailurePersistence, RngSeed, TestRunner};
 use serde_json::{Value, json};
 use tower::ServiceExt;
 
@@ -101,7 +101,12 @@ fn the_fit_endpoint_answers_every_body_without_a_server_error() {
     let config = ProptestConfig {
         cases: 300,
         rng_seed: RngSeed::Fixed(0x6669_7421),
-        failure_persistence: None,
+        // A failing body is saved beside this file and replayed first on every later run;
+        // the saved cases are committed with the fix.
+        failure_persistence: Some(Box::new(FileFailurePersistence::WithSource(
+            "proptest-regressions",
+        ))),
+        source_file: Some(file!()),
         ..ProptestConfig::default()
     };
     let mut runner = TestRunner::new(config);

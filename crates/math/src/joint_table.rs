@@ -1,4 +1,4 @@
-//! Parsers for the plain-text joint tables in `shared/data/robots/` (PR2 torso + arms, Cody's
+//! Parsers for the plain-text joint tables of the recorded data set (`robots/`) (PR2 torso + arms, Cody's
 //! Meka KDL chain, the Schunk LWA). They take the file contents, not a path: this crate does
 //! no IO. Tests use them to prove that [`crate::robots`] matches the tables.
 

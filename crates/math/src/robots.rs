@@ -1,5 +1,5 @@
 //! The arms of the project's robots as [`KinematicChain`]s, transcribed from the joint tables
-//! in `shared/data/robots/` (tests parse those tables and compare). Every chain's
+//! in the recorded data set (`robots/`) (tests parse those tables and compare). Every chain's
 //! `base_from_root` is its mount in the robot's `base_link` frame, so `fk` gives
 //! `base_from_tool` directly.
 //!

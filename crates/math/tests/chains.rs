@@ -1,5 +1,5 @@
 //! Invariants of the robot chains: Jacobian = finite differences, FK/IK round trips within
-//! limits, and the embedded chains equal the joint tables in `shared/data/robots/`.
+//! limits, and the embedded chains equal the joint tables of the recorded data set (`robots/`).
 
 use mantis_math::joint_table::{
     Pr2JointType, parse_cody_table, parse_pr2_table, parse_schunk_table,
