@@ -443,3 +443,52 @@ fn a_killed_server_loses_at_most_the_last_100_ms_of_its_recording() {
         "recorded up to {last_s:.3} s, but {seen_s:.3} s had been reached before the kill"
     );
 }
+
+#[test]
+fn a_door_session_over_http_opens_the_drawer_and_answers_its_model_in_the_fit_shape() {
+    let server = Server::start();
+    let c = Client::new(&server);
+    // Bad door options: refused by name, nothing started.
+    let (s, v) = c.post(
+        "/api/v1/sessions",
+        &json!({"kind": "door", "robot": "cody", "scene": "kitchen", "object": "drawer",
+                "door": {"stiffness": 3.0}}),
+    );
+    assert_eq!(s, 422, "{v}");
+    assert!(
+        v["error"]["message"]
+            .as_str()
+            .unwrap()
+            .contains("door.stiffness"),
+        "{v}"
+    );
+    let (s, v) = c.post(
+        "/api/v1/sessions",
+        &json!({"kind": "door", "robot": "cody", "scene": "kitchen", "object": "drawer",
+                "door": {"handle_noise_m": 0.005}}),
+    );
+    assert_eq!(s, 201, "{v}");
+    assert_eq!(v["spec"]["door"]["handle_noise_m"], 0.005);
+    assert_eq!(
+        v["spec"]["door"]["stiffness"], 0.1,
+        "defaults filled in: {v}"
+    );
+    let id = v["id"].as_str().unwrap().to_owned();
+    let done = c.wait_for(
+        &format!("/api/v1/sessions/{id}"),
+        Duration::from_mins(3),
+        |v| v["status"] == "completed" || v["status"] == "failed",
+    );
+    assert_eq!(done["status"], "completed", "{done}");
+    let r = &done["result"];
+    assert_eq!(r["kind"], "door");
+    assert_eq!(r["trials"][0]["object"], "drawer");
+    assert_eq!(r["trials"][0]["success"], true, "{r}");
+    let (s, m) = c.get(&format!("/api/v1/sessions/{id}/models"));
+    assert_eq!(s, 200, "{m}");
+    assert_eq!(m["kind"], "door");
+    let model = &m["objects"][0];
+    assert_eq!(model["model"], "articulation");
+    assert_eq!(model["fit"]["selected"], "prismatic", "{m}");
+    assert!(model["fit"]["candidates"].is_array());
+}

@@ -1,6 +1,7 @@
 //! End to end: `mantis run reach` drives the real simulator through the engine and reports
 //! every kitchen handle; `--trials N --seed S` runs N trials with seeds S, S+1, …; the text
-//! report is a table in millimetres; bad names exit 2 with the valid names listed.
+//! report is a table in millimetres; bad names exit 2 with the valid names listed. `mantis
+//! run door` opens objects and reports the contract's door JSON.
 
 use std::process::{Command, Output};
 
@@ -134,9 +135,10 @@ fn trials_run_with_consecutive_seeds() {
 
 #[test]
 fn bad_names_exit_2_listing_the_valid_ones() {
-    let cases: [(&[&str], &str); 6] = [
-        (&["run", "fly"], "reach"),
-        (&["run", "teleop"], "reach"),
+    let cases: [(&[&str], &str); 7] = [
+        (&["run", "fly"], "reach, door"),
+        (&["run", "teleop"], "reach, door"),
+        (&["run", "door", "--handle-noise=-1"], "door.handle_noise_m"),
         (&["run", "reach", "--trials", "0"], "trials"),
         (&["run", "reach", "--robot", "r2d2"], "pr2, cody, zora"),
         (&["run", "reach", "--scene", "garage"], "kitchen"),
@@ -170,4 +172,58 @@ fn a_missing_python_env_is_one_line_with_the_fix() {
     assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
     assert!(stderr.contains("scripts/dev setup"), "{stderr}");
     assert!(!stderr.contains("panicked"), "{stderr}");
+}
+
+#[test]
+fn run_door_pulls_the_drawer_and_reports_the_contract_json() {
+    let out = mantis(&[
+        "run", "door", "--robot", "cody", "--object", "drawer", "--trials", "2", "--seed", "5",
+        "--format", "json",
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{stdout}\n{stderr}");
+    let r: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    assert_eq!(
+        (r["kind"].as_str(), r["robot"].as_str()),
+        (Some("door"), Some("cody"))
+    );
+    let trials = r["trials"].as_array().unwrap();
+    assert_eq!(trials.len(), 2, "{r}");
+    for (t, seed) in trials.iter().zip([5, 6]) {
+        assert_eq!(t["seed"], seed);
+        assert_eq!(t["object"], "drawer");
+        assert_eq!(t["opened_unit"], "m");
+        for key in [
+            "success",
+            "opened",
+            "opened_fraction",
+            "model",
+            "radius_error_m",
+            "axis_error_deg",
+            "model_error_m",
+            "duration_s",
+            "failure",
+        ] {
+            assert!(t.get(key).is_some(), "{key} missing: {t}");
+        }
+    }
+    assert!(r["success_rate"].as_f64().unwrap() >= 0.5, "{r}");
+    // Text: the table with the opening in centimetres.
+    let out = mantis(&[
+        "run",
+        "door",
+        "--robot",
+        "cody",
+        "--object",
+        "drawer",
+        "--no-priors",
+    ]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.starts_with("door: cody in kitchen"), "{text}");
+    assert!(
+        text.lines()
+            .any(|l| l.starts_with("drawer") && l.contains(" cm ")),
+        "{text}"
+    );
 }

@@ -28,6 +28,9 @@ impl JointArm for SimHandle {
     fn hold_position(&self) -> Pending<()> {
         SimHandle::hold_position(self)
     }
+    fn set_stiffness(&self, arm: &str, scale: f64) -> Pending<()> {
+        SimHandle::set_stiffness(self, arm, scale)
+    }
     fn run_controller(
         &self,
         duration_s: f64,

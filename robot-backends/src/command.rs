@@ -22,6 +22,7 @@ pub(crate) enum Command {
     RunController(ControllerRun, Reply<ControllerReport>),
     SetJointTargets(Vec<(String, f64)>, Reply<()>),
     HoldPosition(Reply<()>),
+    SetStiffness(String, f64, Reply<()>),
     SetJointPositions(Vec<(String, f64)>, Reply<()>),
     SetObjectPositions(Vec<(String, f64)>, Reply<()>),
     SetBaseVelocity([f64; 3], Reply<()>),

@@ -181,6 +181,13 @@ impl SimHandle {
         self.send(|r| Command::SetBasePose(pose, r))
     }
 
+    /// Scales the stiffness of `arm`'s joint servos (1 = as built, in (0, 1]); damping
+    /// scales with the square root. A jammed (blocked) joint stays jammed.
+    pub fn set_stiffness(&self, arm: &str, scale: f64) -> Pending<()> {
+        let arm = arm.to_string();
+        self.send(|r| Command::SetStiffness(arm, scale, r))
+    }
+
     /// Opening between the fingers, metres (clamped to the gripper's range).
     pub fn set_gripper(&self, arm: &str, opening_m: f64) -> Pending<()> {
         let arm = arm.to_string();

@@ -401,6 +401,20 @@ fn pr2_and_cody_sensors() {
         "hook weight through the FT sensor: {w:?}"
     );
     assert_eq!(cody.wrench("r_wrist_ft_force").wait().unwrap(), w);
+    // The reading comes with the sensor's frame: in the world, the wrist holds the hanging
+    // hook up against its weight (MuJoCo: the force the parent exerts on the child).
+    let state = cody.state().wait().unwrap();
+    let hook = pose_of(&state.world_from_links, "r_hook");
+    let [x, y, z, qw] = w.world_from_sensor.orientation_xyzw;
+    let r = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(qw, x, y, z));
+    let [hx, hy, hz, hw] = hook.orientation_xyzw;
+    let rh = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(hw, hx, hy, hz));
+    assert!(angle(&r, &rh) < 1e-6, "sensor frame = the hook's body frame");
+    let f_world = r * Vector3::from(w.force_n);
+    assert!(
+        f_world.z > 0.5 && f_world.xy().norm() < 0.3 * f_world.z,
+        "weight in the world: {f_world}"
+    );
     assert!(matches!(
         cody.gripper_state("r_arm").wait(),
         Err(BackendError::UnknownSensor { .. })
@@ -577,4 +591,35 @@ fn every_arm_waits_in_its_ready_pose_ahead_of_the_robot() {
             );
         }
     }
+}
+
+#[test]
+fn a_softened_arm_gives_way_and_bad_stiffness_is_refused() {
+    // The same step of one joint's target, stiff and soft: the soft servo (an equilibrium
+    // point controller's spring) lags behind.
+    let moved = |scale: f64| {
+        let sim = spawn("cody");
+        sim.step(0.2).wait().unwrap();
+        let d = sim.description().clone();
+        let j = d.joints.iter().position(|j| j.name == "r_arm_j1").unwrap();
+        let q0 = sim.state().wait().unwrap().q[j];
+        sim.set_stiffness("r_arm", scale).wait().unwrap();
+        sim.set_joint_targets(vec![("r_arm_j1".into(), q0 + 0.3)])
+            .wait()
+            .unwrap();
+        let q = sim.step(0.1).wait().unwrap().q[j];
+        q - q0
+    };
+    let (stiff, soft) = (moved(1.0), moved(0.05));
+    assert!(stiff > 0.1, "the stiff servo follows: {stiff}");
+    assert!(soft < 0.6 * stiff, "the soft one lags: {soft} vs {stiff}");
+    let sim = spawn("cody");
+    for bad in [0.0, -0.5, 1.5, f64::NAN] {
+        let err = sim.set_stiffness("r_arm", bad).wait().unwrap_err();
+        assert!(err.to_string().contains("stiffness"), "{bad}: {err}");
+    }
+    assert!(matches!(
+        sim.set_stiffness("tentacle", 0.5).wait(),
+        Err(BackendError::UnknownSensor { .. })
+    ));
 }

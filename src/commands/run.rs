@@ -6,7 +6,8 @@ use std::str::FromStr;
 
 use clap::Args;
 use mantis_engine::{
-    Action, Engine, EngineConfig, EngineError, Outcome, SessionKind, SessionSpec, SessionStatus,
+    Action, DoorOptions, Engine, EngineConfig, EngineError, Outcome, SessionKind, SessionSpec,
+    SessionStatus,
 };
 use mantis_telemetry::SinkSpec;
 
@@ -14,14 +15,27 @@ use super::GlobalArgs;
 
 #[derive(Args, Debug)]
 pub struct RunArgs {
-    /// Session kind: one that ends by itself (reach).
+    /// Session kind: one that ends by itself (reach, door).
     pub kind: String,
     #[arg(long, default_value = "pr2")]
     pub robot: String,
     #[arg(long, default_value = "kitchen")]
     pub scene: String,
+    /// One object of the scene, or `all` (the default).
     #[arg(long)]
     pub object: Option<String>,
+    /// Door sessions: perception error of the handle position (m, per axis).
+    #[arg(long)]
+    pub handle_noise: Option<f64>,
+    /// Door sessions: odometry error of the base after its approach (m, per axis).
+    #[arg(long)]
+    pub odometry_noise: Option<f64>,
+    /// Door sessions: heading error of the base after its approach (degrees).
+    #[arg(long)]
+    pub odometry_noise_deg: Option<f64>,
+    /// Door sessions: do not learn or use priors from earlier openings.
+    #[arg(long)]
+    pub no_priors: bool,
     /// Trials to run (1 to 1000); trial k runs with seed `--seed` + k.
     #[arg(long, default_value_t = 1)]
     pub trials: u32,
@@ -63,6 +77,25 @@ fn headless_kind(name: &str) -> Result<SessionKind, String> {
     }
 }
 
+/// The door options the command line sets (none for other kinds, which refuse them).
+fn door_options(kind: SessionKind, args: &RunArgs) -> Option<DoorOptions> {
+    let set = args.handle_noise.is_some()
+        || args.odometry_noise.is_some()
+        || args.odometry_noise_deg.is_some()
+        || args.no_priors;
+    if kind != SessionKind::Door && !set {
+        return None;
+    }
+    let d = DoorOptions::default();
+    Some(DoorOptions {
+        handle_noise_m: args.handle_noise.unwrap_or(d.handle_noise_m),
+        odometry_noise_m: args.odometry_noise.unwrap_or(d.odometry_noise_m),
+        odometry_noise_deg: args.odometry_noise_deg.unwrap_or(d.odometry_noise_deg),
+        priors: !args.no_priors,
+        ..d
+    })
+}
+
 pub fn run(global: &GlobalArgs, args: RunArgs) -> ExitCode {
     let kind = match headless_kind(&args.kind) {
         Ok(kind) => kind,
@@ -88,9 +121,10 @@ pub fn run(global: &GlobalArgs, args: RunArgs) -> ExitCode {
         kind,
         robot: args.robot.clone(),
         scene: args.scene.clone(),
-        object: args.object.clone(),
+        object: args.object.clone().filter(|o| o != "all"),
         seed: args.seed,
         trials: args.trials,
+        door: door_options(kind, &args),
     };
     let records = match global.records() {
         Ok(r) => r,

@@ -38,6 +38,9 @@ pub enum Mode {
     ConfirmRelease,
 }
 
+/// How often the console refreshes the models of a live door session, seconds.
+pub const MODELS_POLL_S: f64 = 0.5;
+
 /// Something the runner must do for the app.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Effect {
@@ -77,6 +80,11 @@ pub struct App {
     pub log: VecDeque<String>,
     /// The latest `get_models` answer, for the results pane.
     pub models: Option<Models>,
+    /// When the console last asked for the selected session's models by itself (kinds whose
+    /// models change while they run, like door, are followed live), and whether that
+    /// answer is still awaited.
+    models_polled_at: Option<std::time::Instant>,
+    models_poll_pending: bool,
     pub serve: ServeStatus,
     /// Measured redraws per second (the runner updates it).
     pub redraw_hz: f64,
@@ -104,6 +112,8 @@ impl App {
             speed_index: 3,
             log: VecDeque::new(),
             models: None,
+            models_polled_at: None,
+            models_poll_pending: false,
             serve: ServeStatus::Off,
             redraw_hz: 0.0,
             session_ids: Vec::new(),
@@ -178,6 +188,28 @@ impl App {
         if arms != self.arms {
             self.arms = arms;
             self.arm_index = 0;
+        }
+    }
+
+    /// Asks for the selected session's models every [`MODELS_POLL_S`] while a kind whose
+    /// models grow as it runs (door) runs, so its pane follows without a key press.
+    pub fn poll_live_models(&mut self) -> Vec<Effect> {
+        let live = self.selected_kind == Some(SessionKind::Door)
+            && matches!(
+                self.selected_status,
+                Some(SessionStatus::Running | SessionStatus::Paused)
+            );
+        let due = self
+            .models_polled_at
+            .is_none_or(|t| t.elapsed().as_secs_f64() >= MODELS_POLL_S);
+        match (&self.selected, live && due && !self.models_poll_pending) {
+            (Some(session), true) => {
+                self.models_polled_at = Some(std::time::Instant::now());
+                self.models_poll_pending = true;
+                let session = session.clone();
+                vec![self.execute(Action::GetModels { session })]
+            }
+            _ => Vec::new(),
         }
     }
 
@@ -467,6 +499,9 @@ impl App {
         match reply.result {
             Ok(outcome) => self.on_outcome(kind, outcome),
             Err(e) => {
+                if kind == ActionKind::GetModels {
+                    self.models_poll_pending = false;
+                }
                 // Jogs repeat many times a second while e-stopped: say it once per burst.
                 let line = format!("{}: {} [{}]", kind.as_str(), e, e.code());
                 if self.log.back() != Some(&line) {
@@ -527,11 +562,14 @@ impl App {
                 ));
             }
             Outcome::Models(models) => {
-                self.push_log(format!(
-                    "models of {}: {} object(s)",
-                    models.session,
-                    models.objects.len()
-                ));
+                // The console's own polling stays out of the log.
+                if !std::mem::take(&mut self.models_poll_pending) {
+                    self.push_log(format!(
+                        "models of {}: {} object(s)",
+                        models.session,
+                        models.objects.len()
+                    ));
+                }
                 self.models = Some(models);
             }
             Outcome::Records(rows) => {

@@ -106,6 +106,8 @@ where
         let t0 = Instant::now();
         let snap = engine.snapshot();
         app.sync(&snap);
+        let effects = app.poll_live_models();
+        dispatch(&mut app, effects);
         terminal
             .draw(|f| ui::draw(f, &app, &snap))
             .map_err(|e| TuiError::Terminal(e.to_string()))?;

@@ -88,6 +88,8 @@ fn description() -> RobotDescription {
             kind: JointKind::Prismatic,
             limits: [0.0, 0.4],
             world_from_handle: Pose::IDENTITY,
+            axis_world: [-1.0, 0.0, 0.0],
+            anchor_world_m: [1.79, 1.0, 0.72],
         }],
         geoms: vec![],
         timestep_s: 0.002,

@@ -319,9 +319,13 @@ pub fn prior_prediction_leave_one_out(
         let priors = cluster_trajectories(&train, cfg)?;
         let test = &aligned[h];
         let n = test.len();
+        // Three observations to learn from and one to predict, at the least.
+        if n < 4 {
+            continue;
+        }
         let noise = NoiseModel::new(cfg.sigma_pos_m, cfg.sigma_orient_rad, false);
         for (fi, &f) in fractions.iter().enumerate() {
-            let m = ((f * n as f64).round() as usize).clamp(3, n.saturating_sub(1));
+            let m = ((f * n as f64).round() as usize).clamp(3, n - 1);
             if m >= n {
                 continue;
             }

@@ -168,3 +168,20 @@ fn priors_from_cody_runs_predict_a_held_out_run() {
     assert!(rows[0].improvement > 2.0, "{:?}", rows[0]);
     assert!(rows[0].error_prior_m < 0.05, "{:?}", rows[0]);
 }
+
+#[test]
+fn tracks_too_short_to_predict_are_skipped_not_a_panic() {
+    let mut tracks = cody_tracks();
+    tracks.truncate(3);
+    // One sample, and three: neither leaves anything to predict after learning from three.
+    tracks.insert(0, tracks[1][..1].to_vec());
+    tracks.insert(1, tracks[2][..3].to_vec());
+    let rows = mantis_articulation::experiments::prior_prediction_leave_one_out(
+        &tracks,
+        None,
+        &cfg(),
+        1,
+    )
+    .unwrap();
+    assert!(rows.iter().all(|r| r.runs == 3), "{rows:?}");
+}

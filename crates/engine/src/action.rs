@@ -10,6 +10,7 @@ use strum::VariantArray;
 
 use crate::kind::SessionKind;
 use crate::report::{Models, SessionReport};
+pub use crate::sessions::door::options::DoorOptions;
 
 /// Short session identifier, e.g. `"s1"`.
 pub type SessionId = String;
@@ -41,6 +42,10 @@ pub struct SessionSpec {
     /// Trials for kinds that repeat (1 ..= 1000).
     #[serde(default = "default_trials")]
     pub trials: u32,
+    /// Door sessions: the operator's handle and pulling direction, perception and odometry
+    /// errors, priors, compliance (defaults when absent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub door: Option<DoorOptions>,
 }
 
 impl SessionSpec {
@@ -52,6 +57,7 @@ impl SessionSpec {
             object: None,
             seed: 0,
             trials: 1,
+            door: None,
         }
     }
 

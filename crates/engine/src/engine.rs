@@ -404,6 +404,15 @@ impl Engine {
                 reason: format!("must be in 1..={MAX_TRIALS}, got {}", spec.trials),
             });
         }
+        if let Some(door) = &spec.door {
+            if spec.kind != SessionKind::Door {
+                return Err(EngineError::InvalidArgument {
+                    field: "door".into(),
+                    reason: format!("door options belong to door sessions, not {}", spec.kind),
+                });
+            }
+            door.validate()?;
+        }
         Ok(())
     }
 

@@ -27,6 +27,9 @@ pub enum SessionKind {
     /// The smoke session: the base is placed in front of each handle of the scene and the
     /// robot's own arm model touches it.
     Reach,
+    /// Doors and drawers opened by equilibrium point control along the articulation model
+    /// learned while pulling (thesis sec. 4.3), with priors from earlier openings.
+    Door,
 }
 
 impl SessionKind {
@@ -98,18 +101,21 @@ mod tests {
             assert_eq!(serde_json::from_value::<SessionKind>(json).unwrap(), *k);
             assert_eq!(k.as_str().parse::<SessionKind>().unwrap(), *k);
         }
-        assert_eq!(SessionKind::names(), ["teleop", "reach"]);
+        assert_eq!(SessionKind::names(), ["teleop", "reach", "door"]);
     }
 
     #[test]
     fn an_unknown_kind_names_the_valid_ones() {
         let err = "fly".parse::<SessionKind>().unwrap_err();
-        assert_eq!(err.valid, ["teleop", "reach"]);
+        assert_eq!(err.valid, ["teleop", "reach", "door"]);
         assert_eq!(
             err.to_string(),
-            "unknown session kind 'fly' (valid: teleop, reach)"
+            "unknown session kind 'fly' (valid: teleop, reach, door)"
         );
         let err = serde_json::from_str::<SessionKind>(r#""fly""#).unwrap_err();
-        assert!(err.to_string().contains("valid: teleop, reach"), "{err}");
+        assert!(
+            err.to_string().contains("valid: teleop, reach, door"),
+            "{err}"
+        );
     }
 }

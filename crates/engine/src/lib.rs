@@ -6,16 +6,17 @@
 //! tokio task, so no action ever blocks its caller on the physics. Each [`SessionKind`] is
 //! a plug-in (its body, the actions only it accepts, what an emergency stop drops, its
 //! models, its typed [`SessionReport`]): `teleop` (the live robot: the simulation advances
-//! in real time while jog, gripper and base commands act on it) and `reach` (the smoke
+//! in real time while jog, gripper and base commands act on it), `reach` (the smoke
 //! session: the base is placed in front of each handle and the robot's own arm model
-//! touches it). Emergency stop freezes motion at once; telemetry (robot links, scene
+//! touches it) and `door` (doors and drawers opened by equilibrium point control along the
+//! articulation model learned while pulling, thesis sec. 4.3). Emergency stop freezes motion at once; telemetry (robot links, scene
 //! geometry, object joints) goes to a sink that can be swapped at run time.
 //!
 //! Layers, each file importing only those below it: the vocabulary (`kind`, `table`, the
 //! kinds' report types such as `sessions/reach/report.rs`, then `report`, `action`,
 //! `error`); where robots come from (`backend`); the shared session state (`session`, with `record`) and leaf helpers
 //! (`motion`, `viz`, `sensors`); the plug-in trait (`plugin`); the kinds
-//! (`sessions/teleop.rs`, `sessions/reach/`) and their registry (`sessions/mod.rs`); the
+//! (`sessions/teleop.rs`, `sessions/reach/`, `sessions/door/`) and their registry (`sessions/mod.rs`); the
 //! engine (`engine`).
 
 mod action;
@@ -34,8 +35,8 @@ mod table;
 mod viz;
 
 pub use action::{
-    Action, ActionKind, EngineEvent, EngineSnapshot, Outcome, RecordView, SensorReading,
-    SensorStreams, SessionId, SessionInfo, SessionSpec, SessionStatus, SessionView,
+    Action, ActionKind, DoorOptions, EngineEvent, EngineSnapshot, Outcome, RecordView,
+    SensorReading, SensorStreams, SessionId, SessionInfo, SessionSpec, SessionStatus, SessionView,
 };
 pub use backend::{Backend, KinematicBackend, MujocoBackend};
 pub use engine::{Engine, EngineConfig, MAX_RECORDS_LISTED, MAX_TRIALS, TELEMETRY_APP_ID};
@@ -43,6 +44,9 @@ pub use error::EngineError;
 pub use kind::{SessionKind, UnknownKind};
 pub use record::Records;
 pub use report::{Models, ObjectModel, SessionReport};
+pub use sessions::door::report::{
+    ArticulationModel, DoorEnd, DoorFailure, DoorReport, DoorTrial, PriorBenefit,
+};
 pub use sessions::reach::report::{Approach, HandleModel, ReachObject, ReachReport, ReachTrial};
 pub use table::{Align, Column, ReportTable, TableLines};
 // Stored records, re-exported for the front ends that show them.

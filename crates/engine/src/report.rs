@@ -5,6 +5,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::kind::SessionKind;
+use crate::sessions::door::report::{ArticulationModel, DoorReport};
 use crate::sessions::reach::report::{HandleModel, ReachReport};
 use crate::table::ReportTable;
 
@@ -14,6 +15,7 @@ use crate::table::ReportTable;
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum SessionReport {
     Reach(ReachReport),
+    Door(DoorReport),
 }
 
 impl SessionReport {
@@ -21,6 +23,7 @@ impl SessionReport {
     pub fn kind(&self) -> SessionKind {
         match self {
             SessionReport::Reach(_) => SessionKind::Reach,
+            SessionReport::Door(_) => SessionKind::Door,
         }
     }
 
@@ -28,6 +31,7 @@ impl SessionReport {
     pub fn headline(&self) -> String {
         match self {
             SessionReport::Reach(r) => r.headline(),
+            SessionReport::Door(r) => r.headline(),
         }
     }
 
@@ -35,6 +39,7 @@ impl SessionReport {
     pub fn tables(&self) -> Vec<ReportTable> {
         match self {
             SessionReport::Reach(r) => r.tables(),
+            SessionReport::Door(r) => r.tables(),
         }
     }
 }
@@ -45,6 +50,8 @@ impl SessionReport {
 pub enum ObjectModel {
     /// Where a handle is and which way it faces (reach).
     Handle(HandleModel),
+    /// The articulation model learned while opening an object (door).
+    Articulation(ArticulationModel),
 }
 
 /// What a session has modelled so far (`GetModels`).
@@ -59,18 +66,21 @@ pub struct Models {
 }
 
 impl Models {
-    /// The models as tables, one per type of model.
     pub fn tables(&self) -> Vec<ReportTable> {
-        let handles: Vec<&HandleModel> = self
-            .objects
-            .iter()
-            .map(|m| match m {
-                ObjectModel::Handle(h) => h,
-            })
-            .collect();
+        let mut handles = Vec::new();
+        let mut articulations = Vec::new();
+        for m in &self.objects {
+            match m {
+                ObjectModel::Handle(h) => handles.push(h),
+                ObjectModel::Articulation(a) => articulations.push(a),
+            }
+        }
         let mut tables = Vec::new();
         if !handles.is_empty() {
             tables.push(HandleModel::table(&handles));
+        }
+        if !articulations.is_empty() {
+            tables.push(ArticulationModel::table(&articulations));
         }
         tables
     }

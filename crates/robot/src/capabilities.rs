@@ -37,6 +37,10 @@ pub trait JointArm: Send + Sync {
         period_s: f64,
         controller: Box<dyn JointController>,
     ) -> Pending<ControllerReport>;
+    /// Scales the stiffness of `arm`'s joint servos: 1 is the arm as built, below 1 a
+    /// compliant arm whose servo targets are equilibrium points (equilibrium point
+    /// control); damping scales with the square root, keeping the damping ratio.
+    fn set_stiffness(&self, arm: &str, scale: f64) -> Pending<()>;
 }
 
 /// The arm in Cartesian space: a tool pose reached through the robot's own kinematics.
@@ -134,6 +138,9 @@ impl<T: JointArm + ?Sized> JointArm for Arc<T> {
     }
     fn hold_position(&self) -> Pending<()> {
         (**self).hold_position()
+    }
+    fn set_stiffness(&self, arm: &str, scale: f64) -> Pending<()> {
+        (**self).set_stiffness(arm, scale)
     }
     fn run_controller(
         &self,

@@ -718,6 +718,21 @@ impl JointArm for KinematicRobot {
             Ok(())
         })
     }
+    /// Checked like the simulation's, with no effect: joints here move at their speed
+    /// limits exactly, with nothing to give way to.
+    fn set_stiffness(&self, arm: &str, scale: f64) -> Pending<()> {
+        self.run(|m| {
+            m.arm(arm)?;
+            if scale.is_finite() && scale > 0.0 && scale <= 1.0 {
+                Ok(())
+            } else {
+                Err(RobotError::invalid(
+                    "stiffness scale",
+                    format!("{scale} (must be in (0, 1]: 1 is the arm as built)"),
+                ))
+            }
+        })
+    }
     fn run_controller(
         &self,
         duration_s: f64,

@@ -113,6 +113,12 @@ pub struct ObjectInfo {
     pub limits: [f64; 2],
     /// Where a hook or a gripper holds it, with the joint at its closed position.
     pub world_from_handle: Pose,
+    /// The joint's axis in the world (unit; opening is positive motion about or along it).
+    #[serde(default)]
+    pub axis_world: [f64; 3],
+    /// A point on the joint's axis in the world, metres (a hinge's line; a slide's anchor).
+    #[serde(default)]
+    pub anchor_world_m: [f64; 3],
 }
 
 /// What a backend knows about its robot and scene.
@@ -253,8 +259,16 @@ pub struct MarkerObservation {
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Wrench {
+    /// In the sensor's frame.
     pub force_n: [f64; 3],
     pub torque_nm: [f64; 3],
+    /// The sensor's frame in the world when it was read, to turn the wrench into the world.
+    #[serde(default = "identity_pose")]
+    pub world_from_sensor: Pose,
+}
+
+fn identity_pose() -> Pose {
+    Pose::IDENTITY
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

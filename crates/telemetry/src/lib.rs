@@ -22,7 +22,7 @@
 //! transform → `Transform3D` (translation + quaternion), primitives → static `Boxes3D` /
 //! `Ellipsoids3D` / `Capsules3D` / `Cylinders3D` (a plane is a flat box), RGB → `Image`,
 //! depth → `DepthImage` (meter = 1), tactile → a `row × col` `Tensor`, scalar → `Scalars`,
-//! points → `Points3D`, text → `TextLog`. `connect` first probes the viewer's TCP port
+//! points → `Points3D`, line strips → `LineStrips3D`, text → `TextLog`. `connect` first probes the viewer's TCP port
 //! (1.5 s at most) and fails with [`TelemetryError::NoViewer`], which says how to start
 //! one; `spawn` starts `MANTIS_RERUN_BIN`, else the `rerun` binary of the project venv
 //! (`MANTIS_VENV`, default `<workspace>/.venv`), else `rerun` on `PATH`, on port 9876
@@ -135,6 +135,14 @@ pub enum TelemetryEvent {
         points_m: Vec<[f64; 3]>,
         radius_m: f32,
     },
+    /// A polyline in the entity's frame (a model's arc or axis, a trajectory), one colour.
+    LineStrip {
+        entity: String,
+        sim_time_s: f64,
+        points_m: Vec<[f64; 3]>,
+        radius_m: f32,
+        rgba: [f32; 4],
+    },
     /// A log line.
     Text {
         entity: String,
@@ -192,6 +200,7 @@ impl TelemetryEvent {
             | TelemetryEvent::Depth { entity, .. }
             | TelemetryEvent::Tactile { entity, .. }
             | TelemetryEvent::Points { entity, .. }
+            | TelemetryEvent::LineStrip { entity, .. }
             | TelemetryEvent::Text { entity, .. } => entity,
         }
     }
@@ -206,6 +215,7 @@ impl TelemetryEvent {
             | TelemetryEvent::Depth { sim_time_s, .. }
             | TelemetryEvent::Tactile { sim_time_s, .. }
             | TelemetryEvent::Points { sim_time_s, .. }
+            | TelemetryEvent::LineStrip { sim_time_s, .. }
             | TelemetryEvent::Text { sim_time_s, .. } => Some(*sim_time_s),
         }
     }

@@ -260,6 +260,18 @@ fn log_event(
             entity.as_str(),
             &rerun::Points3D::new(points_m.iter().map(f32x3)).with_radii([*radius_m]),
         ),
+        TelemetryEvent::LineStrip {
+            entity,
+            points_m,
+            radius_m,
+            rgba,
+            ..
+        } => rec.log(
+            entity.as_str(),
+            &rerun::LineStrips3D::new([points_m.iter().map(f32x3).collect::<Vec<_>>()])
+                .with_radii([*radius_m])
+                .with_colors([to_color(rgba)]),
+        ),
         TelemetryEvent::Text { entity, text, .. } => {
             rec.log(entity.as_str(), &rerun::TextLog::new(text.as_str()))
         }

@@ -44,6 +44,44 @@ impl Sim<'_> {
         Ok(report)
     }
 
+    /// Scales the arm's joint servos: `kp · scale`, `kv · √scale` (MuJoCo's position
+    /// actuator: gain `kp`, bias `-kp·q - kv·q̇`). Jammed joints keep their zero gains.
+    pub(super) fn set_stiffness(&mut self, arm: &str, scale: f64) -> Result<(), BackendError> {
+        let a = self.arm_index(arm)?;
+        if !(scale.is_finite() && scale > 0.0 && scale <= 1.0) {
+            return Err(BackendError::invalid(
+                "stiffness scale",
+                format!("{scale} (must be in (0, 1]: 1 is the arm as built)"),
+            ));
+        }
+        let acts: Vec<usize> = self.arms[a]
+            .chain_slots
+            .iter()
+            .filter(|s| !self.blocked.contains(s))
+            .filter_map(|&s| self.joints[s].pos_act)
+            .collect();
+        let gain = self.model_array("actuator_gainprm")?;
+        let bias = self.model_array("actuator_biasprm")?;
+        let mut gain = gain.readwrite();
+        let mut bias = bias.readwrite();
+        let g = gain
+            .as_slice_mut()
+            .map_err(|e| BackendError::invalid("actuator_gainprm", e.to_string()))?;
+        let b = bias
+            .as_slice_mut()
+            .map_err(|e| BackendError::invalid("actuator_biasprm", e.to_string()))?;
+        for act in acts {
+            let [kp, kv] = *self
+                .servo_nominal
+                .entry(act)
+                .or_insert([g[10 * act], -b[10 * act + 2]]);
+            g[10 * act] = kp * scale;
+            b[10 * act + 1] = -kp * scale;
+            b[10 * act + 2] = -kv * scale.sqrt();
+        }
+        Ok(())
+    }
+
     fn gripper_arm(&self, arm: &str) -> Result<usize, BackendError> {
         let i = self.arm_index(arm)?;
         if self.arms[i].fingers.is_empty() {

@@ -192,6 +192,8 @@ fn describe(sim: &mut Sim<'_>, np: &Bound<'_, PyModule>) -> Result<(), BackendEr
     let mut objects = Vec::new();
     let mut object_infos = Vec::new();
     let qpos0 = model_f64s(np, &sim.m, "qpos0")?;
+    let xaxis = model_f64s(np, &sim.d, "xaxis")?;
+    let xanchor = model_f64s(np, &sim.d, "xanchor")?;
     {
         let sp = sim.site_xpos.readonly();
         let sm = sim.site_xmat.readonly();
@@ -220,6 +222,8 @@ fn describe(sim: &mut Sim<'_>, np: &Bound<'_, PyModule>) -> Result<(), BackendEr
                     &sp[3 * s..3 * s + 3],
                     &sm[9 * s..9 * s + 9],
                 )),
+                axis_world: [xaxis[3 * j], xaxis[3 * j + 1], xaxis[3 * j + 2]],
+                anchor_world_m: [xanchor[3 * j], xanchor[3 * j + 1], xanchor[3 * j + 2]],
             });
             objects.push(ObjectSlot {
                 name: name.clone(),

@@ -16,7 +16,10 @@ const BLOCK_DAMPING: f64 = 1e4;
 const BLOCK_FRICTIONLOSS: f64 = 1e4;
 
 impl<'py> Sim<'py> {
-    fn model_array(&self, name: &str) -> Result<Bound<'py, PyArrayDyn<f64>>, BackendError> {
+    pub(super) fn model_array(
+        &self,
+        name: &str,
+    ) -> Result<Bound<'py, PyArrayDyn<f64>>, BackendError> {
         self.m
             .getattr(name)
             .py_err(self.py)?

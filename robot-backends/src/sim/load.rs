@@ -147,6 +147,7 @@ impl<'py> Sim<'py> {
             initial_ctrl: vec![],
             diverged: None,
             raise_on_step: false,
+            servo_nominal: std::collections::HashMap::new(),
             time_carry_s: 0.0,
         };
         sim.describe(&np)?;

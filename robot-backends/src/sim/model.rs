@@ -168,6 +168,9 @@ pub(super) struct Sim<'py> {
     pub rng: StdRng,
     pub saved: Vec<Saved>,
     pub blocked: Vec<usize>,
+    /// Servo gains as built (`kp`, `kv`) by actuator, noted when a stiffness scale first
+    /// changes them.
+    pub servo_nominal: std::collections::HashMap<usize, [f64; 2]>,
     pub initial_qpos: Vec<f64>,
     pub initial_ctrl: Vec<f64>,
     pub diverged: Option<BackendError>,

@@ -294,9 +294,21 @@ impl<'py> Sim<'py> {
         };
         let fv = self.sensor_slice(self.meta.sensor_adr[f], 3)?;
         let tv = self.sensor_slice(self.meta.sensor_adr[t], 3)?;
+        // The sensor's site is named like the sensor without `_force` (the models' rule).
+        let world_from_sensor = match self.meta.site(base) {
+            Some(s) => {
+                let (sp, sm) = (self.view(&self.site_xpos)?, self.view(&self.site_xmat)?);
+                Pose::from_isometry(&iso_from_xpos_xmat(
+                    &sp[3 * s..3 * s + 3],
+                    &sm[9 * s..9 * s + 9],
+                ))
+            }
+            None => Pose::IDENTITY,
+        };
         Ok(Wrench {
             force_n: [fv[0], fv[1], fv[2]],
             torque_nm: [tv[0], tv[1], tv[2]],
+            world_from_sensor,
         })
     }
 

@@ -73,6 +73,7 @@ impl Sim<'_> {
             Command::RunController(run, r) => drop(r.send(self.run_controller(run))),
             Command::SetJointTargets(t, r) => drop(r.send(self.set_joint_targets(&t))),
             Command::HoldPosition(r) => drop(r.send(self.hold_position())),
+            Command::SetStiffness(arm, k, r) => drop(r.send(self.set_stiffness(&arm, k))),
             Command::SetJointPositions(q, r) => drop(r.send(self.set_joint_positions(&q))),
             Command::SetObjectPositions(q, r) => drop(r.send(self.set_object_positions(&q))),
             Command::SetBaseVelocity(v, r) => drop(r.send(self.set_base_velocity(v))),

@@ -18,7 +18,7 @@ use crate::error::{ApiError, ApiJson, ApiPath, ErrorBody};
 /// engine's defaults.
 #[derive(Serialize, Deserialize, ToSchema)]
 pub struct CreateSession {
-    /// Session kind: `teleop`, `reach`, … (`GET /api/v1/kinds`).
+    /// Session kind: `teleop`, `reach`, `door`, … (`GET /api/v1/kinds`).
     #[schema(example = "reach")]
     pub kind: String,
     /// Robot name (`GET /api/v1/robots`); default `pr2`.
@@ -40,6 +40,39 @@ pub struct CreateSession {
     #[serde(skip_serializing_if = "Option::is_none")]
     #[schema(minimum = 1, maximum = 1000)]
     pub trials: Option<u32>,
+    /// Door sessions only: the operator's handle and pulling direction, perception and
+    /// odometry errors, priors, compliance.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub door: Option<DoorOptions>,
+}
+
+/// Door-session settings (`"door": {…}` of a session); every field is optional.
+#[derive(Serialize, Deserialize, ToSchema, Default)]
+#[serde(deny_unknown_fields)]
+pub struct DoorOptions {
+    /// The handle's position (world, m), as an operator picks it in a point cloud; default:
+    /// the scene's handle with perception noise.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(example = json!([1.73, 0.85, 0.56]))]
+    pub handle_m: Option<[f64; 3]>,
+    /// The initial pulling direction (world); default: the way the handle faces.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pull_direction: Option<[f64; 3]>,
+    /// Perceived handle position error, standard deviation per axis (m, 0..0.2); default 0.01.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub handle_noise_m: Option<f64>,
+    /// Base odometry error after the approach, per axis (m, 0..0.2); default 0.01.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub odometry_noise_m: Option<f64>,
+    /// Base heading error after the approach (degrees, 0..20); default 1.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub odometry_noise_deg: Option<f64>,
+    /// Learn priors from earlier openings and use them; default true.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub priors: Option<bool>,
+    /// Servo stiffness while pulling, as a fraction of the arm's (0..1]; default 0.1.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stiffness: Option<f64>,
 }
 
 impl CreateSession {
@@ -64,6 +97,9 @@ pub struct SessionSpec {
     pub object: Option<String>,
     pub seed: u64,
     pub trials: u32,
+    /// Door sessions: the settings, defaults filled in.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub door: Option<DoorOptions>,
 }
 
 /// Where a session is in its life. `stopped`, `completed` and `failed` are final.
@@ -93,7 +129,9 @@ pub struct Session {
     /// Emergency-stopped: motion is refused until released.
     pub estopped: bool,
     /// The kind's report once the session has one; `kind` names the kind (reach:
-    /// `{"kind": "reach", "objects": [{"object", "reached", "distance_m"}, …]}`).
+    /// `{"kind": "reach", "objects": [{"object", "reached", "distance_m"}, …]}`; door:
+    /// `{"kind": "door", "trials": [{"object", "success", "opened", "model", …}],
+    /// "success_rate"}`).
     #[schema(required = true, value_type = Option<Object>)]
     pub result: Option<Value>,
     /// Simulated time of the session's simulation when it started running.
@@ -124,7 +162,8 @@ pub struct SessionModels {
     #[schema(example = "pr2")]
     pub robot: String,
     /// In the order the session built them, each tagged by `model` (reach: `{"model":
-    /// "handle", "object", …}`); empty for kinds that model nothing (teleop).
+    /// "handle", "object", …}`; door: `{"model": "articulation", "object", "phase", "fit":
+    /// {the fit JSON}, …}`); empty for kinds that model nothing (teleop).
     #[schema(value_type = Vec<Object>)]
     pub objects: Vec<Value>,
 }
@@ -237,7 +276,8 @@ pub async fn state(
 }
 
 /// What the session has modelled so far (reach: the handles it found, where they are and
-/// which way they face).
+/// which way they face; door: the articulation model of each object opened, in the `fit`
+/// JSON shape, with the opening, the force and the phase).
 #[utoipa::path(get, path = "/api/v1/sessions/{id}/models", tag = "sessions", operation_id = "get_models",
     params(("id" = String, Path, description = "session id")),
     responses(

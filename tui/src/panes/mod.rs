@@ -2,6 +2,7 @@
 //! the same tables `mantis run --format text` prints (cut to the pane's width), and what it
 //! models. A new kind adds its file here and its line in [`draw`].
 
+mod door;
 mod reach;
 mod table;
 mod teleop;
@@ -37,5 +38,6 @@ pub fn lines(view: &SessionView, models: Option<&Models>, width: usize) -> Vec<L
     match view.info.spec.kind {
         SessionKind::Teleop => teleop::lines(view, models, width),
         SessionKind::Reach => reach::lines(view, models, width),
+        SessionKind::Door => door::lines(view, models, width),
     }
 }

@@ -110,3 +110,16 @@ pub fn fit_report(
         sigma_orient_deg: cfg.sigma_orient_rad.to_degrees(),
     })
 }
+
+impl FitReport {
+    /// The report of a track that was shifted by `-by` before fitting (to start at the
+    /// origin), told in the track's own frame: every model's positions moved by `by`.
+    #[must_use]
+    pub fn translated(mut self, by: &nalgebra::Vector3<f64>) -> FitReport {
+        self.params = self.params.translated(by);
+        for c in &mut self.candidates {
+            c.params = c.params.as_ref().map(|p| p.translated(by));
+        }
+        self
+    }
+}

@@ -236,3 +236,60 @@ pub enum ModelParams {
         signal_std: f64,
     },
 }
+
+impl ModelParams {
+    /// The same parameters with every position moved by `by` (a model fitted on a track
+    /// shifted to start at the origin, told in the track's own frame). Directions,
+    /// orientations and a GP's hyper-parameters do not change.
+    #[must_use]
+    pub fn translated(&self, by: &nalgebra::Vector3<f64>) -> ModelParams {
+        let add = |p: &[f64; 3]| [p[0] + by.x, p[1] + by.y, p[2] + by.z];
+        let moved = |r: &PoseJson| PoseJson {
+            position: add(&r.position),
+            orientation: r.orientation,
+        };
+        match self {
+            ModelParams::Rigid {
+                position,
+                orientation,
+            } => ModelParams::Rigid {
+                position: add(position),
+                orientation: *orientation,
+            },
+            ModelParams::Prismatic {
+                origin,
+                axis_dir,
+                origin_orientation,
+            } => ModelParams::Prismatic {
+                origin: add(origin),
+                axis_dir: *axis_dir,
+                origin_orientation: *origin_orientation,
+            },
+            ModelParams::Revolute {
+                axis_point,
+                axis_dir,
+                radius,
+                reference,
+            } => ModelParams::Revolute {
+                axis_point: add(axis_point),
+                axis_dir: *axis_dir,
+                radius: *radius,
+                reference: moved(reference),
+            },
+            ModelParams::Helical {
+                axis_point,
+                axis_dir,
+                radius,
+                pitch_m_per_rad,
+                reference,
+            } => ModelParams::Helical {
+                axis_point: add(axis_point),
+                axis_dir: *axis_dir,
+                radius: *radius,
+                pitch_m_per_rad: *pitch_m_per_rad,
+                reference: moved(reference),
+            },
+            ModelParams::Gp { .. } => self.clone(),
+        }
+    }
+}

@@ -3,6 +3,7 @@
 //! [`SessionKind`], its line in [`open`] and, when it reports, its variant of
 //! [`SessionReport`](crate::report::SessionReport).
 
+pub(crate) mod door;
 pub(crate) mod reach;
 mod teleop;
 
@@ -15,6 +16,7 @@ pub(crate) fn open(kind: SessionKind) -> Box<dyn SessionPlugin> {
     match kind {
         SessionKind::Teleop => Box::<teleop::Teleop>::default(),
         SessionKind::Reach => Box::<reach::Reach>::default(),
+        SessionKind::Door => Box::<door::Door>::default(),
     }
 }
 
@@ -48,6 +50,7 @@ mod tests {
     fn every_kind_has_a_plug_in_and_motion_belongs_to_teleop() {
         assert!(!SessionKind::Teleop.ends_by_itself());
         assert!(SessionKind::Reach.ends_by_itself());
+        assert!(SessionKind::Door.ends_by_itself());
         for action in ActionKind::ALL {
             let accepting = SessionKind::accepting(*action);
             if action.is_motion() {

@@ -135,6 +135,9 @@ impl<R: JointArm> JointArm for JointLimits<R> {
     fn hold_position(&self) -> Pending<()> {
         self.inner.hold_position()
     }
+    fn set_stiffness(&self, arm: &str, scale: f64) -> Pending<()> {
+        self.inner.set_stiffness(arm, scale)
+    }
     fn run_controller(
         &self,
         duration_s: f64,

@@ -21,7 +21,7 @@ const SETTLE_MIN_S: f64 = 0.3;
 /// Settled when no arm joint moves faster than this (rad/s or m/s).
 const SETTLE_QD: f64 = 0.01;
 /// Stepping chunk while settling (telemetry gets >= 30 Hz of simulated time).
-pub(super) const CHUNK_S: f64 = 1.0 / 30.0;
+pub(crate) const CHUNK_S: f64 = 1.0 / 30.0;
 /// Joint speeds of the commanded ramps (rad/s, m/s): position servos given a step would
 /// swing the arm hard enough to shove the base.
 const RAMP_SPEED_REVOLUTE: f64 = 0.8;
@@ -31,7 +31,7 @@ const CORRECTIONS: usize = 3;
 
 /// Moves one session's robot step by step, publishing and logging every state, and
 /// obeying pause, stop and the emergency stop before each move.
-pub(super) struct Runner<'a> {
+pub(crate) struct Runner<'a> {
     pub ctx: &'a SessionCtx,
     pub robot: &'a dyn Robot,
     pub d: RobotDescription,
@@ -39,12 +39,44 @@ pub(super) struct Runner<'a> {
     pub sensors: SensorLogger,
     /// The seed of the trial being run (inverse kinematics restarts draw from it).
     pub seed: u64,
+    /// Where the base holds itself between drives, as a wheel controller does: before each
+    /// step a velocity command steers it back (the simulated base's velocity servos alone
+    /// let the arm's reaction forces push it away). `None`: no hold.
+    pub base_hold: Option<BasePose>,
+}
+
+/// Base velocity that steers `now` towards `target` (proportional, clamped), in the base
+/// frame: `(vx, vy, wz)`, and whether it is there.
+pub(crate) fn base_command(now: &BasePose, target: &BasePose) -> ([f64; 3], bool) {
+    let (dx, dy) = (target.x_m - now.x_m, target.y_m - now.y_m);
+    let dyaw = (target.yaw_rad - now.yaw_rad + std::f64::consts::PI)
+        .rem_euclid(std::f64::consts::TAU)
+        - std::f64::consts::PI;
+    let (c, s) = (now.yaw_rad.cos(), now.yaw_rad.sin());
+    let (ex, ey) = (c * dx + s * dy, -s * dx + c * dy);
+    let there = ex.hypot(ey) < 0.003 && dyaw.abs() < 0.003;
+    (
+        [
+            (2.0 * ex).clamp(-0.3, 0.3),
+            (2.0 * ey).clamp(-0.3, 0.3),
+            (2.5 * dyaw).clamp(-0.6, 0.6),
+        ],
+        there,
+    )
 }
 
 impl Runner<'_> {
     /// Advances the simulation by `duration_s` and publishes the state.
     pub async fn step(&mut self, duration_s: f64) -> Result<Arc<RobotState>, SessionEnd> {
         self.ctx.checkpoint().await?;
+        if let (Some(hold), Some(now)) = (self.base_hold, self.ctx.latest_state()) {
+            let ([vx, vy, wz], _) = base_command(&now.base, &hold);
+            let _gate = self.ctx.motion_gate.lock().await;
+            self.robot
+                .set_base_velocity(vx, vy, wz)
+                .wait_async()
+                .await?;
+        }
         let s = self.robot.step(duration_s).wait_async().await?;
         let s = self.ctx.publish_state(s, true);
         self.logger
@@ -72,7 +104,7 @@ impl Runner<'_> {
         }
     }
 
-    async fn command(&mut self, arm: &ArmModel, q: &[f64]) -> Result<(), SessionEnd> {
+    pub async fn command(&mut self, arm: &ArmModel, q: &[f64]) -> Result<(), SessionEnd> {
         self.ctx.checkpoint().await?;
         let _gate = self.ctx.motion_gate.lock().await;
         self.robot
@@ -155,6 +187,7 @@ impl Runner<'_> {
     /// Puts the base at `base` (stopped).
     pub async fn place_base(&mut self, base: BasePose) -> Result<(), SessionEnd> {
         self.ctx.checkpoint().await?;
+        self.base_hold = self.base_hold.map(|_| base);
         let _gate = self.ctx.motion_gate.lock().await;
         self.robot
             .set_base_velocity(0.0, 0.0, 0.0)
@@ -167,7 +200,7 @@ impl Runner<'_> {
 
 /// Places base and arm, moves through pre-grasp to touch, corrects the touch target by the
 /// measured error, retracts. Returns the measured distance and the last IK residual.
-pub(super) async fn execute_plan(
+pub(crate) async fn execute_plan(
     r: &mut Runner<'_>,
     arm: &ArmModel,
     plan: &Plan,

@@ -12,7 +12,7 @@ use crate::session::SessionEnd;
 
 /// One arm: its name, its tool (`gripper`, `hook`), its chain and where the chain's joints
 /// sit in the simulation's joint list.
-pub(super) struct ArmModel {
+pub(crate) struct ArmModel {
     pub arm: String,
     pub tool: String,
     pub chain: KinematicChain,
@@ -22,7 +22,7 @@ pub(super) struct ArmModel {
 
 /// The arms that have a kinematic model, hooks first (Cody's right arm carries the hook
 /// that operates handles), then in the description's order.
-pub(super) fn arm_models(d: &RobotDescription) -> Result<Vec<ArmModel>, SessionEnd> {
+pub(crate) fn arm_models(d: &RobotDescription) -> Result<Vec<ArmModel>, SessionEnd> {
     let chains = mantis_math::robots::arms(&d.robot).unwrap_or_default();
     let mut out = Vec::new();
     let mut ees: Vec<_> = d.end_effectors.iter().collect();
@@ -61,14 +61,14 @@ pub(super) fn arm_models(d: &RobotDescription) -> Result<Vec<ArmModel>, SessionE
 }
 
 /// The arm's joint positions in a state, clamped to the chain's limits.
-pub(super) fn chain_q(arm: &ArmModel, state: &RobotState) -> Vec<f64> {
+pub(crate) fn chain_q(arm: &ArmModel, state: &RobotState) -> Vec<f64> {
     let mut q: Vec<f64> = arm.joint_index.iter().map(|&i| state.q[i]).collect();
     arm.chain.clamp_to_limits(&mut q);
     q
 }
 
 /// Position targets of the arm's joints.
-pub(super) fn targets(arm: &ArmModel, q: &[f64]) -> Vec<(String, f64)> {
+pub(crate) fn targets(arm: &ArmModel, q: &[f64]) -> Vec<(String, f64)> {
     arm.chain
         .joints
         .iter()
@@ -89,7 +89,7 @@ fn ik_config(seed: u64) -> IkConfig {
 
 /// Inverse kinematics on the arm's own chain: the solution, or the best try when it did
 /// not converge.
-pub(super) fn solve(
+pub(crate) fn solve(
     chain: &KinematicChain,
     target: &IkTarget,
     seed_q: &[f64],
@@ -108,7 +108,7 @@ pub(super) fn solve(
 }
 
 /// The chain's target for a tool pose in the base frame, as the approach asks for it.
-pub(super) fn ik_target(approach: Approach, base_from_tool: &Isometry3<f64>) -> IkTarget {
+pub(crate) fn ik_target(approach: Approach, base_from_tool: &Isometry3<f64>) -> IkTarget {
     match approach {
         Approach::Pose | Approach::Hook => IkTarget::Pose(*base_from_tool),
         Approach::Axis => IkTarget::PositionAxis {
@@ -120,7 +120,7 @@ pub(super) fn ik_target(approach: Approach, base_from_tool: &Isometry3<f64>) -> 
 }
 
 /// The target moved by `by` (base frame), orientation kept.
-pub(super) fn shift(target: &IkTarget, by: &Vector3<f64>) -> IkTarget {
+pub(crate) fn shift(target: &IkTarget, by: &Vector3<f64>) -> IkTarget {
     match target {
         IkTarget::Pose(p) => {
             let mut p = *p;

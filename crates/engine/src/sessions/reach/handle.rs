@@ -18,7 +18,7 @@ fn body_pose(state: &RobotState, body: &str) -> Option<Isometry3<f64>> {
 }
 
 /// The object's primitives placed in the world (its own body and bodies named after it).
-pub(super) fn object_geoms(
+pub(crate) fn object_geoms(
     d: &RobotDescription,
     state: &RobotState,
     object: &str,
@@ -40,7 +40,7 @@ pub(super) fn object_geoms(
 
 /// The bar axis of the handle: the long axis of the object's primitive nearest the handle
 /// site, if that primitive is clearly elongated (a bar, not a panel).
-pub(super) fn handle_bar_axis(handle: &Point3<f64>, geoms: &[PlacedGeom]) -> Option<Vector3<f64>> {
+pub(crate) fn handle_bar_axis(handle: &Point3<f64>, geoms: &[PlacedGeom]) -> Option<Vector3<f64>> {
     let nearest = geoms.iter().min_by(|a, b| {
         let da = (Point3::from(a.world_from_geom.translation.vector) - handle).norm();
         let db = (Point3::from(b.world_from_geom.translation.vector) - handle).norm();
@@ -52,7 +52,7 @@ pub(super) fn handle_bar_axis(handle: &Point3<f64>, geoms: &[PlacedGeom]) -> Opt
 }
 
 /// The handle site's pose in a state (the description's when the state lacks it).
-pub(super) fn handle_now(state: &RobotState, obj: &ObjectInfo) -> Isometry3<f64> {
+pub(crate) fn handle_now(state: &RobotState, obj: &ObjectInfo) -> Isometry3<f64> {
     state
         .objects
         .iter()
@@ -65,7 +65,7 @@ pub(super) fn handle_now(state: &RobotState, obj: &ObjectInfo) -> Isometry3<f64>
 
 /// From the arm's tool frame to the handle site: the distance and the vector (world);
 /// infinite when the state has no tool frame for the arm.
-pub(super) fn distance(state: &RobotState, arm: &str, obj: &ObjectInfo) -> (f64, Vector3<f64>) {
+pub(crate) fn distance(state: &RobotState, arm: &str, obj: &ObjectInfo) -> (f64, Vector3<f64>) {
     let handle = handle_now(state, obj).translation.vector;
     match ee_pose(state, arm) {
         Some(p) => {
@@ -77,7 +77,7 @@ pub(super) fn distance(state: &RobotState, arm: &str, obj: &ObjectInfo) -> (f64,
 }
 
 /// What the session sees of a handle before it tries it.
-pub(super) struct HandleView {
+pub(crate) struct HandleView {
     pub world_from_handle: Isometry3<f64>,
     pub outward: Vector3<f64>,
     pub bar_axis: Option<Vector3<f64>>,

@@ -21,7 +21,7 @@ const HOOK_LIP_CLEAR_M: f64 = 0.07;
 /// then needs the least room behind the bar), larger angles keep the forearm off the panel.
 const HOOK_TILTS_RAD: [f64; 7] = [0.785, 1.047, 0.262, 0.12, 0.0, 0.524, 1.309];
 /// Hook plans tried per object (each a different base, side or tilt).
-pub(super) const HOOK_ATTEMPTS: usize = 4;
+pub(crate) const HOOK_ATTEMPTS: usize = 4;
 
 /// A hook's way onto a bar: pre-grasp, the two waypoints (beside the bar, under it), touch.
 type HookPoses = (Isometry3<f64>, [Isometry3<f64>; 2], Isometry3<f64>);

@@ -10,13 +10,13 @@
 //! [`approach`] (carrying a plan out on the simulation), [`report`] (what the session
 //! reports and models).
 
-mod approach;
-mod arm;
-mod geometry;
-mod handle;
-mod hook;
-mod placement;
-mod plan;
+pub(crate) mod approach;
+pub(crate) mod arm;
+pub(crate) mod geometry;
+pub(crate) mod handle;
+pub(crate) mod hook;
+pub(crate) mod placement;
+pub(crate) mod plan;
 pub(crate) mod report;
 
 use std::collections::HashMap;
@@ -104,6 +104,7 @@ impl Reach {
             logger: StateLogger::new(CHUNK_S, &ctx.id),
             sensors: SensorLogger::new(&ctx.id),
             seed: ctx.spec.seed,
+            base_hold: None,
         };
         let start = runner.step(CHUNK_S).await?;
         let home_q: HashMap<String, Vec<f64>> = arms

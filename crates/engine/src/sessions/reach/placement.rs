@@ -19,7 +19,7 @@ use crate::motion::world_from_planar_base;
     clippy::too_many_arguments,
     reason = "the handle's facts and the arm's state, each used once"
 )]
-pub(super) fn plan_reach(
+pub(crate) fn plan_reach(
     arm: &ArmModel,
     state: &RobotState,
     base_link_offset: &Isometry3<f64>,

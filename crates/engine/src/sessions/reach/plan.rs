@@ -9,14 +9,14 @@ use nalgebra::Isometry3;
 use super::report::Approach;
 
 /// The pre-grasp pose stands this far back from the handle along the approach.
-pub(super) const PRE_GRASP_BACK_OFF_M: f64 = 0.12;
+pub(crate) const PRE_GRASP_BACK_OFF_M: f64 = 0.12;
 /// While the base moves, the tool waits this far ahead of the base centre (metres).
 const RETRACT_AHEAD_M: f64 = 0.35;
 /// Retract back-offs from the handle to try, metres (NaN: the one that puts the tool
 /// `RETRACT_AHEAD_M` ahead of the base centre).
 const RETRACT_BACK_OFFS_M: [f64; 4] = [f64::NAN, 0.30, 0.25, 0.20];
 
-pub(super) struct Plan {
+pub(crate) struct Plan {
     pub arm: String,
     pub base: BasePose,
     pub world_from_base: Isometry3<f64>,
@@ -34,7 +34,7 @@ pub(super) struct Plan {
 
 /// The back-offs from the handle to try for the retracted pose, farthest first, when the
 /// base stands `ahead_m` behind the handle; only those beyond `min_m`.
-pub(super) fn retract_back_offs(ahead_m: f64, min_m: f64) -> impl Iterator<Item = f64> {
+pub(crate) fn retract_back_offs(ahead_m: f64, min_m: f64) -> impl Iterator<Item = f64> {
     RETRACT_BACK_OFFS_M
         .into_iter()
         .map(move |back| {

@@ -1,0 +1,696 @@
+//! One opening on the simulation: perceive the handle (or take the operator's), start about
+//! a metre away, drive the base to a placement the arm's own model can work from (arriving
+//! with odometry error), hook or grasp the handle, soften the arm, and pull by equilibrium
+//! point control while the model is re-learned from the hand's trajectory; then judge the
+//! trial against the scene's true joint.
+//!
+//! What the robot knows is kept apart from what the simulation knows: the robot's
+//! observations of its hand come through its believed base pose (the planned one) and its
+//! forward model; the true joint and handle serve only to referee (ending a trial whose hook
+//! came visibly off the handle) and to score.
+
+use std::sync::Arc;
+
+use mantis_articulation::{Cluster, FitConfig, ModelKind, Observation};
+use mantis_backends::api::{BasePose, JointKind, ObjectInfo, Pose, RobotState, SensorKind};
+use mantis_math::IkTarget;
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+use rand_distr::{Distribution, Normal};
+
+use super::Door;
+use super::epc::{self, EpcConfig};
+use super::learn::{self, Learned, MIN_FIT_SAMPLES, MIN_FIT_TRAVEL_M};
+use super::options::DoorOptions;
+use super::report::{ArticulationModel, DoorEnd, DoorFailure, DoorTrial, SUCCESS_M, SUCCESS_RAD};
+use super::viz;
+use crate::motion::{ee_pose, world_from_base};
+use crate::session::SessionEnd;
+use crate::sessions::reach::approach::{CHUNK_S, Runner, base_command};
+use crate::sessions::reach::arm::{ArmModel, chain_q, shift, solve};
+use crate::sessions::reach::geometry::base_pose_facing;
+use crate::sessions::reach::handle::{HandleView, distance};
+use crate::sessions::reach::hook::HOOK_ATTEMPTS;
+use crate::sessions::reach::placement::plan_reach;
+
+/// Where the robot starts, metres in front of the handle (thesis: about 1 m).
+const START_DISTANCE_M: f64 = 1.0;
+/// One equilibrium point update per this much simulated time.
+const PERIOD_S: f64 = 0.1;
+/// Most periods of one pulling (40 s).
+const MAX_PERIODS: usize = 400;
+/// Stop once the learned model says the object is open this far (revolute, prismatic; a GP
+/// by the hand's path length).
+const GOAL_RAD: f64 = 80.0 * std::f64::consts::PI / 180.0;
+const GOAL_M: f64 = 0.5;
+/// The mechanism has stopped when the hand moved less than this over the last periods.
+const STALL_M: f64 = 0.004;
+const STALL_PERIODS: usize = 12;
+/// The equilibrium point never runs further ahead of the hand than this (no wind-up).
+const MAX_LEAD_M: f64 = 0.06;
+/// Force on the hand that ends the pulling, newtons, over this many periods in a row.
+const FORCE_LIMIT_N: f64 = 60.0;
+const FORCE_LIMIT_PERIODS: usize = 3;
+/// The referee calls a slip when the tool is this far from the handle.
+const SLIP_M: f64 = 0.06;
+/// An object that moved less than this did not catch (radians, metres).
+const CAUGHT_RAD: f64 = 0.035;
+const CAUGHT_M: f64 = 0.01;
+/// White noise of the hand's observed position (the forward model and encoders), metres.
+const HAND_NOISE_M: f64 = 0.002;
+/// Cartesian stiffness of an arm at full servo stiffness, N/m: with the deflection of the
+/// hand from its equilibrium point, the force estimate of an arm without a wrist sensor.
+const FULL_CARTESIAN_STIFFNESS_N_M: f64 = 4000.0;
+/// The base backs away once the hand has come this much closer than at the start, metres.
+const BASE_SLACK_M: f64 = 0.01;
+/// At most this much per period (the arm's targets are set for the base where it was).
+const MAX_BACK_PER_PERIOD_M: f64 = 0.01;
+/// Looks again at the handle after the touch this many times at most, until the tool is
+/// within the tolerance of where the handle is seen.
+const TOUCH_CORRECTIONS: usize = 3;
+const TOUCH_TOLERANCE_M: f64 = 0.01;
+/// The gripper closed to less than this holds nothing.
+const GRASP_MIN_OPENING_M: f64 = 0.004;
+
+/// What a trial needs besides the object.
+pub(crate) struct Setup<'a> {
+    pub arm: &'a ArmModel,
+    pub home_q: &'a [f64],
+    pub base_link_offset: &'a Isometry3<f64>,
+    pub opts: &'a DoorOptions,
+    pub cfg: &'a FitConfig,
+    pub priors: &'a [Cluster],
+    pub seed: u64,
+}
+
+/// A trial's outcome, the trajectory its model was learned from (robot's frame) and the
+/// final fit (`fit` JSON).
+pub(crate) struct Opening {
+    pub trial: DoorTrial,
+    pub track: Vec<Observation>,
+    pub fit: Option<serde_json::Value>,
+}
+
+fn seed_for(seed: u64, object: &str) -> u64 {
+    object.bytes().fold(seed ^ 0x9e37_79b9_7f4a_7c15, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3)
+    })
+}
+
+fn gaussian(rng: &mut StdRng, sigma: f64) -> f64 {
+    Normal::new(0.0, sigma.max(0.0)).map_or(0.0, |n| n.sample(rng))
+}
+
+fn object_q(state: &RobotState, name: &str) -> f64 {
+    state
+        .objects
+        .iter()
+        .find(|o| o.name == name)
+        .map_or(0.0, |o| o.q)
+}
+
+/// Opens `obj` once; `Err` only when the session ends (stop, e-stop, a dead simulation).
+pub(crate) async fn open_object(
+    door: &Door,
+    r: &mut Runner<'_>,
+    s: &Setup<'_>,
+    obj: &ObjectInfo,
+) -> Result<Opening, SessionEnd> {
+    let mut rng = StdRng::seed_from_u64(seed_for(s.seed, &obj.name));
+    let arm = s.arm;
+    r.base_hold = None;
+    let t_start = r.step(CHUNK_S).await?.sim_time_s;
+    let state = r.ctx.latest_state().expect("a state was just published");
+    let view = HandleView::of(&r.d, &state, obj);
+    let true_handle = view.world_from_handle.translation.vector;
+    // What the robot is told or perceives.
+    let seen = s.opts.handle_m.map_or_else(
+        || true_handle + Vector3::from_fn(|_, _| gaussian(&mut rng, s.opts.handle_noise_m)),
+        Vector3::from,
+    );
+    let pull = s
+        .opts
+        .pull_direction
+        .map(Vector3::from)
+        .and_then(|d| d.try_normalize(1e-9))
+        .unwrap_or(view.outward);
+    let outward = Vector3::new(pull.x, pull.y, 0.0)
+        .try_normalize(1e-6)
+        .unwrap_or(view.outward);
+    let mut perceived = view.world_from_handle;
+    perceived.translation = Translation3::from(seen);
+
+    door.publish(live(obj, "approach", None, 0, 0.0));
+    let mut trial = DoorTrial {
+        object: obj.name.clone(),
+        seed: s.seed,
+        success: false,
+        opened: 0.0,
+        opened_unit: if obj.kind == JointKind::Revolute {
+            "rad"
+        } else {
+            "m"
+        }
+        .into(),
+        opened_fraction: 0.0,
+        model: None,
+        radius_error_m: None,
+        axis_error_deg: None,
+        model_error_m: None,
+        duration_s: 0.0,
+        failure: None,
+        arm: Some(arm.arm.clone()),
+        samples: 0,
+        periods: 0,
+        used_prior: false,
+        peak_force_n: 0.0,
+        end: None,
+    };
+
+    // Start about a metre in front of the handle, arm at home.
+    r.move_to(arm, s.home_q).await?;
+    r.place_base(base_pose_facing(
+        &Point3::from(seen),
+        &outward,
+        START_DISTANCE_M,
+        0.0,
+    ))
+    .await?;
+    let state = r.step(CHUNK_S).await?;
+
+    // A placement whose poses the arm's own chain solves (hooks try several ways).
+    let mut seeded = (*state).clone();
+    for (k, &i) in arm.joint_index.iter().enumerate() {
+        seeded.q[i] = s.home_q[k];
+    }
+    let attempts = if arm.tool == "hook" { HOOK_ATTEMPTS } else { 1 };
+    let plan = (0..attempts).find_map(|attempt| {
+        plan_reach(
+            arm,
+            &seeded,
+            s.base_link_offset,
+            &perceived,
+            &outward,
+            view.bar_axis,
+            attempt,
+            s.seed,
+        )
+    });
+    let Some(plan) = plan else {
+        trial.failure = Some(DoorFailure::Unreachable);
+        trial.duration_s = r.step(CHUNK_S).await?.sim_time_s - t_start;
+        door.publish(live(obj, "done", None, 0, 0.0));
+        return Ok(Opening {
+            trial,
+            track: Vec::new(),
+            fit: None,
+        });
+    };
+
+    // Approach: arm pulled in, the base drives, arriving with odometry error.
+    r.move_to(arm, &plan.q_retract).await?;
+    let arrive = BasePose {
+        x_m: plan.base.x_m + gaussian(&mut rng, s.opts.odometry_noise_m),
+        y_m: plan.base.y_m + gaussian(&mut rng, s.opts.odometry_noise_m),
+        yaw_rad: plan.base.yaw_rad + gaussian(&mut rng, s.opts.odometry_noise_deg.to_radians()),
+    };
+    drive_base(r, arrive).await?;
+    if arm.tool == "gripper" {
+        let _ = r.robot.set_gripper(&arm.arm, 0.08).wait_async().await;
+    }
+    r.step(0.2).await?;
+    r.move_to(arm, &plan.q_pre).await?;
+    let ft = if arm.tool == "hook" {
+        r.d.sensors
+            .iter()
+            .find(|x| x.kind == SensorKind::ForceTorque)
+            .map(|x| x.name.clone())
+    } else {
+        None
+    };
+    // Tare in free space, at the orientation the hook will keep.
+    let tare = match &ft {
+        Some(name) => Some(r.robot.wrench(name).wait_async().await?),
+        None => None,
+    };
+    door.publish(live(obj, "hooking", None, 0, 0.0));
+    for q in &plan.q_via {
+        r.move_to(arm, q).await?;
+    }
+    let mut state = r.move_to(arm, &plan.q_touch).await?;
+    // Look again (with fresh perception error) and move the hook onto the handle where it
+    // is now: hooking in nudges a free-swinging door.
+    if s.opts.handle_m.is_none() {
+        let mut target = plan.target.clone();
+        let mut q = plan.q_touch.clone();
+        for _ in 0..TOUCH_CORRECTIONS {
+            let now = HandleView::of(&r.d, &state, obj)
+                .world_from_handle
+                .translation
+                .vector
+                + Vector3::from_fn(|_, _| gaussian(&mut rng, s.opts.handle_noise_m));
+            let Some(tool) = ee_pose(&state, &arm.arm) else {
+                break;
+            };
+            let err_world = now - Vector3::from(tool.position_m);
+            if err_world.norm() < TOUCH_TOLERANCE_M {
+                break;
+            }
+            let err_base = plan.world_from_base.inverse().rotation * err_world;
+            target = shift(&target, &err_base);
+            q = match solve(&arm.chain, &target, &q, s.seed) {
+                Ok(sol) | Err(sol) => sol.q,
+            };
+            state = r.move_to(arm, &q).await?;
+        }
+    }
+    if arm.tool == "gripper" {
+        let _ = r.robot.set_gripper(&arm.arm, 0.0).wait_async().await;
+        r.step(0.6).await?;
+        let g = r.robot.gripper_state(&arm.arm).wait_async().await?;
+        if g.opening_m < GRASP_MIN_OPENING_M {
+            trial.failure = Some(DoorFailure::GraspMissed);
+            trial.duration_s = r.step(CHUNK_S).await?.sim_time_s - t_start;
+            door.publish(live(obj, "done", None, 0, 0.0));
+            return Ok(Opening {
+                trial,
+                track: Vec::new(),
+                fit: None,
+            });
+        }
+    }
+    let _ = state;
+
+    // What the robot believes about its base, and the true one: their difference is the
+    // odometry error its observations of the hand carry.
+    let state = r.step(CHUNK_S).await?;
+    let believed_from_true = plan.world_from_base * world_from_base(&state).inverse();
+
+    // Soft arm: the servo targets become equilibrium points.
+    {
+        let _gate = r.ctx.motion_gate.lock().await;
+        r.robot.hold_position().wait_async().await?;
+        if arm.tool == "gripper" {
+            // Holding the pose also holds the fingers where they are: squeeze again.
+            r.robot.set_gripper(&arm.arm, 0.0).wait_async().await?;
+        }
+        r.robot
+            .set_stiffness(&arm.arm, s.opts.stiffness)
+            .wait_async()
+            .await?;
+    }
+    let pulled = pull_loop(
+        door,
+        r,
+        s,
+        obj,
+        &state,
+        &believed_from_true,
+        &outward,
+        ft.as_deref(),
+        tare.as_ref(),
+        &mut rng,
+    )
+    .await;
+    // Whatever happened, the arm is stiff again and lets go.
+    {
+        let _gate = r.ctx.motion_gate.lock().await;
+        let _ = r.robot.set_stiffness(&arm.arm, 1.0).wait_async().await;
+        r.robot.hold_position().wait_async().await?;
+        if arm.tool == "gripper" {
+            let _ = r.robot.set_gripper(&arm.arm, 0.08).wait_async().await;
+        }
+    }
+    let pulled = pulled?;
+    let end_state = r.step(CHUNK_S).await?;
+    r.base_hold = None;
+
+    // Score against the true joint.
+    // From the closed position (the scene's joints read 0 there), as the thesis counts.
+    let opened = object_q(&end_state, &obj.name);
+    let range = (obj.limits[1] - obj.limits[0]).abs().max(1e-9);
+    trial.opened = opened;
+    trial.opened_fraction = opened / range;
+    trial.success = match obj.kind {
+        JointKind::Revolute => opened > SUCCESS_RAD,
+        JointKind::Prismatic => opened > SUCCESS_M,
+    };
+    trial.samples = pulled.track.len();
+    trial.periods = pulled.periods;
+    trial.peak_force_n = pulled.peak_force_n;
+    trial.end = Some(pulled.end);
+    trial.duration_s = end_state.sim_time_s - t_start;
+    // Hooking in may nudge the object: what counts is what the pulling moved.
+    let moved = opened - pulled.q_at_start;
+    let caught = match obj.kind {
+        JointKind::Revolute => moved.abs() > CAUGHT_RAD,
+        JointKind::Prismatic => moved.abs() > CAUGHT_M,
+    };
+    if !trial.success {
+        trial.failure = Some(if caught {
+            match pulled.end {
+                DoorEnd::Slipped => DoorFailure::Slipped,
+                DoorEnd::ForceLimit => DoorFailure::ForceLimit,
+                DoorEnd::Timeout => DoorFailure::Timeout,
+                DoorEnd::Opened | DoorEnd::Stalled => DoorFailure::Stalled,
+            }
+        } else if arm.tool == "hook" {
+            DoorFailure::HookMissed
+        } else {
+            DoorFailure::GraspMissed
+        });
+    }
+    let mut fit = None;
+    if let Some(learned) = &pulled.learned {
+        // The truth in the robot's frame, where its model lives.
+        let truth: Vec<Vector3<f64>> = pulled
+            .truth_m
+            .iter()
+            .map(|p| (believed_from_true * Point3::from(*p)).coords)
+            .collect();
+        let mut obj_believed = obj.clone();
+        let axis = believed_from_true.rotation * Vector3::from(obj.axis_world);
+        let anchor = believed_from_true * Point3::from(obj.anchor_world_m);
+        obj_believed.axis_world = [axis.x, axis.y, axis.z];
+        obj_believed.anchor_world_m = [anchor.x, anchor.y, anchor.z];
+        let t = learn::compare(learned, &obj_believed, &truth);
+        trial.model = Some(learned.selected().to_owned());
+        trial.radius_error_m = t.radius_error_m;
+        trial.axis_error_deg = t.axis_error_deg;
+        trial.model_error_m = Some(t.model_error_m);
+        trial.used_prior = learned.prior.is_some();
+        fit = serde_json::to_value(&learned.report).ok();
+    }
+    door.publish(live(
+        obj,
+        "done",
+        pulled.learned.as_ref(),
+        pulled.track.len(),
+        pulled.last_force_n,
+    ));
+    Ok(Opening {
+        trial,
+        track: pulled.track,
+        fit,
+    })
+}
+
+/// The live model of an object in a phase.
+fn live(
+    obj: &ObjectInfo,
+    phase: &str,
+    learned: Option<&Learned>,
+    samples: usize,
+    force_n: f64,
+) -> ArticulationModel {
+    ArticulationModel {
+        object: obj.name.clone(),
+        phase: phase.into(),
+        fit: learned.and_then(|l| serde_json::to_value(&l.report).ok()),
+        driving_model: learned.map(|l| l.selected().to_owned()),
+        used_prior: learned.is_some_and(|l| l.prior.is_some()),
+        opening_estimate: learned.map(opening_estimate),
+        samples,
+        force_n,
+    }
+}
+
+/// How far the learned model says the object has opened: its configuration range (radians
+/// for a hinge, metres for a slide); 0 for a GP, whose latent units are no opening (the
+/// pulling judges a GP's by the hand's path instead).
+fn opening_estimate(l: &Learned) -> f64 {
+    match l.model.kind() {
+        ModelKind::Revolute | ModelKind::Prismatic | ModelKind::Helical => l
+            .model
+            .config_range
+            .first()
+            .map_or(0.0, |r| (r[1] - r[0]).abs()),
+        ModelKind::Rigid | ModelKind::Gp => 0.0,
+    }
+}
+
+/// Drives the base (velocity commands in its own frame, a proportional controller on its
+/// pose) to `target`, then holds it there.
+async fn drive_base(r: &mut Runner<'_>, target: BasePose) -> Result<(), SessionEnd> {
+    const MAX_S: f64 = 25.0;
+    r.base_hold = None;
+    let mut t = 0.0;
+    loop {
+        let now = r.ctx.latest_state().expect("a state was published").base;
+        let (v, there) = base_command(&now, &target);
+        if there || t >= MAX_S {
+            break;
+        }
+        r.ctx.checkpoint().await?;
+        {
+            let _gate = r.ctx.motion_gate.lock().await;
+            r.robot
+                .set_base_velocity(v[0], v[1], v[2])
+                .wait_async()
+                .await?;
+        }
+        r.step(CHUNK_S).await?;
+        t += CHUNK_S;
+    }
+    r.base_hold = Some(target);
+    r.step(0.2).await?;
+    Ok(())
+}
+
+/// What the pulling produced.
+struct Pulled {
+    /// The object's joint when the pulling began.
+    q_at_start: f64,
+    track: Vec<Observation>,
+    truth_m: Vec<Vector3<f64>>,
+    learned: Option<Learned>,
+    periods: usize,
+    peak_force_n: f64,
+    last_force_n: f64,
+    end: DoorEnd,
+}
+
+fn unit(q: &[f64; 4]) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[3], q[0], q[1], q[2]))
+}
+
+/// The equilibrium point control loop (eq. 4.57-4.59) with the model re-learned each period
+/// from the trajectory so far.
+#[allow(
+    clippy::too_many_arguments,
+    reason = "the frames, sensor and noise of one trial, each used once"
+)]
+async fn pull_loop(
+    door: &Door,
+    r: &mut Runner<'_>,
+    s: &Setup<'_>,
+    obj: &ObjectInfo,
+    start: &Arc<RobotState>,
+    believed_from_true: &Isometry3<f64>,
+    outward: &Vector3<f64>,
+    ft: Option<&str>,
+    tare: Option<&mantis_backends::api::Wrench>,
+    rng: &mut StdRng,
+) -> Result<Pulled, SessionEnd> {
+    let arm = s.arm;
+    let epc_cfg = EpcConfig::default();
+    let hook = arm.tool == "hook";
+    let session = r.ctx.id.clone();
+    let tel = r.ctx.telemetry.get();
+    let tool0 = *ee_pose(start, &arm.arm).ok_or_else(|| {
+        SessionEnd::Failed(crate::error::EngineError::InvalidArgument {
+            field: "arm".into(),
+            reason: format!("{} reports no tool frame", arm.arm),
+        })
+    })?;
+    let observe = |p: &Pose, rng: &mut StdRng| -> (Observation, Vector3<f64>) {
+        let iso = believed_from_true * p.to_isometry();
+        let pos = iso.translation.vector + Vector3::from_fn(|_, _| gaussian(rng, HAND_NOISE_M));
+        // Positions only, for the gripper too: a gripper turns only once the model says the
+        // handle turns, so its early orientations would argue for a slide.
+        (Observation::position(pos), Vector3::from(p.position_m))
+    };
+    let (first, _) = observe(&tool0, rng);
+    let mut cep_pos = first.position_m;
+    let mut cep_rot = (believed_from_true * tool0.to_isometry()).rotation;
+    let mut dir = *outward;
+    let mut track: Vec<Observation> = Vec::new();
+    let mut truth_m: Vec<Vector3<f64>> = Vec::new();
+    let mut learned: Option<Learned> = None;
+    let mut fitted_at_m = 0.0;
+    let mut travel_m = 0.0;
+    let mut peak_force_n: f64 = 0.0;
+    let mut over_limit = 0;
+    let mut cep_trail: Vec<[f64; 3]> = Vec::new();
+    let mut q_seed = chain_q(arm, start);
+    let mut state = start.clone();
+    let stiffness_n_m = FULL_CARTESIAN_STIFFNESS_N_M * s.opts.stiffness;
+    let mut last_force_n = 0.0;
+    let ahead0_m = (world_from_base(start).inverse() * Point3::from(tool0.position_m)).x;
+    let q_at_start = object_q(start, &obj.name);
+    door.publish(live(obj, "pulling", None, 0, 0.0));
+    for period in 0..MAX_PERIODS {
+        let Some(tool) = ee_pose(&state, &arm.arm).copied() else {
+            break;
+        };
+        let (obs, truth) = observe(&tool, rng);
+        if let Some(prev) = track.last() {
+            travel_m += (obs.position_m - prev.position_m).norm();
+        }
+        track.push(obs);
+        truth_m.push(truth);
+
+        // The force on the hand: the wrist sensor's (tared, in the world), else the arm's
+        // deflection from its equilibrium point times its stiffness.
+        let force_world = match (ft, tare) {
+            (Some(name), Some(tare)) => {
+                let w = r.robot.wrench(name).wait_async().await?;
+                let f = Vector3::from(w.force_n) - Vector3::from(tare.force_n);
+                // The sensor reads the wrist's force on the hook; with the hook's weight
+                // tared away, the handle's force on the hook is its opposite.
+                -(believed_from_true.rotation * unit(&w.world_from_sensor.orientation_xyzw) * f)
+            }
+            _ => (cep_pos - obs.position_m) * -stiffness_n_m,
+        };
+        let force_n = force_world.norm();
+        last_force_n = force_n;
+        peak_force_n = peak_force_n.max(force_n);
+        let t_s = state.sim_time_s;
+        viz::log_force(tel.as_ref(), &session, &obj.name, t_s, force_n);
+
+        // Re-learn the model as the trajectory grows.
+        if track.len() >= MIN_FIT_SAMPLES
+            && travel_m >= MIN_FIT_TRAVEL_M
+            && travel_m - fitted_at_m >= 0.01
+        {
+            fitted_at_m = travel_m;
+            let (t, p, c) = (track.clone(), s.priors.to_vec(), s.cfg.clone());
+            match tokio::task::spawn_blocking(move || learn::learn(&t, &p, &c)).await {
+                Ok(Ok(l)) => {
+                    viz::log_model(tel.as_ref(), &session, &obj.name, t_s, &l, &track);
+                    door.publish(live(obj, "pulling", Some(&l), track.len(), force_n));
+                    learned = Some(l);
+                }
+                Ok(Err(e)) => r.ctx.log_line(format!("{}: fit failed: {e}", obj.name)),
+                Err(e) => r.ctx.log_line(format!("{}: fit failed: {e}", obj.name)),
+            }
+        }
+        // Eq. 4.59: along the learned model onwards; a model that says to turn back is
+        // not trusted over the motion so far.
+        if let Some(l) = &learned
+            && let Some(d) =
+                epc::mechanism_direction(&l.model, &l.aligned(&track[0]), &l.aligned(&obs))
+            && d.dot(&dir) > 0.0
+        {
+            dir = d;
+        }
+
+        // Ends.
+        let state_now = &state;
+        let end = if learned.as_ref().is_some_and(|l| match l.model.kind() {
+            ModelKind::Revolute | ModelKind::Helical => opening_estimate(l) >= GOAL_RAD,
+            ModelKind::Prismatic => opening_estimate(l) >= GOAL_M,
+            ModelKind::Gp => travel_m >= GOAL_M * 1.2,
+            ModelKind::Rigid => false,
+        }) {
+            Some(DoorEnd::Opened)
+        } else if track.len() > STALL_PERIODS
+            && (obs.position_m - track[track.len() - 1 - STALL_PERIODS].position_m).norm() < STALL_M
+        {
+            Some(DoorEnd::Stalled)
+        } else if distance(state_now, &arm.arm, obj).0 > SLIP_M {
+            Some(DoorEnd::Slipped)
+        } else {
+            over_limit = if force_n > FORCE_LIMIT_N {
+                over_limit + 1
+            } else {
+                0
+            };
+            (over_limit >= FORCE_LIMIT_PERIODS).then_some(DoorEnd::ForceLimit)
+        };
+        if let Some(end) = end {
+            viz::log_trail(tel.as_ref(), &session, &obj.name, t_s, &track, &cep_trail);
+            return Ok(Pulled {
+                q_at_start,
+                track,
+                truth_m,
+                learned,
+                periods: period,
+                peak_force_n,
+                last_force_n,
+                end,
+            });
+        }
+
+        // Eq. 4.57-4.58 and the hook term.
+        let tool_x = believed_from_true.rotation * unit(&tool.orientation_xyzw) * Vector3::x();
+        let hook_v = if hook {
+            epc::hook_contact_direction(&dir, &tool_x).map_or_else(Vector3::zeros, |c| {
+                epc::hook_term(&c, &force_world, &epc_cfg)
+            })
+        } else {
+            Vector3::zeros()
+        };
+        let next = epc::next_cep(&cep_pos, &dir, &hook_v, &epc_cfg);
+        let lead = next - obs.position_m;
+        cep_pos = obs.position_m + lead.cap_magnitude(MAX_LEAD_M);
+        // A gripper turns with the handle: the model's rotation over the step.
+        if !hook && let Some(l) = &learned {
+            let now = l.aligned(&obs);
+            let q = l.model.model.inverse(&now, &l.model.noise);
+            let j = l.model.model.jacobian(&q);
+            let v = Vector3::new(j[0][0], j[0][1], j[0][2]);
+            let w = Vector3::new(j[0][3], j[0][4], j[0][5]);
+            if v.norm() > 1e-9 {
+                let dq = epc_cfg.step_m / v.norm() * v.dot(&dir).signum();
+                cep_rot = UnitQuaternion::from_scaled_axis(w * dq) * cep_rot;
+            }
+        }
+        cep_trail.push([cep_pos.x, cep_pos.y, cep_pos.z]);
+        // Base and arm together (after Jain and Kemp): the base backs away as the handle
+        // comes towards it, keeping the hand as far ahead as at the start, so a door
+        // swinging open does not run into the robot and the arm stays in its workspace.
+        let world_from_base_now = world_from_base(&state);
+        let ahead_m = (world_from_base_now.inverse() * Point3::from(truth)).x;
+        if let Some(hold) = r.base_hold
+            && ahead_m < ahead0_m - BASE_SLACK_M
+        {
+            let back = (ahead0_m - ahead_m).min(MAX_BACK_PER_PERIOD_M);
+            r.base_hold = Some(BasePose {
+                x_m: hold.x_m - back * hold.yaw_rad.cos(),
+                y_m: hold.y_m - back * hold.yaw_rad.sin(),
+                yaw_rad: hold.yaw_rad,
+            });
+        }
+        let base_from_cep = (believed_from_true * world_from_base_now).inverse()
+            * Isometry3::from_parts(Translation3::from(cep_pos), cep_rot);
+        let target = IkTarget::Pose(base_from_cep);
+        let q = match solve(&arm.chain, &target, &q_seed, s.seed) {
+            Ok(sol) | Err(sol) => sol.q,
+        };
+        q_seed.clone_from(&q);
+        r.command(arm, &q).await?;
+        let steps = (PERIOD_S / CHUNK_S).round() as usize;
+        for _ in 0..steps {
+            state = r.step(CHUNK_S).await?;
+        }
+        viz::log_cep(
+            tel.as_ref(),
+            &session,
+            &obj.name,
+            state.sim_time_s,
+            &cep_trail,
+        );
+    }
+    Ok(Pulled {
+        q_at_start,
+        track,
+        truth_m,
+        learned,
+        periods: MAX_PERIODS,
+        peak_force_n,
+        last_force_n,
+        end: DoorEnd::Timeout,
+    })
+}

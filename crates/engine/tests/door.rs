@@ -1,0 +1,146 @@
+//! The door session on the real simulator: Cody hooks the kitchen drawer and pulls it open
+//! by equilibrium point control along the model it learns, the live model answers in the
+//! `fit` JSON shape, the trajectory and the model go to the store on disk, and the next
+//! session learns its priors from them; bad door options are refused by name.
+
+use std::sync::Arc;
+
+use mantis_engine::{
+    Action, DoorFailure, DoorOptions, DoorReport, Engine, EngineConfig, EngineError, ObjectModel,
+    Outcome, Records, SessionInfo, SessionKind, SessionReport, SessionSpec, SessionStatus,
+};
+use mantis_telemetry::{MemoryTelemetry, TelemetryEvent};
+
+async fn start(engine: &Engine, spec: SessionSpec) -> SessionInfo {
+    let Outcome::Session(info) = engine.execute(Action::StartSession(spec)).await.unwrap() else {
+        panic!("not a session")
+    };
+    info
+}
+
+fn drawer(door: DoorOptions) -> SessionSpec {
+    SessionSpec {
+        object: Some("drawer".into()),
+        door: Some(door),
+        ..SessionSpec::new(SessionKind::Door, "cody", "kitchen")
+    }
+}
+
+async fn report(engine: &Engine, id: &str) -> DoorReport {
+    let info = engine.wait_finished(id).await.unwrap();
+    assert_eq!(info.status, SessionStatus::Completed, "{:?}", info.message);
+    match info.result {
+        Some(SessionReport::Door(r)) => r,
+        other => panic!("not a door report: {other:?}"),
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn cody_pulls_the_drawer_open_learns_it_and_the_next_opening_has_priors() {
+    let dir = tempfile::tempdir().unwrap();
+    let telemetry = Arc::new(MemoryTelemetry::new());
+    let engine = Engine::new(EngineConfig {
+        records: Some(Records::open(dir.path()).unwrap()),
+        telemetry: telemetry.clone(),
+        ..EngineConfig::default()
+    });
+    let info = start(&engine, drawer(DoorOptions::default())).await;
+    let r = report(&engine, &info.id).await;
+    assert_eq!((r.robot.as_str(), r.scene.as_str()), ("cody", "kitchen"));
+    assert_eq!(r.prior_tracks, 0, "an empty store has no earlier openings");
+    let [t] = r.trials.as_slice() else {
+        panic!("one trial expected: {r:?}")
+    };
+    // The thesis's criterion for a drawer: pulled out beyond 0.3 m (its range is 0.4 m).
+    assert!(t.success && t.opened > 0.3, "{t:?}");
+    assert_eq!(t.opened_unit, "m");
+    assert!(t.failure.is_none(), "{t:?}");
+    assert_eq!(t.model.as_deref(), Some("prismatic"), "{t:?}");
+    assert!(t.axis_error_deg.unwrap() < 6.0, "{t:?}");
+    assert!(t.model_error_m.unwrap() < 0.01, "{t:?}");
+    assert!(t.radius_error_m.is_none());
+    assert!(t.samples >= 20 && t.periods >= 20, "{t:?}");
+    assert!(r.success_rate == 1.0);
+    let json = serde_json::to_value(SessionReport::Door(r.clone())).unwrap();
+    assert_eq!(json["kind"], "door");
+    assert_eq!(json["trials"][0]["failure"], serde_json::Value::Null);
+
+    // The live model, in the fit JSON shape.
+    let Outcome::Models(models) = engine
+        .execute(Action::GetModels {
+            session: info.id.clone(),
+        })
+        .await
+        .unwrap()
+    else {
+        panic!("not models")
+    };
+    let [ObjectModel::Articulation(m)] = models.objects.as_slice() else {
+        panic!("one articulation model expected: {models:?}")
+    };
+    assert_eq!((m.object.as_str(), m.phase.as_str()), ("drawer", "done"));
+    let fit = m.fit.as_ref().expect("a fit");
+    assert_eq!(fit["selected"], "prismatic");
+    assert!(fit["candidates"].as_array().unwrap().len() >= 2, "{fit}");
+    // In the world: the drawer's axis runs along −x.
+    let axis = fit["params"]["axis_dir"].as_array().unwrap();
+    assert!(axis[0].as_f64().unwrap().abs() > 0.99, "{fit}");
+
+    // What Rerun was sent: the trajectory, the model and the BICs under the contract roots.
+    let events = telemetry.events();
+    let has = |path: &str| events.iter().any(|e| e.entity().starts_with(path));
+    let root = format!("models/{}/door/drawer/", info.id);
+    assert!(has(&format!("{root}trajectory")) && has(&format!("{root}model")));
+    assert!(has(&format!(
+        "metrics/{}/door/drawer/bic/prismatic",
+        info.id
+    )));
+    assert!(events.iter().any(
+        |e| matches!(e, TelemetryEvent::LineStrip { entity, .. } if entity.ends_with("/prediction"))
+    ));
+
+    // The store has the opening; the next session learns its priors from it.
+    let second = start(&engine, drawer(DoorOptions::default())).await;
+    let r2 = report(&engine, &second.id).await;
+    assert_eq!(r2.prior_tracks, 1, "{r2:?}");
+    assert!(r2.trials[0].success, "{r2:?}");
+    // Without priors the store is not read.
+    let third = start(
+        &engine,
+        drawer(DoorOptions {
+            priors: false,
+            ..DoorOptions::default()
+        }),
+    )
+    .await;
+    assert_eq!(report(&engine, &third.id).await.prior_tracks, 0);
+}
+
+#[tokio::test]
+async fn bad_door_options_are_refused_by_name_before_anything_runs() {
+    let engine = Engine::new(EngineConfig::default());
+    let err = engine
+        .execute(Action::StartSession(drawer(DoorOptions {
+            stiffness: 0.0,
+            ..DoorOptions::default()
+        })))
+        .await
+        .unwrap_err();
+    assert!(
+        err.is_bad_input() && err.to_string().contains("door.stiffness"),
+        "{err}"
+    );
+    let err = engine
+        .execute(Action::StartSession(SessionSpec {
+            door: Some(DoorOptions::default()),
+            ..SessionSpec::new(SessionKind::Reach, "cody", "kitchen")
+        }))
+        .await
+        .unwrap_err();
+    assert!(
+        matches!(&err, EngineError::InvalidArgument { field, .. } if field == "door"),
+        "{err}"
+    );
+    // Failure names are the contract's.
+    assert_eq!(DoorFailure::HookMissed.as_str(), "hook_missed");
+}
