@@ -409,7 +409,10 @@ fn pr2_and_cody_sensors() {
     let r = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(qw, x, y, z));
     let [hx, hy, hz, hw] = hook.orientation_xyzw;
     let rh = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(hw, hx, hy, hz));
-    assert!(angle(&r, &rh) < 1e-6, "sensor frame = the hook's body frame");
+    assert!(
+        angle(&r, &rh) < 1e-6,
+        "sensor frame = the hook's body frame"
+    );
     let f_world = r * Vector3::from(w.force_n);
     assert!(
         f_world.z > 0.5 && f_world.xy().norm() < 0.3 * f_world.z,

@@ -176,12 +176,8 @@ fn tracks_too_short_to_predict_are_skipped_not_a_panic() {
     // One sample, and three: neither leaves anything to predict after learning from three.
     tracks.insert(0, tracks[1][..1].to_vec());
     tracks.insert(1, tracks[2][..3].to_vec());
-    let rows = mantis_articulation::experiments::prior_prediction_leave_one_out(
-        &tracks,
-        None,
-        &cfg(),
-        1,
-    )
-    .unwrap();
+    let rows =
+        mantis_articulation::experiments::prior_prediction_leave_one_out(&tracks, None, &cfg(), 1)
+            .unwrap();
     assert!(rows.iter().all(|r| r.runs == 3), "{rows:?}");
 }
