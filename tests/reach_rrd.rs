@@ -1,7 +1,9 @@
 //! End to end: a reach session saved with `--rerun save=FILE.rrd` is read back with the
 //! rerun-sdk Python package: robot links and tool frames under `world/…` on the `sim_time`
 //! timeline, and object joint states under `metrics/…`. The same session, recorded in the
-//! store, is exported again with `mantis store export session` and read back too.
+//! store, is exported again with `mantis store export session` and read back too. A door
+//! session's live models (trajectory, model arc, prediction, BICs, force) are read back the
+//! same way.
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -164,6 +166,69 @@ fn reach_session_rrd_holds_world_transforms() {
         "joint streams: {:?}",
         again.keys().collect::<Vec<_>>()
     );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn door_session_rrd_holds_the_live_models() {
+    let dir = std::env::temp_dir().join(format!("mantis-door-rrd-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let rrd = dir.join("door.rrd");
+    let out = Command::new(env!("CARGO_BIN_EXE_mantis"))
+        .env("MANTIS_DATA_DIR", dir.join("data"))
+        .arg("--rerun")
+        .arg(format!("save={}", rrd.display()))
+        .args([
+            "run", "door", "--robot", "cody", "--object", "drawer", "--format", "json",
+        ])
+        .env("MUJOCO_GL", "egl")
+        .output()
+        .expect("mantis runs");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary = read_rrd(&rrd);
+    let entities = summary.as_object().unwrap();
+    let get = |path: &str| {
+        entities
+            .get(path)
+            .unwrap_or_else(|| panic!("{path} missing: {:?}", entities.keys().collect::<Vec<_>>()))
+    };
+    let has_column = |path: &str, what: &str| {
+        get(path)["columns"]
+            .as_object()
+            .unwrap()
+            .keys()
+            .any(|c| c.contains(what))
+    };
+    assert!(has_column("/models/s1/door/drawer/trajectory", "Points3D"));
+    assert!(has_column("/models/s1/door/drawer/model", "LineStrips3D"));
+    assert!(has_column(
+        "/models/s1/door/drawer/prediction",
+        "LineStrips3D"
+    ));
+    assert!(has_column(
+        "/models/s1/door/drawer/equilibrium_points",
+        "Points3D"
+    ));
+    // The BIC of the candidates and the force over simulated time.
+    for path in [
+        "/metrics/s1/door/drawer/bic/prismatic",
+        "/metrics/s1/door/drawer/force_n",
+        "/metrics/s1/door/drawer/opening",
+    ] {
+        assert!(
+            get(path)["sim_time_ns"]
+                .as_array()
+                .is_some_and(|t| t.len() >= 5),
+            "{path}: {}",
+            get(path)
+        );
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 

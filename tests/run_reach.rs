@@ -227,3 +227,100 @@ fn run_door_pulls_the_drawer_and_reports_the_contract_json() {
         "{text}"
     );
 }
+
+#[test]
+fn door_trials_shard_run_as_jobs_and_merge_into_one_summary() {
+    let json = |out: &Output| -> serde_json::Value {
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "{stdout}\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_str(stdout.trim()).unwrap_or_else(|e| panic!("{e}: {stdout}"))
+    };
+    let seeds = |r: &serde_json::Value| -> Vec<u64> {
+        r["trials"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|t| t["seed"].as_u64().unwrap())
+            .collect()
+    };
+    let base = [
+        "run",
+        "door",
+        "--robot",
+        "cody",
+        "--object",
+        "drawer",
+        "--no-priors",
+    ];
+    let with = |extra: &[&str]| -> Vec<String> {
+        base.iter().chain(extra).map(ToString::to_string).collect()
+    };
+    let run = |args: Vec<String>| mantis(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    // Two slices of three trials from seed 10: 10 | 11, 12.
+    let first = json(&run(with(&[
+        "--trials", "3", "--seed", "10", "--shard", "1/2", "--format", "json",
+    ])));
+    let second = json(&run(with(&[
+        "--trials", "3", "--seed", "10", "--shard", "2/2", "--format", "json",
+    ])));
+    assert_eq!((seeds(&first), seeds(&second)), (vec![10], vec![11, 12]));
+    let dir = std::env::temp_dir().join(format!("mantis-door-shards-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (a, b) = (dir.join("a.json"), dir.join("b.json"));
+    std::fs::write(&a, first.to_string()).unwrap();
+    std::fs::write(&b, second.to_string()).unwrap();
+    let merged = json(&mantis(&[
+        "run",
+        "door",
+        "--merge",
+        b.to_str().unwrap(),
+        a.to_str().unwrap(),
+        "--format",
+        "json",
+    ]));
+    assert_eq!(seeds(&merged), [10, 11, 12]);
+    assert_eq!(merged["kind"], "door");
+    // The same three trials as two local jobs: the same seeds and outcomes.
+    let jobs = json(&run(with(&[
+        "--trials", "3", "--seed", "10", "--jobs", "2", "--format", "json",
+    ])));
+    assert_eq!(seeds(&jobs), [10, 11, 12]);
+    let outcome = |r: &serde_json::Value| -> Vec<(bool, String)> {
+        r["trials"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|t| (t["success"].as_bool().unwrap(), t["model"].to_string()))
+            .collect()
+    };
+    assert_eq!(outcome(&jobs), outcome(&merged));
+    // Bad batches are named.
+    for (args, listed) in [
+        (with(&["--shard", "3/2"]), "K/N"),
+        (with(&["--trials", "2", "--shard", "1/3"]), "cannot be cut"),
+        (
+            vec!["run".into(), "reach".into(), "--jobs".into(), "2".into()],
+            "door",
+        ),
+        (
+            vec![
+                "run".into(),
+                "door".into(),
+                "--merge".into(),
+                "/nonexistent.json".into(),
+            ],
+            "nonexistent",
+        ),
+    ] {
+        let out = run(args.clone());
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains(listed), "{args:?}: {stderr}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

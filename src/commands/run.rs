@@ -1,17 +1,19 @@
 //! `mantis run KIND`: a headless session through the actions engine (`--trials N --seed S`
 //! runs N trials with seeds S, S+1, …), then its report: the kind's JSON, or its tables.
 
+use std::path::PathBuf;
 use std::process::ExitCode;
 use std::str::FromStr;
 
 use clap::Args;
 use mantis_engine::{
-    Action, DoorOptions, Engine, EngineConfig, EngineError, Outcome, SessionKind, SessionSpec,
-    SessionStatus,
+    Action, DoorOptions, Engine, EngineConfig, EngineError, Outcome, SessionKind, SessionReport,
+    SessionSpec, SessionStatus,
 };
 use mantis_telemetry::SinkSpec;
 
 use super::GlobalArgs;
+use super::run_batch::{self, Shard};
 
 #[derive(Args, Debug)]
 pub struct RunArgs {
@@ -51,6 +53,16 @@ pub struct RunArgs {
     /// Sensor readings per simulated second.
     #[arg(long, default_value_t = 5.0)]
     pub sensor_rate_hz: f64,
+    /// Run only the K-th of N contiguous slices of the trials' seeds (1 <= K <= N <=
+    /// trials), for a batch scheduler's array of tasks; `--merge` joins their JSON.
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<Shard>,
+    /// Door: run the trials as N slices in N processes on this machine, then merge them.
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    pub jobs: u32,
+    /// Door: join the JSON summaries of slices (`--shard`) into one; runs nothing.
+    #[arg(long, num_args = 1.., value_name = "FILE")]
+    pub merge: Vec<PathBuf>,
 }
 
 /// Session kinds that end by themselves (a headless run waits for them).
@@ -96,10 +108,116 @@ fn door_options(kind: SessionKind, args: &RunArgs) -> Option<DoorOptions> {
     })
 }
 
+/// Prints a report as JSON or as its tables.
+fn print_report(result: &SessionReport, format: &str) -> ExitCode {
+    if format == "json" {
+        match serde_json::to_string(result) {
+            Ok(json) => println!("{json}"),
+            Err(e) => return super::failure(format!("cannot serialise the report: {e}")),
+        }
+    } else {
+        let tables: Vec<String> = result.tables().iter().map(ToString::to_string).collect();
+        print!("{}", tables.join("\n"));
+    }
+    ExitCode::SUCCESS
+}
+
+/// `--merge` and `--jobs`: door batches (see `run_batch`).
+fn door_batch(global: &GlobalArgs, args: &RunArgs, kind: SessionKind) -> Option<ExitCode> {
+    if args.merge.is_empty() && args.jobs <= 1 {
+        return None;
+    }
+    if kind != SessionKind::Door {
+        return Some(super::bad_input(format!(
+            "--merge and --jobs batch door trials, not {kind} sessions"
+        )));
+    }
+    if args.jobs == 0 {
+        return Some(super::bad_input("--jobs: must be at least 1"));
+    }
+    let merged = if args.merge.is_empty() {
+        if args.shard.is_some() {
+            return Some(super::bad_input("--jobs and --shard: give one of them"));
+        }
+        if global.rerun != "off" {
+            return Some(super::bad_input(
+                "--jobs runs several processes, which cannot share one --rerun sink",
+            ));
+        }
+        if !(1..=mantis_engine::MAX_TRIALS).contains(&args.trials) {
+            return Some(super::bad_input(format!(
+                "trials: must be in 1..={}, got {}",
+                mantis_engine::MAX_TRIALS,
+                args.trials
+            )));
+        }
+        run_batch::run_jobs(
+            args.jobs,
+            args.seed,
+            args.trials,
+            &child_args(args),
+            global.data_dir.as_ref(),
+        )
+        .map_err(|e| (e, false))
+    } else {
+        args.merge
+            .iter()
+            .map(|p| run_batch::read_door(p).map(|r| (p.display().to_string(), r)))
+            .collect::<Result<Vec<_>, String>>()
+            .and_then(run_batch::merge)
+            .map_err(|e| (e, true))
+    };
+    Some(match merged {
+        Ok(r) => print_report(&SessionReport::Door(r), &args.format),
+        Err((e, true)) => super::bad_input(e),
+        Err((e, false)) => super::failure(e),
+    })
+}
+
+/// The `run` arguments a `--jobs` child repeats (its seeds, trials and format are its own).
+fn child_args(args: &RunArgs) -> Vec<String> {
+    let mut out = vec![
+        args.kind.clone(),
+        "--robot".into(),
+        args.robot.clone(),
+        "--scene".into(),
+        args.scene.clone(),
+    ];
+    if let Some(o) = &args.object {
+        out.extend(["--object".into(), o.clone()]);
+    }
+    for (flag, v) in [
+        ("--handle-noise", args.handle_noise),
+        ("--odometry-noise", args.odometry_noise),
+        ("--odometry-noise-deg", args.odometry_noise_deg),
+    ] {
+        if let Some(v) = v {
+            out.push(format!("{flag}={v}"));
+        }
+    }
+    if args.no_priors {
+        out.push("--no-priors".into());
+    }
+    out
+}
+
 pub fn run(global: &GlobalArgs, args: RunArgs) -> ExitCode {
     let kind = match headless_kind(&args.kind) {
         Ok(kind) => kind,
         Err(e) => return super::bad_input(e),
+    };
+    if let Some(code) = door_batch(global, &args, kind) {
+        return code;
+    }
+    let (seed, trials) = match args.shard {
+        Some(shard) if shard.n > args.trials => {
+            return super::bad_input(format!(
+                "--shard {}/{}: {} trials cannot be cut into {} slices",
+                shard.k, shard.n, args.trials, shard.n
+            ));
+        }
+        Some(shard) => shard.slice(args.seed, args.trials),
+        None => (args.seed, args.trials),
     };
     let sink_spec = match SinkSpec::from_str(&global.rerun) {
         Ok(s) => s,
@@ -122,8 +240,8 @@ pub fn run(global: &GlobalArgs, args: RunArgs) -> ExitCode {
         robot: args.robot.clone(),
         scene: args.scene.clone(),
         object: args.object.clone().filter(|o| o != "all"),
-        seed: args.seed,
-        trials: args.trials,
+        seed,
+        trials,
         door: door_options(kind, &args),
     };
     let records = match global.records() {
@@ -179,16 +297,7 @@ pub fn run(global: &GlobalArgs, args: RunArgs) -> ExitCode {
     let Some(result) = info.result else {
         return super::failure(format!("session ended {} without a result", info.status));
     };
-    if args.format == "json" {
-        match serde_json::to_string(&result) {
-            Ok(json) => println!("{json}"),
-            Err(e) => return super::failure(format!("cannot serialise the report: {e}")),
-        }
-    } else {
-        let tables: Vec<String> = result.tables().iter().map(ToString::to_string).collect();
-        print!("{}", tables.join("\n"));
-    }
-    ExitCode::SUCCESS
+    print_report(&result, &args.format)
 }
 
 fn one_line(e: &EngineError) -> String {

@@ -11,9 +11,10 @@ use mantis_backends::api::{
     SensorInfo, SensorKind,
 };
 use mantis_engine::{
-    Approach, EngineSnapshot, ReachObject, ReachReport, ReachTrial, RobotDescription, RobotState,
-    SensorReading, SensorStreams, SessionInfo, SessionKind, SessionReport, SessionSpec,
-    SessionStatus, SessionView,
+    Approach, ArticulationModel, DoorReport, DoorTrial, EngineSnapshot, Models, ObjectModel,
+    ReachObject, ReachReport, ReachTrial, RobotDescription, RobotState, SensorReading,
+    SensorStreams, SessionInfo, SessionKind, SessionReport, SessionSpec, SessionStatus,
+    SessionView,
 };
 use mantis_tui::{App, ServeStatus, ui};
 use ratatui::Terminal;
@@ -363,4 +364,111 @@ fn each_kind_has_its_pane() {
     let row = wide.iter().find(|l| l.starts_with("fridge_door")).unwrap();
     let cells: Vec<&str> = row.split_whitespace().take(6).collect();
     assert_eq!(cells, ["fridge_door", "31.0", "no", "r_arm", "pose", "135"]);
+}
+
+/// The door pane follows the live model while the session pulls, then shows the trials
+/// with the units people read (degrees, centimetres).
+#[test]
+fn the_door_pane_shows_the_live_model_then_the_trials() {
+    let text = |view: &SessionView, models: Option<&Models>, width: usize| -> Vec<String> {
+        mantis_tui::panes::lines(view, models, width)
+            .iter()
+            .map(|l| l.spans.iter().map(|s| s.content.as_ref()).collect())
+            .collect()
+    };
+    let mut running = info("s3", SessionKind::Door, SessionStatus::Running, 0.25);
+    running.message = Some("opening drawer (seed 0)".into());
+    let mut view = SessionView {
+        info: running,
+        state: None,
+        description: None,
+        log: vec![],
+        sensors: vec![],
+        streams: SensorStreams::default(),
+    };
+    let fit: serde_json::Value = serde_json::from_str(
+        r#"{"selected": "prismatic", "candidates": [{"model": "prismatic", "bic": -120.4},
+            {"model": "revolute", "bic": -109.6}]}"#,
+    )
+    .unwrap();
+    let models = Models {
+        session: "s3".into(),
+        kind: SessionKind::Door,
+        robot: "cody".into(),
+        objects: vec![ObjectModel::Articulation(ArticulationModel {
+            object: "drawer".into(),
+            phase: "pulling".into(),
+            fit: Some(fit),
+            driving_model: Some("prismatic".into()),
+            used_prior: false,
+            opening_estimate: Some(0.12),
+            samples: 14,
+            force_n: 6.5,
+        })],
+    };
+    let live = text(&view, Some(&models), 100);
+    assert_eq!(live[0], "door running 25 %: opening drawer (seed 0)");
+    let row = live.iter().find(|l| l.starts_with("drawer")).unwrap();
+    let cells: Vec<&str> = row.split_whitespace().collect();
+    assert_eq!(
+        cells,
+        [
+            "drawer",
+            "pulling",
+            "prismatic",
+            "0.12",
+            "14",
+            "6.5",
+            "prismatic",
+            "-120,",
+            "revolute",
+            "-110"
+        ]
+    );
+    view.info.status = SessionStatus::Completed;
+    view.info.result = Some(SessionReport::Door(DoorReport::new(
+        "cody",
+        "kitchen",
+        vec![DoorTrial {
+            object: "cabinet_door_left".into(),
+            seed: 0,
+            success: true,
+            opened: 1.12,
+            opened_unit: "rad".into(),
+            opened_fraction: 0.56,
+            model: Some("revolute".into()),
+            radius_error_m: Some(0.0097),
+            axis_error_deg: Some(7.7),
+            model_error_m: Some(0.0027),
+            duration_s: 24.0,
+            failure: None,
+            arm: Some("r_arm".into()),
+            samples: 60,
+            periods: 60,
+            used_prior: false,
+            peak_force_n: 34.0,
+            end: None,
+            success_range_90: false,
+            success_hinge_0_3_rad: None,
+            refit_ms_median: 2.0,
+            refit_ms_max: 5.0,
+            control_hz: 150.0,
+            real_time_factor: 10.0,
+        }],
+        0,
+        vec![],
+    )));
+    let done = text(&view, None, 31);
+    assert_eq!(done[0], "1/1 opened (100 %) by cody in…");
+    assert!(done.iter().all(|l| l.chars().count() <= 31), "{done:?}");
+    let wide = text(&view, None, 100);
+    let row = wide
+        .iter()
+        .find(|l| l.starts_with("cabinet_door_left"))
+        .unwrap();
+    let cells: Vec<&str> = row.split_whitespace().take(6).collect();
+    assert_eq!(
+        cells,
+        ["cabinet_door_left", "64°", "yes", "revolute", "9.7", "7.7"]
+    );
 }

@@ -227,6 +227,9 @@ async fn a_joint_target_beyond_its_limits_is_clamped() {
         .find(|(_, j)| j.group.ends_with("arm") && j.limits.is_some())
         .expect("an arm joint with limits");
     let [_, hi] = joint.limits.unwrap();
+    // Once the clock runs, the session has put its arms in their ready pose, which would
+    // otherwise overwrite this target.
+    run_for(&engine, &id, 0.2).await;
     robot
         .set_joint_targets(vec![(joint.name.clone(), hi + 1.0)])
         .wait_async()

@@ -1,5 +1,6 @@
-//! The door session on the real simulator: Cody hooks the kitchen drawer and pulls it open
-//! by equilibrium point control along the model it learns, the live model answers in the
+//! The door session on the real simulator: Cody hooks the kitchen drawer and pulls it open,
+//! and swings the left cabinet door open,
+//! by equilibrium point control along the model it learns; the live model answers in the
 //! `fit` JSON shape, the trajectory and the model go to the store on disk, and the next
 //! session learns its priors from them; bad door options are refused by name.
 
@@ -114,6 +115,26 @@ async fn cody_pulls_the_drawer_open_learns_it_and_the_next_opening_has_priors() 
     )
     .await;
     assert_eq!(report(&engine, &third.id).await.prior_tracks, 0);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn cody_swings_the_left_cabinet_door_open_and_learns_its_hinge() {
+    let engine = Engine::new(EngineConfig::default());
+    let spec = SessionSpec {
+        object: Some("cabinet_door_left".into()),
+        door: Some(DoorOptions::default()),
+        ..SessionSpec::new(SessionKind::Door, "cody", "kitchen")
+    };
+    let info = start(&engine, spec).await;
+    let r = report(&engine, &info.id).await;
+    let t = &r.trials[0];
+    // The thesis's criterion for a door: beyond 60°.
+    assert!(t.success && t.opened > 60f64.to_radians(), "{t:?}");
+    assert_eq!(t.opened_unit, "rad");
+    assert_eq!(t.model.as_deref(), Some("revolute"), "{t:?}");
+    assert!(t.radius_error_m.unwrap() < 0.03, "{t:?}");
+    assert!(t.axis_error_deg.unwrap() < 10.0, "{t:?}");
+    assert_eq!(t.success_hinge_0_3_rad, Some(true));
 }
 
 #[tokio::test]

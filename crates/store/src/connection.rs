@@ -52,9 +52,7 @@ pub(crate) fn connect(path: &Path) -> Result<Connection> {
     };
     let conn = Connection::open(path).map_err(open_err)?;
     conn.busy_timeout(BUSY_TIMEOUT).map_err(open_err)?;
-    let mode: String = conn
-        .pragma_update_and_check(None, "journal_mode", "WAL", |r| r.get(0))
-        .map_err(open_err)?;
+    let mode = wal_mode(&conn).map_err(open_err)?;
     if !mode.eq_ignore_ascii_case("wal") {
         return Err(open_err(rusqlite::Error::InvalidParameterName(format!(
             "journal_mode stays '{mode}', WAL is required"
@@ -67,6 +65,30 @@ pub(crate) fn connect(path: &Path) -> Result<Connection> {
     conn.pragma_update(None, "foreign_keys", "ON")
         .map_err(open_err)?;
     Ok(conn)
+}
+
+/// Puts the database in WAL mode (persistent in the file, so only its first connection ever
+/// changes it) and answers the mode it is in. Switching needs the database to itself, and
+/// SQLite answers "database is locked" at once rather than waiting when another process
+/// holds it (several `mantis run --jobs` children opening a new store together): retry for
+/// as long as the busy timeout.
+fn wal_mode(conn: &Connection) -> rusqlite::Result<String> {
+    let current: String = conn.pragma_query_value(None, "journal_mode", |r| r.get(0))?;
+    if current.eq_ignore_ascii_case("wal") {
+        return Ok(current);
+    }
+    let started = std::time::Instant::now();
+    loop {
+        match conn.pragma_update_and_check(None, "journal_mode", "WAL", |r| r.get(0)) {
+            Err(rusqlite::Error::SqliteFailure(e, _))
+                if e.code == rusqlite::ErrorCode::DatabaseBusy
+                    && started.elapsed() < BUSY_TIMEOUT =>
+            {
+                std::thread::sleep(Duration::from_millis(50));
+            }
+            other => return other,
+        }
+    }
 }
 
 /// A write transaction that takes the write lock up front, so it waits (`busy_timeout`) for

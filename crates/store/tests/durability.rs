@@ -327,3 +327,65 @@ fn a_killed_owners_session_is_interrupted_and_a_live_owners_is_not() {
         .collect();
     assert!(locks.is_empty(), "{locks:?}");
 }
+
+/// Several processes opening a new store at once (`mantis run --jobs N`): each open waits
+/// for the others instead of failing with "database is locked".
+#[test]
+fn many_processes_open_a_new_store_at_once() {
+    let dir = tempfile::tempdir().unwrap();
+    // Every child opens at the same instant, once all have started.
+    let at = now_unix_s() + 0.5;
+    let children: Vec<Child> = (0..6)
+        .map(|_| {
+            Command::new(std::env::current_exe().unwrap())
+                .args([
+                    "--exact",
+                    "store_open_child_process",
+                    "--nocapture",
+                    "--ignored",
+                ])
+                .env("MANTIS_TEST_STORE_DIR", dir.path())
+                .env("MANTIS_TEST_OPEN_AT", at.to_string())
+                .stdout(Stdio::null())
+                .stderr(Stdio::piped())
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    for child in children {
+        let out = child.wait_with_output().unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    let store = Store::open(dir.path()).unwrap();
+    assert_eq!(store.list_sessions().unwrap().len(), 6);
+}
+
+/// The child of `many_processes_open_a_new_store_at_once`.
+#[test]
+#[ignore = "run by many_processes_open_a_new_store_at_once"]
+fn store_open_child_process() {
+    let Some(dir) = std::env::var_os("MANTIS_TEST_STORE_DIR") else {
+        return;
+    };
+    let at: f64 = std::env::var("MANTIS_TEST_OPEN_AT")
+        .ok()
+        .and_then(|t| t.parse().ok())
+        .unwrap_or(0.0);
+    while now_unix_s() < at {
+        std::hint::spin_loop();
+    }
+    let store = Store::open(Path::new(&dir)).expect("the store opens while others open it");
+    store
+        .begin_session(&NewSession {
+            label: None,
+            kind: "door".into(),
+            robot: "cody".into(),
+            scene: "kitchen".into(),
+            params: serde_json::json!({}),
+        })
+        .expect("a session row");
+}

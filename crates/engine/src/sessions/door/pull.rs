@@ -14,7 +14,7 @@ use std::sync::Arc;
 use mantis_articulation::{Cluster, FitConfig, ModelKind, Observation};
 use mantis_backends::api::{BasePose, JointKind, ObjectInfo, Pose, RobotState, SensorKind};
 use mantis_math::IkTarget;
-use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use rand_distr::{Distribution, Normal};
@@ -166,7 +166,14 @@ pub(crate) async fn open_object(
         used_prior: false,
         peak_force_n: 0.0,
         end: None,
+        success_range_90: false,
+        success_hinge_0_3_rad: None,
+        refit_ms_median: 0.0,
+        refit_ms_max: 0.0,
+        control_hz: 0.0,
+        real_time_factor: 0.0,
     };
+    let wall_start = std::time::Instant::now();
 
     // Start about a metre in front of the handle, arm at home.
     r.move_to(arm, s.home_q).await?;
@@ -308,6 +315,7 @@ pub(crate) async fn open_object(
         &state,
         &believed_from_true,
         &outward,
+        view.bar_axis,
         ft.as_deref(),
         tare.as_ref(),
         &mut rng,
@@ -336,11 +344,19 @@ pub(crate) async fn open_object(
         JointKind::Revolute => opened > SUCCESS_RAD,
         JointKind::Prismatic => opened > SUCCESS_M,
     };
+    trial.success_range_90 = trial.opened_fraction >= 0.9;
+    trial.success_hinge_0_3_rad = (obj.kind == JointKind::Revolute).then_some(opened > 0.3);
     trial.samples = pulled.track.len();
     trial.periods = pulled.periods;
     trial.peak_force_n = pulled.peak_force_n;
     trial.end = Some(pulled.end);
     trial.duration_s = end_state.sim_time_s - t_start;
+    trial.real_time_factor = trial.duration_s / wall_start.elapsed().as_secs_f64().max(1e-9);
+    let mut refits = pulled.refit_ms.clone();
+    refits.sort_by(f64::total_cmp);
+    trial.refit_ms_median = refits.get(refits.len() / 2).copied().unwrap_or(0.0);
+    trial.refit_ms_max = refits.last().copied().unwrap_or(0.0);
+    trial.control_hz = pulled.control_hz;
     // Hooking in may nudge the object: what counts is what the pulling moved.
     let moved = opened - pulled.q_at_start;
     let caught = match obj.kind {
@@ -462,6 +478,10 @@ async fn drive_base(r: &mut Runner<'_>, target: BasePose) -> Result<(), SessionE
 struct Pulled {
     /// The object's joint when the pulling began.
     q_at_start: f64,
+    /// Wall-clock milliseconds of each re-fit.
+    refit_ms: Vec<f64>,
+    /// Periods per wall-clock second.
+    control_hz: f64,
     track: Vec<Observation>,
     truth_m: Vec<Vector3<f64>>,
     learned: Option<Learned>,
@@ -489,6 +509,7 @@ async fn pull_loop(
     start: &Arc<RobotState>,
     believed_from_true: &Isometry3<f64>,
     outward: &Vector3<f64>,
+    bar_axis: Option<Vector3<f64>>,
     ft: Option<&str>,
     tare: Option<&mantis_backends::api::Wrench>,
     rng: &mut StdRng,
@@ -514,6 +535,15 @@ async fn pull_loop(
     let (first, _) = observe(&tool0, rng);
     let mut cep_pos = first.position_m;
     let mut cep_rot = (believed_from_true * tool0.to_isometry()).rotation;
+    // A gripper's fingers close across the bar, along its tool z: the bar's axis (believed
+    // world), signed as the gripper holds it now. A hook keeps its whole orientation (free
+    // about the bar it would roll off it).
+    let bar_tool_axis = bar_axis.filter(|_| !hook).map(|bar| {
+        let tool_axis = Vector3::z_axis();
+        let along = cep_rot * tool_axis.into_inner();
+        let bar = believed_from_true.rotation * bar;
+        (tool_axis, if along.dot(&bar) < 0.0 { -bar } else { bar })
+    });
     let mut dir = *outward;
     let mut track: Vec<Observation> = Vec::new();
     let mut truth_m: Vec<Vector3<f64>> = Vec::new();
@@ -529,6 +559,8 @@ async fn pull_loop(
     let mut last_force_n = 0.0;
     let ahead0_m = (world_from_base(start).inverse() * Point3::from(tool0.position_m)).x;
     let q_at_start = object_q(start, &obj.name);
+    let loop_start = std::time::Instant::now();
+    let mut refit_ms: Vec<f64> = Vec::new();
     door.publish(live(obj, "pulling", None, 0, 0.0));
     for period in 0..MAX_PERIODS {
         let Some(tool) = ee_pose(&state, &arm.arm).copied() else {
@@ -566,7 +598,10 @@ async fn pull_loop(
         {
             fitted_at_m = travel_m;
             let (t, p, c) = (track.clone(), s.priors.to_vec(), s.cfg.clone());
-            match tokio::task::spawn_blocking(move || learn::learn(&t, &p, &c)).await {
+            let fit_start = std::time::Instant::now();
+            let fitted = tokio::task::spawn_blocking(move || learn::learn(&t, &p, &c)).await;
+            refit_ms.push(fit_start.elapsed().as_secs_f64() * 1e3);
+            match fitted {
                 Ok(Ok(l)) => {
                     viz::log_model(tel.as_ref(), &session, &obj.name, t_s, &l, &track);
                     door.publish(live(obj, "pulling", Some(&l), track.len(), force_n));
@@ -613,6 +648,8 @@ async fn pull_loop(
             viz::log_trail(tel.as_ref(), &session, &obj.name, t_s, &track, &cep_trail);
             return Ok(Pulled {
                 q_at_start,
+                control_hz: period as f64 / loop_start.elapsed().as_secs_f64().max(1e-9),
+                refit_ms,
                 track,
                 truth_m,
                 learned,
@@ -663,9 +700,19 @@ async fn pull_loop(
                 yaw_rad: hold.yaw_rad,
             });
         }
-        let base_from_cep = (believed_from_true * world_from_base_now).inverse()
-            * Isometry3::from_parts(Translation3::from(cep_pos), cep_rot);
-        let target = IkTarget::Pose(base_from_cep);
+        let base_from_believed = (believed_from_true * world_from_base_now).inverse();
+        let base_from_cep =
+            base_from_believed * Isometry3::from_parts(Translation3::from(cep_pos), cep_rot);
+        let target = match bar_tool_axis {
+            // The handle turns in the grasp about its bar: the tool's bar axis is kept along
+            // the bar and the turn about it is left to the mechanism.
+            Some((tool_axis, bar_believed)) => IkTarget::PositionAxis {
+                position: base_from_cep.translation.vector,
+                tool_axis,
+                direction: Unit::new_normalize(base_from_believed.rotation * bar_believed),
+            },
+            None => IkTarget::Pose(base_from_cep),
+        };
         let q = match solve(&arm.chain, &target, &q_seed, s.seed) {
             Ok(sol) | Err(sol) => sol.q,
         };
@@ -685,6 +732,8 @@ async fn pull_loop(
     }
     Ok(Pulled {
         q_at_start,
+        control_hz: MAX_PERIODS as f64 / loop_start.elapsed().as_secs_f64().max(1e-9),
+        refit_ms,
         track,
         truth_m,
         learned,

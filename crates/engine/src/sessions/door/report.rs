@@ -93,6 +93,24 @@ pub struct DoorTrial {
     pub peak_force_n: f64,
     /// How the pulling ended.
     pub end: Option<DoorEnd>,
+    /// Today's simulation benchmarks' criteria: opened to at least 90 % of the joint's
+    /// range (RoboCasa's doors), and a hinge turned beyond 0.3 rad (robosuite's Door; `null`
+    /// for a slide).
+    #[serde(default)]
+    pub success_range_90: bool,
+    #[serde(default)]
+    pub success_hinge_0_3_rad: Option<bool>,
+    /// Wall-clock cost of the model's re-fits while pulling: median and worst, milliseconds.
+    #[serde(default)]
+    pub refit_ms_median: f64,
+    #[serde(default)]
+    pub refit_ms_max: f64,
+    /// Equilibrium point updates per wall-clock second while pulling (refits included).
+    #[serde(default)]
+    pub control_hz: f64,
+    /// Simulated over wall-clock time of the whole trial.
+    #[serde(default)]
+    pub real_time_factor: f64,
 }
 
 /// Fig. 4.15 measured on this session's own trajectories (leave-one-out): the error of the
@@ -214,6 +232,35 @@ impl DoorReport {
             SUCCESS_RAD.to_degrees(),
             SUCCESS_M * 100.0
         ));
+        if !self.trials.is_empty() {
+            let n = self.trials.len();
+            let range_90 = self.trials.iter().filter(|t| t.success_range_90).count();
+            let hinges: Vec<bool> = self
+                .trials
+                .iter()
+                .filter_map(|t| t.success_hinge_0_3_rad)
+                .collect();
+            t.notes.push(format!(
+                "{range_90}/{n} opened to >= 90 % of their range; {}/{} hinges beyond 0.3 rad",
+                hinges.iter().filter(|h| **h).count(),
+                hinges.len()
+            ));
+            let median = |mut v: Vec<f64>| {
+                v.sort_by(f64::total_cmp);
+                v.get(v.len() / 2).copied().unwrap_or(0.0)
+            };
+            let worst = self
+                .trials
+                .iter()
+                .map(|t| t.refit_ms_max)
+                .fold(0.0, f64::max);
+            t.notes.push(format!(
+                "refit {:.1} ms median (worst {worst:.1} ms), control {:.0} Hz, {:.1}x real time (medians over trials)",
+                median(self.trials.iter().map(|t| t.refit_ms_median).collect()),
+                median(self.trials.iter().map(|t| t.control_hz).collect()),
+                median(self.trials.iter().map(|t| t.real_time_factor).collect()),
+            ));
+        }
         if self.trials.iter().any(|t| t.used_prior) {
             t.notes
                 .push("* the model merged with a prior learned from earlier openings".into());
@@ -343,6 +390,12 @@ mod tests {
             used_prior: false,
             peak_force_n: 14.0,
             end: Some(DoorEnd::Opened),
+            success_range_90: false,
+            success_hinge_0_3_rad: Some(true),
+            refit_ms_median: 3.0,
+            refit_ms_max: 9.0,
+            control_hz: 180.0,
+            real_time_factor: 12.0,
         }
     }
 
