@@ -184,8 +184,27 @@ fn trial_line(t: &DoorTrial) -> String {
     )
 }
 
-/// Priors (Algorithm 2) from trajectories, on a blocking thread; none (logged) when the
-/// clustering fails.
+/// Runs the learning `f` on a blocking thread; a failure is logged as `what` not done, and
+/// the session goes on without it.
+async fn off_thread<T: Send + 'static>(
+    ctx: &SessionCtx,
+    what: &str,
+    f: impl FnOnce() -> Result<T, mantis_articulation::ArticulationError> + Send + 'static,
+) -> Option<T> {
+    match tokio::task::spawn_blocking(f).await {
+        Ok(Ok(t)) => Some(t),
+        Ok(Err(e)) => {
+            ctx.log_line(format!("{what}: {e}"));
+            None
+        }
+        Err(e) => {
+            ctx.log_line(format!("{what}: {e}"));
+            None
+        }
+    }
+}
+
+/// Priors (Algorithm 2) from trajectories; none when the clustering fails.
 async fn learned_priors(
     ctx: &SessionCtx,
     tracks: &[Vec<Observation>],
@@ -195,17 +214,11 @@ async fn learned_priors(
         return Vec::new();
     }
     let (tracks, cfg) = (tracks.to_vec(), cfg.clone());
-    match tokio::task::spawn_blocking(move || priors_from(&tracks, &cfg)).await {
-        Ok(Ok(p)) => p,
-        Ok(Err(e)) => {
-            ctx.log_line(format!("priors not learned: {e}"));
-            Vec::new()
-        }
-        Err(e) => {
-            ctx.log_line(format!("priors not learned: {e}"));
-            Vec::new()
-        }
-    }
+    off_thread(ctx, "priors not learned", move || {
+        priors_from(&tracks, &cfg)
+    })
+    .await
+    .unwrap_or_default()
 }
 
 /// Leave-one-out prediction of each trajectory's rest from its first 30-70 %, with and
@@ -223,30 +236,20 @@ async fn prior_benefit(
         .map(|t| experiments::thin_track(t, 40))
         .collect();
     let (cfg, seed) = (cfg.clone(), ctx.spec.seed);
-    let rows = tokio::task::spawn_blocking(move || {
+    let rows = off_thread(ctx, "prior benefit not measured", move || {
         experiments::prior_prediction_leave_one_out(&tracks, None, &cfg, seed)
     })
-    .await;
-    match rows {
-        Ok(Ok(rows)) => rows
-            .into_iter()
-            .map(|r| PriorBenefit {
-                observed_fraction: r.observed_fraction,
-                runs: r.runs,
-                error_no_prior_m: r.error_no_prior_m,
-                error_prior_m: r.error_prior_m,
-                improvement: r.improvement,
-            })
-            .collect(),
-        Ok(Err(e)) => {
-            ctx.log_line(format!("prior benefit not measured: {e}"));
-            Vec::new()
-        }
-        Err(e) => {
-            ctx.log_line(format!("prior benefit not measured: {e}"));
-            Vec::new()
-        }
-    }
+    .await
+    .unwrap_or_default();
+    rows.into_iter()
+        .map(|r| PriorBenefit {
+            observed_fraction: r.observed_fraction,
+            runs: r.runs,
+            error_no_prior_m: r.error_no_prior_m,
+            error_prior_m: r.error_prior_m,
+            improvement: r.improvement,
+        })
+        .collect()
 }
 
 /// Earlier door trajectories of the same kind of tool from the store (each opening's

@@ -205,14 +205,7 @@ pub(crate) async fn open_object(
         )
     });
     let Some(plan) = plan else {
-        trial.failure = Some(DoorFailure::Unreachable);
-        trial.duration_s = r.step(CHUNK_S).await?.sim_time_s - t_start;
-        door.publish(live(obj, "done", None, 0, 0.0));
-        return Ok(Opening {
-            trial,
-            track: Vec::new(),
-            fit: None,
-        });
+        return ended_early(door, r, obj, trial, DoorFailure::Unreachable, t_start).await;
     };
 
     // Approach: arm pulled in, the base drives, arriving with odometry error.
@@ -277,14 +270,7 @@ pub(crate) async fn open_object(
         r.step(0.6).await?;
         let g = r.robot.gripper_state(&arm.arm).wait_async().await?;
         if g.opening_m < GRASP_MIN_OPENING_M {
-            trial.failure = Some(DoorFailure::GraspMissed);
-            trial.duration_s = r.step(CHUNK_S).await?.sim_time_s - t_start;
-            door.publish(live(obj, "done", None, 0, 0.0));
-            return Ok(Opening {
-                trial,
-                track: Vec::new(),
-                fit: None,
-            });
+            return ended_early(door, r, obj, trial, DoorFailure::GraspMissed, t_start).await;
         }
     }
     let _ = state;
@@ -340,12 +326,21 @@ pub(crate) async fn open_object(
     let range = (obj.limits[1] - obj.limits[0]).abs().max(1e-9);
     trial.opened = opened;
     trial.opened_fraction = opened / range;
-    trial.success = match obj.kind {
-        JointKind::Revolute => opened > SUCCESS_RAD,
-        JointKind::Prismatic => opened > SUCCESS_M,
+    // Hooking in may nudge the object (a sliding door even all the way): what counts is
+    // that the pulling moved it.
+    let moved = opened - pulled.q_at_start;
+    let caught = match obj.kind {
+        JointKind::Revolute => moved.abs() > CAUGHT_RAD,
+        JointKind::Prismatic => moved.abs() > CAUGHT_M,
     };
-    trial.success_range_90 = trial.opened_fraction >= 0.9;
-    trial.success_hinge_0_3_rad = (obj.kind == JointKind::Revolute).then_some(opened > 0.3);
+    trial.success = caught
+        && match obj.kind {
+            JointKind::Revolute => opened > SUCCESS_RAD,
+            JointKind::Prismatic => opened > SUCCESS_M,
+        };
+    trial.success_range_90 = caught && trial.opened_fraction >= 0.9;
+    trial.success_hinge_0_3_rad =
+        (obj.kind == JointKind::Revolute).then_some(caught && opened > 0.3);
     trial.samples = pulled.track.len();
     trial.periods = pulled.periods;
     trial.peak_force_n = pulled.peak_force_n;
@@ -357,12 +352,6 @@ pub(crate) async fn open_object(
     trial.refit_ms_median = refits.get(refits.len() / 2).copied().unwrap_or(0.0);
     trial.refit_ms_max = refits.last().copied().unwrap_or(0.0);
     trial.control_hz = pulled.control_hz;
-    // Hooking in may nudge the object: what counts is what the pulling moved.
-    let moved = opened - pulled.q_at_start;
-    let caught = match obj.kind {
-        JointKind::Revolute => moved.abs() > CAUGHT_RAD,
-        JointKind::Prismatic => moved.abs() > CAUGHT_M,
-    };
     if !trial.success {
         trial.failure = Some(if caught {
             match pulled.end {
@@ -409,6 +398,25 @@ pub(crate) async fn open_object(
         trial,
         track: pulled.track,
         fit,
+    })
+}
+
+/// A trial that ended before any pulling, for `failure`.
+async fn ended_early(
+    door: &Door,
+    r: &mut Runner<'_>,
+    obj: &ObjectInfo,
+    mut trial: DoorTrial,
+    failure: DoorFailure,
+    t_start: f64,
+) -> Result<Opening, SessionEnd> {
+    trial.failure = Some(failure);
+    trial.duration_s = r.step(CHUNK_S).await?.sim_time_s - t_start;
+    door.publish(live(obj, "done", None, 0, 0.0));
+    Ok(Opening {
+        trial,
+        track: Vec::new(),
+        fit: None,
     })
 }
 
