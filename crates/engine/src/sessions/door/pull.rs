@@ -120,8 +120,8 @@ pub(crate) async fn open_object(
     let mut rng = StdRng::seed_from_u64(seed_for(s.seed, &obj.name));
     let arm = s.arm;
     r.base_hold = None;
-    let t_start = r.step(CHUNK_S).await?.sim_time_s;
-    let state = r.ctx.latest_state().expect("a state was just published");
+    let state = r.step(CHUNK_S).await?;
+    let t_start = state.sim_time_s;
     let view = HandleView::of(&r.d, &state, obj);
     let true_handle = view.world_from_handle.translation.vector;
     // What the robot is told or perceives.
@@ -273,7 +273,6 @@ pub(crate) async fn open_object(
             return ended_early(door, r, obj, trial, DoorFailure::GraspMissed, t_start).await;
         }
     }
-    let _ = state;
 
     // What the robot believes about its base, and the true one: their difference is the
     // odometry error its observations of the hand carry.
@@ -460,8 +459,8 @@ async fn drive_base(r: &mut Runner<'_>, target: BasePose) -> Result<(), SessionE
     const MAX_S: f64 = 25.0;
     r.base_hold = None;
     let mut t = 0.0;
+    let mut now = r.step(CHUNK_S).await?.base;
     loop {
-        let now = r.ctx.latest_state().expect("a state was published").base;
         let (v, there) = base_command(&now, &target);
         if there || t >= MAX_S {
             break;
@@ -474,7 +473,7 @@ async fn drive_base(r: &mut Runner<'_>, target: BasePose) -> Result<(), SessionE
                 .wait_async()
                 .await?;
         }
-        r.step(CHUNK_S).await?;
+        now = r.step(CHUNK_S).await?.base;
         t += CHUNK_S;
     }
     r.base_hold = Some(target);
