@@ -3,7 +3,7 @@
 //! timeline, and object joint states under `metrics/…`. The same session, recorded in the
 //! store, is exported again with `mantis store export session` and read back too. A door
 //! session's live models (trajectory, model arc, prediction, BICs, force) are read back the
-//! same way.
+//! same way, with the layout (blueprint) it sends.
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -229,6 +229,31 @@ fn door_session_rrd_holds_the_live_models() {
             get(path)
         );
     }
+    // The recording carries its layout: a blueprint with the 3D view and three plots.
+    let read = Command::new(venv_python())
+        .args([
+            "-c",
+            "import json, sys\n\
+             from rerun.experimental import RrdReader\n\
+             r = RrdReader(sys.argv[1])\n\
+             b = r.blueprints()\n\
+             print(json.dumps(sorted({str(c.entity_path) for c in r.stream(store=b[0]).to_chunks()}) if b else []))",
+        ])
+        .arg(&rrd)
+        .output()
+        .expect("python runs");
+    assert!(
+        read.status.success(),
+        "{}",
+        String::from_utf8_lossy(&read.stderr)
+    );
+    let blueprint: Vec<String> = serde_json::from_slice(&read.stdout).unwrap();
+    let views = blueprint
+        .iter()
+        .filter(|p| p.starts_with("/view/") && p.ends_with("/ViewContents"))
+        .count();
+    assert_eq!(views, 4, "{blueprint:?}");
+    assert!(blueprint.iter().any(|p| p == "/viewport"), "{blueprint:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

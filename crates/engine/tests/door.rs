@@ -100,6 +100,20 @@ async fn cody_pulls_the_drawer_open_learns_it_and_the_next_opening_has_priors() 
         |e| matches!(e, TelemetryEvent::LineStrip { entity, .. } if entity.ends_with("/prediction"))
     ));
 
+    // The viewer is asked for the door layout: the 3D view without the floor, three plots.
+    let layouts = telemetry.layouts();
+    let layout = layouts.last().expect("a layout");
+    assert_eq!(layout.views.len(), 4, "{layout:?}");
+    assert!(
+        layout.views[0]
+            .contents
+            .iter()
+            .any(|c| c.contains("floor") && c.starts_with('-'))
+    );
+    assert!(
+        layout.views[2].contents[0].ends_with("/door/drawer/bic/**"),
+        "{layout:?}"
+    );
     // The store has the opening; the next session learns its priors from it.
     let second = start(&engine, drawer(DoorOptions::default())).await;
     let r2 = report(&engine, &second.id).await;

@@ -55,6 +55,11 @@ pub trait Telemetry: Send + Sync {
     /// Records one event. Never fails: telemetry must not stop a simulation.
     fn log(&self, event: TelemetryEvent);
 
+    /// Asks the viewer to show `layout` (sinks without a viewer ignore it).
+    fn show_layout(&self, layout: Layout) {
+        let _ = layout;
+    }
+
     /// Pushes buffered events to their destination (file, viewer).
     fn flush(&self) -> Result<(), TelemetryError> {
         Ok(())
@@ -173,6 +178,28 @@ pub enum Shape {
     Plane {
         half_size_m: [f64; 2],
     },
+}
+
+/// A viewer layout a session asks for: the first view on the left, the others stacked on
+/// the right. Views select entities with Rerun's filter expressions (`+ /world/s1/**`,
+/// `- /world/s1/world/floor`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Layout {
+    pub views: Vec<LayoutView>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct LayoutView {
+    pub kind: ViewKind,
+    /// The view's title.
+    pub name: String,
+    pub contents: Vec<String>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ViewKind {
+    Spatial3D,
+    TimeSeries,
 }
 
 /// The identity rotation in `[x, y, z, w]` order.
@@ -346,6 +373,7 @@ impl Telemetry for NoopTelemetry {
 #[derive(Debug, Default)]
 pub struct MemoryTelemetry {
     events: Mutex<Vec<TelemetryEvent>>,
+    layouts: Mutex<Vec<Layout>>,
     gate: Gate,
 }
 
@@ -358,6 +386,7 @@ impl MemoryTelemetry {
     pub fn with_policy(policy: RejectPolicy) -> Self {
         MemoryTelemetry {
             events: Mutex::new(Vec::new()),
+            layouts: Mutex::new(Vec::new()),
             gate: Gate::new(policy),
         }
     }
@@ -374,6 +403,14 @@ impl MemoryTelemetry {
 
     pub fn is_empty(&self) -> bool {
         self.lock().is_empty()
+    }
+
+    /// The layouts asked for so far, in order.
+    pub fn layouts(&self) -> Vec<Layout> {
+        self.layouts
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .clone()
     }
 
     /// Removes and returns the recorded events.
@@ -396,6 +433,13 @@ impl Telemetry for MemoryTelemetry {
         }
     }
 
+    fn show_layout(&self, layout: Layout) {
+        self.layouts
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .push(layout);
+    }
+
     fn rejected_events(&self) -> u64 {
         self.gate.rejected()
     }
@@ -404,6 +448,9 @@ impl Telemetry for MemoryTelemetry {
 impl<T: Telemetry + ?Sized> Telemetry for Arc<T> {
     fn log(&self, event: TelemetryEvent) {
         (**self).log(event);
+    }
+    fn show_layout(&self, layout: Layout) {
+        (**self).show_layout(layout);
     }
     fn flush(&self) -> Result<(), TelemetryError> {
         (**self).flush()

@@ -10,8 +10,8 @@ use std::time::{Duration, Instant};
 use rerun::{RecordingStream, RecordingStreamBuilder};
 
 use crate::{
-    DEFAULT_CONNECT_URL, Gate, RejectPolicy, SIM_TIME_TIMELINE, Shape, SinkSpec, Telemetry,
-    TelemetryError, TelemetryEvent,
+    DEFAULT_CONNECT_URL, Gate, Layout, LayoutView, RejectPolicy, SIM_TIME_TIMELINE, Shape,
+    SinkSpec, Telemetry, TelemetryError, TelemetryEvent, ViewKind,
 };
 
 /// How long `open` waits for a TCP answer from a viewer before saying none is listening.
@@ -48,6 +48,7 @@ const QUEUE_CAPACITY: usize = 8192;
 
 enum Command {
     Event(TelemetryEvent),
+    Layout(Layout),
     Flush(mpsc::Sender<Result<(), String>>),
 }
 
@@ -160,6 +161,17 @@ fn run_worker(rec: RecordingStream, rx: mpsc::Receiver<Command>, shared: &Shared
                     shared.record(&entity, &err);
                 }
             }
+            Command::Layout(layout) => {
+                if let Err(err) = blueprint_of(&layout).send(
+                    &rec,
+                    rerun::blueprint::BlueprintActivation {
+                        make_active: true,
+                        make_default: true,
+                    },
+                ) {
+                    shared.record("blueprint", &err);
+                }
+            }
             Command::Flush(reply) => {
                 let result = rec
                     .flush_with_timeout(FLUSH_TIMEOUT)
@@ -170,6 +182,40 @@ fn run_worker(rec: RecordingStream, rx: mpsc::Receiver<Command>, shared: &Shared
     }
     // Last handle of the worker: dropping it flushes the batcher into the sink.
     drop(rec);
+}
+
+/// The Rerun blueprint of a layout: the first view on the left, the others stacked right.
+fn blueprint_of(layout: &Layout) -> rerun::blueprint::Blueprint {
+    use rerun::blueprint::{ContainerLike, Horizontal, Spatial3DView, TimeSeriesView, Vertical};
+    let view = |v: &LayoutView| -> ContainerLike {
+        match v.kind {
+            ViewKind::Spatial3D => Spatial3DView::new(v.name.as_str())
+                .with_origin("/")
+                .with_contents(v.contents.iter().map(String::as_str))
+                .into(),
+            ViewKind::TimeSeries => TimeSeriesView::new(v.name.as_str())
+                .with_origin("/")
+                .with_contents(v.contents.iter().map(String::as_str))
+                .into(),
+        }
+    };
+    let mut views = layout.views.iter().map(view);
+    let root: ContainerLike = match views.next() {
+        Some(first) => {
+            let rest: Vec<ContainerLike> = views.collect();
+            if rest.is_empty() {
+                first
+            } else {
+                Horizontal::new([first, Vertical::new(rest).into()])
+                    .with_column_shares([0.6, 0.4])
+                    .into()
+            }
+        }
+        None => Vertical::new(Vec::<ContainerLike>::new()).into(),
+    };
+    rerun::blueprint::Blueprint::new(root)
+        .with_auto_layout(false)
+        .with_auto_views(false)
 }
 
 fn log_event(
@@ -287,6 +333,13 @@ impl Telemetry for RerunTelemetry {
         let Some(tx) = &self.tx else { return };
         // Full or gone: never block the producer; count instead.
         if tx.try_send(Command::Event(event)).is_err() {
+            self.overflowed.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
+    fn show_layout(&self, layout: Layout) {
+        let Some(tx) = &self.tx else { return };
+        if tx.try_send(Command::Layout(layout)).is_err() {
             self.overflowed.fetch_add(1, Ordering::Relaxed);
         }
     }

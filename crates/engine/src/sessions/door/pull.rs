@@ -569,6 +569,7 @@ async fn pull_loop(
     let loop_start = std::time::Instant::now();
     let mut refit_ms: Vec<f64> = Vec::new();
     door.publish(live(obj, "pulling", None, 0, 0.0));
+    viz::show_layout(tel.as_ref(), &session, &obj.name);
     for period in 0..MAX_PERIODS {
         let Some(tool) = ee_pose(&state, &arm.arm).copied() else {
             break;

@@ -5,7 +5,7 @@
 //! says, and every candidate's BIC (`bic/<model>`) as time series.
 
 use mantis_articulation::{ModelKind, Observation};
-use mantis_telemetry::{Telemetry, TelemetryEvent};
+use mantis_telemetry::{Layout, LayoutView, Telemetry, TelemetryEvent, ViewKind};
 use nalgebra::Vector3;
 
 use super::learn::Learned;
@@ -39,6 +39,34 @@ fn metrics_path(session: &str, object: &str, what: &str) -> String {
 
 fn xyz(v: &Vector3<f64>) -> [f64; 3] {
     [v.x, v.y, v.z]
+}
+
+/// The viewer's layout while `object` is opened: the robot and the mechanism with the
+/// learned model (the floor left out, so the view frames the robot and the furniture), and
+/// the opening, every candidate's BIC and the force as titled plots.
+pub(super) fn show_layout(tel: &dyn Telemetry, session: &str, object: &str) {
+    let s = segment(session);
+    let series = |name: &str, what: &str| LayoutView {
+        kind: ViewKind::TimeSeries,
+        name: name.to_owned(),
+        contents: vec![format!("+ /{}", metrics_path(session, object, what))],
+    };
+    tel.show_layout(Layout {
+        views: vec![
+            LayoutView {
+                kind: ViewKind::Spatial3D,
+                name: format!("{object}: robot, mechanism and learned model"),
+                contents: vec![
+                    format!("+ /world/{s}/**"),
+                    format!("- /world/{s}/world/floor"),
+                    format!("+ /models/{s}/**"),
+                ],
+            },
+            series("opening (the model's configuration range)", "opening"),
+            series("BIC of each candidate", "bic/**"),
+            series("force on the hand (N)", "force_n"),
+        ],
+    });
 }
 
 pub(super) fn log_force(tel: &dyn Telemetry, session: &str, object: &str, t_s: f64, force_n: f64) {
