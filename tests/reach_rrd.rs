@@ -22,11 +22,10 @@ fn reach_session_rrd_holds_world_transforms() {
     std::fs::create_dir_all(&dir).unwrap();
     let rrd = dir.join("reach.rrd");
     let data_dir = dir.join("data");
-    let out = Command::new(env!("CARGO_BIN_EXE_mantis"))
-        .env("MANTIS_DATA_DIR", &data_dir)
-        .arg("--rerun")
-        .arg(format!("save={}", rrd.display()))
-        .args([
+    let report = run_saved(
+        &rrd,
+        &data_dir,
+        &[
             "run",
             "reach",
             "--robot",
@@ -39,18 +38,8 @@ fn reach_session_rrd_holds_world_transforms() {
             "head_camera,r_gripper_l_finger_tactile",
             "--sensor-rate-hz",
             "2",
-        ])
-        .env("MUJOCO_GL", "egl")
-        .output()
-        .expect("mantis runs");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&out.stderr)
+        ],
     );
-    let report: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
     assert_eq!(report["objects"][0]["object"], "drawer");
 
     let summary = read_rrd(&rrd);
@@ -174,23 +163,14 @@ fn door_session_rrd_holds_the_live_models() {
     let dir = std::env::temp_dir().join(format!("mantis-door-rrd-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let rrd = dir.join("door.rrd");
-    let out = Command::new(env!("CARGO_BIN_EXE_mantis"))
-        .env("MANTIS_DATA_DIR", dir.join("data"))
-        .arg("--rerun")
-        .arg(format!("save={}", rrd.display()))
-        .args([
+    let report = run_saved(
+        &rrd,
+        &dir.join("data"),
+        &[
             "run", "door", "--robot", "cody", "--object", "drawer", "--format", "json",
-        ])
-        .env("MUJOCO_GL", "egl")
-        .output()
-        .expect("mantis runs");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&out.stderr)
+        ],
     );
+    assert_eq!(report["kind"], "door");
     let summary = read_rrd(&rrd);
     let entities = summary.as_object().unwrap();
     let get = |path: &str| {
@@ -255,6 +235,30 @@ fn door_session_rrd_holds_the_live_models() {
     assert_eq!(views, 4, "{blueprint:?}");
     assert!(blueprint.iter().any(|p| p == "/viewport"), "{blueprint:?}");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Runs `mantis ARGS` streaming to `rrd`, recording into `data_dir`; its JSON report.
+fn run_saved(
+    rrd: &std::path::Path,
+    data_dir: &std::path::Path,
+    args: &[&str],
+) -> serde_json::Value {
+    let out = Command::new(env!("CARGO_BIN_EXE_mantis"))
+        .env("MANTIS_DATA_DIR", data_dir)
+        .arg("--rerun")
+        .arg(format!("save={}", rrd.display()))
+        .args(args)
+        .env("MUJOCO_GL", "egl")
+        .output()
+        .expect("mantis runs");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_str(stdout.trim()).unwrap_or_else(|e| panic!("{e}: {stdout}"))
 }
 
 /// The entities of an .rrd file, summarised by rerun-sdk (`read_rrd.py`).
