@@ -27,7 +27,7 @@ impl Default for EpcConfig {
         EpcConfig {
             step_m: 0.01,
             hook_force_n: 5.0,
-            hook_gain_m_per_n: 0.0006,
+            hook_gain_m_per_n: 0.0015,
             max_hook_step_m: 0.004,
         }
     }
