@@ -65,7 +65,9 @@ pub use cluster::{
 pub use config::FitConfig;
 pub use error::{ArticulationError, Inapplicable, ObservationError, StructureError};
 pub use evaluate::{FittedModel, bic_lower_bound};
-pub use fit::{Candidate, CandidateReport, FitReport, fit_and_select, fit_model, fit_report};
+pub use fit::{
+    Candidate, CandidateReport, FitReport, fit_and_report, fit_and_select, fit_model, fit_report,
+};
 pub use kinds::{Config, LatentMethod, MAX_DOFS, ModelKind};
 pub use likelihood::{NoiseModel, Score};
 pub use model::{GpModel, LinkModel, ModelParams, Prismatic, Residual, Rigid, Screw};

@@ -12,7 +12,7 @@ mod tests;
 mod travel;
 
 pub use candidates::fit_model;
-pub use report::{CandidateReport, FitReport, fit_report};
+pub use report::{CandidateReport, FitReport, fit_and_report, fit_report};
 pub use select::{Candidate, fit_and_select};
 pub(crate) use select::{fit_all, select, selection_score};
 #[cfg(test)]

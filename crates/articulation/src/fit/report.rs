@@ -94,8 +94,17 @@ pub fn fit_report(
     observations: &[Observation],
     cfg: &FitConfig,
 ) -> Result<FitReport, ArticulationError> {
+    fit_and_report(observations, cfg).map(|(_, report)| report)
+}
+
+/// The selected model and its report from one fit, for callers that use both (the door
+/// session drives the arm by the model and shows the report).
+pub fn fit_and_report(
+    observations: &[Observation],
+    cfg: &FitConfig,
+) -> Result<(FittedModel, FitReport), ArticulationError> {
     let (best, candidates) = fit_and_select(observations, cfg)?;
-    Ok(FitReport {
+    let report = FitReport {
         selected: best.kind().name(),
         dofs: best.dofs(),
         params: best.model.params(),
@@ -108,7 +117,8 @@ pub fn fit_report(
         with_orientation: best.noise.with_rotation,
         sigma_pos_m: cfg.sigma_pos_m,
         sigma_orient_deg: cfg.sigma_orient_rad.to_degrees(),
-    })
+    };
+    Ok((best, report))
 }
 
 impl FitReport {

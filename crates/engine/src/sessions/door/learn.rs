@@ -9,7 +9,7 @@
 
 use mantis_articulation::{
     ArticulationError, Cluster, FitConfig, FitReport, FittedModel, ModelKind, ModelParams,
-    NoiseModel, Observation, align_to_start, cluster_trajectories, experiments, fit_report,
+    NoiseModel, Observation, align_to_start, cluster_trajectories, experiments, fit_and_report,
     fit_with_priors,
 };
 use mantis_backends::api::{JointKind, ObjectInfo};
@@ -81,8 +81,8 @@ pub(crate) fn learn(
         .first()
         .map_or_else(Vector3::zeros, |o| o.position_m);
     let aligned = align_to_start(&thinned);
-    let report = fit_report(&aligned, cfg)?;
-    let own = mantis_articulation::fit_and_select(&aligned, cfg)?.0;
+    // One fit gives both the track's own model and the report shown of it.
+    let (own, report) = fit_and_report(&aligned, cfg)?;
     let (model, prior) = match prior_model(&aligned, &own, priors, cfg)? {
         Some((model, k)) => (model, Some(k)),
         None => (own, None),
