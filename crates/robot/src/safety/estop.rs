@@ -4,12 +4,9 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 
-use crate::capabilities::{
-    CartesianArm, Faults, Gripper, JointArm, MobileBase, Sensors, Simulation, StateReader,
-};
+use crate::capabilities::{CartesianArm, Gripper, JointArm, MobileBase, Simulation};
 use crate::vocabulary::{
-    BasePose, ControllerReport, Fault, GripperState, IkReport, Image, ImageKind, JointController,
-    MarkerNoise, MarkerObservation, Pose, RobotDescription, RobotState, TactileArray, Wrench,
+    BasePose, ControllerReport, GripperState, IkReport, JointController, Pose, RobotState,
 };
 use crate::{Pending, RobotError};
 
@@ -117,15 +114,6 @@ impl JointController for StopAware {
     }
 }
 
-impl<R: StateReader> StateReader for EmergencyStop<R> {
-    fn description(&self) -> &RobotDescription {
-        self.inner.description()
-    }
-    fn state(&self) -> Pending<RobotState> {
-        self.inner.state()
-    }
-}
-
 impl<R: JointArm> JointArm for EmergencyStop<R> {
     fn set_joint_targets(&self, targets: Vec<(String, f64)>) -> Pending<()> {
         self.motion("set_joint_targets", |r| r.set_joint_targets(targets))
@@ -180,33 +168,6 @@ impl<R: MobileBase> MobileBase for EmergencyStop<R> {
     }
 }
 
-impl<R: Sensors> Sensors for EmergencyStop<R> {
-    fn render(&self, camera: &str, kind: ImageKind) -> Pending<Image> {
-        self.inner.render(camera, kind)
-    }
-    fn markers(&self, camera: &str, noise: MarkerNoise) -> Pending<Vec<MarkerObservation>> {
-        self.inner.markers(camera, noise)
-    }
-    fn wrench(&self, sensor: &str) -> Pending<Wrench> {
-        self.inner.wrench(sensor)
-    }
-    fn tactile(&self) -> Pending<Vec<TactileArray>> {
-        self.inner.tactile()
-    }
-    fn accelerometer(&self, sensor: &str) -> Pending<[f64; 3]> {
-        self.inner.accelerometer(sensor)
-    }
-}
-
-impl<R: Faults> Faults for EmergencyStop<R> {
-    fn inject_fault(&self, fault: Fault) -> Pending<()> {
-        self.inner.inject_fault(fault)
-    }
-    fn clear_faults(&self) -> Pending<()> {
-        self.inner.clear_faults()
-    }
-}
-
 impl<R: Simulation> Simulation for EmergencyStop<R> {
     fn step(&self, duration_s: f64) -> Pending<RobotState> {
         self.inner.step(duration_s)
@@ -224,3 +185,5 @@ impl<R: Simulation> Simulation for EmergencyStop<R> {
         self.inner.set_object_positions(q)
     }
 }
+
+super::pass_through!(EmergencyStop);

@@ -1,11 +1,8 @@
 //! Joint targets kept inside the joint ranges of the robot's description.
 
-use crate::capabilities::{
-    CartesianArm, Faults, Gripper, JointArm, MobileBase, Sensors, Simulation, StateReader,
-};
+use crate::capabilities::{CartesianArm, Gripper, JointArm, MobileBase, Simulation, StateReader};
 use crate::vocabulary::{
-    BasePose, ControllerReport, Fault, GripperState, IkReport, Image, ImageKind, JointController,
-    MarkerNoise, MarkerObservation, Pose, RobotDescription, RobotState, TactileArray, Wrench,
+    BasePose, ControllerReport, GripperState, IkReport, JointController, Pose, RobotState,
 };
 use crate::{Pending, RobotError};
 
@@ -119,15 +116,6 @@ impl JointController for ClampedController {
     }
 }
 
-impl<R: StateReader> StateReader for JointLimits<R> {
-    fn description(&self) -> &RobotDescription {
-        self.inner.description()
-    }
-    fn state(&self) -> Pending<RobotState> {
-        self.inner.state()
-    }
-}
-
 impl<R: JointArm> JointArm for JointLimits<R> {
     fn set_joint_targets(&self, targets: Vec<(String, f64)>) -> Pending<()> {
         self.send(targets, JointArm::set_joint_targets)
@@ -174,33 +162,6 @@ impl<R: MobileBase> MobileBase for JointLimits<R> {
     }
 }
 
-impl<R: Sensors> Sensors for JointLimits<R> {
-    fn render(&self, camera: &str, kind: ImageKind) -> Pending<Image> {
-        self.inner.render(camera, kind)
-    }
-    fn markers(&self, camera: &str, noise: MarkerNoise) -> Pending<Vec<MarkerObservation>> {
-        self.inner.markers(camera, noise)
-    }
-    fn wrench(&self, sensor: &str) -> Pending<Wrench> {
-        self.inner.wrench(sensor)
-    }
-    fn tactile(&self) -> Pending<Vec<TactileArray>> {
-        self.inner.tactile()
-    }
-    fn accelerometer(&self, sensor: &str) -> Pending<[f64; 3]> {
-        self.inner.accelerometer(sensor)
-    }
-}
-
-impl<R: Faults> Faults for JointLimits<R> {
-    fn inject_fault(&self, fault: Fault) -> Pending<()> {
-        self.inner.inject_fault(fault)
-    }
-    fn clear_faults(&self) -> Pending<()> {
-        self.inner.clear_faults()
-    }
-}
-
 impl<R: Simulation> Simulation for JointLimits<R> {
     fn step(&self, duration_s: f64) -> Pending<RobotState> {
         self.inner.step(duration_s)
@@ -218,3 +179,5 @@ impl<R: Simulation> Simulation for JointLimits<R> {
         self.inner.set_object_positions(q)
     }
 }
+
+super::pass_through!(JointLimits);
