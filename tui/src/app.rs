@@ -85,6 +85,8 @@ pub struct App {
     /// answer is still awaited.
     models_polled_at: Option<std::time::Instant>,
     models_poll_pending: bool,
+    /// The ended session whose final models have been asked for.
+    models_final_for: Option<SessionId>,
     pub serve: ServeStatus,
     /// Measured redraws per second (the runner updates it).
     pub redraw_hz: f64,
@@ -114,6 +116,7 @@ impl App {
             models: None,
             models_polled_at: None,
             models_poll_pending: false,
+            models_final_for: None,
             serve: ServeStatus::Off,
             redraw_hz: 0.0,
             session_ids: Vec::new(),
@@ -194,16 +197,23 @@ impl App {
     /// Asks for the selected session's models every [`MODELS_POLL_S`] while a kind whose
     /// models grow as it runs (door) runs, so its pane follows without a key press.
     pub fn poll_live_models(&mut self) -> Vec<Effect> {
-        let live = self.selected_kind == Some(SessionKind::Door)
-            && matches!(
-                self.selected_status,
-                Some(SessionStatus::Running | SessionStatus::Paused)
-            );
+        let door = self.selected_kind == Some(SessionKind::Door);
+        let running = matches!(
+            self.selected_status,
+            Some(SessionStatus::Running | SessionStatus::Paused)
+        );
+        // Once more after it ends, so the pane shows the final models, not the last polled.
+        let ended_unseen = self.selected_status.is_some_and(SessionStatus::is_final)
+            && self.models_final_for != self.selected;
+        let live = door && (running || ended_unseen);
         let due = self
             .models_polled_at
             .is_none_or(|t| t.elapsed().as_secs_f64() >= MODELS_POLL_S);
         match (&self.selected, live && due && !self.models_poll_pending) {
             (Some(session), true) => {
+                if !running {
+                    self.models_final_for = Some(session.clone());
+                }
                 self.models_polled_at = Some(std::time::Instant::now());
                 self.models_poll_pending = true;
                 let session = session.clone();

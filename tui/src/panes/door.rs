@@ -49,9 +49,15 @@ pub fn lines(view: &SessionView, models: Option<&Models>, width: usize) -> Vec<L
                 out.push(Line::from(cut(&t.title, width).bold()));
                 out.extend(table::lines(t, width, |_| Style::new()));
             }
-            out.push(Line::from(
-                cut("* driven by a prior from earlier openings", width).dark_gray(),
-            ));
+            let prior = models
+                .objects
+                .iter()
+                .any(|m| matches!(m, mantis_engine::ObjectModel::Articulation(a) if a.used_prior));
+            if prior {
+                out.push(Line::from(
+                    cut("* driven by a prior from earlier openings", width).dark_gray(),
+                ));
+            }
         }
         None => out.push(Line::from(
             cut("the learned models follow while the session runs", width).dark_gray(),
