@@ -54,6 +54,11 @@ pub(crate) struct Learned {
     pub prior: Option<usize>,
     /// Where the aligned frame's origin is in the world.
     pub origin_m: Vector3<f64>,
+    /// How far the driving model says this track has opened (radians for a hinge, metres
+    /// for a slide), over this track's own observations: a prior's configuration range spans
+    /// earlier openings and would call a door open that has barely moved. 0 for a GP, whose
+    /// latent units are no opening.
+    pub opening: f64,
 }
 
 impl Learned {
@@ -87,12 +92,41 @@ pub(crate) fn learn(
         Some((model, k)) => (model, Some(k)),
         None => (own, None),
     };
+    let opening = track_opening(&model, &aligned);
     Ok(Learned {
         model,
         report: report.translated(&origin_m),
         prior,
         origin_m,
+        opening,
     })
+}
+
+/// The span of the configurations `model` gives the observations, followed along the
+/// track so that a hinge's angles do not jump at ±π.
+fn track_opening(model: &FittedModel, aligned: &[Observation]) -> f64 {
+    let revolute = match model.kind() {
+        ModelKind::Revolute | ModelKind::Helical => true,
+        ModelKind::Prismatic => false,
+        ModelKind::Rigid | ModelKind::Gp => return 0.0,
+    };
+    let (mut q, mut lo, mut hi) = (0.0_f64, 0.0_f64, 0.0_f64);
+    let mut prev: Option<f64> = None;
+    for z in aligned {
+        let now = model.model.inverse(z, &model.noise)[0];
+        if let Some(p) = prev {
+            let mut dq = now - p;
+            if revolute {
+                dq = (dq + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                    - std::f64::consts::PI;
+            }
+            q += dq;
+            lo = lo.min(q);
+            hi = hi.max(q);
+        }
+        prev = Some(now);
+    }
+    hi - lo
 }
 
 /// The model of the prior cluster the track merges with (eq. 4.46), when it explains the
@@ -216,6 +250,32 @@ mod tests {
             axis_world: [0.0, 0.0, 1.0],
             anchor_world_m: [2.0, 1.0, 0.0],
         }
+    }
+
+    fn door_track(to_rad: f64, n: usize) -> Vec<Observation> {
+        (0..n)
+            .map(|k| {
+                let a = k as f64 * to_rad / (n - 1) as f64;
+                Observation::position(Vector3::new(2.0 - 0.4 * a.sin(), 1.0 - 0.4 * a.cos(), 0.9))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_opening_is_this_tracks_even_when_a_prior_drives() {
+        let cfg = FitConfig {
+            sigma_pos_m: 0.005,
+            ..fit_config("hook", 3)
+        };
+        // Earlier openings of the same door, all the way to 90°.
+        let earlier = vec![door_track(1.57, 40), door_track(1.5, 40)];
+        let priors = priors_from(&earlier, &cfg).unwrap();
+        let learned = learn(&door_track(0.35, 15), &priors, &cfg).unwrap();
+        assert!(learned.prior.is_some(), "the prior explains this door");
+        // The merged model's range spans the earlier openings; this one has opened 20°.
+        let merged_range = learned.model.config_range[0][1] - learned.model.config_range[0][0];
+        assert!(merged_range > 1.2, "{merged_range}");
+        assert!((learned.opening - 0.35).abs() < 0.05, "{}", learned.opening);
     }
 
     #[test]

@@ -66,12 +66,26 @@ const FULL_CARTESIAN_STIFFNESS_N_M: f64 = 4000.0;
 const BASE_SLACK_M: f64 = 0.01;
 /// At most this much per period (the arm's targets are set for the base where it was).
 const MAX_BACK_PER_PERIOD_M: f64 = 0.01;
+/// The base turns to keep the hand as far to the side as at the start once it has drifted
+/// this far sideways, metres; at most this much per period, radians.
+const LATERAL_SLACK_M: f64 = 0.03;
+const MAX_TURN_PER_PERIOD_RAD: f64 = 0.02;
 /// Looks again at the handle after the touch this many times at most, until the tool is
 /// within the tolerance of where the handle is seen.
 const TOUCH_CORRECTIONS: usize = 3;
 const TOUCH_TOLERANCE_M: f64 = 0.01;
+/// Most a joint's target moves per period (radians): a 1 cm step needs a few hundredths; more
+/// means the chain flipped to another configuration near the edge of its workspace.
+const MAX_JOINT_STEP_RAD: f64 = 0.1;
+/// The hook's way off the handle: out of the cradle, off the bar, back (metres).
+const HOOK_LIFT_M: f64 = 0.05;
+const HOOK_ASIDE_M: f64 = 0.07;
+const HOOK_BACK_M: f64 = 0.1;
 /// The gripper closed to less than this holds nothing.
 const GRASP_MIN_OPENING_M: f64 = 0.004;
+
+/// Heading error of the perceived initial pulling direction, degrees (σ).
+const PULL_HEADING_NOISE_DEG: f64 = 10.0;
 
 /// What a trial needs besides the object.
 pub(crate) struct Setup<'a> {
@@ -102,6 +116,18 @@ fn gaussian(rng: &mut StdRng, sigma: f64) -> f64 {
     Normal::new(0.0, sigma.max(0.0)).map_or(0.0, |n| n.sample(rng))
 }
 
+/// The direction the handle at `handle_m` moves in when the object starts to open (its
+/// joint's coordinate grows from the closed position).
+fn initial_motion(obj: &ObjectInfo, handle_m: &Vector3<f64>) -> Option<Vector3<f64>> {
+    let axis = Vector3::from(obj.axis_world);
+    match obj.kind {
+        JointKind::Prismatic => axis.try_normalize(1e-9),
+        JointKind::Revolute => axis
+            .cross(&(handle_m - Vector3::from(obj.anchor_world_m)))
+            .try_normalize(1e-9),
+    }
+}
+
 fn object_q(state: &RobotState, name: &str) -> f64 {
     state
         .objects
@@ -129,15 +155,19 @@ pub(crate) async fn open_object(
         || true_handle + Vector3::from_fn(|_, _| gaussian(&mut rng, s.opts.handle_noise_m)),
         Vector3::from,
     );
+    // The way the handle starts to move: the operator's, else what a perception system
+    // makes of the mechanism, off by a heading error. The base faces the panel either way.
     let pull = s
         .opts
         .pull_direction
         .map(Vector3::from)
         .and_then(|d| d.try_normalize(1e-9))
-        .unwrap_or(view.outward);
-    let outward = Vector3::new(pull.x, pull.y, 0.0)
-        .try_normalize(1e-6)
-        .unwrap_or(view.outward);
+        .unwrap_or_else(|| {
+            let heading_error = gaussian(&mut rng, PULL_HEADING_NOISE_DEG.to_radians());
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), heading_error)
+                * initial_motion(obj, &true_handle).unwrap_or(view.outward)
+        });
+    let outward = view.outward;
     let mut perceived = view.world_from_handle;
     perceived.translation = Translation3::from(seen);
 
@@ -299,7 +329,7 @@ pub(crate) async fn open_object(
         obj,
         &state,
         &believed_from_true,
-        &outward,
+        &(believed_from_true.rotation * pull),
         view.bar_axis,
         ft.as_deref(),
         tare.as_ref(),
@@ -317,6 +347,10 @@ pub(crate) async fn open_object(
     }
     let pulled = pulled?;
     let end_state = r.step(CHUNK_S).await?;
+    // Scored where the pulling left it; letting go may nudge a free-running part.
+    if arm.tool == "hook" {
+        unhook(r, arm, &outward, s.seed).await?;
+    }
     r.base_hold = None;
 
     // Score against the true joint.
@@ -433,24 +467,38 @@ fn live(
         fit: learned.and_then(|l| serde_json::to_value(&l.report).ok()),
         driving_model: learned.map(|l| l.selected().to_owned()),
         used_prior: learned.is_some_and(|l| l.prior.is_some()),
-        opening_estimate: learned.map(opening_estimate),
+        opening_estimate: learned.map(|l| l.opening),
         samples,
         force_n,
     }
 }
 
-/// How far the learned model says the object has opened: its configuration range (radians
-/// for a hinge, metres for a slide); 0 for a GP, whose latent units are no opening (the
-/// pulling judges a GP's by the hand's path instead).
-fn opening_estimate(l: &Learned) -> f64 {
-    match l.model.kind() {
-        ModelKind::Revolute | ModelKind::Prismatic | ModelKind::Helical => l
-            .model
-            .config_range
-            .first()
-            .map_or(0.0, |r| (r[1] - r[0]).abs()),
-        ModelKind::Rigid | ModelKind::Gp => 0.0,
+/// Takes the hook off the handle the way it came on, from where the pulling left it (in the
+/// hook's own frame: out of the cradle towards the wrist, sideways off the bar, back), so
+/// the next opening does not start by dragging this one's door.
+async fn unhook(
+    r: &mut Runner<'_>,
+    arm: &ArmModel,
+    outward: &Vector3<f64>,
+    seed: u64,
+) -> Result<(), SessionEnd> {
+    let state = r.step(CHUNK_S).await?;
+    let mut q = chain_q(arm, &state);
+    let Ok(base_from_tool) = arm.chain.fk(&q) else {
+        return Ok(());
+    };
+    let back_base = world_from_base(&state).inverse().rotation * outward;
+    let lift = base_from_tool * Translation3::new(HOOK_LIFT_M, 0.0, 0.0);
+    let aside = lift * Translation3::new(0.0, 0.0, -HOOK_ASIDE_M);
+    let mut away = aside;
+    away.translation.vector += back_base * HOOK_BACK_M;
+    for pose in [lift, aside, away] {
+        q = match solve(&arm.chain, &IkTarget::Pose(pose), &q, seed) {
+            Ok(sol) | Err(sol) => sol.q,
+        };
+        r.move_to(arm, &q).await?;
     }
+    Ok(())
 }
 
 /// Drives the base (velocity commands in its own frame, a proportional controller on its
@@ -515,7 +563,7 @@ async fn pull_loop(
     obj: &ObjectInfo,
     start: &Arc<RobotState>,
     believed_from_true: &Isometry3<f64>,
-    outward: &Vector3<f64>,
+    pull: &Vector3<f64>,
     bar_axis: Option<Vector3<f64>>,
     ft: Option<&str>,
     tare: Option<&mantis_backends::api::Wrench>,
@@ -551,7 +599,7 @@ async fn pull_loop(
         let bar = believed_from_true.rotation * bar;
         (tool_axis, if along.dot(&bar) < 0.0 { -bar } else { bar })
     });
-    let mut dir = *outward;
+    let mut dir = *pull;
     let mut track: Vec<Observation> = Vec::new();
     let mut truth_m: Vec<Vector3<f64>> = Vec::new();
     let mut learned: Option<Learned> = None;
@@ -564,10 +612,12 @@ async fn pull_loop(
     let mut state = start.clone();
     let stiffness_n_m = FULL_CARTESIAN_STIFFNESS_N_M * s.opts.stiffness;
     let mut last_force_n = 0.0;
-    let ahead0_m = (world_from_base(start).inverse() * Point3::from(tool0.position_m)).x;
+    let hand0_base = world_from_base(start).inverse() * Point3::from(tool0.position_m);
+    let (ahead0_m, lateral0_m) = (hand0_base.x, hand0_base.y);
     let q_at_start = object_q(start, &obj.name);
     let loop_start = std::time::Instant::now();
     let mut refit_ms: Vec<f64> = Vec::new();
+    let mut ended = None;
     door.publish(live(obj, "pulling", None, 0, 0.0));
     viz::show_layout(tel.as_ref(), &session, &obj.name);
     for period in 0..MAX_PERIODS {
@@ -632,8 +682,8 @@ async fn pull_loop(
         // Ends.
         let state_now = &state;
         let end = if learned.as_ref().is_some_and(|l| match l.model.kind() {
-            ModelKind::Revolute | ModelKind::Helical => opening_estimate(l) >= GOAL_RAD,
-            ModelKind::Prismatic => opening_estimate(l) >= GOAL_M,
+            ModelKind::Revolute | ModelKind::Helical => l.opening >= GOAL_RAD,
+            ModelKind::Prismatic => l.opening >= GOAL_M,
             ModelKind::Gp => travel_m >= GOAL_M * 1.2,
             ModelKind::Rigid => false,
         }) {
@@ -653,19 +703,8 @@ async fn pull_loop(
             (over_limit >= FORCE_LIMIT_PERIODS).then_some(DoorEnd::ForceLimit)
         };
         if let Some(end) = end {
-            viz::log_trail(tel.as_ref(), &session, &obj.name, t_s, &track, &cep_trail);
-            return Ok(Pulled {
-                q_at_start,
-                control_hz: period as f64 / loop_start.elapsed().as_secs_f64().max(1e-9),
-                refit_ms,
-                track,
-                truth_m,
-                learned,
-                periods: period,
-                peak_force_n,
-                last_force_n,
-                end,
-            });
+            ended = Some((end, period, t_s));
+            break;
         }
 
         // Eq. 4.57-4.58 and the hook term.
@@ -697,16 +736,26 @@ async fn pull_loop(
         // comes towards it, keeping the hand as far ahead as at the start, so a door
         // swinging open does not run into the robot and the arm stays in its workspace.
         let world_from_base_now = world_from_base(&state);
-        let ahead_m = (world_from_base_now.inverse() * Point3::from(truth)).x;
-        if let Some(hold) = r.base_hold
-            && ahead_m < ahead0_m - BASE_SLACK_M
-        {
-            let back = (ahead0_m - ahead_m).min(MAX_BACK_PER_PERIOD_M);
-            r.base_hold = Some(BasePose {
-                x_m: hold.x_m - back * hold.yaw_rad.cos(),
-                y_m: hold.y_m - back * hold.yaw_rad.sin(),
-                yaw_rad: hold.yaw_rad,
-            });
+        let hand_base = world_from_base_now.inverse() * Point3::from(truth);
+        if let Some(hold) = r.base_hold {
+            let back = (ahead0_m - hand_base.x - BASE_SLACK_M).clamp(0.0, MAX_BACK_PER_PERIOD_M);
+            // A door swings its handle sideways too: turning after it keeps the arm
+            // reaching ahead instead of across its body, where it runs out of joints.
+            // Turning by a small angle moves the hand sideways by its distance ahead times it.
+            let drift_m = hand_base.y - lateral0_m;
+            let turn = if drift_m.abs() > LATERAL_SLACK_M {
+                ((drift_m - LATERAL_SLACK_M * drift_m.signum()) / hand_base.x.max(0.2))
+                    .clamp(-MAX_TURN_PER_PERIOD_RAD, MAX_TURN_PER_PERIOD_RAD)
+            } else {
+                0.0
+            };
+            if back > 0.0 || turn != 0.0 {
+                r.base_hold = Some(BasePose {
+                    x_m: hold.x_m - back * hold.yaw_rad.cos(),
+                    y_m: hold.y_m - back * hold.yaw_rad.sin(),
+                    yaw_rad: hold.yaw_rad + turn,
+                });
+            }
         }
         let base_from_believed = (believed_from_true * world_from_base_now).inverse();
         let base_from_cep =
@@ -724,6 +773,13 @@ async fn pull_loop(
         let q = match solve(&arm.chain, &target, &q_seed, s.seed) {
             Ok(sol) | Err(sol) => sol.q,
         };
+        // A solution on another branch is approached a little per period, so the soft
+        // arm does not swing through the flip with the handle in its hand.
+        let q: Vec<f64> = q
+            .iter()
+            .zip(&q_seed)
+            .map(|(a, b)| b + (a - b).clamp(-MAX_JOINT_STEP_RAD, MAX_JOINT_STEP_RAD))
+            .collect();
         q_seed.clone_from(&q);
         r.command(arm, &q).await?;
         let steps = (PERIOD_S / CHUNK_S).round() as usize;
@@ -738,16 +794,18 @@ async fn pull_loop(
             &cep_trail,
         );
     }
+    let (end, periods, t_s) = ended.unwrap_or((DoorEnd::Timeout, MAX_PERIODS, state.sim_time_s));
+    viz::log_trail(tel.as_ref(), &session, &obj.name, t_s, &track, &cep_trail);
     Ok(Pulled {
         q_at_start,
-        control_hz: MAX_PERIODS as f64 / loop_start.elapsed().as_secs_f64().max(1e-9),
+        control_hz: periods as f64 / loop_start.elapsed().as_secs_f64().max(1e-9),
         refit_ms,
         track,
         truth_m,
         learned,
-        periods: MAX_PERIODS,
+        periods,
         peak_force_n,
         last_force_n,
-        end: DoorEnd::Timeout,
+        end,
     })
 }
