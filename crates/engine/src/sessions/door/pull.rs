@@ -589,7 +589,8 @@ async fn pull_loop(
     };
     let (first, _) = observe(&tool0, rng);
     let mut cep_pos = first.position_m;
-    let mut cep_rot = (believed_from_true * tool0.to_isometry()).rotation;
+    let cep_rot0 = (believed_from_true * tool0.to_isometry()).rotation;
+    let mut cep_rot = cep_rot0;
     // A gripper's fingers close across the bar, along its tool z: the bar's axis (believed
     // world), signed as the gripper holds it now. A hook keeps its whole orientation (free
     // about the bar it would roll off it).
@@ -719,6 +720,12 @@ async fn pull_loop(
         let next = epc::next_cep(&cep_pos, &dir, &hook_v, &epc_cfg);
         let lead = next - obs.position_m;
         cep_pos = obs.position_m + lead.cap_magnitude(MAX_LEAD_M);
+        // A hook turns with the base about a standing bar (a turn about the bar is free for
+        // it), so the base's turning after the handle does not wind the wrist to its limits.
+        if hook && let Some(bar) = bar_axis.map(|b| believed_from_true.rotation * b) {
+            let turned_rad = state.base.yaw_rad - start.base.yaw_rad;
+            cep_rot = UnitQuaternion::from_scaled_axis(bar * bar.z * turned_rad) * cep_rot0;
+        }
         // A gripper turns with the handle: the model's rotation over the step.
         if !hook && let Some(l) = &learned {
             let now = l.aligned(&obs);
