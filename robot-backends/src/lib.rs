@@ -5,7 +5,8 @@
 //! whole life; callers send commands over a channel and get answers as [`Pending`] replies,
 //! so nothing outside [`Pending::wait`] ever blocks on the physics, and several handles run
 //! side by side (MuJoCo releases the GIL while it steps). Robot and scene MJCF files are
-//! embedded in the binary (see `models/`) and composed at load time. The interpreter is
+//! embedded in the binary (see `models/`) and composed at load time; `procedural-<seed>`
+//! scenes are generated then (see [`procedural`]). The interpreter is
 //! started once per process from the project's venv (baked in at build time, overridable
 //! with `MANTIS_VENV`); a missing venv or `mujoco` module is a
 //! [`BackendError::PythonEnvironment`] naming the repair command. Everything a caller sees
@@ -16,9 +17,10 @@
 //!
 //! Layers, each importing only those below: `handle` (the caller's side) and `sim` (the
 //! simulation thread, itself layered) over `command` (the messages between them), `models`
-//! (embedded MJCF), `robots` (MJCF names of the tool frames), `mujoco` (helpers over the
-//! bindings) and `python` (the interpreter and its errors); `capabilities` maps the traits
-//! onto the handle, and `bench` measures it.
+//! (embedded MJCF) over `procedural` (scenes generated from a seed, plain Rust), `robots`
+//! (MJCF names of the tool frames), `mujoco` (helpers over the bindings) and `python` (the
+//! interpreter and its errors); `capabilities` maps the traits onto the handle, and `bench`
+//! measures it.
 //!
 //! Names the models provide (see `RobotDescription` for the full lists):
 //!
@@ -56,6 +58,7 @@ mod command;
 mod handle;
 mod models;
 mod mujoco;
+pub mod procedural;
 mod python;
 mod robots;
 mod sim;
@@ -98,14 +101,25 @@ pub fn robots() -> &'static [&'static str] {
     &mantis_robot::definitions::ROBOTS
 }
 
-/// The scenes embedded in the binary (`models/scenes/*.xml`).
+/// The scenes embedded in the binary (`models/scenes/*.xml`). Procedural scenes
+/// (`procedural-<seed>`, `procedural-<seed>-locked`, `procedural-<seed>-rigid`, see
+/// [`procedural`]) are valid too, wherever a scene name is accepted, but are not listed.
 pub fn scenes() -> &'static [&'static str] {
     models::scene_names()
 }
 
 /// The articulated objects of a scene (body `<o>`, joint `<o>_joint`, site `<o>_handle`),
-/// read from the embedded MJCF without starting a simulation.
+/// read from the embedded or generated MJCF without starting a simulation.
 pub fn scene_objects(scene: &str) -> Result<Vec<String>, BackendError> {
     let xml = models::scene_xml(scene)?;
-    Ok(models::objects_in_xml(xml))
+    Ok(models::objects_in_xml(&xml))
+}
+
+/// What a procedural scene holds (for a trial's record): `Ok(None)` for an embedded scene,
+/// an error for an unknown or malformed scene name.
+pub fn procedural_mechanism(scene: &str) -> Result<Option<procedural::Mechanism>, BackendError> {
+    match procedural::parse_scene_name(scene)? {
+        Some((seed, variant)) => Ok(Some(procedural::Mechanism::generate(seed, variant))),
+        None => models::scene_xml(scene).map(|_| None),
+    }
 }

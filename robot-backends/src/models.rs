@@ -1,9 +1,13 @@
 //! The embedded MJCF files and how a robot and a scene are composed into one model.
+//! Procedural scenes (`procedural-<seed>…`, see `procedural.rs`) are generated here on
+//! demand and then treated like embedded files.
 
+use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::sync::OnceLock;
 
 use crate::BackendError;
+use crate::procedural::{self, Mechanism};
 
 include!(concat!(env!("OUT_DIR"), "/model_files.rs"));
 
@@ -25,11 +29,25 @@ pub(crate) fn scene_names() -> &'static [&'static str] {
     })
 }
 
-pub(crate) fn scene_xml(scene: &str) -> Result<&'static str, BackendError> {
-    file(&format!("scenes/{scene}.xml")).ok_or_else(|| BackendError::UnknownScene {
+/// A scene's MJCF: embedded, or generated for a procedural name.
+pub(crate) fn scene_xml(scene: &str) -> Result<Cow<'static, str>, BackendError> {
+    if let Some((seed, variant)) = procedural::parse_scene_name(scene)? {
+        return Ok(Cow::Owned(Mechanism::generate(seed, variant).scene_xml()));
+    }
+    file(&format!("scenes/{scene}.xml"))
+        .map(Cow::Borrowed)
+        .ok_or_else(|| unknown_scene(scene, scene_names().iter().copied()))
+}
+
+/// The valid names are the given files' and the procedural forms, which no list can hold.
+fn unknown_scene<'a>(scene: &str, files: impl Iterator<Item = &'a str>) -> BackendError {
+    BackendError::UnknownScene {
         name: scene.to_string(),
-        valid: scene_names().iter().map(ToString::to_string).collect(),
-    })
+        valid: files
+            .map(str::to_string)
+            .chain(procedural::SCENE_FORMS.iter().map(ToString::to_string))
+            .collect(),
+    }
 }
 
 /// Every `name="..."` attribute value, in document order.
@@ -105,17 +123,20 @@ pub(crate) fn compose(
         });
     }
     let scene_file = format!("scenes/{scene}.xml");
+    // A procedural name always means the generated scene: the name is the mechanism's
+    // identity in trial records, so no file may stand in for it.
+    if let Some((seed, variant)) = procedural::parse_scene_name(scene)? {
+        assets.insert(
+            scene_file.clone(),
+            Mechanism::generate(seed, variant).scene_xml(),
+        );
+    }
     if !assets.contains_key(&scene_file) {
-        let valid = assets
+        let files = assets
             .keys()
             .filter_map(|p| p.strip_prefix("scenes/")?.strip_suffix(".xml"))
-            .filter(|n| !n.contains('/'))
-            .map(str::to_string)
-            .collect();
-        return Err(BackendError::UnknownScene {
-            name: scene.to_string(),
-            valid,
-        });
+            .filter(|n| !n.contains('/'));
+        return Err(unknown_scene(scene, files));
     }
     let xml = format!(
         "<mujoco model=\"{robot}_{scene}\">\n  <include file=\"{robot_file}\"/>\n  <include file=\"{scene_file}\"/>\n</mujoco>\n"
@@ -133,5 +154,34 @@ mod tests {
                      <body name="shelf"/><geom classname="x" name="drawer"/>
                      <joint name="drawer_joint"/><site name="drawer_handle"/>"#;
         assert_eq!(objects_in_xml(xml), vec!["door", "drawer"]);
+    }
+
+    #[test]
+    fn procedural_scenes_have_one_object_of_the_conventional_name() {
+        for seed in 0..64 {
+            for v in ["", "-locked", "-rigid"] {
+                let xml = scene_xml(&format!("procedural-{seed}{v}")).unwrap();
+                assert_eq!(objects_in_xml(&xml), [procedural::OBJECT], "{seed}{v}");
+            }
+        }
+    }
+
+    #[test]
+    fn unknown_scenes_name_the_procedural_forms() {
+        let e = scene_xml("moon").unwrap_err();
+        assert!(e.to_string().contains("procedural-<seed>"), "{e}");
+        let e = compose("pr2", "moon", &[]).unwrap_err();
+        assert!(
+            matches!(&e, BackendError::UnknownScene { valid, .. }
+                if valid.iter().any(|v| v == "kitchen") && valid.iter().any(|v| v == "procedural-<seed>-rigid")),
+            "{e}"
+        );
+        let composed = compose("pr2", "procedural-3-locked", &[]).unwrap();
+        assert!(composed.xml.contains("scenes/procedural-3-locked.xml"));
+        assert!(composed.assets["scenes/procedural-3-locked.xml"].contains("mechanism_lock"));
+        assert!(matches!(
+            compose("pr2", "procedural-3-open", &[]),
+            Err(BackendError::InvalidArgument { .. })
+        ));
     }
 }
