@@ -27,26 +27,29 @@
 //! | parameter | cabinet door (left / right) | cabinet door (below) | drawer | sliding door |
 //! |---|---|---|---|---|
 //! | share of seeds | 20 % / 20 % | 15 % | 25 % | 20 % |
-//! | `width_m` | 0.35 … 0.60 | 0.40 … 0.70 | 0.35 … 0.80 | 0.40 … 0.70 |
+//! | `width_m` | 0.35 … 0.60 | 0.40 … 0.70 | 0.35 … 0.80 | 0.45 … 0.70 |
 //! | `height_m` | 0.40 … 0.90 | 0.30 … 0.60 | 0.12 … 0.30 | 0.50 … 1.30 |
 //! | `thickness_m` | 0.016 … 0.025 | same | same | same |
 //! | `bottom_m` (lower edge; narrowed to keep the handle in its band) | 0.08 … 0.70 | 0.12 … 0.80 | 0.10 … 1.05 | 0.03 … 0.50 |
-//! | carcass `depth_m` | 0.35 … 0.60 | 0.35 … 0.60 | bin depth + 0.05 … 0.10 (bin 0.30 … 0.50) | 0.35 … 0.50 |
+//! | carcass `depth_m` | 0.35 … 0.60 | 0.35 … 0.60 | bin depth + 0.05 … 0.10 (bin 0.40 … 0.55) | 0.35 … 0.50 |
 //! | `mass_kg` (moving part, no handle) | panel at 450 … 850 kg/m³ | same | 1.5 … 6.0 | panel at 450 … 850 kg/m³ |
-//! | `range` | 0 … 1.5–2.1 rad | 0 … 1.2–π/2 rad | 0 … 0.25–min(0.5, bin − 0.05) m | 0 … 0.25–(width − 0.06) m |
+//! | `range` | 0 … 1.5–2.1 rad | 0 … 1.2–π/2 rad | 0 … 0.35–min(0.5, bin − 0.05) m | 0 … 0.35–(width − 0.06) m |
 //! | `damping` | 0.3 … 1.5 N m s/rad | 1 … 3 N m s/rad | 3 … 12 N s/m | 3 … 10 N s/m |
 //! | `frictionloss` | 0.1 … 0.6 N m | 0.5 … 2 N m | 0.5 … 3 N | 1 … 3 N |
 //! | spring | latch (30 %): 0.5 … 1.5 N m/rad toward −0.1 … −0.3 rad | counterbalance (always): 35 … 55 % of the panel's gravity torque per radian, toward −0.03 … −0.08 rad | latch (30 %): 8 … 20 N/m toward −0.05 … −0.15 m | none |
 //! | handle | vertical (75 %) or horizontal bar | horizontal bar | horizontal bar | vertical bar |
 //!
-//! Every kind: `handle_height_m` (world z of the bar's centre) 0.35 … 1.20 m (Cody's hook and
-//! PR2's gripper reach that band), bar length 0.12 … 0.35 m (flap 0.15 … 0.45, drawer
+//! Every kind: `handle_height_m` (world z of the bar's centre) 0.55 … 1.15 m (the band Cody's
+//! hook reaches from its fixed torso, shoulders at 1.0 m, and PR2's gripper), bar length 0.12 … 0.35 m (flap 0.15 … 0.45, drawer
 //! 0.10 … 0.40; never wider than the panel allows), bar radius 9 … 13 mm on two posts of
 //! radius 7 mm 15 mm inside its ends, standoff (panel face to bar axis) 35 … 70 mm, room for
 //! the hook and for PR2's fingers. A vertical door handle sits 0.04 … 0.09 m from the free edge
 //! (a horizontal one 0.03 … 0.06 m beyond its half length), a flap's 0.04 … 0.08 m below its top
 //! edge, a sliding door's 0.04 … 0.08 m from its trailing edge (the edge the opening appears
 //! at); drawers and flaps have theirs centred. Knobs are not generated: a hook cannot hold one.
+//!
+//! Prismatic parts travel at least 0.35 m, so the thesis's criterion (opened beyond 0.3 m) can
+//! be met by every one of them.
 //!
 //! Joint feel (`feel`): 60 % smooth; 20 % stiff (high viscous damping: the damping becomes
 //! 20 … 50 N s/m felt at the handle, i.e. that times the lever squared for a hinge); 20 % sticky
@@ -84,7 +87,7 @@ use crate::BackendError;
 use crate::api::JointKind;
 
 /// Bumped whenever a seed would draw a different mechanism.
-pub const GENERATOR_VERSION: u32 = 1;
+pub const GENERATOR_VERSION: u32 = 2;
 
 /// The name of the one object of every procedural scene (body, `_joint`, `_handle`).
 pub const OBJECT: &str = "mechanism";
@@ -351,7 +354,7 @@ const FRONT_X_M: [f64; 2] = [1.80, 1.95];
 /// World x of the back wall's front face.
 const BACK_WALL_X_M: f64 = 2.50;
 /// The handle band both Cody's hook and PR2's gripper reach.
-pub const HANDLE_HEIGHT_M: [f64; 2] = [0.35, 1.20];
+pub const HANDLE_HEIGHT_M: [f64; 2] = [0.55, 1.15];
 /// Posts sit this far inside the bar's ends.
 const POST_INSET_M: f64 = 0.015;
 const POST_RADIUS_M: f64 = 0.007;
@@ -464,7 +467,7 @@ impl Mechanism {
             MechanismKind::Drawer => {
                 width_m = r.value(0.35, 0.80);
                 height_m = r.value(0.12, 0.30);
-                let bin = r.value(0.30, 0.50);
+                let bin = r.value(0.40, 0.55);
                 bin_depth_m = Some(bin);
                 depth_m = round4(bin + r.range(0.05, 0.10));
                 orientation = HandleOrientation::Horizontal;
@@ -472,7 +475,7 @@ impl Mechanism {
                 rel_z = r.value(0.4 * height_m, 0.6 * height_m);
                 from_free_edge_m = None;
                 bottom_m = r.value((h_lo - rel_z).max(0.10), (h_hi - rel_z).min(1.05));
-                range_hi = r.value(0.25, (bin - 0.05).min(0.5));
+                range_hi = r.value(0.35, (bin - 0.05).min(0.5));
                 damping = r.value(3.0, 12.0);
                 frictionloss = r.value(0.5, 3.0);
                 spring = r.chance(0.3).then(|| JointSpring {
@@ -482,7 +485,7 @@ impl Mechanism {
                 });
             }
             MechanismKind::SlidingDoor { .. } => {
-                width_m = r.value(0.40, 0.70);
+                width_m = r.value(0.45, 0.70);
                 height_m = r.value(0.50, 1.30);
                 depth_m = r.value(0.35, 0.50);
                 bin_depth_m = None;
@@ -494,7 +497,7 @@ impl Mechanism {
                 );
                 from_free_edge_m = Some(r.value(0.04, 0.08));
                 bottom_m = r.value((h_lo - rel_z).max(0.03), (h_hi - rel_z).min(0.50));
-                range_hi = r.value(0.25, width_m - 0.06);
+                range_hi = r.value(0.35, width_m - 0.06);
                 damping = r.value(3.0, 10.0);
                 frictionloss = r.value(1.0, 3.0);
                 spring = None;

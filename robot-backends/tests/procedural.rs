@@ -90,7 +90,7 @@ fn a_seed_always_draws_the_same_mechanism() {
     // Pinned: a change here changes every recorded trial's mechanism, so it must come with
     // a new `GENERATOR_VERSION`.
     let m = Mechanism::generate(0, Variant::Normal);
-    assert_eq!(m.generator_version, 1);
+    assert_eq!(m.generator_version, 2);
     assert_eq!(
         m.kind,
         MechanismKind::CabinetDoor {
@@ -101,7 +101,7 @@ fn a_seed_always_draws_the_same_mechanism() {
         (m.width_m, m.height_m, m.range[1]),
         (0.5643, 0.8228, 1.5395)
     );
-    assert_eq!(m.handle.position_world_m, [1.7866, 0.0152, 0.3982]);
+    assert_eq!(m.handle.position_world_m, [1.7866, 0.0152, 0.5795]);
 }
 
 #[test]

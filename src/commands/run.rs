@@ -248,6 +248,18 @@ pub fn run(global: &GlobalArgs, args: RunArgs) -> ExitCode {
         Ok(r) => r,
         Err(code) => return code,
     };
+    let procedural = kind == SessionKind::Door && args.scene == PROCEDURAL;
+    if procedural
+        && let Some(o) = spec
+            .object
+            .as_ref()
+            .filter(|o| *o != mantis_backends::procedural::OBJECT)
+    {
+        return super::bad_input(format!(
+            "--object {o}: a procedural scene has one object, `{}`",
+            mantis_backends::procedural::OBJECT
+        ));
+    }
     let outcome = runtime.block_on(async {
         let engine = Engine::new(EngineConfig {
             telemetry: telemetry.clone(),
@@ -256,6 +268,9 @@ pub fn run(global: &GlobalArgs, args: RunArgs) -> ExitCode {
             ..EngineConfig::default()
         });
         engine.set_stream_label(sink_spec.to_string());
+        if procedural {
+            return procedural_doors(&engine, spec).await;
+        }
         let Outcome::Session(info) = engine.execute(Action::StartSession(spec)).await? else {
             return Err(EngineError::InvalidArgument {
                 field: "start_session".into(),
@@ -298,6 +313,65 @@ pub fn run(global: &GlobalArgs, args: RunArgs) -> ExitCode {
         return super::failure(format!("session ended {} without a result", info.status));
     };
     print_report(&result, &args.format)
+}
+
+/// `--scene procedural`: every trial's seed generates its own mechanism.
+const PROCEDURAL: &str = "procedural";
+
+/// One door session per seed, each in the scene its seed generates (`procedural-<seed>`,
+/// whose mechanism the trial's JSON describes), joined into one summary of the
+/// `procedural` scene. Priors learned from the earlier mechanisms carry over through the
+/// store, as between the objects of one scene.
+async fn procedural_doors(
+    engine: &Engine,
+    spec: SessionSpec,
+) -> Result<mantis_engine::SessionInfo, EngineError> {
+    let mut reports = Vec::new();
+    let mut last = None;
+    for seed in spec.trial_seeds() {
+        let one = SessionSpec {
+            scene: format!("{PROCEDURAL}-{seed}"),
+            object: None,
+            seed,
+            trials: 1,
+            ..spec.clone()
+        };
+        let Outcome::Session(info) = engine.execute(Action::StartSession(one)).await? else {
+            return Err(EngineError::InvalidArgument {
+                field: "start_session".into(),
+                reason: "the engine did not answer with a session".into(),
+            });
+        };
+        let info = engine.wait_finished(&info.id).await?;
+        match &info.result {
+            Some(SessionReport::Door(r)) => {
+                let mut r = r.clone();
+                r.scene = PROCEDURAL.into();
+                reports.push((format!("seed {seed}"), r));
+            }
+            _ => {
+                return Err(EngineError::InvalidArgument {
+                    field: "scene".into(),
+                    reason: format!(
+                        "the door session of {PROCEDURAL}-{seed} ended {} without a report: {}",
+                        info.status,
+                        info.message.clone().unwrap_or_default()
+                    ),
+                });
+            }
+        }
+        last = Some(info);
+    }
+    let merged = run_batch::merge(reports).map_err(|reason| EngineError::InvalidArgument {
+        field: "trials".into(),
+        reason,
+    })?;
+    let mut info = last.ok_or_else(|| EngineError::InvalidArgument {
+        field: "trials".into(),
+        reason: "no trials".into(),
+    })?;
+    info.result = Some(SessionReport::Door(merged));
+    Ok(info)
 }
 
 fn one_line(e: &EngineError) -> String {

@@ -117,6 +117,13 @@ impl Door {
         }
         let mut priors = learned_priors(ctx, &earlier, &cfg).await;
 
+        let mechanism = match mantis_backends::procedural_mechanism(&d.scene) {
+            Ok(m) => m.and_then(|m| serde_json::to_value(m).ok()),
+            Err(e) => {
+                ctx.log_line(format!("scene {}: {e}", d.scene));
+                None
+            }
+        };
         let seeds: Vec<u64> = ctx.spec.trial_seeds().collect();
         let total = (seeds.len() * objects.len()).max(1);
         let mut trials = Vec::new();
@@ -138,8 +145,12 @@ impl Door {
                     priors: &priors,
                     seed,
                 };
-                let Opening { trial, track, fit } =
-                    open_object(self, &mut runner, &setup, obj).await?;
+                let Opening {
+                    mut trial,
+                    track,
+                    fit,
+                } = open_object(self, &mut runner, &setup, obj).await?;
+                trial.mechanism.clone_from(&mechanism);
                 ctx.log_line(trial_line(&trial));
                 if track.len() >= learn::MIN_FIT_SAMPLES {
                     store_opening(ctx, obj, &trial, &track, fit, &arm.tool, &cfg).await;

@@ -52,6 +52,11 @@ const MAX_LEAD_M: f64 = 0.06;
 /// Force on the hand that ends the pulling, newtons, over this many periods in a row.
 const FORCE_LIMIT_N: f64 = 60.0;
 const FORCE_LIMIT_PERIODS: usize = 3;
+/// Above this force the equilibrium point stops advancing, newtons.
+const HOLD_FORCE_N: f64 = 0.6 * FORCE_LIMIT_N;
+/// The tool counts as on the handle when pulling begins within this distance of it, metres:
+/// an object that then did not move resisted the pull (locked, or not articulated at all).
+const HELD_M: f64 = 0.03;
 /// The referee calls a slip when the tool is this far from the handle.
 const SLIP_M: f64 = 0.06;
 /// An object that moved less than this did not catch (radians, metres).
@@ -202,6 +207,7 @@ pub(crate) async fn open_object(
         refit_ms_max: 0.0,
         control_hz: 0.0,
         real_time_factor: 0.0,
+        mechanism: None,
     };
     let wall_start = std::time::Instant::now();
 
@@ -393,6 +399,8 @@ pub(crate) async fn open_object(
                 DoorEnd::Timeout => DoorFailure::Timeout,
                 DoorEnd::Opened | DoorEnd::Stalled => DoorFailure::Stalled,
             }
+        } else if pulled.start_distance_m <= HELD_M {
+            DoorFailure::Immovable
         } else if arm.tool == "hook" {
             DoorFailure::HookMissed
         } else {
@@ -533,6 +541,8 @@ async fn drive_base(r: &mut Runner<'_>, target: BasePose) -> Result<(), SessionE
 struct Pulled {
     /// The object's joint when the pulling began.
     q_at_start: f64,
+    /// How far the tool was from the handle when the pulling began (the truth), metres.
+    start_distance_m: f64,
     /// Wall-clock milliseconds of each re-fit.
     refit_ms: Vec<f64>,
     /// Periods per wall-clock second.
@@ -616,6 +626,7 @@ async fn pull_loop(
     let hand0_base = world_from_base(start).inverse() * Point3::from(tool0.position_m);
     let (ahead0_m, lateral0_m) = (hand0_base.x, hand0_base.y);
     let q_at_start = object_q(start, &obj.name);
+    let start_distance_m = distance(start, &arm.arm, obj).0;
     let loop_start = std::time::Instant::now();
     let mut refit_ms: Vec<f64> = Vec::new();
     let mut ended = None;
@@ -717,7 +728,10 @@ async fn pull_loop(
         } else {
             Vector3::zeros()
         };
-        let next = epc::next_cep(&cep_pos, &dir, &hook_v, &epc_cfg);
+        // Near the force limit the equilibrium point waits for the mechanism instead of
+        // winding the spring up further (a locked door is not pulled harder and harder).
+        let step = if force_n > HOLD_FORCE_N { 0.0 } else { 1.0 };
+        let next = epc::next_cep(&cep_pos, &(dir * step), &(hook_v * step), &epc_cfg);
         let lead = next - obs.position_m;
         cep_pos = obs.position_m + lead.cap_magnitude(MAX_LEAD_M);
         // A hook turns with the base about a standing bar (a turn about the bar is free for
@@ -805,6 +819,7 @@ async fn pull_loop(
     viz::log_trail(tel.as_ref(), &session, &obj.name, t_s, &track, &cep_trail);
     Ok(Pulled {
         q_at_start,
+        start_distance_m,
         control_hz: periods as f64 / loop_start.elapsed().as_secs_f64().max(1e-9),
         refit_ms,
         track,

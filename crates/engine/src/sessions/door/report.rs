@@ -30,6 +30,9 @@ pub enum DoorFailure {
     Stalled,
     /// The wrist force passed the limit before it was open far enough.
     ForceLimit,
+    /// The tool was on the handle, but the pulling moved nothing: the mechanism is locked or
+    /// not articulated at all.
+    Immovable,
     /// The period budget ran out.
     Timeout,
 }
@@ -43,6 +46,7 @@ impl DoorFailure {
             DoorFailure::Slipped => "slipped",
             DoorFailure::Stalled => "stalled",
             DoorFailure::ForceLimit => "force_limit",
+            DoorFailure::Immovable => "immovable",
             DoorFailure::Timeout => "timeout",
         }
     }
@@ -111,6 +115,10 @@ pub struct DoorTrial {
     /// Simulated over wall-clock time of the whole trial.
     #[serde(default)]
     pub real_time_factor: f64,
+    /// The generated mechanism of a procedural scene (`procedural-<seed>`): its kind and
+    /// every drawn parameter, so a failure can be told from the mechanism it met.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mechanism: Option<serde_json::Value>,
 }
 
 /// Fig. 4.15 measured on this session's own trajectories (leave-one-out): the error of the
@@ -396,6 +404,7 @@ mod tests {
             refit_ms_max: 9.0,
             control_hz: 180.0,
             real_time_factor: 12.0,
+            mechanism: None,
         }
     }
 
