@@ -1,7 +1,8 @@
 //! End to end: `mantis run reach` drives the real simulator through the engine and reports
 //! every kitchen handle; `--trials N --seed S` runs N trials with seeds S, S+1, …; the text
 //! report is a table in millimetres; bad names exit 2 with the valid names listed. `mantis
-//! run door` opens objects and reports the contract's door JSON.
+//! run door` opens objects and reports the contract's door JSON; `--scene procedural` gives
+//! every trial's seed its own generated mechanism, named in the trial.
 
 use std::process::{Command, Output};
 
@@ -135,7 +136,7 @@ fn trials_run_with_consecutive_seeds() {
 
 #[test]
 fn bad_names_exit_2_listing_the_valid_ones() {
-    let cases: [(&[&str], &str); 7] = [
+    let cases: [(&[&str], &str); 10] = [
         (&["run", "fly"], "reach, door"),
         (&["run", "teleop"], "reach, door"),
         (&["run", "door", "--handle-noise=-1"], "door.handle_noise_m"),
@@ -143,6 +144,12 @@ fn bad_names_exit_2_listing_the_valid_ones() {
         (&["run", "reach", "--robot", "r2d2"], "pr2, cody, zora"),
         (&["run", "reach", "--scene", "garage"], "kitchen"),
         (&["run", "reach", "--object", "oven"], "dishwasher_door"),
+        (&["run", "reach", "--scene", "procedural-x"], "whole number"),
+        (&["run", "reach", "--scene", "procedural-1-bent"], "bent"),
+        (
+            &["run", "door", "--scene", "procedural", "--object", "drawer"],
+            "`mechanism`",
+        ),
     ];
     for (args, listed) in cases {
         let out = mantis(args);
@@ -323,4 +330,53 @@ fn door_trials_shard_run_as_jobs_and_merge_into_one_summary() {
         assert!(stderr.contains(listed), "{args:?}: {stderr}");
     }
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn procedural_door_trials_each_meet_the_mechanism_their_seed_generates() {
+    let out = mantis(&[
+        "run",
+        "door",
+        "--robot",
+        "cody",
+        "--scene",
+        "procedural",
+        "--trials",
+        "2",
+        "--seed",
+        "40",
+        "--no-priors",
+        "--format",
+        "json",
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    assert_eq!(
+        (r["kind"].as_str(), r["scene"].as_str()),
+        (Some("door"), Some("procedural"))
+    );
+    let trials = r["trials"].as_array().unwrap();
+    assert_eq!(trials.len(), 2, "{r}");
+    for (t, seed) in trials.iter().zip([40, 41]) {
+        assert_eq!(t["seed"], seed);
+        assert_eq!(t["object"], "mechanism");
+        let m = &t["mechanism"];
+        assert_eq!(m["scene"], format!("procedural-{seed}"), "{t}");
+        assert!(m["kind"].is_string() && m["handle"].is_object(), "{t}");
+        // Opened is scored in the mechanism's own units.
+        let unit = if m["kind"] == "cabinet_door" {
+            "rad"
+        } else {
+            "m"
+        };
+        assert_eq!(t["opened_unit"], unit, "{t}");
+    }
+    // Two seeds, two different mechanisms.
+    assert_ne!(trials[0]["mechanism"], trials[1]["mechanism"]);
 }

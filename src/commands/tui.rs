@@ -41,12 +41,9 @@ pub fn run(global: &GlobalArgs, args: TuiArgs) -> ExitCode {
             mantis_backends::robots().join(", ")
         ));
     }
-    if !mantis_backends::scenes().contains(&args.scene.as_str()) {
-        return super::bad_input(format!(
-            "--scene: unknown scene '{}' (valid: {})",
-            args.scene,
-            mantis_backends::scenes().join(", ")
-        ));
+    // Embedded and generated (`procedural-<seed>`) scenes alike; the error lists both.
+    if let Err(e) = mantis_backends::scene_objects(&args.scene) {
+        return super::bad_input(format!("--scene: {e}"));
     }
     if !(std::io::stdin().is_terminal() && std::io::stdout().is_terminal()) {
         return super::bad_input(

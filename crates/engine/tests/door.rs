@@ -2,7 +2,8 @@
 //! and swings the left cabinet door open,
 //! by equilibrium point control along the model it learns; the live model answers in the
 //! `fit` JSON shape, the trajectory and the model go to the store on disk, and the next
-//! session learns its priors from them; bad door options are refused by name.
+//! session learns its priors from them; bad door options are refused by name; a locked and a
+//! rigid generated mechanism end as immovable, under the force limit, their trajectories kept.
 
 use std::sync::Arc;
 
@@ -178,4 +179,41 @@ async fn bad_door_options_are_refused_by_name_before_anything_runs() {
     );
     // Failure names are the contract's.
     assert_eq!(DoorFailure::HookMissed.as_str(), "hook_missed");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn locked_and_rigid_mechanisms_end_immovable_under_the_force_limit_and_are_kept() {
+    let dir = tempfile::tempdir().unwrap();
+    let engine = Engine::new(EngineConfig {
+        records: Some(Records::open(dir.path()).unwrap()),
+        ..EngineConfig::default()
+    });
+    for (k, scene) in ["procedural-3-locked", "procedural-4-rigid"]
+        .iter()
+        .enumerate()
+    {
+        let spec = SessionSpec {
+            door: Some(DoorOptions::default()),
+            ..SessionSpec::new(SessionKind::Door, "cody", scene)
+        };
+        let info = start(&engine, spec).await;
+        let r = report(&engine, &info.id).await;
+        let [t] = r.trials.as_slice() else {
+            panic!("one trial expected: {r:?}")
+        };
+        assert!(!t.success, "{t:?}");
+        // The hook was on the handle and pulled; the mechanism gave nothing.
+        assert_eq!(t.failure, Some(DoorFailure::Immovable), "{t:?}");
+        assert!(t.opened.abs() < 0.01, "{t:?}");
+        assert!(t.peak_force_n < 60.0, "{t:?}");
+        // The trial names the mechanism it met.
+        let m = t
+            .mechanism
+            .as_ref()
+            .expect("a procedural trial names its mechanism");
+        assert_eq!(m["scene"], *scene);
+        assert_eq!(m["variant"], scene.rsplit('-').next().unwrap());
+        // The trajectory is kept: the next session learns from every earlier one.
+        assert_eq!(r.prior_tracks, k, "{r:?}");
+    }
 }
