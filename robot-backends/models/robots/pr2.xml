@@ -163,7 +163,7 @@
     <position name="r_forearm_roll_joint_pos" joint="r_forearm_roll_joint" kp="300" kv="10" forcerange="-30 30"/>
     <position name="r_wrist_flex_joint_pos" joint="r_wrist_flex_joint" kp="300" kv="10" forcerange="-10 10" ctrlrange="-2.18 0"/>
     <position name="r_wrist_roll_joint_pos" joint="r_wrist_roll_joint" kp="150" kv="5" forcerange="-10 10"/>
-    <position name="r_gripper_pos" tendon="r_gripper_opening" kp="400" kv="20" forcerange="-100 100" ctrlrange="0 0.09"/>
+    <position name="r_gripper_pos" tendon="r_gripper_opening" kp="1200" kv="40" forcerange="-100 100" ctrlrange="0 0.09"/>
     <position name="l_shoulder_pan_joint_pos" joint="l_shoulder_pan_joint" kp="1500" kv="60" forcerange="-30 30" ctrlrange="-0.714601837 2.28539816"/>
     <position name="l_shoulder_lift_joint_pos" joint="l_shoulder_lift_joint" kp="1500" kv="60" forcerange="-30 30" ctrlrange="-0.5236 1.3963"/>
     <position name="l_upper_arm_roll_joint_pos" joint="l_upper_arm_roll_joint" kp="800" kv="30" forcerange="-30 30" ctrlrange="-0.8 3.9"/>
@@ -171,7 +171,7 @@
     <position name="l_forearm_roll_joint_pos" joint="l_forearm_roll_joint" kp="300" kv="10" forcerange="-30 30"/>
     <position name="l_wrist_flex_joint_pos" joint="l_wrist_flex_joint" kp="300" kv="10" forcerange="-10 10" ctrlrange="-2.18 0"/>
     <position name="l_wrist_roll_joint_pos" joint="l_wrist_roll_joint" kp="150" kv="5" forcerange="-10 10"/>
-    <position name="l_gripper_pos" tendon="l_gripper_opening" kp="400" kv="20" forcerange="-100 100" ctrlrange="0 0.09"/>
+    <position name="l_gripper_pos" tendon="l_gripper_opening" kp="1200" kv="40" forcerange="-100 100" ctrlrange="0 0.09"/>
   </actuator>
   <sensor>
     <accelerometer name="r_gripper_accel" site="r_gripper_accel_site"/>
