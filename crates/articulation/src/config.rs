@@ -26,9 +26,10 @@ pub struct FitConfig {
     pub helical_position_only: bool,
     /// Most Levenberg–Marquardt steps of the refinement of a parametric model (0: none).
     pub refine_iterations: u64,
-    /// w in p(γ) ∝ exp(−w·γ·n): the log-prior cost, in nats, of each observation called an
-    /// outlier. The default makes a 5 % outlier ratio 100× less likely a priori than none
-    /// (ln 100 / 0.05), as in the original articulation stack.
+    /// w in p(γ) ∝ exp(−w·γ), the prior on a track's outlier ratio (entering its likelihood
+    /// once, [`crate::likelihood::gamma_log_prior_cost`]). The default makes a 5 % outlier
+    /// ratio 100× less likely a priori than none (ln 100 / 0.05), the original articulation
+    /// stack's value.
     pub outlier_prior_weight: f64,
     pub seed: u64,
     /// The GP stores at most this many training points (evenly thinned); its parameter count

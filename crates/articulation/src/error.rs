@@ -79,6 +79,14 @@ pub enum Inapplicable {
     FoldedThread { turns: f64, gap_deg: f64 },
     #[error("no latent embedding could be computed")]
     NoLatentEmbedding,
+    /// A fitted hinge that a straight line explains as well: its arc over the observed
+    /// range departs from its chord by less than the noise, and (full poses) it turns by
+    /// less than the orientation noise.
+    #[error(
+        "the arc departs from its chord by {sagitta_m:.4} m and turns by {turn_deg:.2}°, both \
+         within the noise: a straight line"
+    )]
+    StraightArc { sagitta_m: f64, turn_deg: f64 },
 }
 
 /// Why a multi-part track has no structure estimate.

@@ -1,12 +1,19 @@
 //! Observation model (eq. 4.13-4.15): Gaussian noise on position and orientation mixed with
 //! uniform outliers; the outlier ratio γ is estimated by EM and scored with the prior
-//! p(γ) ∝ exp(−w·γ·n).
+//! p(γ) ∝ exp(−w·γ), once per track.
 
-/// Squared Mahalanobis radius at which the (uniform) outlier density equals the inlier
-/// density: the 99.7 % quantile of χ² with 3 (position only) or 6 (full pose) degrees of
-/// freedom. Tying the outlier level to σ keeps the likelihood free of an arbitrary volume.
+/// The 99.7 % quantile of χ² with 3 (position only) or 6 (full pose) degrees of freedom: the
+/// squared Mahalanobis radius within which the Gaussian expects its observations.
 const CHI2_997_DOF3: f64 = 14.16;
 const CHI2_997_DOF6: f64 = 20.06;
+
+/// Volume (m³) over which outlier positions are uniform (eq. 4.13): a mechanism's
+/// surroundings, such as a cabinet's front or a door's swing, seen by the robot.
+const OUTLIER_VOLUME_M3: f64 = 1.0;
+/// Volume of SO(3) in rotation-vector coordinates (the Haar measure normalised to agree with
+/// them at the identity, where the orientation noise's density is written): outlier
+/// orientations are uniform over it.
+const SO3_VOLUME: f64 = 8.0 * std::f64::consts::PI * std::f64::consts::PI;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct NoiseModel {
@@ -54,12 +61,30 @@ impl NoiseModel {
         m
     }
 
-    /// log p(z | v = 0), the uniform outlier density.
+    /// log p(z | v = 0), the uniform outlier density: uniform over [`OUTLIER_VOLUME_M3`] (and
+    /// SO(3) for full poses), but never above the inlier density at the 99.7 % radius, so
+    /// that an observation the Gaussian expects is never better explained as an outlier (at
+    /// several centimetres of noise the volume holds few noise ellipsoids).
+    ///
+    /// The density must be that of real outliers: tied to σ alone, at the 99.7 % radius, an
+    /// outlier cost only ~7 nats more than a perfect inlier, less than a moving link's
+    /// configuration prior (log n) and residuals, so a rigid link calling the whole track
+    /// outliers came within a few nats of a drawer's line or a garage door's GP.
     pub fn outlier_ll(&self) -> f64 {
-        self.log_norm() - 0.5 * self.inlier_radius2()
+        let mut uniform = -OUTLIER_VOLUME_M3.ln();
+        if self.with_rotation {
+            uniform -= SO3_VOLUME.ln();
+        }
+        uniform.min(self.log_norm() - 0.5 * self.inlier_radius2())
     }
 
-    /// Squared Mahalanobis radius beyond which an observation is more likely an outlier.
+    /// log p(z | inlier, zero residual) − log p(z | outlier): half the squared Mahalanobis
+    /// radius beyond which an observation is more likely an outlier.
+    fn outlier_gap(&self) -> f64 {
+        self.log_norm() - self.outlier_ll()
+    }
+
+    /// Squared Mahalanobis radius within which the Gaussian expects its observations (99.7 %).
     pub fn inlier_radius2(&self) -> f64 {
         if self.with_rotation {
             CHI2_997_DOF6
@@ -71,7 +96,7 @@ impl NoiseModel {
     /// log p(z | inlier) − log p(z | outlier) for one residual: the per-observation evidence
     /// for "inlier".
     pub fn log_ratio(&self, e_pos_m: f64, e_rot_rad: f64) -> f64 {
-        0.5 * (self.inlier_radius2() - self.mahalanobis2(e_pos_m, e_rot_rad))
+        self.outlier_gap() - 0.5 * self.mahalanobis2(e_pos_m, e_rot_rad)
     }
 }
 
@@ -122,7 +147,7 @@ pub fn mixture_ll_from_ratios(ratios: &[f64], outlier_ll: f64, gamma: f64) -> f6
     s + outlier_ll * ratios.len() as f64
 }
 
-/// An upper bound on the data log-likelihood `mixture_ll(a, o, γ) − w·γ·n` over every
+/// An upper bound on the data log-likelihood `mixture_ll(a, o, γ) − w·γ` over every
 /// γ ∈ [0, 1] that `n = ratios.len() + unseen` observations can reach, given the likelihood
 /// ratios e^a of those seen so far and the largest log ratio `a_max` any other can have (a
 /// perfect fit). Each term log(γ + (1−γ)·e^a) is concave in γ and so is the sum; its maximum is
@@ -143,7 +168,7 @@ pub fn mixture_ll_upper_bound(
             .map(|&e| (g + (1.0 - g) * e).ln())
             .sum::<f64>()
             + r * (g + (1.0 - g) * e_max).ln()
-            - w * g * n
+            - gamma_log_prior_cost(w, g)
     };
     let slope = |g: f64| {
         ratios
@@ -151,7 +176,7 @@ pub fn mixture_ll_upper_bound(
             .map(|&e| (1.0 - e) / (g + (1.0 - g) * e))
             .sum::<f64>()
             + r * (1.0 - e_max) / (g + (1.0 - g) * e_max)
-            - w * n
+            - w
     };
     let base = outlier_ll * n;
     if slope(0.0) <= 0.0 {
@@ -170,6 +195,21 @@ pub fn mixture_ll_upper_bound(
         }
     }
     base + value(lo) + slope(lo) * (hi - lo)
+}
+
+/// −log p(γ) (up to a constant) of the outlier ratio γ of one track: w·γ.
+///
+/// The prior is on the ratio, one parameter of the track, so it enters the track's likelihood
+/// once. Applied to every observation (p(γ)ⁿ, w·γ·n, as the original stack did), it made each
+/// observation called an outlier cost w ≈ 92 nats on top of the mixture: a bend of the model
+/// through one outlier then outweighed any BIC penalty for the parameters that bend it, so
+/// the models with more freedom won on outliers alone (a 5 m hinge through a drawer's stray
+/// point, a circle through a fixed part and two detections elsewhere, a GP through the run of
+/// a slipped hook). With the prior once, an outlier costs what the mixture says it does,
+/// −log γ plus the gap to the inlier density, and the prior only breaks near-ties towards
+/// fewer outliers.
+pub fn gamma_log_prior_cost(w: f64, gamma: f64) -> f64 {
+    w * gamma
 }
 
 /// Posterior probability that each observation is an outlier.
@@ -225,28 +265,25 @@ pub fn em_outlier_ratio_with(
 }
 
 /// Data log-likelihood of one model on one track: mixture likelihood, outlier prior and
-/// (when `dofs > 0`) the configuration prior p(q) ≈ n^−d of eq. 4.27.
+/// the configuration prior of the inliers (`crate::evaluate`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Score {
     pub gamma: f64,
-    /// Σ log p(z | Δ̂, γ) − w·γ·n (without the configuration prior): used for clustering.
+    /// Σ log p(z | Δ̂, γ) − w·γ (without the configuration prior): used for clustering.
     pub data_ll: f64,
-    /// `data_ll − n·d·log n`: the log-likelihood in the BIC (eq. 4.31-4.34).
+    /// `data_ll` with the configuration prior: the log-likelihood in the BIC (eq. 4.31-4.34).
     pub log_likelihood: f64,
 }
 
-pub fn score(log_ratios: &[f64], noise: &NoiseModel, dofs: usize, w: f64, gamma: f64) -> Score {
-    let n = log_ratios.len() as f64;
-    let data_ll = mixture_ll(log_ratios, noise.outlier_ll(), gamma) - w * gamma * n;
-    let config_prior = if n > 1.0 {
-        -n * dofs as f64 * n.ln()
-    } else {
-        0.0
-    };
+/// The [`Score`] of log ratios at outlier ratio `gamma`, with `config_ll` the log of the
+/// configuration prior (0 for a rigid link, or where only the data likelihood matters).
+pub fn score(log_ratios: &[f64], noise: &NoiseModel, config_ll: f64, w: f64, gamma: f64) -> Score {
+    let data_ll =
+        mixture_ll(log_ratios, noise.outlier_ll(), gamma) - gamma_log_prior_cost(w, gamma);
     Score {
         gamma,
         data_ll,
-        log_likelihood: data_ll + config_prior,
+        log_likelihood: data_ll + config_ll,
     }
 }
 
@@ -285,7 +322,7 @@ mod tests {
             (0..=20_000)
                 .map(|i| {
                     let g = i as f64 / 20_000.0;
-                    mixture_ll(a, o, g) - w * g * a.len() as f64
+                    mixture_ll(a, o, g) - gamma_log_prior_cost(w, g)
                 })
                 .fold(f64::NEG_INFINITY, f64::max)
         };

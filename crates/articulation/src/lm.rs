@@ -13,7 +13,8 @@
 use nalgebra::{Matrix3, SMatrix, SVector, UnitQuaternion, Vector3};
 
 use crate::likelihood::{
-    NoiseModel, em_outlier_ratio_with, mixture_ll_from_ratios, outlier_responsibility,
+    NoiseModel, em_outlier_ratio_with, gamma_log_prior_cost, mixture_ll_from_ratios,
+    outlier_responsibility,
 };
 use crate::model::{LinkModel, Prismatic, Screw};
 use crate::pose::{Observation, axis_angle, orthonormal_basis};
@@ -53,7 +54,7 @@ fn objective(
     // Warm-started: the likelihood is concave in γ, so the start only changes the iterations.
     let gamma = em_outlier_ratio_with(&out.a, gamma0, 30, ratios);
     let ll = mixture_ll_from_ratios(ratios, noise.outlier_ll(), gamma)
-        - prior_w * gamma * obs.len() as f64;
+        - gamma_log_prior_cost(prior_w, gamma);
     let ll = if ll.is_finite() { ll } else { f64::MIN };
     (ll, gamma)
 }

@@ -6,14 +6,19 @@
 //! slipped on the handle, or a marker that moved). Each family must select its own kind in at
 //! least 98 % of its cases; the confusion counts are printed.
 //!
-//! The selection does not meet that yet, so the families are ignored by default; run them with
+//! Correct of 200 before the outlier prior was applied once per track (it was applied per
+//! observation, w·γ·n with w ≈ 92, so every observation called an outlier cost ~100 nats,
+//! more than any BIC parameter penalty, and the model that bent through outliers won): rigid
+//! poses 198, rigid positions 143 (52 taken for hinges), prismatic poses 178, prismatic
+//! positions 129 (47 hinges, 24 GPs), revolute poses 192, revolute positions 179 (20 GPs),
+//! helical poses 196. Now: 199, 200, 196, 183, 197, 198, 199.
+//!
+//! Prismatic positions are still below 98 % and ignored: a slipped run of 5σ-6 cm sits within
+//! the Gaussian's reach of the line (the uniform outlier density over 1 m³ is ~13 nats below
+//! the inlier peak at σ = 5 mm), so the slipped observations count as inliers with large
+//! residuals and a hinge of 1.5-3 m radius bending a centimetre towards them buys more than its
+//! three parameters cost. Run it with
 //! `cargo test -p mantis-articulation --release --test selection -- --ignored --nocapture`.
-//! Correct of 200 when they were written: rigid poses 198, rigid positions 143 (52 taken for
-//! hinges), prismatic poses 178, prismatic positions 129 (47 hinges, 24 GPs), revolute poses
-//! 192, revolute positions 179 (20 GPs), helical poses 196. The cause is the outlier prior
-//! p(γ) applied per observation (w·γ·n, w ≈ 92): every observation called an outlier costs
-//! ~100 nats, more than any BIC parameter penalty, so the model that bends through outliers
-//! wins.
 
 use std::f64::consts::PI;
 
@@ -246,43 +251,37 @@ fn family(kind: ModelKind, position_only: bool, seed0: u64) {
 }
 
 #[test]
-#[ignore = "selection below 98 % on these families; see the module comment"]
 fn rigid_poses_select_rigid() {
     family(ModelKind::Rigid, false, 10_000);
 }
 
 #[test]
-#[ignore = "selection below 98 % on these families; see the module comment"]
 fn rigid_positions_select_rigid() {
     family(ModelKind::Rigid, true, 20_000);
 }
 
 #[test]
-#[ignore = "selection below 98 % on these families; see the module comment"]
 fn prismatic_poses_select_prismatic() {
     family(ModelKind::Prismatic, false, 30_000);
 }
 
 #[test]
-#[ignore = "selection below 98 % on these families; see the module comment"]
+#[ignore = "183/200 correct (17 taken for hinges bent towards slipped runs); see the module comment"]
 fn prismatic_positions_select_prismatic() {
     family(ModelKind::Prismatic, true, 40_000);
 }
 
 #[test]
-#[ignore = "selection below 98 % on these families; see the module comment"]
 fn revolute_poses_select_revolute() {
     family(ModelKind::Revolute, false, 50_000);
 }
 
 #[test]
-#[ignore = "selection below 98 % on these families; see the module comment"]
 fn revolute_positions_select_revolute() {
     family(ModelKind::Revolute, true, 60_000);
 }
 
 #[test]
-#[ignore = "selection below 98 % on these families; see the module comment"]
 fn helical_poses_select_helical() {
     family(ModelKind::Helical, false, 70_000);
 }

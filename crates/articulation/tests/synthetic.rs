@@ -141,11 +141,13 @@ fn bic_ordering_follows_complexity_on_rigid_data() {
             .find(|c| c.kind() == k)
             .unwrap()
             .fitted()
-            .unwrap()
-            .bic
+            .map_or(f64::INFINITY, |f| f.bic)
     };
     assert!(bic(ModelKind::Rigid) < bic(ModelKind::Prismatic));
+    // A hinge fitted to a part that does not move is a straight line within the noise, and not
+    // applicable; when it is fitted, its BIC is above the line's.
     assert!(bic(ModelKind::Prismatic) < bic(ModelKind::Revolute));
+    assert!(bic(ModelKind::Prismatic).is_finite());
 }
 
 #[test]
@@ -424,7 +426,7 @@ fn pruning_hopeless_candidates_keeps_the_selection() {
                     f.bic,
                     a.bic
                 );
-                let lb = bic_lower_bound(&f.noise, f.n, f.dofs(), f.params_count);
+                let lb = bic_lower_bound(&f.noise, f.n, f.params_count);
                 assert!(
                     lb <= f.bic,
                     "{:?}: bound {lb} above its BIC {}",

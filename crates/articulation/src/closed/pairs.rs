@@ -269,7 +269,7 @@ fn select_pair(
     match fit_gp_until(z, &noise, cfg, sketch, param_score) {
         Ok((gp, true)) if gp.bic < param_score => Ok(Ok(gp)),
         Ok((gp, false)) => {
-            let min_params = least_complexity(ModelKind::Gp, z.len(), &noise, cfg).1;
+            let min_params = least_complexity(ModelKind::Gp, z.len(), &noise, cfg);
             Ok(Err(Box::new(PendingGp {
                 z: z.to_vec(),
                 cfg: cfg.clone(),

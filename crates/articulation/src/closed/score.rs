@@ -442,7 +442,7 @@ pub(super) fn score_graph(
         let data_ll = score(
             &ratios,
             &frames.noise,
-            0,
+            0.0,
             frames.outlier_prior_weight,
             gamma,
         )

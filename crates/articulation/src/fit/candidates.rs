@@ -17,7 +17,9 @@ use crate::model::{LinkModel, Prismatic, Rigid, Screw};
 use crate::pose::{Observation, rotation_angle_between};
 
 use super::mlesac::{mlesac, spread_indices};
-use super::travel::{MIN_SCREW_TRAVEL_SIGMAS, implausible_screw, screw_travel_bound_m};
+use super::travel::{
+    MIN_SCREW_TRAVEL_SIGMAS, implausible_screw, screw_travel_bound_m, straight_hinge,
+};
 
 fn refine(model: LinkModel, obs: &[Observation], noise: &NoiseModel, cfg: &FitConfig) -> LinkModel {
     lm::refine(
@@ -60,7 +62,7 @@ fn data_ll(model: &LinkModel, obs: &[Observation], noise: &NoiseModel, cfg: &Fit
     let mut buf = Vec::new();
     log_ratios(model, obs, noise, &mut buf);
     let gamma = em_outlier_ratio(&buf, 0.5, 20);
-    score(&buf, noise, 0, cfg.outlier_prior_weight, gamma).data_ll
+    score(&buf, noise, 0.0, cfg.outlier_prior_weight, gamma).data_ll
 }
 
 /// [`data_ll`] and [`inlier_weights`] from one pass over the track.
@@ -73,7 +75,7 @@ fn assess(
     let mut buf = Vec::new();
     log_ratios(model, obs, noise, &mut buf);
     let gamma = em_outlier_ratio(&buf, 0.5, 20);
-    let ll = score(&buf, noise, 0, cfg.outlier_prior_weight, gamma).data_ll;
+    let ll = score(&buf, noise, 0.0, cfg.outlier_prior_weight, gamma).data_ll;
     for a in &mut buf {
         *a = 1.0 - outlier_responsibility(*a, gamma);
     }
@@ -426,7 +428,9 @@ pub(super) fn fit_kind(
     };
     let mut fitted = evaluate(model, obs, noise, cfg);
     fitted.pruned = pruned;
-    if let Some(reason) = implausible_screw(&fitted, noise) {
+    if let Some(reason) =
+        implausible_screw(&fitted, noise).or_else(|| straight_hinge(&fitted, noise))
+    {
         return Err(inapplicable(reason));
     }
     Ok(fitted)

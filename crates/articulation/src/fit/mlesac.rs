@@ -6,7 +6,9 @@ use rand::rngs::StdRng;
 
 use crate::config::FitConfig;
 use crate::evaluate::log_ratios;
-use crate::likelihood::{NoiseModel, em_outlier_ratio_with, mixture_ll_from_ratios};
+use crate::likelihood::{
+    NoiseModel, em_outlier_ratio_with, gamma_log_prior_cost, mixture_ll_from_ratios,
+};
 use crate::model::LinkModel;
 use crate::pose::Observation;
 
@@ -47,7 +49,7 @@ pub(super) fn mlesac(
         log_ratios(h, set, noise, buf);
         let gamma = em_outlier_ratio_with(buf, gamma0, 10, ratios);
         let ll = mixture_ll_from_ratios(ratios, noise.outlier_ll(), gamma)
-            - cfg.outlier_prior_weight * gamma * set.len() as f64;
+            - gamma_log_prior_cost(cfg.outlier_prior_weight, gamma);
         (ll, gamma)
     };
     // Best first: (hypothesis, γ, ll on the scored set).

@@ -57,9 +57,8 @@ pub(crate) fn fit_all(
     let mut best_bic = f64::INFINITY;
     for kind in kinds {
         let mut rng = StdRng::seed_from_u64(cfg.seed ^ (kind as u64).wrapping_mul(0x9e37_79b9));
-        let (dofs, params) = least_complexity(kind, obs.len(), &noise, cfg);
-        let pruned =
-            cfg.prune_hopeless && bic_lower_bound(&noise, obs.len(), dofs, params) > best_bic;
+        let params = least_complexity(kind, obs.len(), &noise, cfg);
+        let pruned = cfg.prune_hopeless && bic_lower_bound(&noise, obs.len(), params) > best_bic;
         match fit_kind(kind, obs, &noise, cfg, &mut rng, revolute.as_ref(), pruned) {
             Ok(f) => {
                 if kind == ModelKind::Revolute {

@@ -1,6 +1,7 @@
 //! Screws that are not screws: a bound on a screw's travel along its axis from the observations
 //! alone, which settles most hinges before the screw is fitted, and the checks a fitted screw
-//! must pass (its travel above the noise, its turns' angles observed).
+//! must pass (its travel above the noise, its turns' angles observed); and hinges that are
+//! not hinges (an arc within the noise of its chord).
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
@@ -55,6 +56,29 @@ pub(super) fn implausible_screw(fitted: &FittedModel, noise: &NoiseModel) -> Opt
     (gap > std::f64::consts::PI).then(|| Inapplicable::FoldedThread {
         turns: (r[1] - r[0]) / turn,
         gap_deg: gap.to_degrees(),
+    })
+}
+
+/// Why a fitted hinge is a straight line, if it is: over its observed range the arc departs
+/// from its chord by less than σ_pos (the sagitta r·(1 − cos(Δq/2))), and with full poses it
+/// turns by less than σ_orient either side of the middle. Every prediction of such a hinge is
+/// then within one observation's noise of a prismatic link's, so its three extra parameters
+/// describe nothing the track shows; what they do fit is whatever the line leaves over. A
+/// hinge of 5-50 m radius bent through the end of a drawer's track (a hook that slipped, a
+/// stray point beyond the travel) and called the rest of it the same, and BIC's three-parameter
+/// margin is less than what that bend bought. A door opened far enough to be told from a
+/// drawer departs from the chord by more than the noise (a 0.4 m door at σ = 2 cm after
+/// 37°); a turning knob turns.
+pub(super) fn straight_hinge(fitted: &FittedModel, noise: &NoiseModel) -> Option<Inapplicable> {
+    let (LinkModel::Revolute(s), Some(r)) = (&fitted.model, fitted.config_range.first()) else {
+        return None;
+    };
+    let turn = (r[1] - r[0]).clamp(0.0, std::f64::consts::PI);
+    let sagitta_m = s.radius_m() * (1.0 - (0.5 * turn).cos());
+    let turns_visibly = noise.with_rotation && 0.5 * turn >= noise.sigma_orient_rad;
+    (sagitta_m < noise.sigma_pos_m && !turns_visibly).then(|| Inapplicable::StraightArc {
+        sagitta_m,
+        turn_deg: turn.to_degrees(),
     })
 }
 

@@ -156,14 +156,16 @@ impl LinkModel {
 
     /// Number of parameters k in the BIC (Table 4.1). Position-only tracks cannot identify the
     /// orientation parameters; the counts stay those of the thesis so scores are comparable
-    /// across track kinds, except for the GP, which stores 3 (not 6) values per training point.
-    pub fn params_count(&self, noise: &NoiseModel) -> usize {
+    /// across track kinds. The GP's are its length scales and signal level and the latent
+    /// coordinates of its stored points: the outputs it interpolates are the observations
+    /// themselves, which the likelihood already scores, not values it chooses.
+    pub fn params_count(&self, _noise: &NoiseModel) -> usize {
         match self {
             LinkModel::Rigid(_) => 6,
             LinkModel::Prismatic(_) => 9,
             LinkModel::Revolute(_) => 12,
             LinkModel::Helical(_) => 13,
-            LinkModel::Gp(g) => 1 + g.latent_dims() + noise.dims() * g.stored_points(),
+            LinkModel::Gp(g) => 1 + g.latent_dims() + g.latent_dims() * g.stored_points(),
         }
     }
 
