@@ -7,7 +7,8 @@
 use serde::Serialize;
 
 use crate::closed::{
-    ObjectFrames, evaluate_graph, evaluate_graph_from, fit_pairs, neighbourhood_search,
+    ObjectFrames, evaluate_graph, evaluate_graph_from, fit_pairs, independent_configurations_tree,
+    neighbourhood_search,
 };
 use crate::config::FitConfig;
 use crate::error::{ArticulationError, StructureError};
@@ -119,6 +120,9 @@ pub fn estimate_structure(
                 } else {
                     evaluate_graph(&frames, &pairs, tree_mask)?
                 };
+                // Trees that predict the parts equally well: the one whose links'
+                // configurations are independent.
+                let best = independent_configurations_tree(&frames, &pairs, &best).unwrap_or(best);
                 Some((best, start, r.evaluations))
             },
         )

@@ -279,55 +279,97 @@ fn multi(frames: &[Vec<Pose>], names: &[&str], sigma: f64, rng: &mut StdRng) -> 
     MultiTrack::from_rows(rows)
 }
 
+/// A cabinet's two parallel drawers, each opened and closed on its own, are two prismatic
+/// links from the body, for several seeds and for drawers opened one after the other, in
+/// overlapping strokes or in random order. The drawers slide in parallel, so the bottom
+/// drawer's slide relative to the top one is a prismatic link too, and the chain body → top →
+/// bottom predicts every part as well; the body → each drawer tree is the one whose links'
+/// configurations are independent (see `closed::independent_configurations_tree`). Without that
+/// tie-break 12 of these 15 came out as a chain (seed 81 one after the other by 0.3
+/// whole-object BIC).
 #[test]
 fn cabinet_with_two_drawers_is_two_prismatic_links_from_the_body() {
-    let mut rng = StdRng::seed_from_u64(81);
     let body = Pose::new(
         Vector3::new(1.0, 0.5, 0.0),
         UnitQuaternion::from_euler_angles(0.0, 0.0, 0.4),
     );
     let top = Pose::new(Vector3::new(0.0, 0.0, 0.8), UnitQuaternion::identity());
     let low = Pose::new(Vector3::new(0.0, 0.0, 0.4), UnitQuaternion::identity());
-    let frames: Vec<Vec<Pose>> = (0..60)
-        .map(|k| {
-            // Open and close the lower drawer, then the upper one.
-            let (a, b) = if k < 30 {
-                (0.0, 0.4 * (k as f64 / 29.0 * 3.1).sin())
-            } else {
-                (0.4 * ((k - 30) as f64 / 29.0 * 3.1).sin(), 0.0)
-            };
-            let slide = |d: f64, base: &Pose| {
-                body.compose(&Pose::new(
-                    Vector3::new(d, 0.0, 0.0),
-                    UnitQuaternion::identity(),
-                ))
-                .compose(base)
-            };
-            vec![body, slide(a, &top), slide(b, &low)]
-        })
-        .collect();
-    let mt = multi(
-        &frames,
-        &["body", "drawer_top", "drawer_low"],
-        0.003,
-        &mut rng,
-    );
-    let cfg = FitConfig {
-        sigma_pos_m: 0.003,
-        sigma_orient_rad: 1f64.to_radians(),
-        ..FitConfig::default()
+    let slide = |d: f64, base: &Pose| {
+        body.compose(&Pose::new(
+            Vector3::new(d, 0.0, 0.0),
+            UnitQuaternion::identity(),
+        ))
+        .compose(base)
     };
-    let s = estimate_structure(&mt, &cfg).unwrap();
-    // The drawers slide in parallel, so drawer→drawer is a prismatic link too and either
-    // tree explains the data; what must hold is two prismatic links and two DOFs.
-    assert_eq!(s.edges.len(), 2);
-    assert!(
-        s.edges
-            .iter()
-            .all(|e| e.model.kind() == ModelKind::Prismatic)
-    );
-    assert!(s.edges.iter().any(|e| e.parent == 0));
-    assert_eq!(s.dofs, 2);
+    let stroke = |u: f64| 0.4 * (u.clamp(0.0, 1.0) * 3.1).sin();
+    let mut wrong = Vec::new();
+    for motion in ["one after the other", "overlapping", "shuffled"] {
+        for seed in 81..=85u64 {
+            let mut rng = StdRng::seed_from_u64(seed);
+            let mut openings: Vec<(f64, f64)> = (0..60)
+                .map(|k| {
+                    let u = k as f64 / 59.0;
+                    match motion {
+                        // The lower drawer, then the upper one.
+                        "one after the other" => {
+                            if k < 30 {
+                                (0.0, stroke(k as f64 / 29.0))
+                            } else {
+                                (stroke((k - 30) as f64 / 29.0), 0.0)
+                            }
+                        }
+                        // The upper drawer's stroke starts while the lower one closes.
+                        "overlapping" => (stroke(1.6 * u - 0.6), stroke(1.6 * u)),
+                        _ => (rng.random_range(0.0..0.4), rng.random_range(0.0..0.4)),
+                    }
+                })
+                .collect();
+            if motion == "shuffled" {
+                // Each drawer is still in half the frames.
+                for (k, o) in openings.iter_mut().enumerate() {
+                    if k % 2 == 0 {
+                        o.0 = 0.0;
+                    } else if k % 3 == 0 {
+                        o.1 = 0.0;
+                    }
+                }
+            }
+            let frames: Vec<Vec<Pose>> = openings
+                .iter()
+                .map(|&(a, b)| vec![body, slide(a, &top), slide(b, &low)])
+                .collect();
+            let mt = multi(
+                &frames,
+                &["body", "drawer_top", "drawer_low"],
+                0.003,
+                &mut rng,
+            );
+            let cfg = FitConfig {
+                sigma_pos_m: 0.003,
+                sigma_orient_rad: 1f64.to_radians(),
+                ..FitConfig::default()
+            };
+            let s = estimate_structure(&mt, &cfg).unwrap();
+            let links: Vec<_> = s
+                .edges
+                .iter()
+                .map(|e| (e.parent, e.child, e.model.kind()))
+                .collect();
+            let mut sorted = links.clone();
+            sorted.sort_by_key(|l| l.1);
+            if sorted != [(0, 1, ModelKind::Prismatic), (0, 2, ModelKind::Prismatic)]
+                || s.dofs != 2
+                || s.is_loop
+            {
+                wrong.push(format!(
+                    "{motion}, seed {seed}: {links:?}, {} DOFs, BIC {} (spanning tree {})",
+                    s.dofs, s.bic, s.tree_bic
+                ));
+            }
+        }
+    }
+    assert!(wrong.is_empty(), "{wrong:#?}");
 }
 
 /// Markers sit in the middle of each segment; joint i is at the end of segment i.

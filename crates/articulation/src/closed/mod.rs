@@ -31,4 +31,5 @@ pub use pairs::{GraphMask, PairModel, PairModels, fit_pairs};
 pub use pose_graph::ObjectFrames;
 pub(crate) use score::evaluate_graph_from;
 pub use score::{GraphScore, evaluate_graph};
+pub(crate) use search::independent_configurations_tree;
 pub use search::{SearchResult, enumerate_graphs, neighbourhood_search};

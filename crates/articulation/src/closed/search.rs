@@ -257,3 +257,68 @@ pub fn enumerate_graphs(
         evaluations,
     }))
 }
+
+/// The tree that explains the frames as well as `best`, a tree, with the links whose
+/// configurations are the most independent of each other: among `best` and the trees one
+/// link swap away (a parametric link for one of the same kind on the path it closes, so the
+/// DOFs stay), the one of lowest whole-object BIC once the links' own configuration priors
+/// take the place of n^−nD.
+///
+/// The whole-object likelihood charges every tree of D DOFs the same configuration prior
+/// n^−nD, so it cannot tell apart trees that predict every part equally well: a cabinet's
+/// two parallel drawers are the tree body → each drawer and also the chain body → top →
+/// bottom, the bottom drawer's slide relative to the top one being a prismatic link as well,
+/// and which one the pose-graph fit scores better is down to the noise. The links'
+/// configurations tell them apart: the chain's drawer → drawer link moves whenever either
+/// drawer does, over both strokes, its configuration the difference of the two drawers',
+/// where each of the tree's links moves with one drawer only and sits still otherwise. Each
+/// pair's configuration prior over its own configurations ([`crate::evaluate`]) charges the
+/// chain for that; the two trees' priors, for the same D, only change their comparison with
+/// each other. `None` when `best` has loops or no swap does better.
+pub(crate) fn independent_configurations_tree(
+    frames: &ObjectFrames,
+    pairs: &PairModels,
+    best: &GraphScore,
+) -> Option<GraphScore> {
+    if best.is_loop {
+        return None;
+    }
+    let configuration_cost = |mask: GraphMask| {
+        pairs
+            .edges_of(mask)
+            .iter()
+            .map(|&e| {
+                let s = &pairs.model(e).score;
+                s.data_ll - s.log_likelihood
+            })
+            .sum::<f64>()
+    };
+    let adjusted = |s: &GraphScore| s.bic + 2.0 * configuration_cost(s.mask);
+    let kind = |e: usize| (!pairs.pairs[e].is_gp()).then(|| pairs.model(e).kind());
+    let present = |e: usize| best.mask >> e & 1 == 1;
+    let mut swaps = Vec::new();
+    for e in (0..pairs.pairs.len()).filter(|&e| !present(e) && kind(e).is_some()) {
+        let path = tree_path(pairs, best.mask, pairs.pairs[e].i, pairs.pairs[e].j);
+        swaps.extend(
+            path.into_iter()
+                .filter(|&t| kind(t) == kind(e))
+                .map(|t| best.mask ^ 1 << e ^ 1 << t),
+        );
+    }
+    let mut chosen: Option<GraphScore> = None;
+    let mut chosen_score = adjusted(best);
+    for g in swaps {
+        let Some(s) = evaluate_graph(frames, pairs, g) else {
+            continue;
+        };
+        if s.is_loop || s.dofs != best.dofs {
+            continue;
+        }
+        let a = adjusted(&s);
+        if a < chosen_score {
+            chosen_score = a;
+            chosen = Some(s);
+        }
+    }
+    chosen
+}
