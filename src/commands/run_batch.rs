@@ -195,6 +195,7 @@ mod tests {
             refit_ms_max: 5.0,
             control_hz: 150.0,
             real_time_factor: 10.0,
+            mechanism: None,
         }
     }
 

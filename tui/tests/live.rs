@@ -75,8 +75,8 @@ async fn keys_move_the_robot_space_stops_it_q_quits() {
         tx.send(key('r')).unwrap();
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
-    tokio::time::sleep(Duration::from_millis(400)).await;
-    let z1 = tool_z(&engine.snapshot());
+    // The arm follows at its own pace: on a loaded machine the simulation runs slower.
+    let z1 = tool_z(&wait_until(&engine, "the tool to rise 1 cm", |s| tool_z(s) - z0 > 0.01).await);
     assert!(z1 - z0 > 0.01, "tool z {z0} -> {z1}");
 
     tx.send(key(' ')).unwrap();

@@ -454,6 +454,7 @@ fn the_door_pane_shows_the_live_model_then_the_trials() {
             refit_ms_max: 5.0,
             control_hz: 150.0,
             real_time_factor: 10.0,
+            mechanism: None,
         }],
         0,
         vec![],
