@@ -164,7 +164,12 @@ fn table_4_2(runs: usize) {
                 }
             }
         }
+        // A model that was never applicable to a fold (a hinge on a straight track) has no
+        // prediction to score.
         let cell = |i: usize| {
+            if errs[i].0.is_empty() {
+                return "not applicable".to_owned();
+            }
             format!(
                 "{:.4} m / {:.2}°",
                 median(errs[i].0.clone()),
