@@ -20,16 +20,22 @@ fn mantis(args: &[&str]) -> Output {
         .expect("the mantis binary runs")
 }
 
-fn reach_json(robot: &str) -> serde_json::Value {
-    let out = mantis(&["run", "reach", "--robot", robot, "--format", "json"]);
+/// The JSON a run printed, after checking it exited 0 (its output in the message if not).
+fn json_of(out: &Output) -> serde_json::Value {
     let stdout = String::from_utf8_lossy(&out.stdout);
-    let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(
         out.status.code(),
         Some(0),
-        "stdout: {stdout}\nstderr: {stderr}"
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
     );
     serde_json::from_str(stdout.trim()).unwrap_or_else(|e| panic!("{e}: {stdout}"))
+}
+
+fn reach_json(robot: &str) -> serde_json::Value {
+    json_of(&mantis(&[
+        "run", "reach", "--robot", robot, "--format", "json",
+    ]))
 }
 
 /// The CONTRACT's kitchen objects, each reached within 2 cm.
@@ -121,9 +127,7 @@ fn trials_run_with_consecutive_seeds() {
     let out = mantis(&[
         "run", "reach", "--object", "drawer", "--trials", "2", "--seed", "3", "--format", "json",
     ]);
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(out.status.code(), Some(0), "{stdout}");
-    let r: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    let r = json_of(&out);
     let trials = r["trials"].as_array().unwrap_or_else(|| panic!("{r}"));
     let seeds: Vec<u64> = trials.iter().map(|t| t["seed"].as_u64().unwrap()).collect();
     assert_eq!(seeds, [3, 4], "{r}");
@@ -187,10 +191,7 @@ fn run_door_pulls_the_drawer_and_reports_the_contract_json() {
         "run", "door", "--robot", "cody", "--object", "drawer", "--trials", "2", "--seed", "5",
         "--format", "json",
     ]);
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(0), "{stdout}\n{stderr}");
-    let r: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    let r = json_of(&out);
     assert_eq!(
         (r["kind"].as_str(), r["robot"].as_str()),
         (Some("door"), Some("cody"))
@@ -237,16 +238,6 @@ fn run_door_pulls_the_drawer_and_reports_the_contract_json() {
 
 #[test]
 fn door_trials_shard_run_as_jobs_and_merge_into_one_summary() {
-    let json = |out: &Output| -> serde_json::Value {
-        let stdout = String::from_utf8_lossy(&out.stdout);
-        assert_eq!(
-            out.status.code(),
-            Some(0),
-            "{stdout}\n{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        serde_json::from_str(stdout.trim()).unwrap_or_else(|e| panic!("{e}: {stdout}"))
-    };
     let seeds = |r: &serde_json::Value| -> Vec<u64> {
         r["trials"]
             .as_array()
@@ -269,10 +260,10 @@ fn door_trials_shard_run_as_jobs_and_merge_into_one_summary() {
     };
     let run = |args: Vec<String>| mantis(&args.iter().map(String::as_str).collect::<Vec<_>>());
     // Two slices of three trials from seed 10: 10 | 11, 12.
-    let first = json(&run(with(&[
+    let first = json_of(&run(with(&[
         "--trials", "3", "--seed", "10", "--shard", "1/2", "--format", "json",
     ])));
-    let second = json(&run(with(&[
+    let second = json_of(&run(with(&[
         "--trials", "3", "--seed", "10", "--shard", "2/2", "--format", "json",
     ])));
     assert_eq!((seeds(&first), seeds(&second)), (vec![10], vec![11, 12]));
@@ -281,7 +272,7 @@ fn door_trials_shard_run_as_jobs_and_merge_into_one_summary() {
     let (a, b) = (dir.join("a.json"), dir.join("b.json"));
     std::fs::write(&a, first.to_string()).unwrap();
     std::fs::write(&b, second.to_string()).unwrap();
-    let merged = json(&mantis(&[
+    let merged = json_of(&mantis(&[
         "run",
         "door",
         "--merge",
@@ -293,7 +284,7 @@ fn door_trials_shard_run_as_jobs_and_merge_into_one_summary() {
     assert_eq!(seeds(&merged), [10, 11, 12]);
     assert_eq!(merged["kind"], "door");
     // The same three trials as two local jobs: the same seeds and outcomes.
-    let jobs = json(&run(with(&[
+    let jobs = json_of(&run(with(&[
         "--trials", "3", "--seed", "10", "--jobs", "2", "--format", "json",
     ])));
     assert_eq!(seeds(&jobs), [10, 11, 12]);
@@ -349,14 +340,7 @@ fn procedural_door_trials_each_meet_the_mechanism_their_seed_generates() {
         "--format",
         "json",
     ]);
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let r: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    let r = json_of(&out);
     assert_eq!(
         (r["kind"].as_str(), r["scene"].as_str()),
         (Some("door"), Some("procedural"))
