@@ -341,6 +341,16 @@ impl Draw {
     fn chance(&mut self, p: f64) -> bool {
         self.unit() < p
     }
+
+    /// A latch with chance `p`: a closing spring of `stiffness` whose rest position lies
+    /// `beyond` closed (both drawn from their ranges).
+    fn latch(&mut self, p: f64, stiffness: [f64; 2], beyond: [f64; 2]) -> Option<JointSpring> {
+        self.chance(p).then(|| JointSpring {
+            role: SpringRole::Latch,
+            stiffness: self.value(stiffness[0], stiffness[1]),
+            springref: -self.value(beyond[0], beyond[1]),
+        })
+    }
 }
 
 fn round4(x: f64) -> f64 {
@@ -433,11 +443,7 @@ impl Mechanism {
                 range_hi = r.value(1.5, 2.1);
                 damping = r.value(0.3, 1.5);
                 frictionloss = r.value(0.1, 0.6);
-                spring = r.chance(0.3).then(|| JointSpring {
-                    role: SpringRole::Latch,
-                    stiffness: r.value(0.5, 1.5),
-                    springref: -r.value(0.1, 0.3),
-                });
+                spring = r.latch(0.3, [0.5, 1.5], [0.1, 0.3]);
             }
             MechanismKind::CabinetDoor {
                 hinge: HingeSide::Below,
@@ -478,11 +484,7 @@ impl Mechanism {
                 range_hi = r.value(0.35, (bin - 0.05).min(0.5));
                 damping = r.value(3.0, 12.0);
                 frictionloss = r.value(0.5, 3.0);
-                spring = r.chance(0.3).then(|| JointSpring {
-                    role: SpringRole::Latch,
-                    stiffness: r.value(8.0, 20.0),
-                    springref: -r.value(0.05, 0.15),
-                });
+                spring = r.latch(0.3, [8.0, 20.0], [0.05, 0.15]);
             }
             MechanismKind::SlidingDoor { .. } => {
                 width_m = r.value(0.45, 0.70);
