@@ -8,6 +8,8 @@
 use std::path::PathBuf;
 use std::process::Command;
 
+mod surfaces_support;
+
 fn venv_python() -> PathBuf {
     let venv = std::env::var("MANTIS_VENV").map_or_else(
         |_| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(".venv"),
@@ -210,24 +212,18 @@ fn door_session_rrd_holds_the_live_models() {
         );
     }
     // The recording carries its layout: a blueprint with the 3D view and three plots.
-    let read = Command::new(venv_python())
-        .args([
+    let blueprint: Vec<String> = serde_json::from_value(python_json(
+        &[
             "-c",
             "import json, sys\n\
              from rerun.experimental import RrdReader\n\
              r = RrdReader(sys.argv[1])\n\
              b = r.blueprints()\n\
              print(json.dumps(sorted({str(c.entity_path) for c in r.stream(store=b[0]).to_chunks()}) if b else []))",
-        ])
-        .arg(&rrd)
-        .output()
-        .expect("python runs");
-    assert!(
-        read.status.success(),
-        "{}",
-        String::from_utf8_lossy(&read.stderr)
-    );
-    let blueprint: Vec<String> = serde_json::from_slice(&read.stdout).unwrap();
+        ],
+        &rrd,
+    ))
+    .unwrap();
     let views = blueprint
         .iter()
         .filter(|p| p.starts_with("/view/") && p.ends_with("/ViewContents"))
@@ -251,22 +247,20 @@ fn run_saved(
         .env("MUJOCO_GL", "egl")
         .output()
         .expect("mantis runs");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_str(stdout.trim()).unwrap_or_else(|e| panic!("{e}: {stdout}"))
+    surfaces_support::json_of(&out)
 }
 
 /// The entities of an .rrd file, summarised by rerun-sdk (`read_rrd.py`).
 fn read_rrd(rrd: &std::path::Path) -> serde_json::Value {
     let script =
         PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("crates/telemetry/tests/read_rrd.py");
+    python_json(&[script.as_os_str()], rrd)
+}
+
+/// What the venv's Python prints as JSON when run with `args` and the `.rrd` file.
+fn python_json(args: &[impl AsRef<std::ffi::OsStr>], rrd: &std::path::Path) -> serde_json::Value {
     let read = Command::new(venv_python())
-        .arg(&script)
+        .args(args)
         .arg(rrd)
         .output()
         .expect("python runs");

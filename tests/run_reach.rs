@@ -6,6 +6,9 @@
 
 use std::process::{Command, Output};
 
+mod surfaces_support;
+use surfaces_support::json_of;
+
 /// One store per test process, so runs never touch the user's data folder.
 fn data_dir() -> std::path::PathBuf {
     std::env::temp_dir().join(format!("mantis-run-reach-data-{}", std::process::id()))
@@ -18,18 +21,6 @@ fn mantis(args: &[&str]) -> Output {
         .env("MANTIS_DATA_DIR", data_dir())
         .output()
         .expect("the mantis binary runs")
-}
-
-/// The JSON a run printed, after checking it exited 0 (its output in the message if not).
-fn json_of(out: &Output) -> serde_json::Value {
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_str(stdout.trim()).unwrap_or_else(|e| panic!("{e}: {stdout}"))
 }
 
 fn reach_json(robot: &str) -> serde_json::Value {

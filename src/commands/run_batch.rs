@@ -178,24 +178,18 @@ mod tests {
             opened_unit: "m".into(),
             opened_fraction: 1.0,
             model: Some("prismatic".into()),
-            radius_error_m: None,
             axis_error_deg: Some(1.0),
             model_error_m: Some(0.002),
             duration_s: 20.0,
-            failure: None,
             arm: Some("r_arm".into()),
             samples: 40,
             periods: 40,
-            used_prior: false,
             peak_force_n: 30.0,
-            end: None,
-            success_range_90: false,
-            success_hinge_0_3_rad: None,
             refit_ms_median: 2.0,
             refit_ms_max: 5.0,
             control_hz: 150.0,
             real_time_factor: 10.0,
-            mechanism: None,
+            ..DoorTrial::default()
         }
     }
 

@@ -1,5 +1,5 @@
 //! Shared by the end-to-end tests of the HTTP API and the console: a `mantis serve`
-//! process on a free loopback port and a JSON client for it.
+//! process on a free loopback port and a JSON client for it, and the JSON a CLI run printed.
 
 #![allow(dead_code)] // each test binary uses a different part
 
@@ -8,6 +8,19 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
+
+/// The JSON a `mantis` run printed, after checking it exited 0 (its output in the message
+/// if not).
+pub fn json_of(out: &std::process::Output) -> Value {
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_str(stdout.trim()).unwrap_or_else(|e| panic!("{e}: {stdout}"))
+}
 
 /// A file of the real articulation tracks (`articulation/` of the recorded data set).
 pub fn articulation_data(rel: &str) -> String {

@@ -180,34 +180,14 @@ pub(crate) async fn open_object(
     let mut trial = DoorTrial {
         object: obj.name.clone(),
         seed: s.seed,
-        success: false,
-        opened: 0.0,
         opened_unit: if obj.kind == JointKind::Revolute {
             "rad"
         } else {
             "m"
         }
         .into(),
-        opened_fraction: 0.0,
-        model: None,
-        radius_error_m: None,
-        axis_error_deg: None,
-        model_error_m: None,
-        duration_s: 0.0,
-        failure: None,
         arm: Some(arm.arm.clone()),
-        samples: 0,
-        periods: 0,
-        used_prior: false,
-        peak_force_n: 0.0,
-        end: None,
-        success_range_90: false,
-        success_hinge_0_3_rad: None,
-        refit_ms_median: 0.0,
-        refit_ms_max: 0.0,
-        control_hz: 0.0,
-        real_time_factor: 0.0,
-        mechanism: None,
+        ..DoorTrial::default()
     };
     let wall_start = std::time::Instant::now();
 

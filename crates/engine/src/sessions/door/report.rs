@@ -64,8 +64,9 @@ pub enum DoorEnd {
     Timeout,
 }
 
-/// One object of one trial (CONTRACT.md `run door` JSON).
-#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+/// One object of one trial (CONTRACT.md `run door` JSON). The default is a trial that has
+/// not been scored yet: nothing opened, no model, no failure.
+#[derive(Serialize, Deserialize, Clone, Debug, Default, PartialEq)]
 pub struct DoorTrial {
     pub object: String,
     pub seed: u64,
@@ -395,16 +396,14 @@ mod tests {
             arm: Some("r_arm".into()),
             samples: 80,
             periods: 60,
-            used_prior: false,
             peak_force_n: 14.0,
             end: Some(DoorEnd::Opened),
-            success_range_90: false,
             success_hinge_0_3_rad: Some(true),
             refit_ms_median: 3.0,
             refit_ms_max: 9.0,
             control_hz: 180.0,
             real_time_factor: 12.0,
-            mechanism: None,
+            ..DoorTrial::default()
         }
     }
 
