@@ -28,7 +28,16 @@ async fn wait_until(
         }
         assert!(
             start.elapsed() < Duration::from_mins(1),
-            "timed out waiting for {what}"
+            "timed out waiting for {what}; engine log {:?}; sessions {:#?}",
+            snap.log,
+            snap.sessions
+                .iter()
+                .map(|v| (
+                    &v.info,
+                    v.state.as_ref().map(|s| (s.sim_time_s, &s.world_from_ee)),
+                    &v.log
+                ))
+                .collect::<Vec<_>>()
         );
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
@@ -64,10 +73,15 @@ async fn keys_move_the_robot_space_stops_it_q_quits() {
         .await;
         (terminal, out)
     });
-    let snap = wait_until(&engine, "the teleop session", |s| {
-        s.sessions
-            .first()
-            .is_some_and(|v| v.info.status == SessionStatus::Running && v.state.is_some())
+    // The first state is the robot as it spawned; teleop then puts the arms in their ready
+    // pose before it steps, so the pose to jog from is the first one after a step.
+    let snap = wait_until(&engine, "the teleop session's first step", |s| {
+        s.sessions.first().is_some_and(|v| {
+            v.info.status == SessionStatus::Running
+                && v.state
+                    .as_ref()
+                    .is_some_and(|st| st.sim_time_s > v.info.started_at_sim_s)
+        })
     })
     .await;
     let z0 = tool_z(&snap);
