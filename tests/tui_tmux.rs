@@ -84,6 +84,30 @@ impl Tmux {
     }
 }
 
+/// The screen once `values` of it read the same on two captures half a second apart: the
+/// robot at rest in its ready pose, so a change after keys is the keys' doing and not the
+/// spawn pose giving way to the ready one.
+fn settled<T: PartialEq + std::fmt::Debug>(
+    tmux: &Tmux,
+    values: impl Fn(&str) -> Vec<T>,
+) -> (String, Vec<T>) {
+    let start = Instant::now();
+    let mut last = values(&tmux.screen());
+    loop {
+        std::thread::sleep(Duration::from_millis(500));
+        let screen = tmux.screen();
+        let now = values(&screen);
+        if now == last && !now.is_empty() {
+            return (screen, now);
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "the gauges never settled: {last:?} then {now:?}"
+        );
+        last = now;
+    }
+}
+
 impl Drop for Tmux {
     fn drop(&mut self) {
         let _ = Command::new("tmux")
@@ -144,10 +168,10 @@ fn console_teleop_http_estop_and_quit_in_a_real_terminal() {
             data_dir.path().display()
         ),
     );
-    let screen = tmux.wait_for("the teleop session to run", Duration::from_secs(90), |s| {
+    tmux.wait_for("the teleop session to run", Duration::from_secs(90), |s| {
         s.contains("s1 teleop pr2@kitchen running") && !joint_values(s).is_empty()
     });
-    let before = joint_values(&screen);
+    let (_, before) = settled(&tmux, joint_values);
 
     // Hold "up" (r = +z) for a while, then rotate (j = yaw): key repeat as a person does.
     for _ in 0..20 {
@@ -274,7 +298,7 @@ fn console_at_80x24_shows_every_gauge_and_the_whole_status_line() {
         "{screen}"
     );
 
-    let before = gauge_values(&screen);
+    let (_, before) = settled(&tmux, gauge_values);
     for _ in 0..20 {
         tmux.keys(&["r"]);
         std::thread::sleep(Duration::from_millis(50));
