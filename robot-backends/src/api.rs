@@ -3,7 +3,7 @@
 
 pub use mantis_robot::{
     BaseKind, BasePose, ControllerReport, EndEffectorInfo, Fault, Frame, GeomInfo, GeomShape,
-    GripperState, IkReport, Image, ImageKind, JointController, JointInfo, JointKind, MarkerNoise,
-    MarkerObservation, ObjectInfo, ObjectState, Pose, RobotDescription, RobotState, SensorInfo,
-    SensorKind, SimFailure, TactileArray, Wrench,
+    GripperState, IkReport, Image, ImageKind, JointController, JointInfo, JointKind, MarkerInfo,
+    MarkerNoise, MarkerObservation, ObjectInfo, ObjectState, Pose, RobotDescription, RobotState,
+    SensorInfo, SensorKind, SimFailure, TactileArray, Wrench,
 };

@@ -28,7 +28,7 @@
 //! |---|---|---|---|
 //! | `pr2` | `r_arm`, `l_arm` (gripper) | `head_camera` | accelerometers `r_gripper_accel`, `l_gripper_accel`; tactile `{r,l}_gripper_{l,r}_finger_tactile` (5x3); grippers `r_arm`, `l_arm` |
 //! | `cody` | `r_arm` (hook), `l_arm` (stub) | - | force-torque `r_wrist_ft` |
-//! | `zora` | `arm` (gripper) | `external_camera` (also sees the `marker_*` sites) | tactile `l_finger_tactile`, `r_finger_tactile` (6x14); gripper `arm` |
+//! | `zora` | `arm` (gripper) | `external_camera` (also sees the `marker_*` sites: `base_link`, `arm_1_link` … `arm_7_link`, `tool`) | tactile `l_finger_tactile`, `r_finger_tactile` (6x14); gripper `arm` |
 //!
 //! Conventions:
 //! - Freshly loaded, every servo holds the pose the model starts in.
@@ -46,7 +46,7 @@
 //! - Faults: `BlockJoint` jams the joint (motor off, huge damping and friction);
 //!   `BendLink` rotates whatever follows the joint's link about an axis perpendicular to
 //!   it; `SwapTool { length_m }` moves the tool frame `length_m` further along its x
-//!   (approach) axis (negative: a shorter tool). The robots' own chains (mantis-math, used by
+//!   (approach) axis (negative: a shorter tool), and the tool's marker (`marker_tool`) with it. The robots' own chains (mantis-math, used by
 //!   `set_ee_target`) do not know about faults: noticing them is the learner's job.
 //!   `SimulationFailure` breaks the simulation itself (a Python exception at the next
 //!   step, a NaN state, the thread's death) so the layers above can prove they survive it.

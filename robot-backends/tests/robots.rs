@@ -626,3 +626,122 @@ fn a_softened_arm_gives_way_and_bad_stiffness_is_refused() {
         Err(BackendError::UnknownSensor { .. })
     ));
 }
+
+/// The trunk's marker, the arm links' and the tool's: their described placements with the
+/// nominal chain give the relative poses the noise-free camera sees (the engineered body
+/// schema a calibration can start from), and a tool change carries the tool's marker.
+#[test]
+fn zora_marker_placements_and_the_nominal_chain_predict_the_camera() {
+    let sim = spawn("zora");
+    let d = sim.description().clone();
+    let names: Vec<&str> = d.markers.iter().map(|m| m.name.as_str()).collect();
+    for want in [
+        "base_link",
+        "arm_1_link",
+        "arm_4_link",
+        "arm_7_link",
+        "tool",
+    ] {
+        assert!(names.contains(&want), "{want} missing from {names:?}");
+    }
+    let tool = d.markers.iter().find(|m| m.name == "tool").unwrap();
+    assert_eq!(
+        tool.link, "arm_7_link",
+        "the palm has no joint: its marker sits on arm_7"
+    );
+    let chain = mantis_math::robots::zora_arm();
+    let base_from_marker = |q: &[f64], name: &str| -> Isometry3<f64> {
+        let m = d.markers.iter().find(|m| m.name == name).unwrap();
+        let base_from_link = if m.link == "base_link" {
+            Isometry3::identity()
+        } else {
+            let k = chain
+                .joints
+                .iter()
+                .position(|j| j.child_link == m.link)
+                .unwrap();
+            chain.fk_all(q)[k]
+        };
+        base_from_link * m.link_from_marker.to_isometry()
+    };
+    let truth = MarkerNoise {
+        occlusion: false,
+        ..MarkerNoise::default()
+    };
+    let mut rng = StdRng::seed_from_u64(11);
+    let mut compared = 0;
+    for _ in 0..5 {
+        let q = chain.random_config(&mut rng);
+        let named: Vec<(String, f64)> = chain
+            .joints
+            .iter()
+            .map(|j| j.name.clone())
+            .zip(q.iter().copied())
+            .collect();
+        sim.set_joint_positions(named).wait().unwrap();
+        let seen = sim
+            .markers("external_camera", truth.clone())
+            .wait()
+            .unwrap();
+        let cam = |name: &str| {
+            seen.iter()
+                .find(|o| o.link == name)
+                .map(|o| o.camera_from_marker.to_isometry())
+        };
+        let Some(cam_from_base) = cam("base_link") else {
+            continue;
+        };
+        for name in ["arm_2_link", "arm_5_link", "arm_7_link", "tool"] {
+            let Some(cam_from_m) = cam(name) else {
+                continue;
+            };
+            let seen_rel = cam_from_base.inverse() * cam_from_m;
+            let nominal = base_from_marker(&q, "base_link").inverse() * base_from_marker(&q, name);
+            let dp = (seen_rel.translation.vector - nominal.translation.vector).norm();
+            let dr = seen_rel.rotation.angle_to(&nominal.rotation);
+            assert!(dp < 1e-4 && dr < 1e-4, "{name} at {q:?}: {dp} m, {dr} rad");
+            compared += 1;
+        }
+    }
+    assert!(compared >= 10, "only {compared} markers compared");
+
+    // A longer tool: the tool's marker moves 0.1 m along the approach axis, arm_7's stays.
+    let rel = |seen: &[MarkerObservation], a: &str, b: &str| {
+        let f = |n: &str| {
+            seen.iter()
+                .find(|o| o.link == n)
+                .unwrap()
+                .camera_from_marker
+                .to_isometry()
+        };
+        f(a).inverse() * f(b)
+    };
+    let before = sim
+        .markers("external_camera", truth.clone())
+        .wait()
+        .unwrap();
+    sim.inject_fault(Fault::SwapTool {
+        arm: "arm".into(),
+        length_m: 0.1,
+    })
+    .wait()
+    .unwrap();
+    let after = sim
+        .markers("external_camera", truth.clone())
+        .wait()
+        .unwrap();
+    let moved = (rel(&after, "arm_7_link", "tool").translation.vector
+        - rel(&before, "arm_7_link", "tool").translation.vector)
+        .norm();
+    assert!((moved - 0.1).abs() < 1e-6, "tool marker moved {moved} m");
+    let still = (rel(&after, "base_link", "arm_7_link").translation.vector
+        - rel(&before, "base_link", "arm_7_link").translation.vector)
+        .norm();
+    assert!(still < 1e-9, "arm_7 marker moved {still} m");
+    sim.clear_faults().wait().unwrap();
+    let back = sim.markers("external_camera", truth).wait().unwrap();
+    let restored = (rel(&back, "arm_7_link", "tool").translation.vector
+        - rel(&before, "arm_7_link", "tool").translation.vector)
+        .norm();
+    assert!(restored < 1e-9, "tool marker not restored: {restored} m");
+}

@@ -93,6 +93,7 @@ fn description() -> RobotDescription {
             anchor_world_m: [1.79, 1.0, 0.72],
         }],
         geoms: vec![],
+        markers: vec![],
         timestep_s: 0.002,
     }
 }

@@ -206,6 +206,7 @@ impl KinematicRobot {
             sensors,
             objects: Vec::new(),
             geoms: Vec::new(),
+            markers: Vec::new(),
             timestep_s,
         };
         let n = description.joints.len();

@@ -134,7 +134,20 @@ pub struct RobotDescription {
     pub objects: Vec<ObjectInfo>,
     /// Every collision/visual primitive, so viewers can draw robot and scene.
     pub geoms: Vec<GeomInfo>,
+    /// The visual markers on the robot's body that its cameras can see (self-calibration).
+    #[serde(default)]
+    pub markers: Vec<MarkerInfo>,
     pub timestep_s: f64,
+}
+
+/// A visual marker on the robot's body, as the robot's engineers placed it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MarkerInfo {
+    /// The marker's name, as [`MarkerObservation::link`] reports it (`arm_3_link`, `tool`).
+    pub name: String,
+    /// The nearest link at or above the marker that a joint moves (or the base).
+    pub link: String,
+    pub link_from_marker: Pose,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]

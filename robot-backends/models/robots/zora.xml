@@ -33,6 +33,8 @@
       <joint name="base_yaw" type="hinge" axis="0 0 1" damping="0" armature="0"/>
       <geom name="base" type="cylinder" pos="0 0 0.35" size="0.26 0.33" mass="120" rgba="0.6 0.15 0.1 1"/>
       <geom name="base_top" type="cylinder" pos="0 0 0.69" size="0.25 0.01" mass="2" rgba="0.2 0.2 0.2 1"/>
+      <!-- The trunk's marker, on the side that faces the external camera: the body schema's root part. -->
+      <site name="marker_base_link" type="box" pos="0.231 -0.134 0.55" size="0.012 0.012 0.002" group="2" rgba="0.1 0.1 0.1 1" zaxis="0.866 -0.5 0"/>
       <!-- LWA base (arm_0_link): mounted flipped (roll pi), see mantis_math::robots::ZORA_MOUNT_*. -->
       <body name="arm_0_link" pos="0.15 0 0.70" quat="0 1 0 0">
         <geom name="arm_0" type="cylinder" fromto="0 0 0 0 0 -0.19" size="0.06" mass="2" rgba="0.3 0.3 0.35 1"/>
@@ -67,6 +69,8 @@
                       <body name="gripper_palm_link" pos="0 0 -0.04" gravcomp="1">
                         <geom name="gripper_palm" type="box" pos="0 0 -0.03" size="0.045 0.03 0.03" mass="0.6" rgba="0.3 0.3 0.35 1"/>
                         <site name="gripper_tool_frame" pos="0 0 -0.12" quat="0.707106781 0 0.707106781 0" size="0.008"/>
+                        <!-- The tool's marker: a tool change (SwapTool) moves it with the tool frame. -->
+                        <site name="marker_tool" type="box" pos="0.046 0 -0.03" size="0.012 0.012 0.002" group="2" rgba="0.1 0.1 0.1 1" zaxis="1 0 0"/>
                         <body name="gripper_l_finger_link" pos="0 0 -0.095" gravcomp="1">
                           <joint name="gripper_l_finger_joint" type="slide" axis="1 0 0" range="0 0.034" damping="2" armature="0.01"/>
                           <geom name="gripper_l_finger_base" type="box" pos="0.008 0 0.03" size="0.006 0.012 0.012" mass="0.05"/>

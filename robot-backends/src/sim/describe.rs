@@ -9,8 +9,8 @@ use pyo3::prelude::*;
 use super::model::{ArmSlot, IMAGE_HEIGHT, IMAGE_WIDTH, JointSlot, ObjectSlot, Sim, TactileSlot};
 use crate::BackendError;
 use crate::api::{
-    BaseKind, EndEffectorInfo, GeomInfo, GeomShape, JointInfo, JointKind, ObjectInfo, Pose,
-    SensorInfo, SensorKind,
+    BaseKind, EndEffectorInfo, GeomInfo, GeomShape, JointInfo, JointKind, MarkerInfo, ObjectInfo,
+    Pose, SensorInfo, SensorKind,
 };
 use crate::mujoco::{
     JNT_HINGE, JNT_SLIDE, OBJ_GEOM, enum_value, iso_from_xpos_xmat, model_f64s,
@@ -313,6 +313,7 @@ fn describe(sim: &mut Sim<'_>, np: &Bound<'_, PyModule>) -> Result<(), BackendEr
 
     // Geoms.
     let geoms = read_geoms(sim, np)?;
+    let markers = read_markers(sim, np, base_body)?;
 
     sim.desc.base = definition.map_or(BaseKind::Holonomic, |d| d.base);
     sim.desc.joints = infos;
@@ -324,6 +325,7 @@ fn describe(sim: &mut Sim<'_>, np: &Bound<'_, PyModule>) -> Result<(), BackendEr
     sim.desc.sensors = sensors;
     sim.desc.objects = object_infos;
     sim.desc.geoms = geoms;
+    sim.desc.markers = markers;
     sim.arms = arms;
     sim.objects = objects;
     sim.tactile = tactile;
@@ -383,6 +385,53 @@ fn read_geoms(sim: &Sim<'_>, np: &Bound<'_, PyModule>) -> Result<Vec<GeomInfo>, 
             size_m: [size[3 * g], size[3 * g + 1], size[3 * g + 2]],
             body_from_geom: pose_from_xpos_xquat(&pos[3 * g..3 * g + 3], &quat[4 * g..4 * g + 4]),
             rgba: c,
+        });
+    }
+    Ok(out)
+}
+
+/// Every `marker_*` site on the robot, placed in the nearest body at or above it that a
+/// joint moves (the base for the trunk's marker), as the model's fixed offsets say.
+fn read_markers(
+    sim: &Sim<'_>,
+    np: &Bound<'_, PyModule>,
+    base_body: usize,
+) -> Result<Vec<MarkerInfo>, BackendError> {
+    let meta = &sim.meta;
+    let (site_pos, site_quat) = (
+        model_f64s(np, &sim.m, "site_pos")?,
+        model_f64s(np, &sim.m, "site_quat")?,
+    );
+    let (body_pos, body_quat) = (
+        model_f64s(np, &sim.m, "body_pos")?,
+        model_f64s(np, &sim.m, "body_quat")?,
+    );
+    let moved_by_joint = |b: usize| meta.jnt_bodyid.contains(&b);
+    let mut out = Vec::new();
+    for (s, name) in meta.site_names.iter().enumerate() {
+        let Some(marker) = name.strip_prefix("marker_") else {
+            continue;
+        };
+        let mut body = meta.site_bodyid[s];
+        if !meta.is_below(body, base_body) {
+            continue;
+        }
+        let mut link_from_marker =
+            pose_from_xpos_xquat(&site_pos[3 * s..3 * s + 3], &site_quat[4 * s..4 * s + 4])
+                .to_isometry();
+        while body != base_body && !moved_by_joint(body) {
+            let parent_from_body = pose_from_xpos_xquat(
+                &body_pos[3 * body..3 * body + 3],
+                &body_quat[4 * body..4 * body + 4],
+            )
+            .to_isometry();
+            link_from_marker = parent_from_body * link_from_marker;
+            body = meta.body_parent[body];
+        }
+        out.push(MarkerInfo {
+            name: marker.to_owned(),
+            link: meta.body_names[body].clone(),
+            link_from_marker: Pose::from_isometry(&link_from_marker),
         });
     }
     Ok(out)

@@ -14,6 +14,8 @@ use crate::python::PyResultExt;
 /// servo of these robots can produce.
 const BLOCK_DAMPING: f64 = 1e4;
 const BLOCK_FRICTIONLOSS: f64 = 1e4;
+/// The site of a marker that sits on the tool and moves with it when the tool changes.
+const TOOL_MARKER: &str = "marker_tool";
 
 impl<'py> Sim<'py> {
     pub(super) fn model_array(
@@ -101,8 +103,21 @@ impl<'py> Sim<'py> {
                 // The tool frame's x axis is the approach direction for every robot.
                 let rot = UnitQuaternion::from_quaternion(Quaternion::new(q[0], q[1], q[2], q[3]));
                 let x = rot * Vector3::x();
-                let new: Vec<f64> = (0..3).map(|i| pos[i] + length_m * x[i]).collect();
+                let shift = *length_m * x;
+                let new: Vec<f64> = (0..3).map(|i| pos[i] + shift[i]).collect();
                 self.patch("site_pos", 3 * site, &new)?;
+                // A marker on the tool (`marker_tool` on the tool frame's body) is carried
+                // with it, so a camera sees the change as a self-calibrating robot would.
+                let body = self.meta.site_bodyid[site];
+                if let Some(m) = self
+                    .meta
+                    .site(TOOL_MARKER)
+                    .filter(|&m| self.meta.site_bodyid[m] == body)
+                {
+                    let mp = self.model_values("site_pos", 3 * m, 3)?;
+                    let moved: Vec<f64> = (0..3).map(|i| mp[i] + shift[i]).collect();
+                    self.patch("site_pos", 3 * m, &moved)?;
+                }
             }
             Fault::SimulationFailure { failure } => match failure {
                 SimFailure::PythonException => self.raise_on_step = true,

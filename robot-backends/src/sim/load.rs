@@ -124,6 +124,7 @@ impl<'py> Sim<'py> {
                 sensors: vec![],
                 objects: vec![],
                 geoms: vec![],
+                markers: vec![],
                 timestep_s,
             },
             timestep_s,
