@@ -137,6 +137,11 @@ pub struct ReachConfig {
     pub max_step_rad: f64,
     /// Step of the central differences of the Jacobian (eq. 3.19).
     pub jacobian_step_rad: f64,
+    /// Further starts drawn uniformly within the limits when the first does not converge
+    /// (the greedy descent can stall in a local minimum of the distance or at a limit).
+    pub restarts: usize,
+    /// Seed of those starts, so control is reproducible.
+    pub seed: u64,
 }
 
 impl Default for ReachConfig {
@@ -147,6 +152,8 @@ impl Default for ReachConfig {
             damping_m: 0.02,
             max_step_rad: 0.2,
             jacobian_step_rad: 1e-5,
+            restarts: 8,
+            seed: 0,
         }
     }
 }
@@ -177,6 +184,10 @@ pub struct AdaptConfig {
     /// `(e_pos / flag_pos_m)² + (e_orient / flag_orient_rad)²` over the test set exceeds 1,
     /// i.e. its errors leave the 3σ ellipse.
     pub flag_orient_rad: f64,
+    /// Hysteresis: a flagged edge stays flagged until that score falls to this value, so a
+    /// fault whose errors hover at the bound does not flicker between valid and invalid (and
+    /// keep resetting the patience).
+    pub release_score: f64,
     /// Test samples an edge needs before it can be judged.
     pub min_test_samples: usize,
     /// New models are trained only after no valid tree existed for this many consecutive
@@ -196,6 +207,7 @@ impl Default for AdaptConfig {
             train_window: 30,
             flag_pos_m: 0.150,
             flag_orient_rad: 45f64.to_radians(),
+            release_score: 0.5,
             min_test_samples: 5,
             patience_steps: 15,
             max_models_per_step: 64,
@@ -211,6 +223,13 @@ impl AdaptConfig {
         at_least("train_window", self.train_window, 2)?;
         positive("flag_pos_m", self.flag_pos_m)?;
         positive("flag_orient_rad", self.flag_orient_rad)?;
+        if !(self.release_score > 0.0 && self.release_score <= 1.0) {
+            return Err(LearnError::InvalidConfig {
+                field: "release_score",
+                value: self.release_score,
+                reason: "must be in (0, 1]",
+            });
+        }
         at_least("min_test_samples", self.min_test_samples, 1)?;
         at_least("max_models_per_step", self.max_models_per_step, 1)?;
         at_least("history_limit", self.history_limit, 1)

@@ -66,8 +66,6 @@ pub(crate) fn pair_data(
 /// A trained and tested local model.
 pub(crate) struct Candidate {
     pub model: LocalModel,
-    /// Which samples of the pair's data were inliers.
-    pub inliers: Vec<bool>,
 }
 
 /// Per-sample squared residual in units of the noise, averaged over the 6 axes.
@@ -186,7 +184,6 @@ pub(crate) fn fit_local(
             fitted.model,
             quality,
         ),
-        inliers,
     })
 }
 

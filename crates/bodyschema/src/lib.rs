@@ -24,8 +24,13 @@
 //! each importing only those before it: `error`, then `config`, `pose`, `sample`; `gp`; `model`;
 //! `learn`; `reach`, `diagnose`, `adapt`; `synthetic`; `baseline`; `experiments`.
 
+mod adapt;
+mod baseline;
 mod config;
+mod diagnose;
 mod error;
+pub mod experiments;
+
 mod gp;
 mod learn;
 mod model;
@@ -37,7 +42,14 @@ pub mod synthetic;
 /// Re-exported so callers seed the same generator.
 pub use rand;
 
+pub use adapt::{
+    AdaptStep, Adaptive, FlagReason, FlaggedEdge, HistoryEntry, HistoryReport, Origin, Replacement,
+};
+pub use baseline::{CalibrationConfig, CalibrationResult, Calibrated, calibrate};
 pub use config::{AdaptConfig, LearnConfig, MAX_COMPLEXITY, ReachConfig};
+pub use diagnose::{
+    ActionCoverage, Diagnostics, EdgeResiduals, PartDiagnostics, UnderConstrained, diagnose,
+};
 pub use error::{LearnError, SchemaError};
 pub use gp::GpModel;
 pub use learn::learn;

@@ -162,10 +162,6 @@ impl LocalModel {
         self.quality.as_ref().map(|q| q.mean_log_lik)
     }
 
-    pub(crate) fn set_quality(&mut self, quality: Option<ModelQuality>) {
-        self.quality = quality;
-    }
-
     pub fn report(&self) -> EdgeReport {
         EdgeReport {
             parent: self.parent,
@@ -189,18 +185,6 @@ impl LocalModel {
             Regressor::Engineered(f) => f(&q_sub[..k]),
         };
         is_finite_iso(&iso).then_some(iso)
-    }
-
-    /// Whether two models describe the same relation (same parts, either direction, same
-    /// actions).
-    pub(crate) fn same_structure(&self, other: &Self) -> bool {
-        let mut a = self.actions.clone();
-        let mut b = other.actions.clone();
-        a.sort_unstable();
-        b.sort_unstable();
-        a == b
-            && ((self.parent, self.child) == (other.parent, other.child)
-                || (self.parent, self.child) == (other.child, other.parent))
     }
 
     /// Structural proximity d_DBN (sec. 3.3): shared nodes of the two models in the Bayesian
@@ -401,10 +385,6 @@ impl BodySchema {
             excluded_parts: self.excluded.clone(),
             models_evaluated: self.models_evaluated,
         }
-    }
-
-    pub(crate) fn edges_mut(&mut self) -> &mut [LocalModel] {
-        &mut self.edges
     }
 
     /// Replaces the model of edge `edge` by one with the same parent and child.

@@ -2,6 +2,8 @@
 //! one part, with the Jacobian of the forward model (eq. 3.19), within joint limits.
 
 use nalgebra::{Matrix3, Vector3};
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
 use serde::{Deserialize, Serialize};
 
 use crate::config::ReachConfig;
@@ -56,6 +58,35 @@ pub fn reach(
         });
     }
     schema.check_action(start)?;
+    let mut best = descend(schema, part, &target_root_m, start, limits, cfg)?;
+    let mut rng = StdRng::seed_from_u64(cfg.seed);
+    for _ in 0..cfg.restarts {
+        if best.converged {
+            break;
+        }
+        let q0: Vec<f64> = limits
+            .iter()
+            .map(|&[lo, hi]| if hi > lo { rng.random_range(lo..hi) } else { lo })
+            .collect();
+        let trial = descend(schema, part, &target_root_m, &q0, limits, cfg)?;
+        let iterations = best.iterations + trial.iterations;
+        if trial.predicted_error_m < best.predicted_error_m {
+            best = trial;
+        }
+        best.iterations = iterations;
+    }
+    Ok(best)
+}
+
+/// One damped least-squares descent from `start`.
+fn descend(
+    schema: &BodySchema,
+    part: usize,
+    target_root_m: &Vector3<f64>,
+    start: &[f64],
+    limits: &[[f64; 2]],
+    cfg: &ReachConfig,
+) -> Result<ReachResult, SchemaError> {
     let mut q: Vec<f64> = start
         .iter()
         .zip(limits)

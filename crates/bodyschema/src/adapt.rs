@@ -1,0 +1,460 @@
+//! Life-long adaptation (sec. 3.3): every local model of the current schema is tested on a
+//! sliding window of recent samples; an edge whose errors leave the 3σ ellipse is flagged and
+//! replaced, first by recalling a model from the history of models that were once in the tree
+//! (assumption 3: what was useful before is likely useful again), and, once no valid tree has
+//! existed for `patience_steps` steps, by training new models on the samples recorded since
+//! the edge was flagged, tried in order of structural proximity d_DBN to the flagged model.
+//! Starting from no schema, it learns one from scratch (Algorithm 1) on the training window.
+//!
+//! Replacements keep the flagged edge's parent and child, so the tree's topology is fixed once
+//! learned; only the models on its edges (and the actions they read) change.
+
+use std::collections::VecDeque;
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::AdaptConfig;
+use crate::error::LearnError;
+use crate::learn::{fit_local, learn, pair_data, subsets};
+use crate::model::{BodySchema, EdgeReport, LocalModel};
+use crate::pose::pose_errors;
+use crate::sample::{Sample, Shape, check_sample};
+
+/// Which bound a flagged edge's errors broke.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FlagReason {
+    /// Mean position error above 3σ_pos.
+    Position,
+    /// Mean orientation error above 3σ_orient.
+    Orientation,
+    /// Neither alone, but together outside the 3σ ellipse.
+    Combined,
+}
+
+/// An edge whose model no longer explains the test window.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FlaggedEdge {
+    pub edge: usize,
+    pub parent: usize,
+    pub child: usize,
+    pub actions: Vec<usize>,
+    /// Mean errors over the test samples kept after trimming the worst (outlier allowance).
+    pub mean_pos_error_m: f64,
+    pub mean_orient_error_rad: f64,
+    /// Test samples in which both parts were seen.
+    pub n_test: usize,
+    pub reason: FlagReason,
+}
+
+/// A model that took a flagged edge's place.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Replacement {
+    pub edge: usize,
+    pub parent: usize,
+    pub child: usize,
+    pub actions: Vec<usize>,
+    /// Recalled from the history rather than newly trained.
+    pub from_history: bool,
+    /// New models trained for this edge since it was flagged, this one included (0 for a
+    /// recall).
+    pub models_sampled: usize,
+}
+
+/// What one new sample changed.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AdaptStep {
+    /// Samples pushed so far, this one included.
+    pub step: usize,
+    /// Whether a schema exists and none of its edges is flagged after the replacements.
+    pub valid: bool,
+    /// Edges flagged on this step (before replacement).
+    pub flagged: Vec<FlaggedEdge>,
+    pub replacements: Vec<Replacement>,
+    /// Consecutive steps, this one included, without a valid tree.
+    pub invalid_steps: usize,
+    /// A schema was learned from scratch on this step.
+    pub learned_from_scratch: bool,
+}
+
+/// Where a model in the history came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Origin {
+    /// Part of the initial schema.
+    Initial,
+    /// Learned from scratch (Algorithm 1).
+    Learned,
+    /// Trained as a replacement.
+    Replacement,
+}
+
+/// A model that was part of the schema at some time.
+#[derive(Clone, Debug)]
+pub struct HistoryEntry {
+    pub model: LocalModel,
+    pub origin: Origin,
+    /// The step at which it entered the schema.
+    pub added_at_step: usize,
+}
+
+impl HistoryEntry {
+    pub fn report(&self) -> HistoryReport {
+        HistoryReport {
+            edge: self.model.report(),
+            origin: self.origin,
+            added_at_step: self.added_at_step,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HistoryReport {
+    pub edge: EdgeReport,
+    pub origin: Origin,
+    pub added_at_step: usize,
+}
+
+/// Per edge of the current schema: since when it is flagged and how many models were tried.
+#[derive(Clone, Debug, Default)]
+struct EdgeState {
+    /// History index of the model on this edge.
+    history_id: usize,
+    /// Step at which the edge was first flagged in its current invalid spell.
+    flagged_since: Option<usize>,
+    models_sampled: usize,
+}
+
+/// A body schema kept valid over a life of samples.
+#[derive(Clone, Debug)]
+pub struct Adaptive {
+    cfg: AdaptConfig,
+    shape: Shape,
+    schema: Option<BodySchema>,
+    edge_state: Vec<EdgeState>,
+    recent: VecDeque<Sample>,
+    history: Vec<HistoryEntry>,
+    invalid_steps: usize,
+    step: usize,
+}
+
+/// Errors of a model on a set of samples, trimmed and compared with the flag bounds.
+struct Judgement {
+    mean_pos_m: f64,
+    mean_orient_rad: f64,
+    /// Mean of `(e_p / flag_pos)² + (e_o / flag_orient)²`: above 1 = flagged.
+    score: f64,
+    n: usize,
+}
+
+impl Adaptive {
+    /// An adaptive schema for a robot with `n_parts` parts and `n_actions` action signals,
+    /// starting from `initial` (e.g. an engineered schema) or from nothing.
+    pub fn new(
+        n_parts: usize,
+        n_actions: usize,
+        initial: Option<BodySchema>,
+        cfg: AdaptConfig,
+    ) -> Result<Self, LearnError> {
+        cfg.validate()?;
+        if let Some(s) = &initial {
+            if s.n_parts() != n_parts || s.n_actions() != n_actions {
+                return Err(LearnError::PartCount {
+                    sample: 0,
+                    expected: n_parts,
+                    got: s.n_parts(),
+                });
+            }
+        }
+        let mut me = Self {
+            cfg,
+            shape: Shape {
+                n_actions,
+                n_parts,
+            },
+            schema: None,
+            edge_state: Vec::new(),
+            recent: VecDeque::new(),
+            history: Vec::new(),
+            invalid_steps: 0,
+            step: 0,
+        };
+        if let Some(s) = initial {
+            me.install(s, Origin::Initial);
+        }
+        Ok(me)
+    }
+
+    fn install(&mut self, schema: BodySchema, origin: Origin) {
+        self.edge_state = schema
+            .edges()
+            .iter()
+            .map(|m| EdgeState {
+                history_id: self.remember(m.clone(), origin),
+                ..EdgeState::default()
+            })
+            .collect();
+        self.schema = Some(schema);
+    }
+
+    fn remember(&mut self, model: LocalModel, origin: Origin) -> usize {
+        if self.history.len() >= self.cfg.history_limit {
+            // Forget the oldest model that is not on an edge now.
+            let in_use: Vec<usize> = self.edge_state.iter().map(|e| e.history_id).collect();
+            if let Some(i) = (0..self.history.len()).find(|i| !in_use.contains(i)) {
+                self.history.remove(i);
+                for e in &mut self.edge_state {
+                    if e.history_id > i {
+                        e.history_id -= 1;
+                    }
+                }
+            }
+        }
+        self.history.push(HistoryEntry {
+            model,
+            origin,
+            added_at_step: self.step,
+        });
+        self.history.len() - 1
+    }
+
+    pub fn schema(&self) -> Option<&BodySchema> {
+        self.schema.as_ref()
+    }
+
+    /// Every model that was part of the schema, oldest first (at most `history_limit`).
+    pub fn history(&self) -> &[HistoryEntry] {
+        &self.history
+    }
+
+    /// Samples pushed so far.
+    pub fn steps(&self) -> usize {
+        self.step
+    }
+
+    fn window(&self, len: usize) -> Vec<Sample> {
+        let skip = self.recent.len().saturating_sub(len);
+        self.recent.iter().skip(skip).cloned().collect()
+    }
+
+    fn judge(&self, model: &LocalModel, samples: &[Sample]) -> Option<Judgement> {
+        let mut errs: Vec<(f64, f64, f64)> = samples
+            .iter()
+            .filter_map(|s| {
+                let z = s.relative(model.parent(), model.child())?;
+                let pred = model.predict(&s.action);
+                let (ep, eo) = pred.map_or((f64::INFINITY, f64::INFINITY), |p| pose_errors(&p, &z));
+                let d = (ep / self.cfg.flag_pos_m).powi(2) + (eo / self.cfg.flag_orient_rad).powi(2);
+                Some((d, ep, eo))
+            })
+            .collect();
+        let n = errs.len();
+        if n < self.cfg.min_test_samples {
+            return None;
+        }
+        // The worst samples up to the outlier allowance do not count.
+        errs.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let kept = n - (self.cfg.learn.max_outlier_fraction * n as f64).floor() as usize;
+        let kept = kept.max(1);
+        let m = kept as f64;
+        Some(Judgement {
+            score: errs[..kept].iter().map(|e| e.0.min(1e6)).sum::<f64>() / m,
+            mean_pos_m: errs[..kept].iter().map(|e| e.1).sum::<f64>() / m,
+            mean_orient_rad: errs[..kept].iter().map(|e| e.2).sum::<f64>() / m,
+            n,
+        })
+    }
+
+    /// Adds one sample: tests the schema's edges on the test window, replaces flagged ones
+    /// (recall first; new models after `patience_steps` invalid steps), or learns a schema
+    /// from scratch if there is none.
+    pub fn push(&mut self, sample: Sample) -> Result<AdaptStep, LearnError> {
+        check_sample(self.step, &sample, self.shape)?;
+        self.step += 1;
+        self.recent.push_back(sample);
+        let keep = self.cfg.train_window.max(self.cfg.test_window);
+        while self.recent.len() > keep {
+            self.recent.pop_front();
+        }
+        let mut result = AdaptStep {
+            step: self.step,
+            valid: false,
+            flagged: Vec::new(),
+            replacements: Vec::new(),
+            invalid_steps: 0,
+            learned_from_scratch: false,
+        };
+
+        if self.schema.is_none() {
+            let train = self.window(self.cfg.train_window);
+            if train.len() >= self.cfg.learn.min_samples_for(1) {
+                if let Ok(s) = learn(&train, &self.cfg.learn) {
+                    self.install(s, Origin::Learned);
+                    result.learned_from_scratch = true;
+                }
+            }
+        }
+        let Some(schema) = self.schema.as_ref() else {
+            self.invalid_steps += 1;
+            result.invalid_steps = self.invalid_steps;
+            return Ok(result);
+        };
+
+        let test = self.window(self.cfg.test_window);
+        let mut flagged = Vec::new();
+        for (e, m) in schema.edges().iter().enumerate() {
+            if let Some(j) = self.judge(m, &test) {
+                let bound = if self.edge_state[e].flagged_since.is_some() {
+                    self.cfg.release_score
+                } else {
+                    1.0
+                };
+                if j.score > bound {
+                    let reason = if j.mean_pos_m > self.cfg.flag_pos_m {
+                        FlagReason::Position
+                    } else if j.mean_orient_rad > self.cfg.flag_orient_rad {
+                        FlagReason::Orientation
+                    } else {
+                        FlagReason::Combined
+                    };
+                    flagged.push(FlaggedEdge {
+                        edge: e,
+                        parent: m.parent(),
+                        child: m.child(),
+                        actions: m.actions().to_vec(),
+                        mean_pos_error_m: j.mean_pos_m,
+                        mean_orient_error_rad: j.mean_orient_rad,
+                        n_test: j.n,
+                        reason,
+                    });
+                }
+            }
+        }
+        for f in &flagged {
+            if self.edge_state[f.edge].flagged_since.is_none() {
+                self.edge_state[f.edge].flagged_since = Some(self.step);
+            }
+        }
+        let patience_over = self.invalid_steps + 1 >= self.cfg.patience_steps;
+        let mut still_invalid = 0;
+        for f in &flagged {
+            match self.replace(f, &test, patience_over) {
+                Some(r) => result.replacements.push(r),
+                None => still_invalid += 1,
+            }
+        }
+        // Edges not flagged now are settled.
+        for (e, st) in self.edge_state.iter_mut().enumerate() {
+            if !flagged.iter().any(|f| f.edge == e) {
+                st.flagged_since = None;
+                st.models_sampled = 0;
+            }
+        }
+        result.flagged = flagged;
+        result.valid = still_invalid == 0;
+        self.invalid_steps = if result.valid { 0 } else { self.invalid_steps + 1 };
+        result.invalid_steps = self.invalid_steps;
+        Ok(result)
+    }
+
+    /// Tries to replace a flagged edge; `Some` if a valid model took its place.
+    fn replace(
+        &mut self,
+        f: &FlaggedEdge,
+        test: &[Sample],
+        patience_over: bool,
+    ) -> Option<Replacement> {
+        let since = self.edge_state[f.edge].flagged_since.unwrap_or(self.step);
+        let current_id = self.edge_state[f.edge].history_id;
+        // Recall, judged on the samples since the edge was flagged in which both its parts
+        // were seen (at least `min_test_samples` of them, within the test window), since the
+        // older part of the test window shows the body before the change.
+        let since_len = self.step + 1 - since;
+        let seen = |s: &Sample| s.relative(f.parent, f.child).is_some();
+        let window = self.window(self.cfg.test_window);
+        let seen_since = window.iter().rev().take(since_len).filter(|s| seen(s)).count();
+        let use_len = seen_since.max(self.cfg.min_test_samples);
+        let mut recent: Vec<Sample> = window.into_iter().rev().filter(|s| seen(s)).take(use_len).collect();
+        recent.reverse();
+        let mut best: Option<(f64, usize)> = None;
+        for (id, h) in self.history.iter().enumerate() {
+            if id == current_id || h.model.parent() != f.parent || h.model.child() != f.child {
+                continue;
+            }
+            if let Some(j) = self.judge(&h.model, &recent) {
+                if j.score <= 1.0 && best.is_none_or(|(s, _)| j.score < s) {
+                    best = Some((j.score, id));
+                }
+            }
+        }
+        if let Some((_, id)) = best {
+            let model = self.history[id].model.clone();
+            let actions = model.actions().to_vec();
+            self.set_edge(f.edge, model, id);
+            return Some(Replacement {
+                edge: f.edge,
+                parent: f.parent,
+                child: f.child,
+                actions,
+                from_history: true,
+                models_sampled: 0,
+            });
+        }
+        if !patience_over {
+            return None;
+        }
+        // New models, trained on what was recorded since the edge was flagged.
+        let train_len = (self.step + 1 - since).min(self.cfg.train_window);
+        let train = self.window(train_len);
+        let data = pair_data(&train, f.parent, f.child, &self.cfg.learn);
+        let flagged_model = self.schema.as_ref()?.edges()[f.edge].clone();
+        let mut candidates: Vec<(f64, Vec<usize>)> = (0..=self.cfg.learn.max_complexity)
+            .flat_map(|k| subsets(self.shape.n_actions, k))
+            .map(|subset| {
+                let probe = LocalModel::engineered(f.parent, f.child, subset.clone(), |_| {
+                    nalgebra::Isometry3::identity()
+                });
+                (probe.proximity(&flagged_model), subset)
+            })
+            .collect();
+        // Closest first; among equals, the simpler model.
+        candidates.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.len().cmp(&b.1.len())));
+        let mut tried = 0;
+        for (_, subset) in candidates {
+            if tried >= self.cfg.max_models_per_step {
+                break;
+            }
+            let Some(c) = fit_local(&train, &data, &subset, &self.cfg.learn) else {
+                continue;
+            };
+            tried += 1;
+            self.edge_state[f.edge].models_sampled += 1;
+            let ok = self.judge(&c.model, test).is_some_and(|j| j.score <= 1.0)
+                && c.model.quality().is_some_and(|q| q.valid);
+            if ok {
+                let id = self.remember(c.model.clone(), Origin::Replacement);
+                let sampled = self.edge_state[f.edge].models_sampled;
+                self.set_edge(f.edge, c.model, id);
+                return Some(Replacement {
+                    edge: f.edge,
+                    parent: f.parent,
+                    child: f.child,
+                    actions: subset,
+                    from_history: false,
+                    models_sampled: sampled,
+                });
+            }
+        }
+        None
+    }
+
+    fn set_edge(&mut self, edge: usize, model: LocalModel, history_id: usize) {
+        if let Some(s) = self.schema.as_mut() {
+            s.replace_edge(edge, model);
+        }
+        let st = &mut self.edge_state[edge];
+        st.history_id = history_id;
+        st.flagged_since = None;
+        st.models_sampled = 0;
+    }
+}
