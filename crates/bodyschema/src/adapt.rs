@@ -157,21 +157,18 @@ impl Adaptive {
         cfg: AdaptConfig,
     ) -> Result<Self, LearnError> {
         cfg.validate()?;
-        if let Some(s) = &initial {
-            if s.n_parts() != n_parts || s.n_actions() != n_actions {
-                return Err(LearnError::PartCount {
-                    sample: 0,
-                    expected: n_parts,
-                    got: s.n_parts(),
-                });
-            }
+        if let Some(s) = &initial
+            && (s.n_parts() != n_parts || s.n_actions() != n_actions)
+        {
+            return Err(LearnError::PartCount {
+                sample: 0,
+                expected: n_parts,
+                got: s.n_parts(),
+            });
         }
         let mut me = Self {
             cfg,
-            shape: Shape {
-                n_actions,
-                n_parts,
-            },
+            shape: Shape { n_actions, n_parts },
             schema: None,
             edge_state: Vec::new(),
             recent: VecDeque::new(),
@@ -244,7 +241,8 @@ impl Adaptive {
                 let z = s.relative(model.parent(), model.child())?;
                 let pred = model.predict(&s.action);
                 let (ep, eo) = pred.map_or((f64::INFINITY, f64::INFINITY), |p| pose_errors(&p, &z));
-                let d = (ep / self.cfg.flag_pos_m).powi(2) + (eo / self.cfg.flag_orient_rad).powi(2);
+                let d =
+                    (ep / self.cfg.flag_pos_m).powi(2) + (eo / self.cfg.flag_orient_rad).powi(2);
                 Some((d, ep, eo))
             })
             .collect();
@@ -287,11 +285,11 @@ impl Adaptive {
 
         if self.schema.is_none() {
             let train = self.window(self.cfg.train_window);
-            if train.len() >= self.cfg.learn.min_samples_for(1) {
-                if let Ok(s) = learn(&train, &self.cfg.learn) {
-                    self.install(s, Origin::Learned);
-                    result.learned_from_scratch = true;
-                }
+            if train.len() >= self.cfg.learn.min_samples_for(1)
+                && let Ok(s) = learn(&train, &self.cfg.learn)
+            {
+                self.install(s, Origin::Learned);
+                result.learned_from_scratch = true;
             }
         }
         let Some(schema) = self.schema.as_ref() else {
@@ -352,7 +350,11 @@ impl Adaptive {
         }
         result.flagged = flagged;
         result.valid = still_invalid == 0;
-        self.invalid_steps = if result.valid { 0 } else { self.invalid_steps + 1 };
+        self.invalid_steps = if result.valid {
+            0
+        } else {
+            self.invalid_steps + 1
+        };
         result.invalid_steps = self.invalid_steps;
         Ok(result)
     }
@@ -372,19 +374,30 @@ impl Adaptive {
         let since_len = self.step + 1 - since;
         let seen = |s: &Sample| s.relative(f.parent, f.child).is_some();
         let window = self.window(self.cfg.test_window);
-        let seen_since = window.iter().rev().take(since_len).filter(|s| seen(s)).count();
+        let seen_since = window
+            .iter()
+            .rev()
+            .take(since_len)
+            .filter(|s| seen(s))
+            .count();
         let use_len = seen_since.max(self.cfg.min_test_samples);
-        let mut recent: Vec<Sample> = window.into_iter().rev().filter(|s| seen(s)).take(use_len).collect();
+        let mut recent: Vec<Sample> = window
+            .into_iter()
+            .rev()
+            .filter(|s| seen(s))
+            .take(use_len)
+            .collect();
         recent.reverse();
         let mut best: Option<(f64, usize)> = None;
         for (id, h) in self.history.iter().enumerate() {
             if id == current_id || h.model.parent() != f.parent || h.model.child() != f.child {
                 continue;
             }
-            if let Some(j) = self.judge(&h.model, &recent) {
-                if j.score <= 1.0 && best.is_none_or(|(s, _)| j.score < s) {
-                    best = Some((j.score, id));
-                }
+            if let Some(j) = self.judge(&h.model, &recent)
+                && j.score <= 1.0
+                && best.is_none_or(|(s, _)| j.score < s)
+            {
+                best = Some((j.score, id));
             }
         }
         if let Some((_, id)) = best {

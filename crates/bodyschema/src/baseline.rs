@@ -84,7 +84,12 @@ fn apply(nominal: &SyntheticRobot, x: &DVector<f64>) -> SyntheticRobot {
     robot
 }
 
-fn residuals(robot: &SyntheticRobot, samples: &[Sample], cfg: &CalibrationConfig, out: &mut Vec<f64>) {
+fn residuals(
+    robot: &SyntheticRobot,
+    samples: &[Sample],
+    cfg: &CalibrationConfig,
+    out: &mut Vec<f64>,
+) {
     out.clear();
     for s in samples {
         let Some(Some(cam_from_root)) = s.observed.first() else {

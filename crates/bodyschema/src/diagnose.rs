@@ -172,19 +172,21 @@ pub fn diagnose(schema: Option<&BodySchema>, samples: &[Sample], cfg: &LearnConf
                     .map(|&a| {
                         let v: Vec<f64> = data.rows.iter().map(|&r| samples[r].action[a]).collect();
                         let mean = v.iter().sum::<f64>() / v.len() as f64;
-                        let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / v.len() as f64;
+                        let var =
+                            v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / v.len() as f64;
                         (a, var.sqrt())
                     })
                     .min_by(|a, b| a.1.total_cmp(&b.1))
                     .unwrap_or((0, 0.0));
-                d.under_constrained.push(UnderConstrained::DegenerateSpread {
-                    edge: e,
-                    parent: m.parent(),
-                    child: m.child(),
-                    action,
-                    std_rad,
-                    min_eigenvalue: min_eig,
-                });
+                d.under_constrained
+                    .push(UnderConstrained::DegenerateSpread {
+                        edge: e,
+                        parent: m.parent(),
+                        child: m.child(),
+                        action,
+                        std_rad,
+                        min_eigenvalue: min_eig,
+                    });
             }
         }
         let (mut sp, mut so, mut beyond) = (0.0, 0.0, 0);

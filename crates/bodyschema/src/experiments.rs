@@ -47,7 +47,10 @@ impl Stat {
 }
 
 fn run_rng(seed: u64, run: usize, salt: u64) -> StdRng {
-    StdRng::seed_from_u64(seed ^ (run as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ salt.wrapping_mul(0xD1B5_4A32_D192_ED03))
+    StdRng::seed_from_u64(
+        seed ^ (run as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            ^ salt.wrapping_mul(0xD1B5_4A32_D192_ED03),
+    )
 }
 
 /// Settings of a learning curve.
@@ -211,7 +214,11 @@ fn control_error(
     part: usize,
     target_actions: &[Vec<f64>],
 ) -> f64 {
-    let mid: Vec<f64> = robot.action_limits.iter().map(|[lo, hi]| 0.5 * (lo + hi)).collect();
+    let mid: Vec<f64> = robot
+        .action_limits
+        .iter()
+        .map(|[lo, hi]| 0.5 * (lo + hi))
+        .collect();
     let cfg = ReachConfig::default();
     let r = schema.root();
     let mut sum = 0.0;
@@ -226,7 +233,12 @@ fn control_error(
     sum / target_actions.len().max(1) as f64
 }
 
-fn observation_error(robot: &SyntheticRobot, camera: &CameraNoise, rng: &mut StdRng, n: usize) -> f64 {
+fn observation_error(
+    robot: &SyntheticRobot,
+    camera: &CameraNoise,
+    rng: &mut StdRng,
+    n: usize,
+) -> f64 {
     let (mut sum, mut count) = (0.0, 0usize);
     for _ in 0..n {
         let a = robot.random_action(rng);
@@ -255,10 +267,18 @@ pub fn learning_curve(spec: &LearningSpec) -> LearningCurve {
             for run in 0..spec.runs {
                 let mut rng = run_rng(spec.seed, run, n as u64);
                 let train = spec.robot.babble(n, &spec.camera, &mut rng);
-                let test: Vec<Vec<f64>> =
-                    (0..spec.n_test).map(|_| spec.robot.random_action(&mut rng)).collect();
-                eobs.push(observation_error(&spec.robot, &spec.camera, &mut rng, spec.n_test));
-                let Ok(schema) = learn(&train, &spec.learn) else { continue };
+                let test: Vec<Vec<f64>> = (0..spec.n_test)
+                    .map(|_| spec.robot.random_action(&mut rng))
+                    .collect();
+                eobs.push(observation_error(
+                    &spec.robot,
+                    &spec.camera,
+                    &mut rng,
+                    spec.n_test,
+                ));
+                let Ok(schema) = learn(&train, &spec.learn) else {
+                    continue;
+                };
                 ok += 1;
                 if spec.robot.structure_matches(&schema, &spec.camera.occluded) {
                     right += 1;
@@ -387,7 +407,8 @@ fn fault_for(kind: FaultKind, rng: &mut StdRng, robot: &SyntheticRobot) -> Fault
 pub fn recovery(spec: &RecoverySpec) -> RecoveryResult {
     let robot = SyntheticRobot::seven_dof();
     let n_blocks = 4;
-    let (mut first, mut restore, mut second, mut sampled) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut first, mut restore, mut second, mut sampled) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut by_block: Vec<Vec<f64>> = vec![Vec::new(); n_blocks];
     let mut unrecovered = 0;
     for run in 0..spec.runs {
@@ -422,27 +443,25 @@ pub fn recovery(spec: &RecoverySpec) -> RecoveryResult {
                         .sum::<usize>();
                 }
                 valid.push(step.valid);
-                if i >= spec.block_len / 2 {
-                    if let Some(schema) = adaptive.schema() {
-                        let truth = body.root_from_parts(&a);
-                        if let Ok(p) = schema.predict(&a, 7) {
-                            errs.push((truth[7].translation.vector - p.translation.vector).norm());
-                        }
+                if i >= spec.block_len / 2
+                    && let Some(schema) = adaptive.schema()
+                {
+                    let truth = body.root_from_parts(&a);
+                    if let Ok(p) = schema.predict(&a, 7) {
+                        errs.push((truth[7].translation.vector - p.translation.vector).norm());
                     }
                 }
             }
             // From the first invalid step to the first valid one that stays valid for a test
             // window (a flag that flickers on and off is not a recovery).
             if let Some(start) = valid.iter().position(|v| !v) {
-                let end = (start..valid.len()).find(|&t| {
-                    valid[t..(t + settle).min(valid.len())].iter().all(|&v| v)
-                });
-                match end {
-                    Some(t) => spells[b] = t - start,
-                    None => {
-                        spells[b] = valid.len() - start;
-                        recovered[b] = false;
-                    }
+                let end = (start..valid.len())
+                    .find(|&t| valid[t..(t + settle).min(valid.len())].iter().all(|&v| v));
+                if let Some(t) = end {
+                    spells[b] = t - start
+                } else {
+                    spells[b] = valid.len() - start;
+                    recovered[b] = false;
                 }
             }
             by_block[b].push(Stat::of(errs).mean);
@@ -555,7 +574,8 @@ pub fn deformed_control(spec: &ControlSpec) -> ControlResult {
                 .map(|[lo, hi]| 0.7 * rng.random_range(*lo..*hi))
                 .collect()
         };
-        let waypoint_actions: Vec<Vec<f64>> = (0..spec.waypoints).map(|_| inner(&mut rng)).collect();
+        let waypoint_actions: Vec<Vec<f64>> =
+            (0..spec.waypoints).map(|_| inner(&mut rng)).collect();
         let targets_intact: Vec<Vector3<f64>> = waypoint_actions
             .iter()
             .map(|a| robot.root_from_parts(a)[4].translation.vector)
@@ -567,9 +587,12 @@ pub fn deformed_control(spec: &ControlSpec) -> ControlResult {
         intact.push(follow(&robot, &nominal, &targets_intact).0);
         deformed.push(follow(&bent, &nominal, &targets_bent).0);
 
-        let Ok(mut adaptive) =
-            Adaptive::new(robot.n_parts, robot.n_actions, Some(nominal.clone()), spec.adapt.clone())
-        else {
+        let Ok(mut adaptive) = Adaptive::new(
+            robot.n_parts,
+            robot.n_actions,
+            Some(nominal.clone()),
+            spec.adapt.clone(),
+        ) else {
             continue;
         };
         let mut last_valid = false;
@@ -580,7 +603,10 @@ pub fn deformed_control(spec: &ControlSpec) -> ControlResult {
             }
         }
         valid_runs += usize::from(last_valid);
-        let schema = adaptive.schema().cloned().unwrap_or_else(|| nominal.clone());
+        let schema = adaptive
+            .schema()
+            .cloned()
+            .unwrap_or_else(|| nominal.clone());
         adaptive_err.push(follow(&bent, &schema, &targets_bent).0);
     }
     ControlResult {
@@ -659,13 +685,22 @@ pub struct BaselineResult {
     pub learned_orient_error_deg: Stat,
 }
 
-fn perturbed(robot: &SyntheticRobot, pos_m: f64, orient_rad: f64, rng: &mut StdRng) -> SyntheticRobot {
+fn perturbed(
+    robot: &SyntheticRobot,
+    pos_m: f64,
+    orient_rad: f64,
+    rng: &mut StdRng,
+) -> SyntheticRobot {
     let np = Normal::new(0.0, pos_m.max(0.0)).unwrap();
     let no = Normal::new(0.0, orient_rad.max(0.0)).unwrap();
     let draw = |rng: &mut StdRng| {
         Isometry3::from_parts(
             Translation3::new(np.sample(rng), np.sample(rng), np.sample(rng)),
-            UnitQuaternion::from_scaled_axis(Vector3::new(no.sample(rng), no.sample(rng), no.sample(rng))),
+            UnitQuaternion::from_scaled_axis(Vector3::new(
+                no.sample(rng),
+                no.sample(rng),
+                no.sample(rng),
+            )),
         )
     };
     let mut nominal = robot.clone();
@@ -686,8 +721,12 @@ fn errors_against_truth(
     let (mut ep, mut eo, mut n) = (0.0, 0.0, 0usize);
     for a in actions {
         let t = truth.root_from_parts(a);
-        let Some(pred) = predict(a) else { return (f64::INFINITY, f64::INFINITY) };
-        let Some(p0) = pred[0] else { return (f64::INFINITY, f64::INFINITY) };
+        let Some(pred) = predict(a) else {
+            return (f64::INFINITY, f64::INFINITY);
+        };
+        let Some(p0) = pred[0] else {
+            return (f64::INFINITY, f64::INFINITY);
+        };
         for &p in parts.iter().filter(|&&p| p != 0) {
             let Some(pp) = pred[p] else { continue };
             let rel = p0.inv_mul(&pp);
@@ -707,10 +746,19 @@ pub fn calibration_baseline(spec: &BaselineSpec) -> BaselineResult {
     let mut out: [Vec<f64>; 6] = Default::default();
     for run in 0..spec.runs {
         let mut rng = run_rng(spec.seed, run, 11);
-        let nominal = perturbed(&spec.robot, spec.perturb_pos_m, spec.perturb_orient_rad, &mut rng);
+        let nominal = perturbed(
+            &spec.robot,
+            spec.perturb_pos_m,
+            spec.perturb_orient_rad,
+            &mut rng,
+        );
         let train = spec.robot.babble(spec.n_train, &spec.camera, &mut rng);
-        let test: Vec<Vec<f64>> = (0..spec.n_test).map(|_| spec.robot.random_action(&mut rng)).collect();
-        let Ok(schema) = learn(&train, &spec.learn) else { continue };
+        let test: Vec<Vec<f64>> = (0..spec.n_test)
+            .map(|_| spec.robot.random_action(&mut rng))
+            .collect();
+        let Ok(schema) = learn(&train, &spec.learn) else {
+            continue;
+        };
         let parts = schema.parts();
         if !schema.contains(0) {
             continue;
@@ -720,11 +768,16 @@ pub fn calibration_baseline(spec: &BaselineSpec) -> BaselineResult {
             sigma_orient_rad: spec.learn.sigma_orient_rad,
             ..CalibrationConfig::default()
         };
-        let Ok(cal) = calibrate(&nominal, &train, &cal_cfg) else { continue };
-        let as_vec = |r: &SyntheticRobot, a: &[f64]| Some(r.root_from_parts(a).into_iter().map(Some).collect());
+        let Ok(cal) = calibrate(&nominal, &train, &cal_cfg) else {
+            continue;
+        };
+        let as_vec = |r: &SyntheticRobot, a: &[f64]| {
+            Some(r.root_from_parts(a).into_iter().map(Some).collect())
+        };
         let (np, no) = errors_against_truth(&spec.robot, &parts, &test, |a| as_vec(&nominal, a));
         let (cp, co) = errors_against_truth(&spec.robot, &parts, &test, |a| as_vec(&cal.robot, a));
-        let (lp, lo) = errors_against_truth(&spec.robot, &parts, &test, |a| schema.predict_all(a).ok());
+        let (lp, lo) =
+            errors_against_truth(&spec.robot, &parts, &test, |a| schema.predict_all(a).ok());
         for (v, x) in out.iter_mut().zip([np, cp, lp, no, co, lo]) {
             v.push(x);
         }

@@ -99,10 +99,10 @@ impl GpModel {
 /// Noise scales and priors a fit starts from.
 pub(crate) struct FitSpec<'a> {
     /// Expected noise std of one rotation-matrix entry and one translation entry (m).
-    pub noise_rot: f64,
-    pub noise_pos_m: f64,
+    pub rot: f64,
+    pub pos_m: f64,
     /// Candidate multiples of those.
-    pub noise_factors: &'a [f64],
+    pub factors: &'a [f64],
 }
 
 /// A fit on the rows of `phi` selected by `mask`: the model, and for every row a held-out
@@ -141,14 +141,14 @@ pub(crate) fn fit(
         / m as f64;
     let prior_var = [1.0, mean_sq_t + 0.01];
     let groups: [std::ops::Range<usize>; 2] = [0..9, 9..12];
-    let base_noise = [spec.noise_rot, spec.noise_pos_m];
+    let base_noise = [spec.rot, spec.pos_m];
 
     let mut weights = vec![[0.0; 12]; p];
     let mut chosen = [0.0; 2];
     let mut hat_diag_by_group: [Vec<f64>; 2] = [vec![0.0; m], vec![0.0; m]];
     for g in 0..2 {
         let mut best: Option<(f64, f64, Cholesky<f64, Dyn>)> = None;
-        for &factor in spec.noise_factors {
+        for &factor in spec.factors {
             let s2 = (factor * base_noise[g]).powi(2);
             let lambda = s2 / prior_var[g];
             let mut a = gram.clone();
@@ -257,21 +257,22 @@ mod tests {
     #[test]
     fn a_revolute_joint_is_learned_exactly_and_loo_is_held_out() {
         let f = |q: f64| {
-            Isometry3::from_parts(Translation3::new(0.1, 0.0, 0.05), UnitQuaternion::identity())
-                * Isometry3::from_parts(
-                    Translation3::identity(),
-                    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), q),
-                )
-                * Isometry3::translation(0.3, 0.0, 0.0)
+            Isometry3::from_parts(
+                Translation3::new(0.1, 0.0, 0.05),
+                UnitQuaternion::identity(),
+            ) * Isometry3::from_parts(
+                Translation3::identity(),
+                UnitQuaternion::from_axis_angle(&Vector3::z_axis(), q),
+            ) * Isometry3::translation(0.3, 0.0, 0.0)
         };
         let qs: Vec<[f64; 1]> = (0..8).map(|i| [-2.0 + 0.55 * i as f64]).collect();
         let acts: Vec<&[f64]> = qs.iter().map(|q| &q[..]).collect();
         let targets: Vec<Entries> = qs.iter().map(|q| entries(&f(q[0]))).collect();
         let phi = design(&acts, &[0]);
         let spec = FitSpec {
-            noise_rot: 0.1,
-            noise_pos_m: 0.05,
-            noise_factors: &[1.0, 1e-3, 1e-5],
+            rot: 0.1,
+            pos_m: 0.05,
+            factors: &[1.0, 1e-3, 1e-5],
         };
         let fitted = fit(&phi, &targets, &[true; 8], &spec).unwrap();
         let pred = fitted.model.predict(&[0.77]).unwrap();

@@ -47,7 +47,10 @@ pub(crate) fn pair_data(
     let mean_sq_lever = if z.is_empty() {
         0.0
     } else {
-        z.iter().map(|t| t.translation.vector.norm_squared()).sum::<f64>() / z.len() as f64
+        z.iter()
+            .map(|t| t.translation.vector.norm_squared())
+            .sum::<f64>()
+            / z.len() as f64
     };
     let sigma_pos_m = (2.0 * cfg.sigma_pos_m.powi(2)
         + 2.0 / 3.0 * cfg.sigma_orient_rad.powi(2) * mean_sq_lever)
@@ -101,9 +104,9 @@ pub(crate) fn fit_local(
     let phi = design(&actions, subset);
     let spec = FitSpec {
         // A small rotation δ moves each of the 9 matrix entries by about δ·√(2/3).
-        noise_rot: data.sigma_orient_rad * (2.0f64 / 3.0).sqrt(),
-        noise_pos_m: data.sigma_pos_m,
-        noise_factors: &cfg.noise_factors,
+        rot: data.sigma_orient_rad * (2.0f64 / 3.0).sqrt(),
+        pos_m: data.sigma_pos_m,
+        factors: &cfg.noise_factors,
     };
     let bound = cfg.valid_sigma.powi(2);
     let keep = ((1.0 - cfg.max_outlier_fraction) * n as f64).ceil() as usize;
@@ -238,12 +241,11 @@ impl Components {
         let mut roots: Vec<usize> = Vec::new();
         for &p in parts {
             let r = self.find(p);
-            match roots.iter().position(|&x| x == r) {
-                Some(g) => groups[g].push(p),
-                None => {
-                    roots.push(r);
-                    groups.push(vec![p]);
-                }
+            if let Some(g) = roots.iter().position(|&x| x == r) {
+                groups[g].push(p)
+            } else {
+                roots.push(r);
+                groups.push(vec![p]);
             }
         }
         groups

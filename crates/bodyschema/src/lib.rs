@@ -45,7 +45,7 @@ pub use rand;
 pub use adapt::{
     AdaptStep, Adaptive, FlagReason, FlaggedEdge, HistoryEntry, HistoryReport, Origin, Replacement,
 };
-pub use baseline::{CalibrationConfig, CalibrationResult, Calibrated, calibrate};
+pub use baseline::{Calibrated, CalibrationConfig, CalibrationResult, calibrate};
 pub use config::{AdaptConfig, LearnConfig, MAX_COMPLEXITY, ReachConfig};
 pub use diagnose::{
     ActionCoverage, Diagnostics, EdgeResiduals, PartDiagnostics, UnderConstrained, diagnose,

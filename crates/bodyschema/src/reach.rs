@@ -66,7 +66,13 @@ pub fn reach(
         }
         let q0: Vec<f64> = limits
             .iter()
-            .map(|&[lo, hi]| if hi > lo { rng.random_range(lo..hi) } else { lo })
+            .map(|&[lo, hi]| {
+                if hi > lo {
+                    rng.random_range(lo..hi)
+                } else {
+                    lo
+                }
+            })
             .collect();
         let trial = descend(schema, part, &target_root_m, &q0, limits, cfg)?;
         let iterations = best.iterations + trial.iterations;
@@ -119,11 +125,17 @@ fn descend(
             .collect();
         let e_trial = error_at(&trial)?;
         if e_trial.norm() < e.norm() {
+            // A stationary point of the distance (the target is off the reachable surface, or
+            // a local minimum): more iterations would not move.
+            let stalled = e.norm() - e_trial.norm() < 1e-9;
             q = trial;
             e = e_trial;
             damping2 = (damping2 * 0.5).max(1e-8);
             if e.norm() < best.0 {
                 best = (e.norm(), q.clone());
+            }
+            if stalled {
+                break;
             }
         } else {
             // A step that does not help: damp more (towards a short gradient step).

@@ -128,7 +128,12 @@ impl SyntheticRobot {
     /// `link_from_marker[0]` in the root frame). Joint `i` is driven by action `i`.
     pub fn from_chain(chain: &KinematicChain, link_from_marker: &[Isometry3<f64>]) -> Self {
         let n = chain.len();
-        let marker = |i: usize| link_from_marker.get(i).copied().unwrap_or_else(Isometry3::identity);
+        let marker = |i: usize| {
+            link_from_marker
+                .get(i)
+                .copied()
+                .unwrap_or_else(Isometry3::identity)
+        };
         let joints = chain
             .joints
             .iter()
@@ -148,7 +153,10 @@ impl SyntheticRobot {
         let limits = chain
             .joints
             .iter()
-            .map(|j| j.limits.unwrap_or([-std::f64::consts::PI, std::f64::consts::PI]))
+            .map(|j| {
+                j.limits
+                    .unwrap_or([-std::f64::consts::PI, std::f64::consts::PI])
+            })
             .collect();
         Self {
             name: chain.name.clone(),
@@ -241,7 +249,11 @@ impl SyntheticRobot {
                 child: finger,
                 action: Some(6),
                 joint: revolute(
-                    if side > 0.0 { "finger_left" } else { "finger_right" },
+                    if side > 0.0 {
+                        "finger_left"
+                    } else {
+                        "finger_right"
+                    },
                     xyz(0.0, 0.04 * side, 0.05),
                     Vector3::x() * side,
                 ),
@@ -296,6 +308,7 @@ impl SyntheticRobot {
     }
 
     /// The same robot after a fault.
+    #[must_use]
     pub fn with_fault(&self, fault: &Fault) -> Self {
         let mut robot = self.clone();
         match *fault {
@@ -313,7 +326,8 @@ impl SyntheticRobot {
                         j.joint_from_child *= part_from_new;
                     }
                     if j.parent == part {
-                        j.joint.parent_from_joint = part_from_new.inverse() * j.joint.parent_from_joint;
+                        j.joint.parent_from_joint =
+                            part_from_new.inverse() * j.joint.parent_from_joint;
                     }
                 }
             }
@@ -321,11 +335,20 @@ impl SyntheticRobot {
                 for j in &mut robot.joints {
                     if j.child == part {
                         let t = j.joint.parent_from_joint.translation.vector;
-                        let axis = t.cross(&Vector3::x()).try_normalize(1e-9).unwrap_or_else(Vector3::y);
-                        let half = Isometry3::from_parts(Translation3::from(0.5 * t), UnitQuaternion::identity());
+                        let axis = t
+                            .cross(&Vector3::x())
+                            .try_normalize(1e-9)
+                            .unwrap_or_else(Vector3::y);
+                        let half = Isometry3::from_parts(
+                            Translation3::from(0.5 * t),
+                            UnitQuaternion::identity(),
+                        );
                         let bend = Isometry3::from_parts(
                             Translation3::identity(),
-                            UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(axis), angle_rad),
+                            UnitQuaternion::from_axis_angle(
+                                &nalgebra::Unit::new_normalize(axis),
+                                angle_rad,
+                            ),
                         );
                         let rest = Isometry3::from_parts(
                             Translation3::from(0.5 * t),
@@ -363,7 +386,13 @@ impl SyntheticRobot {
     pub fn random_action(&self, rng: &mut StdRng) -> Vec<f64> {
         self.action_limits
             .iter()
-            .map(|&[lo, hi]| if hi > lo { rng.random_range(lo..hi) } else { lo })
+            .map(|&[lo, hi]| {
+                if hi > lo {
+                    rng.random_range(lo..hi)
+                } else {
+                    lo
+                }
+            })
             .collect()
     }
 
@@ -421,16 +450,15 @@ impl SyntheticRobot {
         let (pa, pb) = (path_to_root(a), path_to_root(b));
         let mut actions: Vec<usize> = Vec::new();
         for path in [&pa, &pb] {
-            for &p in path.iter() {
+            for &p in path {
                 if pa.contains(&p) && pb.contains(&p) {
                     break;
                 }
-                if let Some(j) = self.joints.iter().find(|j| j.child == p) {
-                    if let Some(act) = j.action {
-                        if self.blocked[act].is_none() {
-                            actions.push(act);
-                        }
-                    }
+                if let Some(j) = self.joints.iter().find(|j| j.child == p)
+                    && let Some(act) = j.action
+                    && self.blocked[act].is_none()
+                {
+                    actions.push(act);
                 }
             }
         }
@@ -442,7 +470,9 @@ impl SyntheticRobot {
     /// Whether `schema` has the right structure: every observed part in the tree, and every
     /// edge depending on exactly the actions between its two parts.
     pub fn structure_matches(&self, schema: &BodySchema, unobserved: &[usize]) -> bool {
-        let expected: Vec<usize> = (0..self.n_parts).filter(|p| !unobserved.contains(p)).collect();
+        let expected: Vec<usize> = (0..self.n_parts)
+            .filter(|p| !unobserved.contains(p))
+            .collect();
         let mut actual = schema.parts();
         actual.sort_unstable();
         actual == expected

@@ -1,0 +1,144 @@
+//! Life-long adaptation (sec. 3.3, 3.4.2-3.4.4): recovery after a blocked joint and a tool
+//! change (Table 3.1), control of a deformed arm (Table 3.2).
+
+use mantis_bodyschema::experiments::{
+    ControlSpec, FaultKind, RecoverySpec, deformed_control, recovery,
+};
+use mantis_bodyschema::rand::SeedableRng;
+use mantis_bodyschema::rand::rngs::StdRng;
+use mantis_bodyschema::synthetic::{CameraNoise, Fault, SyntheticRobot};
+use mantis_bodyschema::{AdaptConfig, Adaptive, LearnConfig, LearnError};
+
+fn few_runs(kind: FaultKind) -> RecoverySpec {
+    RecoverySpec {
+        runs: 4,
+        ..RecoverySpec::thesis(kind)
+    }
+}
+
+#[test]
+fn a_blocked_joint_is_repaired_after_the_patience_and_recalled_at_once() {
+    // Thesis: 16.5 ± 1.2 steps the first time (15 of them the patience), 0.45 ± 0.86 on
+    // recurrence, 0.65 ± 1.15 on repair.
+    let r = recovery(&few_runs(FaultKind::BlockedJoint));
+    assert_eq!(r.unrecovered_runs, 0);
+    let patience = AdaptConfig::default().patience_steps as f64;
+    assert!(
+        r.first_occurrence.mean >= patience - 2.0 && r.first_occurrence.mean <= patience + 5.0,
+        "{:?}",
+        r.first_occurrence
+    );
+    assert!(r.restore.mean <= 2.0, "{:?}", r.restore);
+    assert!(r.second_occurrence.mean <= 2.0, "{:?}", r.second_occurrence);
+    // Recall is faster than learning.
+    assert!(r.second_occurrence.mean < r.first_occurrence.mean / 4.0);
+    // Intact blocks are predicted by the engineered model again.
+    assert!(r.gripper_error_m_by_block[2].mean < 1e-6);
+    assert!(
+        r.gripper_error_m_by_block[1].mean < 0.06,
+        "{:?}",
+        r.gripper_error_m_by_block
+    );
+}
+
+#[test]
+fn a_tool_change_is_repaired_and_recalled() {
+    let r = recovery(&few_runs(FaultKind::ToolChange));
+    assert_eq!(r.unrecovered_runs, 0);
+    assert!(r.first_occurrence.mean <= 25.0, "{:?}", r.first_occurrence);
+    assert!(
+        r.second_occurrence.mean < r.first_occurrence.mean / 2.0,
+        "{:?}",
+        r.second_occurrence
+    );
+    assert!(r.models_sampled_first.mean >= 1.0);
+}
+
+#[test]
+fn adaptive_control_of_a_bent_arm_beats_the_static_model() {
+    // Thesis Table 3.2: 0.007 (intact, static), 0.189 (deformed, static), 0.015 m (deformed,
+    // adaptive).
+    let spec = ControlSpec {
+        runs: 3,
+        ..ControlSpec::thesis()
+    };
+    let r = deformed_control(&spec);
+    assert!(r.intact_static.mean < 0.007, "{:?}", r.intact_static);
+    assert!(r.deformed_static.mean > 0.15, "{:?}", r.deformed_static);
+    assert!(r.deformed_adaptive.mean < 0.04, "{:?}", r.deformed_adaptive);
+    assert_eq!(r.adaptive_valid_runs, 3);
+}
+
+#[test]
+fn from_nothing_it_learns_a_schema_and_flags_what_changes() {
+    let robot = SyntheticRobot::two_dof();
+    let camera = CameraNoise::gaussian(0.005, 0.5f64.to_radians());
+    let cfg = AdaptConfig {
+        learn: LearnConfig {
+            sigma_pos_m: 0.005,
+            sigma_orient_rad: 0.5f64.to_radians(),
+            ..LearnConfig::default()
+        },
+        ..AdaptConfig::default()
+    };
+    let mut adaptive = Adaptive::new(5, 2, None, cfg).unwrap();
+    let mut rng = StdRng::seed_from_u64(4);
+    let mut learned_at = None;
+    for t in 0..30 {
+        let a = robot.random_action(&mut rng);
+        let step = adaptive.push(robot.observe(&a, &camera, &mut rng)).unwrap();
+        if step.learned_from_scratch {
+            learned_at = Some(t);
+        }
+    }
+    assert!(learned_at.is_some_and(|t| t < 15), "{learned_at:?}");
+    assert!(robot.structure_matches(adaptive.schema().unwrap(), &[]));
+    // Block the elbow: the edge on q2 is flagged, and only that one.
+    let blocked = robot.with_fault(&Fault::BlockedJoint {
+        action: 1,
+        at_rad: 1.2,
+    });
+    let mut flagged = Vec::new();
+    let mut replaced = false;
+    for _ in 0..40 {
+        let a = robot.random_action(&mut rng);
+        let step = adaptive
+            .push(blocked.observe(&a, &camera, &mut rng))
+            .unwrap();
+        flagged.extend(step.flagged.iter().map(|f| f.actions.clone()));
+        replaced |= !step.replacements.is_empty();
+    }
+    assert!(!flagged.is_empty());
+    assert!(flagged.iter().all(|a| a == &vec![1]), "{flagged:?}");
+    assert!(replaced);
+    assert!(adaptive.history().len() > 4);
+}
+
+#[test]
+fn a_sample_of_the_wrong_shape_is_refused() {
+    let mut adaptive = Adaptive::new(5, 2, None, AdaptConfig::default()).unwrap();
+    let robot = SyntheticRobot::two_dof();
+    let mut rng = StdRng::seed_from_u64(1);
+    let mut s = robot.observe(&[0.0, 0.0], &CameraNoise::noise_free(), &mut rng);
+    s.action.push(0.0);
+    assert!(matches!(
+        adaptive.push(s),
+        Err(LearnError::ActionLength {
+            expected: 2,
+            got: 3,
+            ..
+        })
+    ));
+    assert!(
+        Adaptive::new(
+            5,
+            2,
+            None,
+            AdaptConfig {
+                test_window: 0,
+                ..AdaptConfig::default()
+            }
+        )
+        .is_err()
+    );
+}
