@@ -27,7 +27,7 @@ fn learning(c: &mut Criterion) {
     let mut rng = StdRng::seed_from_u64(1);
     let samples = robot.babble(100, &camera, &mut rng);
     group.bench_function("all_seen", |b| {
-        b.iter(|| learn(black_box(&samples), &cfg).unwrap())
+        b.iter(|| learn(black_box(&samples), &cfg).unwrap());
     });
     let spec = LearningSpec::seven_dof_occluded();
     let occluded = robot.babble(100, &spec.camera, &mut rng);

@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::LearnError;
+use crate::gp::Kernel;
 
 /// Largest action subset a local model may depend on: its regressor has `3^k` basis
 /// functions, so 4 (81) is already far beyond what tens of samples constrain.
@@ -37,6 +38,8 @@ pub struct LearnConfig {
     /// min_samples_per_action` samples in which both its parts are seen.
     pub min_samples: usize,
     pub min_samples_per_action: usize,
+    /// Covariance function of the local models.
+    pub kernel: Kernel,
 }
 
 impl Default for LearnConfig {
@@ -52,6 +55,7 @@ impl Default for LearnConfig {
             noise_factors: vec![1.0, 0.3, 0.1, 1e-2, 1e-3, 1e-4, 1e-5],
             min_samples: 3,
             min_samples_per_action: 2,
+            kernel: Kernel::Periodic,
         }
     }
 }
@@ -116,6 +120,18 @@ impl LearnConfig {
             positive("noise_factors", f)?;
         }
         at_least("min_samples", self.min_samples, 2)?;
+        if let Kernel::SquaredExponential { length_scales_rad } = &self.kernel {
+            if length_scales_rad.is_empty() {
+                return Err(LearnError::InvalidConfig {
+                    field: "kernel.length_scales_rad",
+                    value: 0.0,
+                    reason: "needs at least one length scale",
+                });
+            }
+            for &l in length_scales_rad {
+                positive("kernel.length_scales_rad", l)?;
+            }
+        }
         Ok(())
     }
 

@@ -128,8 +128,9 @@ impl LearningSpec {
             learn: LearnConfig {
                 sigma_pos_m: camera.sigma_pos_m,
                 sigma_orient_rad: camera.sigma_orient_rad,
-                // A pair is wrong when either of its two observations is.
-                max_outlier_fraction: (2.5 * outlier_fraction).min(0.6),
+                // A pair is wrong when either of its two observations is (about 2p), plus
+                // room for the binomial spread over a few tens of samples.
+                max_outlier_fraction: (3.0 * outlier_fraction).min(0.6),
                 ..LearnConfig::default()
             },
             camera,
@@ -139,6 +140,15 @@ impl LearningSpec {
             control_part: None,
             seed: 41,
         }
+    }
+}
+
+impl LearningSpec {
+    /// The same protocol with another kernel (e.g. the thesis's squared exponential).
+    #[must_use]
+    pub fn with_kernel(mut self, kernel: crate::gp::Kernel) -> Self {
+        self.learn.kernel = kernel;
+        self
     }
 }
 
@@ -458,7 +468,7 @@ pub fn recovery(spec: &RecoverySpec) -> RecoveryResult {
                 let end = (start..valid.len())
                     .find(|&t| valid[t..(t + settle).min(valid.len())].iter().all(|&v| v));
                 if let Some(t) = end {
-                    spells[b] = t - start
+                    spells[b] = t - start;
                 } else {
                     spells[b] = valid.len() - start;
                     recovered[b] = false;

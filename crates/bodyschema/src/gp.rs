@@ -44,11 +44,49 @@ pub(crate) fn basis(q_sub: &[f64], out: &mut [f64]) {
     }
 }
 
-/// A trained regressor: posterior mean weights of the 12 entries.
+/// Which covariance function local models use.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case", tag = "kind")]
+pub enum Kernel {
+    /// `Π_a (1 + cos(q_a − q'_a))`, computed in weight space (the default).
+    #[default]
+    Periodic,
+    /// The thesis's kernel, `σ_f² exp(−|q − q'|² / 2ℓ²)` on the raw action values with a
+    /// constant mean, the length scale chosen from `length_scales_rad` by the marginal
+    /// likelihood. Function space: `O(n³)` per model, for comparison on small robots.
+    SquaredExponential { length_scales_rad: Vec<f64> },
+}
+
+impl Kernel {
+    /// The squared-exponential kernel with a grid of length scales.
+    pub fn squared_exponential() -> Self {
+        Self::SquaredExponential {
+            length_scales_rad: vec![0.5, 1.0, 2.0, 4.0],
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+enum Form {
+    /// Posterior mean weights, one row of 12 entries per basis function.
+    Basis { weights: Vec<[f64; 12]> },
+    /// Training inputs, `K⁻¹ (y − mean)`, the mean, and per group (rotation, translation) the
+    /// length scale and signal variance.
+    SquaredExponential {
+        inputs: Vec<Vec<f64>>,
+        alpha: Vec<[f64; 12]>,
+        mean: [f64; 12],
+        length_rad: [f64; 2],
+        signal_var: [f64; 2],
+    },
+}
+
+/// A trained regressor of the 12 entries.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct GpModel {
-    /// Posterior mean weights, one row of 12 entries per basis function.
-    weights: Vec<[f64; 12]>,
+    form: Form,
+    /// Number of actions it reads.
+    k: usize,
     /// Noise standard deviation chosen for the rotation entries and the translation entries
     /// (m).
     noise_rot: f64,
@@ -60,11 +98,7 @@ pub struct GpModel {
 impl GpModel {
     /// Number of action signals the model reads.
     pub fn complexity(&self) -> usize {
-        let mut k = 0;
-        while basis_len(k) < self.weights.len() {
-            k += 1;
-        }
-        k
+        self.k
     }
 
     pub fn n_train(&self) -> usize {
@@ -77,13 +111,35 @@ impl GpModel {
     }
 
     pub(crate) fn predict_entries(&self, q_sub: &[f64]) -> Entries {
-        let mut phi = [0.0; 81];
-        let p = self.weights.len();
-        basis(q_sub, &mut phi[..p]);
         let mut e = [0.0; 12];
-        for (w, &f) in self.weights.iter().zip(&phi[..p]) {
-            for (ei, wi) in e.iter_mut().zip(w) {
-                *ei += f * wi;
+        match &self.form {
+            Form::Basis { weights } => {
+                let mut phi = [0.0; 81];
+                let p = weights.len();
+                basis(q_sub, &mut phi[..p]);
+                for (w, &f) in weights.iter().zip(&phi[..p]) {
+                    for (ei, wi) in e.iter_mut().zip(w) {
+                        *ei += f * wi;
+                    }
+                }
+            }
+            Form::SquaredExponential {
+                inputs,
+                alpha,
+                mean,
+                length_rad,
+                signal_var,
+            } => {
+                e = *mean;
+                for (x, a) in inputs.iter().zip(alpha) {
+                    let d2: f64 = x.iter().zip(q_sub).map(|(u, v)| (u - v).powi(2)).sum();
+                    for (g, range) in GROUPS.iter().enumerate() {
+                        let kv = signal_var[g] * (-0.5 * d2 / length_rad[g].powi(2)).exp();
+                        for c in range.clone() {
+                            e[c] += kv * a[c];
+                        }
+                    }
+                }
             }
         }
         e
@@ -95,6 +151,9 @@ impl GpModel {
         from_entries(&self.predict_entries(q_sub))
     }
 }
+
+/// The rotation entries and the translation entries.
+const GROUPS: [std::ops::Range<usize>; 2] = [0..9, 9..12];
 
 /// Noise scales and priors a fit starts from.
 pub(crate) struct FitSpec<'a> {
@@ -140,7 +199,7 @@ pub(crate) fn fit(
         .sum::<f64>()
         / m as f64;
     let prior_var = [1.0, mean_sq_t + 0.01];
-    let groups: [std::ops::Range<usize>; 2] = [0..9, 9..12];
+    let groups = GROUPS;
     let base_noise = [spec.rot, spec.pos_m];
 
     let mut weights = vec![[0.0; 12]; p];
@@ -187,17 +246,28 @@ pub(crate) fn fit(
             *h = (row * &inv * row.transpose())[(0, 0)];
         }
     }
+    let k = {
+        let mut k = 0;
+        while basis_len(k) < p {
+            k += 1;
+        }
+        k
+    };
     let model = GpModel {
-        weights,
+        form: Form::Basis { weights },
+        k,
         noise_rot: chosen[0],
         noise_pos_m: chosen[1],
         n_train: m,
+    };
+    let Form::Basis { weights } = &model.form else {
+        unreachable!("built above")
     };
     let mut held_out = Vec::with_capacity(n);
     let mut in_mask = 0;
     for i in 0..n {
         let mut e = [0.0; 12];
-        for (d, w) in model.weights.iter().enumerate() {
+        for (d, w) in weights.iter().enumerate() {
             let f = phi[(i, d)];
             for (ei, wi) in e.iter_mut().zip(w) {
                 *ei += f * wi;
@@ -215,6 +285,120 @@ pub(crate) fn fit(
             in_mask += 1;
         }
         held_out.push(e);
+    }
+    Some(Fitted { model, held_out })
+}
+
+/// The squared-exponential GP of the thesis on the masked rows of `inputs` (each the values
+/// of the model's actions); the same contract as [`fit`]. Leave-one-out predictions are
+/// `y_i − [K⁻¹y]_i / [K⁻¹]_ii`.
+pub(crate) fn fit_squared_exponential(
+    inputs: &[Vec<f64>],
+    targets: &[Entries],
+    mask: &[bool],
+    spec: &FitSpec<'_>,
+    length_scales_rad: &[f64],
+) -> Option<Fitted> {
+    let n = inputs.len();
+    let rows: Vec<usize> = (0..n).filter(|&i| mask[i]).collect();
+    let m = rows.len();
+    if m < 2 || length_scales_rad.is_empty() {
+        return None;
+    }
+    let k = inputs.first().map_or(0, Vec::len);
+    let mut mean = [0.0; 12];
+    for &r in &rows {
+        for c in 0..12 {
+            mean[c] += targets[r][c] / m as f64;
+        }
+    }
+    let d2 = DMatrix::from_fn(m, m, |a, b| {
+        inputs[rows[a]]
+            .iter()
+            .zip(&inputs[rows[b]])
+            .map(|(u, v)| (u - v).powi(2))
+            .sum::<f64>()
+    });
+    let y = DMatrix::from_fn(m, 12, |r, c| targets[rows[r]][c] - mean[c]);
+    let base_noise = [spec.rot, spec.pos_m];
+    let mut alpha = vec![[0.0; 12]; m];
+    let mut length_rad = [0.0; 2];
+    let mut signal_var = [0.0; 2];
+    let mut chosen = [0.0; 2];
+    let mut loo_scale: [Vec<f64>; 2] = [vec![0.0; m], vec![0.0; m]];
+    for (g, range) in GROUPS.iter().enumerate() {
+        let outputs = range.len() as f64;
+        let var = range
+            .clone()
+            .map(|c| y.column(c).norm_squared())
+            .sum::<f64>()
+            / (m as f64 * outputs);
+        let sf2 = var + 1e-6;
+        let mut best: Option<(f64, f64, f64, Cholesky<f64, Dyn>)> = None;
+        for &ell in length_scales_rad {
+            for &factor in spec.factors {
+                let s2 = (factor * base_noise[g]).powi(2);
+                let mut kmat = d2.map(|d| sf2 * (-0.5 * d / (ell * ell)).exp());
+                for d in 0..m {
+                    kmat[(d, d)] += s2;
+                }
+                let Some(chol) = kmat.cholesky() else {
+                    continue;
+                };
+                let log_det: f64 = chol.l_dirty().diagonal().iter().map(|v| 2.0 * v.ln()).sum();
+                let mut log_ml = -0.5 * outputs * log_det;
+                for c in range.clone() {
+                    let yc = y.column(c).into_owned();
+                    log_ml -= 0.5 * yc.dot(&chol.solve(&yc));
+                }
+                if log_ml.is_finite() && best.as_ref().is_none_or(|b| log_ml > b.0) {
+                    best = Some((log_ml, ell, factor * base_noise[g], chol));
+                }
+            }
+        }
+        let (_, ell, noise, chol) = best?;
+        length_rad[g] = ell;
+        signal_var[g] = sf2;
+        chosen[g] = noise;
+        let inv = chol.inverse();
+        for c in range.clone() {
+            let a = chol.solve(&y.column(c).into_owned());
+            for r in 0..m {
+                alpha[r][c] = a[r];
+            }
+        }
+        for r in 0..m {
+            loo_scale[g][r] = 1.0 / inv[(r, r)];
+        }
+    }
+    let model = GpModel {
+        form: Form::SquaredExponential {
+            inputs: rows.iter().map(|&r| inputs[r].clone()).collect(),
+            alpha: alpha.clone(),
+            mean,
+            length_rad,
+            signal_var,
+        },
+        k,
+        noise_rot: chosen[0],
+        noise_pos_m: chosen[1],
+        n_train: m,
+    };
+    let mut held_out = Vec::with_capacity(n);
+    let mut in_mask = 0;
+    for i in 0..n {
+        if mask[i] {
+            let mut e = [0.0; 12];
+            for (g, range) in GROUPS.iter().enumerate() {
+                for c in range.clone() {
+                    e[c] = targets[i][c] - alpha[in_mask][c] * loo_scale[g][in_mask];
+                }
+            }
+            in_mask += 1;
+            held_out.push(e);
+        } else {
+            held_out.push(model.predict_entries(&inputs[i]));
+        }
     }
     Some(Fitted { model, held_out })
 }

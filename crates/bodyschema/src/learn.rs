@@ -5,7 +5,7 @@ use nalgebra::Isometry3;
 
 use crate::config::LearnConfig;
 use crate::error::LearnError;
-use crate::gp::{FitSpec, basis_len, design, fit};
+use crate::gp::{FitSpec, Kernel, basis_len, design, fit, fit_squared_exponential};
 use crate::model::{BodySchema, LocalModel, ModelQuality};
 use crate::pose::{Entries, entries, from_entries, pose_errors};
 use crate::sample::{Sample, check_samples};
@@ -96,12 +96,26 @@ pub(crate) fn fit_local(
 ) -> Option<Candidate> {
     let n = data.rows.len();
     let k = subset.len();
-    let p = basis_len(k);
+    // Parameters the fit must leave room for: the basis, or for the kernel form a few.
+    let p = match cfg.kernel {
+        Kernel::Periodic => basis_len(k),
+        Kernel::SquaredExponential { .. } => k + 1,
+    };
     if n < cfg.min_samples_for(k).max(2) {
         return None;
     }
     let actions: Vec<&[f64]> = data.rows.iter().map(|&r| &samples[r].action[..]).collect();
-    let phi = design(&actions, subset);
+    let phi = match cfg.kernel {
+        Kernel::Periodic => Some(design(&actions, subset)),
+        Kernel::SquaredExponential { .. } => None,
+    };
+    let inputs: Vec<Vec<f64>> = match cfg.kernel {
+        Kernel::Periodic => Vec::new(),
+        Kernel::SquaredExponential { .. } => actions
+            .iter()
+            .map(|a| subset.iter().map(|&i| a[i]).collect())
+            .collect(),
+    };
     let spec = FitSpec {
         // A small rotation δ moves each of the 9 matrix entries by about δ·√(2/3).
         rot: data.sigma_orient_rad * (2.0f64 / 3.0).sqrt(),
@@ -113,7 +127,13 @@ pub(crate) fn fit_local(
     let mut mask = vec![true; n];
     let mut iteration = 0;
     let (fitted, scores) = loop {
-        let fitted = fit(&phi, &data.entries, &mask, &spec)?;
+        let fitted = match (&phi, &cfg.kernel) {
+            (Some(phi), _) => fit(phi, &data.entries, &mask, &spec)?,
+            (None, Kernel::SquaredExponential { length_scales_rad }) => {
+                fit_squared_exponential(&inputs, &data.entries, &mask, &spec, length_scales_rad)?
+            }
+            (None, Kernel::Periodic) => return None,
+        };
         let scores: Vec<(f64, f64, f64)> = fitted
             .held_out
             .iter()
@@ -242,7 +262,7 @@ impl Components {
         for &p in parts {
             let r = self.find(p);
             if let Some(g) = roots.iter().position(|&x| x == r) {
-                groups[g].push(p)
+                groups[g].push(p);
             } else {
                 roots.push(r);
                 groups.push(vec![p]);

@@ -21,7 +21,7 @@
 //! parameters of a known structure; [`diagnose`] reports what the data do not constrain.
 //!
 //! Pure computation: no IO, no threads, no printing. Modules are private and form layers,
-//! each importing only those before it: `error`, then `config`, `pose`, `sample`; `gp`; `model`;
+//! each importing only those before it: `error`, `pose`, then `gp`, then `config`, `sample`; `model`;
 //! `learn`; `reach`, `diagnose`, `adapt`; `synthetic`; `baseline`; `experiments`.
 
 mod adapt;
@@ -51,7 +51,7 @@ pub use diagnose::{
     ActionCoverage, Diagnostics, EdgeResiduals, PartDiagnostics, UnderConstrained, diagnose,
 };
 pub use error::{LearnError, SchemaError};
-pub use gp::GpModel;
+pub use gp::{GpModel, Kernel};
 pub use learn::learn;
 pub use model::{
     BodySchema, EdgeReport, EngineeredFn, LocalModel, ModelQuality, Regressor, RegressorKind,

@@ -41,6 +41,27 @@ fn noise_free_two_dof_is_accurate_after_20_and_100_samples() {
 }
 
 #[test]
+fn the_thesis_kernel_meets_the_same_noise_free_bounds() {
+    let spec = LearningSpec {
+        sizes: vec![20, 100],
+        runs: 3,
+        ..LearningSpec::two_dof_noise_free()
+    }
+    .with_kernel(mantis_bodyschema::Kernel::squared_exponential());
+    let curve = learning_curve(&spec);
+    let (at20, at100) = (&curve.points[0], &curve.points[1]);
+    assert_eq!(at20.structure_correct, 1.0);
+    assert!(
+        at20.pos_error_m.mean < 0.002 && at20.orient_error_deg.mean < 1.0,
+        "{at20:?}"
+    );
+    assert!(
+        at100.pos_error_m.mean < 0.001 && at100.orient_error_deg.mean < 0.2,
+        "{at100:?}"
+    );
+}
+
+#[test]
 fn noisy_two_dof_finds_its_structure_after_10_and_beats_the_camera_after_15() {
     let spec = LearningSpec {
         sizes: vec![10, 15, 20],
