@@ -160,10 +160,11 @@ impl Adaptive {
         if let Some(s) = &initial
             && (s.n_parts() != n_parts || s.n_actions() != n_actions)
         {
-            return Err(LearnError::PartCount {
-                sample: 0,
-                expected: n_parts,
-                got: s.n_parts(),
+            return Err(LearnError::SchemaShape {
+                n_parts,
+                n_actions,
+                schema_parts: s.n_parts(),
+                schema_actions: s.n_actions(),
             });
         }
         let mut me = Self {

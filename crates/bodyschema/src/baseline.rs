@@ -116,10 +116,11 @@ pub fn calibrate(
     cfg.validate()?;
     let shape = check_samples(samples)?;
     if shape.n_parts != nominal.n_parts || shape.n_actions != nominal.n_actions {
-        return Err(LearnError::PartCount {
-            sample: 0,
-            expected: nominal.n_parts,
-            got: shape.n_parts,
+        return Err(LearnError::SchemaShape {
+            n_parts: shape.n_parts,
+            n_actions: shape.n_actions,
+            schema_parts: nominal.n_parts,
+            schema_actions: nominal.n_actions,
         });
     }
     let n_par = 12 * nominal.joints.len();

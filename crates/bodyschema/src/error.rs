@@ -33,6 +33,16 @@ pub enum LearnError {
         value: f64,
         reason: &'static str,
     },
+    #[error(
+        "the schema has {schema_parts} parts and {schema_actions} actions, expected \
+         {n_parts} and {n_actions}"
+    )]
+    SchemaShape {
+        n_parts: usize,
+        n_actions: usize,
+        schema_parts: usize,
+        schema_actions: usize,
+    },
     #[error("root part {root} is out of range (the samples have {n_parts} parts)")]
     RootOutOfRange { root: usize, n_parts: usize },
     #[error("root part {root} is never observed")]

@@ -427,7 +427,7 @@ pub fn recovery(spec: &RecoverySpec) -> RecoveryResult {
         let Ok(mut adaptive) = Adaptive::new(
             robot.n_parts,
             robot.n_actions,
-            Some(robot.engineered_schema()),
+            robot.engineered_schema().ok(),
             spec.adapt.clone(),
         ) else {
             continue;
@@ -571,7 +571,9 @@ pub fn deformed_control(spec: &ControlSpec) -> ControlResult {
         part: 3,
         angle_rad: spec.bend_rad,
     });
-    let nominal = robot.engineered_schema();
+    let nominal = robot
+        .engineered_schema()
+        .expect("the 4-DOF arm is a tree rooted at part 0");
     let (mut intact, mut deformed, mut adaptive_err) = (Vec::new(), Vec::new(), Vec::new());
     let mut valid_runs = 0;
     for run in 0..spec.runs {

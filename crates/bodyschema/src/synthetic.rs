@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use mantis_math::{ChainJoint, JointKind, KinematicChain};
 
+use crate::error::SchemaError;
 use crate::model::{BodySchema, LocalModel};
 use crate::sample::Sample;
 
@@ -364,7 +365,12 @@ impl SyntheticRobot {
 
     /// The joint angle the robot actually takes for an action vector.
     fn effective(&self, action: &[f64], a: usize) -> f64 {
-        self.blocked[a].unwrap_or(action[a])
+        // Missing entries (a short action vector) count as 0 rather than panicking.
+        self.blocked
+            .get(a)
+            .copied()
+            .flatten()
+            .unwrap_or_else(|| action.get(a).copied().unwrap_or(0.0))
     }
 
     /// True `parent_from_child` of connection `j`.
@@ -373,7 +379,7 @@ impl SyntheticRobot {
         j.joint.parent_from_child(q) * j.joint_from_child
     }
 
-    /// True `root_from_part` of every part. `action` must have `n_actions` entries.
+    /// True `root_from_part` of every part (missing action entries count as 0).
     pub fn root_from_parts(&self, action: &[f64]) -> Vec<Isometry3<f64>> {
         let mut poses = vec![Isometry3::identity(); self.n_parts];
         for j in &self.joints {
@@ -484,8 +490,8 @@ impl SyntheticRobot {
     }
 
     /// The exact kinematics as an engineered body schema rooted at part 0 (one local model per
-    /// connection).
-    pub fn engineered_schema(&self) -> BodySchema {
+    /// connection); an error if the joints do not form such a tree.
+    pub fn engineered_schema(&self) -> Result<BodySchema, SchemaError> {
         let edges = self
             .joints
             .iter()
@@ -499,7 +505,6 @@ impl SyntheticRobot {
             })
             .collect();
         BodySchema::from_engineered(self.n_parts, self.n_actions, 0, edges)
-            .expect("a synthetic robot is a tree rooted at part 0")
     }
 }
 

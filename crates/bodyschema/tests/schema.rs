@@ -87,7 +87,7 @@ fn learned_forward_model_and_jacobian_match_the_chain() {
 fn reach_controls_a_part_to_a_target_within_limits() {
     let (chain, markers) = chain();
     let robot = SyntheticRobot::from_chain(&chain, &markers);
-    let schema = robot.engineered_schema();
+    let schema = robot.engineered_schema().unwrap();
     let limits = vec![[-2.0, 2.0]; 3];
     let goal = [0.9, 0.3, -0.8];
     let target = robot.root_from_parts(&goal)[3].translation.vector;
@@ -230,7 +230,7 @@ fn reports_serialise_without_the_regressors() {
     assert_eq!(json["edges"].as_array().unwrap().len(), 4);
     assert_eq!(json["edges"][0]["regressor"], "gp");
     assert!(json["edges"][1]["quality"]["valid"].as_bool().unwrap());
-    let engineered = serde_json::to_value(robot.engineered_schema().report()).unwrap();
+    let engineered = serde_json::to_value(robot.engineered_schema().unwrap().report()).unwrap();
     assert_eq!(engineered["edges"][1]["regressor"], "engineered");
     assert!(engineered["edges"][1]["quality"].is_null());
 }
