@@ -6,10 +6,11 @@
 //! of each body part (`camera_from_part`, or nothing). A *local model* M_ij(Q) predicts the
 //! relative pose `z_ij = y_i⁻¹ y_j` of two parts from a subset Q of the actions: Gaussian-process
 //! regression of the 12 free matrix entries, re-orthonormalised by an SVD (sec. 3.2.1). The
-//! kernel is a product of first-order periodic kernels, which is the function space of revolute
-//! joints and is computed in weight space (see [`GpModel`]). A model is *valid* when its
-//! held-out residuals stay within 3σ of the observation noise on all but an allowed share of
-//! outliers (eq. 3.8), and its quality is its held-out log-likelihood minus a complexity
+//! kernel is by default a product of first-order periodic kernels, which spans exactly the
+//! functions of a chain of revolute joints and is computed in weight space; the thesis's
+//! squared-exponential kernel is the alternative ([`Kernel`]). A model is *valid* when its
+//! leave-one-out residuals stay within 3σ of the expected noise of the relative pose on all but
+//! an allowed share of outliers (eq. 3.8), and its quality is its held-out log-likelihood minus a complexity
 //! penalty (eq. 3.11). [`learn`] runs Algorithm 1: models of complexity k = 0, 1, 2, … are
 //! trained until the valid ones span the observed parts, and the minimum spanning tree on −q
 //! is the structure; parts never seen are left out, and occluded ones are bridged by models on
@@ -21,8 +22,9 @@
 //! parameters of a known structure; [`diagnose`] reports what the data do not constrain.
 //!
 //! Pure computation: no IO, no threads, no printing. Modules are private and form layers,
-//! each importing only those before it: `error`, `pose`, then `gp`, then `config`, `sample`; `model`;
-//! `learn`; `reach`, `diagnose`, `adapt`; `synthetic`; `baseline`; `experiments`.
+//! each importing only those before it: `error`, `pose`; `gp`; `config`, `sample`; `model`;
+//! `learn`; `reach`, `diagnose`, `adapt`; `synthetic`; `baseline`; `experiments`. The
+//! synthetic robots and the experiments are public namespaces for tests, benches and the CLI.
 
 mod adapt;
 mod baseline;

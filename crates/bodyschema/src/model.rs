@@ -512,3 +512,21 @@ impl BodySchema {
         false
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn proximity_is_the_share_of_shared_nodes() {
+        let m = |p, c, a: Vec<usize>| LocalModel::engineered(p, c, a, |_| Isometry3::identity());
+        let base = m(6, 7, vec![5]);
+        assert_eq!(base.proximity(&m(6, 7, vec![5])), 1.0);
+        // {6, 7, q5} against {6, 7, q4, q5}: 3 of 4 nodes.
+        assert_eq!(base.proximity(&m(6, 7, vec![4, 5])), 0.75);
+        // {6, 7, q5} against {6, 7}: 2 of 3.
+        assert!((base.proximity(&m(6, 7, vec![])) - 2.0 / 3.0).abs() < 1e-12);
+        // A part index and an action index with the same number are different nodes.
+        assert_eq!(m(0, 1, vec![]).proximity(&m(2, 3, vec![0, 1])), 0.0);
+    }
+}
