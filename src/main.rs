@@ -25,8 +25,8 @@ enum Command {
     Tui(commands::tui::TuiArgs),
     /// The HTTP API (loopback by default).
     Serve(commands::serve::ServeArgs),
-    /// Run a headless session (reach, door) and print its summary.
-    Run(commands::run::RunArgs),
+    /// Run a headless session (reach, door, calibration) and print its summary.
+    Run(Box<commands::run::RunArgs>),
     /// Fit the candidate link models to one track and select one.
     Fit(commands::articulation::FitArgs),
     /// Kinematic graph of a multi-part object.
@@ -53,7 +53,7 @@ fn main() -> ExitCode {
     match cli.command {
         Command::Tui(args) => commands::tui::run(g, args),
         Command::Serve(args) => commands::serve::run(g, args),
-        Command::Run(args) => commands::run::run(g, args),
+        Command::Run(args) => commands::run::run(g, *args),
         Command::Fit(args) => commands::articulation::fit(g, args),
         Command::Structure(args) => commands::articulation::structure(g, args),
         Command::Cluster(args) => commands::articulation::cluster(g, args),

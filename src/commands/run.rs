@@ -7,8 +7,8 @@ use std::str::FromStr;
 
 use clap::Args;
 use mantis_engine::{
-    Action, DoorOptions, Engine, EngineConfig, EngineError, Outcome, SessionKind, SessionReport,
-    SessionSpec, SessionStatus,
+    Action, CalibrationOptions, DoorOptions, Engine, EngineConfig, EngineError, Outcome,
+    ScheduledFault, SessionKind, SessionReport, SessionSpec, SessionStatus, StartModel,
 };
 use mantis_telemetry::SinkSpec;
 
@@ -17,10 +17,12 @@ use super::run_batch::{self, Shard};
 
 #[derive(Args, Debug)]
 pub struct RunArgs {
-    /// Session kind: one that ends by itself (reach, door).
+    /// Session kind: one that ends by itself (reach, door, calibration).
     pub kind: String,
-    #[arg(long, default_value = "pr2")]
-    pub robot: String,
+    /// The robot: `pr2` by default, `zora` for calibration (the robot with a camera on its
+    /// markers).
+    #[arg(long)]
+    pub robot: Option<String>,
     #[arg(long, default_value = "kitchen")]
     pub scene: String,
     /// One object of the scene, or `all` (the default).
@@ -38,6 +40,33 @@ pub struct RunArgs {
     /// Door sessions: do not learn or use priors from earlier openings.
     #[arg(long)]
     pub no_priors: bool,
+    /// Calibration: the arm to calibrate (the robot's first arm when absent).
+    #[arg(long)]
+    pub arm: Option<String>,
+    /// Calibration: motor-babbling samples (default 100).
+    #[arg(long)]
+    pub samples: Option<u32>,
+    /// Calibration: the camera's position noise per axis (m; default 0.044).
+    #[arg(long, value_name = "M")]
+    pub noise_pos: Option<f64>,
+    /// Calibration: the camera's orientation noise per axis (degrees; default 5).
+    #[arg(long, value_name = "DEG")]
+    pub noise_orient: Option<f64>,
+    /// Calibration: share of marker observations that are outliers, 0 to 0.5.
+    #[arg(long, value_name = "F")]
+    pub outliers: Option<f64>,
+    /// Calibration: markers the camera never sees, by number from the base (1 = the
+    /// trunk's) or by name; repeat or separate with commas.
+    #[arg(long, value_delimiter = ',', value_name = "MARKER")]
+    pub occlude: Vec<String>,
+    /// Calibration: a fault at a sample, `KIND:ARGS@SAMPLE` (`blocked_joint:4@100`,
+    /// `unblock_joint:4@200`, `tool_change:0.1@100`, `tool_restore@200`,
+    /// `bent_link:3:45@100`, `unbend_link:3@200`); repeat for several.
+    #[arg(long, value_name = "KIND:ARGS@SAMPLE")]
+    pub fault: Vec<String>,
+    /// Calibration: start from the robot's engineered model (`nominal`) or from nothing.
+    #[arg(long, value_parser = ["scratch", "nominal"])]
+    pub start: Option<String>,
     /// Trials to run (1 to 1000); trial k runs with seed `--seed` + k.
     #[arg(long, default_value_t = 1)]
     pub trials: u32,
@@ -63,6 +92,19 @@ pub struct RunArgs {
     /// Door: join the JSON summaries of slices (`--shard`) into one; runs nothing.
     #[arg(long, num_args = 1.., value_name = "FILE")]
     pub merge: Vec<PathBuf>,
+}
+
+impl RunArgs {
+    /// The robot named, or the kind's usual one.
+    fn robot_for(&self, kind: SessionKind) -> String {
+        self.robot.clone().unwrap_or_else(|| {
+            if kind == SessionKind::Calibration {
+                "zora".into()
+            } else {
+                "pr2".into()
+            }
+        })
+    }
 }
 
 /// Session kinds that end by themselves (a headless run waits for them).
@@ -106,6 +148,50 @@ fn door_options(kind: SessionKind, args: &RunArgs) -> Option<DoorOptions> {
         priors: !args.no_priors,
         ..d
     })
+}
+
+/// The calibration options the command line sets (none for other kinds, which refuse them).
+fn calibration_options(
+    kind: SessionKind,
+    args: &RunArgs,
+) -> Result<Option<Box<CalibrationOptions>>, String> {
+    let set = args.arm.is_some()
+        || args.samples.is_some()
+        || args.noise_pos.is_some()
+        || args.noise_orient.is_some()
+        || args.outliers.is_some()
+        || !args.occlude.is_empty()
+        || !args.fault.is_empty()
+        || args.start.is_some();
+    if kind != SessionKind::Calibration && !set {
+        return Ok(None);
+    }
+    let d = CalibrationOptions::default();
+    let faults = args
+        .fault
+        .iter()
+        .map(|f| {
+            f.parse::<ScheduledFault>()
+                .map_err(|e| format!("--fault {e}"))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let start = match args.start.as_deref() {
+        Some(s) => s
+            .parse::<StartModel>()
+            .map_err(|e| format!("--start: {e}"))?,
+        None => d.start,
+    };
+    Ok(Some(Box::new(CalibrationOptions {
+        arm: args.arm.clone(),
+        samples: args.samples.unwrap_or(d.samples),
+        noise_pos_m: args.noise_pos.unwrap_or(d.noise_pos_m),
+        noise_orient_deg: args.noise_orient.unwrap_or(d.noise_orient_deg),
+        outliers: args.outliers.unwrap_or(d.outliers),
+        occlude: args.occlude.clone(),
+        faults,
+        start,
+        ..d
+    })))
 }
 
 /// Prints a report as JSON or as its tables.
@@ -179,7 +265,7 @@ fn child_args(args: &RunArgs) -> Vec<String> {
     let mut out = vec![
         args.kind.clone(),
         "--robot".into(),
-        args.robot.clone(),
+        args.robot_for(SessionKind::Door),
         "--scene".into(),
         args.scene.clone(),
     ];
@@ -219,6 +305,10 @@ pub fn run(global: &GlobalArgs, args: RunArgs) -> ExitCode {
         Some(shard) => shard.slice(args.seed, args.trials),
         None => (args.seed, args.trials),
     };
+    let calibration = match calibration_options(kind, &args) {
+        Ok(c) => c,
+        Err(e) => return super::bad_input(e),
+    };
     let sink_spec = match SinkSpec::from_str(&global.rerun) {
         Ok(s) => s,
         Err(e) => return super::bad_input(e),
@@ -237,12 +327,13 @@ pub fn run(global: &GlobalArgs, args: RunArgs) -> ExitCode {
     };
     let spec = SessionSpec {
         kind,
-        robot: args.robot.clone(),
+        robot: args.robot_for(kind),
         scene: args.scene.clone(),
         object: args.object.clone().filter(|o| o != "all"),
         seed,
         trials,
         door: door_options(kind, &args),
+        calibration,
     };
     let records = match global.records() {
         Ok(r) => r,

@@ -1,7 +1,10 @@
 //! The `:` prompt: a small command language that reaches every engine action, so nothing
 //! is out of reach for lack of a key.
 
-use mantis_engine::{Action, Fault, Frame, SessionKind, SessionSpec, SimFailure};
+use mantis_engine::{
+    Action, CalibrationOptions, Fault, Frame, ScheduledFault, SessionKind, SessionSpec, SimFailure,
+    StartModel,
+};
 
 /// Defaults the prompt fills in: the selected session and arm, the console's robot and
 /// scene.
@@ -232,15 +235,56 @@ fn parse_spec(args: &[&str], ctx: &PromptContext<'_>) -> Result<SessionSpec, Str
             Some(("object", v)) => spec.object = Some(v.to_owned()),
             Some(("robot", v)) => v.clone_into(&mut spec.robot),
             Some(("scene", v)) => v.clone_into(&mut spec.scene),
+            Some((k, v)) if CALIBRATION_OPTIONS.contains(&k) => {
+                calibration_option(spec.calibration.get_or_insert_with(Default::default), k, v)?;
+            }
             Some((k, _)) => {
                 return Err(format!(
-                    "start: unknown option '{k}' (valid: seed, trials, object, robot, scene)"
+                    "start: unknown option '{k}' (valid: seed, trials, object, robot, scene, {})",
+                    CALIBRATION_OPTIONS.join(", ")
                 ));
             }
             None => {}
         }
     }
     Ok(spec)
+}
+
+/// What `start calibration … KEY=VALUE` sets (`fault=` repeats; `occlude=3,5`).
+const CALIBRATION_OPTIONS: &[&str] = &[
+    "arm",
+    "samples",
+    "noise_pos",
+    "noise_orient",
+    "outliers",
+    "occlude",
+    "fault",
+    "start",
+];
+
+fn calibration_option(c: &mut CalibrationOptions, key: &str, v: &str) -> Result<(), String> {
+    let float = |v: &str| -> Result<f64, String> {
+        v.parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite())
+            .ok_or_else(|| format!("{key}: '{v}' is not a number"))
+    };
+    match key {
+        "arm" => c.arm = Some(v.to_owned()),
+        "samples" => {
+            c.samples = v
+                .parse()
+                .map_err(|_| format!("samples: '{v}' is not an integer"))?;
+        }
+        "noise_pos" => c.noise_pos_m = float(v)?,
+        "noise_orient" => c.noise_orient_deg = float(v)?,
+        "outliers" => c.outliers = float(v)?,
+        "occlude" => c.occlude.extend(v.split(',').map(str::to_owned)),
+        "fault" => c.faults.push(v.parse::<ScheduledFault>()?),
+        "start" => c.start = v.parse::<StartModel>()?,
+        _ => return Err(format!("start: unknown calibration option '{key}'")),
+    }
+    Ok(())
 }
 
 fn parse_fault(args: &[&str]) -> Result<Fault, String> {

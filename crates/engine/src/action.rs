@@ -10,6 +10,9 @@ use strum::VariantArray;
 
 use crate::kind::SessionKind;
 use crate::report::{Models, SessionReport};
+pub use crate::sessions::calibration::options::{
+    CalibrationOptions, FaultChange, PartRef, ScheduledFault, StartModel,
+};
 pub use crate::sessions::door::options::DoorOptions;
 
 /// Short session identifier, e.g. `"s1"`.
@@ -46,6 +49,10 @@ pub struct SessionSpec {
     /// errors, priors, compliance (defaults when absent).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub door: Option<DoorOptions>,
+    /// Calibration sessions: samples, camera noise, occlusions, the fault schedule, the
+    /// start model (defaults when absent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub calibration: Option<Box<CalibrationOptions>>,
 }
 
 impl SessionSpec {
@@ -58,6 +65,7 @@ impl SessionSpec {
             seed: 0,
             trials: 1,
             door: None,
+            calibration: None,
         }
     }
 

@@ -413,6 +413,18 @@ impl Engine {
             }
             door.validate()?;
         }
+        if let Some(cal) = &spec.calibration {
+            if spec.kind != SessionKind::Calibration {
+                return Err(EngineError::InvalidArgument {
+                    field: "calibration".into(),
+                    reason: format!(
+                        "calibration options belong to calibration sessions, not {}",
+                        spec.kind
+                    ),
+                });
+            }
+            cal.validate()?;
+        }
         Ok(())
     }
 
@@ -530,7 +542,10 @@ async fn run_session(
     ctx.set_description(robot.description().clone());
     record::start(&ctx, robot.description().clone()).await;
     ctx.set_robot(robot.clone());
+    // Options that only the opened robot can judge fail the start, not a running session.
+    let checked = plugin.check(&ctx, robot.description());
     let end = async {
+        checked?;
         let state = robot.state().wait_async().await?;
         ctx.set_started_at(state.sim_time_s);
         ctx.publish_state(state, true);

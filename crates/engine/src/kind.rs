@@ -30,6 +30,9 @@ pub enum SessionKind {
     /// Doors and drawers opened by equilibrium point control along the articulation model
     /// learned while pulling (thesis sec. 4.3), with priors from earlier openings.
     Door,
+    /// The robot learns its own body (thesis ch. 3): motor babbling watched by a camera,
+    /// local models and their structure, faults noticed and repaired.
+    Calibration,
 }
 
 impl SessionKind {
@@ -101,20 +104,24 @@ mod tests {
             assert_eq!(serde_json::from_value::<SessionKind>(json).unwrap(), *k);
             assert_eq!(k.as_str().parse::<SessionKind>().unwrap(), *k);
         }
-        assert_eq!(SessionKind::names(), ["teleop", "reach", "door"]);
+        assert_eq!(
+            SessionKind::names(),
+            ["teleop", "reach", "door", "calibration"]
+        );
     }
 
     #[test]
     fn an_unknown_kind_names_the_valid_ones() {
         let err = "fly".parse::<SessionKind>().unwrap_err();
-        assert_eq!(err.valid, ["teleop", "reach", "door"]);
+        assert_eq!(err.valid, ["teleop", "reach", "door", "calibration"]);
         assert_eq!(
             err.to_string(),
-            "unknown session kind 'fly' (valid: teleop, reach, door)"
+            "unknown session kind 'fly' (valid: teleop, reach, door, calibration)"
         );
         let err = serde_json::from_str::<SessionKind>(r#""fly""#).unwrap_err();
         assert!(
-            err.to_string().contains("valid: teleop, reach, door"),
+            err.to_string()
+                .contains("valid: teleop, reach, door, calibration"),
             "{err}"
         );
     }

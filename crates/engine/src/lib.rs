@@ -35,8 +35,9 @@ mod table;
 mod viz;
 
 pub use action::{
-    Action, ActionKind, DoorOptions, EngineEvent, EngineSnapshot, Outcome, RecordView,
-    SensorReading, SensorStreams, SessionId, SessionInfo, SessionSpec, SessionStatus, SessionView,
+    Action, ActionKind, CalibrationOptions, DoorOptions, EngineEvent, EngineSnapshot, FaultChange,
+    Outcome, PartRef, RecordView, ScheduledFault, SensorReading, SensorStreams, SessionId,
+    SessionInfo, SessionSpec, SessionStatus, SessionView, StartModel,
 };
 pub use backend::{Backend, KinematicBackend, MujocoBackend};
 pub use engine::{Engine, EngineConfig, MAX_RECORDS_LISTED, MAX_TRIALS, TELEMETRY_APP_ID};
@@ -44,6 +45,10 @@ pub use error::EngineError;
 pub use kind::{SessionKind, UnknownKind};
 pub use record::Records;
 pub use report::{Models, ObjectModel, SessionReport};
+pub use sessions::calibration::report::{
+    BodySchemaModel, CalibrationDiagnostics, CalibrationReport, CalibrationSummary,
+    CalibrationTrial, CurvePoint, Recovery, SchemaEdge, Stat, Structure,
+};
 pub use sessions::door::report::{
     ArticulationModel, DoorEnd, DoorFailure, DoorReport, DoorTrial, PriorBenefit,
 };

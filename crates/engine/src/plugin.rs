@@ -7,7 +7,7 @@
 use std::future::Future;
 use std::pin::Pin;
 
-use mantis_robot::Robot;
+use mantis_robot::{Robot, RobotDescription};
 
 use crate::action::{Action, ActionKind, Outcome};
 use crate::error::EngineError;
@@ -27,6 +27,14 @@ pub(crate) trait SessionPlugin: Send + Sync {
     /// those every session answers.
     fn accepts(&self) -> &'static [ActionKind] {
         &[]
+    }
+
+    /// Checks the session's options against the robot just opened (its joints, markers,
+    /// cameras), before the session runs: an error fails the start, and `StartSession`
+    /// answers with it.
+    fn check(&self, ctx: &SessionCtx, d: &RobotDescription) -> Result<(), EngineError> {
+        let _ = (ctx, d);
+        Ok(())
     }
 
     /// The session's body once its simulation runs (status `running`, state published):

@@ -5,6 +5,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::kind::SessionKind;
+use crate::sessions::calibration::report::{BodySchemaModel, CalibrationReport};
 use crate::sessions::door::report::{ArticulationModel, DoorReport};
 use crate::sessions::reach::report::{HandleModel, ReachReport};
 use crate::table::ReportTable;
@@ -16,6 +17,8 @@ use crate::table::ReportTable;
 pub enum SessionReport {
     Reach(ReachReport),
     Door(DoorReport),
+    /// Boxed: the calibration report is many times the size of the others.
+    Calibration(Box<CalibrationReport>),
 }
 
 impl SessionReport {
@@ -24,6 +27,7 @@ impl SessionReport {
         match self {
             SessionReport::Reach(_) => SessionKind::Reach,
             SessionReport::Door(_) => SessionKind::Door,
+            SessionReport::Calibration(_) => SessionKind::Calibration,
         }
     }
 
@@ -32,6 +36,7 @@ impl SessionReport {
         match self {
             SessionReport::Reach(r) => r.headline(),
             SessionReport::Door(r) => r.headline(),
+            SessionReport::Calibration(r) => r.headline(),
         }
     }
 
@@ -40,6 +45,7 @@ impl SessionReport {
         match self {
             SessionReport::Reach(r) => r.tables(),
             SessionReport::Door(r) => r.tables(),
+            SessionReport::Calibration(r) => r.tables(),
         }
     }
 }
@@ -52,6 +58,8 @@ pub enum ObjectModel {
     Handle(HandleModel),
     /// The articulation model learned while opening an object (door).
     Articulation(ArticulationModel),
+    /// The robot's own body as a calibration session has learned it.
+    BodySchema(BodySchemaModel),
 }
 
 /// What a session has modelled so far (`GetModels`).
@@ -69,10 +77,12 @@ impl Models {
     pub fn tables(&self) -> Vec<ReportTable> {
         let mut handles = Vec::new();
         let mut articulations = Vec::new();
+        let mut schemas = Vec::new();
         for m in &self.objects {
             match m {
                 ObjectModel::Handle(h) => handles.push(h),
                 ObjectModel::Articulation(a) => articulations.push(a),
+                ObjectModel::BodySchema(b) => schemas.push(b),
             }
         }
         let mut tables = Vec::new();
@@ -81,6 +91,9 @@ impl Models {
         }
         if !articulations.is_empty() {
             tables.push(ArticulationModel::table(&articulations));
+        }
+        if !schemas.is_empty() {
+            tables.push(BodySchemaModel::table(&schemas));
         }
         tables
     }

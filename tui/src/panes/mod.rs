@@ -2,6 +2,7 @@
 //! the same tables `mantis run --format text` prints (cut to the pane's width), and what it
 //! models. A new kind adds its file here and its line in [`draw`].
 
+mod calibration;
 mod door;
 mod reach;
 mod table;
@@ -39,5 +40,6 @@ pub fn lines(view: &SessionView, models: Option<&Models>, width: usize) -> Vec<L
         SessionKind::Teleop => teleop::lines(view, models, width),
         SessionKind::Reach => reach::lines(view, models, width),
         SessionKind::Door => door::lines(view, models, width),
+        SessionKind::Calibration => calibration::lines(view, models, width),
     }
 }

@@ -3,6 +3,7 @@
 //! [`SessionKind`], its line in [`open`] and, when it reports, its variant of
 //! [`SessionReport`](crate::report::SessionReport).
 
+pub(crate) mod calibration;
 pub(crate) mod door;
 pub(crate) mod reach;
 mod teleop;
@@ -17,6 +18,7 @@ pub(crate) fn open(kind: SessionKind) -> Box<dyn SessionPlugin> {
         SessionKind::Teleop => Box::<teleop::Teleop>::default(),
         SessionKind::Reach => Box::<reach::Reach>::default(),
         SessionKind::Door => Box::<door::Door>::default(),
+        SessionKind::Calibration => Box::<calibration::Calibration>::default(),
     }
 }
 
@@ -51,6 +53,7 @@ mod tests {
         assert!(!SessionKind::Teleop.ends_by_itself());
         assert!(SessionKind::Reach.ends_by_itself());
         assert!(SessionKind::Door.ends_by_itself());
+        assert!(SessionKind::Calibration.ends_by_itself());
         for action in ActionKind::ALL {
             let accepting = SessionKind::accepting(*action);
             if action.is_motion() {

@@ -1,0 +1,93 @@
+//! The calibration pane: while the session babbles, the body schema learned so far (is it
+//! valid, the kinematic graph edge by edge with the joints that drive each), the session's
+//! last log lines (faults flagged, models replaced); once done, the headline and the
+//! report's tables (trials, the schema with its residuals, the faults and their recovery),
+//! a wrong structure in red.
+
+use mantis_engine::{Models, ObjectModel, SessionReport, SessionView};
+use ratatui::style::{Color, Style, Stylize};
+use ratatui::text::Line;
+
+use super::table::{self, cut};
+
+/// Log lines of the session shown under the live graph.
+const LOG_LINES: usize = 4;
+
+pub fn lines(view: &SessionView, models: Option<&Models>, width: usize) -> Vec<Line<'static>> {
+    let mut out = Vec::new();
+    if let Some(SessionReport::Calibration(report)) = &view.info.result {
+        out.push(Line::from(cut(&report.headline(), width).bold()));
+        for (k, tbl) in report.tables().iter().enumerate() {
+            if k > 0 {
+                out.push(Line::from(cut(&tbl.title, width).bold()));
+            }
+            out.extend(table::lines(tbl, width, |i| {
+                if k > 0 || report.trials.get(i).is_some_and(|t| t.structure.correct) {
+                    Style::new()
+                } else {
+                    Style::new().fg(Color::Red)
+                }
+            }));
+        }
+        return out;
+    }
+    let doing = view.info.message.clone().unwrap_or_default();
+    out.push(Line::from(
+        cut(
+            &format!(
+                "calibration {} {:.0} %: {doing}",
+                view.info.status,
+                view.info.progress * 100.0
+            ),
+            width,
+        )
+        .bold(),
+    ));
+    let schema = models.and_then(|m| {
+        m.objects.iter().find_map(|o| match o {
+            ObjectModel::BodySchema(b) => Some(b),
+            _ => None,
+        })
+    });
+    match schema {
+        Some(s) => {
+            let state = if s.valid {
+                "valid".green()
+            } else {
+                "NOT valid: repairing".red()
+            };
+            out.push(Line::from(vec![
+                cut(&format!("body schema after {} samples: ", s.samples), width).into(),
+                state,
+            ]));
+            if s.edges.is_empty() {
+                out.push(Line::from(cut("no spanning tree yet", width).dark_gray()));
+            }
+            for e in &s.edges {
+                let actions = if e.actions.is_empty() {
+                    "rigid".to_owned()
+                } else {
+                    e.actions.join(" ")
+                };
+                let residual = e
+                    .residual_m
+                    .map(|r| format!(" {:.1} mm", r * 1e3))
+                    .unwrap_or_default();
+                out.push(Line::from(cut(
+                    &format!(
+                        "  {} -> {}  [{actions}] {}{residual}",
+                        e.parent, e.child, e.model
+                    ),
+                    width,
+                )));
+            }
+        }
+        None => out.push(Line::from(
+            cut("the body schema follows while the session babbles", width).dark_gray(),
+        )),
+    }
+    for l in view.log.iter().rev().take(LOG_LINES).rev() {
+        out.push(Line::from(cut(l, width).dark_gray()));
+    }
+    out
+}
