@@ -492,3 +492,70 @@ fn a_door_session_over_http_opens_the_drawer_and_answers_its_model_in_the_fit_sh
     assert_eq!(model["fit"]["selected"], "prismatic", "{m}");
     assert!(model["fit"]["candidates"].is_array());
 }
+
+#[test]
+fn a_calibration_session_over_http_learns_zora_and_reports_its_fault() {
+    let server = Server::start();
+    let c = Client::new(&server);
+    // A fault the engine cannot read, a robot without markers: refused, nothing started.
+    let (s, v) = c.post(
+        "/api/v1/sessions",
+        &json!({"kind": "calibration", "robot": "zora",
+                "calibration": {"faults": ["melt:2@4"]}}),
+    );
+    assert_eq!(s, 422, "{v}");
+    let msg = v["error"]["message"].as_str().unwrap();
+    assert!(
+        msg.contains("calibration.faults") && msg.contains("unknown kind 'melt'"),
+        "{v}"
+    );
+    let (s, v) = c.post(
+        "/api/v1/sessions",
+        &json!({"kind": "calibration", "robot": "pr2"}),
+    );
+    assert_eq!(s, 422, "{v}");
+    assert!(
+        v["error"]["message"]
+            .as_str()
+            .unwrap()
+            .contains("no camera that sees markers"),
+        "{v}"
+    );
+    let (s, v) = c.post(
+        "/api/v1/sessions",
+        &json!({"kind": "calibration", "robot": "zora",
+                "calibration": {"samples": 16, "noise_pos_m": 0.01, "noise_orient_deg": 1,
+                                "start": "nominal", "faults": ["tool_change:0.15@8"],
+                                "test_samples": 3}}),
+    );
+    assert_eq!(s, 201, "{v}");
+    assert_eq!(v["spec"]["calibration"]["faults"][0], "tool_change:0.15@8");
+    assert_eq!(
+        v["spec"]["calibration"]["outliers"], 0.0,
+        "defaults filled in: {v}"
+    );
+    let id = v["id"].as_str().unwrap().to_owned();
+    let done = c.wait_for(
+        &format!("/api/v1/sessions/{id}"),
+        Duration::from_mins(3),
+        |v| v["status"] == "completed" || v["status"] == "failed",
+    );
+    assert_eq!(done["status"], "completed", "{done}");
+    let r = &done["result"];
+    assert_eq!(r["kind"], "calibration");
+    assert_eq!(r["samples"], 16);
+    assert_eq!(r["recoveries"][0]["fault"], "tool_change:0.15@8");
+    assert!(
+        r["recoveries"][0]["flagged"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|f| f.as_str().unwrap().contains("tool")),
+        "the tool's edge is flagged: {r}"
+    );
+    let (s, m) = c.get(&format!("/api/v1/sessions/{id}/models"));
+    assert_eq!(s, 200, "{m}");
+    assert_eq!(m["kind"], "calibration");
+    assert_eq!(m["objects"][0]["model"], "body_schema");
+    assert_eq!(m["objects"][0]["edges"].as_array().unwrap().len(), 8);
+}

@@ -344,6 +344,10 @@ pub const PROMPT_HELP: &[(&str, &str)] = &[
         "",
     ),
     (
+        "start calibration zora [samples=N] [noise_pos=M] [fault=KIND:ARGS@N] [occlude=K]",
+        "also noise_orient= outliers= start=nominal arm=",
+    ),
+    (
         "pause|resume|stop|session|state|models [ID]",
         "default: selected",
     ),

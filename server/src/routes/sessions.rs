@@ -44,6 +44,50 @@ pub struct CreateSession {
     /// odometry errors, priors, compliance.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub door: Option<DoorOptions>,
+    /// Calibration sessions only: samples, camera noise, hidden markers, the fault schedule,
+    /// the start model.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub calibration: Option<CalibrationOptions>,
+}
+
+/// Calibration-session settings (`"calibration": {…}` of a session); every field is
+/// optional.
+#[derive(Serialize, Deserialize, ToSchema, Default)]
+#[serde(deny_unknown_fields)]
+pub struct CalibrationOptions {
+    /// The arm to calibrate; default: the robot's first arm.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(example = "arm")]
+    pub arm: Option<String>,
+    /// Motor-babbling samples (1..5000); default 100.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(minimum = 1, maximum = 5000)]
+    pub samples: Option<u32>,
+    /// The camera's position noise per axis (m, 0..0.5); default 0.044.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub noise_pos_m: Option<f64>,
+    /// The camera's orientation noise per axis (degrees, 0..90); default 5.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub noise_orient_deg: Option<f64>,
+    /// Share of observations that are outliers (0..0.5); default 0.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub outliers: Option<f64>,
+    /// Markers the camera never sees: numbers from the base (1 = the trunk's) or names.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(example = json!(["arm_3_link"]))]
+    pub occlude: Option<Vec<String>>,
+    /// Faults at samples, `KIND:ARGS@SAMPLE`: `blocked_joint:J[:RAD]`, `unblock_joint:J`,
+    /// `tool_change:METRES`, `tool_restore`, `bent_link:J:DEG`, `unbend_link:J`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(example = json!(["blocked_joint:4@100", "unblock_joint:4@200"]))]
+    pub faults: Option<Vec<String>>,
+    /// `scratch` (default) or `nominal` (the robot's engineered model).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(example = "nominal")]
+    pub start: Option<String>,
+    /// Fresh actions that measure the prediction error after learning (1..1000); default 15.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub test_samples: Option<u32>,
 }
 
 /// Door-session settings (`"door": {…}` of a session); every field is optional.
@@ -80,7 +124,10 @@ impl CreateSession {
     /// engine's own error, naming the valid kinds.
     fn into_spec(self) -> Result<mantis_engine::SessionSpec, ApiError> {
         self.kind.parse::<SessionKind>()?;
-        api_view(&self)
+        // Values only the engine's types judge (a fault's `KIND:ARGS@SAMPLE`) are the
+        // client's mistake: answered 422 with the field's path.
+        let bytes = serde_json::to_vec(&self).map_err(|e| ApiError::internal(e.to_string()))?;
+        crate::error::parse_json(&bytes)
     }
 }
 
@@ -100,6 +147,9 @@ pub struct SessionSpec {
     /// Door sessions: the settings, defaults filled in.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub door: Option<DoorOptions>,
+    /// Calibration sessions: the settings, defaults filled in.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub calibration: Option<CalibrationOptions>,
 }
 
 /// Where a session is in its life. `stopped`, `completed` and `failed` are final.
