@@ -3,6 +3,7 @@
 pub mod articulation;
 pub mod bench;
 pub mod bench_articulation;
+pub mod bench_calibration;
 pub mod bench_load;
 pub mod bench_plots;
 pub mod run;
