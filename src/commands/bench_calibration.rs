@@ -7,6 +7,7 @@
 //! the machine's cores, one per thread; every run is seeded. The same learner on the
 //! simulated Zora is `mantis run calibration --trials N`.
 
+use std::fmt::Write as _;
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -283,12 +284,9 @@ fn table(r: &Reproduction) -> String {
         "## Body schema (thesis ch. 3), {} runs each, {:.0} s\n",
         r.runs, r.wall_s
     );
-    out.push_str(&format!(
-        "{:w0$}  {:w1$}  {}\n",
-        "experiment", "thesis", "mantis"
-    ));
+    let _ = writeln!(out, "{:w0$}  {:w1$}  mantis", "experiment", "thesis");
     for [a, b, c] in rows {
-        out.push_str(&format!("{a:w0$}  {b:w1$}  {c}\n"));
+        let _ = writeln!(out, "{a:w0$}  {b:w1$}  {c}");
     }
     out
 }
