@@ -534,32 +534,15 @@ impl Calibration {
                 valid,
                 structure_correct,
             });
-            // The viewer: everything in the world, through the trunk's nominal placement.
-            let world_from_root =
-                world_from_base(&state) * body.base_from_part(&chain_q(&body.arm, &state), 0);
-            let world_from_observed = match sample_obs[0] {
-                Some(cam_from_root) => sample_obs
-                    .iter()
-                    .map(|o| o.map(|p| world_from_root * cam_from_root.inverse() * p))
-                    .collect(),
-                None => vec![None; body.parts.len()],
-            };
-            let world_from_predicted = (0..body.parts.len())
-                .map(|i| learner.predict(&q, i).map(|p| world_from_root * p))
-                .collect();
-            viz::log_frame(
+            show(
                 tel.as_ref(),
                 &ctx.id,
-                &viz::Frame {
-                    sim_time_s: state.sim_time_s,
-                    parts: &body
-                        .parts
-                        .iter()
-                        .map(|p| p.name.clone())
-                        .collect::<Vec<_>>(),
-                    world_from_observed,
-                    world_from_predicted,
-                    edges: edges.iter().map(|e| (e.parent, e.child, e.valid)).collect(),
+                body,
+                &learner,
+                &q,
+                &state,
+                &sample_obs,
+                Metrics {
                     prediction_error_m,
                     valid,
                     models_sampled,
@@ -599,7 +582,28 @@ impl Calibration {
                 let (m, deg) = pose_error(&p, &t);
                 pred_m.push(m);
                 pred_deg.push(deg);
+                viz::scalar(
+                    tel.as_ref(),
+                    &ctx.id,
+                    "test_prediction_error_m",
+                    state.sim_time_s,
+                    m,
+                );
             }
+            show(
+                tel.as_ref(),
+                &ctx.id,
+                body,
+                &learner,
+                &q,
+                &state,
+                &[],
+                Metrics {
+                    prediction_error_m: None,
+                    valid: learner.valid(),
+                    models_sampled: 0,
+                },
+            );
             nominal_m.push(pose_error(&body.nominal_relative(&q, 0, end), &t).0);
         }
         // Control: targets the end part reached at random actions, steered to from elsewhere.
@@ -622,7 +626,21 @@ impl Calibration {
             let Some(q_cmd) = learner.reach(target, &q_start, &body.limits_rad) else {
                 continue;
             };
-            runner.move_to(&body.arm, &q_cmd).await?;
+            state = runner.move_to(&body.arm, &q_cmd).await?;
+            show(
+                tel.as_ref(),
+                &ctx.id,
+                body,
+                &learner,
+                &q_cmd,
+                &state,
+                &[],
+                Metrics {
+                    prediction_error_m: None,
+                    valid: learner.valid(),
+                    models_sampled: 0,
+                },
+            );
             let truth = by_part(
                 body,
                 &robot
@@ -633,15 +651,6 @@ impl Calibration {
             if let (Some((root, _)), Some((e, _))) = (truth[0], truth[end]) {
                 control_m.push(((root.inverse() * e).translation.vector - target).norm());
             }
-        }
-        if let Some(e) = mean(&pred_m) {
-            viz::scalar(
-                tel.as_ref(),
-                &ctx.id,
-                "test_prediction_error_m",
-                state.sim_time_s,
-                e,
-            );
         }
         if let Some(e) = mean(&control_m) {
             viz::scalar(
@@ -714,6 +723,59 @@ impl Calibration {
             edges: schema_edges(body, edges),
         });
     }
+}
+
+/// What the time series show beside the 3-D view.
+struct Metrics {
+    prediction_error_m: Option<f64>,
+    valid: bool,
+    models_sampled: u32,
+}
+
+/// The viewer's frame at action `q`: everything in the world through the trunk's nominal
+/// placement (the trunk does not move), the camera's `observed` parts (none outside
+/// babbling) and the learned schema's prediction of every part.
+#[allow(clippy::too_many_arguments)]
+fn show(
+    tel: &dyn mantis_telemetry::Telemetry,
+    session: &str,
+    body: &Body,
+    learner: &Learner,
+    q: &[f64],
+    state: &RobotState,
+    observed: &[Option<Isometry3<f64>>],
+    m: Metrics,
+) {
+    let world_from_root =
+        world_from_base(state) * body.base_from_part(&chain_q(&body.arm, state), 0);
+    let world_from_observed = match observed.first().copied().flatten() {
+        Some(cam_from_root) => observed
+            .iter()
+            .map(|o| o.map(|p| world_from_root * cam_from_root.inverse() * p))
+            .collect(),
+        None => vec![None; body.parts.len()],
+    };
+    let world_from_predicted = (0..body.parts.len())
+        .map(|i| learner.predict(q, i).map(|p| world_from_root * p))
+        .collect();
+    viz::log_frame(
+        tel,
+        session,
+        &viz::Frame {
+            sim_time_s: state.sim_time_s,
+            parts: &body.part_names(),
+            world_from_observed,
+            world_from_predicted,
+            edges: learner
+                .edges()
+                .iter()
+                .map(|e| (e.parent, e.child, e.valid))
+                .collect(),
+            prediction_error_m: m.prediction_error_m,
+            valid: m.valid,
+            models_sampled: m.models_sampled,
+        },
+    );
 }
 
 fn schema_edges(body: &Body, edges: &[learn::EdgeView]) -> Vec<SchemaEdge> {

@@ -11,7 +11,6 @@ use nalgebra::Isometry3;
 
 use crate::viz::segment;
 
-const OBSERVED_RGBA: [f32; 4] = [0.95, 0.75, 0.1, 1.0];
 const PREDICTED_RGBA: [f32; 4] = [0.2, 0.6, 1.0, 0.5];
 const VALID_RGBA: [f32; 4] = [0.1, 0.8, 0.3, 1.0];
 const FLAGGED_RGBA: [f32; 4] = [0.9, 0.15, 0.1, 1.0];
@@ -125,7 +124,6 @@ pub(super) fn log_frame(tel: &dyn Telemetry, session: &str, f: &Frame<'_>) {
             rgba: if valid { VALID_RGBA } else { FLAGGED_RGBA },
         });
     }
-    let _ = OBSERVED_RGBA;
     if let Some(err) = f.prediction_error_m {
         scalar(tel, session, "prediction_error_m", t, err);
     }
