@@ -11,10 +11,10 @@ use mantis_backends::api::{
     SensorInfo, SensorKind,
 };
 use mantis_engine::{
-    Approach, ArticulationModel, DoorReport, DoorTrial, EngineSnapshot, Models, ObjectModel,
-    ReachObject, ReachReport, ReachTrial, RobotDescription, RobotState, SensorReading,
-    SensorStreams, SessionInfo, SessionKind, SessionReport, SessionSpec, SessionStatus,
-    SessionView,
+    Approach, ArticulationModel, BodySchemaModel, CalibrationReport, CalibrationTrial, DoorReport,
+    DoorTrial, EngineSnapshot, Models, ObjectModel, ReachObject, ReachReport, ReachTrial,
+    RobotDescription, RobotState, SchemaEdge, SensorReading, SensorStreams, SessionInfo,
+    SessionKind, SessionReport, SessionSpec, SessionStatus, SessionView, Structure,
 };
 use mantis_tui::{App, ServeStatus, ui};
 use ratatui::Terminal;
@@ -467,4 +467,108 @@ fn the_door_pane_shows_the_live_model_then_the_trials() {
         cells,
         ["cabinet_door_left", "64°", "yes", "revolute", "9.7", "7.7"]
     );
+}
+
+/// The calibration pane follows the body schema while the robot babbles (valid or not, the
+/// current error, the faults and what was flagged, the graph), then shows the report.
+#[test]
+fn the_calibration_pane_shows_the_graph_the_error_and_the_faults_then_the_report() {
+    let text = |view: &SessionView, models: Option<&Models>, width: usize| -> Vec<String> {
+        mantis_tui::panes::lines(view, models, width)
+            .iter()
+            .map(|l| l.spans.iter().map(|s| s.content.as_ref()).collect())
+            .collect()
+    };
+    let mut running = info("s4", SessionKind::Calibration, SessionStatus::Running, 0.4);
+    running.message = Some("sample 41 of 100 (trial 1 of 1)".into());
+    let mut view = SessionView {
+        info: running,
+        state: None,
+        description: None,
+        log: vec!["sample 30: blocked_joint:4@30".into()],
+        sensors: vec![],
+        streams: SensorStreams::default(),
+    };
+    let edge = |parent: &str, child: &str, actions: &[&str]| SchemaEdge {
+        parent: parent.into(),
+        child: child.into(),
+        actions: actions.iter().map(|a| (*a).to_owned()).collect(),
+        quality: Some(-11.0),
+        model: "learned".into(),
+        residual_m: Some(0.021),
+        residual_deg: Some(1.5),
+    };
+    let models = Models {
+        session: "s4".into(),
+        kind: SessionKind::Calibration,
+        robot: "zora".into(),
+        objects: vec![ObjectModel::BodySchema(BodySchemaModel {
+            robot: "zora".into(),
+            arm: "arm".into(),
+            samples: 41,
+            valid: false,
+            edges: vec![
+                edge("base_link", "arm_1_link", &["arm_1"]),
+                edge("arm_7_link", "tool", &[]),
+            ],
+            prediction_error_m: Some(0.187),
+            faults: vec!["blocked_joint:4@30".into()],
+            flagged: vec!["arm_3_link -> arm_4_link flagged (Position)".into()],
+        })],
+    };
+    let live = text(&view, Some(&models), 80);
+    assert_eq!(
+        live[0],
+        "calibration running 40 %: sample 41 of 100 (trial 1 of 1)"
+    );
+    for want in [
+        "body schema after 41 samples: NOT valid: repairing",
+        "tool prediction error now 187.0 mm",
+        "faults: blocked_joint:4@30",
+        "flagged: arm_3_link -> arm_4_link flagged (Position)",
+        "  base_link -> arm_1_link  [arm_1] learned 21.0 mm",
+        "  arm_7_link -> tool  [rigid] learned 21.0 mm",
+        "sample 30: blocked_joint:4@30",
+    ] {
+        assert!(live.iter().any(|l| l == want), "{want} missing: {live:#?}");
+    }
+    assert!(
+        text(&view, Some(&models), 31)
+            .iter()
+            .all(|l| l.chars().count() <= 31)
+    );
+
+    view.info.status = SessionStatus::Completed;
+    let trial = CalibrationTrial {
+        seed: 0,
+        structure: Structure {
+            edges: vec![edge("base_link", "arm_1_link", &["arm_1"])],
+            correct: true,
+        },
+        samples: 100,
+        samples_to_structure: Some(12),
+        observation_noise_m: 0.016,
+        prediction_error_m: Some(0.0123),
+        prediction_error_deg: Some(0.8),
+        control_error_m: Some(0.02),
+        ..CalibrationTrial::default()
+    };
+    view.info.result = Some(SessionReport::Calibration(Box::new(
+        CalibrationReport::new(
+            "zora",
+            "arm",
+            vec!["base_link".into(), "arm_1_link".into()],
+            vec!["arm_1".into()],
+            "scratch",
+            vec![trial],
+        ),
+    )));
+    let done = text(&view, None, 100);
+    assert!(
+        done[0].starts_with("1/1 structures right for zora arm"),
+        "{done:?}"
+    );
+    let row = done.iter().find(|l| l.starts_with('0')).unwrap();
+    let cells: Vec<&str> = row.split_whitespace().take(5).collect();
+    assert_eq!(cells, ["0", "right", "12", "12.3", "0.80"]);
 }

@@ -1,5 +1,6 @@
 //! The calibration pane: while the session babbles, the body schema learned so far (is it
-//! valid, the kinematic graph edge by edge with the joints that drive each), the session's
+//! valid, the tool's prediction error now, the faults injected and what was flagged last,
+//! the kinematic graph edge by edge with the joints that drive each), the session's
 //! last log lines (faults flagged, models replaced); once done, the headline and the
 //! report's tables (trials, the schema with its residuals, the faults and their recovery),
 //! a wrong structure in red.
@@ -51,15 +52,34 @@ pub fn lines(view: &SessionView, models: Option<&Models>, width: usize) -> Vec<L
     });
     match schema {
         Some(s) => {
-            let state = if s.valid {
-                "valid".green()
+            let head = format!(
+                "body schema after {} samples: {}",
+                s.samples,
+                if s.valid {
+                    "valid"
+                } else {
+                    "NOT valid: repairing"
+                }
+            );
+            out.push(Line::from(if s.valid {
+                cut(&head, width).green()
             } else {
-                "NOT valid: repairing".red()
-            };
-            out.push(Line::from(vec![
-                cut(&format!("body schema after {} samples: ", s.samples), width).into(),
-                state,
-            ]));
+                cut(&head, width).red()
+            }));
+            if let Some(e) = s.prediction_error_m {
+                out.push(Line::from(cut(
+                    &format!("tool prediction error now {:.1} mm", e * 1e3),
+                    width,
+                )));
+            }
+            if !s.faults.is_empty() {
+                out.push(Line::from(
+                    cut(&format!("faults: {}", s.faults.join(", ")), width).yellow(),
+                ));
+            }
+            if let Some(f) = s.flagged.last() {
+                out.push(Line::from(cut(&format!("flagged: {f}"), width).red()));
+            }
             if s.edges.is_empty() {
                 out.push(Line::from(cut("no spanning tree yet", width).dark_gray()));
             }

@@ -415,6 +415,7 @@ impl Calibration {
         let mut noise_m = Vec::new();
         let mut seen = vec![0u32; body.parts.len()];
         let mut learning_s = 0.0;
+        let mut last_flagged: Vec<String> = Vec::new();
         let end = body.end_part();
         let samples = opts.samples;
         let tel = ctx.telemetry.get();
@@ -548,7 +549,19 @@ impl Calibration {
                     models_sampled,
                 },
             );
-            self.publish(body, &runner.d.robot, &edges, valid, k + 1);
+            if !flagged.is_empty() {
+                last_flagged.clone_from(&flagged);
+            }
+            self.publish(
+                body,
+                &runner.d.robot,
+                &edges,
+                valid,
+                k + 1,
+                prediction_error_m,
+                recoveries.iter().map(|r| r.fault.clone()).collect(),
+                last_flagged.clone(),
+            );
         }
         // Until the first fault the structure should settle and stay.
         let horizon = planned.first().map_or(samples, |p| p.at_sample);
@@ -707,6 +720,7 @@ impl Calibration {
         })
     }
 
+    #[allow(clippy::too_many_arguments)]
     fn publish(
         &self,
         body: &Body,
@@ -714,6 +728,9 @@ impl Calibration {
         edges: &[learn::EdgeView],
         valid: bool,
         samples: u32,
+        prediction_error_m: Option<f64>,
+        faults: Vec<String>,
+        flagged: Vec<String>,
     ) {
         *lock(&self.live) = Some(report::BodySchemaModel {
             robot: robot.to_owned(),
@@ -721,6 +738,9 @@ impl Calibration {
             samples,
             valid,
             edges: schema_edges(body, edges),
+            prediction_error_m,
+            faults,
+            flagged,
         });
     }
 }

@@ -46,6 +46,14 @@ pub struct BodySchemaModel {
     /// Whether every edge passes its validity test on the recent samples.
     pub valid: bool,
     pub edges: Vec<SchemaEdge>,
+    /// The end part's latest prediction error (before that sample was learned).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub prediction_error_m: Option<f64>,
+    /// The faults injected so far and what the learner flagged last.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub faults: Vec<String>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub flagged: Vec<String>,
 }
 
 impl BodySchemaModel {
