@@ -4,10 +4,9 @@
 //! control, diagnostics) in the session's terms.
 
 use mantis_bodyschema::{
-    AdaptConfig, AdaptStep, Adaptive, BodySchema, LearnConfig, LocalModel, ReachConfig,
-    RegressorKind, Sample,
+    AdaptConfig, AdaptStep, Adaptive, BodySchema, LearnConfig, LocalModel, RegressorKind, Sample,
 };
-use nalgebra::{Isometry3, Vector3};
+use nalgebra::Isometry3;
 
 use super::body::Body;
 use super::options::{CalibrationOptions, StartModel};
@@ -211,25 +210,9 @@ impl Learner {
             .collect()
     }
 
-    /// An action that brings the end part to `target_root_m` by the learned model.
-    pub fn reach(
-        &self,
-        target_root_m: Vector3<f64>,
-        start: &[f64],
-        limits: &[[f64; 2]],
-    ) -> Option<Vec<f64>> {
-        let schema = self.adaptive.schema()?;
-        let part = self.parts.len() - 1;
-        mantis_bodyschema::reach(
-            schema,
-            part,
-            target_root_m,
-            start,
-            limits,
-            &ReachConfig::default(),
-        )
-        .ok()
-        .map(|r| r.action)
+    /// The body schema as it stands (for the control loop).
+    pub fn schema(&self) -> Option<&BodySchema> {
+        self.adaptive.schema()
     }
 
     /// What the data leave unconstrained, in words.

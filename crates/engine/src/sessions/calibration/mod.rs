@@ -13,6 +13,7 @@
 //! [`report`].
 
 mod body;
+mod control;
 mod learn;
 pub(crate) mod options;
 pub(crate) mod report;
@@ -52,6 +53,8 @@ pub(crate) const MODEL_KIND: &str = "body_schema";
 const BABBLE_TRIES: usize = 500;
 /// Targets the learned schema steers the end part to after babbling.
 const CONTROL_TARGETS: usize = 5;
+/// How long the 1 kHz loop steers toward each target (robot time, s).
+const CONTROL_S: f64 = 3.0;
 /// Seeds the babbling apart from the other random streams of a trial.
 const BABBLE_SEED: u64 = 0xB0D1_5C4E_3A00_0001;
 
@@ -621,6 +624,7 @@ impl Calibration {
         }
         // Control: targets the end part reached at random actions, steered to from elsewhere.
         let mut control_m = Vec::new();
+        let (mut control_wall_s, mut control_busy_s, mut control_periods) = (0.0, 0.0, 0usize);
         for _ in 0..CONTROL_TARGETS {
             let q_target = babble(body, &mut rng);
             runner.move_to(&body.arm, &q_target).await?;
@@ -636,9 +640,32 @@ impl Calibration {
             };
             let target = (root.inverse() * e).translation.vector;
             let q_start = babble(body, &mut rng);
-            let Some(q_cmd) = learner.reach(target, &q_start, &body.limits_rad) else {
+            let Some(schema) = learner.schema().cloned() else {
                 continue;
             };
+            runner.move_to(&body.arm, &q_start).await?;
+            let (controller, progress) = control::SchemaReach::new(
+                schema,
+                end,
+                target,
+                body.arm.joint_index.clone(),
+                body.limits_rad.clone(),
+                q_start,
+            );
+            let wall = Instant::now();
+            {
+                ctx.checkpoint().await?;
+                let _gate = ctx.motion_gate.lock().await;
+                robot
+                    .run_controller(CONTROL_S, control::PERIOD_S, Box::new(controller))
+                    .wait_async()
+                    .await?;
+            }
+            control_wall_s += wall.elapsed().as_secs_f64();
+            let done = lock(&progress).clone();
+            control_periods += done.periods;
+            control_busy_s += done.busy_s;
+            let q_cmd = done.action;
             state = runner.move_to(&body.arm, &q_cmd).await?;
             show(
                 tel.as_ref(),
@@ -717,6 +744,9 @@ impl Calibration {
             diagnostics,
             curve,
             learning_s,
+            control_rate_hz: (control_periods > 0).then(|| control_periods as f64 / control_wall_s),
+            controller_us: (control_periods > 0)
+                .then(|| control_busy_s / control_periods as f64 * 1e6),
         })
     }
 

@@ -149,6 +149,12 @@ pub struct CalibrationTrial {
     pub curve: Vec<CurvePoint>,
     /// Wall time spent learning, seconds.
     pub learning_s: f64,
+    /// The 1 kHz control loop on the simulation thread: periods per wall second (physics
+    /// included), and the controller's own cost per period (µs).
+    #[serde(default)]
+    pub control_rate_hz: Option<f64>,
+    #[serde(default)]
+    pub controller_us: Option<f64>,
 }
 
 /// Mean and standard deviation over trials.
