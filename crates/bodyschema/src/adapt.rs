@@ -6,8 +6,13 @@
 //! the edge was flagged, tried in order of structural proximity d_DBN to the flagged model.
 //! Starting from no schema, it learns one from scratch (Algorithm 1) on the training window.
 //!
-//! Replacements keep the flagged edge's parent and child, so the tree's topology is fixed once
-//! learned; only the models on its edges (and the actions they read) change.
+//! Replacements keep the flagged edge's parent and child; only the models on its edges (and
+//! the actions they read) change. While no edge is flagged the schema keeps learning: on a
+//! schedule, Algorithm 1 is re-run on the samples the schema rests on (those since it was last
+//! changed) and the learned edges are refitted on them; the better of the two by total
+//! quality is installed, so the structure converges within tens of samples and the models
+//! keep improving with every sample (sec. 3.4.1). Engineered edges are never refined away:
+//! with any engineered edge in the tree only the learned edges are refitted.
 
 use std::collections::VecDeque;
 
@@ -16,7 +21,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::AdaptConfig;
 use crate::error::LearnError;
 use crate::learn::{fit_local, learn, pair_data, subsets};
-use crate::model::{BodySchema, EdgeReport, LocalModel};
+use crate::model::{BodySchema, EdgeReport, LocalModel, Regressor};
 use crate::pose::pose_errors;
 use crate::sample::{Sample, Shape, check_sample};
 
@@ -75,6 +80,9 @@ pub struct AdaptStep {
     pub invalid_steps: usize,
     /// A schema was learned from scratch on this step.
     pub learned_from_scratch: bool,
+    /// The valid schema was refined on this step (refitted or re-learned on more samples).
+    #[serde(default)]
+    pub refined: bool,
 }
 
 /// Where a model in the history came from.
@@ -115,6 +123,9 @@ pub struct HistoryReport {
     pub added_at_step: usize,
 }
 
+/// History id of an edge whose model is not remembered yet.
+const UNASSIGNED: usize = usize::MAX;
+
 /// Per edge of the current schema: since when it is flagged and how many models were tried.
 #[derive(Clone, Debug, Default)]
 struct EdgeState {
@@ -136,6 +147,10 @@ pub struct Adaptive {
     history: Vec<HistoryEntry>,
     invalid_steps: usize,
     step: usize,
+    /// Samples pushed before the first one the current schema rests on.
+    rests_since: usize,
+    /// Step of the last refinement.
+    refined_at: usize,
 }
 
 /// Errors of a model on a set of samples, trimmed and compared with the flag bounds.
@@ -176,6 +191,8 @@ impl Adaptive {
             history: Vec::new(),
             invalid_steps: 0,
             step: 0,
+            rests_since: 0,
+            refined_at: 0,
         };
         if let Some(s) = initial {
             me.install(s, Origin::Initial);
@@ -202,7 +219,7 @@ impl Adaptive {
             if let Some(i) = (0..self.history.len()).find(|i| !in_use.contains(i)) {
                 self.history.remove(i);
                 for e in &mut self.edge_state {
-                    if e.history_id > i {
+                    if e.history_id > i && e.history_id != UNASSIGNED {
                         e.history_id -= 1;
                     }
                 }
@@ -271,7 +288,11 @@ impl Adaptive {
         check_sample(self.step, &sample, self.shape)?;
         self.step += 1;
         self.recent.push_back(sample);
-        let keep = self.cfg.train_window.max(self.cfg.test_window);
+        let keep = self
+            .cfg
+            .train_window
+            .max(self.cfg.test_window)
+            .max(self.cfg.refine_window);
         while self.recent.len() > keep {
             self.recent.pop_front();
         }
@@ -282,6 +303,7 @@ impl Adaptive {
             replacements: Vec::new(),
             invalid_steps: 0,
             learned_from_scratch: false,
+            refined: false,
         };
 
         if self.schema.is_none() {
@@ -290,6 +312,8 @@ impl Adaptive {
                 && let Ok(s) = learn(&train, &self.cfg.learn)
             {
                 self.install(s, Origin::Learned);
+                self.rests_since = self.step - train.len();
+                self.refined_at = self.step;
                 result.learned_from_scratch = true;
             }
         }
@@ -357,7 +381,121 @@ impl Adaptive {
             self.invalid_steps + 1
         };
         result.invalid_steps = self.invalid_steps;
+        if result.valid
+            && result.flagged.is_empty()
+            && result.replacements.is_empty()
+            && !result.learned_from_scratch
+        {
+            result.refined = self.refine();
+        }
         Ok(result)
+    }
+
+    /// Refines the valid schema on the samples it rests on (see the module docs); true if a
+    /// refined schema was installed.
+    fn refine(&mut self) -> bool {
+        let n = self.step - self.rests_since;
+        if self.cfg.refine_window == 0 || n < 2 {
+            return false;
+        }
+        if n > self.cfg.refine_dense_until
+            && self.step - self.refined_at < self.cfg.refine_interval
+        {
+            return false;
+        }
+        self.refined_at = self.step;
+        let Some(current) = self.schema.as_ref() else {
+            return false;
+        };
+        let data = self.window(n.min(self.cfg.refine_window));
+        let engineered = |m: &LocalModel| matches!(m.regressor(), Regressor::Engineered(_));
+        let any_engineered = current.edges().iter().any(engineered);
+        // The learned edges refitted on the same actions.
+        let mut refits = Vec::with_capacity(current.edges().len());
+        let mut refits_valid = true;
+        for m in current.edges() {
+            if engineered(m) {
+                refits.push(m.clone());
+                continue;
+            }
+            let pd = pair_data(&data, m.parent(), m.child(), &self.cfg.learn);
+            match fit_local(&data, &pd, m.actions(), &self.cfg.learn) {
+                Some(c) if c.model.quality().is_some_and(|q| q.valid) => refits.push(c.model),
+                _ => {
+                    refits_valid = false;
+                    refits.push(m.clone());
+                }
+            }
+        }
+        let total = |edges: &[LocalModel]| -> f64 {
+            edges
+                .iter()
+                .map(|m| m.quality().map_or(0.0, |q| q.quality))
+                .sum()
+        };
+        let relearned = if any_engineered {
+            None
+        } else {
+            let cfg = crate::config::LearnConfig {
+                root: Some(current.root()),
+                ..self.cfg.learn.clone()
+            };
+            learn(&data, &cfg).ok()
+        };
+        let chosen = match relearned {
+            Some(s)
+                if !refits_valid
+                    || s.parts() != current.parts()
+                    || total(s.edges()) > total(&refits) =>
+            {
+                s
+            }
+            _ if refits_valid => {
+                let mut s = current.clone();
+                for (e, m) in refits.into_iter().enumerate() {
+                    s.replace_edge(e, m);
+                }
+                s
+            }
+            _ => return false,
+        };
+        self.install_refined(chosen);
+        true
+    }
+
+    /// Installs a refined schema: an edge with the parent, child and actions of a current one
+    /// updates that model's history entry, any other is remembered as newly learned.
+    fn install_refined(&mut self, schema: BodySchema) {
+        let Some(old) = self.schema.take() else {
+            return;
+        };
+        let mut states = Vec::with_capacity(schema.edges().len());
+        for m in schema.edges() {
+            let same = old.edges().iter().position(|o| {
+                o.parent() == m.parent() && o.child() == m.child() && o.actions() == m.actions()
+            });
+            let history_id = match same {
+                Some(e) => {
+                    let id = self.edge_state[e].history_id;
+                    self.history[id].model = m.clone();
+                    id
+                }
+                None => UNASSIGNED,
+            };
+            states.push(EdgeState {
+                history_id,
+                ..EdgeState::default()
+            });
+        }
+        // Kept models are protected from being forgotten while the new ones are remembered.
+        self.edge_state = states;
+        for (e, m) in schema.edges().iter().enumerate() {
+            if self.edge_state[e].history_id == UNASSIGNED {
+                let id = self.remember(m.clone(), Origin::Learned);
+                self.edge_state[e].history_id = id;
+            }
+        }
+        self.schema = Some(schema);
     }
 
     /// Tries to replace a flagged edge; `Some` if a valid model took its place.
@@ -466,6 +604,10 @@ impl Adaptive {
         if let Some(s) = self.schema.as_mut() {
             s.replace_edge(edge, model);
         }
+        // The schema now rests on what was recorded since the edge was flagged.
+        let since = self.edge_state[edge].flagged_since.unwrap_or(self.step);
+        self.rests_since = self.rests_since.max(since.saturating_sub(1));
+        self.refined_at = self.step;
         let st = &mut self.edge_state[edge];
         st.history_id = history_id;
         st.flagged_since = None;

@@ -38,6 +38,10 @@ pub struct LearnConfig {
     /// min_samples_per_action` samples in which both its parts are seen.
     pub min_samples: usize,
     pub min_samples_per_action: usize,
+    /// With the periodic kernel, a model on k actions is also trained only with at least
+    /// `3^k + basis_margin` samples: fewer than its basis functions fit any data, so its
+    /// held-out residuals say little and a wrong model can look valid.
+    pub basis_margin: usize,
     /// Covariance function of the local models.
     pub kernel: Kernel,
 }
@@ -55,6 +59,7 @@ impl Default for LearnConfig {
             noise_factors: vec![1.0, 0.3, 0.1, 1e-2, 1e-3, 1e-4, 1e-5],
             min_samples: 3,
             min_samples_per_action: 2,
+            basis_margin: 3,
             kernel: Kernel::Periodic,
         }
     }
@@ -137,7 +142,11 @@ impl LearnConfig {
 
     /// Samples a model on `k` actions needs before it is trained.
     pub fn min_samples_for(&self, k: usize) -> usize {
-        self.min_samples + k * self.min_samples_per_action
+        let base = self.min_samples + k * self.min_samples_per_action;
+        match self.kernel {
+            Kernel::Periodic => base.max(crate::gp::basis_len(k) + self.basis_margin),
+            Kernel::SquaredExponential { .. } => base,
+        }
     }
 }
 
@@ -213,6 +222,14 @@ pub struct AdaptConfig {
     pub max_models_per_step: usize,
     /// Models kept for recall (oldest dropped first).
     pub history_limit: usize,
+    /// Refinement while the schema stays valid: Algorithm 1 is re-run on the samples the
+    /// schema rests on (those since it was last changed, at most this many) and the better
+    /// schema installed, so models keep learning from every sample. 0 turns it off.
+    pub refine_window: usize,
+    /// Refine after every push while the schema rests on fewer samples than this, …
+    pub refine_dense_until: usize,
+    /// … and after every `refine_interval`-th push later (bounded cost per push).
+    pub refine_interval: usize,
 }
 
 impl Default for AdaptConfig {
@@ -228,6 +245,9 @@ impl Default for AdaptConfig {
             patience_steps: 15,
             max_models_per_step: 64,
             history_limit: 64,
+            refine_window: 200,
+            refine_dense_until: 40,
+            refine_interval: 5,
         }
     }
 }
@@ -248,6 +268,7 @@ impl AdaptConfig {
         }
         at_least("min_test_samples", self.min_test_samples, 1)?;
         at_least("max_models_per_step", self.max_models_per_step, 1)?;
+        at_least("refine_interval", self.refine_interval, 1)?;
         at_least("history_limit", self.history_limit, 1)
     }
 }
