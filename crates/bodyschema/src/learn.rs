@@ -283,6 +283,60 @@ pub(crate) fn observation_counts(samples: &[Sample], n_parts: usize) -> Vec<usiz
     counts
 }
 
+/// Quality difference below which two models count as equally good (noise moves the quality
+/// of equivalent models by a few tenths).
+const QUALITY_TIE: f64 = 1.0;
+
+/// Parts rigidly joined (by chosen models on no action) form a rigid group, and a joint
+/// between two groups is modelled equally well from any member of either: with a tool rigid
+/// on the last link, `link6 → tool` predicts as well as `link6 → link7`, and noise decides
+/// which scores higher, so the tree would flip between equivalent shapes as samples come.
+/// Among the valid models on the same actions between the same two groups whose quality
+/// ties with the chosen one, this keeps the one between the nearest parts (smallest mean
+/// translation), the parts on either side of the joint. The tree stays spanning: each group
+/// lies on one side of the replaced edge.
+fn anchor_at_nearest_parts(
+    chosen: &mut [LocalModel],
+    valid: &[LocalModel],
+    pairs: &[PairData],
+    n_parts: usize,
+    q: impl Fn(&LocalModel) -> f64,
+) {
+    let mut rigid = Components::new(n_parts);
+    for m in chosen.iter().filter(|m| m.complexity() == 0) {
+        rigid.union(m.parent(), m.child());
+    }
+    let group: Vec<usize> = (0..n_parts).map(|p| rigid.find(p)).collect();
+    let lever = |m: &LocalModel| {
+        pairs
+            .iter()
+            .find(|d| d.parent == m.parent() && d.child == m.child())
+            .filter(|d| !d.z.is_empty())
+            .map_or(f64::INFINITY, |d| {
+                d.z.iter().map(|z| z.translation.vector.norm()).sum::<f64>() / d.z.len() as f64
+            })
+    };
+    for slot in chosen.iter_mut() {
+        if slot.complexity() == 0 {
+            continue;
+        }
+        let (ga, gb) = (group[slot.parent()], group[slot.child()]);
+        let qm = q(slot);
+        let best = valid
+            .iter()
+            .filter(|c| {
+                let (ca, cb) = (group[c.parent()], group[c.child()]);
+                c.actions() == slot.actions()
+                    && q(c) >= qm - QUALITY_TIE
+                    && ((ca, cb) == (ga, gb) || (ca, cb) == (gb, ga))
+            })
+            .min_by(|a, b| lever(a).total_cmp(&lever(b)));
+        if let Some(b) = best {
+            *slot = b.clone();
+        }
+    }
+}
+
 /// Learns a body schema from motor-babbling samples (Algorithm 1): local models are trained
 /// layer by layer of complexity k = 0, 1, …; after each layer, if the valid models found so far
 /// span every observed part, the minimum spanning tree on −q(M) is the structure. A layer only
@@ -368,11 +422,12 @@ pub fn learn(samples: &[Sample], cfg: &LearnConfig) -> Result<BodySchema, LearnE
     });
     let mut tree = Components::new(shape.n_parts);
     let mut chosen: Vec<LocalModel> = Vec::new();
-    for m in valid {
+    for m in &valid {
         if tree.union(m.parent(), m.child()) {
-            chosen.push(m);
+            chosen.push(m.clone());
         }
     }
+    anchor_at_nearest_parts(&mut chosen, &valid, &pairs, shape.n_parts, q);
 
     // Direct the edges away from the root; a model learned the other way round is retrained
     // on the inverted relative poses (the same samples and actions).

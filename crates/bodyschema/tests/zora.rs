@@ -176,3 +176,45 @@ fn a_hidden_part_is_bridged() {
     report("zora-free, part 3 hidden", &r);
     assert!(r.correct_from.is_some_and(|n| n <= 30));
 }
+
+#[test]
+#[ignore = "diagnostic printout"]
+fn trace_structure() {
+    let name = std::env::var("ZORA").unwrap_or("zora-pos01".into());
+    let (p, o) = match name.as_str() {
+        "zora-free" => (0.0, 0.0),
+        "zora-pos01" => (0.01, 0.0),
+        _ => (0.044, 5.0),
+    };
+    let data = load(&name);
+    let mut a = Adaptive::new(9, 7, None, config(p, o)).unwrap();
+    for s in &data {
+        let st = a.push(s.clone()).unwrap();
+        let sch = a.schema();
+        let edges: Vec<String> = sch
+            .map(|s| {
+                s.edges()
+                    .iter()
+                    .map(|m| {
+                        format!(
+                            "{}-{}{:?}{:.2}",
+                            m.parent(),
+                            m.child(),
+                            m.actions(),
+                            m.quality().map_or(0.0, |q| q.quality)
+                        )
+                    })
+                    .collect()
+            })
+            .unwrap_or_default();
+        eprintln!(
+            "{} valid={} refined={} flagged={} ok={} {}",
+            st.step,
+            st.valid,
+            st.refined,
+            st.flagged.len(),
+            sch.is_some_and(|s| correct(s, None)),
+            edges.join(" ")
+        );
+    }
+}
