@@ -59,7 +59,7 @@ impl Default for LearnConfig {
             noise_factors: vec![1.0, 0.3, 0.1, 1e-2, 1e-3, 1e-4, 1e-5],
             min_samples: 3,
             min_samples_per_action: 2,
-            basis_margin: 3,
+            basis_margin: 1,
             kernel: Kernel::Periodic,
         }
     }
