@@ -398,8 +398,7 @@ impl Adaptive {
         if self.cfg.refine_window == 0 || n < 2 {
             return false;
         }
-        if n > self.cfg.refine_dense_until
-            && self.step - self.refined_at < self.cfg.refine_interval
+        if n > self.cfg.refine_dense_until && self.step - self.refined_at < self.cfg.refine_interval
         {
             return false;
         }

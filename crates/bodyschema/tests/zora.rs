@@ -30,8 +30,7 @@ fn config(noise_pos_m: f64, noise_orient_deg: f64) -> AdaptConfig {
             ..LearnConfig::default()
         },
         flag_pos_m: 0.150 / 0.044 * sigma_pos_m + 0.9 * sigma_orient_rad,
-        flag_orient_rad: (6.0 * std::f64::consts::SQRT_2 * sigma_orient_rad)
-            .max(3f64.to_radians()),
+        flag_orient_rad: (6.0 * std::f64::consts::SQRT_2 * sigma_orient_rad).max(3f64.to_radians()),
         ..AdaptConfig::default()
     }
 }
@@ -167,7 +166,9 @@ fn a_hidden_part_is_bridged() {
     let cfg = config(0.0, 0.0);
     let bridged = |s: &BodySchema| {
         s.edges().iter().any(|m| {
-            m.parent().min(m.child()) == 2 && m.parent().max(m.child()) == 4 && m.actions() == [2, 3]
+            m.parent().min(m.child()) == 2
+                && m.parent().max(m.child()) == 4
+                && m.actions() == [2, 3]
         })
     };
     let s = learn(&data[..30], &cfg.learn).unwrap();
