@@ -358,6 +358,18 @@ impl Adaptive {
                 self.edge_state[f.edge].flagged_since = Some(self.step);
             }
         }
+        // An edge not flagged yet whose model fails on the most recent samples while a model
+        // in the history explains them is switched at once: the test window still holds the
+        // samples from before a change (a joint freed again), so the flag itself would come
+        // only once most of the window shows the change.
+        for e in 0..self.edge_state.len() {
+            if flagged.iter().any(|f: &FlaggedEdge| f.edge == e) {
+                continue;
+            }
+            if let Some(r) = self.early_recall(e, &test) {
+                result.replacements.push(r);
+            }
+        }
         let patience_over = self.invalid_steps + 1 >= self.cfg.patience_steps;
         let mut still_invalid = 0;
         for f in &flagged {
@@ -495,6 +507,53 @@ impl Adaptive {
             }
         }
         self.schema = Some(schema);
+    }
+
+    /// Recalls a model for edge `e` from the history if the current one fails on the last
+    /// `min_test_samples` samples that saw both parts and the recalled one fits them well
+    /// (within `release_score`).
+    fn early_recall(&mut self, e: usize, test: &[Sample]) -> Option<Replacement> {
+        let m = self.schema.as_ref()?.edges()[e].clone();
+        let (parent, child) = (m.parent(), m.child());
+        let mut recent: Vec<Sample> = test
+            .iter()
+            .rev()
+            .filter(|s| s.relative(parent, child).is_some())
+            .take(self.cfg.min_test_samples)
+            .cloned()
+            .collect();
+        recent.reverse();
+        if self.judge(&m, &recent)?.score <= 1.0 {
+            return None;
+        }
+        let current_id = self.edge_state[e].history_id;
+        let mut best: Option<(f64, usize)> = None;
+        for (id, h) in self.history.iter().enumerate() {
+            if id == current_id || h.model.parent() != parent || h.model.child() != child {
+                continue;
+            }
+            if let Some(j) = self.judge(&h.model, &recent)
+                && j.score <= self.cfg.release_score
+                && best.is_none_or(|(s, _)| j.score < s)
+            {
+                best = Some((j.score, id));
+            }
+        }
+        let (_, id) = best?;
+        let model = self.history[id].model.clone();
+        let actions = model.actions().to_vec();
+        // The schema rests on the samples that showed the change.
+        self.edge_state[e].flagged_since =
+            Some((self.step + 1).saturating_sub(self.cfg.min_test_samples));
+        self.set_edge(e, model, id);
+        Some(Replacement {
+            edge: e,
+            parent,
+            child,
+            actions,
+            from_history: true,
+            models_sampled: 0,
+        })
     }
 
     /// Tries to replace a flagged edge; `Some` if a valid model took its place.
