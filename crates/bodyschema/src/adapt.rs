@@ -421,6 +421,9 @@ impl Adaptive {
         let data = self.window(n.min(self.cfg.refine_window));
         let engineered = |m: &LocalModel| matches!(m.regressor(), Regressor::Engineered(_));
         let any_engineered = current.edges().iter().any(engineered);
+        if current.edges().iter().all(engineered) {
+            return false;
+        }
         // The learned edges refitted on the same actions.
         let mut refits = Vec::with_capacity(current.edges().len());
         let mut refits_valid = true;

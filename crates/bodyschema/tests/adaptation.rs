@@ -7,7 +7,7 @@ use mantis_bodyschema::experiments::{
 use mantis_bodyschema::rand::SeedableRng;
 use mantis_bodyschema::rand::rngs::StdRng;
 use mantis_bodyschema::synthetic::{CameraNoise, Fault, SyntheticRobot};
-use mantis_bodyschema::{AdaptConfig, Adaptive, LearnConfig, LearnError};
+use mantis_bodyschema::{AdaptConfig, Adaptive, LearnConfig, LearnError, Origin, Regressor};
 
 fn few_runs(kind: FaultKind) -> RecoverySpec {
     RecoverySpec {
@@ -141,4 +141,100 @@ fn a_sample_of_the_wrong_shape_is_refused() {
         )
         .is_err()
     );
+}
+
+#[test]
+fn an_engineered_start_stays_engineered_while_nothing_changes() {
+    for (robot, seed) in [
+        (SyntheticRobot::two_dof(), 11),
+        (SyntheticRobot::seven_dof(), 12),
+    ] {
+        let camera = CameraNoise::gaussian(0.01, 1f64.to_radians());
+        let cfg = AdaptConfig {
+            learn: LearnConfig {
+                sigma_pos_m: 0.01,
+                sigma_orient_rad: 1f64.to_radians(),
+                ..LearnConfig::default()
+            },
+            flag_pos_m: 0.05,
+            flag_orient_rad: 8f64.to_radians(),
+            ..AdaptConfig::default()
+        };
+        let engineered = robot.engineered_schema().unwrap();
+        let mut adaptive = Adaptive::new(
+            robot.n_parts,
+            robot.n_actions,
+            Some(engineered.clone()),
+            cfg,
+        )
+        .unwrap();
+        let mut rng = StdRng::seed_from_u64(seed);
+        for _ in 0..100 {
+            let a = robot.random_action(&mut rng);
+            let step = adaptive.push(robot.observe(&a, &camera, &mut rng)).unwrap();
+            assert!(
+                step.valid && step.replacements.is_empty() && !step.refined,
+                "{} parts: {step:?}",
+                robot.n_parts
+            );
+        }
+        let schema = adaptive.schema().unwrap();
+        assert!(
+            schema
+                .edges()
+                .iter()
+                .all(|m| matches!(m.regressor(), Regressor::Engineered(_)))
+        );
+        assert!(
+            adaptive
+                .history()
+                .iter()
+                .all(|h| h.origin == Origin::Initial)
+        );
+        assert_eq!(adaptive.history().len(), engineered.edges().len());
+    }
+}
+
+#[test]
+fn a_learned_schema_keeps_improving_while_valid() {
+    let robot = SyntheticRobot::seven_dof();
+    let camera = CameraNoise::gaussian(0.01, 1f64.to_radians());
+    let cfg = AdaptConfig {
+        learn: LearnConfig {
+            sigma_pos_m: 0.01,
+            sigma_orient_rad: 1f64.to_radians(),
+            root: Some(0),
+            ..LearnConfig::default()
+        },
+        flag_pos_m: 0.05,
+        flag_orient_rad: 8f64.to_radians(),
+        ..AdaptConfig::default()
+    };
+    let mut adaptive = Adaptive::new(robot.n_parts, robot.n_actions, None, cfg).unwrap();
+    let mut rng = StdRng::seed_from_u64(21);
+    let test: Vec<Vec<f64>> = (0..20).map(|_| robot.random_action(&mut rng)).collect();
+    let error = |a: &Adaptive| {
+        let s = a.schema().unwrap();
+        test.iter()
+            .map(|q| {
+                let truth = robot.root_from_parts(q);
+                (truth[7].translation.vector - s.predict(q, 7).unwrap().translation.vector).norm()
+            })
+            .sum::<f64>()
+            / test.len() as f64
+    };
+    let mut early = None;
+    let mut refined = 0;
+    for t in 1..=100 {
+        let a = robot.random_action(&mut rng);
+        let step = adaptive.push(robot.observe(&a, &camera, &mut rng)).unwrap();
+        refined += usize::from(step.refined);
+        if t == 20 {
+            early = Some(error(&adaptive));
+        }
+    }
+    let late = error(&adaptive);
+    assert!(refined > 20, "{refined}");
+    assert!(robot.structure_matches(adaptive.schema().unwrap(), &[]));
+    assert!(late < 0.6 * early.unwrap(), "{early:?} → {late}");
 }
