@@ -18,7 +18,8 @@
 //! from the root (eq. 3.17), gives the positional Jacobian (eq. 3.19) and [`reach`] controls a
 //! part to a target with it. [`Adaptive`] keeps a schema valid as the body changes (sec. 3.3):
 //! local models are tested on a sliding window, invalid ones are replaced by recalled or newly
-//! trained ones. [`calibrate`] is the classical alternative, nonlinear least squares on the
+//! trained ones, and while the schema stays valid it keeps learning: Algorithm 1 is re-run
+//! and the learned edges refitted on the samples it rests on, on a schedule of bounded cost. [`calibrate`] is the classical alternative, nonlinear least squares on the
 //! parameters of a known structure; [`diagnose`] reports what the data do not constrain.
 //!
 //! Pure computation: no IO, no threads, no printing. Modules are private and form layers,

@@ -77,6 +77,7 @@ struct Run {
     /// Tool error after 40, 100 and 150 samples.
     error_m: [f64; 3],
     median_push: Duration,
+    mean_push: Duration,
     max_push: Duration,
 }
 
@@ -100,8 +101,10 @@ fn run(samples: &[Sample], truth: &[Sample], cfg: AdaptConfig, hidden: Option<us
             error_m[k] = a.schema().map_or(f64::INFINITY, |s| tool_error(s, truth));
         }
     }
+    let mean_push = times.iter().sum::<Duration>() / times.len() as u32;
     times.sort();
     Run {
+        mean_push,
         correct_from,
         error_m,
         median_push: times[times.len() / 2],
@@ -112,8 +115,14 @@ fn run(samples: &[Sample], truth: &[Sample], cfg: AdaptConfig, hidden: Option<us
 fn report(name: &str, r: &Run) {
     eprintln!(
         "{name}: structure correct from sample {:?}; tool error {:.5} / {:.5} / {:.5} m after \
-         40 / 100 / 150 samples; push median {:?}, max {:?}",
-        r.correct_from, r.error_m[0], r.error_m[1], r.error_m[2], r.median_push, r.max_push
+         40 / 100 / 150 samples; push median {:?}, mean {:?}, max {:?}",
+        r.correct_from,
+        r.error_m[0],
+        r.error_m[1],
+        r.error_m[2],
+        r.median_push,
+        r.mean_push,
+        r.max_push
     );
 }
 
