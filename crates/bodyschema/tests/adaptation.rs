@@ -238,3 +238,53 @@ fn a_learned_schema_keeps_improving_while_valid() {
     assert!(robot.structure_matches(adaptive.schema().unwrap(), &[]));
     assert!(late < 0.6 * early.unwrap(), "{early:?} → {late}");
 }
+
+#[test]
+fn the_engineered_model_is_back_within_a_few_samples_of_a_freed_joint() {
+    let robot = SyntheticRobot::seven_dof();
+    let camera = CameraNoise::gaussian(0.01, 1f64.to_radians());
+    let cfg = AdaptConfig {
+        learn: LearnConfig {
+            sigma_pos_m: 0.01,
+            sigma_orient_rad: 1f64.to_radians(),
+            max_outlier_fraction: 0.1,
+            ..LearnConfig::default()
+        },
+        flag_pos_m: 0.12,
+        flag_orient_rad: 20f64.to_radians(),
+        ..AdaptConfig::default()
+    };
+    let engineered = robot.engineered_schema().unwrap();
+    let mut adaptive =
+        Adaptive::new(robot.n_parts, robot.n_actions, Some(engineered), cfg).unwrap();
+    let blocked = robot.with_fault(&Fault::BlockedJoint {
+        action: 3,
+        at_rad: 0.3,
+    });
+    let mut rng = StdRng::seed_from_u64(31);
+    let is_engineered = |a: &Adaptive| {
+        a.schema()
+            .unwrap()
+            .edges()
+            .iter()
+            .all(|m| matches!(m.regressor(), Regressor::Engineered(_)))
+    };
+    for _ in 0..60 {
+        let a = robot.random_action(&mut rng);
+        adaptive
+            .push(blocked.observe(&a, &camera, &mut rng))
+            .unwrap();
+    }
+    assert!(!is_engineered(&adaptive));
+    let mut back = None;
+    for t in 1..=30 {
+        let a = robot.random_action(&mut rng);
+        adaptive.push(robot.observe(&a, &camera, &mut rng)).unwrap();
+        if is_engineered(&adaptive) {
+            back = Some(t);
+            break;
+        }
+    }
+    eprintln!("engineered model back after {back:?} samples");
+    assert!(back.is_some_and(|t| t <= 6), "{back:?}");
+}
