@@ -151,6 +151,8 @@ pub struct Adaptive {
     rests_since: usize,
     /// Step of the last refinement.
     refined_at: usize,
+    /// Samples the schema's learned edges were last learned or refined on together.
+    learned_on: usize,
 }
 
 /// Errors of a model on a set of samples, trimmed and compared with the flag bounds.
@@ -193,6 +195,7 @@ impl Adaptive {
             step: 0,
             rests_since: 0,
             refined_at: 0,
+            learned_on: 0,
         };
         if let Some(s) = initial {
             me.install(s, Origin::Initial);
@@ -314,6 +317,7 @@ impl Adaptive {
                 self.install(s, Origin::Learned);
                 self.rests_since = self.step - train.len();
                 self.refined_at = self.step;
+                self.learned_on = train.len();
                 result.learned_from_scratch = true;
             }
         }
@@ -407,7 +411,9 @@ impl Adaptive {
     /// refined schema was installed.
     fn refine(&mut self) -> bool {
         let n = self.step - self.rests_since;
-        if self.cfg.refine_window == 0 || n < 2 {
+        // After a replacement the schema rests on few samples; its other edges were learned
+        // on more, so refinement waits until a training window has been recorded.
+        if self.cfg.refine_window == 0 || n < 2 || n < self.learned_on.min(self.cfg.train_window) {
             return false;
         }
         if n > self.cfg.refine_dense_until && self.step - self.refined_at < self.cfg.refine_interval
@@ -428,11 +434,12 @@ impl Adaptive {
         let mut refits = Vec::with_capacity(current.edges().len());
         let mut refits_valid = true;
         for m in current.edges() {
-            if engineered(m) {
+            let pd = pair_data(&data, m.parent(), m.child(), &self.cfg.learn);
+            // A model is only refitted on at least the samples it was trained on.
+            if engineered(m) || m.quality().is_some_and(|q| q.n_samples > pd.rows.len()) {
                 refits.push(m.clone());
                 continue;
             }
-            let pd = pair_data(&data, m.parent(), m.child(), &self.cfg.learn);
             match fit_local(&data, &pd, m.actions(), &self.cfg.learn) {
                 Some(c) if c.model.quality().is_some_and(|q| q.valid) => refits.push(c.model),
                 _ => {
@@ -447,14 +454,18 @@ impl Adaptive {
                 .map(|m| m.quality().map_or(0.0, |q| q.quality))
                 .sum()
         };
-        let relearned = if any_engineered {
+        // Algorithm 1 again, on no fewer samples than the schema was learned on; a result
+        // that leaves out a part of the schema (not seen in these samples) is not taken.
+        let relearned = if any_engineered || data.len() < self.learned_on {
             None
         } else {
             let cfg = crate::config::LearnConfig {
                 root: Some(current.root()),
                 ..self.cfg.learn.clone()
             };
-            learn(&data, &cfg).ok()
+            learn(&data, &cfg)
+                .ok()
+                .filter(|s| current.parts().iter().all(|p| s.contains(*p)))
         };
         let chosen = match relearned {
             Some(s)
@@ -473,6 +484,7 @@ impl Adaptive {
             }
             _ => return false,
         };
+        self.learned_on = self.learned_on.max(data.len());
         self.install_refined(chosen);
         true
     }
