@@ -134,6 +134,9 @@ struct EdgeState {
     /// Step at which the edge was first flagged in its current invalid spell.
     flagged_since: Option<usize>,
     models_sampled: usize,
+    /// First step whose sample this edge's model is judged on: a model placed for a change
+    /// is not blamed for the samples from before it (0: the whole test window).
+    judged_from: usize,
 }
 
 /// A body schema kept valid over a life of samples.
@@ -330,7 +333,14 @@ impl Adaptive {
         let test = self.window(self.cfg.test_window);
         let mut flagged = Vec::new();
         for (e, m) in schema.edges().iter().enumerate() {
-            if let Some(j) = self.judge(m, &test) {
+            let since = self.edge_state[e].judged_from;
+            let own = if since > 0 {
+                let len = (self.step + 1).saturating_sub(since).min(test.len());
+                &test[test.len() - len..]
+            } else {
+                &test[..]
+            };
+            if let Some(j) = self.judge(m, own) {
                 let bound = if self.edge_state[e].flagged_since.is_some() {
                     self.cfg.release_score
                 } else {
@@ -682,6 +692,7 @@ impl Adaptive {
         self.rests_since = self.rests_since.max(since.saturating_sub(1));
         self.refined_at = self.step;
         let st = &mut self.edge_state[edge];
+        st.judged_from = since.max(1);
         st.history_id = history_id;
         st.flagged_since = None;
         st.models_sampled = 0;
