@@ -6,8 +6,13 @@
 //! the edge was flagged, tried in order of structural proximity d_DBN to the flagged model.
 //! Starting from no schema, it learns one from scratch (Algorithm 1) on the training window.
 //!
-//! Replacements keep the flagged edge's parent and child, so the tree's topology is fixed once
-//! learned; only the models on its edges (and the actions they read) change.
+//! Replacements keep the flagged edge's parent and child; only the models on its edges (and
+//! the actions they read) change. While no edge is flagged the schema keeps learning: on a
+//! schedule, Algorithm 1 is re-run on the samples the schema rests on (those since it was last
+//! changed) and the learned edges are refitted on them; the better of the two by total
+//! quality is installed, so the structure converges within tens of samples and the models
+//! keep improving with every sample (sec. 3.4.1). Engineered edges are never refined away:
+//! with any engineered edge in the tree only the learned edges are refitted.
 
 use std::collections::VecDeque;
 
@@ -16,7 +21,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::AdaptConfig;
 use crate::error::LearnError;
 use crate::learn::{fit_local, learn, pair_data, subsets};
-use crate::model::{BodySchema, EdgeReport, LocalModel};
+use crate::model::{BodySchema, EdgeReport, LocalModel, Regressor};
 use crate::pose::pose_errors;
 use crate::sample::{Sample, Shape, check_sample};
 
@@ -75,6 +80,9 @@ pub struct AdaptStep {
     pub invalid_steps: usize,
     /// A schema was learned from scratch on this step.
     pub learned_from_scratch: bool,
+    /// The valid schema was refined on this step (refitted or re-learned on more samples).
+    #[serde(default)]
+    pub refined: bool,
 }
 
 /// Where a model in the history came from.
@@ -115,6 +123,9 @@ pub struct HistoryReport {
     pub added_at_step: usize,
 }
 
+/// History id of an edge whose model is not remembered yet.
+const UNASSIGNED: usize = usize::MAX;
+
 /// Per edge of the current schema: since when it is flagged and how many models were tried.
 #[derive(Clone, Debug, Default)]
 struct EdgeState {
@@ -123,6 +134,9 @@ struct EdgeState {
     /// Step at which the edge was first flagged in its current invalid spell.
     flagged_since: Option<usize>,
     models_sampled: usize,
+    /// First step whose sample this edge's model is judged on: a model placed for a change
+    /// is not blamed for the samples from before it (0: the whole test window).
+    judged_from: usize,
 }
 
 /// A body schema kept valid over a life of samples.
@@ -136,6 +150,12 @@ pub struct Adaptive {
     history: Vec<HistoryEntry>,
     invalid_steps: usize,
     step: usize,
+    /// Samples pushed before the first one the current schema rests on.
+    rests_since: usize,
+    /// Step of the last refinement.
+    refined_at: usize,
+    /// Samples the schema's learned edges were last learned or refined on together.
+    learned_on: usize,
 }
 
 /// Errors of a model on a set of samples, trimmed and compared with the flag bounds.
@@ -176,6 +196,9 @@ impl Adaptive {
             history: Vec::new(),
             invalid_steps: 0,
             step: 0,
+            rests_since: 0,
+            refined_at: 0,
+            learned_on: 0,
         };
         if let Some(s) = initial {
             me.install(s, Origin::Initial);
@@ -202,7 +225,7 @@ impl Adaptive {
             if let Some(i) = (0..self.history.len()).find(|i| !in_use.contains(i)) {
                 self.history.remove(i);
                 for e in &mut self.edge_state {
-                    if e.history_id > i {
+                    if e.history_id > i && e.history_id != UNASSIGNED {
                         e.history_id -= 1;
                     }
                 }
@@ -271,7 +294,11 @@ impl Adaptive {
         check_sample(self.step, &sample, self.shape)?;
         self.step += 1;
         self.recent.push_back(sample);
-        let keep = self.cfg.train_window.max(self.cfg.test_window);
+        let keep = self
+            .cfg
+            .train_window
+            .max(self.cfg.test_window)
+            .max(self.cfg.refine_window);
         while self.recent.len() > keep {
             self.recent.pop_front();
         }
@@ -282,6 +309,7 @@ impl Adaptive {
             replacements: Vec::new(),
             invalid_steps: 0,
             learned_from_scratch: false,
+            refined: false,
         };
 
         if self.schema.is_none() {
@@ -290,6 +318,9 @@ impl Adaptive {
                 && let Ok(s) = learn(&train, &self.cfg.learn)
             {
                 self.install(s, Origin::Learned);
+                self.rests_since = self.step - train.len();
+                self.refined_at = self.step;
+                self.learned_on = train.len();
                 result.learned_from_scratch = true;
             }
         }
@@ -302,7 +333,14 @@ impl Adaptive {
         let test = self.window(self.cfg.test_window);
         let mut flagged = Vec::new();
         for (e, m) in schema.edges().iter().enumerate() {
-            if let Some(j) = self.judge(m, &test) {
+            let since = self.edge_state[e].judged_from;
+            let own = if since > 0 {
+                let len = (self.step + 1).saturating_sub(since).min(test.len());
+                &test[test.len() - len..]
+            } else {
+                &test[..]
+            };
+            if let Some(j) = self.judge(m, own) {
                 let bound = if self.edge_state[e].flagged_since.is_some() {
                     self.cfg.release_score
                 } else {
@@ -334,6 +372,18 @@ impl Adaptive {
                 self.edge_state[f.edge].flagged_since = Some(self.step);
             }
         }
+        // An edge not flagged yet whose model fails on the most recent samples while a model
+        // in the history explains them is switched at once: the test window still holds the
+        // samples from before a change (a joint freed again), so the flag itself would come
+        // only once most of the window shows the change.
+        for e in 0..self.edge_state.len() {
+            if flagged.iter().any(|f: &FlaggedEdge| f.edge == e) {
+                continue;
+            }
+            if let Some(r) = self.early_recall(e, &test) {
+                result.replacements.push(r);
+            }
+        }
         let patience_over = self.invalid_steps + 1 >= self.cfg.patience_steps;
         let mut still_invalid = 0;
         for f in &flagged {
@@ -357,7 +407,178 @@ impl Adaptive {
             self.invalid_steps + 1
         };
         result.invalid_steps = self.invalid_steps;
+        if result.valid
+            && result.flagged.is_empty()
+            && result.replacements.is_empty()
+            && !result.learned_from_scratch
+        {
+            result.refined = self.refine();
+        }
         Ok(result)
+    }
+
+    /// Refines the valid schema on the samples it rests on (see the module docs); true if a
+    /// refined schema was installed.
+    fn refine(&mut self) -> bool {
+        let n = self.step - self.rests_since;
+        // After a replacement the schema rests on few samples; its other edges were learned
+        // on more, so refinement waits until a training window has been recorded.
+        if self.cfg.refine_window == 0 || n < 2 || n < self.learned_on.min(self.cfg.train_window) {
+            return false;
+        }
+        if n > self.cfg.refine_dense_until && self.step - self.refined_at < self.cfg.refine_interval
+        {
+            return false;
+        }
+        self.refined_at = self.step;
+        let Some(current) = self.schema.as_ref() else {
+            return false;
+        };
+        let data = self.window(n.min(self.cfg.refine_window));
+        let engineered = |m: &LocalModel| matches!(m.regressor(), Regressor::Engineered(_));
+        let any_engineered = current.edges().iter().any(engineered);
+        if current.edges().iter().all(engineered) {
+            return false;
+        }
+        // The learned edges refitted on the same actions.
+        let mut refits = Vec::with_capacity(current.edges().len());
+        let mut refits_valid = true;
+        for m in current.edges() {
+            let pd = pair_data(&data, m.parent(), m.child(), &self.cfg.learn);
+            // A model is only refitted on at least the samples it was trained on.
+            if engineered(m) || m.quality().is_some_and(|q| q.n_samples > pd.rows.len()) {
+                refits.push(m.clone());
+                continue;
+            }
+            match fit_local(&data, &pd, m.actions(), &self.cfg.learn) {
+                Some(c) if c.model.quality().is_some_and(|q| q.valid) => refits.push(c.model),
+                _ => {
+                    refits_valid = false;
+                    refits.push(m.clone());
+                }
+            }
+        }
+        let total = |edges: &[LocalModel]| -> f64 {
+            edges
+                .iter()
+                .map(|m| m.quality().map_or(0.0, |q| q.quality))
+                .sum()
+        };
+        // Algorithm 1 again, on no fewer samples than the schema was learned on; a result
+        // that leaves out a part of the schema (not seen in these samples) is not taken.
+        let relearned = if any_engineered || data.len() < self.learned_on {
+            None
+        } else {
+            let cfg = crate::config::LearnConfig {
+                root: Some(current.root()),
+                ..self.cfg.learn.clone()
+            };
+            learn(&data, &cfg)
+                .ok()
+                .filter(|s| current.parts().iter().all(|p| s.contains(*p)))
+        };
+        let chosen = match relearned {
+            Some(s)
+                if !refits_valid
+                    || s.parts() != current.parts()
+                    || total(s.edges()) > total(&refits) =>
+            {
+                s
+            }
+            _ if refits_valid => {
+                let mut s = current.clone();
+                for (e, m) in refits.into_iter().enumerate() {
+                    s.replace_edge(e, m);
+                }
+                s
+            }
+            _ => return false,
+        };
+        self.learned_on = self.learned_on.max(data.len());
+        self.install_refined(chosen);
+        true
+    }
+
+    /// Installs a refined schema: an edge with the parent, child and actions of a current one
+    /// updates that model's history entry, any other is remembered as newly learned.
+    fn install_refined(&mut self, schema: BodySchema) {
+        let Some(old) = self.schema.take() else {
+            return;
+        };
+        let mut states = Vec::with_capacity(schema.edges().len());
+        for m in schema.edges() {
+            let same = old.edges().iter().position(|o| {
+                o.parent() == m.parent() && o.child() == m.child() && o.actions() == m.actions()
+            });
+            let history_id = match same {
+                Some(e) => {
+                    let id = self.edge_state[e].history_id;
+                    self.history[id].model = m.clone();
+                    id
+                }
+                None => UNASSIGNED,
+            };
+            states.push(EdgeState {
+                history_id,
+                ..EdgeState::default()
+            });
+        }
+        // Kept models are protected from being forgotten while the new ones are remembered.
+        self.edge_state = states;
+        for (e, m) in schema.edges().iter().enumerate() {
+            if self.edge_state[e].history_id == UNASSIGNED {
+                let id = self.remember(m.clone(), Origin::Learned);
+                self.edge_state[e].history_id = id;
+            }
+        }
+        self.schema = Some(schema);
+    }
+
+    /// Recalls a model for edge `e` from the history if the current one fails on the last
+    /// `min_test_samples` samples that saw both parts and the recalled one fits them well
+    /// (within `release_score`).
+    fn early_recall(&mut self, e: usize, test: &[Sample]) -> Option<Replacement> {
+        let m = self.schema.as_ref()?.edges()[e].clone();
+        let (parent, child) = (m.parent(), m.child());
+        let mut recent: Vec<Sample> = test
+            .iter()
+            .rev()
+            .filter(|s| s.relative(parent, child).is_some())
+            .take(self.cfg.min_test_samples)
+            .cloned()
+            .collect();
+        recent.reverse();
+        if self.judge(&m, &recent)?.score <= 1.0 {
+            return None;
+        }
+        let current_id = self.edge_state[e].history_id;
+        let mut best: Option<(f64, usize)> = None;
+        for (id, h) in self.history.iter().enumerate() {
+            if id == current_id || h.model.parent() != parent || h.model.child() != child {
+                continue;
+            }
+            if let Some(j) = self.judge(&h.model, &recent)
+                && j.score <= self.cfg.release_score
+                && best.is_none_or(|(s, _)| j.score < s)
+            {
+                best = Some((j.score, id));
+            }
+        }
+        let (_, id) = best?;
+        let model = self.history[id].model.clone();
+        let actions = model.actions().to_vec();
+        // The schema rests on the samples that showed the change.
+        self.edge_state[e].flagged_since =
+            Some((self.step + 1).saturating_sub(self.cfg.min_test_samples));
+        self.set_edge(e, model, id);
+        Some(Replacement {
+            edge: e,
+            parent,
+            child,
+            actions,
+            from_history: true,
+            models_sampled: 0,
+        })
     }
 
     /// Tries to replace a flagged edge; `Some` if a valid model took its place.
@@ -466,7 +687,12 @@ impl Adaptive {
         if let Some(s) = self.schema.as_mut() {
             s.replace_edge(edge, model);
         }
+        // The schema now rests on what was recorded since the edge was flagged.
+        let since = self.edge_state[edge].flagged_since.unwrap_or(self.step);
+        self.rests_since = self.rests_since.max(since.saturating_sub(1));
+        self.refined_at = self.step;
         let st = &mut self.edge_state[edge];
+        st.judged_from = since.max(1);
         st.history_id = history_id;
         st.flagged_since = None;
         st.models_sampled = 0;
