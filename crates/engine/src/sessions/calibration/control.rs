@@ -1,5 +1,6 @@
 //! End-effector control with the learned body schema (eq. 3.19) as a joint controller that
-//! runs next to the servos on the simulation thread, every millisecond: each period one
+//! runs next to the servos on the simulation thread, every millisecond (or every physics step
+//! when the simulation steps more coarsely, 2 ms for Zora): each period one
 //! damped-least-squares step of the commanded action along the learned model's Jacobian
 //! toward the target, within the joint limits. The actions are servo targets, as the
 //! learned model maps commands (not measured angles) to poses; the loop never looks at the
@@ -12,7 +13,7 @@ use mantis_bodyschema::BodySchema;
 use mantis_robot::JointController;
 use nalgebra::{Matrix3, Vector3};
 
-/// Control period: 1 kHz.
+/// Control period: 1 kHz, unless the physics steps more coarsely.
 pub(super) const PERIOD_S: f64 = 0.001;
 /// Damping of the least-squares step (m): keeps steps bounded near singular poses.
 const DAMPING_M: f64 = 0.02;

@@ -625,6 +625,8 @@ impl Calibration {
         // Control: targets the end part reached at random actions, steered to from elsewhere.
         let mut control_m = Vec::new();
         let (mut control_wall_s, mut control_busy_s, mut control_periods) = (0.0, 0.0, 0usize);
+        // 1 kHz, or every physics step when the simulation steps more coarsely.
+        let control_period_s = control::PERIOD_S.max(runner.d.timestep_s);
         for _ in 0..CONTROL_TARGETS {
             let q_target = babble(body, &mut rng);
             runner.move_to(&body.arm, &q_target).await?;
@@ -657,7 +659,7 @@ impl Calibration {
                 ctx.checkpoint().await?;
                 let _gate = ctx.motion_gate.lock().await;
                 robot
-                    .run_controller(CONTROL_S, control::PERIOD_S, Box::new(controller))
+                    .run_controller(CONTROL_S, control_period_s, Box::new(controller))
                     .wait_async()
                     .await?;
             }
@@ -744,6 +746,7 @@ impl Calibration {
             diagnostics,
             curve,
             learning_s,
+            control_period_s,
             control_rate_hz: (control_periods > 0).then(|| control_periods as f64 / control_wall_s),
             controller_us: (control_periods > 0)
                 .then(|| control_busy_s / control_periods as f64 * 1e6),

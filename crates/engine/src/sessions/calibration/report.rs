@@ -149,8 +149,11 @@ pub struct CalibrationTrial {
     pub curve: Vec<CurvePoint>,
     /// Wall time spent learning, seconds.
     pub learning_s: f64,
-    /// The 1 kHz control loop on the simulation thread: periods per wall second (physics
-    /// included), and the controller's own cost per period (µs).
+    /// The control loop on the simulation thread: its period (1 ms, or the physics step
+    /// when that is coarser), periods run per wall second (physics included), and the
+    /// controller's own cost per period (µs).
+    #[serde(default)]
+    pub control_period_s: f64,
     #[serde(default)]
     pub control_rate_hz: Option<f64>,
     #[serde(default)]
