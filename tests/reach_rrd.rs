@@ -5,18 +5,10 @@
 //! session's live models (trajectory, model arc, prediction, BICs, force) are read back the
 //! same way, with the layout (blueprint) it sends.
 
-use std::path::PathBuf;
 use std::process::Command;
 
 mod surfaces_support;
-
-fn venv_python() -> PathBuf {
-    let venv = std::env::var("MANTIS_VENV").map_or_else(
-        |_| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(".venv"),
-        PathBuf::from,
-    );
-    venv.join("bin/python")
-}
+use surfaces_support::{has_column, python_json, read_rrd};
 
 #[test]
 fn reach_session_rrd_holds_world_transforms() {
@@ -180,13 +172,7 @@ fn door_session_rrd_holds_the_live_models() {
             .get(path)
             .unwrap_or_else(|| panic!("{path} missing: {:?}", entities.keys().collect::<Vec<_>>()))
     };
-    let has_column = |path: &str, what: &str| {
-        get(path)["columns"]
-            .as_object()
-            .unwrap()
-            .keys()
-            .any(|c| c.contains(what))
-    };
+    let has_column = |path: &str, what: &str| has_column(&summary, path, what);
     assert!(has_column("/models/s1/door/drawer/trajectory", "Points3D"));
     assert!(has_column("/models/s1/door/drawer/model", "LineStrips3D"));
     assert!(has_column(
@@ -248,26 +234,4 @@ fn run_saved(
         .output()
         .expect("mantis runs");
     surfaces_support::json_of(&out)
-}
-
-/// The entities of an .rrd file, summarised by rerun-sdk (`read_rrd.py`).
-fn read_rrd(rrd: &std::path::Path) -> serde_json::Value {
-    let script =
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("crates/telemetry/tests/read_rrd.py");
-    python_json(&[script.as_os_str()], rrd)
-}
-
-/// What the venv's Python prints as JSON when run with `args` and the `.rrd` file.
-fn python_json(args: &[impl AsRef<std::ffi::OsStr>], rrd: &std::path::Path) -> serde_json::Value {
-    let read = Command::new(venv_python())
-        .args(args)
-        .arg(rrd)
-        .output()
-        .expect("python runs");
-    assert!(
-        read.status.success(),
-        "{}",
-        String::from_utf8_lossy(&read.stderr)
-    );
-    serde_json::from_slice(&read.stdout).unwrap()
 }

@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use std::process::{Command, Output};
 
 mod surfaces_support;
-use surfaces_support::json_of;
+use surfaces_support::{has_column, json_of, read_rrd};
 
 fn data_dir() -> PathBuf {
     std::env::temp_dir().join(format!("mantis-run-calibration-{}", std::process::id()))
@@ -21,14 +21,6 @@ fn mantis(args: &[&str]) -> Output {
         .env("MANTIS_DATA_DIR", data_dir())
         .output()
         .expect("the mantis binary runs")
-}
-
-fn venv_python() -> PathBuf {
-    let venv = std::env::var("MANTIS_VENV").map_or_else(
-        |_| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(".venv"),
-        PathBuf::from,
-    );
-    venv.join("bin/python")
 }
 
 #[test]
@@ -95,27 +87,9 @@ fn calibration_reports_the_contract_json_and_records_the_body_schema() {
     assert!(r["recoveries"][0].get("samples_to_recover").is_some());
     assert!(r["recoveries"][0]["models_sampled"].is_u64());
 
-    let read = Command::new(venv_python())
-        .arg(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("crates/telemetry/tests/read_rrd.py"))
-        .arg(&rrd)
-        .output()
-        .expect("python runs");
-    assert!(
-        read.status.success(),
-        "{}",
-        String::from_utf8_lossy(&read.stderr)
-    );
-    let summary: serde_json::Value = serde_json::from_slice(&read.stdout).unwrap();
+    let summary = read_rrd(&rrd);
     let entities = summary.as_object().unwrap();
-    let has_column = |path: &str, what: &str| {
-        entities.get(path).is_some_and(|e| {
-            e["columns"]
-                .as_object()
-                .unwrap()
-                .keys()
-                .any(|c| c.contains(what))
-        })
-    };
+    let has_column = |path: &str, what: &str| has_column(&summary, path, what);
     assert!(has_column("/models/s1/body_schema/observed", "Points3D"));
     assert!(has_column("/models/s1/body_schema/predicted", "Points3D"));
     assert!(has_column(

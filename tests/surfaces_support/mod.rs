@@ -199,3 +199,46 @@ impl Client {
         }
     }
 }
+
+/// The venv's Python (`MANTIS_VENV`, else the checkout's `.venv`).
+pub fn venv_python() -> std::path::PathBuf {
+    let venv = std::env::var("MANTIS_VENV").map_or_else(
+        |_| std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(".venv"),
+        std::path::PathBuf::from,
+    );
+    venv.join("bin/python")
+}
+
+/// What the venv's Python prints as JSON when run with `args` and the `.rrd` file.
+pub fn python_json(args: &[impl AsRef<std::ffi::OsStr>], rrd: &std::path::Path) -> Value {
+    let read = Command::new(venv_python())
+        .args(args)
+        .arg(rrd)
+        .output()
+        .expect("python runs");
+    assert!(
+        read.status.success(),
+        "{}",
+        String::from_utf8_lossy(&read.stderr)
+    );
+    serde_json::from_slice(&read.stdout).unwrap()
+}
+
+/// The entities of an .rrd file, summarised by rerun-sdk (`read_rrd.py`).
+pub fn read_rrd(rrd: &std::path::Path) -> Value {
+    let script = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("crates/telemetry/tests/read_rrd.py");
+    python_json(&[script.as_os_str()], rrd)
+}
+
+/// Whether the entity at `path` of a [`read_rrd`] summary has a column naming `what`
+/// (`Points3D`, `Scalars`); panics listing the entities if there is no such entity.
+pub fn has_column(summary: &Value, path: &str, what: &str) -> bool {
+    let entities = summary.as_object().expect("an object of entities");
+    entities
+        .get(path)
+        .unwrap_or_else(|| panic!("{path} missing: {:?}", entities.keys().collect::<Vec<_>>()))
+        ["columns"]
+        .as_object()
+        .is_some_and(|c| c.keys().any(|k| k.contains(what)))
+}

@@ -43,9 +43,7 @@ use crate::error::EngineError;
 use crate::motion::world_from_base;
 use crate::plugin::{BoxFuture, SessionPlugin};
 use crate::report::{ObjectModel, SessionReport};
-use crate::sensors::SensorLogger;
 use crate::session::{SessionCtx, SessionEnd, lock};
-use crate::viz::StateLogger;
 
 /// The store's model kind of a learned body schema.
 pub(crate) const MODEL_KIND: &str = "body_schema";
@@ -321,15 +319,7 @@ impl Calibration {
         } = setup(&d, &opts)?;
         let part_names = body.part_names();
         viz::show_layout(ctx.telemetry.get().as_ref(), &ctx.id);
-        let mut runner = Runner {
-            ctx,
-            robot,
-            d: d.clone(),
-            logger: StateLogger::new(CHUNK_S, &ctx.id),
-            sensors: SensorLogger::new(&ctx.id),
-            seed: ctx.spec.seed,
-            base_hold: None,
-        };
+        let mut runner = Runner::new(ctx, robot, d.clone());
         let mut trials = Vec::new();
         let seeds: Vec<u64> = ctx.spec.trial_seeds().collect();
         for (t, &seed) in seeds.iter().enumerate() {
@@ -583,17 +573,9 @@ impl Calibration {
         for _ in 0..opts.test_samples {
             let q = babble(body, &mut rng);
             state = runner.move_to(&body.arm, &q).await?;
-            let truth = by_part(
-                body,
-                &robot
-                    .markers(&body.camera, truth_noise.clone())
-                    .wait_async()
-                    .await?,
-            );
-            let (Some((root, _)), Some((e, _))) = (truth[0], truth[end]) else {
+            let Some(t) = true_root_from_end(robot, body).await? else {
                 continue;
             };
-            let t = root.inverse() * e;
             if let Some(p) = learner.predict(&q, end) {
                 let (m, deg) = pose_error(&p, &t);
                 pred_m.push(m);
@@ -614,11 +596,7 @@ impl Calibration {
                 &q,
                 &state,
                 &[],
-                Metrics {
-                    prediction_error_m: None,
-                    valid: learner.valid(),
-                    models_sampled: 0,
-                },
+                Metrics::between_samples(&learner),
             );
             nominal_m.push(pose_error(&body.nominal_relative(&q, 0, end), &t).0);
         }
@@ -630,17 +608,10 @@ impl Calibration {
         for _ in 0..CONTROL_TARGETS {
             let q_target = babble(body, &mut rng);
             runner.move_to(&body.arm, &q_target).await?;
-            let truth = by_part(
-                body,
-                &robot
-                    .markers(&body.camera, truth_noise.clone())
-                    .wait_async()
-                    .await?,
-            );
-            let (Some((root, _)), Some((e, _))) = (truth[0], truth[end]) else {
+            let Some(reached) = true_root_from_end(robot, body).await? else {
                 continue;
             };
-            let target = (root.inverse() * e).translation.vector;
+            let target = reached.translation.vector;
             let q_start = babble(body, &mut rng);
             let Some(schema) = learner.schema().cloned() else {
                 continue;
@@ -677,21 +648,10 @@ impl Calibration {
                 &q_cmd,
                 &state,
                 &[],
-                Metrics {
-                    prediction_error_m: None,
-                    valid: learner.valid(),
-                    models_sampled: 0,
-                },
+                Metrics::between_samples(&learner),
             );
-            let truth = by_part(
-                body,
-                &robot
-                    .markers(&body.camera, truth_noise.clone())
-                    .wait_async()
-                    .await?,
-            );
-            if let (Some((root, _)), Some((e, _))) = (truth[0], truth[end]) {
-                control_m.push(((root.inverse() * e).translation.vector - target).norm());
+            if let Some(now) = true_root_from_end(robot, body).await? {
+                control_m.push((now.translation.vector - target).norm());
             }
         }
         if let Some(e) = mean(&control_m) {
@@ -783,6 +743,36 @@ struct Metrics {
     prediction_error_m: Option<f64>,
     valid: bool,
     models_sampled: u32,
+}
+
+impl Metrics {
+    /// Outside babbling: no new sample, no new model.
+    fn between_samples(learner: &Learner) -> Metrics {
+        Metrics {
+            prediction_error_m: None,
+            valid: learner.valid(),
+            models_sampled: 0,
+        }
+    }
+}
+
+/// The end part's pose in the trunk marker's frame as a noise-free camera sees it now.
+async fn true_root_from_end(
+    robot: &dyn Robot,
+    body: &Body,
+) -> Result<Option<Isometry3<f64>>, SessionEnd> {
+    let truth = MarkerNoise {
+        occlusion: false,
+        ..MarkerNoise::default()
+    };
+    let seen = by_part(
+        body,
+        &robot.markers(&body.camera, truth).wait_async().await?,
+    );
+    Ok(match (seen[0], seen[body.end_part()]) {
+        (Some((root, _)), Some((end, _))) => Some(root.inverse() * end),
+        _ => None,
+    })
 }
 
 /// The viewer's frame at action `q`: everything in the world through the trunk's nominal

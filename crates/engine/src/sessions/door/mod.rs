@@ -32,9 +32,7 @@ use super::reach::arm::{arm_models, chain_q};
 use crate::motion::{world_from_base, world_from_planar_base};
 use crate::plugin::{BoxFuture, SessionPlugin};
 use crate::report::{ObjectModel, SessionReport};
-use crate::sensors::SensorLogger;
 use crate::session::{SessionCtx, SessionEnd, lock};
-use crate::viz::StateLogger;
 
 /// The store's model kind of a door opening (its trajectory is the model's track).
 pub(crate) const MODEL_KIND: &str = "door_opening";
@@ -89,15 +87,7 @@ impl Door {
             .filter(|o| ctx.spec.object.as_ref().is_none_or(|n| *n == o.name))
             .cloned()
             .collect();
-        let mut runner = Runner {
-            ctx,
-            robot,
-            d: d.clone(),
-            logger: StateLogger::new(CHUNK_S, &ctx.id),
-            sensors: SensorLogger::new(&ctx.id),
-            seed: ctx.spec.seed,
-            base_hold: None,
-        };
+        let mut runner = Runner::new(ctx, robot, d.clone());
         let start = runner.step(CHUNK_S).await?;
         let home_q: Vec<f64> = chain_q(arm, &start);
         let base_link_offset: Isometry3<f64> =

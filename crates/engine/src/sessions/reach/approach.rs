@@ -65,6 +65,21 @@ pub(crate) fn base_command(now: &BasePose, target: &BasePose) -> ([f64; 3], bool
     )
 }
 
+impl<'a> Runner<'a> {
+    /// A runner for the session's trials: its first seed, no base hold.
+    pub fn new(ctx: &'a SessionCtx, robot: &'a dyn Robot, d: RobotDescription) -> Runner<'a> {
+        Runner {
+            ctx,
+            robot,
+            d,
+            logger: StateLogger::new(CHUNK_S, &ctx.id),
+            sensors: SensorLogger::new(&ctx.id),
+            seed: ctx.spec.seed,
+            base_hold: None,
+        }
+    }
+}
+
 impl Runner<'_> {
     /// Advances the simulation by `duration_s` and publishes the state.
     pub async fn step(&mut self, duration_s: f64) -> Result<Arc<RobotState>, SessionEnd> {

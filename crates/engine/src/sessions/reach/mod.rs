@@ -35,9 +35,7 @@ use self::report::{HandleModel, REACHED_TOLERANCE_M, ReachObject, ReachReport, R
 use crate::motion::{ee_pose, world_from_base, world_from_planar_base};
 use crate::plugin::{BoxFuture, SessionPlugin};
 use crate::report::{ObjectModel, SessionReport};
-use crate::sensors::SensorLogger;
 use crate::session::{SessionCtx, SessionEnd, lock};
-use crate::viz::StateLogger;
 
 /// The reach plug-in of one session: the handles found so far are its models.
 #[derive(Default)]
@@ -97,15 +95,7 @@ impl Reach {
             .filter(|o| ctx.spec.object.as_ref().is_none_or(|n| *n == o.name))
             .cloned()
             .collect();
-        let mut runner = Runner {
-            ctx,
-            robot,
-            d: d.clone(),
-            logger: StateLogger::new(CHUNK_S, &ctx.id),
-            sensors: SensorLogger::new(&ctx.id),
-            seed: ctx.spec.seed,
-            base_hold: None,
-        };
+        let mut runner = Runner::new(ctx, robot, d.clone());
         let start = runner.step(CHUNK_S).await?;
         let home_q: HashMap<String, Vec<f64>> = arms
             .iter()
