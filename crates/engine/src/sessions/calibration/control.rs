@@ -1,8 +1,9 @@
 //! End-effector control with the learned body schema (eq. 3.19) as a joint controller that
 //! runs next to the servos on the simulation thread, every millisecond (or every physics step
-//! when the simulation steps more coarsely, 2 ms for Zora): each period one
-//! damped-least-squares step of the commanded action along the learned model's Jacobian
-//! toward the target, within the joint limits. The actions are servo targets, as the
+//! when the simulation steps more coarsely, 2 ms for Zora): far from the target it follows
+//! the action an offline plan on the same model found (damped least squares with restarts),
+//! near it each period is one damped-least-squares step of the commanded action along the
+//! learned model's Jacobian toward the target, within the joint limits. The actions are servo targets, as the
 //! learned model maps commands (not measured angles) to poses; the loop never looks at the
 //! camera, so its error is the model's.
 
@@ -43,8 +44,15 @@ pub(super) struct SchemaReach {
     joint_index: Vec<usize>,
     limits_rad: Vec<[f64; 2]>,
     action: Vec<f64>,
+    /// Where the offline planner (with restarts) put the action: followed in joint space
+    /// until the part is near the target, so the loop does not stall in a local minimum of
+    /// the distance that a greedy descent from the start would meet.
+    goal: Option<Vec<f64>>,
     progress: Arc<Mutex<Progress>>,
 }
+
+/// Closer than this (m) the loop steers by the learned Jacobian rather than toward the plan.
+const NEAR_M: f64 = 0.05;
 
 impl SchemaReach {
     pub fn new(
@@ -54,6 +62,7 @@ impl SchemaReach {
         joint_index: Vec<usize>,
         limits_rad: Vec<[f64; 2]>,
         start: Vec<f64>,
+        goal: Option<Vec<f64>>,
     ) -> (SchemaReach, Arc<Mutex<Progress>>) {
         let progress = Arc::new(Mutex::new(Progress {
             action: start.clone(),
@@ -68,6 +77,7 @@ impl SchemaReach {
                 joint_index,
                 limits_rad,
                 action: start,
+                goal,
                 progress: progress.clone(),
             },
             progress,
@@ -78,6 +88,12 @@ impl SchemaReach {
     fn step(&mut self) -> Option<f64> {
         let p = self.schema.predict(&self.action, self.part).ok()?;
         let e = self.target_root_m - p.translation.vector;
+        if let Some(goal) = self.goal.as_ref().filter(|_| e.norm() > NEAR_M) {
+            for ((a, g), [lo, hi]) in self.action.iter_mut().zip(goal).zip(&self.limits_rad) {
+                *a = (*a + (g - *a).clamp(-MAX_STEP_RAD, MAX_STEP_RAD)).clamp(*lo, *hi);
+            }
+            return Some(e.norm());
+        }
         let j = self
             .schema
             .position_jacobian(&self.action, self.part)

@@ -617,6 +617,16 @@ impl Calibration {
                 continue;
             };
             runner.move_to(&body.arm, &q_start).await?;
+            let plan = mantis_bodyschema::reach(
+                &schema,
+                end,
+                target,
+                &q_start,
+                &body.limits_rad,
+                &mantis_bodyschema::ReachConfig::default(),
+            )
+            .ok()
+            .map(|r| r.action);
             let (controller, progress) = control::SchemaReach::new(
                 schema,
                 end,
@@ -624,6 +634,7 @@ impl Calibration {
                 body.arm.joint_index.clone(),
                 body.limits_rad.clone(),
                 q_start,
+                plan,
             );
             let wall = Instant::now();
             {
@@ -637,6 +648,7 @@ impl Calibration {
             control_wall_s += wall.elapsed().as_secs_f64();
             let done = lock(&progress).clone();
             control_periods += done.periods;
+
             control_busy_s += done.busy_s;
             let q_cmd = done.action;
             state = runner.move_to(&body.arm, &q_cmd).await?;
