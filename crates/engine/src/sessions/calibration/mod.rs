@@ -402,7 +402,7 @@ impl Calibration {
         let mut learner = Learner::new(body, opts)?;
         let mut faults = Faults::default();
         let mut recoveries: Vec<Recovery> = Vec::new();
-        // Per recovery being watched: was the schema found invalid since the fault?
+        // Per recovery being watched: has the schema answered the change yet?
         let mut watching: Vec<(usize, bool)> = Vec::new();
         let mut curve = Vec::new();
         let mut noise_m = Vec::new();
@@ -501,15 +501,17 @@ impl Calibration {
             for line in &flagged {
                 ctx.log_line(format!("sample {k}: {line}"));
             }
-            for (r, invalidated) in &mut watching {
+            for (r, changed) in &mut watching {
                 let rec = &mut recoveries[*r];
                 rec.models_sampled += models_sampled;
                 rec.recalled |= recalled;
                 rec.flagged.extend(flagged.iter().cloned());
-                if !valid {
-                    *invalidated = true;
+                // The schema answered the change once it has been found invalid or had a
+                // model replaced or recalled since; it has recovered when it is valid again.
+                if !valid || recalled || models_sampled > 0 {
+                    *changed = true;
                 }
-                if valid && rec.samples_to_recover.is_none() && *invalidated {
+                if valid && rec.samples_to_recover.is_none() && *changed {
                     rec.samples_to_recover = Some(k - rec.at_sample);
                 }
             }

@@ -91,7 +91,9 @@ pub struct Recovery {
     /// As scheduled: `blocked_joint:4@100`.
     pub fault: String,
     pub at_sample: u32,
-    /// Samples until the body schema was valid again; `None`: it never was in this run.
+    /// Samples from the change until the body schema, having been found invalid or had a
+    /// model replaced or recalled since, was valid again (0: answered on the sample of the
+    /// change); `None`: not in this run (never noticed, or never repaired).
     pub samples_to_recover: Option<u32>,
     /// Local models tried before it was.
     pub models_sampled: u32,
