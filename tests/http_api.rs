@@ -474,11 +474,7 @@ fn a_door_session_over_http_opens_the_drawer_and_answers_its_model_in_the_fit_sh
         "defaults filled in: {v}"
     );
     let id = v["id"].as_str().unwrap().to_owned();
-    let done = c.wait_for(
-        &format!("/api/v1/sessions/{id}"),
-        Duration::from_mins(3),
-        |v| v["status"] == "completed" || v["status"] == "failed",
-    );
+    let done = c.wait_ended(&id, Duration::from_mins(3));
     assert_eq!(done["status"], "completed", "{done}");
     let r = &done["result"];
     assert_eq!(r["kind"], "door");
@@ -535,11 +531,7 @@ fn a_calibration_session_over_http_learns_zora_and_reports_its_fault() {
         "defaults filled in: {v}"
     );
     let id = v["id"].as_str().unwrap().to_owned();
-    let done = c.wait_for(
-        &format!("/api/v1/sessions/{id}"),
-        Duration::from_mins(3),
-        |v| v["status"] == "completed" || v["status"] == "failed",
-    );
+    let done = c.wait_ended(&id, Duration::from_mins(3));
     assert_eq!(done["status"], "completed", "{done}");
     let r = &done["result"];
     assert_eq!(r["kind"], "calibration");

@@ -5,7 +5,7 @@
 //! under `metrics/<session>/calibration/`. Bad options exit 2 with one line naming them.
 
 use std::path::PathBuf;
-use std::process::{Command, Output};
+use std::process::Output;
 
 mod surfaces_support;
 use surfaces_support::{has_column, json_of, read_rrd};
@@ -15,12 +15,7 @@ fn data_dir() -> PathBuf {
 }
 
 fn mantis(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mantis"))
-        .args(args)
-        .env("MUJOCO_GL", "egl")
-        .env("MANTIS_DATA_DIR", data_dir())
-        .output()
-        .expect("the mantis binary runs")
+    surfaces_support::mantis_in(&data_dir(), args)
 }
 
 #[test]

@@ -15,12 +15,7 @@ fn data_dir() -> std::path::PathBuf {
 }
 
 fn mantis(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mantis"))
-        .args(args)
-        .env("MUJOCO_GL", "egl")
-        .env("MANTIS_DATA_DIR", data_dir())
-        .output()
-        .expect("the mantis binary runs")
+    surfaces_support::mantis_in(&data_dir(), args)
 }
 
 fn reach_json(robot: &str) -> serde_json::Value {

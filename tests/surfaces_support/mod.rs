@@ -184,6 +184,13 @@ impl Client {
     }
 
     /// Polls `GET path` until `done` holds, or panics after `timeout`.
+    /// Session `id` once it has ended (completed or failed), within `timeout`.
+    pub fn wait_ended(&self, id: &str, timeout: Duration) -> Value {
+        self.wait_for(&format!("/api/v1/sessions/{id}"), timeout, |v| {
+            v["status"] == "completed" || v["status"] == "failed"
+        })
+    }
+
     pub fn wait_for(&self, path: &str, timeout: Duration, done: impl Fn(&Value) -> bool) -> Value {
         let start = Instant::now();
         loop {
@@ -241,4 +248,14 @@ pub fn has_column(summary: &Value, path: &str, what: &str) -> bool {
         ["columns"]
         .as_object()
         .is_some_and(|c| c.keys().any(|k| k.contains(what)))
+}
+
+/// `mantis ARGS` with its store in `data_dir` and Mesa rendering.
+pub fn mantis_in(data_dir: &std::path::Path, args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_mantis"))
+        .args(args)
+        .env("MUJOCO_GL", "egl")
+        .env("MANTIS_DATA_DIR", data_dir)
+        .output()
+        .expect("the mantis binary runs")
 }
