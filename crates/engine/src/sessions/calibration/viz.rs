@@ -41,7 +41,14 @@ pub(super) fn show_layout(tel: &dyn Telemetry, session: &str) {
                     format!("+ /models/{s}/**"),
                 ],
             },
-            series("prediction error of the end part (m)", "prediction_error_m"),
+            LayoutView {
+                kind: ViewKind::TimeSeries,
+                name: "prediction error of the end part: babbling, then the test (m)".to_owned(),
+                contents: vec![
+                    format!("+ /{}", metrics_path(session, "prediction_error_m")),
+                    format!("+ /{}", metrics_path(session, "test_prediction_error_m")),
+                ],
+            },
             series("body schema valid (1) or not (0)", "valid"),
             series("local models sampled", "models_sampled"),
         ],
@@ -87,16 +94,17 @@ pub(super) fn log_frame(tel: &dyn Telemetry, session: &str, f: &Frame<'_>) {
         points_m: points(&f.world_from_predicted),
         radius_m: 0.02,
     });
-    if let Some(err) = f.prediction_error_m {
-        // The end part's uncertainty: a sphere as large as its latest prediction error.
-        if let Some(Some(end)) = f.world_from_predicted.last() {
-            let v = end.translation.vector;
-            tel.log(TelemetryEvent::Transform {
-                entity: models_path(session, "uncertainty"),
-                sim_time_s: t,
-                translation_m: [v.x, v.y, v.z],
-                rotation_xyzw: [0.0, 0.0, 0.0, 1.0],
-            });
+    // The end part's uncertainty: a sphere at its prediction, as large as its latest
+    // prediction error (resized only when a new error is known, moved with every frame).
+    if let Some(Some(end)) = f.world_from_predicted.last() {
+        let v = end.translation.vector;
+        tel.log(TelemetryEvent::Transform {
+            entity: models_path(session, "uncertainty"),
+            sim_time_s: t,
+            translation_m: [v.x, v.y, v.z],
+            rotation_xyzw: [0.0, 0.0, 0.0, 1.0],
+        });
+        if let Some(err) = f.prediction_error_m {
             tel.log(TelemetryEvent::primitive(
                 models_path(session, "uncertainty/sphere"),
                 Shape::Sphere {
