@@ -517,13 +517,7 @@ impl Calibration {
             }
             watching.retain(|(r, _)| recoveries[*r].samples_to_recover.is_none());
             let edges = learner.edges();
-            let structure_correct = valid
-                && body.structure_correct(
-                    &edges
-                        .iter()
-                        .map(|e| (e.parent, e.child, e.actions.clone()))
-                        .collect::<Vec<_>>(),
-                );
+            let structure_correct = valid && structure_correct(body, &edges);
             curve.push(CurvePoint {
                 sample: k + 1,
                 prediction_error_m,
@@ -684,12 +678,7 @@ impl Calibration {
 
         let edges = learner.edges();
         let structure = Structure {
-            correct: body.structure_correct(
-                &edges
-                    .iter()
-                    .map(|e| (e.parent, e.child, e.actions.clone()))
-                    .collect::<Vec<_>>(),
-            ) && learner.valid(),
+            correct: structure_correct(body, &edges) && learner.valid(),
             edges: schema_edges(body, &edges),
         };
         let mut diagnostics: CalibrationDiagnostics = learner.diagnostics(&body.part_names());
@@ -833,6 +822,15 @@ fn show(
             models_sampled: m.models_sampled,
         },
     );
+}
+
+/// Whether the learned edges relate every pair of parts through the joints between them.
+fn structure_correct(body: &Body, edges: &[learn::EdgeView]) -> bool {
+    let edges: Vec<(usize, usize, Vec<usize>)> = edges
+        .iter()
+        .map(|e| (e.parent, e.child, e.actions.clone()))
+        .collect();
+    body.structure_correct(&edges)
 }
 
 fn schema_edges(body: &Body, edges: &[learn::EdgeView]) -> Vec<SchemaEdge> {
