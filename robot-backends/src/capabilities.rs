@@ -105,4 +105,7 @@ impl Simulation for SimHandle {
     fn set_object_positions(&self, q: Vec<(String, f64)>) -> Pending<()> {
         SimHandle::set_object_positions(self, q)
     }
+    fn set_body_pose(&self, body: &str, world_from_body: Pose) -> Pending<()> {
+        SimHandle::set_body_pose(self, body, world_from_body)
+    }
 }

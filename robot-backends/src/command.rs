@@ -25,6 +25,7 @@ pub(crate) enum Command {
     SetStiffness(String, f64, Reply<()>),
     SetJointPositions(Vec<(String, f64)>, Reply<()>),
     SetObjectPositions(Vec<(String, f64)>, Reply<()>),
+    SetBodyPose(String, Pose, Reply<()>),
     SetBaseVelocity([f64; 3], Reply<()>),
     SetBasePose(BasePose, Reply<()>),
     SetGripper(String, f64, Reply<()>),

@@ -171,6 +171,12 @@ impl SimHandle {
         self.send(|r| Command::SetObjectPositions(q, r))
     }
 
+    /// Places a scene body that has a free joint (velocities zeroed) or is a mocap body.
+    pub fn set_body_pose(&self, body: &str, world_from_body: Pose) -> Pending<()> {
+        let body = body.to_owned();
+        self.send(|r| Command::SetBodyPose(body, world_from_body, r))
+    }
+
     /// Base velocity in the base frame. A differential drive ignores `vy_m_s`.
     pub fn set_base_velocity(&self, vx_m_s: f64, vy_m_s: f64, wz_rad_s: f64) -> Pending<()> {
         self.send(|r| Command::SetBaseVelocity([vx_m_s, vy_m_s, wz_rad_s], r))

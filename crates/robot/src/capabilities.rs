@@ -98,6 +98,9 @@ pub trait Simulation: Send + Sync {
     fn set_base_pose(&self, pose: BasePose) -> Pending<()>;
     /// Teleports scene objects' joints (from the closed position, radians or metres).
     fn set_object_positions(&self, q: Vec<(String, f64)>) -> Pending<()>;
+    /// Places a loose scene body (one with a free joint, velocities zeroed) or a fixed one
+    /// the scene lets sessions arrange (a mocap body: tables, boards, obstacles).
+    fn set_body_pose(&self, body: &str, world_from_body: Pose) -> Pending<()>;
 }
 
 /// Every capability: what a session needs of the robot it runs on. Implemented for every
@@ -215,5 +218,8 @@ impl<T: Simulation + ?Sized> Simulation for Arc<T> {
     }
     fn set_object_positions(&self, q: Vec<(String, f64)>) -> Pending<()> {
         (**self).set_object_positions(q)
+    }
+    fn set_body_pose(&self, body: &str, world_from_body: Pose) -> Pending<()> {
+        (**self).set_body_pose(body, world_from_body)
     }
 }

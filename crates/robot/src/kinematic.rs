@@ -850,4 +850,14 @@ impl Simulation for KinematicRobot {
             None => Ok(()),
         })
     }
+    /// There is no scene: every body name is unknown.
+    fn set_body_pose(&self, body: &str, _world_from_body: Pose) -> Pending<()> {
+        let name = body.to_owned();
+        self.run(move |_| {
+            Err(RobotError::UnknownObject {
+                name,
+                valid: Vec::new(),
+            })
+        })
+    }
 }

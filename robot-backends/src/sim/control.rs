@@ -9,7 +9,8 @@ use rand::rngs::StdRng;
 
 use super::model::Sim;
 use crate::BackendError;
-use crate::api::{BaseKind, BasePose, ControllerReport, RobotState};
+use crate::api::{BaseKind, BasePose, ControllerReport, Pose, RobotState};
+use crate::mujoco::array;
 use crate::command::ControllerRun;
 use crate::python::PyResultExt;
 
@@ -274,6 +275,59 @@ impl<'py> Sim<'py> {
             }
         })?;
         self.forward()
+    }
+
+    /// A free joint's qpos is position then quaternion (w, x, y, z); a mocap body's pose
+    /// lives in `mocap_pos` / `mocap_quat` rows of its own.
+    pub(super) fn set_body_pose(&mut self, body: &str, pose: &Pose) -> Result<(), BackendError> {
+        let placeable = |b: usize| {
+            self.meta.body_mocapid[b].is_some() || self.free_joint_of(b).is_some()
+        };
+        let Some(b) = self
+            .meta
+            .body_names
+            .iter()
+            .position(|n| n == body)
+            .filter(|&b| placeable(b))
+        else {
+            return Err(BackendError::UnknownObject {
+                name: body.to_owned(),
+                valid: (0..self.meta.body_names.len())
+                    .filter(|&b| placeable(b))
+                    .map(|b| self.meta.body_names[b].clone())
+                    .collect(),
+            });
+        };
+        let [x, y, z] = pose.position_m;
+        let [qx, qy, qz, qw] = pose.orientation_xyzw;
+        let norm = (qx * qx + qy * qy + qz * qz + qw * qw).sqrt();
+        if ![x, y, z, norm].iter().all(|v| v.is_finite()) || norm < 1e-9 {
+            return Err(BackendError::invalid(
+                format!("pose of {body}"),
+                format!("{pose:?} is not a finite position and non-zero quaternion"),
+            ));
+        }
+        let quat = [qw / norm, qx / norm, qy / norm, qz / norm];
+        if let Some(row) = self.meta.body_mocapid[b] {
+            let mocap_pos = array(&self.d, "mocap_pos").py_err(self.py)?;
+            let mocap_quat = array(&self.d, "mocap_quat").py_err(self.py)?;
+            self.write(&mocap_pos, |p| p[3 * row..3 * row + 3].copy_from_slice(&[x, y, z]))?;
+            self.write(&mocap_quat, |q| q[4 * row..4 * row + 4].copy_from_slice(&quat))?;
+        } else if let Some(j) = self.free_joint_of(b) {
+            let (qadr, dadr) = (self.meta.jnt_qposadr[j], self.meta.jnt_dofadr[j]);
+            self.write(&self.qpos, |q| {
+                q[qadr..qadr + 3].copy_from_slice(&[x, y, z]);
+                q[qadr + 3..qadr + 7].copy_from_slice(&quat);
+            })?;
+            self.write(&self.qvel, |v| v[dadr..dadr + 6].fill(0.0))?;
+        }
+        self.forward()
+    }
+
+    /// The free joint (MuJoCo type 0) that moves body `b`, if any.
+    fn free_joint_of(&self, b: usize) -> Option<usize> {
+        (0..self.meta.jnt_bodyid.len())
+            .find(|&j| self.meta.jnt_bodyid[j] == b && self.meta.jnt_type[j] == 0)
     }
 
     pub(super) fn set_base_velocity(&mut self, v: [f64; 3]) -> Result<(), BackendError> {

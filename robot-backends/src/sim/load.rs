@@ -196,5 +196,9 @@ fn read_meta(
         sensor_names: names(mj, m, OBJ_SENSOR, "nsensor")?,
         sensor_adr: copy_usize(np, m, "sensor_adr")?,
         geom_bodyid: copy_usize(np, m, "geom_bodyid")?,
+        body_mocapid: copy_f64(np, m, "body_mocapid")?
+            .into_iter()
+            .map(|v| (v >= 0.0).then_some(v as usize))
+            .collect(),
     })
 }

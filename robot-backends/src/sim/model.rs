@@ -37,6 +37,8 @@ pub(super) struct Meta {
     pub sensor_names: Vec<String>,
     pub sensor_adr: Vec<usize>,
     pub geom_bodyid: Vec<usize>,
+    /// Each body's row in `mocap_pos` / `mocap_quat`, if it is a mocap body.
+    pub body_mocapid: Vec<Option<usize>>,
 }
 
 impl Meta {

@@ -76,6 +76,7 @@ impl Sim<'_> {
             Command::SetStiffness(arm, k, r) => drop(r.send(self.set_stiffness(&arm, k))),
             Command::SetJointPositions(q, r) => drop(r.send(self.set_joint_positions(&q))),
             Command::SetObjectPositions(q, r) => drop(r.send(self.set_object_positions(&q))),
+            Command::SetBodyPose(b, p, r) => drop(r.send(self.set_body_pose(&b, &p))),
             Command::SetBaseVelocity(v, r) => drop(r.send(self.set_base_velocity(v))),
             Command::SetBasePose(p, r) => drop(r.send(self.set_base_pose(p))),
             Command::SetGripper(arm, o, r) => drop(r.send(self.set_gripper(&arm, o))),

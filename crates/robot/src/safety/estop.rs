@@ -184,6 +184,9 @@ impl<R: Simulation> Simulation for EmergencyStop<R> {
     fn set_object_positions(&self, q: Vec<(String, f64)>) -> Pending<()> {
         self.inner.set_object_positions(q)
     }
+    fn set_body_pose(&self, body: &str, world_from_body: Pose) -> Pending<()> {
+        self.inner.set_body_pose(body, world_from_body)
+    }
 }
 
 super::pass_through!(EmergencyStop);
