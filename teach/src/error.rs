@@ -61,6 +61,24 @@ pub enum TeachError {
         "fused precision is singular (smallest eigenvalue {min_eigenvalue:e}): the constraints leave a direction unconstrained"
     )]
     Underconstrained { min_eigenvalue: f64 },
+    #[error("unknown task {name:?}; valid tasks: {valid}")]
+    UnknownTask { name: String, valid: String },
+    #[error("the layout has no object {object:?} (it has: {available})")]
+    MissingLayoutObject { object: String, available: String },
+    #[error("recording has no column {column:?}")]
+    MissingColumn { column: String },
+    #[error("column {column:?}: {reason}")]
+    BadColumn {
+        column: String,
+        reason: &'static str,
+    },
+    #[error("recording {index}: {what}: expected {expected}, got {got}")]
+    RecordingMismatch {
+        index: usize,
+        what: &'static str,
+        expected: String,
+        got: String,
+    },
 }
 
 pub type Result<T> = std::result::Result<T, TeachError>;

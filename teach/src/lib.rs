@@ -17,9 +17,12 @@ pub mod constraints;
 pub mod demonstration;
 pub mod dtw;
 pub mod error;
+pub mod generate;
 pub mod kalman;
 pub mod learn;
 pub mod reproduce;
+pub mod skill;
+pub mod task;
 
 pub use constraints::{
     ConstraintConfig, ConstraintKind, ConstraintModel, ConstraintSpec, SpreadEstimator, TaskModel,
@@ -31,6 +34,7 @@ pub use dtw::{
     ddtw_derivatives, dtw_path, medoid,
 };
 pub use error::{Result, TeachError};
+pub use generate::{Recording, TeacherConfig, demonstrate, trim_idle};
 pub use kalman::{
     KalmanConfig, KalmanTrack, kalman_filter, kalman_smooth, kalman_smooth_with_gaps,
 };
@@ -39,4 +43,9 @@ pub use reproduce::{
     Gaussian, InformationTerm, ReproductionConfig, RobotState, dls_pseudo_inverse, fuse,
     incremental_step, joint_constraint_displacement, object_constraint_displacement,
     obstacle_attractor, product_of_gaussians, reproduction_step, task_to_joint_dls,
+};
+pub use skill::{Skill, SkillConfig, learn_skill};
+pub use task::{
+    Coverage, Layout, LayoutRanges, TaskKind, nominal_layout, placement_error_m, random_layout,
+    scale_board, swap_tables, wipe_coverage,
 };
