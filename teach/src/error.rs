@@ -61,6 +61,14 @@ pub enum TeachError {
         "fused precision is singular (smallest eigenvalue {min_eigenvalue:e}): the constraints leave a direction unconstrained"
     )]
     Underconstrained { min_eigenvalue: f64 },
+    #[error("the start configuration is in collision with obstacle {obstacle:?} (clearance included)")]
+    StartInCollision { obstacle: String },
+    #[error(
+        "no collision-free configuration reachable at time step {step} (t = {time_s} s): the roadmap was cut there"
+    )]
+    RoadmapCut { step: usize, time_s: f64 },
+    #[error("TP-GMM: {reason}")]
+    TpGmm { reason: &'static str },
 }
 
 pub type Result<T> = std::result::Result<T, TeachError>;

@@ -19,7 +19,9 @@ pub mod dtw;
 pub mod error;
 pub mod kalman;
 pub mod learn;
+pub mod plan;
 pub mod reproduce;
+pub mod tpgmm;
 
 pub use constraints::{
     ConstraintConfig, ConstraintKind, ConstraintModel, ConstraintSpec, SpreadEstimator, TaskModel,
@@ -35,8 +37,12 @@ pub use kalman::{
     KalmanConfig, KalmanTrack, kalman_filter, kalman_smooth, kalman_smooth_with_gaps,
 };
 pub use learn::{LearnConfig, LearnedTask, learn_task};
+pub use plan::{
+    GlobalConfig, GlobalPlan, Incremental, Kinematics, Obstacle, PlannerConfig, plan_global, u_shape,
+};
 pub use reproduce::{
     Gaussian, InformationTerm, ReproductionConfig, RobotState, dls_pseudo_inverse, fuse,
     incremental_step, joint_constraint_displacement, object_constraint_displacement,
     obstacle_attractor, product_of_gaussians, reproduction_step, task_to_joint_dls,
 };
+pub use tpgmm::{Frame, TpGmm, TpGmmConfig, fit_tpgmm};
