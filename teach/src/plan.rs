@@ -22,7 +22,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::constraints::{ConstraintKind, TaskModel};
 use crate::error::{Result, TeachError, non_negative, positive};
-use crate::reproduce::{Gaussian, InformationTerm, obstacle_attractor, task_to_joint_dls};
+use crate::reproduce::{Gaussian, InformationTerm, task_to_joint_dls};
 
 /// Step of the forward differences in the default body-point Jacobians, rad (or m).
 const FD_STEP: f64 = 1e-6;
@@ -228,9 +228,9 @@ impl Default for PlannerConfig {
             joint_variance_floor_rad2: 1e-4,
             use_joint_constraints: false,
             hold_orientation: None,
-            orientation_sigma_rad: 0.02,
+            orientation_sigma_rad: 0.01,
             obstacle_alpha_m: 0.05,
-            obstacle_beta: 1e-4,
+            obstacle_beta: 1e-5,
             clearance_m: 0.05,
             influence_m: 0.15,
             max_joint_step_rad: 0.1,
@@ -439,6 +439,31 @@ fn orientation_term(
     Ok(Some(InformationTerm::from_gaussian(&mapped)))
 }
 
+/// Eq. 8.25-8.26 for a box: the attractor α·n̂ away from the obstacle with covariance
+/// β·exp(d²)·I, d the distance to the box surface. The thesis treats an obstacle as a point
+/// x_O; for a box the retreat direction n̂ blends the direction away from the closest surface
+/// point (never into the box) with the direction away from the box centre (the thesis's x_O),
+/// so that a body point meeting a face off-centre slides towards the nearer edge instead of
+/// stopping dead in front of it. Inside the box only the centre direction exists. `None` at
+/// the centre itself (no direction).
+fn attractor(o: &Obstacle, p: [f64; 3], config: &PlannerConfig) -> Result<Option<Gaussian>> {
+    let p = Vector3::from(p);
+    let c = Vector3::from(o.closest_point([p.x, p.y, p.z]));
+    let from_center = (p - Vector3::from(o.center_m)).try_normalize(1e-12);
+    let d = (p - c).norm();
+    let dir = match ((p - c).try_normalize(1e-12), from_center) {
+        (Some(a), Some(b)) => (a + b).try_normalize(1e-12).unwrap_or(a),
+        (Some(a), None) => a,
+        (None, Some(b)) => b,
+        (None, None) => return Ok(None),
+    };
+    let variance = config.obstacle_beta * (d * d).exp();
+    Ok(Some(Gaussian::isotropic(
+        DVector::from_column_slice((dir * config.obstacle_alpha_m).as_slice()),
+        variance,
+    )?))
+}
+
 /// Obstacle attractors (eq. 8.25-8.26) for every body point within `influence_m` of an
 /// obstacle, at the obstacle's closest point, mapped through that point's Jacobian.
 fn obstacle_terms(
@@ -469,19 +494,9 @@ fn obstacle_terms(
     }
     let mut terms = Vec::with_capacity(near.len());
     for (pi, o) in near {
-        let p = points[pi];
-        let c = o.closest_point(p);
-        // Inside the box the closest point is the point itself: retreat from the centre.
-        let from = if o.distance_m(p) > 1e-9 { c } else { o.center_m };
-        if (0..3).all(|i| (from[i] - p[i]).abs() < 1e-12) {
+        let Some(g) = attractor(o, points[pi], config)? else {
             continue;
-        }
-        let g = obstacle_attractor(
-            &v3(from),
-            &v3(p),
-            config.obstacle_alpha_m,
-            config.obstacle_beta,
-        )?;
+        };
         if jacs[pi].shape() != (3, q.len()) {
             return Err(TeachError::DimensionMismatch {
                 what: "body point Jacobian columns (must be 3×dof)",
@@ -680,6 +695,9 @@ pub struct GlobalConfig {
     pub lift_margin_m: f64,
     /// Interpolants checked on each joint-space edge, besides its end nodes.
     pub segment_checks: usize,
+    /// Steered samples aim at the ideal tool position up to this far ahead in time, s, so
+    /// that the way around an obstacle starts before the arm reaches it.
+    pub lookahead_s: f64,
 }
 
 impl Default for GlobalConfig {
@@ -692,6 +710,7 @@ impl Default for GlobalConfig {
             target_sigma_m: 0.05,
             lift_margin_m: 0.05,
             segment_checks: 3,
+            lookahead_s: 2.0,
         }
     }
 }
@@ -714,7 +733,8 @@ impl GlobalConfig {
         }
         positive("sample_inflation", self.sample_inflation)?;
         non_negative("target_sigma_m", self.target_sigma_m)?;
-        non_negative("lift_margin_m", self.lift_margin_m)
+        non_negative("lift_margin_m", self.lift_margin_m)?;
+        non_negative("lookahead_s", self.lookahead_s)
     }
 }
 
@@ -778,8 +798,9 @@ fn standard_normal(rng: &mut StdRng) -> f64 {
 }
 
 /// Moves `target` out of the obstacles met on the straight tool path from `from`: the first
-/// obstacle (grown by `margin`) on the path is passed over its top, or (with probability ½)
-/// around the nearest vertical face, at the point where the path meets it.
+/// obstacle (grown by `margin`) on the path is passed over its top or (with probability ½)
+/// around its nearest vertical face across the direction of travel, at the point where the
+/// path meets it.
 fn lift_target(
     from: Vector3<f64>,
     target: Vector3<f64>,
@@ -788,26 +809,32 @@ fn lift_target(
     rng: &mut StdRng,
 ) -> Vector3<f64> {
     const PROBES: usize = 10;
+    let travel = target - from;
+    let dir = travel.try_normalize(1e-12).unwrap_or_else(Vector3::zeros);
     for i in 1..=PROBES {
-        let p = from + (target - from) * (i as f64 / PROBES as f64);
+        let p = from + travel * (i as f64 / PROBES as f64);
         let pa = [p.x, p.y, p.z];
         if let Some(o) = obstacles.iter().find(|o| o.distance_m(pa) < margin) {
             let mut out = p;
+            let mut best: Option<(f64, usize, f64)> = None;
             if rng.random::<bool>() {
-                out.z = o.top_m() + margin;
-            } else {
-                // Nearest vertical face of the grown box.
-                let mut best = (f64::INFINITY, 0usize, 0.0f64);
                 for axis in 0..2 {
+                    // Faces whose normal is across the travel: going around, not through.
+                    if dir[axis].abs() > 0.5 {
+                        continue;
+                    }
                     for s in [-1.0, 1.0] {
                         let face = o.center_m[axis] + s * (o.half_extents_m[axis] + margin);
                         let d = (face - p[axis]).abs();
-                        if d < best.0 {
-                            best = (d, axis, face);
+                        if best.is_none_or(|b| d < b.0) {
+                            best = Some((d, axis, face));
                         }
                     }
                 }
-                out[best.1] = best.2;
+            }
+            match best {
+                Some((_, axis, face)) => out[axis] = face,
+                None => out.z = o.top_m() + margin,
             }
             return out;
         }
@@ -896,7 +923,14 @@ pub fn plan_global(
         let mut order: Vec<usize> = (0..prev.len()).collect();
         order.sort_by(|&a, &b| prev[a].cost.total_cmp(&prev[b].cost));
         let best = &order[..global.parents_per_step.min(order.len())];
-        let ideal = ideal_tool_position(model, t, objects, &is_held, config)?;
+        // The ideal tool positions from t_k to t_k + lookahead, for the steered samples.
+        const LOOKAHEAD_SAMPLES: usize = 5;
+        let ideal = (0..=LOOKAHEAD_SAMPLES)
+            .map(|i| {
+                let ahead = global.lookahead_s * i as f64 / LOOKAHEAD_SAMPLES as f64;
+                ideal_tool_position(model, (t + ahead).min(t_end), objects, &is_held, config)
+            })
+            .collect::<Result<Option<Vec<_>>>>()?;
 
         let mut samples: Vec<DVector<f64>> = Vec::with_capacity(global.nodes_per_step);
         for &i in best {
@@ -910,15 +944,16 @@ pub fn plan_global(
         let mut slot = 0usize;
         while samples.len() < global.nodes_per_step {
             slot += 1;
-            let parent = if rng.random::<bool>() {
+            let parent = if rng.random_range(0..4) == 0 {
                 best[rng.random_range(0..best.len())]
             } else {
                 rng.random_range(0..prev.len())
             };
             let q_parent = &prev[parent].q;
             let c = &combined[parent];
-            match ideal {
-                Some(x_star) if slot % 2 == 0 => {
+            match &ideal {
+                Some(ahead) if slot % 2 == 0 => {
+                    let x_star = ahead[rng.random_range(0..ahead.len())];
                     let pose = kin.tool_pose(q_parent.as_slice());
                     let x = pose.translation.vector;
                     let noise = Vector3::from_fn(|_, _| standard_normal(&mut rng));

@@ -1,0 +1,348 @@
+//! The reproduction planners on PR2's right arm (torso fixed at 0.1 m): a reaching task
+//! learned from synthetic demonstrations — the tool moves sideways from S to a goal whose
+//! position varied between demonstrations, pointing down as for a top grasp — reproduced
+//! in free space, around a box, and against a U-shaped obstacle that traps the incremental
+//! method (thesis sec. 8.1.2, "Local Optimization with Obstacles" / "Global Optimization").
+
+#[path = "common/pr2.rs"]
+mod pr2;
+
+use mantis_math::{IkConfig, IkTarget, solve_ik};
+use mantis_teach::{
+    ConstraintConfig, ConstraintKind, ConstraintSpec, Demonstration, GlobalConfig, GlobalPlan,
+    Incremental, Kinematics, Obstacle, PlannerConfig, TaskModel, TeachError, fit_task_model,
+    plan_global, u_shape,
+};
+use nalgebra::{Unit, Vector3};
+use pr2::Pr2RightArm;
+
+/// Start of the tool (base frame), m: in front of the robot, right of its centre.
+const S: [f64; 3] = [0.6, -0.45, 0.85];
+/// Where the goal object is during reproduction (the mean of the demonstrations' goals).
+const G: [f64; 3] = [0.6, 0.0, 0.85];
+const HORIZON_STEPS: usize = 100;
+const DT_S: f64 = 0.1;
+
+/// Five demonstrations on a 10 s time base: the tool goes from S to its goal (goals spread
+/// by up to 5 cm around G) along a straight line with a smoothstep profile, arriving at 8 s
+/// and holding. The learned "goal" constraint (goal − tool) is therefore loose at the start
+/// (the spread of the goals) and tight at the end.
+fn task_model() -> TaskModel {
+    let offsets = [
+        [0.0, 0.0, 0.0],
+        [0.04, 0.03, 0.0],
+        [-0.03, 0.04, 0.02],
+        [0.02, -0.04, -0.02],
+        [-0.04, -0.02, 0.01],
+    ];
+    let t: Vec<f64> = (0..=HORIZON_STEPS).map(|k| k as f64 * DT_S).collect();
+    let demos: Vec<Demonstration> = offsets
+        .iter()
+        .map(|o| {
+            let goal: Vec<f64> = (0..3).map(|i| G[i] + o[i]).collect();
+            let rows: Vec<Vec<f64>> = t
+                .iter()
+                .map(|&t| {
+                    let u = (t / 8.0).clamp(0.0, 1.0);
+                    let phase = u * u * (3.0 - 2.0 * u);
+                    (0..3)
+                        .map(|i| goal[i] - (S[i] + (goal[i] - S[i]) * phase))
+                        .collect()
+                })
+                .collect();
+            Demonstration::from_rows(t.clone(), &rows).unwrap()
+        })
+        .collect();
+    let spec = ConstraintSpec {
+        name: "goal".into(),
+        kind: ConstraintKind::ObjectRelative,
+        columns: 0..3,
+    };
+    let model = fit_task_model(&demos, &[spec], &ConstraintConfig::default()).unwrap();
+    let v = model.constraint("goal").unwrap().mean_variance();
+    assert!(v[0] > 1e-4 && v[HORIZON_STEPS] < 1e-6, "{v:?}");
+    model
+}
+
+/// Tool at S pointing down (tool x along −z).
+fn start(arm: &Pr2RightArm) -> Vec<f64> {
+    let target = IkTarget::PositionAxis {
+        position: Vector3::from(S),
+        tool_axis: Unit::new_normalize(Vector3::x()),
+        direction: Unit::new_normalize(-Vector3::z()),
+    };
+    let seed = [-0.3, 0.5, -1.0, -1.5, 0.0, -0.8, 0.0];
+    solve_ik(&arm.chain, &target, &seed, &IkConfig::default())
+        .unwrap()
+        .q
+}
+
+fn objects() -> Vec<(String, [f64; 3])> {
+    vec![("goal".to_string(), G)]
+}
+
+fn tool(arm: &Pr2RightArm, q: &[f64]) -> Vector3<f64> {
+    arm.tool_pose(q).translation.vector
+}
+
+fn goal_error_m(arm: &Pr2RightArm, q: &[f64]) -> f64 {
+    (tool(arm, q) - Vector3::from(G)).norm()
+}
+
+fn min_distance_m(arm: &Pr2RightArm, q: &[f64], obstacles: &[Obstacle]) -> f64 {
+    arm.body_points(q)
+        .iter()
+        .flat_map(|p| obstacles.iter().map(|o| o.distance_m(*p)))
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// The incremental reproduction over the horizon; returns every configuration.
+fn run_incremental(
+    arm: &Pr2RightArm,
+    config: &PlannerConfig,
+    obstacles: &[Obstacle],
+) -> Vec<Vec<f64>> {
+    let model = task_model();
+    let mut planner = Incremental::new(&model, config.clone()).unwrap();
+    let mut path = vec![start(arm)];
+    for k in 1..=HORIZON_STEPS {
+        let q = path.last().unwrap();
+        let next = planner
+            .step(k as f64 * DT_S, q, arm, &objects(), obstacles)
+            .unwrap();
+        let largest = next
+            .iter()
+            .zip(q)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(largest <= config.max_joint_step_rad + 1e-12);
+        path.push(next);
+    }
+    path
+}
+
+/// A box across the straight path, its centre 2 cm beyond the path (a "small" obstacle in
+/// the thesis's sense).
+fn box_obstacle() -> Vec<Obstacle> {
+    vec![Obstacle::cuboid("box", [0.62, -0.22, 0.85], [0.03, 0.03, 0.03]).unwrap()]
+}
+
+/// Three walls 23 cm high around the tool's height; the 36 cm wide (inside) pocket opens
+/// towards S (−y) and its back wall stands across the straight path, 11 cm before the goal.
+/// The pocket is wider than twice `influence_m`, so on its centre line the side walls do not
+/// push: the tool enters, the back wall's attractors balance the goal's pull, and leaving
+/// over the walls would first need a move away from the goal — a local minimum.
+fn u_obstacle() -> Vec<Obstacle> {
+    u_shape("u", [0.6, -0.22, 0.835], [0.0, -1.0, 0.0], 0.4, 0.22, 0.23, 0.02).unwrap()
+}
+
+#[test]
+fn a_incremental_reaches_the_goal_in_free_space() {
+    let arm = Pr2RightArm::new();
+    let path = run_incremental(&arm, &PlannerConfig::default(), &[]);
+    let err = goal_error_m(&arm, path.last().unwrap());
+    eprintln!("free space: final error {err:.5} m");
+    assert!(err < 0.01, "final error {err} m");
+    // It follows the demonstrated timing: halfway (5 s) it is between S and G, not there.
+    let half = (tool(&arm, &path[50]) - Vector3::from(G)).norm();
+    assert!(half > 0.1 && half < 0.4, "{half}");
+}
+
+#[test]
+fn b_incremental_goes_around_a_box_and_keeps_clearance() {
+    let arm = Pr2RightArm::new();
+    let config = PlannerConfig::default();
+    let obstacles = box_obstacle();
+    // The box does block the straight path of the tool.
+    assert!((0..=20).any(|i| {
+        let s = i as f64 / 20.0;
+        let p: [f64; 3] = std::array::from_fn(|d| S[d] + (G[d] - S[d]) * s);
+        obstacles[0].distance_m(p) == 0.0
+    }));
+    let path = run_incremental(&arm, &config, &obstacles);
+    let err = goal_error_m(&arm, path.last().unwrap());
+    let clearance = path
+        .iter()
+        .map(|q| min_distance_m(&arm, q, &obstacles))
+        .fold(f64::INFINITY, f64::min);
+    eprintln!("box: final error {err:.5} m, smallest body-obstacle distance {clearance:.4} m");
+    assert!(err < 0.01, "final error {err} m");
+    assert!(clearance >= config.clearance_m, "came within {clearance} m");
+    // Without attractors the same run would go straight through the box.
+    let blind = run_incremental(&arm, &config, &[]);
+    let blind_min = blind
+        .iter()
+        .map(|q| min_distance_m(&arm, q, &obstacles))
+        .fold(f64::INFINITY, f64::min);
+    assert!(blind_min == 0.0, "{blind_min}");
+}
+
+/// Every node at least `clearance_m` from the obstacles and no edge touching them (checked
+/// at 10 interpolants).
+fn assert_collision_free(arm: &Pr2RightArm, plan: &GlobalPlan, obstacles: &[Obstacle], c: f64) {
+    for (k, q) in plan.q_rad.iter().enumerate() {
+        let d = min_distance_m(arm, q, obstacles);
+        assert!(d >= c - 1e-9, "node {k} at {d} m");
+    }
+    for (k, w) in plan.q_rad.windows(2).enumerate() {
+        for i in 1..10 {
+            let s = i as f64 / 10.0;
+            let q: Vec<f64> = w[0].iter().zip(&w[1]).map(|(a, b)| a + (b - a) * s).collect();
+            let d = min_distance_m(arm, &q, obstacles);
+            assert!(d > 0.0, "edge {k} enters an obstacle");
+        }
+    }
+}
+
+#[test]
+fn c_u_shape_traps_the_incremental_method_but_not_the_global_one() {
+    let arm = Pr2RightArm::new();
+    let config = PlannerConfig::default();
+    let obstacles = u_obstacle();
+    let path = run_incremental(&arm, &config, &obstacles);
+    let trapped = goal_error_m(&arm, path.last().unwrap());
+    let end = tool(&arm, path.last().unwrap());
+    eprintln!("U: incremental ends at {end:?}, {trapped:.3} m from the goal");
+    assert!(trapped > 0.10, "incremental got within {trapped} m");
+    // Trapped in the pocket, in front of the back wall (y < its front face at −0.13).
+    assert!(end.y < -0.13 && end.y > -0.33, "{end:?}");
+
+    let model = task_model();
+    let q0 = start(&arm);
+    for seed in 0..3 {
+        let global = GlobalConfig {
+            seed,
+            ..GlobalConfig::default()
+        };
+        let t0 = std::time::Instant::now();
+        let plan = plan_global(
+            &model,
+            &arm,
+            &q0,
+            &objects(),
+            &obstacles,
+            &[],
+            &config,
+            &global,
+        )
+        .unwrap();
+        let elapsed = t0.elapsed();
+        let err = goal_error_m(&arm, plan.q_rad.last().unwrap());
+        let top = plan
+            .q_rad
+            .iter()
+            .map(|q| tool(&arm, q).z)
+            .fold(f64::MIN, f64::max);
+        eprintln!(
+            "U: global seed {seed}: final error {err:.5} m, cost {:.1}, {} nodes, {} expanded, highest tool {top:.3} m, {elapsed:?}",
+            plan.cost, plan.nodes, plan.expanded
+        );
+        assert_eq!(plan.q_rad.len(), HORIZON_STEPS + 1);
+        assert_eq!(plan.q_rad[0], q0);
+        assert!(err < 0.02, "seed {seed}: final error {err} m");
+        assert_collision_free(&arm, &plan, &obstacles, config.clearance_m);
+        // It went over the walls (top at 0.95 m).
+        assert!(top > 0.95 + config.clearance_m - 1e-9, "{top}");
+        for w in plan.q_rad.windows(2) {
+            let d = w[0]
+                .iter()
+                .zip(&w[1])
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            assert!(d <= config.max_joint_step_rad + 1e-9);
+        }
+    }
+}
+
+fn angle_to_rad(arm: &Pr2RightArm, q: &[f64], target: &nalgebra::UnitQuaternion<f64>) -> f64 {
+    arm.tool_pose(q).rotation.angle_to(target)
+}
+
+#[test]
+fn d_orientation_hold_keeps_the_grasp_orientation() {
+    let arm = Pr2RightArm::new();
+    let hold = arm.tool_pose(&start(&arm)).rotation;
+    let free = run_incremental(&arm, &PlannerConfig::default(), &box_obstacle());
+    let free_worst = free
+        .iter()
+        .map(|q| angle_to_rad(&arm, q, &hold))
+        .fold(0.0, f64::max);
+    let config = PlannerConfig {
+        hold_orientation: Some(hold),
+        ..PlannerConfig::default()
+    };
+    let held = run_incremental(&arm, &config, &box_obstacle());
+    let worst = held
+        .iter()
+        .map(|q| angle_to_rad(&arm, q, &hold))
+        .fold(0.0, f64::max);
+    let err = goal_error_m(&arm, held.last().unwrap());
+    eprintln!(
+        "orientation: worst deviation {:.2}° held, {:.2}° without the hold; final error {err:.4} m",
+        worst.to_degrees(),
+        free_worst.to_degrees()
+    );
+    assert!(worst < 5f64.to_radians(), "{}°", worst.to_degrees());
+    assert!(free_worst > worst, "the hold made no difference");
+    assert!(err < 0.01, "{err}");
+}
+
+#[test]
+fn e_global_plans_are_deterministic_per_seed() {
+    let arm = Pr2RightArm::new();
+    let model = task_model();
+    let q0 = start(&arm);
+    let config = PlannerConfig::default();
+    let plan = |seed| {
+        plan_global(
+            &model,
+            &arm,
+            &q0,
+            &objects(),
+            &box_obstacle(),
+            &[],
+            &config,
+            &GlobalConfig {
+                seed,
+                nodes_per_step: 20,
+                ..GlobalConfig::default()
+            },
+        )
+        .unwrap()
+    };
+    let a = plan(7);
+    assert_eq!(a, plan(7));
+    assert_ne!(a.q_rad, plan(8).q_rad);
+}
+
+#[test]
+fn input_errors_are_reported() {
+    let arm = Pr2RightArm::new();
+    let model = task_model();
+    let q0 = start(&arm);
+    let config = PlannerConfig::default();
+    let global = GlobalConfig::default();
+    assert_eq!(
+        plan_global(&model, &arm, &q0, &[], &[], &[], &config, &global),
+        Err(TeachError::MissingObject {
+            constraint: "goal".into()
+        })
+    );
+    // The goal is held for the whole task: its constraint is dropped, the arm stays put.
+    let held = [(0.0, 10.0, "goal".to_string())];
+    let still = plan_global(&model, &arm, &q0, &[], &[], &held, &config, &global).unwrap();
+    assert!(still.q_rad.iter().all(|q| {
+        q.iter().zip(&q0).all(|(a, b)| (a - b).abs() < 1e-9)
+    }));
+    let around_start = Obstacle::cuboid("crate", S, [0.02; 3]).unwrap();
+    assert_eq!(
+        plan_global(&model, &arm, &q0, &objects(), &[around_start], &[], &config, &global),
+        Err(TeachError::StartInCollision {
+            obstacle: "crate".into()
+        })
+    );
+    assert!(matches!(
+        plan_global(&model, &arm, &q0[..6], &objects(), &[], &[], &config, &global),
+        Err(TeachError::DimensionMismatch { .. })
+    ));
+}
