@@ -20,9 +20,11 @@ pub mod error;
 pub mod generate;
 pub mod kalman;
 pub mod learn;
+pub mod plan;
 pub mod reproduce;
 pub mod skill;
 pub mod task;
+pub mod tpgmm;
 
 pub use constraints::{
     ConstraintConfig, ConstraintKind, ConstraintModel, ConstraintSpec, SpreadEstimator, TaskModel,
@@ -39,6 +41,9 @@ pub use kalman::{
     KalmanConfig, KalmanTrack, kalman_filter, kalman_smooth, kalman_smooth_with_gaps,
 };
 pub use learn::{LearnConfig, LearnedTask, learn_task};
+pub use plan::{
+    GlobalConfig, GlobalPlan, Incremental, Kinematics, Obstacle, PlannerConfig, plan_global, u_shape,
+};
 pub use reproduce::{
     Gaussian, InformationTerm, ReproductionConfig, RobotState, dls_pseudo_inverse, fuse,
     incremental_step, joint_constraint_displacement, object_constraint_displacement,
@@ -49,3 +54,4 @@ pub use task::{
     Coverage, Layout, LayoutRanges, TaskKind, nominal_layout, placement_error_m, random_layout,
     scale_board, swap_tables, wipe_coverage,
 };
+pub use tpgmm::{Frame, TpGmm, TpGmmConfig, fit_tpgmm};
