@@ -45,4 +45,4 @@ pub use reproduce::{
     incremental_step, joint_constraint_displacement, object_constraint_displacement,
     obstacle_attractor, product_of_gaussians, reproduction_step, task_to_joint_dls,
 };
-pub use tpgmm::{Frame, TpGmm, TpGmmConfig, fit_tpgmm};
+pub use tpgmm::{Frame, TpGmm, TpGmmConfig, TpGmmDemo, fit_tpgmm};

@@ -169,3 +169,87 @@ fn tpgmm_demonstrations_align_and_yield_frame_constraints() {
     assert!(window_mean(&v1, start.clone()) < window_mean(&v2, start));
     assert!(window_mean(&v2, end.clone()) < window_mean(&v1, end));
 }
+
+/// The TP-GMM baseline on the same recordings, leave one out: fitted on three
+/// demonstrations, reproduced with the fourth's frames; the end point (where the teacher
+/// reached frame 2) is compared with the held-out demonstration's. A frame-blind baseline
+/// (the mean end point of the three training demonstrations) shows what the frames buy.
+#[test]
+fn tpgmm_leave_one_out_reaches_the_held_out_frame2_end() {
+    use mantis_teach::{Frame, TpGmmConfig, TpGmmDemo, fit_tpgmm};
+    let lift = |p: [f64; 2]| [p[0], p[1], 0.0];
+    let kalman = KalmanConfig::default();
+    for smooth in [false, true] {
+        let demos: Vec<(TpGmmDemo, [f64; 3])> = (1..=4)
+            .map(|s| {
+                let (ee, f1, f2) = load(s);
+                let track = if smooth {
+                    kalman_smooth(&ee, &kalman).unwrap().positions().unwrap()
+                } else {
+                    ee
+                };
+                let hand: Vec<[f64; 3]> = (0..track.len())
+                    .map(|i| {
+                        let v = track.sample(i);
+                        [v[0], v[1], 0.0]
+                    })
+                    .collect();
+                let end = *hand.last().unwrap();
+                let frames = vec![Frame { origin_m: lift(f1) }, Frame { origin_m: lift(f2) }];
+                ((track.time_s().to_vec(), hand, frames), end)
+            })
+            .collect();
+        let mut errors = Vec::new();
+        let mut blind_errors = Vec::new();
+        for held in 0..demos.len() {
+            let train: Vec<TpGmmDemo> = demos
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| *i != held)
+                .map(|(_, (d, _))| d.clone())
+                .collect();
+            let model = fit_tpgmm(&train, &TpGmmConfig::default()).unwrap();
+            let ((time_s, _, frames), end) = &demos[held];
+            let repro = model.reproduce(frames, time_s).unwrap();
+            let last = repro.last().unwrap();
+            let err = ((last[0] - end[0]).powi(2) + (last[1] - end[1]).powi(2)).sqrt();
+            let blind: Vec<f64> = (0..2)
+                .map(|d| {
+                    demos
+                        .iter()
+                        .enumerate()
+                        .filter(|(i, _)| *i != held)
+                        .map(|(_, (_, e))| e[d])
+                        .sum::<f64>()
+                        / 3.0
+                })
+                .collect();
+            let blind_err = ((blind[0] - end[0]).powi(2) + (blind[1] - end[1]).powi(2)).sqrt();
+            eprintln!(
+                "TP-GMM LOO (smoothed: {smooth}) held-out {}: end error {err:.4} m (frame-blind {blind_err:.4} m), {} EM iterations, start error {:.4} m",
+                held + 1,
+                model.iterations,
+                ((repro[0][0] - demos[held].0.1[0][0]).powi(2)
+                    + (repro[0][1] - demos[held].0.1[0][1]).powi(2))
+                .sqrt()
+            );
+            errors.push(err);
+            blind_errors.push(blind_err);
+        }
+        let mean = errors.iter().sum::<f64>() / errors.len() as f64;
+        let blind_mean = blind_errors.iter().sum::<f64>() / blind_errors.len() as f64;
+        eprintln!("TP-GMM LOO (smoothed: {smooth}): mean end error {mean:.4} m, frame-blind {blind_mean:.4} m");
+        // Measured (smoothed): 12.9, 1.2, 0.9, 1.4 cm; frame-blind 53 cm on average. Held-out
+        // 1 puts frame 2 beyond the other three (an extrapolation), and its rotation, which
+        // translation-only frames ignore, differs most; the raw tracks' glitches cost a few
+        // centimetres more.
+        if smooth {
+            assert!(mean < 0.1 * blind_mean, "{mean} vs frame-blind {blind_mean}");
+            assert!(errors.iter().all(|&e| e < 0.15), "{errors:?}");
+            assert!(
+                errors.iter().filter(|&&e| e < 0.02).count() >= 3,
+                "{errors:?}"
+            );
+        }
+    }
+}
