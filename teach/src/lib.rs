@@ -54,4 +54,4 @@ pub use task::{
     Coverage, Layout, LayoutRanges, TaskKind, nominal_layout, placement_error_m, random_layout,
     scale_board, swap_tables, wipe_coverage,
 };
-pub use tpgmm::{Frame, TpGmm, TpGmmConfig, fit_tpgmm};
+pub use tpgmm::{Frame, TpGmm, TpGmmConfig, TpGmmDemo, fit_tpgmm};
