@@ -4,7 +4,7 @@
 
 mod surfaces_support;
 
-use mantis_engine::{Action, ActionKind, Fault, Frame, SessionKind, SessionSpec};
+use mantis_engine::{Action, ActionKind, EpisodeCommand, Fault, Frame, SessionKind, SessionSpec};
 use mantis_tui::crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
 use mantis_tui::{App, Effect};
 use serde_json::{Value, json};
@@ -48,6 +48,7 @@ fn console_input(kind: ActionKind) -> Vec<KeyEvent> {
         ActionKind::InjectFault => typed("fault block_joint r_elbow_flex_joint"),
         ActionKind::ClearFaults => vec![chr('c')],
         ActionKind::GetModels => vec![chr('m')],
+        ActionKind::Episode => typed("episode end"),
         ActionKind::SetStream => typed("stream off"),
         ActionKind::StreamSensors => typed("sensors off"),
         ActionKind::ListRecords => typed("records"),
@@ -132,6 +133,10 @@ fn sample(kind: ActionKind) -> Action {
         },
         ActionKind::ClearFaults => Action::ClearFaults { session },
         ActionKind::GetModels => Action::GetModels { session },
+        ActionKind::Episode => Action::Episode {
+            session,
+            command: EpisodeCommand::End,
+        },
         ActionKind::SetStream => Action::SetStream {
             target: "off".into(),
         },

@@ -32,18 +32,30 @@ fn at(p: [f64; 3]) -> Pose {
 fn bodies_are_placed_and_bad_names_list_the_placeable_ones() {
     let sim = spawn("pr2");
     raise_arm(&sim);
-    sim.set_body_pose("table_a", at([0.6, 0.25, 0.0])).wait().unwrap();
-    sim.set_body_pose("mug", at([0.6, 0.25, 0.75])).wait().unwrap();
-    sim.set_body_pose("obstacle_box", at([0.5, 0.0, 0.9])).wait().unwrap();
+    sim.set_body_pose("table_a", at([0.6, 0.25, 0.0]))
+        .wait()
+        .unwrap();
+    sim.set_body_pose("mug", at([0.6, 0.25, 0.75]))
+        .wait()
+        .unwrap();
+    sim.set_body_pose("obstacle_box", at([0.5, 0.0, 0.9]))
+        .wait()
+        .unwrap();
     let s = sim.step(0.5).wait().unwrap();
     let mug = body(&s, "mug").position_m;
     // Settles on the table top (0.70) with its centre 5 cm above.
-    assert!((mug[0] - 0.6).abs() < 0.005 && (mug[1] - 0.25).abs() < 0.005, "{mug:?}");
+    assert!(
+        (mug[0] - 0.6).abs() < 0.005 && (mug[1] - 0.25).abs() < 0.005,
+        "{mug:?}"
+    );
     assert!((mug[2] - 0.75).abs() < 0.005, "{mug:?}");
     assert!((body(&s, "obstacle_box").position_m[2] - 0.9).abs() < 1e-9);
     let e = sim.set_body_pose("floor", at([0.0; 3])).wait().unwrap_err();
     let text = e.to_string();
-    assert!(text.contains("floor") && text.contains("mug") && text.contains("table_b"), "{text}");
+    assert!(
+        text.contains("floor") && text.contains("mug") && text.contains("table_b"),
+        "{text}"
+    );
     let bad = Pose {
         position_m: [f64::NAN, 0.0, 0.0],
         orientation_xyzw: [0.0, 0.0, 0.0, 1.0],
@@ -53,28 +65,38 @@ fn bodies_are_placed_and_bad_names_list_the_placeable_ones() {
 
 /// Out of the tables' way: PR2 spawns with its arms stretched forward at table height.
 fn raise_arm(sim: &SimHandle) {
-    let r = sim.set_ee_target("r_arm", at([0.45, -0.2, 0.95])).wait().unwrap();
+    let r = sim
+        .set_ee_target("r_arm", at([0.45, -0.2, 0.95]))
+        .wait()
+        .unwrap();
     assert!(r.pos_error_m < 0.01, "{r:?}");
     sim.set_joint_positions(r.q_target.clone()).wait().unwrap();
-    let l = sim.set_ee_target("l_arm", at([0.2, 0.45, 1.1])).wait().unwrap();
+    let l = sim
+        .set_ee_target("l_arm", at([0.2, 0.45, 1.1]))
+        .wait()
+        .unwrap();
     sim.set_joint_positions(l.q_target.clone()).wait().unwrap();
 }
 
 fn tool(s: &RobotState) -> [f64; 3] {
-    s.world_from_ee.iter().find(|(a, _)| a == "r_arm").unwrap().1.position_m
+    s.world_from_ee
+        .iter()
+        .find(|(a, _)| a == "r_arm")
+        .unwrap()
+        .1
+        .position_m
 }
 
 /// Moves the tool in straight steps of 1 cm through IK, letting the servos follow.
 fn move_tool(sim: &SimHandle, to: [f64; 3]) -> RobotState {
-    let mut s = sim.step(0.0).wait().unwrap();
-    let from = tool(&s);
+    let from = tool(&sim.step(0.0).wait().unwrap());
     let d = ((0..3).map(|i| (to[i] - from[i]).powi(2)).sum::<f64>()).sqrt();
     let n = (d / 0.01).ceil().max(1.0) as usize;
     for k in 1..=n {
         let u = k as f64 / n as f64;
         let p = [0, 1, 2].map(|i| from[i] + u * (to[i] - from[i]));
         sim.set_ee_target("r_arm", at(p)).wait().unwrap();
-        s = sim.step(0.04).wait().unwrap();
+        sim.step(0.04).wait().unwrap();
     }
     sim.step(0.5).wait().unwrap()
 }
@@ -83,12 +105,20 @@ fn move_tool(sim: &SimHandle, to: [f64; 3]) -> RobotState {
 fn pr2_picks_up_the_mug_with_its_gripper() {
     let sim = spawn("pr2");
     raise_arm(&sim);
-    sim.set_body_pose("mug", at([0.55, 0.1, 0.75])).wait().unwrap();
-    sim.set_body_pose("table_a", at([0.55, 0.1, 0.0])).wait().unwrap();
+    sim.set_body_pose("mug", at([0.55, 0.1, 0.75]))
+        .wait()
+        .unwrap();
+    sim.set_body_pose("table_a", at([0.55, 0.1, 0.0]))
+        .wait()
+        .unwrap();
     sim.set_gripper("r_arm", 0.09).wait().unwrap();
     move_tool(&sim, [0.55, 0.1, 0.90]);
     let s = move_tool(&sim, [0.55, 0.1, 0.76]);
-    eprintln!("tool at grasp {:?}, mug {:?}", tool(&s), body(&s, "mug").position_m);
+    eprintln!(
+        "tool at grasp {:?}, mug {:?}",
+        tool(&s),
+        body(&s, "mug").position_m
+    );
     sim.set_gripper("r_arm", 0.0).wait().unwrap();
     sim.step(0.8).wait().unwrap();
     let s = move_tool(&sim, [0.55, 0.0, 0.92]);

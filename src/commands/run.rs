@@ -9,6 +9,7 @@ use clap::Args;
 use mantis_engine::{
     Action, CalibrationOptions, DoorOptions, Engine, EngineConfig, EngineError, Outcome,
     ScheduledFault, SessionKind, SessionReport, SessionSpec, SessionStatus, StartModel,
+    TeachOptions,
 };
 use mantis_telemetry::SinkSpec;
 
@@ -17,14 +18,15 @@ use super::run_batch::{self, Shard};
 
 #[derive(Args, Debug)]
 pub struct RunArgs {
-    /// Session kind: one that ends by itself (reach, door, calibration).
+    /// Session kind: one that ends by itself (reach, door, calibration, teach).
     pub kind: String,
     /// The robot: `pr2` by default, `zora` for calibration (the robot with a camera on its
     /// markers).
     #[arg(long)]
     pub robot: Option<String>,
-    #[arg(long, default_value = "kitchen")]
-    pub scene: String,
+    /// The scene: `kitchen` by default, `workshop` for teach.
+    #[arg(long)]
+    pub scene: Option<String>,
     /// One object of the scene, or `all` (the default).
     #[arg(long)]
     pub object: Option<String>,
@@ -40,7 +42,8 @@ pub struct RunArgs {
     /// Door sessions: do not learn or use priors from earlier openings.
     #[arg(long)]
     pub no_priors: bool,
-    /// Calibration: the arm to calibrate (the robot's first arm when absent).
+    /// Calibration: the arm to calibrate (the robot's first arm when absent). Teach: the
+    /// arm that reproduces the task (the first with a gripper when absent).
     #[arg(long)]
     pub arm: Option<String>,
     /// Calibration: motor-babbling samples (default 100).
@@ -67,6 +70,31 @@ pub struct RunArgs {
     /// Calibration: start from the robot's engineered model (`nominal`) or from nothing.
     #[arg(long, value_parser = ["scratch", "nominal"])]
     pub start: Option<String>,
+    /// Teach: the task, `pick_place` (default) or `wipe`.
+    #[arg(long)]
+    pub task: Option<String>,
+    /// Teach: demonstrations to learn from (default 4).
+    #[arg(long)]
+    pub demos: Option<u32>,
+    /// Teach: `generated` demonstrations (the seeded human-like teacher, default) or the
+    /// store's latest `stored` ones.
+    #[arg(long, value_parser = ["generated", "stored"])]
+    pub source: Option<String>,
+    /// Teach: `incremental` (default), `global`, or the `tpgmm` baseline.
+    #[arg(long, value_parser = ["incremental", "global", "tpgmm"])]
+    pub planner: Option<String>,
+    /// Teach: an obstacle the teacher never saw, `none` (default), `box` or `u_shape`.
+    #[arg(long, value_parser = ["none", "box", "u_shape"])]
+    pub obstacle: Option<String>,
+    /// Teach (pick_place): the tables exchange places at reproduction.
+    #[arg(long)]
+    pub swap_tables: bool,
+    /// Teach (wipe): the area inside the markers scaled by this factor (0.5 to 2).
+    #[arg(long, value_name = "F")]
+    pub board_scale: Option<f64>,
+    /// Teach: follow the teacher's joint angles too (same kinematics only).
+    #[arg(long)]
+    pub joint_constraints: bool,
     /// Trials to run (1 to 1000); trial k runs with seed `--seed` + k.
     #[arg(long, default_value_t = 1)]
     pub trials: u32,
@@ -95,6 +123,13 @@ pub struct RunArgs {
 }
 
 impl RunArgs {
+    /// The scene named, or the kind's usual one.
+    fn scene_for(&self, kind: SessionKind) -> String {
+        self.scene
+            .clone()
+            .unwrap_or_else(|| kind.default_scene().to_owned())
+    }
+
     /// The robot named, or the kind's usual one.
     fn robot_for(&self, kind: SessionKind) -> String {
         self.robot.clone().unwrap_or_else(|| {
@@ -155,7 +190,7 @@ fn calibration_options(
     kind: SessionKind,
     args: &RunArgs,
 ) -> Result<Option<Box<CalibrationOptions>>, String> {
-    let set = args.arm.is_some()
+    let set = (args.arm.is_some() && kind != SessionKind::Teach)
         || args.samples.is_some()
         || args.noise_pos.is_some()
         || args.noise_orient.is_some()
@@ -191,6 +226,50 @@ fn calibration_options(
         faults,
         start,
         ..d
+    })))
+}
+
+/// The teach options the command line sets (none for other kinds, which refuse them).
+fn teach_options(kind: SessionKind, args: &RunArgs) -> Result<Option<Box<TeachOptions>>, String> {
+    let set = args.task.is_some()
+        || args.demos.is_some()
+        || args.source.is_some()
+        || args.planner.is_some()
+        || args.obstacle.is_some()
+        || args.swap_tables
+        || args.board_scale.is_some()
+        || args.joint_constraints;
+    if kind != SessionKind::Teach && !set {
+        return Ok(None);
+    }
+    let d = TeachOptions::default();
+    let task = match &args.task {
+        Some(t) => t.parse().map_err(|e| format!("--task: {e}"))?,
+        None => d.task,
+    };
+    Ok(Some(Box::new(TeachOptions {
+        task,
+        demos: args.demos.unwrap_or(d.demos),
+        source: match &args.source {
+            Some(s) => s.parse().map_err(|e| format!("--source: {e}"))?,
+            None => d.source,
+        },
+        planner: match &args.planner {
+            Some(s) => s.parse().map_err(|e| format!("--planner: {e}"))?,
+            None => d.planner,
+        },
+        obstacle: match &args.obstacle {
+            Some(s) => s.parse().map_err(|e| format!("--obstacle: {e}"))?,
+            None => d.obstacle,
+        },
+        swap_tables: args.swap_tables,
+        board_scale: args.board_scale.unwrap_or(d.board_scale),
+        joint_constraints: args.joint_constraints,
+        arm: if kind == SessionKind::Teach {
+            args.arm.clone()
+        } else {
+            None
+        },
     })))
 }
 
@@ -267,7 +346,7 @@ fn child_args(args: &RunArgs) -> Vec<String> {
         "--robot".into(),
         args.robot_for(SessionKind::Door),
         "--scene".into(),
-        args.scene.clone(),
+        args.scene_for(SessionKind::Door),
     ];
     if let Some(o) = &args.object {
         out.extend(["--object".into(), o.clone()]);
@@ -309,6 +388,10 @@ pub fn run(global: &GlobalArgs, args: RunArgs) -> ExitCode {
         Ok(c) => c,
         Err(e) => return super::bad_input(e),
     };
+    let teach = match teach_options(kind, &args) {
+        Ok(t) => t,
+        Err(e) => return super::bad_input(e),
+    };
     let sink_spec = match SinkSpec::from_str(&global.rerun) {
         Ok(s) => s,
         Err(e) => return super::bad_input(e),
@@ -328,18 +411,19 @@ pub fn run(global: &GlobalArgs, args: RunArgs) -> ExitCode {
     let spec = SessionSpec {
         kind,
         robot: args.robot_for(kind),
-        scene: args.scene.clone(),
+        scene: args.scene_for(kind),
         object: args.object.clone().filter(|o| o != "all"),
         seed,
         trials,
         door: door_options(kind, &args),
         calibration,
+        teach,
     };
     let records = match global.records() {
         Ok(r) => r,
         Err(code) => return code,
     };
-    let procedural = kind == SessionKind::Door && args.scene == PROCEDURAL;
+    let procedural = kind == SessionKind::Door && args.scene.as_deref() == Some(PROCEDURAL);
     if procedural
         && let Some(o) = spec
             .object

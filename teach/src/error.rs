@@ -79,7 +79,9 @@ pub enum TeachError {
         expected: String,
         got: String,
     },
-    #[error("the start configuration is in collision with obstacle {obstacle:?} (clearance included)")]
+    #[error(
+        "the start configuration is in collision with obstacle {obstacle:?} (clearance included)"
+    )]
     StartInCollision { obstacle: String },
     #[error(
         "no collision-free configuration reachable at time step {step} (t = {time_s} s): the roadmap was cut there"

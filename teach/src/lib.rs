@@ -42,7 +42,8 @@ pub use kalman::{
 };
 pub use learn::{LearnConfig, LearnedTask, learn_task};
 pub use plan::{
-    GlobalConfig, GlobalPlan, Incremental, Kinematics, Obstacle, PlannerConfig, plan_global, u_shape,
+    GlobalConfig, GlobalPlan, Incremental, Kinematics, Obstacle, PlannerConfig, plan_global,
+    u_shape,
 };
 pub use reproduce::{
     Gaussian, InformationTerm, ReproductionConfig, RobotState, dls_pseudo_inverse, fuse,

@@ -1249,7 +1249,10 @@ mod tests {
         )
         .unwrap();
         assert_eq!(plan.q_rad.len(), 41);
-        let end = Planar.tool_pose(plan.q_rad.last().unwrap()).translation.vector;
+        let end = Planar
+            .tool_pose(plan.q_rad.last().unwrap())
+            .translation
+            .vector;
         assert!((end - Vector3::from(goal)).norm() < 0.01, "{end:?}");
         for w in plan.q_rad.windows(2) {
             let d = w[0]

@@ -87,7 +87,11 @@ pub struct TpGmm {
 pub type TpGmmDemo = (Vec<f64>, Vec<[f64; 3]>, Vec<Frame>);
 
 /// log N(x | μ, Σ) from a Cholesky factor.
-fn log_normal(x: &DVector<f64>, mean: &DVector<f64>, chol: &nalgebra::Cholesky<f64, nalgebra::Dyn>) -> f64 {
+fn log_normal(
+    x: &DVector<f64>,
+    mean: &DVector<f64>,
+    chol: &nalgebra::Cholesky<f64, nalgebra::Dyn>,
+) -> f64 {
     let d = x - mean;
     let maha = d.dot(&chol.solve(&d));
     let log_det: f64 = chol.l().diagonal().iter().map(|v| 2.0 * v.ln()).sum();
@@ -337,9 +341,11 @@ impl TpGmm {
                 info += p * (mean + Vector3::from(f.origin_m));
                 precision += p;
             }
-            let cov = precision.try_inverse().ok_or(TeachError::NotPositiveDefinite {
-                what: "product of the frames' Gaussians",
-            })?;
+            let cov = precision
+                .try_inverse()
+                .ok_or(TeachError::NotPositiveDefinite {
+                    what: "product of the frames' Gaussians",
+                })?;
             let m = cov * info;
             out.push(([m.x, m.y, m.z], cov));
         }
@@ -382,9 +388,7 @@ mod tests {
         let goal = [0.45, 0.15, -0.05];
         let frames = [Frame { origin_m: start }, Frame { origin_m: goal }];
         let path = model.reproduce(&frames, &[0.0, 1.0]).unwrap();
-        let err = |a: [f64; 3], b: [f64; 3]| {
-            (Vector3::from(a) - Vector3::from(b)).norm()
-        };
+        let err = |a: [f64; 3], b: [f64; 3]| (Vector3::from(a) - Vector3::from(b)).norm();
         assert!(err(path[0], start) < 0.01, "{:?}", path[0]);
         assert!(err(path[1], goal) < 0.01, "{:?}", path[1]);
         assert!(model.reproduce(&frames[..1], &[0.0]).is_err());
@@ -401,12 +405,20 @@ mod tests {
             .is_err()
         );
         assert!(fit_tpgmm(&[], &TpGmmConfig::default()).is_err());
-        let bad: TpGmmDemo = (vec![0.0, 1.0], vec![[0.0; 3]], vec![Frame { origin_m: [0.0; 3] }]);
+        let bad: TpGmmDemo = (
+            vec![0.0, 1.0],
+            vec![[0.0; 3]],
+            vec![Frame { origin_m: [0.0; 3] }],
+        );
         assert!(matches!(
             fit_tpgmm(&[bad], &TpGmmConfig::default()),
             Err(TeachError::DimensionMismatch { .. })
         ));
-        let few: TpGmmDemo = (vec![0.0, 1.0], vec![[0.0; 3]; 2], vec![Frame { origin_m: [0.0; 3] }]);
+        let few: TpGmmDemo = (
+            vec![0.0, 1.0],
+            vec![[0.0; 3]; 2],
+            vec![Frame { origin_m: [0.0; 3] }],
+        );
         assert!(matches!(
             fit_tpgmm(&[few], &TpGmmConfig::default()),
             Err(TeachError::TooFewSamples { .. })

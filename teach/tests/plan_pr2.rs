@@ -133,7 +133,16 @@ fn box_obstacle() -> Vec<Obstacle> {
 /// push: the tool enters, the back wall's attractors balance the goal's pull, and leaving
 /// over the walls would first need a move away from the goal — a local minimum.
 fn u_obstacle() -> Vec<Obstacle> {
-    u_shape("u", [0.6, -0.22, 0.835], [0.0, -1.0, 0.0], 0.4, 0.22, 0.23, 0.02).unwrap()
+    u_shape(
+        "u",
+        [0.6, -0.22, 0.835],
+        [0.0, -1.0, 0.0],
+        0.4,
+        0.22,
+        0.23,
+        0.02,
+    )
+    .unwrap()
 }
 
 #[test]
@@ -187,7 +196,11 @@ fn assert_collision_free(arm: &Pr2RightArm, plan: &GlobalPlan, obstacles: &[Obst
     for (k, w) in plan.q_rad.windows(2).enumerate() {
         for i in 1..10 {
             let s = i as f64 / 10.0;
-            let q: Vec<f64> = w[0].iter().zip(&w[1]).map(|(a, b)| a + (b - a) * s).collect();
+            let q: Vec<f64> = w[0]
+                .iter()
+                .zip(&w[1])
+                .map(|(a, b)| a + (b - a) * s)
+                .collect();
             let d = min_distance_m(arm, &q, obstacles);
             assert!(d > 0.0, "edge {k} enters an obstacle");
         }
@@ -331,18 +344,39 @@ fn input_errors_are_reported() {
     // The goal is held for the whole task: its constraint is dropped, the arm stays put.
     let held = [(0.0, 10.0, "goal".to_string())];
     let still = plan_global(&model, &arm, &q0, &[], &[], &held, &config, &global).unwrap();
-    assert!(still.q_rad.iter().all(|q| {
-        q.iter().zip(&q0).all(|(a, b)| (a - b).abs() < 1e-9)
-    }));
+    assert!(
+        still
+            .q_rad
+            .iter()
+            .all(|q| { q.iter().zip(&q0).all(|(a, b)| (a - b).abs() < 1e-9) })
+    );
     let around_start = Obstacle::cuboid("crate", S, [0.02; 3]).unwrap();
     assert_eq!(
-        plan_global(&model, &arm, &q0, &objects(), &[around_start], &[], &config, &global),
+        plan_global(
+            &model,
+            &arm,
+            &q0,
+            &objects(),
+            &[around_start],
+            &[],
+            &config,
+            &global
+        ),
         Err(TeachError::StartInCollision {
             obstacle: "crate".into()
         })
     );
     assert!(matches!(
-        plan_global(&model, &arm, &q0[..6], &objects(), &[], &[], &config, &global),
+        plan_global(
+            &model,
+            &arm,
+            &q0[..6],
+            &objects(),
+            &[],
+            &[],
+            &config,
+            &global
+        ),
         Err(TeachError::DimensionMismatch { .. })
     ));
 }

@@ -195,9 +195,13 @@ impl App {
     }
 
     /// Asks for the selected session's models every [`MODELS_POLL_S`] while a kind whose
-    /// models grow as it runs (door) runs, so its pane follows without a key press.
+    /// models grow as it runs (door, teach, record) runs, so its pane follows without a key
+    /// press.
     pub fn poll_live_models(&mut self) -> Vec<Effect> {
-        let door = self.selected_kind == Some(SessionKind::Door);
+        let door = matches!(
+            self.selected_kind,
+            Some(SessionKind::Door | SessionKind::Teach | SessionKind::Record)
+        );
         let running = matches!(
             self.selected_status,
             Some(SessionStatus::Running | SessionStatus::Paused)
@@ -236,10 +240,19 @@ impl App {
             return self.apply(intent);
         }
         match self.mode.clone() {
-            Mode::Normal => match keymap::intent_of(k) {
-                Some(intent) => self.apply(intent),
-                None => Vec::new(),
-            },
+            Mode::Normal => {
+                let recording = self
+                    .selected_kind
+                    .is_some_and(|kind| kind.accepts().contains(&ActionKind::Episode));
+                let intent = recording
+                    .then(|| keymap::episode_intent_of(k))
+                    .flatten()
+                    .or_else(|| keymap::intent_of(k));
+                match intent {
+                    Some(intent) => self.apply(intent),
+                    None => Vec::new(),
+                }
+            }
             Mode::Help => {
                 if k.code == KeyCode::Char(' ') {
                     return self.apply(Intent::EmergencyStop);
@@ -370,6 +383,10 @@ impl App {
                 self.mode = Mode::ConfirmRelease;
                 Vec::new()
             }
+            Intent::Episode(command) => match self.selected_or_log() {
+                Some(session) => vec![self.execute(Action::Episode { session, command })],
+                None => Vec::new(),
+            },
             Intent::Jog { axis, sign } => {
                 let (Some(session), Some(arm)) = (self.motion_session_or_log(), self.arm_or_log())
                 else {
@@ -569,6 +586,15 @@ impl App {
                     state.base.y_m,
                     state.base.yaw_rad,
                     q.join(", ")
+                ));
+            }
+            Outcome::Episode(s) => {
+                self.push_log(format!(
+                    "episode {} of {}: {} ({} stored)",
+                    s.episode,
+                    s.task,
+                    s.last,
+                    s.saved.len()
                 ));
             }
             Outcome::Models(models) => {

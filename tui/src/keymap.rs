@@ -2,6 +2,7 @@
 //! always lists exactly the keys that work.
 
 use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
+use mantis_engine::EpisodeCommand;
 
 /// What a key asks for, before it is turned into engine actions.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -37,6 +38,8 @@ pub enum Intent {
     OpenPrompt,
     Help,
     Quit,
+    /// An episode control of the selected recording session.
+    Episode(EpisodeCommand),
 }
 
 /// One row of the key map.
@@ -309,6 +312,58 @@ pub const CTRL_BINDINGS: &[Binding] = &[
     },
 ];
 
+/// The keys of a recording session, as robot-learning recorders have them; they take
+/// precedence over the base keys while a recording session is selected.
+pub const EPISODE_BINDINGS: &[Binding] = &[
+    key(
+        KeyCode::Enter,
+        "Enter",
+        "recording: start an episode (the task arranged anew)",
+        "start an episode",
+        Intent::Episode(EpisodeCommand::Start),
+    ),
+    key(
+        KeyCode::Right,
+        "Right",
+        "recording: end the episode now and store it",
+        "end + store the episode",
+        Intent::Episode(EpisodeCommand::End),
+    ),
+    key(
+        KeyCode::Left,
+        "Left",
+        "recording: re-record the episode from its start",
+        "re-record the episode",
+        Intent::Episode(EpisodeCommand::Rerecord),
+    ),
+    key(
+        KeyCode::Backspace,
+        "Backspace",
+        "recording: discard the episode",
+        "discard the episode",
+        Intent::Episode(EpisodeCommand::Discard),
+    ),
+    key(
+        KeyCode::Esc,
+        "Esc",
+        "recording: stop recording (ends the session)",
+        "stop recording",
+        Intent::StopSession,
+    ),
+];
+
+/// The intent of a key press while a recording session is selected, if it is one of
+/// [`EPISODE_BINDINGS`].
+pub fn episode_intent_of(ev: &KeyEvent) -> Option<Intent> {
+    if ev.modifiers.contains(KeyModifiers::CONTROL) {
+        return None;
+    }
+    EPISODE_BINDINGS
+        .iter()
+        .find(|b| b.code == ev.code)
+        .map(|b| b.intent)
+}
+
 /// The intent of a key press in the main screen, if it has one.
 pub fn intent_of(ev: &KeyEvent) -> Option<Intent> {
     let ctrl = ev.modifiers.contains(KeyModifiers::CONTROL);
@@ -346,6 +401,14 @@ pub const PROMPT_HELP: &[(&str, &str)] = &[
     (
         "start calibration zora [samples=N] [noise_pos=M] [fault=KIND:ARGS@N] [occlude=K]",
         "also noise_orient= outliers= start=nominal arm=",
+    ),
+    (
+        "start teach [task=pick_place|wipe] [demos=N] [planner=P] [obstacle=O]",
+        "also source=stored swap_tables= board_scale=",
+    ),
+    (
+        "start record [task=T] | episode start|end|rerecord|discard",
+        "Enter / Right / Left / Backspace",
     ),
     (
         "pause|resume|stop|session|state|models [ID]",

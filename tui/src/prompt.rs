@@ -2,8 +2,8 @@
 //! is out of reach for lack of a key.
 
 use mantis_engine::{
-    Action, CalibrationOptions, Fault, Frame, ScheduledFault, SessionKind, SessionSpec, SimFailure,
-    StartModel,
+    Action, CalibrationOptions, EpisodeCommand, Fault, Frame, ScheduledFault, SessionKind,
+    SessionSpec, SimFailure, StartModel, TeachOptions,
 };
 
 /// Defaults the prompt fills in: the selected session and arm, the console's robot and
@@ -90,6 +90,21 @@ pub fn parse(line: &str, ctx: &PromptContext<'_>) -> Result<PromptCommand, Strin
         "models" => run(Action::GetModels {
             session: session(0)?,
         }),
+        // `episode start|end|rerecord|discard [ID]`
+        "episode" => {
+            let usage = "episode start|end|rerecord|discard [ID]";
+            let command = match args.first().copied() {
+                Some("start") => EpisodeCommand::Start,
+                Some("end") => EpisodeCommand::End,
+                Some("rerecord" | "re-record") => EpisodeCommand::Rerecord,
+                Some("discard") => EpisodeCommand::Discard,
+                _ => return Err(usage.into()),
+            };
+            run(Action::Episode {
+                session: session(1)?,
+                command,
+            })
+        }
         "clear" | "clear_faults" => run(Action::ClearFaults {
             session: session(0)?,
         }),
@@ -207,7 +222,12 @@ fn parse_spec(args: &[&str], ctx: &PromptContext<'_>) -> Result<SessionSpec, Str
         .ok_or("start KIND [ROBOT] [SCENE] [OBJECT] [seed=N] [trials=N]")?
         .parse::<SessionKind>()
         .map_err(|e| format!("start: {e}"))?;
-    let mut spec = SessionSpec::new(kind, ctx.robot, ctx.scene);
+    // Teaching happens in its own scene, whatever the console's.
+    let scene = match kind {
+        SessionKind::Teach | SessionKind::Record => kind.default_scene(),
+        _ => ctx.scene,
+    };
+    let mut spec = SessionSpec::new(kind, ctx.robot, scene);
     if let Some(r) = pos.next() {
         r.clone_into(&mut spec.robot);
     }
@@ -235,13 +255,20 @@ fn parse_spec(args: &[&str], ctx: &PromptContext<'_>) -> Result<SessionSpec, Str
             Some(("object", v)) => spec.object = Some(v.to_owned()),
             Some(("robot", v)) => v.clone_into(&mut spec.robot),
             Some(("scene", v)) => v.clone_into(&mut spec.scene),
+            Some((k, v))
+                if matches!(kind, SessionKind::Teach | SessionKind::Record)
+                    && TEACH_OPTIONS.contains(&k) =>
+            {
+                teach_option(spec.teach.get_or_insert_with(Default::default), k, v)?;
+            }
             Some((k, v)) if CALIBRATION_OPTIONS.contains(&k) => {
                 calibration_option(spec.calibration.get_or_insert_with(Default::default), k, v)?;
             }
             Some((k, _)) => {
                 return Err(format!(
-                    "start: unknown option '{k}' (valid: seed, trials, object, robot, scene, {})",
-                    CALIBRATION_OPTIONS.join(", ")
+                    "start: unknown option '{k}' (valid: seed, trials, object, robot, scene, {}; teach and record: {})",
+                    CALIBRATION_OPTIONS.join(", "),
+                    TEACH_OPTIONS.join(", ")
                 ));
             }
             None => {}
@@ -261,6 +288,52 @@ const CALIBRATION_OPTIONS: &[&str] = &[
     "fault",
     "start",
 ];
+
+/// What `start teach|record … KEY=VALUE` sets.
+const TEACH_OPTIONS: &[&str] = &[
+    "task",
+    "demos",
+    "source",
+    "planner",
+    "obstacle",
+    "swap_tables",
+    "board_scale",
+    "joint_constraints",
+    "arm",
+];
+
+fn teach_option(t: &mut TeachOptions, key: &str, v: &str) -> Result<(), String> {
+    let flag = |v: &str| -> Result<bool, String> {
+        match v {
+            "true" | "yes" | "1" | "on" => Ok(true),
+            "false" | "no" | "0" | "off" => Ok(false),
+            _ => Err(format!("{key}: '{v}' is not yes or no")),
+        }
+    };
+    match key {
+        "task" => t.task = v.parse().map_err(|e| format!("task: {e}"))?,
+        "demos" => {
+            t.demos = v
+                .parse()
+                .map_err(|_| format!("demos: '{v}' is not an integer"))?;
+        }
+        "source" => t.source = v.parse()?,
+        "planner" => t.planner = v.parse()?,
+        "obstacle" => t.obstacle = v.parse()?,
+        "swap_tables" => t.swap_tables = flag(v)?,
+        "board_scale" => {
+            t.board_scale = v
+                .parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| format!("board_scale: '{v}' is not a number"))?;
+        }
+        "joint_constraints" => t.joint_constraints = flag(v)?,
+        "arm" => t.arm = Some(v.to_owned()),
+        _ => return Err(format!("start: unknown teach option '{key}'")),
+    }
+    Ok(())
+}
 
 fn calibration_option(c: &mut CalibrationOptions, key: &str, v: &str) -> Result<(), String> {
     let float = |v: &str| -> Result<f64, String> {

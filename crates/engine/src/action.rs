@@ -14,6 +14,8 @@ pub use crate::sessions::calibration::options::{
     CalibrationOptions, FaultChange, PartRef, ScheduledFault, StartModel,
 };
 pub use crate::sessions::door::options::DoorOptions;
+pub use crate::sessions::record::{EpisodeCommand, EpisodeStatus};
+pub use crate::sessions::teach::options::{DemoSource, ObstacleKind, Planner, TeachOptions};
 
 /// Short session identifier, e.g. `"s1"`.
 pub type SessionId = String;
@@ -53,6 +55,10 @@ pub struct SessionSpec {
     /// start model (defaults when absent).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub calibration: Option<Box<CalibrationOptions>>,
+    /// Teaching sessions: the task, the demonstrations, the situation and the planner
+    /// (defaults when absent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub teach: Option<Box<TeachOptions>>,
 }
 
 impl SessionSpec {
@@ -66,6 +72,7 @@ impl SessionSpec {
             trials: 1,
             door: None,
             calibration: None,
+            teach: None,
         }
     }
 
@@ -306,6 +313,12 @@ pub enum Action {
     GetModels {
         session: SessionId,
     },
+    /// Recording sessions: start an episode, end it (stored as a demonstration), re-record
+    /// it or discard it.
+    Episode {
+        session: SessionId,
+        command: EpisodeCommand,
+    },
     /// `off` | `spawn` | `connect[=URL]` | `save=FILE.rrd`.
     SetStream {
         target: String,
@@ -397,7 +410,8 @@ impl Action {
             | Action::DriveBase { session, .. }
             | Action::InjectFault { session, .. }
             | Action::ClearFaults { session }
-            | Action::GetModels { session } => Some(session),
+            | Action::GetModels { session }
+            | Action::Episode { session, .. } => Some(session),
             Action::EmergencyStop { session } | Action::ReleaseStop { session } => {
                 session.as_deref()
             }
@@ -422,6 +436,8 @@ pub enum Outcome {
     /// Stored sessions, newest first.
     Records(Vec<SessionRecord>),
     Record(RecordView),
+    /// Where a recording session's episodes stand.
+    Episode(EpisodeStatus),
     /// Done; for stream changes, the new target.
     Ack,
 }

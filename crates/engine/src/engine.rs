@@ -225,7 +225,8 @@ impl Engine {
             }
             action @ (Action::JogEndEffector { .. }
             | Action::SetGripper { .. }
-            | Action::DriveBase { .. }) => self.kind_command(action).await,
+            | Action::DriveBase { .. }
+            | Action::Episode { .. }) => self.kind_command(action).await,
             Action::EmergencyStop { session } => {
                 let targets = self.targets(session.as_deref())?;
                 let mut infos = Vec::new();
@@ -424,6 +425,15 @@ impl Engine {
                 });
             }
             cal.validate()?;
+        }
+        if let Some(teach) = &spec.teach {
+            if spec.kind != SessionKind::Teach {
+                return Err(EngineError::InvalidArgument {
+                    field: "teach".into(),
+                    reason: format!("teach options belong to teach sessions, not {}", spec.kind),
+                });
+            }
+            teach.validate()?;
         }
         Ok(())
     }

@@ -33,6 +33,12 @@ pub enum SessionKind {
     /// The robot learns its own body (thesis ch. 3): motor babbling watched by a camera,
     /// local models and their structure, faults noticed and repaired.
     Calibration,
+    /// A task learned from demonstrations (thesis ch. 8) and reproduced in new situations
+    /// and around obstacles: pick-and-place between two tables, wiping a board.
+    Teach,
+    /// Demonstrations recorded by teleoperation in the workshop, episode by episode
+    /// (start, end early, re-record, discard), each stored for teach sessions to learn from.
+    Record,
 }
 
 impl SessionKind {
@@ -42,6 +48,14 @@ impl SessionKind {
     /// The snake_case name (the serde one).
     pub fn as_str(self) -> &'static str {
         self.into()
+    }
+
+    /// The scene a session of this kind runs in unless told otherwise.
+    pub fn default_scene(self) -> &'static str {
+        match self {
+            SessionKind::Teach | SessionKind::Record => "workshop",
+            _ => "kitchen",
+        }
     }
 
     /// Every kind's name, in order.

@@ -35,9 +35,10 @@ mod table;
 mod viz;
 
 pub use action::{
-    Action, ActionKind, CalibrationOptions, DoorOptions, EngineEvent, EngineSnapshot, FaultChange,
-    Outcome, PartRef, RecordView, ScheduledFault, SensorReading, SensorStreams, SessionId,
-    SessionInfo, SessionSpec, SessionStatus, SessionView, StartModel,
+    Action, ActionKind, CalibrationOptions, DemoSource, DoorOptions, EngineEvent, EngineSnapshot,
+    EpisodeCommand, EpisodeStatus, FaultChange, ObstacleKind, Outcome, PartRef, Planner,
+    RecordView, ScheduledFault, SensorReading, SensorStreams, SessionId, SessionInfo, SessionSpec,
+    SessionStatus, SessionView, StartModel, TeachOptions,
 };
 pub use backend::{Backend, KinematicBackend, MujocoBackend};
 pub use engine::{Engine, EngineConfig, MAX_RECORDS_LISTED, MAX_TRIALS, TELEMETRY_APP_ID};
@@ -53,6 +54,7 @@ pub use sessions::door::report::{
     ArticulationModel, DoorEnd, DoorFailure, DoorReport, DoorTrial, PriorBenefit,
 };
 pub use sessions::reach::report::{Approach, HandleModel, ReachObject, ReachReport, ReachTrial};
+pub use sessions::teach::report::{ConstraintPhases, TaskModelView, TeachReport, TeachTrial};
 pub use table::{Align, Column, ReportTable, TableLines};
 // Stored records, re-exported for the front ends that show them.
 pub use mantis_store::{SessionRecord, StoreError, StreamInfo, TrackInfo};

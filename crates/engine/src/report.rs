@@ -8,6 +8,7 @@ use crate::kind::SessionKind;
 use crate::sessions::calibration::report::{BodySchemaModel, CalibrationReport};
 use crate::sessions::door::report::{ArticulationModel, DoorReport};
 use crate::sessions::reach::report::{HandleModel, ReachReport};
+use crate::sessions::teach::report::{TaskModelView, TeachReport};
 use crate::table::ReportTable;
 
 /// A finished session's result. JSON: the kind's report with `"kind"` naming the kind
@@ -19,6 +20,7 @@ pub enum SessionReport {
     Door(DoorReport),
     /// Boxed: the calibration report is many times the size of the others.
     Calibration(Box<CalibrationReport>),
+    Teach(Box<TeachReport>),
 }
 
 impl SessionReport {
@@ -28,6 +30,7 @@ impl SessionReport {
             SessionReport::Reach(_) => SessionKind::Reach,
             SessionReport::Door(_) => SessionKind::Door,
             SessionReport::Calibration(_) => SessionKind::Calibration,
+            SessionReport::Teach(_) => SessionKind::Teach,
         }
     }
 
@@ -37,6 +40,7 @@ impl SessionReport {
             SessionReport::Reach(r) => r.headline(),
             SessionReport::Door(r) => r.headline(),
             SessionReport::Calibration(r) => r.headline(),
+            SessionReport::Teach(r) => r.headline(),
         }
     }
 
@@ -46,6 +50,7 @@ impl SessionReport {
             SessionReport::Reach(r) => r.tables(),
             SessionReport::Door(r) => r.tables(),
             SessionReport::Calibration(r) => r.tables(),
+            SessionReport::Teach(r) => r.tables(),
         }
     }
 }
@@ -60,6 +65,10 @@ pub enum ObjectModel {
     Articulation(ArticulationModel),
     /// The robot's own body as a calibration session has learned it.
     BodySchema(BodySchemaModel),
+    /// The task a teaching session has learned, and how its reproductions go.
+    Task(TaskModelView),
+    /// A recording session's episodes: the one being recorded, the demonstrations stored.
+    Episodes(crate::sessions::record::EpisodeStatus),
 }
 
 /// What a session has modelled so far (`GetModels`).
@@ -78,11 +87,15 @@ impl Models {
         let mut handles = Vec::new();
         let mut articulations = Vec::new();
         let mut schemas = Vec::new();
+        let mut tasks = Vec::new();
+        let mut episodes = Vec::new();
         for m in &self.objects {
             match m {
                 ObjectModel::Handle(h) => handles.push(h),
                 ObjectModel::Articulation(a) => articulations.push(a),
                 ObjectModel::BodySchema(b) => schemas.push(b),
+                ObjectModel::Task(t) => tasks.push(t),
+                ObjectModel::Episodes(e) => episodes.push(e),
             }
         }
         let mut tables = Vec::new();
@@ -94,6 +107,12 @@ impl Models {
         }
         if !schemas.is_empty() {
             tables.push(BodySchemaModel::table(&schemas));
+        }
+        if !tasks.is_empty() {
+            tables.push(TaskModelView::table(&tasks));
+        }
+        if !episodes.is_empty() {
+            tables.push(crate::sessions::record::EpisodeStatus::table(&episodes));
         }
         tables
     }

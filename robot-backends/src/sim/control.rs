@@ -10,8 +10,8 @@ use rand::rngs::StdRng;
 use super::model::Sim;
 use crate::BackendError;
 use crate::api::{BaseKind, BasePose, ControllerReport, Pose, RobotState};
-use crate::mujoco::array;
 use crate::command::ControllerRun;
+use crate::mujoco::array;
 use crate::python::PyResultExt;
 
 /// Physics steps between two divergence checks (a check costs a few µs).
@@ -280,9 +280,8 @@ impl<'py> Sim<'py> {
     /// A free joint's qpos is position then quaternion (w, x, y, z); a mocap body's pose
     /// lives in `mocap_pos` / `mocap_quat` rows of its own.
     pub(super) fn set_body_pose(&mut self, body: &str, pose: &Pose) -> Result<(), BackendError> {
-        let placeable = |b: usize| {
-            self.meta.body_mocapid[b].is_some() || self.free_joint_of(b).is_some()
-        };
+        let placeable =
+            |b: usize| self.meta.body_mocapid[b].is_some() || self.free_joint_of(b).is_some();
         let Some(b) = self
             .meta
             .body_names
@@ -311,8 +310,12 @@ impl<'py> Sim<'py> {
         if let Some(row) = self.meta.body_mocapid[b] {
             let mocap_pos = array(&self.d, "mocap_pos").py_err(self.py)?;
             let mocap_quat = array(&self.d, "mocap_quat").py_err(self.py)?;
-            self.write(&mocap_pos, |p| p[3 * row..3 * row + 3].copy_from_slice(&[x, y, z]))?;
-            self.write(&mocap_quat, |q| q[4 * row..4 * row + 4].copy_from_slice(&quat))?;
+            self.write(&mocap_pos, |p| {
+                p[3 * row..3 * row + 3].copy_from_slice(&[x, y, z])
+            })?;
+            self.write(&mocap_quat, |q| {
+                q[4 * row..4 * row + 4].copy_from_slice(&quat)
+            })?;
         } else if let Some(j) = self.free_joint_of(b) {
             let (qadr, dadr) = (self.meta.jnt_qposadr[j], self.meta.jnt_dofadr[j]);
             self.write(&self.qpos, |q| {

@@ -11,6 +11,7 @@ pub mod actions;
 pub mod articulation;
 pub mod catalog;
 pub mod meta;
+pub mod record;
 pub mod records;
 pub mod safety;
 pub mod sessions;

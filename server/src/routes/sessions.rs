@@ -25,7 +25,7 @@ pub struct CreateSession {
     #[serde(skip_serializing_if = "Option::is_none")]
     #[schema(example = "cody")]
     pub robot: Option<String>,
-    /// Scene name (`GET /api/v1/scenes`); default `kitchen`.
+    /// Scene name (`GET /api/v1/scenes`); default `kitchen` (`workshop` for teach).
     #[serde(skip_serializing_if = "Option::is_none")]
     #[schema(example = "kitchen")]
     pub scene: Option<String>,
@@ -48,6 +48,45 @@ pub struct CreateSession {
     /// the start model.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub calibration: Option<CalibrationOptions>,
+    /// Teach sessions only: the task, the demonstrations, the situation, the planner.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub teach: Option<TeachOptions>,
+}
+
+/// Teach-session settings (`"teach": {…}` of a session); every field is optional.
+#[derive(Serialize, Deserialize, ToSchema, Default)]
+#[serde(deny_unknown_fields)]
+pub struct TeachOptions {
+    /// `pick_place` (default) or `wipe`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(example = "pick_place")]
+    pub task: Option<String>,
+    /// Demonstrations to learn from (1..64); default 4.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(minimum = 1, maximum = 64)]
+    pub demos: Option<u32>,
+    /// `generated` (the seeded human-like teacher, default) or `stored` (the store's
+    /// latest demonstrations of the task).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub source: Option<String>,
+    /// `incremental` (default), `global` or the `tpgmm` baseline.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub planner: Option<String>,
+    /// `none` (default), `box` or `u_shape`: an obstacle the teacher never saw.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub obstacle: Option<String>,
+    /// Pick-and-place: the tables exchange places at reproduction; default false.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub swap_tables: Option<bool>,
+    /// Wiping: the area inside the markers scaled by this factor (0.5..2); default 1.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub board_scale: Option<f64>,
+    /// Follow the teacher's joint angles too; default false.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub joint_constraints: Option<bool>,
+    /// The arm that reproduces; default: the first with a gripper.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub arm: Option<String>,
 }
 
 /// Calibration-session settings (`"calibration": {…}` of a session); every field is
@@ -122,8 +161,10 @@ pub struct DoorOptions {
 impl CreateSession {
     /// The engine's spec, with its defaults for what was left out. An unknown kind is the
     /// engine's own error, naming the valid kinds.
-    fn into_spec(self) -> Result<mantis_engine::SessionSpec, ApiError> {
-        self.kind.parse::<SessionKind>()?;
+    fn into_spec(mut self) -> Result<mantis_engine::SessionSpec, ApiError> {
+        let kind = self.kind.parse::<SessionKind>()?;
+        self.scene
+            .get_or_insert_with(|| kind.default_scene().to_owned());
         // Values only the engine's types judge (a fault's `KIND:ARGS@SAMPLE`) are the
         // client's mistake: answered 422 with the field's path.
         let bytes = serde_json::to_vec(&self).map_err(|e| ApiError::internal(e.to_string()))?;
@@ -150,6 +191,9 @@ pub struct SessionSpec {
     /// Calibration sessions: the settings, defaults filled in.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub calibration: Option<CalibrationOptions>,
+    /// Teach sessions: the settings, defaults filled in.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub teach: Option<TeachOptions>,
 }
 
 /// Where a session is in its life. `stopped`, `completed` and `failed` are final.

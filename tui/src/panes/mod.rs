@@ -5,7 +5,9 @@
 mod calibration;
 mod door;
 mod reach;
+mod record;
 mod table;
+mod teach;
 mod teleop;
 
 use mantis_engine::{Models, SessionKind, SessionView};
@@ -41,5 +43,7 @@ pub fn lines(view: &SessionView, models: Option<&Models>, width: usize) -> Vec<L
         SessionKind::Reach => reach::lines(view, models, width),
         SessionKind::Door => door::lines(view, models, width),
         SessionKind::Calibration => calibration::lines(view, models, width),
+        SessionKind::Teach => teach::lines(view, models, width),
+        SessionKind::Record => record::lines(view, models, width),
     }
 }

@@ -6,6 +6,8 @@
 pub(crate) mod calibration;
 pub(crate) mod door;
 pub(crate) mod reach;
+pub(crate) mod record;
+pub(crate) mod teach;
 mod teleop;
 
 use crate::action::ActionKind;
@@ -19,6 +21,8 @@ pub(crate) fn open(kind: SessionKind) -> Box<dyn SessionPlugin> {
         SessionKind::Reach => Box::<reach::Reach>::default(),
         SessionKind::Door => Box::<door::Door>::default(),
         SessionKind::Calibration => Box::<calibration::Calibration>::default(),
+        SessionKind::Teach => Box::<teach::Teach>::default(),
+        SessionKind::Record => Box::<record::Record>::default(),
     }
 }
 
@@ -54,10 +58,18 @@ mod tests {
         assert!(SessionKind::Reach.ends_by_itself());
         assert!(SessionKind::Door.ends_by_itself());
         assert!(SessionKind::Calibration.ends_by_itself());
+        assert!(SessionKind::Teach.ends_by_itself());
+        assert!(!SessionKind::Record.ends_by_itself());
         for action in ActionKind::ALL {
             let accepting = SessionKind::accepting(*action);
             if action.is_motion() {
-                assert_eq!(accepting, [SessionKind::Teleop], "{action}");
+                assert_eq!(
+                    accepting,
+                    [SessionKind::Teleop, SessionKind::Record],
+                    "{action}"
+                );
+            } else if *action == ActionKind::Episode {
+                assert_eq!(accepting, [SessionKind::Record], "{action}");
             } else {
                 assert!(accepting.is_empty(), "{action}: {accepting:?}");
             }

@@ -108,7 +108,7 @@ impl SessionPlugin for Teleop {
         ctx: &'a SessionCtx,
         robot: &'a dyn Robot,
     ) -> BoxFuture<'a, Result<SessionReport, SessionEnd>> {
-        Box::pin(self.run_loop(ctx, robot))
+        Box::pin(self.run_live(ctx, robot, true, None))
     }
 
     fn command<'a>(
@@ -127,8 +127,23 @@ impl SessionPlugin for Teleop {
     }
 }
 
+/// What a kind built on the live robot sees of it: every state the loop publishes.
+pub(crate) type StateHook<'a> = &'a (dyn Fn(&RobotState) + Sync);
+
 impl Teleop {
-    async fn execute(&self, ctx: &SessionCtx, action: Action) -> Result<Outcome, EngineError> {
+    /// Forgets the commanded tool poses (after the arm was teleported elsewhere, a jog
+    /// starts from where the tool now is).
+    pub(crate) fn forget_targets(&self) {
+        let mut cmds = lock(&self.commands);
+        cmds.jogs.clear();
+        cmds.base_from_target.clear();
+    }
+
+    pub(crate) async fn execute(
+        &self,
+        ctx: &SessionCtx,
+        action: Action,
+    ) -> Result<Outcome, EngineError> {
         match action {
             Action::JogEndEffector {
                 arm,
@@ -192,13 +207,19 @@ impl Teleop {
         }
     }
 
-    async fn run_loop(
+    /// The live loop until stopped. `ready`: put the arms in their ready pose first (a
+    /// kind that arranges its own start passes `false`); `hook` sees every state.
+    pub(crate) async fn run_live(
         &self,
         ctx: &SessionCtx,
         robot: &dyn Robot,
+        ready: bool,
+        hook: Option<StateHook<'_>>,
     ) -> Result<SessionReport, SessionEnd> {
         let d = robot.description().clone();
-        ready_pose(ctx, robot, &d).await?;
+        if ready {
+            ready_pose(ctx, robot, &d).await?;
+        }
         let mut state = ctx.publish_state(robot.state().wait_async().await?, true);
         let mut logger = StateLogger::new(TELEMETRY_PERIOD_S, &ctx.id);
         logger.maybe_log(&ctx.telemetry, &d, &state, true, 0.0);
@@ -233,6 +254,9 @@ impl Teleop {
                     last_broadcast = Instant::now();
                 }
                 state = ctx.publish_state(next, broadcast);
+                if let Some(hook) = hook {
+                    hook(&state);
+                }
                 logger.maybe_log(&ctx.telemetry, &d, &state, false, dt_s / pieces);
             }
             sensors.tick(ctx, robot, &d, state.sim_time_s).await?;

@@ -1,0 +1,983 @@
+//! The teaching session (thesis chapter 8): the robot learns a task from demonstrations and
+//! reproduces it in situations it was never shown. The demonstrations come from the store
+//! (recorded by teleoperation in a `record` session, or imported) or from the seeded
+//! human-like demonstrator; `mantis-teach` smooths them, aligns them in time and learns,
+//! per time step, where the hand is relative to every object and how tightly the teacher
+//! kept it there. Each trial arranges the workshop anew (objects placed within the
+//! demonstrated range, tables swapped, a board of another size, an obstacle across the
+//! path), reproduces the task with the robot's arm in MuJoCo — incrementally (a product of
+//! Gaussians per step), globally (a roadmap over the whole horizon), or by the TP-GMM
+//! baseline — and scores what the simulation did: where the mug ended, what the sponge
+//! wiped, how close the arm came to the obstacle.
+//!
+//! By concept: [`options`], [`scene`] (the workshop arranged, objects and obstacles read
+//! back), [`kinematics`] (the arm for the planners), [`viz`], [`report`].
+
+mod kinematics;
+pub(crate) mod options;
+pub(crate) mod report;
+pub(crate) mod scene;
+mod viz;
+
+use std::sync::Mutex;
+use std::time::Instant;
+
+use mantis_backends::api::RobotDescription;
+use mantis_robot::Robot;
+use mantis_teach::{
+    GlobalConfig, Incremental, Kinematics, Layout, LayoutRanges, Obstacle, PlannerConfig,
+    Recording, Skill, SkillConfig, TaskKind, TeacherConfig, TpGmm, TpGmmConfig, demonstrate,
+    learn_skill, placement_error_m, plan_global, random_layout, scale_board, swap_tables,
+    wipe_coverage,
+};
+use nalgebra::{DVector, Isometry3, UnitQuaternion, Vector3};
+
+use self::kinematics::ArmKinematics;
+use self::options::{DemoSource, ObstacleKind, Planner, TeachOptions};
+use self::report::{ConstraintPhases, TaskModelView, TeachReport, TeachTrial};
+use super::reach::approach::{CHUNK_S, Runner};
+use super::reach::arm::{ArmModel, arm_models, chain_q, solve};
+use crate::error::EngineError;
+use crate::motion::world_from_base;
+use crate::plugin::{BoxFuture, SessionPlugin};
+use crate::report::{ObjectModel, SessionReport};
+use crate::session::{SessionCtx, SessionEnd, lock};
+
+/// Seeds the demonstrator apart from the trials' layouts.
+const DEMO_SEED: u64 = 0xDE30_0000_0000_0001;
+const TRIAL_SEED: u64 = 0x7E57_0000_0000_0002;
+/// Where the tool waits before a reproduction (world, m): beside the body, above the tables.
+const START_TOOL_M: [f64; 3] = [0.42, -0.22, 0.95];
+/// Where PR2's other arm waits, out of the way.
+const TUCK_TOOL_M: [f64; 3] = [0.15, 0.50, 1.10];
+pub(crate) const GRIPPER_OPEN_M: f64 = 0.09;
+/// A mug this close to the closing gripper counts as grasped (held by the planners).
+const GRASP_RADIUS_M: f64 = 0.05;
+/// Pick-and-place succeeds with the mug upright on table_b within this distance of its
+/// centre (a 40 cm table: inside its middle fifth).
+const PLACE_TOLERANCE_M: f64 = 0.05;
+/// Wiping: the sponge's radius, how close to the board counts as touching, the coverage a
+/// success needs and how far past the markers it may stray.
+const SPONGE_RADIUS_M: f64 = 0.03;
+const CONTACT_TOLERANCE_M: f64 = 0.025;
+const WIPE_COVERAGE: f64 = 0.8;
+const WIPE_COVERAGE_WITH_OBSTACLE: f64 = 0.6;
+const WIPE_STRAY_M: f64 = 0.03;
+/// With an obstacle, a mug that ends this far from its place was held up on the way.
+const STUCK_M: f64 = 0.1;
+/// Robot seconds per second of the task's time base: a teacher's arm moves at up to 1 m/s,
+/// faster than the robot's servos track a moving target, so the robot reproduces the task
+/// at half the teacher's pace (the thesis's robots did the same at their own speed).
+const TIME_SCALE: f64 = 2.0;
+/// Largest joint change per reproduction step (0.75 rad/s at the time scale).
+const MAX_JOINT_STEP_RAD: f64 = 0.15;
+/// Pick-and-place: the hand point is this far behind the fingertips, so a grasp holds the
+/// mug between the finger pads (a grasp at the tips squeezes it out). Wiping presses the
+/// fingertips themselves to the board.
+const GRASP_DEPTH_M: f64 = 0.03;
+
+/// Where the task's hand is on the robot's tool, behind its tool frame (m).
+pub(crate) fn hand_depth_m(task: TaskKind) -> f64 {
+    match task {
+        TaskKind::PickPlace => GRASP_DEPTH_M,
+        TaskKind::Wipe => 0.0,
+    }
+}
+
+/// Robot time after the horizon for the mug to settle.
+const SETTLE_S: f64 = 0.8;
+
+/// The teaching plug-in of one session: the learned task and the trials so far.
+#[derive(Default)]
+pub(crate) struct Teach {
+    live: Mutex<Option<TaskModelView>>,
+}
+
+fn options(ctx: &SessionCtx) -> TeachOptions {
+    ctx.spec.teach.as_deref().cloned().unwrap_or_default()
+}
+
+fn teach_error(field: &str, e: impl std::fmt::Display) -> SessionEnd {
+    SessionEnd::Failed(EngineError::InvalidArgument {
+        field: format!("teach.{field}"),
+        reason: e.to_string(),
+    })
+}
+
+/// The arm that reproduces: the one asked for, or the first with a gripper.
+pub(crate) fn pick_arm(d: &RobotDescription, opts: &TeachOptions) -> Result<ArmModel, SessionEnd> {
+    let arms = arm_models(d)?;
+    let valid: Vec<String> = arms.iter().map(|a| a.arm.clone()).collect();
+    let found = match &opts.arm {
+        Some(name) => arms.into_iter().find(|a| a.arm == *name),
+        None => arms.into_iter().find(|a| a.tool == "gripper"),
+    };
+    found.ok_or_else(|| {
+        SessionEnd::Failed(match &opts.arm {
+            Some(name) => EngineError::UnknownArm {
+                name: name.clone(),
+                valid,
+            },
+            None => EngineError::InvalidArgument {
+                field: "robot".into(),
+                reason: format!("{} has no arm with a gripper to teach", d.robot),
+            },
+        })
+    })
+}
+
+impl SessionPlugin for Teach {
+    fn ends_by_itself(&self) -> bool {
+        true
+    }
+
+    fn check(&self, ctx: &SessionCtx, d: &RobotDescription) -> Result<(), EngineError> {
+        let opts = options(ctx);
+        opts.validate()?;
+        if d.scene != scene::SCENE {
+            return Err(EngineError::InvalidArgument {
+                field: "scene".into(),
+                reason: format!(
+                    "teaching runs in the {} scene (its tables, mug and board), not {}",
+                    scene::SCENE,
+                    d.scene
+                ),
+            });
+        }
+        pick_arm(d, &opts).map(|_| ()).map_err(|e| match e {
+            SessionEnd::Failed(e) => e,
+            SessionEnd::Stopped => EngineError::InvalidArgument {
+                field: "robot".into(),
+                reason: "stopped".into(),
+            },
+        })
+    }
+
+    fn run<'a>(
+        &'a self,
+        ctx: &'a SessionCtx,
+        robot: &'a dyn Robot,
+    ) -> BoxFuture<'a, Result<SessionReport, SessionEnd>> {
+        Box::pin(async move {
+            self.session(ctx, robot)
+                .await
+                .map(|r| SessionReport::Teach(Box::new(r)))
+        })
+    }
+
+    fn models(&self) -> Vec<ObjectModel> {
+        lock(&self.live)
+            .iter()
+            .cloned()
+            .map(ObjectModel::Task)
+            .collect()
+    }
+}
+
+/// The demonstrations and where they are stored.
+struct Demos {
+    recordings: Vec<Recording>,
+    ids: Vec<i64>,
+}
+
+/// The session's own demonstrations: generated and stored, or the store's latest.
+async fn demonstrations(
+    ctx: &SessionCtx,
+    opts: &TeachOptions,
+    robot_name: &str,
+) -> Result<Demos, SessionEnd> {
+    let task = opts.task.to_string();
+    match opts.source {
+        DemoSource::Generated => {
+            let ranges = LayoutRanges::default();
+            let teacher = TeacherConfig::default();
+            let mut recordings = Vec::new();
+            let mut ids = Vec::new();
+            for k in 0..u64::from(opts.demos) {
+                let seed = ctx.spec.seed.wrapping_mul(1_000).wrapping_add(k) ^ DEMO_SEED;
+                let layout = random_layout(opts.task, &ranges, seed);
+                let rec = demonstrate(opts.task, &layout, &teacher, seed)
+                    .map_err(|e| teach_error("demos", e))?;
+                if let Some(records) = &ctx.records {
+                    let new = mantis_store::NewDemonstration {
+                        task: task.clone(),
+                        robot: robot_name.to_owned(),
+                        session_id: ctx.record_id(),
+                        track_ids: Vec::new(),
+                        data: serde_json::json!({
+                            "columns": rec.columns(),
+                            "t_s": rec.time_s,
+                            "rows": rec.rows(),
+                            "source": "generated",
+                            "seed": seed,
+                            "objects": rec.objects.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>(),
+                            "joints": rec.joints,
+                            "layout": layout.objects,
+                            "kinematics": {"kind": "human_arm", "joints": rec.joints,
+                                "upper_arm_m": 0.30, "forearm_m": 0.27, "hand_m": 0.08,
+                                "shoulder_m": teacher.shoulder_m},
+                            "rate_hz": teacher.rate_hz,
+                        }),
+                    };
+                    match records.with(move |s| s.save_demonstration(&new)).await {
+                        Ok(id) => ids.push(id),
+                        Err(e) => ctx.log_line(format!("demonstration not stored: {e}")),
+                    }
+                }
+                recordings.push(rec);
+            }
+            Ok(Demos { recordings, ids })
+        }
+        DemoSource::Stored => {
+            let Some(records) = &ctx.records else {
+                return Err(SessionEnd::Failed(EngineError::NoStore));
+            };
+            let t = task.clone();
+            let mut stored = records
+                .with(move |s| s.list_demonstrations(Some(&t)))
+                .await
+                .map_err(|e| SessionEnd::Failed(EngineError::Store(std::sync::Arc::new(e))))?;
+            stored.sort_by_key(|d| std::cmp::Reverse(d.id));
+            stored.truncate(opts.demos as usize);
+            if stored.is_empty() {
+                return Err(teach_error(
+                    "source",
+                    format!(
+                        "the store has no demonstrations of {task}: record or import some, or use the generated ones"
+                    ),
+                ));
+            }
+            let mut recordings = Vec::new();
+            let mut ids = Vec::new();
+            for d in &stored {
+                let series = mantis_store::series_of(d)
+                    .map_err(|e| teach_error("source", format!("demonstration {}: {e}", d.id)))?;
+                let rec = Recording::from_columns(&series.columns, &series.t_s, &series.rows)
+                    .map_err(|e| teach_error("source", format!("demonstration {}: {e}", d.id)))?;
+                recordings.push(rec);
+                ids.push(d.id);
+            }
+            Ok(Demos { recordings, ids })
+        }
+    }
+}
+
+/// The trial's situation: objects placed within the demonstrated range, then changed as asked.
+fn trial_layout(opts: &TeachOptions, seed: u64) -> Result<Layout, SessionEnd> {
+    let mut layout = random_layout(opts.task, &LayoutRanges::default(), seed ^ TRIAL_SEED);
+    if opts.swap_tables {
+        layout = swap_tables(&layout);
+    }
+    if opts.board_scale != 1.0 {
+        layout =
+            scale_board(&layout, opts.board_scale).map_err(|e| teach_error("board_scale", e))?;
+    }
+    Ok(layout)
+}
+
+fn v3(p: &Vector3<f64>) -> [f64; 3] {
+    [p.x, p.y, p.z]
+}
+
+fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+/// Joint targets that put the tool at `world_p` with `world_r` (the chain's own IK).
+fn ik_world(
+    arm: &ArmModel,
+    world_from_base: &Isometry3<f64>,
+    world_p: [f64; 3],
+    world_r: UnitQuaternion<f64>,
+    seed_q: &[f64],
+    seed: u64,
+) -> Option<Vec<f64>> {
+    let world_from_tool = Isometry3::from_parts(Vector3::from(world_p).into(), world_r);
+    let target = mantis_math::IkTarget::Pose(world_from_base.inverse() * world_from_tool);
+    solve(&arm.chain, &target, seed_q, seed).ok().map(|s| s.q)
+}
+
+/// A few damped least-squares steps of the free joints towards a tool position and
+/// orientation (how the baseline's hand path is followed).
+fn dls_track(kin: &ArmKinematics, q: &[f64], p: [f64; 3], r: &UnitQuaternion<f64>) -> Vec<f64> {
+    let mut q = q.to_vec();
+    let limits = kin.limits_rad();
+    for _ in 0..8 {
+        let now = kin.tool_pose(&q);
+        let e_p = Vector3::from(p) - now.translation.vector;
+        let e_r = (r * now.rotation.inverse()).scaled_axis();
+        let mut e = DVector::zeros(6);
+        e.fixed_rows_mut::<3>(0).copy_from(&e_p);
+        e.fixed_rows_mut::<3>(3).copy_from(&(e_r * 0.3));
+        let j = kin.tool_jacobian(&q);
+        let jjt = &j * j.transpose() + nalgebra::DMatrix::identity(6, 6) * 0.05f64.powi(2);
+        let Some(inv) = jjt.try_inverse() else {
+            break;
+        };
+        let dq = j.transpose() * inv * e;
+        let step = dq.amax();
+        let scale = if step > 0.1 { 0.1 / step } else { 1.0 };
+        for (i, v) in q.iter_mut().enumerate() {
+            *v = (*v + scale * dq[i]).clamp(limits[i].0, limits[i].1);
+        }
+        if e_p.norm() < 1e-3 {
+            break;
+        }
+    }
+    q
+}
+
+/// The arm's closest approach to the obstacles (tool, wrist, elbow; the mug when held).
+fn obstacle_distance(
+    kin: &ArmKinematics,
+    q: &[f64],
+    held_mug: Option<[f64; 3]>,
+    obstacles: &[Obstacle],
+) -> Option<f64> {
+    if obstacles.is_empty() {
+        return None;
+    }
+    let mut pts = kin.body_points(q);
+    pts.extend(held_mug);
+    pts.iter()
+        .flat_map(|p| obstacles.iter().map(move |o| o.distance_m(*p)))
+        .reduce(f64::min)
+}
+
+/// When the learned gripper closes and opens again, on the task's time base.
+fn grasp_interval(skill: &Skill) -> Option<(f64, f64)> {
+    let dt = skill.dt_s.max(0.02);
+    let steps = (skill.duration_s / dt).ceil() as usize;
+    let mut close = None;
+    for k in 0..=steps {
+        let t = k as f64 * dt;
+        let c = skill.gripper_closed_at(t);
+        match (close, c) {
+            (None, true) => close = Some(t),
+            (Some(a), false) => return Some((a, t)),
+            _ => {}
+        }
+    }
+    close.map(|a| (a, skill.duration_s))
+}
+
+fn phases(skill: &Skill) -> Vec<ConstraintPhases> {
+    skill
+        .tight_phases()
+        .into_iter()
+        .map(|(constraint, spans)| ConstraintPhases {
+            constraint,
+            tight_s: spans.into_iter().map(|(a, b)| [a, b]).collect(),
+        })
+        .collect()
+}
+
+/// What one reproduction did, before it is scored.
+struct Run {
+    tool_path: Vec<[f64; 3]>,
+    min_obstacle_m: Option<f64>,
+    duration_s: f64,
+    planning_s: f64,
+    no_plan: Option<String>,
+    mug_lifted: bool,
+}
+
+impl Teach {
+    fn show(&self, f: impl FnOnce(&mut TaskModelView)) {
+        if let Some(v) = lock(&self.live).as_mut() {
+            f(v);
+        }
+    }
+
+    async fn session(
+        &self,
+        ctx: &SessionCtx,
+        robot: &dyn Robot,
+    ) -> Result<TeachReport, SessionEnd> {
+        let d = robot.description().clone();
+        let opts = options(ctx);
+        opts.validate()?;
+        let arm = pick_arm(&d, &opts)?;
+        let tel = ctx.telemetry.get();
+        viz::show_layout(tel.as_ref(), &ctx.id);
+        ctx.set_progress(0.0, Some("demonstrations".into()));
+        let demos = demonstrations(ctx, &opts, &d.robot).await?;
+        viz::log_demos(
+            tel.as_ref(),
+            &ctx.id,
+            &demos
+                .recordings
+                .iter()
+                .map(|r| r.hand_m.clone())
+                .collect::<Vec<_>>(),
+        );
+        ctx.set_progress(0.02, Some("learning".into()));
+        let started = Instant::now();
+        let (task, recs) = (opts.task, demos.recordings.clone());
+        let skill =
+            tokio::task::spawn_blocking(move || learn_skill(task, &recs, &SkillConfig::default()))
+                .await
+                .map_err(|e| {
+                    SessionEnd::Failed(EngineError::TaskFailed {
+                        what: "learning the task".into(),
+                        source: std::sync::Arc::new(e),
+                    })
+                })?
+                .map_err(|e| teach_error("demos", e))?;
+        let learning_s = started.elapsed().as_secs_f64();
+        let constraints = phases(&skill);
+        ctx.log_line(format!(
+            "learned {} from {} demonstrations in {:.0} ms: horizon {:.1} s, constraints {}",
+            opts.task,
+            demos.recordings.len(),
+            learning_s * 1e3,
+            skill.duration_s,
+            skill
+                .model
+                .constraints
+                .iter()
+                .map(|c| c.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+        *lock(&self.live) = Some(TaskModelView {
+            task: opts.task.to_string(),
+            demos: opts.demos,
+            horizon_s: skill.duration_s,
+            phase: "learned".into(),
+            time_s: 0.0,
+            relevance: skill.relevance(0.0),
+            constraints: constraints.clone(),
+            trials_done: 0,
+            successes: 0,
+        });
+        let tpgmm = if opts.planner == Planner::Tpgmm {
+            Some(fit_baseline(&skill, &demos.recordings)?)
+        } else {
+            None
+        };
+        let mut runner = Runner::new(ctx, robot, d.clone());
+        let seeds: Vec<u64> = ctx.spec.trial_seeds().collect();
+        let mut trials = Vec::new();
+        for (k, &seed) in seeds.iter().enumerate() {
+            ctx.set_progress(
+                0.05 + 0.95 * k as f64 / seeds.len() as f64,
+                Some(format!("trial {} of {}", k + 1, seeds.len())),
+            );
+            runner.seed = seed;
+            let trial = self
+                .trial(&mut runner, &arm, &opts, &skill, tpgmm.as_ref(), seed)
+                .await?;
+            ctx.log_line(format!(
+                "trial {} (seed {seed}): {}, error {:.1} mm{}{}",
+                k + 1,
+                if trial.success { "success" } else { "failed" },
+                trial.final_error_m * 1e3,
+                trial
+                    .min_obstacle_distance_m
+                    .map_or_else(String::new, |m| format!(", obstacle {:.0} mm", m * 1e3)),
+                trial
+                    .failure
+                    .as_ref()
+                    .map_or_else(String::new, |f| format!(" ({f})")),
+            ));
+            let ok = trial.success;
+            self.show(|v| {
+                v.trials_done += 1;
+                v.successes += u32::from(ok);
+            });
+            trials.push(trial);
+        }
+        self.show(|v| v.phase = "done".into());
+        let success_rate = if trials.is_empty() {
+            0.0
+        } else {
+            trials.iter().filter(|t| t.success).count() as f64 / trials.len() as f64
+        };
+        let report = TeachReport {
+            robot: d.robot.clone(),
+            arm: arm.arm.clone(),
+            task: opts.task.to_string(),
+            demos: demos.recordings.len() as u32,
+            source: opts.source.to_string(),
+            planner: opts.planner.to_string(),
+            obstacle: opts.obstacle.to_string(),
+            swap_tables: opts.swap_tables,
+            board_scale: opts.board_scale,
+            trials,
+            success_rate,
+            constraints,
+            learning_s,
+            horizon_s: skill.duration_s,
+            demonstration_ids: demos.ids,
+        };
+        store_task(ctx, &report, &skill).await;
+        Ok(report)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    async fn trial(
+        &self,
+        runner: &mut Runner<'_>,
+        arm: &ArmModel,
+        opts: &TeachOptions,
+        skill: &Skill,
+        tpgmm: Option<&TpGmm>,
+        seed: u64,
+    ) -> Result<TeachTrial, SessionEnd> {
+        let (ctx, robot) = (runner.ctx, runner.robot);
+        let layout = trial_layout(opts, seed)?;
+        {
+            let _gate = ctx.motion_gate.lock().await;
+            robot.reset(seed).wait_async().await?;
+        }
+        let state = runner.step(CHUNK_S).await?;
+        if !prepare(
+            ctx,
+            robot,
+            &runner.d,
+            arm,
+            &state,
+            opts.task,
+            &layout,
+            opts.obstacle,
+            seed,
+        )
+        .await?
+        {
+            return Ok(TeachTrial {
+                seed,
+                failure: Some("unreachable".into()),
+                layout: layout.objects.clone(),
+                ..TeachTrial::default()
+            });
+        }
+        let world_from_base = world_from_base(&state);
+        let state = runner.step(0.3).await?;
+        let kin = ArmKinematics::new(
+            arm.chain.clone(),
+            world_from_base,
+            chain_q(arm, &state),
+            hand_depth_m(opts.task),
+        );
+        let objects0 = scene::objects(&state, &skill.objects);
+        let obstacles = scene::obstacles(&runner.d, &state, opts.obstacle);
+        let tel = ctx.telemetry.get();
+        viz::log_constraints(tel.as_ref(), &ctx.id, skill, &objects0, state.sim_time_s);
+        viz::log_obstacles(tel.as_ref(), &ctx.id, &obstacles);
+        self.show(|v| v.phase = "reproducing".into());
+        let run = self
+            .reproduce(runner, arm, &kin, opts, skill, tpgmm, &obstacles, seed)
+            .await?;
+        let state = runner.step(SETTLE_S).await?;
+        let mut trial = score(opts, &layout, &state, run);
+        trial.seed = seed;
+        Ok(trial)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    async fn reproduce(
+        &self,
+        runner: &mut Runner<'_>,
+        arm: &ArmModel,
+        kin: &ArmKinematics,
+        opts: &TeachOptions,
+        skill: &Skill,
+        tpgmm: Option<&TpGmm>,
+        obstacles: &[Obstacle],
+        seed: u64,
+    ) -> Result<Run, SessionEnd> {
+        let ctx = runner.ctx;
+        let robot = runner.robot;
+        let dt = skill.dt_s.clamp(0.02, 0.2);
+        let steps = (skill.duration_s / dt).ceil() as usize;
+        let state = runner.step(0.0).await?;
+        let q_start = kin.free_of(&chain_q(arm, &state));
+        let start_rot = kin.tool_pose(&q_start).rotation;
+        let config = PlannerConfig {
+            use_joint_constraints: opts.joint_constraints,
+            hold_orientation: Some(start_rot),
+            dt_s: dt,
+            max_joint_step_rad: MAX_JOINT_STEP_RAD,
+            ..PlannerConfig::default()
+        };
+        let objects0 = scene::objects(&state, &skill.objects);
+        let planning = Instant::now();
+        let mut planning_s = 0.0;
+        // The whole horizon planned first (global, baseline) or step by step (incremental).
+        let mut plan: Option<Vec<Vec<f64>>> = None;
+        let mut incremental = None;
+        match opts.planner {
+            Planner::Incremental => {
+                incremental = Some(
+                    Incremental::new(&skill.model, config.clone())
+                        .map_err(|e| teach_error("planner", e))?,
+                );
+            }
+            Planner::Global => {
+                let held: Vec<(f64, f64, String)> = match (opts.task, grasp_interval(skill)) {
+                    (TaskKind::PickPlace, Some((a, b))) => vec![(a, b, "mug".to_owned())],
+                    _ => Vec::new(),
+                };
+                let global = GlobalConfig {
+                    seed,
+                    ..GlobalConfig::default()
+                };
+                let (model, objs, obst, q0) = (
+                    skill.model.clone(),
+                    objects0.clone(),
+                    obstacles.to_vec(),
+                    q_start.clone(),
+                );
+                let kin2 = kin.clone();
+                let cfg = config.clone();
+                let result = tokio::task::spawn_blocking(move || {
+                    plan_global(&model, &kin2, &q0, &objs, &obst, &held, &cfg, &global)
+                })
+                .await
+                .map_err(|e| {
+                    SessionEnd::Failed(EngineError::TaskFailed {
+                        what: "global planning".into(),
+                        source: std::sync::Arc::new(e),
+                    })
+                })?;
+                planning_s = planning.elapsed().as_secs_f64();
+                match result {
+                    Ok(p) => plan = Some(p.q_rad),
+                    Err(e) => {
+                        ctx.log_line(format!("no global plan: {e}"));
+                        return Ok(Run {
+                            tool_path: Vec::new(),
+                            min_obstacle_m: None,
+                            duration_s: 0.0,
+                            planning_s,
+                            no_plan: Some(e.to_string()),
+                            mug_lifted: false,
+                        });
+                    }
+                }
+            }
+            Planner::Tpgmm => {
+                let Some(model) = tpgmm else {
+                    return Err(teach_error("planner", "the baseline was not fitted"));
+                };
+                let frames: Vec<mantis_teach::Frame> = skill
+                    .objects
+                    .iter()
+                    .map(|n| mantis_teach::Frame {
+                        origin_m: objects0
+                            .iter()
+                            .find(|(o, _)| o == n)
+                            .map_or([0.0; 3], |(_, p)| *p),
+                    })
+                    .collect();
+                let times: Vec<f64> = (0..=steps).map(|k| k as f64 * dt).collect();
+                let path = model
+                    .reproduce(&frames, &times)
+                    .map_err(|e| teach_error("planner", e))?;
+                let mut q = q_start.clone();
+                let mut out = Vec::with_capacity(path.len());
+                for p in &path {
+                    q = dls_track(kin, &q, *p, &start_rot);
+                    out.push(q.clone());
+                }
+                planning_s = planning.elapsed().as_secs_f64();
+                plan = Some(out);
+            }
+        }
+        let mut closed = false;
+        let mut held = false;
+        let mut mug_lifted = false;
+        let mut tool_path = Vec::with_capacity(steps + 1);
+        let mut min_obstacle_m: Option<f64> = None;
+        let t0 = state.sim_time_s;
+        let mut last_state = state;
+        for k in 0..=steps {
+            let t = k as f64 * dt;
+            let state = last_state.clone();
+            let q = kin.free_of(&chain_q(arm, &state));
+            let tool = v3(&kin.tool_pose(&q).translation.vector);
+            tool_path.push(tool);
+            let objects = scene::objects(&state, &skill.objects);
+            let mug = objects.iter().find(|(n, _)| n == "mug").map(|(_, p)| *p);
+            if let Some(m) = mug
+                && held
+                && m[2] > scene::TABLE_TOP_M + scene::MUG_HALF_HEIGHT_M + 0.05
+            {
+                mug_lifted = true;
+            }
+            let dmin = obstacle_distance(kin, &q, if held { mug } else { None }, obstacles);
+            if let Some(dm) = dmin {
+                min_obstacle_m = Some(min_obstacle_m.map_or(dm, |m: f64| m.min(dm)));
+            }
+            if std::env::var_os("MANTIS_TEACH_DEBUG").is_some() {
+                let want: Vec<String> = skill
+                    .model
+                    .constraints
+                    .iter()
+                    .filter_map(|c| {
+                        let g = c.gaussian_at(t, 1e-8).ok()?;
+                        let o = objects.iter().find(|(n, _)| *n == c.name)?.1;
+                        Some(format!(
+                            "{}:[{:.3},{:.3},{:.3}]σ{:.3}",
+                            c.name,
+                            o[0] - g.mean[0],
+                            o[1] - g.mean[1],
+                            o[2] - g.mean[2],
+                            g.cov
+                                .diagonal()
+                                .iter()
+                                .map(|v| v.sqrt())
+                                .fold(0.0, f64::max)
+                        ))
+                    })
+                    .collect();
+                eprintln!(
+                    "t {t:.1} tool {:?} mug {:?} closed {closed} held {held} want {}",
+                    tool.map(|v| (v * 1000.0).round() / 1000.0),
+                    mug.map(|m| m.map(|v| (v * 1000.0).round() / 1000.0)),
+                    want.join(" ")
+                );
+            }
+            let want_closed = skill.gripper_closed_at(t);
+            if want_closed != closed {
+                closed = want_closed;
+                let _gate = ctx.motion_gate.lock().await;
+                robot
+                    .set_gripper(&arm.arm, if closed { 0.0 } else { GRIPPER_OPEN_M })
+                    .wait_async()
+                    .await?;
+                held = closed && mug.is_some_and(|m| dist(m, tool) < GRASP_RADIUS_M);
+                if let Some(p) = incremental.as_mut() {
+                    p.set_held(held.then_some("mug"));
+                }
+            }
+            let next = match (&mut incremental, &plan) {
+                (Some(p), _) => {
+                    let started = Instant::now();
+                    let next = p.step(t, &q, kin, &objects, obstacles);
+                    planning_s += started.elapsed().as_secs_f64();
+                    match next {
+                        Ok(n) => n,
+                        Err(e) => {
+                            ctx.log_line(format!("reproduction step at {t:.1} s failed: {e}"));
+                            q.clone()
+                        }
+                    }
+                }
+                (None, Some(p)) => p
+                    .get(k.min(p.len().saturating_sub(1)))
+                    .cloned()
+                    .unwrap_or(q.clone()),
+                (None, None) => q.clone(),
+            };
+            runner.command(arm, &kin.full(&next)).await?;
+            last_state = runner.step(dt * TIME_SCALE).await?;
+            self.show(|v| {
+                v.time_s = t;
+                v.relevance = skill.relevance(t);
+            });
+            if k % 5 == 0 {
+                viz::log_reproduction(
+                    ctx.telemetry.get().as_ref(),
+                    &ctx.id,
+                    last_state.sim_time_s,
+                    &tool_path,
+                    dmin,
+                );
+            }
+        }
+        Ok(Run {
+            duration_s: last_state.sim_time_s - t0,
+            tool_path,
+            min_obstacle_m,
+            planning_s,
+            no_plan: None,
+            mug_lifted,
+        })
+    }
+}
+
+/// The workshop made ready for one demonstration or reproduction: every other arm tucked
+/// away, the arm at its start with its gripper open, the layout arranged. `false`: the
+/// start pose is out of the arm's reach. Call between steps (takes the motion gate).
+#[allow(clippy::too_many_arguments)]
+pub(crate) async fn prepare(
+    ctx: &SessionCtx,
+    robot: &dyn Robot,
+    d: &RobotDescription,
+    arm: &ArmModel,
+    state: &mantis_backends::api::RobotState,
+    task: TaskKind,
+    layout: &Layout,
+    obstacle: ObstacleKind,
+    seed: u64,
+) -> Result<bool, SessionEnd> {
+    let start_rot = UnitQuaternion::identity();
+    let world_from_base = world_from_base(state);
+    let mut teleport = Vec::new();
+    for other in arm_models(d)?.iter().filter(|a| a.arm != arm.arm) {
+        let q0 = chain_q(other, state);
+        if let Some(q) = ik_world(other, &world_from_base, TUCK_TOOL_M, start_rot, &q0, seed) {
+            teleport.extend(super::reach::arm::targets(other, &q));
+        }
+    }
+    let q0 = chain_q(arm, state);
+    let Some(start_q) = ik_world(arm, &world_from_base, START_TOOL_M, start_rot, &q0, seed) else {
+        return Ok(false);
+    };
+    teleport.extend(super::reach::arm::targets(arm, &start_q));
+    let _gate = ctx.motion_gate.lock().await;
+    if ctx.estopped() {
+        return Err(SessionEnd::Failed(EngineError::EmergencyStopped {
+            session: ctx.id.clone(),
+        }));
+    }
+    robot
+        .set_joint_positions(teleport.clone())
+        .wait_async()
+        .await?;
+    robot.set_joint_targets(teleport).wait_async().await?;
+    robot
+        .set_gripper(&arm.arm, GRIPPER_OPEN_M)
+        .wait_async()
+        .await?;
+    scene::arrange(robot, task, layout, obstacle).await?;
+    Ok(true)
+}
+
+/// The TP-GMM baseline fitted on the same demonstrations: each object's first position is
+/// a task frame.
+fn fit_baseline(skill: &Skill, recs: &[Recording]) -> Result<TpGmm, SessionEnd> {
+    let demos: Vec<(Vec<f64>, Vec<[f64; 3]>, Vec<mantis_teach::Frame>)> = recs
+        .iter()
+        .map(|r| {
+            let t0 = r.time_s.first().copied().unwrap_or(0.0);
+            let frames = skill
+                .objects
+                .iter()
+                .map(|n| mantis_teach::Frame {
+                    origin_m: r
+                        .objects
+                        .iter()
+                        .find(|(o, _)| o == n)
+                        .and_then(|(_, p)| p.first().copied())
+                        .unwrap_or([0.0; 3]),
+                })
+                .collect();
+            (
+                r.time_s.iter().map(|t| t - t0).collect(),
+                r.hand_m.clone(),
+                frames,
+            )
+        })
+        .collect();
+    mantis_teach::fit_tpgmm(&demos, &TpGmmConfig::default()).map_err(|e| teach_error("planner", e))
+}
+
+/// What the simulation did, judged by the task's criterion.
+fn score(
+    opts: &TeachOptions,
+    layout: &Layout,
+    state: &mantis_backends::api::RobotState,
+    run: Run,
+) -> TeachTrial {
+    let mut trial = TeachTrial {
+        seed: 0,
+        duration_s: run.duration_s,
+        min_obstacle_distance_m: run.min_obstacle_m,
+        layout: layout.objects.clone(),
+        planning_s: run.planning_s,
+        ..TeachTrial::default()
+    };
+    if run.no_plan.is_some() {
+        trial.failure = Some("no_plan".into());
+        trial.final_error_m = f64::NAN;
+        return trial;
+    }
+    let collided = run.min_obstacle_m.is_some_and(|d| d <= 0.0);
+    match opts.task {
+        TaskKind::PickPlace => {
+            let mug = state
+                .world_from_bodies
+                .iter()
+                .find(|(n, _)| n == "mug")
+                .map(|(_, p)| p.to_isometry());
+            let Some(mug) = mug else {
+                trial.failure = Some("dropped".into());
+                return trial;
+            };
+            let p = v3(&mug.translation.vector);
+            trial.final_error_m = placement_error_m(layout, p);
+            let upright = (mug.rotation * Vector3::z()).z > 20f64.to_radians().cos();
+            let on_table = (p[2] - (scene::TABLE_TOP_M + scene::MUG_HALF_HEIGHT_M)).abs() < 0.02;
+            trial.success =
+                !collided && upright && on_table && trial.final_error_m <= PLACE_TOLERANCE_M;
+            trial.failure = if trial.success {
+                None
+            } else if collided {
+                Some("collision".into())
+            } else if !run.mug_lifted {
+                Some("missed".into())
+            } else if !upright {
+                Some("tipped".into())
+            } else if !on_table {
+                Some("dropped".into())
+            } else if opts.obstacle != ObstacleKind::None && trial.final_error_m > STUCK_M {
+                Some("stuck".into())
+            } else {
+                Some("misplaced".into())
+            };
+        }
+        TaskKind::Wipe => {
+            let cov = wipe_coverage(layout, &run.tool_path, SPONGE_RADIUS_M, CONTACT_TOLERANCE_M);
+            trial.coverage = Some(cov.fraction);
+            trial.final_error_m = cov.outside_max_m;
+            let need = if opts.obstacle == ObstacleKind::None {
+                WIPE_COVERAGE
+            } else {
+                WIPE_COVERAGE_WITH_OBSTACLE
+            };
+            trial.success = !collided && cov.fraction >= need && cov.outside_max_m <= WIPE_STRAY_M;
+            trial.failure = if trial.success {
+                None
+            } else if collided {
+                Some("collision".into())
+            } else if cov.outside_max_m > WIPE_STRAY_M {
+                Some("strayed".into())
+            } else {
+                Some("uncovered".into())
+            };
+        }
+    }
+    trial
+}
+
+/// The learned task as a store model, naming the demonstrations it came from.
+async fn store_task(ctx: &SessionCtx, report: &TeachReport, skill: &Skill) {
+    let Some(records) = &ctx.records else {
+        return;
+    };
+    let model = mantis_store::NewModel {
+        kind: "task".into(),
+        name: Some(report.task.clone()),
+        session_id: ctx.record_id(),
+        track_ids: Vec::new(),
+        settings: serde_json::json!({
+            "task": report.task,
+            "demos": report.demos,
+            "demonstration_ids": report.demonstration_ids,
+            "source": report.source,
+        }),
+        model: serde_json::json!({
+            "horizon_s": skill.duration_s,
+            "dt_s": skill.dt_s,
+            "objects": skill.objects,
+            "constraints": report.constraints,
+            "success_rate": report.success_rate,
+        }),
+    };
+    if let Err(e) = records.with(move |store| store.save_model(&model)).await {
+        ctx.log_line(format!("task model not stored: {e}"));
+    }
+}

@@ -1,0 +1,211 @@
+//! The workshop arranged for one trial: the task's layout (tables and mug, or the board
+//! and its markers) put into the simulation, what the task does not use parked out of the
+//! way, the obstacle placed across the demonstrated path; and, back from the simulation,
+//! the objects' positions as the task names them and the obstacles as the planners see
+//! them (the obstacle bodies' boxes, from the scene's own geometry).
+
+use mantis_backends::api::{GeomShape, Pose, RobotDescription, RobotState};
+use mantis_robot::Robot;
+use mantis_teach::{Layout, Obstacle, TaskKind};
+use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+
+use super::options::ObstacleKind;
+use crate::session::SessionEnd;
+
+/// The scene teaching sessions run in.
+pub(crate) const SCENE: &str = "workshop";
+/// Table tops are this high; a table's layout position is its top's centre.
+pub(crate) const TABLE_TOP_M: f64 = 0.70;
+/// The board's panel is 1 cm thick: its body stands 1 cm behind the markers' plane.
+const BOARD_HALF_THICKNESS_M: f64 = 0.01;
+/// The mug is 10 cm tall; its layout position is its centre.
+pub(crate) const MUG_HALF_HEIGHT_M: f64 = 0.05;
+/// Where unused bodies wait, far from the robot (on the floor, so nothing falls).
+const PARK: [[f64; 3]; 4] = [
+    [-3.0, 3.0, 0.0],
+    [-3.0, -3.0, 0.0],
+    [3.0, 3.0, 0.0],
+    [-3.0, 0.0, MUG_HALF_HEIGHT_M],
+];
+const MARKERS: [&str; 4] = ["marker_1", "marker_2", "marker_3", "marker_4"];
+/// Marker discs face −x, towards the robot.
+const FACING_ROBOT: [f64; 4] = [
+    0.0,
+    std::f64::consts::FRAC_1_SQRT_2,
+    0.0,
+    std::f64::consts::FRAC_1_SQRT_2,
+];
+
+fn pose(p: [f64; 3], xyzw: [f64; 4]) -> Pose {
+    Pose {
+        position_m: p,
+        orientation_xyzw: xyzw,
+    }
+}
+
+const UPRIGHT: [f64; 4] = [0.0, 0.0, 0.0, 1.0];
+
+fn get(layout: &Layout, name: &str) -> Result<[f64; 3], SessionEnd> {
+    layout.get(name).ok_or_else(|| {
+        SessionEnd::Failed(crate::error::EngineError::InvalidArgument {
+            field: "teach.layout".into(),
+            reason: format!("the layout has no {name}"),
+        })
+    })
+}
+
+/// Where the obstacle goes: across the path between the two places the hand must reach.
+pub(crate) fn obstacle_pose(task: TaskKind, layout: &Layout, kind: ObstacleKind) -> Option<Pose> {
+    let mid = |a: [f64; 3], b: [f64; 3]| [0, 1, 2].map(|i| 0.5 * (a[i] + b[i]));
+    match (task, kind) {
+        (_, ObstacleKind::None) => None,
+        (TaskKind::PickPlace, _) => {
+            let (a, b) = (layout.get("table_a")?, layout.get("table_b")?);
+            let m = mid(a, b);
+            // At carrying height; the U's pocket opens towards table_a, where the hand
+            // comes from.
+            let yaw = if a[1] >= b[1] {
+                0.0
+            } else {
+                std::f64::consts::PI
+            };
+            let q = UnitQuaternion::from_euler_angles(0.0, 0.0, yaw).coords;
+            Some(pose([m[0], m[1], TABLE_TOP_M + 0.2], [q.x, q.y, q.z, q.w]))
+        }
+        (TaskKind::Wipe, _) => {
+            let c: Vec<[f64; 3]> = MARKERS.iter().filter_map(|m| layout.get(m)).collect();
+            if c.len() != 4 {
+                return None;
+            }
+            let centre = [0, 1, 2].map(|i| c.iter().map(|p| p[i]).sum::<f64>() / 4.0);
+            Some(pose([centre[0] - 0.06, centre[1], centre[2]], UPRIGHT))
+        }
+    }
+}
+
+fn obstacle_body(kind: ObstacleKind) -> Option<&'static str> {
+    match kind {
+        ObstacleKind::None => None,
+        ObstacleKind::Box => Some("obstacle_box"),
+        ObstacleKind::UShape => Some("obstacle_u"),
+    }
+}
+
+/// Puts the trial's layout into the simulation (call with the motion gate held).
+pub(crate) async fn arrange(
+    robot: &dyn Robot,
+    task: TaskKind,
+    layout: &Layout,
+    obstacle: ObstacleKind,
+) -> Result<(), SessionEnd> {
+    let mut places: Vec<(&str, Pose)> = Vec::new();
+    match task {
+        TaskKind::PickPlace => {
+            for t in ["table_a", "table_b"] {
+                let p = get(layout, t)?;
+                places.push((t, pose([p[0], p[1], 0.0], UPRIGHT)));
+            }
+            places.push(("mug", pose(get(layout, "mug")?, UPRIGHT)));
+            places.push(("board", pose(PARK[2], UPRIGHT)));
+            for (k, m) in MARKERS.iter().enumerate() {
+                places.push((
+                    m,
+                    pose(
+                        [PARK[2][0], PARK[2][1] + 0.1 * k as f64, -0.5],
+                        FACING_ROBOT,
+                    ),
+                ));
+            }
+        }
+        TaskKind::Wipe => {
+            places.push(("table_a", pose(PARK[0], UPRIGHT)));
+            places.push(("table_b", pose(PARK[1], UPRIGHT)));
+            places.push(("mug", pose(PARK[3], UPRIGHT)));
+            let c: Vec<[f64; 3]> = MARKERS
+                .iter()
+                .map(|m| get(layout, m))
+                .collect::<Result<_, _>>()?;
+            let x = c.iter().map(|p| p[0]).sum::<f64>() / 4.0;
+            let y = c.iter().map(|p| p[1]).sum::<f64>() / 4.0;
+            let z = c.iter().map(|p| p[2]).sum::<f64>() / 4.0;
+            // The panel is centred 0.975 m high on its stand.
+            places.push((
+                "board",
+                pose([x + BOARD_HALF_THICKNESS_M, y, z - 0.975], UPRIGHT),
+            ));
+            for (m, p) in MARKERS.iter().zip(&c) {
+                places.push((m, pose(*p, FACING_ROBOT)));
+            }
+        }
+    }
+    for (kind, body, depth) in [
+        (ObstacleKind::Box, "obstacle_box", -2.0),
+        (ObstacleKind::UShape, "obstacle_u", -3.0),
+    ] {
+        let at = if kind == obstacle {
+            obstacle_pose(task, layout, obstacle)
+        } else {
+            None
+        };
+        places.push((body, at.unwrap_or(pose([0.0, 0.0, depth], UPRIGHT))));
+    }
+    for (body, p) in places {
+        robot.set_body_pose(body, p).wait_async().await?;
+    }
+    Ok(())
+}
+
+fn body_pose(state: &RobotState, name: &str) -> Option<Isometry3<f64>> {
+    state
+        .world_from_bodies
+        .iter()
+        .find(|(n, _)| n == name)
+        .map(|(_, p)| p.to_isometry())
+}
+
+/// The task's objects where the simulation has them now, named as the task model names
+/// them (a table by its top's centre).
+pub(crate) fn objects(state: &RobotState, names: &[String]) -> Vec<(String, [f64; 3])> {
+    names
+        .iter()
+        .filter_map(|n| {
+            let p = body_pose(state, n)?.translation.vector;
+            let z = if n.starts_with("table") {
+                TABLE_TOP_M
+            } else {
+                p.z
+            };
+            Some((n.clone(), [p.x, p.y, z]))
+        })
+        .collect()
+}
+
+/// The obstacle's boxes in the world frame (each box geom of its body, axis-aligned: the
+/// obstacles only ever turn about z by multiples of 90°).
+pub(crate) fn obstacles(
+    d: &RobotDescription,
+    state: &RobotState,
+    kind: ObstacleKind,
+) -> Vec<Obstacle> {
+    let Some(body) = obstacle_body(kind) else {
+        return Vec::new();
+    };
+    let Some(world_from_body) = body_pose(state, body) else {
+        return Vec::new();
+    };
+    d.geoms
+        .iter()
+        .filter(|g| g.body == body && g.shape == GeomShape::Box)
+        .filter_map(|g| {
+            let w = world_from_body * g.body_from_geom.to_isometry();
+            let c = w.translation.vector;
+            let half = w.rotation * Vector3::from(g.size_m);
+            Obstacle::cuboid(
+                &g.name,
+                [c.x, c.y, c.z],
+                [half.x.abs(), half.y.abs(), half.z.abs()],
+            )
+            .ok()
+        })
+        .collect()
+}
