@@ -126,6 +126,121 @@ fn in_band(i: usize, j: usize, n: usize, m: usize, radius: Option<usize>) -> boo
     off <= r as i128 * n1.min(m1) || off < n1.max(m1)
 }
 
+/// One column `j` of the accumulated DTW cost with the symmetric step pattern
+/// {(1,0), (0,1), (1,1)}, from the column's local costs: each cell needs only the previous
+/// column and the cell above it. Cells outside the band stay as they are (infinite). Errors
+/// on a negative or non-finite local cost.
+fn fill_column(
+    j: usize,
+    m: usize,
+    band_radius_steps: Option<usize>,
+    prev: Option<&[f64]>,
+    local: &[f64],
+    cur: &mut [f64],
+) -> Result<()> {
+    let n = cur.len();
+    for i in 0..n {
+        if band_radius_steps.is_some() && !in_band(i, j, n, m, band_radius_steps) {
+            continue;
+        }
+        let c = local[i];
+        if !(c.is_finite() && c >= 0.0) {
+            return Err(TeachError::NonFiniteValue {
+                what: "local cost (must be finite and >= 0)",
+                index: i,
+                dim: j,
+                value: c,
+            });
+        }
+        // Accumulated costs are never NaN (local costs are checked, sums of finite or
+        // infinite non-negative values), so a plain comparison is the minimum.
+        let min = |a: f64, b: f64| if a < b { a } else { b };
+        let mut b = if i == 0 && j == 0 { 0.0 } else { f64::INFINITY };
+        if let Some(prev) = prev {
+            if i > 0 {
+                b = min(b, prev[i - 1]);
+            }
+            b = min(b, prev[i]);
+        }
+        if i > 0 {
+            b = min(b, cur[i - 1]);
+        }
+        cur[i] = b + c;
+    }
+    Ok(())
+}
+
+/// The whole accumulated cost matrix, column-major, for backtracking. `local(j, out)`
+/// writes the local costs of column `j`.
+fn accumulate_full(
+    n: usize,
+    m: usize,
+    band_radius_steps: Option<usize>,
+    mut local: impl FnMut(usize, &mut [f64]),
+) -> Result<Vec<f64>> {
+    let mut acc = vec![f64::INFINITY; n * m];
+    let mut column = vec![0.0; n];
+    for j in 0..m {
+        local(j, &mut column);
+        let (before, rest) = acc.split_at_mut(j * n);
+        let prev = (j > 0).then(|| &before[(j - 1) * n..]);
+        fill_column(j, m, band_radius_steps, prev, &column, &mut rest[..n])?;
+    }
+    Ok(acc)
+}
+
+/// Only the minimum path cost, in O(n) memory (the same sums as [`accumulate_full`]).
+fn accumulate_cost(
+    n: usize,
+    m: usize,
+    band_radius_steps: Option<usize>,
+    mut local: impl FnMut(usize, &mut [f64]),
+) -> Result<f64> {
+    let mut prev = vec![f64::INFINITY; n];
+    let mut cur = vec![f64::INFINITY; n];
+    let mut column = vec![0.0; n];
+    for j in 0..m {
+        local(j, &mut column);
+        cur.fill(f64::INFINITY);
+        fill_column(
+            j,
+            m,
+            band_radius_steps,
+            (j > 0).then_some(prev.as_slice()),
+            &column,
+            &mut cur,
+        )?;
+        std::mem::swap(&mut prev, &mut cur);
+    }
+    Ok(prev[n - 1])
+}
+
+/// The minimum-cost path through an accumulated cost matrix from [`accumulate_full`].
+fn backtrack(acc: &[f64], n: usize, m: usize) -> WarpPath {
+    let at = |i: usize, j: usize| acc[i + j * n];
+    let cost = at(n - 1, m - 1);
+    debug_assert!(cost.is_finite(), "the band always contains a path");
+    let mut pairs = vec![(n - 1, m - 1)];
+    let (mut i, mut j) = (n - 1, m - 1);
+    while i > 0 || j > 0 {
+        // Diagonal first on ties: fewer, more even steps.
+        let mut best = (f64::INFINITY, i, j);
+        if i > 0 && j > 0 {
+            best = (at(i - 1, j - 1), i - 1, j - 1);
+        }
+        if i > 0 && at(i - 1, j) < best.0 {
+            best = (at(i - 1, j), i - 1, j);
+        }
+        if j > 0 && at(i, j - 1) < best.0 {
+            best = (at(i, j - 1), i, j - 1);
+        }
+        (i, j) = (best.1, best.2);
+        pairs.push((i, j));
+    }
+    pairs.reverse();
+    WarpPath { pairs, cost }
+}
+
 /// Minimum-cost monotone path through a local cost matrix (rows: reference, columns: query)
 /// with the symmetric step pattern {(1,0), (0,1), (1,1)}.
 pub fn dtw_path(local_cost: &DMatrix<f64>, band_radius_steps: Option<usize>) -> Result<WarpPath> {
@@ -137,63 +252,88 @@ pub fn dtw_path(local_cost: &DMatrix<f64>, band_radius_steps: Option<usize>) -> 
             min: 1,
         });
     }
-    if let Some((idx, value)) = local_cost
-        .iter()
-        .enumerate()
-        .find(|(_, v)| !(v.is_finite() && **v >= 0.0))
-    {
-        return Err(TeachError::NonFiniteValue {
-            what: "local cost (must be finite and >= 0)",
-            index: idx % n,
-            dim: idx / n,
-            value: *value,
-        });
-    }
-    let mut acc = DMatrix::from_element(n, m, f64::INFINITY);
-    for i in 0..n {
-        for j in 0..m {
-            if !in_band(i, j, n, m, band_radius_steps) {
-                continue;
-            }
-            let best_prev = if i == 0 && j == 0 {
-                0.0
+    let lc = local_cost.as_slice();
+    let acc = accumulate_full(n, m, band_radius_steps, |j, out| {
+        out.copy_from_slice(&lc[j * n..(j + 1) * n]);
+    })?;
+    Ok(backtrack(&acc, n, m))
+}
+
+/// A demonstration's DDTW inputs: per dimension with non-zero weight, its slopes (and its
+/// values, if they are weighted) over the samples, so that a column of local costs is a
+/// few passes over contiguous memory.
+struct Prepared {
+    len: usize,
+    slopes: Vec<Vec<f64>>,
+    values: Vec<Vec<f64>>,
+}
+
+/// The weighted dimensions and their weights.
+fn weighted_dims(config: &DtwConfig, dim: usize) -> Result<(Vec<usize>, Vec<f64>)> {
+    let w = config.weights(dim)?;
+    let dims: Vec<usize> = (0..dim).filter(|&d| w[d] != 0.0).collect();
+    let wk = dims.iter().map(|&d| w[d]).collect();
+    Ok((dims, wk))
+}
+
+fn prepare(demo: &Demonstration, dims: &[usize], config: &DtwConfig) -> Result<Prepared> {
+    let by_dim = |m: &DMatrix<f64>| -> Vec<Vec<f64>> {
+        dims.iter()
+            .map(|&d| m.column(d).iter().copied().collect())
+            .collect()
+    };
+    Ok(Prepared {
+        len: demo.len(),
+        slopes: by_dim(&ddtw_derivatives(demo)?),
+        values: if config.value_weight > 0.0 {
+            by_dim(demo.values())
+        } else {
+            Vec::new()
+        },
+    })
+}
+
+/// Writes the DDTW local costs of query sample `j` against every reference sample `i`:
+/// Σ_d w_d · ((slope difference)² + value_weight · (value difference)²), over the weighted
+/// dimensions, summed in dimension order.
+fn local_costs<'a>(
+    reference: &'a Prepared,
+    query: &'a Prepared,
+    weights: &'a [f64],
+    value_weight: f64,
+) -> impl FnMut(usize, &mut [f64]) + 'a {
+    move |j, out| {
+        out.fill(0.0);
+        for (d, &w) in weights.iter().enumerate() {
+            let q = query.slopes[d][j];
+            if value_weight > 0.0 {
+                let xq = query.values[d][j];
+                for ((o, &r), &xr) in out
+                    .iter_mut()
+                    .zip(&reference.slopes[d])
+                    .zip(&reference.values[d])
+                {
+                    *o += w * ((r - q).powi(2) + value_weight * (xr - xq).powi(2));
+                }
             } else {
-                let mut b = f64::INFINITY;
-                if i > 0 && j > 0 {
-                    b = b.min(acc[(i - 1, j - 1)]);
+                for (o, &r) in out.iter_mut().zip(&reference.slopes[d]) {
+                    *o += w * (r - q).powi(2);
                 }
-                if i > 0 {
-                    b = b.min(acc[(i - 1, j)]);
-                }
-                if j > 0 {
-                    b = b.min(acc[(i, j - 1)]);
-                }
-                b
-            };
-            acc[(i, j)] = best_prev + local_cost[(i, j)];
+            }
         }
     }
-    let cost = acc[(n - 1, m - 1)];
-    debug_assert!(cost.is_finite(), "the band always contains a path");
-    let mut pairs = vec![(n - 1, m - 1)];
-    let (mut i, mut j) = (n - 1, m - 1);
-    while i > 0 || j > 0 {
-        // Diagonal first on ties: fewer, more even steps.
-        let mut best = (f64::INFINITY, i, j);
-        if i > 0 && j > 0 {
-            best = (acc[(i - 1, j - 1)], i - 1, j - 1);
-        }
-        if i > 0 && acc[(i - 1, j)] < best.0 {
-            best = (acc[(i - 1, j)], i - 1, j);
-        }
-        if j > 0 && acc[(i, j - 1)] < best.0 {
-            best = (acc[(i, j - 1)], i, j - 1);
-        }
-        (i, j) = (best.1, best.2);
-        pairs.push((i, j));
+}
+
+fn check_dims(reference: &Demonstration, query: &Demonstration) -> Result<()> {
+    if reference.dim() == query.dim() {
+        Ok(())
+    } else {
+        Err(TeachError::DimensionMismatch {
+            what: "query vs reference dimensions",
+            expected: reference.dim(),
+            got: query.dim(),
+        })
     }
-    pairs.reverse();
-    Ok(WarpPath { pairs, cost })
 }
 
 /// The DDTW local cost matrix between two demonstrations of equal dimension.
@@ -203,42 +343,42 @@ pub fn ddtw_cost_matrix(
     config: &DtwConfig,
 ) -> Result<DMatrix<f64>> {
     config.validate()?;
-    if reference.dim() != query.dim() {
-        return Err(TeachError::DimensionMismatch {
-            what: "query vs reference dimensions",
-            expected: reference.dim(),
-            got: query.dim(),
-        });
+    check_dims(reference, query)?;
+    let (dims, w) = weighted_dims(config, reference.dim())?;
+    let (r, q) = (
+        prepare(reference, &dims, config)?,
+        prepare(query, &dims, config)?,
+    );
+    let mut fill = local_costs(&r, &q, &w, config.value_weight);
+    let mut cost = DMatrix::zeros(r.len, q.len);
+    for (j, column) in cost.as_mut_slice().chunks_exact_mut(r.len).enumerate() {
+        fill(j, column);
     }
-    let w = config.weights(reference.dim())?;
-    let dr = ddtw_derivatives(reference)?;
-    let dq = ddtw_derivatives(query)?;
-    let (xr, xq) = (reference.values(), query.values());
-    Ok(DMatrix::from_fn(reference.len(), query.len(), |i, j| {
-        (0..w.len())
-            .map(|d| {
-                let slope = (dr[(i, d)] - dq[(j, d)]).powi(2);
-                let value = if config.value_weight > 0.0 {
-                    config.value_weight * (xr[(i, d)] - xq[(j, d)]).powi(2)
-                } else {
-                    0.0
-                };
-                w[d] * (slope + value)
-            })
-            .sum()
-    }))
+    Ok(cost)
 }
 
-/// DDTW warping path of `query` onto `reference`.
+/// DDTW warping path of `query` onto `reference` (the local costs are computed column by
+/// column as the path is accumulated; the same result as [`dtw_path`] of
+/// [`ddtw_cost_matrix`]).
 pub fn ddtw(
     reference: &Demonstration,
     query: &Demonstration,
     config: &DtwConfig,
 ) -> Result<WarpPath> {
-    dtw_path(
-        &ddtw_cost_matrix(reference, query, config)?,
+    config.validate()?;
+    check_dims(reference, query)?;
+    let (dims, w) = weighted_dims(config, reference.dim())?;
+    let (r, q) = (
+        prepare(reference, &dims, config)?,
+        prepare(query, &dims, config)?,
+    );
+    let acc = accumulate_full(
+        r.len,
+        q.len,
         config.band_radius_steps,
-    )
+        local_costs(&r, &q, &w, config.value_weight),
+    )?;
+    Ok(backtrack(&acc, r.len, q.len))
 }
 
 /// Which demonstration defines the common time base.
@@ -296,8 +436,17 @@ pub fn align_demonstrations(
     let mut paths = Vec::with_capacity(demos.len());
     let mut warped_time_s = Vec::with_capacity(demos.len());
     let mut aligned = Vec::with_capacity(demos.len());
-    for demo in demos {
-        let path = ddtw(reference, demo, config)?;
+    for (index, demo) in demos.iter().enumerate() {
+        let path = if index == reference_index {
+            // The reference onto itself: the diagonal at cost 0, which is what DDTW finds
+            // (all other paths cost ≥ 0 and backtracking prefers the diagonal on ties).
+            WarpPath {
+                pairs: (0..demo.len()).map(|i| (i, i)).collect(),
+                cost: 0.0,
+            }
+        } else {
+            ddtw(reference, demo, config)?
+        };
         let n = reference.len();
         let mut sum = DMatrix::<f64>::zeros(n, demo.dim());
         let mut t_sum = vec![0.0; n];
@@ -330,12 +479,31 @@ pub fn align_demonstrations(
 
 /// Index of the demonstration with the smallest summed DDTW cost to the others.
 pub fn medoid(demos: &[Demonstration], config: &DtwConfig) -> Result<usize> {
+    config.validate()?;
     let g = demos.len();
+    let Some(first) = demos.first() else {
+        return Ok(0);
+    };
+    for demo in demos {
+        check_dims(first, demo)?;
+    }
+    let (dims, w) = weighted_dims(config, first.dim())?;
+    let prepared = demos
+        .iter()
+        .map(|d| prepare(d, &dims, config))
+        .collect::<Result<Vec<_>>>()?;
     let mut total = vec![0.0; g];
     for a in 0..g {
         for b in a + 1..g {
-            // The symmetric step pattern and band make the cost symmetric.
-            let cost = ddtw(&demos[a], &demos[b], config)?.cost;
+            // The symmetric step pattern and band make the cost symmetric. Only the cost
+            // is needed: O(n) memory, the same sums as the path's.
+            let (pa, pb) = (&prepared[a], &prepared[b]);
+            let cost = accumulate_cost(
+                pa.len,
+                pb.len,
+                config.band_radius_steps,
+                local_costs(pa, pb, &w, config.value_weight),
+            )?;
             total[a] += cost;
             total[b] += cost;
         }
@@ -490,6 +658,61 @@ mod tests {
         );
         assert!(time_err < 3.0 * dt, "warp error {time_err} s (dt {dt})");
         assert!(value_err < 0.2, "relative value error {value_err}");
+    }
+
+    /// The fused DDTW (costs computed column by column) and the cost-only accumulation of
+    /// the medoid agree exactly with the explicit cost matrix and its path, and the matrix
+    /// with the formula w_d · (slope² + value_weight · value²) cell by cell.
+    #[test]
+    fn fused_ddtw_matches_the_explicit_matrix() {
+        let mut rng = StdRng::seed_from_u64(11);
+        let mut demo = |n: usize| {
+            let times: Vec<f64> = (0..n).map(|k| 0.1 * k as f64).collect();
+            let rows: Vec<Vec<f64>> = (0..n)
+                .map(|_| (0..3).map(|_| rng.random_range(-1.0..1.0)).collect())
+                .collect();
+            Demonstration::from_rows(times, &rows).unwrap()
+        };
+        let (a, b) = (demo(23), demo(31));
+        for config in [
+            DtwConfig::default(),
+            DtwConfig {
+                band_radius_steps: Some(4),
+                dim_weights: Some(vec![0.5, 0.0, 2.0]),
+                value_weight: 0.3,
+            },
+        ] {
+            let c = ddtw_cost_matrix(&a, &b, &config).unwrap();
+            let (da, db) = (ddtw_derivatives(&a).unwrap(), ddtw_derivatives(&b).unwrap());
+            let w = config.weights(3).unwrap();
+            for i in 0..a.len() {
+                for j in 0..b.len() {
+                    let expected: f64 = (0..3)
+                        .map(|d| {
+                            w[d] * ((da[(i, d)] - db[(j, d)]).powi(2)
+                                + config.value_weight
+                                    * (a.values()[(i, d)] - b.values()[(j, d)]).powi(2))
+                        })
+                        .sum();
+                    assert!((c[(i, j)] - expected).abs() <= 1e-12 * expected.max(1.0));
+                }
+            }
+            let path = dtw_path(&c, config.band_radius_steps).unwrap();
+            assert_eq!(ddtw(&a, &b, &config).unwrap(), path);
+            let (dims, wk) = weighted_dims(&config, 3).unwrap();
+            let (pa, pb) = (
+                prepare(&a, &dims, &config).unwrap(),
+                prepare(&b, &dims, &config).unwrap(),
+            );
+            let cost = accumulate_cost(
+                pa.len,
+                pb.len,
+                config.band_radius_steps,
+                local_costs(&pa, &pb, &wk, config.value_weight),
+            )
+            .unwrap();
+            assert_eq!(cost, path.cost);
+        }
     }
 
     #[test]

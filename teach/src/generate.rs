@@ -264,8 +264,9 @@ impl Recording {
         for (_, track) in &self.objects {
             len("object frames", track.len())?;
         }
+        let width = 4 + self.joints.len() + 3 * self.objects.len();
         for (k, row) in self.rows().iter().enumerate() {
-            if row.len() != self.columns().len() {
+            if row.len() != width {
                 return Err(TeachError::DimensionMismatch {
                     what: "q_rad entries vs joints",
                     expected: self.joints.len(),

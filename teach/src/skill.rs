@@ -34,10 +34,12 @@ pub const JOINTS_CONSTRAINT: &str = "joints";
 pub struct SkillConfig {
     /// Smoothing of the hand's and the objects' tracks.
     pub kalman: KalmanConfig,
-    /// Alignment and constraint fitting. If `learn.dtw.dim_weights` is `None`, the skill
-    /// weighs the DDTW channels itself: object constraints 1/(number of objects) each (the
-    /// hand's motion counts once), the gripper [`SkillConfig::gripper_dtw_weight`], joints
-    /// [`SkillConfig::joint_dtw_weight`].
+    /// Alignment and constraint fitting. The signal that is aligned has, per sample, the
+    /// object constraints (3 per object), the gripper, the joints, and the hand's position
+    /// (3). If `learn.dtw.dim_weights` is `None`, the skill weighs these DDTW channels with
+    /// [`SkillConfig::object_dtw_weight`], [`SkillConfig::gripper_dtw_weight`],
+    /// [`SkillConfig::joint_dtw_weight`] and [`SkillConfig::hand_dtw_weight`]; otherwise the
+    /// given weights must follow that layout.
     pub learn: LearnConfig,
     /// Trim still frames at both ends first ([`trim_idle`] with this speed threshold).
     pub trim_speed_m_s: Option<f64>,
@@ -49,6 +51,12 @@ pub struct SkillConfig {
     pub tight_sigma_m: f64,
     /// The joint constraint is "tight" where σ is below this.
     pub tight_sigma_rad: f64,
+    /// The default weights align on the hand's motion and the gripper: the slope of an
+    /// object constraint of a standing object *is* the hand's (negated), so weighting them
+    /// would count the hand once per object; the joints follow from the hand's path. Zero
+    /// weights cost nothing in the alignment.
+    pub hand_dtw_weight: f64,
+    pub object_dtw_weight: f64,
     pub gripper_dtw_weight: f64,
     pub joint_dtw_weight: f64,
 }
@@ -67,6 +75,8 @@ impl Default for SkillConfig {
             joint_variance_floor_rad2: 0.02 * 0.02,
             tight_sigma_m: 0.02,
             tight_sigma_rad: 0.1,
+            hand_dtw_weight: 1.0,
+            object_dtw_weight: 0.0,
             gripper_dtw_weight: 1.0,
             joint_dtw_weight: 0.1,
         }
@@ -84,6 +94,8 @@ impl SkillConfig {
         positive("joint_variance_floor_rad2", self.joint_variance_floor_rad2)?;
         positive("tight_sigma_m", self.tight_sigma_m)?;
         positive("tight_sigma_rad", self.tight_sigma_rad)?;
+        non_negative("hand_dtw_weight", self.hand_dtw_weight)?;
+        non_negative("object_dtw_weight", self.object_dtw_weight)?;
         non_negative("gripper_dtw_weight", self.gripper_dtw_weight)?;
         non_negative("joint_dtw_weight", self.joint_dtw_weight)
     }
@@ -268,7 +280,8 @@ pub fn learn_skill(
     let p = objects.len();
     let d = joints.len();
     let gripper_col = 3 * p;
-    let dim = 3 * p + 1 + d;
+    let hand_col = 3 * p + 1 + d;
+    let dim = hand_col + 3;
 
     let mut demos = Vec::with_capacity(recordings.len());
     for rec in recordings {
@@ -285,6 +298,7 @@ pub fn learn_skill(
             let rel = Demonstration::object_relative(&obj, &hand)?;
             values.columns_mut(3 * i, 3).copy_from(rel.values());
         }
+        values.columns_mut(hand_col, 3).copy_from(hand.values());
         for k in 0..rec.len() {
             values[(k, gripper_col)] = rec.gripper[k];
             for j in 0..d {
@@ -296,9 +310,10 @@ pub fn learn_skill(
 
     let mut dtw = config.learn.dtw.clone();
     if dtw.dim_weights.is_none() {
-        let mut w = vec![1.0 / p.max(1) as f64; 3 * p];
+        let mut w = vec![config.object_dtw_weight; 3 * p];
         w.push(config.gripper_dtw_weight);
         w.extend(std::iter::repeat_n(config.joint_dtw_weight, d));
+        w.extend([config.hand_dtw_weight; 3]);
         dtw.dim_weights = Some(w);
     }
     let alignment = align_demonstrations(&demos, config.learn.reference, &dtw)?;
@@ -321,7 +336,7 @@ pub fn learn_skill(
         specs.push(ConstraintSpec {
             name: JOINTS_CONSTRAINT.into(),
             kind: ConstraintKind::Joint,
-            columns: gripper_col + 1..dim,
+            columns: gripper_col + 1..hand_col,
         });
     }
     let mut model = fit_task_model(&aligned, &specs, &config.learn.constraints)?;
