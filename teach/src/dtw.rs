@@ -242,7 +242,8 @@ fn backtrack(acc: &[f64], n: usize, m: usize) -> WarpPath {
 }
 
 /// Minimum-cost monotone path through a local cost matrix (rows: reference, columns: query)
-/// with the symmetric step pattern {(1,0), (0,1), (1,1)}.
+/// with the symmetric step pattern {(1,0), (0,1), (1,1)}. Every cell inside the band must be
+/// finite and ≥ 0; cells outside it are not read.
 pub fn dtw_path(local_cost: &DMatrix<f64>, band_radius_steps: Option<usize>) -> Result<WarpPath> {
     let (n, m) = local_cost.shape();
     if n == 0 || m == 0 {

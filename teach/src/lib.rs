@@ -12,6 +12,13 @@
 //! by side ([`Demonstration::object_relative`], [`Demonstration::hstack`]) from tracks
 //! smoothed with [`kalman_smooth`], then [`learn_task`] (= [`align_demonstrations`] +
 //! [`fit_task_model`]) with one [`ConstraintSpec`] per column range.
+//!
+//! The tasks of the experiments sit on top: [`task`] fixes the pick-and-place and wipe
+//! layouts in the world frame and scores reproductions ([`placement_error_m`],
+//! [`wipe_coverage`]); [`generate`] is a seeded human-like teacher whose [`Recording`]s
+//! follow the column convention used to store and import demonstrations; [`learn_skill`]
+//! runs the whole pipeline on recordings and says when each constraint was enforced
+//! ([`Skill::relevance`], [`Skill::tight_phases`]).
 
 pub mod constraints;
 pub mod demonstration;

@@ -33,6 +33,10 @@ pub const BOARD_X_M: f64 = 0.65;
 /// Side of the coverage grid cells of [`wipe_coverage`], metres.
 pub const COVERAGE_CELL_M: f64 = 0.01;
 
+/// [`wipe_coverage`] refuses (fraction NaN) rectangles of more cells than this (a 10 m ×
+/// 10 m board), e.g. from a marker placed far off by mistake.
+pub const MAX_COVERAGE_CELLS: f64 = 1e6;
+
 /// The marker names of the wipe task, in corner order (top-left, top-right, bottom-right,
 /// bottom-left as seen by the robot).
 pub const MARKERS: [&str; 4] = ["marker_1", "marker_2", "marker_3", "marker_4"];
@@ -309,7 +313,8 @@ pub struct Coverage {
 /// rectangle is their bounding box in y and z, divided into [`COVERAGE_CELL_M`] cells. A
 /// sample is in contact when within `contact_tolerance_m` of the plane; between two
 /// consecutive samples in contact the footprint (a disc of `sponge_radius_m` in the plane)
-/// sweeps the segment joining them. No markers or no path: all zeros.
+/// sweeps the segment joining them. No markers or no path: all zeros; non-finite marker
+/// positions or a rectangle of more than [`MAX_COVERAGE_CELLS`] cells: fraction NaN.
 pub fn wipe_coverage(
     markers: &Layout,
     tool_path_m: &[[f64; 3]],
@@ -336,8 +341,17 @@ pub fn wipe_coverage(
     let plane_x = points.iter().map(|p| p[0]).sum::<f64>() / points.len() as f64;
     let (y0, y1) = min_max(points.iter().map(|p| p[1]));
     let (z0, z1) = min_max(points.iter().map(|p| p[2]));
-    let ny = (((y1 - y0) / COVERAGE_CELL_M).round() as usize).max(1);
-    let nz = (((z1 - z0) / COVERAGE_CELL_M).round() as usize).max(1);
+    let (cells_y, cells_z) = ((y1 - y0) / COVERAGE_CELL_M, (z1 - z0) / COVERAGE_CELL_M);
+    if !(plane_x.is_finite() && cells_y.is_finite() && cells_z.is_finite())
+        || cells_y * cells_z > MAX_COVERAGE_CELLS
+    {
+        return Coverage {
+            fraction: f64::NAN,
+            ..zero
+        };
+    }
+    let ny = (cells_y.round() as usize).max(1);
+    let nz = (cells_z.round() as usize).max(1);
     let (cell_y, cell_z) = ((y1 - y0) / ny as f64, (z1 - z0) / nz as f64);
     let r = sponge_radius_m.max(0.0);
     let contact: Vec<bool> = tool_path_m
@@ -599,5 +613,10 @@ mod tests {
             assert!((c.fraction - brute_force(&b, &path, r, 0.003)).abs() < 1e-12);
         }
         assert_eq!(wipe_coverage(&b, &[], 0.1, 0.1).fraction, 0.0);
+        let mut far = b.clone();
+        far.objects[0].1[1] = 1e9;
+        assert!(wipe_coverage(&far, &path, 0.01, 0.01).fraction.is_nan());
+        far.objects[0].1[1] = f64::INFINITY;
+        assert!(wipe_coverage(&far, &path, 0.01, 0.01).fraction.is_nan());
     }
 }
