@@ -501,6 +501,44 @@ mod tests {
         }
     }
 
+    /// The teacher's own demonstrations score as the metrics expect: the mug ends on
+    /// table_b, the strokes cover the area with a sponge as wide as the stroke spacing.
+    #[test]
+    fn demonstrations_score_well_and_skills_serialize() {
+        let recs = recordings(TaskKind::PickPlace, 2);
+        for (i, rec) in recs.iter().enumerate() {
+            let layout =
+                random_layout(TaskKind::PickPlace, &LayoutRanges::default(), 10 + i as u64);
+            let mug = *rec.object("mug").unwrap().last().unwrap();
+            // Placement jitter ±1 cm per axis plus 5 mm tracking noise.
+            let e = crate::task::placement_error_m(&layout, mug);
+            assert!(e < 0.03, "{e}");
+        }
+        let layout = random_layout(TaskKind::Wipe, &LayoutRanges::default(), 10);
+        let rec = &recordings(TaskKind::Wipe, 1)[0];
+        let truth = demonstrate(
+            TaskKind::Wipe,
+            &layout,
+            &TeacherConfig {
+                position_noise_m: 0.0,
+                ..TeacherConfig::default()
+            },
+            100,
+        )
+        .unwrap();
+        for (r, want) in [(0.04, 0.6), (0.08, 0.95)] {
+            let c = crate::task::wipe_coverage(&layout, &truth.hand_m, r, 0.01);
+            eprintln!("sponge {r} m: {c:?}");
+            assert!(c.fraction > want && c.outside_max_m == 0.0, "{c:?}");
+            assert!(c.contact_fraction > 0.3, "{c:?}");
+        }
+        let skill = learn_skill(TaskKind::PickPlace, &recs, &SkillConfig::default()).unwrap();
+        let json = serde_json::to_string(&skill).unwrap();
+        assert_eq!(serde_json::from_str::<Skill>(&json).unwrap(), skill);
+        let json = serde_json::to_string(rec).unwrap();
+        assert_eq!(&serde_json::from_str::<Recording>(&json).unwrap(), rec);
+    }
+
     #[test]
     fn errors_are_clear() {
         let config = SkillConfig::default();
