@@ -61,7 +61,9 @@ pub enum TeachError {
         "fused precision is singular (smallest eigenvalue {min_eigenvalue:e}): the constraints leave a direction unconstrained"
     )]
     Underconstrained { min_eigenvalue: f64 },
-    #[error("the start configuration is in collision with obstacle {obstacle:?} (clearance included)")]
+    #[error(
+        "the start configuration is in collision with obstacle {obstacle:?} (clearance included)"
+    )]
     StartInCollision { obstacle: String },
     #[error(
         "no collision-free configuration reachable at time step {step} (t = {time_s} s): the roadmap was cut there"

@@ -12,6 +12,11 @@
 //! by side ([`Demonstration::object_relative`], [`Demonstration::hstack`]) from tracks
 //! smoothed with [`kalman_smooth`], then [`learn_task`] (= [`align_demonstrations`] +
 //! [`fit_task_model`]) with one [`ConstraintSpec`] per column range.
+//!
+//! To reproduce on a real arm, implement [`Kinematics`] and use [`Incremental`] (one step
+//! per control cycle, obstacle attractors, orientation hold) or [`plan_global`] (the whole
+//! horizon on a sampled roadmap, which escapes the local minima of U-shaped obstacles).
+//! [`fit_tpgmm`] is the task-parameterized GMM baseline for comparison.
 
 pub mod constraints;
 pub mod demonstration;
@@ -38,7 +43,8 @@ pub use kalman::{
 };
 pub use learn::{LearnConfig, LearnedTask, learn_task};
 pub use plan::{
-    GlobalConfig, GlobalPlan, Incremental, Kinematics, Obstacle, PlannerConfig, plan_global, u_shape,
+    GlobalConfig, GlobalPlan, Incremental, Kinematics, Obstacle, PlannerConfig, plan_global,
+    u_shape,
 };
 pub use reproduce::{
     Gaussian, InformationTerm, ReproductionConfig, RobotState, dls_pseudo_inverse, fuse,

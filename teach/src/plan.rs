@@ -26,6 +26,8 @@ use crate::reproduce::{Gaussian, InformationTerm, task_to_joint_dls};
 
 /// Step of the forward differences in the default body-point Jacobians, rad (or m).
 const FD_STEP: f64 = 1e-6;
+/// Ideal tool positions evaluated over the lookahead of the steered samples (plus t_k).
+const LOOKAHEAD_SAMPLES: usize = 5;
 /// Joint-step comparisons tolerate this much rounding, rad.
 const STEP_TOLERANCE_RAD: f64 = 1e-9;
 
@@ -924,7 +926,6 @@ pub fn plan_global(
         order.sort_by(|&a, &b| prev[a].cost.total_cmp(&prev[b].cost));
         let best = &order[..global.parents_per_step.min(order.len())];
         // The ideal tool positions from t_k to t_k + lookahead, for the steered samples.
-        const LOOKAHEAD_SAMPLES: usize = 5;
         let ideal = (0..=LOOKAHEAD_SAMPLES)
             .map(|i| {
                 let ahead = global.lookahead_s * i as f64 / LOOKAHEAD_SAMPLES as f64;
@@ -952,7 +953,7 @@ pub fn plan_global(
             let q_parent = &prev[parent].q;
             let c = &combined[parent];
             match &ideal {
-                Some(ahead) if slot % 2 == 0 => {
+                Some(ahead) if slot.is_multiple_of(2) => {
                     let x_star = ahead[rng.random_range(0..ahead.len())];
                     let pose = kin.tool_pose(q_parent.as_slice());
                     let x = pose.translation.vector;
@@ -1151,9 +1152,9 @@ mod tests {
                 angles[i] = a;
             }
             for col in 0..3 {
-                for link in col..3 {
-                    j[(0, col)] -= angles[link].sin();
-                    j[(1, col)] += angles[link].cos();
+                for angle in &angles[col..] {
+                    j[(0, col)] -= angle.sin();
+                    j[(1, col)] += angle.cos();
                 }
                 j[(5, col)] = 1.0;
             }
@@ -1249,7 +1250,10 @@ mod tests {
         )
         .unwrap();
         assert_eq!(plan.q_rad.len(), 41);
-        let end = Planar.tool_pose(plan.q_rad.last().unwrap()).translation.vector;
+        let end = Planar
+            .tool_pose(plan.q_rad.last().unwrap())
+            .translation
+            .vector;
         assert!((end - Vector3::from(goal)).norm() < 0.01, "{end:?}");
         for w in plan.q_rad.windows(2) {
             let d = w[0]
@@ -1259,5 +1263,64 @@ mod tests {
                 .fold(0.0, f64::max);
             assert!(d <= 0.1 + 1e-9);
         }
+    }
+
+    /// Only the last joint of the planar arm may move, and the tool sits in a box-shaped
+    /// cavity narrower than one step: every sample collides, so the roadmap is cut at step 1.
+    #[test]
+    fn a_roadmap_without_free_samples_is_reported_where_it_was_cut() {
+        struct LastJointOnly([f64; 3]);
+        impl Kinematics for LastJointOnly {
+            fn dof(&self) -> usize {
+                3
+            }
+            fn tool_pose(&self, q: &[f64]) -> Isometry3<f64> {
+                Planar.tool_pose(q)
+            }
+            fn tool_jacobian(&self, q: &[f64]) -> DMatrix<f64> {
+                Planar.tool_jacobian(q)
+            }
+            fn limits_rad(&self) -> Vec<(f64, f64)> {
+                vec![(self.0[0], self.0[0]), (self.0[1], self.0[1]), (-3.0, 3.0)]
+            }
+        }
+        let q0 = [0.2, 0.5, 0.0];
+        let arm = LastJointOnly(q0);
+        let x = arm.tool_pose(&q0).translation.vector;
+        let config = PlannerConfig::default();
+        let gap = config.clearance_m + 0.0005;
+        let walls: Vec<Obstacle> = (0..3)
+            .flat_map(|axis| {
+                [-1.0, 1.0].map(|s| {
+                    let mut c = [x.x, x.y, x.z];
+                    c[axis] += s * (gap + 0.01);
+                    let mut h = [gap + 0.02; 3];
+                    h[axis] = 0.01;
+                    Obstacle::cuboid(format!("wall{axis}{s}"), c, h).unwrap()
+                })
+            })
+            .collect();
+        assert!(!collides(&arm, &q0, &walls, config.clearance_m));
+        let objects = vec![("goal".to_string(), [0.5, 2.2, 0.0])];
+        assert_eq!(
+            plan_global(
+                &point_task(0.0),
+                &arm,
+                &q0,
+                &objects,
+                &walls,
+                &[],
+                &config,
+                &GlobalConfig {
+                    nodes_per_step: 10,
+                    parents_per_step: 2,
+                    ..GlobalConfig::default()
+                },
+            ),
+            Err(TeachError::RoadmapCut {
+                step: 1,
+                time_s: 0.1
+            })
+        );
     }
 }

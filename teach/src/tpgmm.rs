@@ -87,7 +87,11 @@ pub struct TpGmm {
 pub type TpGmmDemo = (Vec<f64>, Vec<[f64; 3]>, Vec<Frame>);
 
 /// log N(x | μ, Σ) from a Cholesky factor.
-fn log_normal(x: &DVector<f64>, mean: &DVector<f64>, chol: &nalgebra::Cholesky<f64, nalgebra::Dyn>) -> f64 {
+fn log_normal(
+    x: &DVector<f64>,
+    mean: &DVector<f64>,
+    chol: &nalgebra::Cholesky<f64, nalgebra::Dyn>,
+) -> f64 {
     let d = x - mean;
     let maha = d.dot(&chol.solve(&d));
     let log_det: f64 = chol.l().diagonal().iter().map(|v| 2.0 * v.ln()).sum();
@@ -201,14 +205,14 @@ pub fn fit_tpgmm(demos: &[TpGmmDemo], config: &TpGmmConfig) -> Result<TpGmm> {
             let weight: f64 = resp.column(k).sum();
             let weight = weight.max(1e-12);
             model.priors[k] = weight / n as f64;
-            for j in 0..frames {
+            for (j, points) in data.iter().enumerate() {
                 let mut mean = DVector::zeros(FRAME_DIM);
-                for (i, p) in data[j].iter().enumerate() {
+                for (i, p) in points.iter().enumerate() {
                     mean += p * resp[(i, k)];
                 }
                 mean /= weight;
                 let mut cov = DMatrix::zeros(FRAME_DIM, FRAME_DIM);
-                for (i, p) in data[j].iter().enumerate() {
+                for (i, p) in points.iter().enumerate() {
                     let d = p - &mean;
                     cov += &d * d.transpose() * resp[(i, k)];
                 }
@@ -268,12 +272,12 @@ impl TpGmm {
         let k_count = self.components();
         let mut log_h = vec![0.0; k_count];
         let mut cond = Vec::with_capacity(k_count);
-        for k in 0..k_count {
+        for (k, log_hk) in log_h.iter_mut().enumerate() {
             let mu = &self.means[k][j];
             let s = &self.covariances[k][j];
             let var_t = s[(0, 0)];
             let d = t - mu[0];
-            log_h[k] = self.priors[k].ln()
+            *log_hk = self.priors[k].ln()
                 - 0.5 * (d * d / var_t + var_t.ln() + std::f64::consts::TAU.ln());
             let s_xt = Vector3::new(s[(1, 0)], s[(2, 0)], s[(3, 0)]);
             let s_xx = Matrix3::from_fn(|r, c| s[(r + 1, c + 1)]);
@@ -337,9 +341,11 @@ impl TpGmm {
                 info += p * (mean + Vector3::from(f.origin_m));
                 precision += p;
             }
-            let cov = precision.try_inverse().ok_or(TeachError::NotPositiveDefinite {
-                what: "product of the frames' Gaussians",
-            })?;
+            let cov = precision
+                .try_inverse()
+                .ok_or(TeachError::NotPositiveDefinite {
+                    what: "product of the frames' Gaussians",
+                })?;
             let m = cov * info;
             out.push(([m.x, m.y, m.z], cov));
         }
@@ -382,9 +388,7 @@ mod tests {
         let goal = [0.45, 0.15, -0.05];
         let frames = [Frame { origin_m: start }, Frame { origin_m: goal }];
         let path = model.reproduce(&frames, &[0.0, 1.0]).unwrap();
-        let err = |a: [f64; 3], b: [f64; 3]| {
-            (Vector3::from(a) - Vector3::from(b)).norm()
-        };
+        let err = |a: [f64; 3], b: [f64; 3]| (Vector3::from(a) - Vector3::from(b)).norm();
         assert!(err(path[0], start) < 0.01, "{:?}", path[0]);
         assert!(err(path[1], goal) < 0.01, "{:?}", path[1]);
         assert!(model.reproduce(&frames[..1], &[0.0]).is_err());
@@ -401,12 +405,20 @@ mod tests {
             .is_err()
         );
         assert!(fit_tpgmm(&[], &TpGmmConfig::default()).is_err());
-        let bad: TpGmmDemo = (vec![0.0, 1.0], vec![[0.0; 3]], vec![Frame { origin_m: [0.0; 3] }]);
+        let bad: TpGmmDemo = (
+            vec![0.0, 1.0],
+            vec![[0.0; 3]],
+            vec![Frame { origin_m: [0.0; 3] }],
+        );
         assert!(matches!(
             fit_tpgmm(&[bad], &TpGmmConfig::default()),
             Err(TeachError::DimensionMismatch { .. })
         ));
-        let few: TpGmmDemo = (vec![0.0, 1.0], vec![[0.0; 3]; 2], vec![Frame { origin_m: [0.0; 3] }]);
+        let few: TpGmmDemo = (
+            vec![0.0, 1.0],
+            vec![[0.0; 3]; 2],
+            vec![Frame { origin_m: [0.0; 3] }],
+        );
         assert!(matches!(
             fit_tpgmm(&[few], &TpGmmConfig::default()),
             Err(TeachError::TooFewSamples { .. })

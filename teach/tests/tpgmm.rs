@@ -238,13 +238,18 @@ fn tpgmm_leave_one_out_reaches_the_held_out_frame2_end() {
         }
         let mean = errors.iter().sum::<f64>() / errors.len() as f64;
         let blind_mean = blind_errors.iter().sum::<f64>() / blind_errors.len() as f64;
-        eprintln!("TP-GMM LOO (smoothed: {smooth}): mean end error {mean:.4} m, frame-blind {blind_mean:.4} m");
+        eprintln!(
+            "TP-GMM LOO (smoothed: {smooth}): mean end error {mean:.4} m, frame-blind {blind_mean:.4} m"
+        );
         // Measured (smoothed): 12.9, 1.2, 0.9, 1.4 cm; frame-blind 53 cm on average. Held-out
         // 1 puts frame 2 beyond the other three (an extrapolation), and its rotation, which
         // translation-only frames ignore, differs most; the raw tracks' glitches cost a few
         // centimetres more.
         if smooth {
-            assert!(mean < 0.1 * blind_mean, "{mean} vs frame-blind {blind_mean}");
+            assert!(
+                mean < 0.1 * blind_mean,
+                "{mean} vs frame-blind {blind_mean}"
+            );
             assert!(errors.iter().all(|&e| e < 0.15), "{errors:?}");
             assert!(
                 errors.iter().filter(|&&e| e < 0.02).count() >= 3,

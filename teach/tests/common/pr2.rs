@@ -17,9 +17,8 @@ impl Pr2RightArm {
     pub fn new() -> Self {
         let full = pr2_arm(Side::Right);
         let torso = &full.joints[0];
-        let base_from_root = full.base_from_root
-            * torso.parent_from_joint
-            * Translation3::new(0.0, 0.0, TORSO_M);
+        let base_from_root =
+            full.base_from_root * torso.parent_from_joint * Translation3::new(0.0, 0.0, TORSO_M);
         let chain = KinematicChain {
             name: "pr2_r_arm_fixed_torso".into(),
             base_from_root,
@@ -54,8 +53,14 @@ impl Kinematics for Pr2RightArm {
         let elbow = links[3].translation.vector;
         let wrist = links[5].translation.vector;
         let tool = (links[6] * self.chain.last_from_tool).translation.vector;
-        [elbow, (elbow + wrist) / 2.0, wrist, (wrist + tool) / 2.0, tool]
-            .map(|p| [p.x, p.y, p.z])
-            .to_vec()
+        [
+            elbow,
+            (elbow + wrist) / 2.0,
+            wrist,
+            (wrist + tool) / 2.0,
+            tool,
+        ]
+        .map(|p| [p.x, p.y, p.z])
+        .to_vec()
     }
 }
