@@ -708,7 +708,7 @@ impl Default for GlobalConfig {
             nodes_per_step: 40,
             seed: 0,
             parents_per_step: 6,
-            sample_inflation: 2.0,
+            sample_inflation: 1.0,
             target_sigma_m: 0.05,
             lift_margin_m: 0.05,
             segment_checks: 3,

@@ -292,3 +292,50 @@ fn input_errors_are_reported() {
         Err(TeachError::DimensionMismatch { .. })
     ));
 }
+
+/// How often the global planner solves the U-shape task over 20 seeds, per roadmap size
+/// (`cargo test --release -p mantis-teach --test plan_pr2 -- --ignored --nocapture`).
+#[test]
+#[ignore = "a measurement: prints success rates and times"]
+fn global_success_rate_over_seeds() {
+    let arm = Pr2RightArm::new();
+    let model = task_model();
+    let q0 = start(&arm);
+    let obstacles = u_obstacle();
+    for nodes_per_step in [20, 40, 80] {
+        let (mut solved, mut cut, mut cost) = (0, 0, 0.0);
+        let t0 = std::time::Instant::now();
+        for seed in 0..20 {
+            let global = GlobalConfig {
+                seed,
+                nodes_per_step,
+                ..GlobalConfig::default()
+            };
+            let config = PlannerConfig::default();
+            match plan_global(
+                &model,
+                &arm,
+                &q0,
+                &objects(),
+                &obstacles,
+                &[],
+                &config,
+                &global,
+            ) {
+                Ok(plan) => {
+                    cost += plan.cost;
+                    if goal_error_m(&arm, plan.q_rad.last().unwrap()) < 0.02 {
+                        solved += 1;
+                    }
+                }
+                Err(TeachError::RoadmapCut { .. }) => cut += 1,
+                Err(e) => panic!("{e}"),
+            }
+        }
+        eprintln!(
+            "{nodes_per_step} nodes/step: {solved}/20 within 2 cm, {cut} cut, mean cost {:.0}, mean time {:?}",
+            cost / f64::from(20 - cut),
+            t0.elapsed() / 20
+        );
+    }
+}
