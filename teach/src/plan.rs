@@ -441,23 +441,19 @@ fn orientation_term(
     Ok(Some(InformationTerm::from_gaussian(&mapped)))
 }
 
-/// Eq. 8.25-8.26 for a box: the attractor α·n̂ away from the obstacle with covariance
-/// β·exp(d²)·I, d the distance to the box surface. The thesis treats an obstacle as a point
-/// x_O; for a box the retreat direction n̂ blends the direction away from the closest surface
-/// point (never into the box) with the direction away from the box centre (the thesis's x_O),
-/// so that a body point meeting a face off-centre slides towards the nearer edge instead of
-/// stopping dead in front of it. Inside the box only the centre direction exists. `None` at
-/// the centre itself (no direction).
+/// Eq. 8.25-8.26 for a box: the attractor α·n̂ away from the box's closest point (the
+/// thesis's x_O) with covariance β·exp(d²)·I, d the distance to the surface. Inside the box
+/// the closest point is the body point itself, so it retreats from the box centre instead;
+/// `None` at the centre (no direction).
 fn attractor(o: &Obstacle, p: [f64; 3], config: &PlannerConfig) -> Result<Option<Gaussian>> {
     let p = Vector3::from(p);
     let c = Vector3::from(o.closest_point([p.x, p.y, p.z]));
-    let from_center = (p - Vector3::from(o.center_m)).try_normalize(1e-12);
     let d = (p - c).norm();
-    let dir = match ((p - c).try_normalize(1e-12), from_center) {
-        (Some(a), Some(b)) => (a + b).try_normalize(1e-12).unwrap_or(a),
-        (Some(a), None) => a,
-        (None, Some(b)) => b,
-        (None, None) => return Ok(None),
+    let Some(dir) = (p - c)
+        .try_normalize(1e-12)
+        .or_else(|| (p - Vector3::from(o.center_m)).try_normalize(1e-12))
+    else {
+        return Ok(None);
     };
     let variance = config.obstacle_beta * (d * d).exp();
     Ok(Some(Gaussian::isotropic(
@@ -612,6 +608,11 @@ fn checked_limits(kin: &dyn Kinematics) -> Result<Vec<(f64, f64)>> {
 }
 
 /// The incremental (local) reproduction of eq. 8.17-8.26, one step per call.
+///
+/// Obstacle attractors only push along the normal of the closest surface, so the arm gets
+/// around small obstacles (tested: a 6 cm cube across the path of PR2's tool) but stops in
+/// front of anything wide and tall across its way (a 10 cm × 24 cm box face, a U-shape):
+/// use [`plan_global`] there.
 #[derive(Debug, Clone)]
 pub struct Incremental {
     model: TaskModel,
