@@ -19,6 +19,11 @@
 //! follow the column convention used to store and import demonstrations; [`learn_skill`]
 //! runs the whole pipeline on recordings and says when each constraint was enforced
 //! ([`Skill::relevance`], [`Skill::tight_phases`]).
+//!
+//! To reproduce on a real arm, implement [`Kinematics`] and use [`Incremental`] (one step
+//! per control cycle, obstacle attractors, orientation hold) or [`plan_global`] (the whole
+//! horizon on a sampled roadmap, which escapes the local minima of U-shaped obstacles).
+//! [`fit_tpgmm`] is the task-parameterized GMM baseline for comparison.
 
 pub mod constraints;
 pub mod demonstration;

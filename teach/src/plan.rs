@@ -26,6 +26,8 @@ use crate::reproduce::{Gaussian, InformationTerm, task_to_joint_dls};
 
 /// Step of the forward differences in the default body-point Jacobians, rad (or m).
 const FD_STEP: f64 = 1e-6;
+/// Ideal tool positions evaluated over the lookahead of the steered samples (plus t_k).
+const LOOKAHEAD_SAMPLES: usize = 5;
 /// Joint-step comparisons tolerate this much rounding, rad.
 const STEP_TOLERANCE_RAD: f64 = 1e-9;
 
@@ -439,23 +441,19 @@ fn orientation_term(
     Ok(Some(InformationTerm::from_gaussian(&mapped)))
 }
 
-/// Eq. 8.25-8.26 for a box: the attractor α·n̂ away from the obstacle with covariance
-/// β·exp(d²)·I, d the distance to the box surface. The thesis treats an obstacle as a point
-/// x_O; for a box the retreat direction n̂ blends the direction away from the closest surface
-/// point (never into the box) with the direction away from the box centre (the thesis's x_O),
-/// so that a body point meeting a face off-centre slides towards the nearer edge instead of
-/// stopping dead in front of it. Inside the box only the centre direction exists. `None` at
-/// the centre itself (no direction).
+/// Eq. 8.25-8.26 for a box: the attractor α·n̂ away from the box's closest point (the
+/// thesis's x_O) with covariance β·exp(d²)·I, d the distance to the surface. Inside the box
+/// the closest point is the body point itself, so it retreats from the box centre instead;
+/// `None` at the centre (no direction).
 fn attractor(o: &Obstacle, p: [f64; 3], config: &PlannerConfig) -> Result<Option<Gaussian>> {
     let p = Vector3::from(p);
     let c = Vector3::from(o.closest_point([p.x, p.y, p.z]));
-    let from_center = (p - Vector3::from(o.center_m)).try_normalize(1e-12);
     let d = (p - c).norm();
-    let dir = match ((p - c).try_normalize(1e-12), from_center) {
-        (Some(a), Some(b)) => (a + b).try_normalize(1e-12).unwrap_or(a),
-        (Some(a), None) => a,
-        (None, Some(b)) => b,
-        (None, None) => return Ok(None),
+    let Some(dir) = (p - c)
+        .try_normalize(1e-12)
+        .or_else(|| (p - Vector3::from(o.center_m)).try_normalize(1e-12))
+    else {
+        return Ok(None);
     };
     let variance = config.obstacle_beta * (d * d).exp();
     Ok(Some(Gaussian::isotropic(
@@ -610,6 +608,11 @@ fn checked_limits(kin: &dyn Kinematics) -> Result<Vec<(f64, f64)>> {
 }
 
 /// The incremental (local) reproduction of eq. 8.17-8.26, one step per call.
+///
+/// Obstacle attractors only push along the normal of the closest surface, so the arm gets
+/// around small obstacles (tested: a 6 cm cube across the path of PR2's tool) but stops in
+/// front of anything wide and tall across its way (a 10 cm × 24 cm box face, a U-shape):
+/// use [`plan_global`] there.
 #[derive(Debug, Clone)]
 pub struct Incremental {
     model: TaskModel,
@@ -706,7 +709,7 @@ impl Default for GlobalConfig {
             nodes_per_step: 40,
             seed: 0,
             parents_per_step: 6,
-            sample_inflation: 2.0,
+            sample_inflation: 1.0,
             target_sigma_m: 0.05,
             lift_margin_m: 0.05,
             segment_checks: 3,
@@ -924,7 +927,6 @@ pub fn plan_global(
         order.sort_by(|&a, &b| prev[a].cost.total_cmp(&prev[b].cost));
         let best = &order[..global.parents_per_step.min(order.len())];
         // The ideal tool positions from t_k to t_k + lookahead, for the steered samples.
-        const LOOKAHEAD_SAMPLES: usize = 5;
         let ideal = (0..=LOOKAHEAD_SAMPLES)
             .map(|i| {
                 let ahead = global.lookahead_s * i as f64 / LOOKAHEAD_SAMPLES as f64;
@@ -952,7 +954,7 @@ pub fn plan_global(
             let q_parent = &prev[parent].q;
             let c = &combined[parent];
             match &ideal {
-                Some(ahead) if slot % 2 == 0 => {
+                Some(ahead) if slot.is_multiple_of(2) => {
                     let x_star = ahead[rng.random_range(0..ahead.len())];
                     let pose = kin.tool_pose(q_parent.as_slice());
                     let x = pose.translation.vector;
@@ -1151,9 +1153,9 @@ mod tests {
                 angles[i] = a;
             }
             for col in 0..3 {
-                for link in col..3 {
-                    j[(0, col)] -= angles[link].sin();
-                    j[(1, col)] += angles[link].cos();
+                for angle in &angles[col..] {
+                    j[(0, col)] -= angle.sin();
+                    j[(1, col)] += angle.cos();
                 }
                 j[(5, col)] = 1.0;
             }
@@ -1262,5 +1264,64 @@ mod tests {
                 .fold(0.0, f64::max);
             assert!(d <= 0.1 + 1e-9);
         }
+    }
+
+    /// Only the last joint of the planar arm may move, and the tool sits in a box-shaped
+    /// cavity narrower than one step: every sample collides, so the roadmap is cut at step 1.
+    #[test]
+    fn a_roadmap_without_free_samples_is_reported_where_it_was_cut() {
+        struct LastJointOnly([f64; 3]);
+        impl Kinematics for LastJointOnly {
+            fn dof(&self) -> usize {
+                3
+            }
+            fn tool_pose(&self, q: &[f64]) -> Isometry3<f64> {
+                Planar.tool_pose(q)
+            }
+            fn tool_jacobian(&self, q: &[f64]) -> DMatrix<f64> {
+                Planar.tool_jacobian(q)
+            }
+            fn limits_rad(&self) -> Vec<(f64, f64)> {
+                vec![(self.0[0], self.0[0]), (self.0[1], self.0[1]), (-3.0, 3.0)]
+            }
+        }
+        let q0 = [0.2, 0.5, 0.0];
+        let arm = LastJointOnly(q0);
+        let x = arm.tool_pose(&q0).translation.vector;
+        let config = PlannerConfig::default();
+        let gap = config.clearance_m + 0.0005;
+        let walls: Vec<Obstacle> = (0..3)
+            .flat_map(|axis| {
+                [-1.0, 1.0].map(|s| {
+                    let mut c = [x.x, x.y, x.z];
+                    c[axis] += s * (gap + 0.01);
+                    let mut h = [gap + 0.02; 3];
+                    h[axis] = 0.01;
+                    Obstacle::cuboid(format!("wall{axis}{s}"), c, h).unwrap()
+                })
+            })
+            .collect();
+        assert!(!collides(&arm, &q0, &walls, config.clearance_m));
+        let objects = vec![("goal".to_string(), [0.5, 2.2, 0.0])];
+        assert_eq!(
+            plan_global(
+                &point_task(0.0),
+                &arm,
+                &q0,
+                &objects,
+                &walls,
+                &[],
+                &config,
+                &GlobalConfig {
+                    nodes_per_step: 10,
+                    parents_per_step: 2,
+                    ..GlobalConfig::default()
+                },
+            ),
+            Err(TeachError::RoadmapCut {
+                step: 1,
+                time_s: 0.1
+            })
+        );
     }
 }

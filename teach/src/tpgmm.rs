@@ -205,14 +205,14 @@ pub fn fit_tpgmm(demos: &[TpGmmDemo], config: &TpGmmConfig) -> Result<TpGmm> {
             let weight: f64 = resp.column(k).sum();
             let weight = weight.max(1e-12);
             model.priors[k] = weight / n as f64;
-            for j in 0..frames {
+            for (j, points) in data.iter().enumerate() {
                 let mut mean = DVector::zeros(FRAME_DIM);
-                for (i, p) in data[j].iter().enumerate() {
+                for (i, p) in points.iter().enumerate() {
                     mean += p * resp[(i, k)];
                 }
                 mean /= weight;
                 let mut cov = DMatrix::zeros(FRAME_DIM, FRAME_DIM);
-                for (i, p) in data[j].iter().enumerate() {
+                for (i, p) in points.iter().enumerate() {
                     let d = p - &mean;
                     cov += &d * d.transpose() * resp[(i, k)];
                 }
@@ -272,12 +272,12 @@ impl TpGmm {
         let k_count = self.components();
         let mut log_h = vec![0.0; k_count];
         let mut cond = Vec::with_capacity(k_count);
-        for k in 0..k_count {
+        for (k, log_hk) in log_h.iter_mut().enumerate() {
             let mu = &self.means[k][j];
             let s = &self.covariances[k][j];
             let var_t = s[(0, 0)];
             let d = t - mu[0];
-            log_h[k] = self.priors[k].ln()
+            *log_hk = self.priors[k].ln()
                 - 0.5 * (d * d / var_t + var_t.ln() + std::f64::consts::TAU.ln());
             let s_xt = Vector3::new(s[(1, 0)], s[(2, 0)], s[(3, 0)]);
             let s_xx = Matrix3::from_fn(|r, c| s[(r + 1, c + 1)]);
