@@ -2,12 +2,17 @@
 //! models, priors), track import, and exports (tracks to CSV/JSON, models to JSON, a
 //! session's recording to an .rrd file). Exports never overwrite without `--force` and
 //! write through a temporary file, so a failed export leaves nothing half-written.
+//! Demonstrations are also curated here (`delete-demo`, which asks first and has no
+//! "delete all"; `trim-demo`) and leave as whole data sets (`export-demos`: the Mantis
+//! format or LeRobot v3, through `mantis-dataset`), which `import --demo DIR` reads back.
 
+use std::io::{BufRead, IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Args, Subcommand};
-use mantis_store::{SessionRecord, Store, StoreError};
+use mantis_dataset::{DatasetError, Episode, LerobotOptions};
+use mantis_store::{DemonstrationRecord, SessionRecord, Store, StoreError};
 use mantis_telemetry::{SinkSpec, TelemetryEvent};
 use serde_json::{Value, json};
 
@@ -17,8 +22,10 @@ use super::{GlobalArgs, bad_input, failure, store_error};
 pub struct StoreArgs {
     #[command(subcommand)]
     pub command: StoreCommand,
-    /// Output format of the listings.
-    #[arg(long, global = true, default_value = "text", value_parser = ["text", "json"])]
+    /// Output format of the listings (text, json); for `export-demos`, the data set's
+    /// format (mantis, lerobot). One flag for both: clap gives a subcommand no flag of its
+    /// own under a global one's name.
+    #[arg(long, global = true, default_value = "text", value_parser = ["text", "json", "mantis", "lerobot"])]
     pub format: String,
 }
 
@@ -46,8 +53,8 @@ pub enum StoreCommand {
         task: Option<String>,
     },
     /// Import track files (CSV, articulation text logs, JSON), or with `--demo`
-    /// demonstrations (CSV `t,…`, JSON, or the TP-GMM `*_Data.txt` layout); all or nothing
-    /// per file.
+    /// demonstrations (CSV `t,…`, JSON, the TP-GMM `*_Data.txt` layout, or a Mantis
+    /// demonstrations folder or its manifest.json); all or nothing per file or folder.
     Import {
         #[arg(required = true)]
         files: Vec<PathBuf>,
@@ -63,6 +70,50 @@ pub enum StoreCommand {
         /// The robot that was shown the demonstrations.
         #[arg(long, requires = "demo")]
         robot: Option<String>,
+    },
+    /// Delete demonstrations by id, or a whole task with `--task T --all`; asks first
+    /// unless `--yes` (and refuses without a terminal to ask on). All or nothing.
+    DeleteDemo {
+        ids: Vec<i64>,
+        /// With `--all`: every demonstration of this task.
+        #[arg(long, requires = "all", conflicts_with = "ids")]
+        task: Option<String>,
+        /// Delete every demonstration of `--task` (there is no delete-all across tasks).
+        #[arg(long, requires = "task")]
+        all: bool,
+        /// Do not ask.
+        #[arg(long, short = 'y')]
+        yes: bool,
+    },
+    /// Cut the idle start and end of demonstrations (where the hand, or without hand
+    /// columns every column, moves slower than the threshold), keeping one still frame on
+    /// each side.
+    TrimDemo {
+        #[arg(required = true)]
+        ids: Vec<i64>,
+        /// Idle below this speed (m/s, or data units per second).
+        #[arg(long, value_name = "M_S", default_value_t = mantis_store::DEFAULT_IDLE_SPEED)]
+        speed_threshold: f64,
+        /// Only print what would be cut.
+        #[arg(long)]
+        dry_run: bool,
+    },
+    /// Write demonstrations (all, one task's, or the given ids) as a data set folder,
+    /// `--format mantis` or `--format lerobot`: the Mantis format (manifest.json + one CSV per episode, reads back with `import --demo`)
+    /// or a LeRobot v3.0 dataset (Parquet, state only).
+    ExportDemos {
+        #[arg(long, conflicts_with = "ids")]
+        task: Option<String>,
+        #[arg(long, value_delimiter = ',', num_args = 1..)]
+        ids: Vec<i64>,
+        /// The folder to write (new, empty, or with --force a data set to replace).
+        #[arg(long, value_name = "DIR")]
+        to: PathBuf,
+        #[arg(long)]
+        force: bool,
+        /// LeRobot only: the dataset's rate (default: the median rate, whole hertz).
+        #[arg(long, value_name = "HZ")]
+        fps: Option<f64>,
     },
     /// Write something stored to a file.
     Export {
@@ -119,6 +170,17 @@ pub fn run(global: &GlobalArgs, args: StoreArgs) -> ExitCode {
         Err(e) => return store_error(&e),
     };
     let json = args.format == "json";
+    let dataset_format = matches!(args.format.as_str(), "mantis" | "lerobot");
+    let exporting = matches!(args.command, StoreCommand::ExportDemos { .. });
+    if dataset_format && !exporting {
+        return bad_input(format!(
+            "--format {} is a data set format, for `store export-demos`; listings are text or json",
+            args.format
+        ));
+    }
+    if exporting && !dataset_format {
+        return bad_input("export-demos needs --format mantis or --format lerobot");
+    }
     let done = match args.command {
         StoreCommand::Sessions => store.list_sessions().map(|s| print_sessions(&s, json)),
         StoreCommand::Show { id } => show(&store, id, json),
@@ -195,14 +257,41 @@ pub fn run(global: &GlobalArgs, args: StoreArgs) -> ExitCode {
         } => {
             let what = if demo { "demonstration" } else { "track" };
             let mut ids = Vec::new();
+            let mut lines = Vec::new();
             for f in &files {
+                if demo && mantis_dataset::is_mantis_dataset(f) {
+                    if task.is_some() || robot.is_some() || session.is_some() {
+                        return bad_input(format!(
+                            "{}: a Mantis demonstrations folder names its own tasks and robots; drop --task, --robot and --session",
+                            f.display()
+                        ));
+                    }
+                    let saved = mantis_dataset::read_mantis(f)
+                        .and_then(|demos| Ok(store.save_demonstrations(&demos)?));
+                    match saved {
+                        Ok(new) => {
+                            lines.push(format!(
+                                "imported {} ({} episodes) as demonstrations {}",
+                                f.display(),
+                                new.len(),
+                                id_list(&new)
+                            ));
+                            ids.extend(new);
+                        }
+                        Err(e) => return dataset_error(&e),
+                    }
+                    continue;
+                }
                 let imported = if demo {
                     store.import_demonstration_file(f, task.as_deref(), robot.as_deref(), session)
                 } else {
                     store.import_track_file(f, session)
                 };
                 match imported {
-                    Ok(id) => ids.push(id),
+                    Ok(id) => {
+                        lines.push(format!("imported {} as {what} {id}", f.display()));
+                        ids.push(id);
+                    }
                     // Earlier files stay imported; each file is its own transaction.
                     Err(e) => return store_error(&e),
                 }
@@ -210,13 +299,33 @@ pub fn run(global: &GlobalArgs, args: StoreArgs) -> ExitCode {
             if json {
                 println!("{}", json!({ format!("{what}s"): ids }));
             } else {
-                for (f, id) in files.iter().zip(&ids) {
-                    println!("imported {} as {what} {id}", f.display());
+                for l in &lines {
+                    println!("{l}");
                 }
             }
             Ok(())
         }
         StoreCommand::Export { what } => return export(&store, what),
+        StoreCommand::DeleteDemo {
+            ids,
+            task,
+            all,
+            yes,
+        } => return delete_demos(&store, &ids, task.as_deref(), all, yes, json),
+        StoreCommand::TrimDemo {
+            ids,
+            speed_threshold,
+            dry_run,
+        } => return trim_demos(&store, &ids, speed_threshold, dry_run, json),
+        StoreCommand::ExportDemos {
+            task,
+            ids,
+            to,
+            force,
+            fps,
+        } => {
+            return export_demos(&store, &args.format, task.as_deref(), &ids, &to, force, fps);
+        }
         StoreCommand::Check => store.integrity_check().and_then(|()| {
             let v = store.schema_version()?;
             if json {
@@ -298,6 +407,271 @@ fn show(store: &Store, id: i64, json: bool) -> Result<(), StoreError> {
         );
     }
     Ok(())
+}
+
+fn id_list(ids: &[i64]) -> String {
+    ids.iter()
+        .map(i64::to_string)
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// A data set error: a store error as the store decides, files that cannot be written or
+/// encoded 1, everything else (the target, the options, a bad manifest) bad input (2).
+fn dataset_error(e: &DatasetError) -> ExitCode {
+    match e {
+        DatasetError::Store(e) => store_error(e),
+        DatasetError::Io { .. } | DatasetError::Parquet { .. } | DatasetError::Arrow { .. } => {
+            failure(e)
+        }
+        _ => bad_input(e),
+    }
+}
+
+/// The demonstrations named by ids (each must exist), in the given order.
+fn demos_by_id(store: &Store, ids: &[i64]) -> Result<Vec<DemonstrationRecord>, StoreError> {
+    ids.iter().map(|id| store.get_demonstration(*id)).collect()
+}
+
+fn tasks_of(demos: &[DemonstrationRecord]) -> String {
+    let mut tasks: Vec<&str> = demos.iter().map(|d| d.task.as_str()).collect();
+    tasks.sort_unstable();
+    tasks.dedup();
+    tasks.join(", ")
+}
+
+fn steps(d: &DemonstrationRecord) -> usize {
+    d.data["t_s"].as_array().map_or(0, Vec::len)
+}
+
+/// `store delete-demo`: ids, or `--task T --all`; never everything at once.
+fn delete_demos(
+    store: &Store,
+    ids: &[i64],
+    task: Option<&str>,
+    all: bool,
+    yes: bool,
+    json: bool,
+) -> ExitCode {
+    let demos = match (ids.is_empty(), task, all) {
+        (false, None, false) => {
+            let mut unique = ids.to_vec();
+            unique.sort_unstable();
+            unique.dedup();
+            demos_by_id(store, &unique)
+        }
+        (true, Some(task), true) => match store.list_demonstrations(Some(task)) {
+            Ok(d) if d.is_empty() => {
+                return bad_input(format!(
+                    "no demonstrations of task '{task}' (see `mantis store demos`)"
+                ));
+            }
+            other => other,
+        },
+        _ => {
+            return bad_input(
+                "delete-demo takes demonstration ids, or --task T --all for a whole task (there is no delete-all)",
+            );
+        }
+    };
+    let demos = match demos {
+        Ok(d) => d,
+        Err(e) => return store_error(&e),
+    };
+    let question = format!(
+        "delete {} demonstration{} (task {})? [y/N] ",
+        demos.len(),
+        if demos.len() == 1 { "" } else { "s" },
+        tasks_of(&demos)
+    );
+    if !yes {
+        if !std::io::stdin().is_terminal() {
+            return bad_input(format!(
+                "not deleting {} demonstrations: stdin is not a terminal to confirm on; pass --yes to delete them",
+                demos.len()
+            ));
+        }
+        eprint!("{question}");
+        let _ = std::io::stderr().flush();
+        let mut answer = String::new();
+        if std::io::stdin().lock().read_line(&mut answer).is_err()
+            || !matches!(answer.trim().to_ascii_lowercase().as_str(), "y" | "yes")
+        {
+            eprintln!("nothing deleted");
+            return ExitCode::from(1);
+        }
+    }
+    let ids: Vec<i64> = demos.iter().map(|d| d.id).collect();
+    if let Err(e) = store.delete_demonstrations(&ids) {
+        return store_error(&e);
+    }
+    if json {
+        println!("{}", json!({ "deleted": ids }));
+    } else {
+        for d in &demos {
+            println!(
+                "deleted demonstration {} (task {}, robot {}, {} steps)",
+                d.id,
+                d.task,
+                if d.robot.is_empty() { "-" } else { &d.robot },
+                steps(d)
+            );
+        }
+    }
+    ExitCode::SUCCESS
+}
+
+/// `store trim-demo`: every demonstration is checked and trimmed before any is stored.
+fn trim_demos(
+    store: &Store,
+    ids: &[i64],
+    speed_threshold: f64,
+    dry_run: bool,
+    json: bool,
+) -> ExitCode {
+    if !(speed_threshold.is_finite() && speed_threshold > 0.0) {
+        return bad_input(format!(
+            "--speed-threshold {speed_threshold}: must be a finite speed above 0"
+        ));
+    }
+    let demos = match demos_by_id(store, ids) {
+        Ok(d) => d,
+        Err(e) => return store_error(&e),
+    };
+    let mut results = Vec::new();
+    for d in &demos {
+        let series = match mantis_store::series_of(d) {
+            Ok(s) => s,
+            Err(e) => return store_error(&e),
+        };
+        let (trimmed, front, back) = mantis_store::trim_idle(&series, speed_threshold);
+        let moving = mantis_store::moving_span(&series, speed_threshold).is_some();
+        let mut data = d.data.clone();
+        data["t_s"] = json!(trimmed.t_s);
+        data["rows"] = json!(trimmed.rows);
+        results.push((
+            d,
+            series.t_s.len(),
+            trimmed.t_s.len(),
+            front,
+            back,
+            moving,
+            data,
+        ));
+    }
+    if !dry_run {
+        for (d, _, _, front, back, _, data) in &results {
+            if front + back == 0 {
+                continue;
+            }
+            if let Err(e) = store.update_demonstration_data(d.id, data) {
+                return store_error(&e);
+            }
+        }
+    }
+    if json {
+        let rows: Vec<Value> = results
+            .iter()
+            .map(|(d, before, after, front, back, moving, _)| {
+                json!({"id": d.id, "frames_before": before, "frames_after": after,
+                       "trimmed_front": front, "trimmed_back": back, "moving": moving})
+            })
+            .collect();
+        println!(
+            "{}",
+            json!({"dry_run": dry_run, "speed_threshold_m_s": speed_threshold, "trimmed": rows})
+        );
+    } else {
+        let verb = if dry_run { "would remove" } else { "removed" };
+        for (d, before, after, front, back, moving, _) in &results {
+            if *moving {
+                println!(
+                    "demonstration {}: {verb} {front} frames at the front, {back} at the back ({before} -> {after} frames)",
+                    d.id
+                );
+            } else {
+                println!(
+                    "demonstration {}: nothing moves at {speed_threshold} m/s or faster; left whole ({before} frames)",
+                    d.id
+                );
+            }
+        }
+    }
+    ExitCode::SUCCESS
+}
+
+/// `store export-demos`: the chosen demonstrations as a Mantis or LeRobot data set.
+fn export_demos(
+    store: &Store,
+    format: &str,
+    task: Option<&str>,
+    ids: &[i64],
+    to: &Path,
+    force: bool,
+    fps: Option<f64>,
+) -> ExitCode {
+    if fps.is_some() && format != "lerobot" {
+        return bad_input(
+            "--fps applies to --format lerobot (the Mantis format keeps every sample)",
+        );
+    }
+    let demos = if ids.is_empty() {
+        store.list_demonstrations(task)
+    } else {
+        demos_by_id(store, ids)
+    };
+    let demos = match demos {
+        Ok(d) => d,
+        Err(e) => return store_error(&e),
+    };
+    if demos.is_empty() {
+        return dataset_error(&DatasetError::NoEpisodes(
+            task.map_or(" (the store has none)".into(), |t| {
+                format!(" of task '{t}'")
+            }),
+        ));
+    }
+    let episodes = match demos
+        .iter()
+        .map(Episode::from_record)
+        .collect::<Result<Vec<_>, _>>()
+    {
+        Ok(e) => e,
+        Err(e) => return dataset_error(&e),
+    };
+    let written = if format == "lerobot" {
+        mantis_dataset::write_lerobot(to, &episodes, &LerobotOptions { fps }, force).map(|s| {
+            format!(
+                "wrote {} (LeRobot {}, {} episodes, {} frames at {} fps, {} tasks; state {}, action {})",
+                s.dir.display(),
+                mantis_dataset::CODEBASE_VERSION,
+                s.episodes,
+                s.frames,
+                s.fps,
+                s.tasks.len(),
+                s.state_names.join(","),
+                s.action_names.join(",")
+            )
+        })
+    } else {
+        mantis_dataset::write_mantis(to, &episodes, force).map(|s| {
+            format!(
+                "wrote {} (Mantis demonstrations v{}, {} episodes, {} frames, {} tasks)",
+                s.dir.display(),
+                mantis_dataset::FORMAT_VERSION,
+                s.episodes,
+                s.frames,
+                s.tasks.len()
+            )
+        })
+    };
+    match written {
+        Ok(line) => {
+            println!("{line}");
+            ExitCode::SUCCESS
+        }
+        Err(e) => dataset_error(&e),
+    }
 }
 
 /// Splits `--to FILE` into the folder (which must exist) and a validated file name.

@@ -247,6 +247,20 @@ pub fn write_demonstration_csv(series: &DemoSeries, mut w: impl Write) -> std::i
     w.flush()
 }
 
+/// `data` as a series, checked as an import checks a file; errors name `what`.
+pub(crate) fn checked_series(data: &Value, what: &str) -> Result<DemoSeries> {
+    let series: DemoSeries = serde_json::from_value(data.clone()).map_err(|e| {
+        invalid(
+            what,
+            format!("not a demonstration series ({{\"columns\", \"t_s\", \"rows\"}}): {e}"),
+        )
+    })?;
+    series
+        .validate(Path::new(what))
+        .map_err(|e| invalid(what, e.to_string()))?;
+    Ok(series)
+}
+
 /// The series of a stored demonstration.
 pub fn series_of(d: &DemonstrationRecord) -> Result<DemoSeries> {
     serde_json::from_value(d.data.clone()).map_err(|e| StoreError::Corrupt {

@@ -1,5 +1,8 @@
 //! The `demonstrations` and `demonstration_tracks` tables: what a teacher showed a robot for
-//! a task (the series itself is read and written by `demo_io`).
+//! a task (the series itself is read and written by `demo_io`). Demonstrations are the one
+//! kind of row a user curates by hand (a bad take is deleted, an idle start trimmed), so
+//! deleting and rewriting them are store operations: deletes are all or nothing and touch
+//! only the named rows and their track links (never the tracks, sessions or other demos).
 
 use rusqlite::{OptionalExtension, params};
 use serde::{Deserialize, Serialize};
@@ -80,6 +83,99 @@ impl Store {
             data: from_json_text(&data, "demonstration", id, "data_json")?,
             created_at_unix_s,
         })
+    }
+
+    /// Saves several demonstrations in one transaction: all are stored or none. Each one's
+    /// `data` must be a valid series (as an import checks it).
+    pub fn save_demonstrations(&self, demos: &[NewDemonstration]) -> Result<Vec<i64>> {
+        for (i, d) in demos.iter().enumerate() {
+            if d.task.trim().is_empty() {
+                return Err(invalid(format!("demonstration {i} task"), "empty"));
+            }
+            crate::demo_io::checked_series(&d.data, &format!("demonstration {i} data"))?;
+            self.check_session(d.session_id)?;
+            self.check_tracks(&d.track_ids)?;
+        }
+        let tx = write_tx(&self.conn)?;
+        let mut ids = Vec::with_capacity(demos.len());
+        for d in demos {
+            tx.execute(
+                "INSERT INTO demonstrations (task, robot, session_id, data_json, created_at_unix_s) \
+                 VALUES (?1, ?2, ?3, ?4, ?5)",
+                params![
+                    d.task,
+                    d.robot,
+                    d.session_id,
+                    to_json_text(&d.data),
+                    now_unix_s()
+                ],
+            )?;
+            let id = tx.last_insert_rowid();
+            for t in &d.track_ids {
+                tx.execute(
+                    "INSERT OR IGNORE INTO demonstration_tracks (demonstration_id, track_id) VALUES (?1, ?2)",
+                    [id, *t],
+                )?;
+            }
+            ids.push(id);
+        }
+        tx.commit()?;
+        Ok(ids)
+    }
+
+    /// Deletes demonstration `id` and its track links (not the tracks).
+    pub fn delete_demonstration(&self, id: i64) -> Result<()> {
+        self.delete_demonstrations(&[id]).map(|_| ())
+    }
+
+    /// Deletes the demonstrations `ids` and their track links, all or nothing: an unknown
+    /// id is `NotFound` and nothing is deleted. Repeated ids count once. Returns how many
+    /// rows were deleted.
+    pub fn delete_demonstrations(&self, ids: &[i64]) -> Result<usize> {
+        let tx = write_tx(&self.conn)?;
+        let mut deleted = 0;
+        let mut seen = std::collections::BTreeSet::new();
+        for &id in ids {
+            if !seen.insert(id) {
+                continue;
+            }
+            tx.execute(
+                "DELETE FROM demonstration_tracks WHERE demonstration_id = ?1",
+                [id],
+            )?;
+            let n = tx.execute("DELETE FROM demonstrations WHERE id = ?1", [id])?;
+            if n == 0 {
+                // Dropping the transaction rolls back the rows deleted before this one.
+                return Err(StoreError::NotFound {
+                    what: "demonstration",
+                    id,
+                });
+            }
+            deleted += n;
+        }
+        tx.commit()?;
+        Ok(deleted)
+    }
+
+    /// Replaces demonstration `id`'s `data`, which must be a valid series (as an import
+    /// checks it); the task, robot, session and track links stay.
+    pub fn update_demonstration_data(&self, id: i64, data: &Value) -> Result<()> {
+        crate::demo_io::checked_series(data, &format!("demonstration {id} data"))?;
+        let n = write_tx(&self.conn).and_then(|tx| {
+            let n = tx.execute(
+                "UPDATE demonstrations SET data_json = ?1 WHERE id = ?2",
+                params![to_json_text(data), id],
+            )?;
+            tx.commit()?;
+            Ok(n)
+        })?;
+        if n == 0 {
+            return Err(StoreError::NotFound {
+                what: "demonstration",
+                id,
+            });
+        }
+        Ok(())
     }
 
     /// Demonstrations (of one task, or all), oldest first.

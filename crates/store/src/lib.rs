@@ -16,10 +16,11 @@
 //! Files go downward: `paths` and `error` at the bottom, then `schema` and `owner` (lock
 //! files), `connection` (the [`Store`] itself), one file per table (`sessions`, `tracks`,
 //! `streams`, `models`, `priors`, `demonstrations`), `recorder`, and the file formats
-//! (`io`, `demo_io`) on top.
+//! (`io`, `demo_io`) on top, with `demo_trim` (pure: a demonstration's idle ends) beside them.
 
 mod connection;
 mod demo_io;
+mod demo_trim;
 mod demonstrations;
 mod error;
 mod io;
@@ -35,6 +36,7 @@ mod tracks;
 
 pub use connection::{Store, default_data_dir};
 pub use demo_io::{DemoSeries, read_demonstration, series_of, write_demonstration_csv};
+pub use demo_trim::{DEFAULT_IDLE_SPEED, moving_span, segment_speeds, trim_idle};
 pub use demonstrations::{DemonstrationRecord, NewDemonstration};
 pub use error::{Result, StoreError};
 pub use io::{
