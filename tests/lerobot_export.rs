@@ -7,6 +7,7 @@
 
 mod surfaces_support;
 
+use std::fmt::Write as _;
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
 
@@ -69,7 +70,7 @@ fn teaching_csv(dir: &Path, name: &str, duration_s: f64, still: usize) -> String
     }
     for (t, x) in t_all {
         let g = if x > 0.05 * duration_s { 1.0 } else { 0.0 };
-        text.push_str(&format!("{t},{x},0.2,0.9,{g},0.5,0.1,0.8\n"));
+        writeln!(text, "{t},{x},0.2,0.9,{g},0.5,0.1,0.8").unwrap();
     }
     let p = dir.join(name);
     std::fs::write(&p, text).unwrap();

@@ -22,9 +22,9 @@ use super::{GlobalArgs, bad_input, failure, store_error};
 pub struct StoreArgs {
     #[command(subcommand)]
     pub command: StoreCommand,
+    // One flag for both: clap gives a subcommand no flag of its own under a global one's name.
     /// Output format of the listings (text, json); for `export-demos`, the data set's
-    /// format (mantis, lerobot). One flag for both: clap gives a subcommand no flag of its
-    /// own under a global one's name.
+    /// format (mantis, lerobot).
     #[arg(long, global = true, default_value = "text", value_parser = ["text", "json", "mantis", "lerobot"])]
     pub format: String,
 }

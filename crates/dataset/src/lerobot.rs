@@ -224,13 +224,10 @@ pub fn write_lerobot(
     };
     let mut ranges = Vec::with_capacity(episodes.len());
     for (k, e) in episodes.iter().enumerate() {
-        let task = match tasks.iter().position(|t| *t == e.task) {
-            Some(i) => i,
-            None => {
-                tasks.push(e.task.clone());
-                tasks.len() - 1
-            }
-        };
+        let task = tasks.iter().position(|t| *t == e.task).unwrap_or_else(|| {
+            tasks.push(e.task.clone());
+            tasks.len() - 1
+        });
         let (times, rows) = resample(&e.series, fps);
         let from = frames.state.len();
         for (i, (t, row)) in times.iter().zip(&rows).enumerate() {

@@ -61,7 +61,11 @@ fn mantis_format_round_trips_series_and_extra_data() {
         .zip(b.list_demonstrations(None).unwrap())
     {
         let mut back = y.data.clone();
-        assert!(back["imported_from"].as_str().unwrap().ends_with(".csv"));
+        assert!(
+            std::path::Path::new(back["imported_from"].as_str().unwrap())
+                .extension()
+                .is_some_and(|e| e == "csv")
+        );
         back.as_object_mut().unwrap().remove("imported_from");
         assert_eq!(x.data, back);
         assert_eq!((&x.task, &x.robot), (&y.task, &y.robot));
