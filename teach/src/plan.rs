@@ -641,6 +641,12 @@ impl Incremental {
         self.held = name.map(str::to_owned);
     }
 
+    /// Changes the orientation the tool keeps from now on (e.g. a grasp that may turn about
+    /// the vertical keeps only its tilt: the caller passes the current heading with it).
+    pub fn set_hold_orientation(&mut self, hold: Option<UnitQuaternion<f64>>) {
+        self.config.hold_orientation = hold;
+    }
+
     pub fn held(&self) -> Option<&str> {
         self.held.as_deref()
     }

@@ -22,7 +22,7 @@ mod viz;
 use std::sync::Mutex;
 use std::time::Instant;
 
-use mantis_backends::api::RobotDescription;
+use mantis_backends::api::{BasePose, RobotDescription};
 use mantis_robot::Robot;
 use mantis_teach::{
     GlobalConfig, Incremental, Kinematics, Layout, LayoutRanges, Obstacle, PlannerConfig,
@@ -46,8 +46,9 @@ use crate::session::{SessionCtx, SessionEnd, lock};
 /// Seeds the demonstrator apart from the trials' layouts.
 const DEMO_SEED: u64 = 0xDE30_0000_0000_0001;
 const TRIAL_SEED: u64 = 0x7E57_0000_0000_0002;
-/// Where the tool waits before a reproduction (world, m): beside the body, above the tables.
-const START_TOOL_M: [f64; 3] = [0.42, -0.22, 0.95];
+/// Where the tool waits before a reproduction, from the reproducing arm's shoulder (m):
+/// ahead of it, above the tables and clear of an obstacle between them.
+const START_TOOL_FROM_SHOULDER_M: [f64; 3] = [0.35, -0.05, 0.1];
 /// Where PR2's other arm waits, out of the way.
 const TUCK_TOOL_M: [f64; 3] = [0.15, 0.50, 1.10];
 pub(crate) const GRIPPER_OPEN_M: f64 = 0.09;
@@ -74,7 +75,7 @@ const MAX_JOINT_STEP_RAD: f64 = 0.15;
 /// Pick-and-place: the hand point is this far behind the fingertips, so a grasp holds the
 /// mug between the finger pads (a grasp at the tips squeezes it out). Wiping presses the
 /// fingertips themselves to the board.
-const GRASP_DEPTH_M: f64 = 0.03;
+const GRASP_DEPTH_M: f64 = 0.012;
 
 /// Where the task's hand is on the robot's tool, behind its tool frame (m).
 pub(crate) fn hand_depth_m(task: TaskKind) -> f64 {
@@ -552,8 +553,9 @@ impl Teach {
                 ..TeachTrial::default()
             });
         }
-        let world_from_base = world_from_base(&state);
         let state = runner.step(0.3).await?;
+        runner.base_hold = Some(state.base);
+        let world_from_base = world_from_base(&state);
         let kin = ArmKinematics::new(
             arm.chain.clone(),
             world_from_base,
@@ -754,6 +756,17 @@ impl Teach {
             }
             let next = match (&mut incremental, &plan) {
                 (Some(p), _) => {
+                    if opts.task == TaskKind::PickPlace {
+                        // A mug is round: the grasp keeps its tilt but may turn about the
+                        // vertical, wherever the arm finds that easier.
+                        let now = kin.tool_pose(&q).rotation;
+                        p.set_hold_orientation(Some(
+                            UnitQuaternion::from_axis_angle(
+                                &Vector3::z_axis(),
+                                heading_rad(&now) - heading_rad(&start_rot),
+                            ) * start_rot,
+                        ));
+                    }
                     let started = Instant::now();
                     let next = p.step(t, &q, kin, &objects, obstacles);
                     planning_s += started.elapsed().as_secs_f64();
@@ -814,7 +827,29 @@ pub(crate) async fn prepare(
     seed: u64,
 ) -> Result<bool, SessionEnd> {
     let start_rot = UnitQuaternion::identity();
+    // The base stands so that the arm's shoulder faces the middle of the work area (y = 0),
+    // where the teacher stood.
+    let shoulder_y = shoulder_in_base(arm, &chain_q(arm, state))[1];
+    let base = BasePose {
+        x_m: 0.0,
+        y_m: -shoulder_y,
+        yaw_rad: 0.0,
+    };
+    {
+        let _gate = ctx.motion_gate.lock().await;
+        robot.set_base_pose(base).wait_async().await?;
+    }
+    let state = &ctx.publish_state(robot.state().wait_async().await?, false);
     let world_from_base = world_from_base(state);
+    if std::env::var_os("MANTIS_TEACH_DEBUG").is_some() {
+        eprintln!(
+            "base asked {base:?} now {:?} world_from_base {:?}",
+            state.base, world_from_base.translation
+        );
+    }
+    let shoulder_world =
+        world_from_base * nalgebra::Point3::from(shoulder_in_base(arm, &chain_q(arm, state)));
+    let start_tool_m = [0, 1, 2].map(|i| shoulder_world[i] + START_TOOL_FROM_SHOULDER_M[i]);
     let mut teleport = Vec::new();
     for other in arm_models(d)?.iter().filter(|a| a.arm != arm.arm) {
         let q0 = chain_q(other, state);
@@ -823,7 +858,7 @@ pub(crate) async fn prepare(
         }
     }
     let q0 = chain_q(arm, state);
-    let Some(start_q) = ik_world(arm, &world_from_base, START_TOOL_M, start_rot, &q0, seed) else {
+    let Some(start_q) = ik_world(arm, &world_from_base, start_tool_m, start_rot, &q0, seed) else {
         return Ok(false);
     };
     teleport.extend(super::reach::arm::targets(arm, &start_q));
@@ -844,6 +879,29 @@ pub(crate) async fn prepare(
         .await?;
     scene::arrange(robot, task, layout, obstacle).await?;
     Ok(true)
+}
+
+/// Which way a tool points in the horizontal plane (its x axis), rad.
+fn heading_rad(r: &UnitQuaternion<f64>) -> f64 {
+    let x = r * Vector3::x();
+    x.y.atan2(x.x)
+}
+
+/// The arm's shoulder (its first revolute joint) in the base frame.
+fn shoulder_in_base(arm: &ArmModel, q: &[f64]) -> [f64; 3] {
+    let links = arm.chain.fk_all(q);
+    let first = arm
+        .chain
+        .joints
+        .iter()
+        .position(|j| j.kind == mantis_math::JointKind::Revolute)
+        .unwrap_or(0);
+    let p = links
+        .get(first)
+        .map_or(arm.chain.base_from_root.translation.vector, |l| {
+            l.translation.vector
+        });
+    [p.x, p.y, p.z]
 }
 
 /// The TP-GMM baseline fitted on the same demonstrations: each object's first position is
