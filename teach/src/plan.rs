@@ -219,6 +219,14 @@ pub struct PlannerConfig {
     /// σ of the weak prior "stay at the current q" (rad per step): makes the product of
     /// Gaussians invertible in the arm's null space without moving its optimum.
     pub joint_prior_sigma_rad: f64,
+    /// Consensus gate (squared Mahalanobis distance, 3 degrees of freedom): an object
+    /// constraint whose demanded tool position contradicts the product of the others by
+    /// more than this is left out of the step. A Gaussian product weighs a far-off demand
+    /// by its variance only, so an object that did not matter at that moment of the
+    /// demonstrations, but moved little between them (table_b while grasping), still pulls
+    /// the hand by its full displacement times a small weight: with the tables swapped,
+    /// 1.2 m × 2 % = 3-5 cm off the mug. `None`: the plain product of the thesis.
+    pub consensus_gate_chi2: Option<f64>,
 }
 
 impl Default for PlannerConfig {
@@ -237,6 +245,8 @@ impl Default for PlannerConfig {
             influence_m: 0.15,
             max_joint_step_rad: 0.1,
             joint_prior_sigma_rad: 1.0,
+            // χ²(3) at 99.9 %.
+            consensus_gate_chi2: Some(16.27),
         }
     }
 }
@@ -264,6 +274,9 @@ impl PlannerConfig {
         }
         positive("max_joint_step_rad", self.max_joint_step_rad)?;
         positive("joint_prior_sigma_rad", self.joint_prior_sigma_rad)?;
+        if let Some(g) = self.consensus_gate_chi2 {
+            positive("consensus_gate_chi2", g)?;
+        }
         if let Some(q) = &self.hold_orientation
             && !q.coords.iter().all(|v| v.is_finite())
         {
@@ -508,6 +521,65 @@ fn obstacle_terms(
     Ok(terms)
 }
 
+/// The object constraints that contradict the others at `t_s` (see
+/// [`PlannerConfig::consensus_gate_chi2`]): each one's demanded tool position is compared
+/// with the product of the others' (squared Mahalanobis distance under the sum of both
+/// covariances, diagonal); while the worst exceeds the gate and two or more remain, it is
+/// left out (of two that disagree, the looser).
+fn gated_out(
+    model: &TaskModel,
+    t_s: f64,
+    objects: &[(String, [f64; 3])],
+    is_held: &dyn Fn(&str) -> bool,
+    config: &PlannerConfig,
+) -> Result<Vec<String>> {
+    let Some(gate) = config.consensus_gate_chi2 else {
+        return Ok(Vec::new());
+    };
+    let mut active: Vec<(String, Vector3<f64>, Vector3<f64>)> = Vec::new();
+    for c in &model.constraints {
+        if c.kind != ConstraintKind::ObjectRelative || is_held(&c.name) {
+            continue;
+        }
+        let obj = find_object(objects, &c.name)?;
+        let g = c.gaussian_at(t_s, config.position_variance_floor_m2)?;
+        let want = Vector3::new(obj[0] - g.mean[0], obj[1] - g.mean[1], obj[2] - g.mean[2]);
+        let var = Vector3::new(g.cov[(0, 0)], g.cov[(1, 1)], g.cov[(2, 2)]);
+        active.push((c.name.clone(), want, var));
+    }
+    let mut out = Vec::new();
+    while active.len() >= 2 {
+        let mut worst: Option<(usize, f64, f64)> = None;
+        for i in 0..active.len() {
+            let mut precision = Vector3::zeros();
+            let mut info = Vector3::zeros();
+            for (j, (_, want, var)) in active.iter().enumerate() {
+                if j != i {
+                    precision += var.map(|v| 1.0 / v);
+                    info += want.component_div(var);
+                }
+            }
+            let others = info.component_div(&precision);
+            let (_, want, var) = &active[i];
+            let d2: f64 = (0..3)
+                .map(|k| (want[k] - others[k]).powi(2) / (var[k] + 1.0 / precision[k]))
+                .sum();
+            let looseness = var.sum();
+            let worse = worst.is_none_or(|(_, w, l)| {
+                d2 > w * (1.0 + 1e-9) || (d2 >= w * (1.0 - 1e-9) && looseness > l)
+            });
+            if worse {
+                worst = Some((i, d2, looseness));
+            }
+        }
+        match worst {
+            Some((i, d2, _)) if d2 > gate => out.push(active.remove(i).0),
+            _ => break,
+        }
+    }
+    Ok(out)
+}
+
 /// Eq. 8.17-8.26 at one configuration: N(q̂, Σ̂) of the next step.
 #[allow(clippy::too_many_arguments)]
 fn combined_step(
@@ -526,11 +598,12 @@ fn combined_step(
     let x = pose.translation.vector;
     let x = DVector::from_column_slice(x.as_slice());
     let qv = DVector::from_column_slice(q);
+    let gated = gated_out(model, t_s, objects, is_held, config)?;
     let mut terms = Vec::new();
     for c in &model.constraints {
         match c.kind {
             ConstraintKind::ObjectRelative => {
-                if is_held(&c.name) {
+                if is_held(&c.name) || gated.contains(&c.name) {
                     continue;
                 }
                 let obj = v3(*find_object(objects, &c.name)?);
@@ -645,6 +718,28 @@ impl Incremental {
     /// the vertical keeps only its tilt: the caller passes the current heading with it).
     pub fn set_hold_orientation(&mut self, hold: Option<UnitQuaternion<f64>>) {
         self.config.hold_orientation = hold;
+    }
+
+    /// Where the task wants the tool at `t_s`: the product of the active object constraints
+    /// (held and gated-out ones left out). `None` when no object constraint is active.
+    pub fn target_position(
+        &self,
+        t_s: f64,
+        objects: &[(String, [f64; 3])],
+    ) -> Result<Option<[f64; 3]>> {
+        let held = self.held.clone();
+        let gated = gated_out(
+            &self.model,
+            t_s,
+            objects,
+            &|n| held.as_deref() == Some(n),
+            &self.config,
+        )?;
+        let skip = |n: &str| held.as_deref() == Some(n) || gated.iter().any(|g| g == n);
+        Ok(
+            ideal_tool_position(&self.model, t_s, objects, &skip, &self.config)?
+                .map(|p| [p.x, p.y, p.z]),
+        )
     }
 
     pub fn held(&self) -> Option<&str> {

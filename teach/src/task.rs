@@ -182,11 +182,15 @@ pub struct LayoutRanges {
     pub board_scale: (f64, f64),
 }
 
+/// The tables move more than the mug does on its table: a constraint to an object that does
+/// not matter at some moment (table_b while grasping) is only seen to be loose when that
+/// object moved independently across the demonstrations. With ±5 cm the tables' swap at
+/// reproduction (a 60 cm change) still pulled the grasp 5-15 cm off the mug.
 impl Default for LayoutRanges {
     fn default() -> Self {
         Self {
-            table_xy_m: 0.05,
-            mug_xy_m: 0.06,
+            table_xy_m: 0.08,
+            mug_xy_m: 0.05,
             board_centre_m: 0.04,
             board_scale: (0.9, 1.1),
         }

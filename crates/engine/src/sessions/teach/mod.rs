@@ -85,6 +85,10 @@ pub(crate) fn hand_depth_m(task: TaskKind) -> f64 {
     }
 }
 
+/// The gripper acts once the hand is this close to where the task wants it then, waiting
+/// at most [`EVENT_WAIT_S`] of robot time.
+const EVENT_TOLERANCE_M: f64 = 0.015;
+const EVENT_WAIT_S: f64 = 3.0;
 /// Robot time after the horizon for the mug to settle.
 const SETTLE_S: f64 = 0.8;
 
@@ -694,7 +698,10 @@ impl Teach {
         let mut min_obstacle_m: Option<f64> = None;
         let t0 = state.sim_time_s;
         let mut last_state = state;
-        for k in 0..=steps {
+        // The task's clock: it waits while the hand is not yet where the gripper is to act.
+        let mut k = 0usize;
+        let mut waited_s = 0.0;
+        while k <= steps {
             let t = k as f64 * dt;
             let state = last_state.clone();
             let q = kin.free_of(&chain_q(arm, &state));
@@ -712,37 +719,25 @@ impl Teach {
             if let Some(dm) = dmin {
                 min_obstacle_m = Some(min_obstacle_m.map_or(dm, |m: f64| m.min(dm)));
             }
-            if std::env::var_os("MANTIS_TEACH_DEBUG").is_some() {
-                let want: Vec<String> = skill
-                    .model
-                    .constraints
-                    .iter()
-                    .filter_map(|c| {
-                        let g = c.gaussian_at(t, 1e-8).ok()?;
-                        let o = objects.iter().find(|(n, _)| *n == c.name)?.1;
-                        Some(format!(
-                            "{}:[{:.3},{:.3},{:.3}]σ{:.3}",
-                            c.name,
-                            o[0] - g.mean[0],
-                            o[1] - g.mean[1],
-                            o[2] - g.mean[2],
-                            g.cov
-                                .diagonal()
-                                .iter()
-                                .map(|v| v.sqrt())
-                                .fold(0.0, f64::max)
-                        ))
-                    })
-                    .collect();
-                eprintln!(
-                    "t {t:.1} tool {:?} mug {:?} closed {closed} held {held} want {}",
-                    tool.map(|v| (v * 1000.0).round() / 1000.0),
-                    mug.map(|m| m.map(|v| (v * 1000.0).round() / 1000.0)),
-                    want.join(" ")
-                );
-            }
             let want_closed = skill.gripper_closed_at(t);
+            let mut advance = true;
             if want_closed != closed {
+                // Grasp and release where the task wants the hand, not merely when.
+                let target = match (&incremental, &plan) {
+                    (Some(p), _) => p.target_position(t, &objects).ok().flatten(),
+                    (None, Some(p)) => p
+                        .get(k.min(p.len().saturating_sub(1)))
+                        .map(|qp| v3(&kin.tool_pose(qp).translation.vector)),
+                    (None, None) => None,
+                };
+                let off_m = target.map_or(0.0, |p| dist(p, tool));
+                if off_m > EVENT_TOLERANCE_M && waited_s < EVENT_WAIT_S {
+                    advance = false;
+                    waited_s += dt * TIME_SCALE;
+                }
+            }
+            if want_closed != closed && advance {
+                waited_s = 0.0;
                 closed = want_closed;
                 let _gate = ctx.motion_gate.lock().await;
                 robot
@@ -786,6 +781,9 @@ impl Teach {
             };
             runner.command(arm, &kin.full(&next)).await?;
             last_state = runner.step(dt * TIME_SCALE).await?;
+            if advance {
+                k += 1;
+            }
             self.show(|v| {
                 v.time_s = t;
                 v.relevance = skill.relevance(t);
@@ -841,12 +839,6 @@ pub(crate) async fn prepare(
     }
     let state = &ctx.publish_state(robot.state().wait_async().await?, false);
     let world_from_base = world_from_base(state);
-    if std::env::var_os("MANTIS_TEACH_DEBUG").is_some() {
-        eprintln!(
-            "base asked {base:?} now {:?} world_from_base {:?}",
-            state.base, world_from_base.translation
-        );
-    }
     let shoulder_world =
         world_from_base * nalgebra::Point3::from(shoulder_in_base(arm, &chain_q(arm, state)));
     let start_tool_m = [0, 1, 2].map(|i| shoulder_world[i] + START_TOOL_FROM_SHOULDER_M[i]);
