@@ -57,12 +57,14 @@ const GRASP_RADIUS_M: f64 = 0.05;
 /// Pick-and-place succeeds with the mug upright on table_b within this distance of its
 /// centre (a 40 cm table: inside its middle fifth).
 const PLACE_TOLERANCE_M: f64 = 0.05;
-/// Wiping: the sponge's radius, how close to the board counts as touching, the coverage a
-/// success needs and how far past the markers it may stray.
-const SPONGE_RADIUS_M: f64 = 0.03;
+/// Wiping: the sponge's radius (a 10 cm sponge), how close to the board counts as touching,
+/// the share of the teacher's own coverage a success needs (the teacher's three strokes
+/// leave about a tenth of the area dry too; an obstacle on the board keeps its part dry),
+/// and how far past the markers it may stray.
+const SPONGE_RADIUS_M: f64 = 0.05;
 const CONTACT_TOLERANCE_M: f64 = 0.025;
-const WIPE_COVERAGE: f64 = 0.8;
-const WIPE_COVERAGE_WITH_OBSTACLE: f64 = 0.6;
+const WIPE_COVERAGE: f64 = 0.9;
+const WIPE_COVERAGE_WITH_OBSTACLE: f64 = 0.7;
 const WIPE_STRAY_M: f64 = 0.03;
 /// With an obstacle, a mug that ends this far from its place was held up on the way.
 const STUCK_M: f64 = 0.1;
@@ -77,11 +79,16 @@ const MAX_JOINT_STEP_RAD: f64 = 0.15;
 /// fingertips themselves to the board.
 const GRASP_DEPTH_M: f64 = 0.012;
 
+/// Wiping: the hand point is at the front of the finger pads, 1.5 cm ahead of the tool
+/// frame (the pads end 2 cm ahead), so following the board's plane presses them 5 mm into
+/// it rather than 2 cm, which the board's friction would hold back.
+const WIPE_REACH_M: f64 = 0.015;
+
 /// Where the task's hand is on the robot's tool, behind its tool frame (m).
 pub(crate) fn hand_depth_m(task: TaskKind) -> f64 {
     match task {
         TaskKind::PickPlace => GRASP_DEPTH_M,
-        TaskKind::Wipe => 0.0,
+        TaskKind::Wipe => -WIPE_REACH_M,
     }
 }
 
@@ -89,6 +96,11 @@ pub(crate) fn hand_depth_m(task: TaskKind) -> f64 {
 /// at most [`EVENT_WAIT_S`] of robot time.
 const EVENT_TOLERANCE_M: f64 = 0.015;
 const EVENT_WAIT_S: f64 = 3.0;
+/// The arm keeps this far from obstacles (the global planner's collision margin), and
+/// obstacle attractors act on body points within [`INFLUENCE_M`]: wider, and a box beside
+/// the path pushes the forearm off the mug during the grasp.
+const CLEARANCE_M: f64 = 0.03;
+const INFLUENCE_M: f64 = 0.10;
 /// Robot time after the horizon for the mug to settle.
 const SETTLE_S: f64 = 0.8;
 
@@ -461,6 +473,8 @@ impl Teach {
         } else {
             None
         };
+        let reference_coverage =
+            (opts.task == TaskKind::Wipe).then(|| teacher_coverage(&demos.recordings));
         let mut runner = Runner::new(ctx, robot, d.clone());
         let seeds: Vec<u64> = ctx.spec.trial_seeds().collect();
         let mut trials = Vec::new();
@@ -471,7 +485,15 @@ impl Teach {
             );
             runner.seed = seed;
             let trial = self
-                .trial(&mut runner, &arm, &opts, &skill, tpgmm.as_ref(), seed)
+                .trial(
+                    &mut runner,
+                    &arm,
+                    &opts,
+                    &skill,
+                    tpgmm.as_ref(),
+                    seed,
+                    reference_coverage,
+                )
                 .await?;
             ctx.log_line(format!(
                 "trial {} (seed {seed}): {}, error {:.1} mm{}{}",
@@ -515,6 +537,7 @@ impl Teach {
             learning_s,
             horizon_s: skill.duration_s,
             demonstration_ids: demos.ids,
+            teacher_coverage: reference_coverage,
         };
         store_task(ctx, &report, &skill).await;
         Ok(report)
@@ -529,6 +552,7 @@ impl Teach {
         skill: &Skill,
         tpgmm: Option<&TpGmm>,
         seed: u64,
+        reference_coverage: Option<f64>,
     ) -> Result<TeachTrial, SessionEnd> {
         let (ctx, robot) = (runner.ctx, runner.robot);
         let layout = trial_layout(opts, seed)?;
@@ -576,7 +600,7 @@ impl Teach {
             .reproduce(runner, arm, &kin, opts, skill, tpgmm, &obstacles, seed)
             .await?;
         let state = runner.step(SETTLE_S).await?;
-        let mut trial = score(opts, &layout, &state, run);
+        let mut trial = score(opts, &layout, &state, run, reference_coverage);
         trial.seed = seed;
         Ok(trial)
     }
@@ -605,6 +629,8 @@ impl Teach {
             hold_orientation: Some(start_rot),
             dt_s: dt,
             max_joint_step_rad: MAX_JOINT_STEP_RAD,
+            clearance_m: CLEARANCE_M,
+            influence_m: INFLUENCE_M,
             ..PlannerConfig::default()
         };
         let objects0 = scene::objects(&state, &skill.objects);
@@ -612,14 +638,12 @@ impl Teach {
         let mut planning_s = 0.0;
         // The whole horizon planned first (global, baseline) or step by step (incremental).
         let mut plan: Option<Vec<Vec<f64>>> = None;
-        let mut incremental = None;
+        // Steps incrementally (the incremental planner), and for every planner says where
+        // the task wants the hand when the gripper is to act, bringing it there.
+        let mut local = Incremental::new(&skill.model, config.clone())
+            .map_err(|e| teach_error("planner", e))?;
         match opts.planner {
-            Planner::Incremental => {
-                incremental = Some(
-                    Incremental::new(&skill.model, config.clone())
-                        .map_err(|e| teach_error("planner", e))?,
-                );
-            }
+            Planner::Incremental => {}
             Planner::Global => {
                 let held: Vec<(f64, f64, String)> = match (opts.task, grasp_interval(skill)) {
                     (TaskKind::PickPlace, Some((a, b))) => vec![(a, b, "mug".to_owned())],
@@ -719,17 +743,17 @@ impl Teach {
             if let Some(dm) = dmin {
                 min_obstacle_m = Some(min_obstacle_m.map_or(dm, |m: f64| m.min(dm)));
             }
+            if std::env::var_os("MANTIS_TEACH_DEBUG").is_some() {
+                let target = local.target_position(t, &objects).ok().flatten();
+                eprintln!(
+                    "t {t:.1} tool {tool:.3?} mug {mug:.3?} target {target:.3?} closed {closed} held {held} dmin {dmin:.3?}"
+                );
+            }
             let want_closed = skill.gripper_closed_at(t);
             let mut advance = true;
             if want_closed != closed {
                 // Grasp and release where the task wants the hand, not merely when.
-                let target = match (&incremental, &plan) {
-                    (Some(p), _) => p.target_position(t, &objects).ok().flatten(),
-                    (None, Some(p)) => p
-                        .get(k.min(p.len().saturating_sub(1)))
-                        .map(|qp| v3(&kin.tool_pose(qp).translation.vector)),
-                    (None, None) => None,
-                };
+                let target = local.target_position(t, &objects).ok().flatten();
                 let off_m = target.map_or(0.0, |p| dist(p, tool));
                 if off_m > EVENT_TOLERANCE_M && waited_s < EVENT_WAIT_S {
                     advance = false;
@@ -745,12 +769,17 @@ impl Teach {
                     .wait_async()
                     .await?;
                 held = closed && mug.is_some_and(|m| dist(m, tool) < GRASP_RADIUS_M);
-                if let Some(p) = incremental.as_mut() {
-                    p.set_held(held.then_some("mug"));
-                }
+                local.set_held(held.then_some("mug"));
             }
-            let next = match (&mut incremental, &plan) {
-                (Some(p), _) => {
+            // A plan is followed; while the gripper waits for the hand, the local step
+            // places it.
+            let next = match &plan {
+                Some(p) if advance => p
+                    .get(k.min(p.len().saturating_sub(1)))
+                    .cloned()
+                    .unwrap_or(q.clone()),
+                _ => {
+                    let p = &mut local;
                     if opts.task == TaskKind::PickPlace {
                         // A mug is round: the grasp keeps its tilt but may turn about the
                         // vertical, wherever the arm finds that easier.
@@ -773,11 +802,6 @@ impl Teach {
                         }
                     }
                 }
-                (None, Some(p)) => p
-                    .get(k.min(p.len().saturating_sub(1)))
-                    .cloned()
-                    .unwrap_or(q.clone()),
-                (None, None) => q.clone(),
             };
             runner.command(arm, &kin.full(&next)).await?;
             last_state = runner.step(dt * TIME_SCALE).await?;
@@ -896,6 +920,29 @@ fn shoulder_in_base(arm: &ArmModel, q: &[f64]) -> [f64; 3] {
     [p.x, p.y, p.z]
 }
 
+/// How much of the marked area the teacher's own strokes covered, on average over the
+/// demonstrations (each in its own layout, read from where the markers were tracked).
+fn teacher_coverage(recs: &[Recording]) -> f64 {
+    let covs: Vec<f64> = recs
+        .iter()
+        .map(|r| {
+            let layout = Layout {
+                objects: r
+                    .objects
+                    .iter()
+                    .filter_map(|(n, track)| Some((n.clone(), *track.first()?)))
+                    .collect(),
+            };
+            wipe_coverage(&layout, &r.hand_m, SPONGE_RADIUS_M, CONTACT_TOLERANCE_M).fraction
+        })
+        .collect();
+    if covs.is_empty() {
+        1.0
+    } else {
+        covs.iter().sum::<f64>() / covs.len() as f64
+    }
+}
+
 /// The TP-GMM baseline fitted on the same demonstrations: each object's first position is
 /// a task frame.
 fn fit_baseline(skill: &Skill, recs: &[Recording]) -> Result<TpGmm, SessionEnd> {
@@ -931,6 +978,7 @@ fn score(
     layout: &Layout,
     state: &mantis_backends::api::RobotState,
     run: Run,
+    reference_coverage: Option<f64>,
 ) -> TeachTrial {
     let mut trial = TeachTrial {
         seed: 0,
@@ -983,11 +1031,12 @@ fn score(
             let cov = wipe_coverage(layout, &run.tool_path, SPONGE_RADIUS_M, CONTACT_TOLERANCE_M);
             trial.coverage = Some(cov.fraction);
             trial.final_error_m = cov.outside_max_m;
-            let need = if opts.obstacle == ObstacleKind::None {
-                WIPE_COVERAGE
-            } else {
-                WIPE_COVERAGE_WITH_OBSTACLE
-            };
+            let need = reference_coverage.unwrap_or(1.0)
+                * if opts.obstacle == ObstacleKind::None {
+                    WIPE_COVERAGE
+                } else {
+                    WIPE_COVERAGE_WITH_OBSTACLE
+                };
             trial.success = !collided && cov.fraction >= need && cov.outside_max_m <= WIPE_STRAY_M;
             trial.failure = if trial.success {
                 None

@@ -65,6 +65,10 @@ pub struct TeachReport {
     pub learning_s: f64,
     /// The learned task's horizon (s).
     pub horizon_s: f64,
+    /// Wiping: the share of the marked area the teacher's own strokes covered (the trials'
+    /// coverage is judged against it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub teacher_coverage: Option<f64>,
     /// The store's ids of the demonstrations learned from.
     #[serde(default)]
     pub demonstration_ids: Vec<i64>,

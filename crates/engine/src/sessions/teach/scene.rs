@@ -70,7 +70,19 @@ pub(crate) fn obstacle_pose(task: TaskKind, layout: &Layout, kind: ObstacleKind)
                 std::f64::consts::PI
             };
             let q = UnitQuaternion::from_euler_angles(0.0, 0.0, yaw).coords;
-            Some(pose([m[0], m[1], TABLE_TOP_M + 0.2], [q.x, q.y, q.z, q.w]))
+            // The box's top is 2 cm below the carrying height, so the mug must be lifted
+            // over it; the U stands across the whole carrying path.
+            let z = match kind {
+                ObstacleKind::Box => TABLE_TOP_M + 0.12,
+                _ => TABLE_TOP_M + 0.2,
+            };
+            // The U stands 5 cm further out, so that its near wall leaves the way from
+            // the robot's start to the mug free: it traps the carrying, not the reaching.
+            let x = match kind {
+                ObstacleKind::UShape => m[0] + 0.05,
+                _ => m[0],
+            };
+            Some(pose([x, m[1], z], [q.x, q.y, q.z, q.w]))
         }
         (TaskKind::Wipe, _) => {
             let c: Vec<[f64; 3]> = MARKERS.iter().filter_map(|m| layout.get(m)).collect();
