@@ -10,8 +10,8 @@ use super::GlobalArgs;
 #[derive(Args, Debug)]
 pub struct BenchArgs {
     /// `sim` (backend stepping vs. a plain Python MuJoCo loop), `articulation` (thesis ch. 4),
-    /// `calibration` (thesis ch. 3) or `load` (the HTTP API under 50 clients while a session
-    /// runs).
+    /// `calibration` (thesis ch. 3), `teach` (thesis ch. 8, in MuJoCo) or `load` (the HTTP
+    /// API under 50 clients while a session runs).
     pub what: String,
     /// Extra arguments for the benchmark (`sim`: [ROBOT [SCENE [STEPS]]]; `load`: [CLIENTS
     /// [REQUESTS]]).
@@ -25,8 +25,9 @@ pub fn run(_global: &GlobalArgs, args: BenchArgs) -> ExitCode {
         "sim" => sim(&args.rest),
         "load" => super::bench_load::run(&args.rest),
         "calibration" => super::bench_calibration::run(&args.rest),
+        "teach" => super::bench_teach::run(&args.rest),
         other => super::bad_input(format!(
-            "unknown benchmark '{other}' (valid: sim, articulation, load, calibration)"
+            "unknown benchmark '{other}' (valid: sim, articulation, load, calibration, teach)"
         )),
     }
 }

@@ -6,6 +6,7 @@ pub mod bench_articulation;
 pub mod bench_calibration;
 pub mod bench_load;
 pub mod bench_plots;
+pub mod bench_teach;
 pub mod run;
 pub mod run_batch;
 pub mod serve;

@@ -427,10 +427,13 @@ impl Engine {
             cal.validate()?;
         }
         if let Some(teach) = &spec.teach {
-            if spec.kind != SessionKind::Teach {
+            if !matches!(spec.kind, SessionKind::Teach | SessionKind::Record) {
                 return Err(EngineError::InvalidArgument {
                     field: "teach".into(),
-                    reason: format!("teach options belong to teach sessions, not {}", spec.kind),
+                    reason: format!(
+                        "teach options belong to teach and record sessions, not {}",
+                        spec.kind
+                    ),
                 });
             }
             teach.validate()?;

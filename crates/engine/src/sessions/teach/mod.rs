@@ -101,6 +101,9 @@ const EVENT_WAIT_S: f64 = 3.0;
 /// the path pushes the forearm off the mug during the grasp.
 const CLEARANCE_M: f64 = 0.03;
 const INFLUENCE_M: f64 = 0.10;
+/// Components of the TP-GMM baseline: one per phase of a pick-and-place (approach, grasp,
+/// lift, carry, place, retreat) and then some.
+const TPGMM_COMPONENTS: usize = 8;
 /// Robot time after the horizon for the mug to settle.
 const SETTLE_S: f64 = 0.8;
 
@@ -743,12 +746,6 @@ impl Teach {
             if let Some(dm) = dmin {
                 min_obstacle_m = Some(min_obstacle_m.map_or(dm, |m: f64| m.min(dm)));
             }
-            if std::env::var_os("MANTIS_TEACH_DEBUG").is_some() {
-                let target = local.target_position(t, &objects).ok().flatten();
-                eprintln!(
-                    "t {t:.1} tool {tool:.3?} mug {mug:.3?} target {target:.3?} closed {closed} held {held} dmin {dmin:.3?}"
-                );
-            }
             let want_closed = skill.gripper_closed_at(t);
             let mut advance = true;
             if want_closed != closed {
@@ -943,13 +940,22 @@ fn teacher_coverage(recs: &[Recording]) -> f64 {
     }
 }
 
-/// The TP-GMM baseline fitted on the same demonstrations: each object's first position is
-/// a task frame.
+/// The TP-GMM baseline fitted on the same demonstrations, prepared as TP-GMM pipelines
+/// prepare theirs: idle frames trimmed as for the thesis's method, every demonstration's
+/// time normalised to the task's horizon (TP-GMM regresses on time, so speed differences
+/// would blur its components); each object's first position is a task frame.
 fn fit_baseline(skill: &Skill, recs: &[Recording]) -> Result<TpGmm, SessionEnd> {
+    let trim = SkillConfig::default().trim_speed_m_s;
+    let recs: Vec<Recording> = recs
+        .iter()
+        .map(|r| trim.map_or_else(|| r.clone(), |v| mantis_teach::trim_idle(r, v)))
+        .collect();
     let demos: Vec<(Vec<f64>, Vec<[f64; 3]>, Vec<mantis_teach::Frame>)> = recs
         .iter()
         .map(|r| {
             let t0 = r.time_s.first().copied().unwrap_or(0.0);
+            let span = (r.time_s.last().copied().unwrap_or(t0) - t0).max(1e-6);
+            let scale = skill.duration_s / span;
             let frames = skill
                 .objects
                 .iter()
@@ -963,13 +969,17 @@ fn fit_baseline(skill: &Skill, recs: &[Recording]) -> Result<TpGmm, SessionEnd> 
                 })
                 .collect();
             (
-                r.time_s.iter().map(|t| t - t0).collect(),
+                r.time_s.iter().map(|t| (t - t0) * scale).collect(),
                 r.hand_m.clone(),
                 frames,
             )
         })
         .collect();
-    mantis_teach::fit_tpgmm(&demos, &TpGmmConfig::default()).map_err(|e| teach_error("planner", e))
+    let config = TpGmmConfig {
+        components: TPGMM_COMPONENTS,
+        ..TpGmmConfig::default()
+    };
+    mantis_teach::fit_tpgmm(&demos, &config).map_err(|e| teach_error("planner", e))
 }
 
 /// What the simulation did, judged by the task's criterion.
