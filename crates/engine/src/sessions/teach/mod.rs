@@ -48,7 +48,7 @@ const DEMO_SEED: u64 = 0xDE30_0000_0000_0001;
 const TRIAL_SEED: u64 = 0x7E57_0000_0000_0002;
 /// Where the tool waits before a reproduction, from the reproducing arm's shoulder (m):
 /// ahead of it, above the tables and clear of an obstacle between them.
-const START_TOOL_FROM_SHOULDER_M: [f64; 3] = [0.35, -0.05, 0.1];
+const START_TOOL_FROM_SHOULDER_M: [f64; 3] = [0.35, 0.15, 0.1];
 /// Where PR2's other arm waits, out of the way.
 const TUCK_TOOL_M: [f64; 3] = [0.15, 0.50, 1.10];
 pub(crate) const GRIPPER_OPEN_M: f64 = 0.09;
@@ -104,6 +104,8 @@ const INFLUENCE_M: f64 = 0.10;
 /// Components of the TP-GMM baseline: one per phase of a pick-and-place (approach, grasp,
 /// lift, carry, place, retreat) and then some.
 const TPGMM_COMPONENTS: usize = 8;
+/// Largest joint change per step while following a plan (0.4 rad/s at the time scale).
+const PLAN_FOLLOW_STEP_RAD: f64 = 0.08;
 /// Robot time after the horizon for the mug to settle.
 const SETTLE_S: f64 = 0.8;
 
@@ -728,6 +730,8 @@ impl Teach {
         // The task's clock: it waits while the hand is not yet where the gripper is to act.
         let mut k = 0usize;
         let mut waited_s = 0.0;
+        // Robot time spent catching up with the plan's current layer.
+        let mut follow_s = 0.0;
         while k <= steps {
             let t = k as f64 * dt;
             let state = last_state.clone();
@@ -771,10 +775,29 @@ impl Teach {
             // A plan is followed; while the gripper waits for the hand, the local step
             // places it.
             let next = match &plan {
-                Some(p) if advance => p
-                    .get(k.min(p.len().saturating_sub(1)))
-                    .cloned()
-                    .unwrap_or(q.clone()),
+                Some(p) if advance => {
+                    // A plan's layers may be far apart (it jumps over an obstacle in a
+                    // step); the arm follows it at a bounded joint speed, a held mug would
+                    // slip out of a faster swing, and the task's clock waits meanwhile.
+                    let goal = p
+                        .get(k.min(p.len().saturating_sub(1)))
+                        .cloned()
+                        .unwrap_or(q.clone());
+                    let far = goal
+                        .iter()
+                        .zip(&q)
+                        .map(|(g, c)| (g - c).abs())
+                        .fold(0.0, f64::max);
+                    if far > PLAN_FOLLOW_STEP_RAD && follow_s < EVENT_WAIT_S {
+                        advance = false;
+                        follow_s += dt * TIME_SCALE;
+                        let s = PLAN_FOLLOW_STEP_RAD / far;
+                        q.iter().zip(&goal).map(|(c, g)| c + s * (g - c)).collect()
+                    } else {
+                        follow_s = 0.0;
+                        goal
+                    }
+                }
                 _ => {
                     let p = &mut local;
                     if opts.task == TaskKind::PickPlace {
