@@ -551,3 +551,89 @@ fn a_calibration_session_over_http_learns_zora_and_reports_its_fault() {
     assert_eq!(m["objects"][0]["model"], "body_schema");
     assert_eq!(m["objects"][0]["edges"].as_array().unwrap().len(), 8);
 }
+
+#[test]
+fn teach_and_record_sessions_over_http() {
+    let server = Server::start();
+    let c = Client::new(&server);
+    // Options only a teach session takes, on the wrong kind or out of range: 422, by name.
+    let (s, v) = c.post(
+        "/api/v1/sessions",
+        &json!({"kind": "teach", "teach": {"task": "pick_place", "board_scale": 1.4}}),
+    );
+    assert_eq!(s, 422, "{v}");
+    assert!(
+        v["error"]["message"]
+            .as_str()
+            .unwrap()
+            .contains("teach.board_scale"),
+        "{v}"
+    );
+    let (s, v) = c.post(
+        "/api/v1/sessions",
+        &json!({"kind": "teach", "teach": {"planner": "rrt"}}),
+    );
+    assert_eq!(s, 422, "{v}");
+    // The scene defaults to the workshop for teaching.
+    let (s, v) = c.post(
+        "/api/v1/sessions",
+        &json!({"kind": "teach", "seed": 1, "teach": {"task": "wipe", "demos": 2}}),
+    );
+    assert_eq!(s, 201, "{v}");
+    assert_eq!(v["spec"]["scene"], "workshop");
+    assert_eq!(
+        v["spec"]["teach"]["planner"], "incremental",
+        "defaults filled in: {v}"
+    );
+    let id = v["id"].as_str().unwrap().to_owned();
+    let done = c.wait_ended(&id, Duration::from_mins(3));
+    assert_eq!(done["status"], "completed", "{done}");
+    let r = &done["result"];
+    assert_eq!(
+        (r["kind"].as_str(), r["task"].as_str()),
+        (Some("teach"), Some("wipe"))
+    );
+    assert!(r["trials"][0]["coverage"].as_f64().unwrap() > 0.3, "{r}");
+    let (s, m) = c.get(&format!("/api/v1/sessions/{id}/models"));
+    assert_eq!(s, 200, "{m}");
+    assert_eq!(m["objects"][0]["model"], "task");
+
+    // A recording session: the episode route answers where the episodes stand.
+    let (s, v) = c.post("/api/v1/sessions", &json!({"kind": "record"}));
+    assert_eq!(s, 201, "{v}");
+    let rec = v["id"].as_str().unwrap().to_owned();
+    let episode = |cmd: &str| {
+        c.post(
+            &format!("/api/v1/sessions/{rec}/episode"),
+            &json!({"command": cmd}),
+        )
+    };
+    let start = std::time::Instant::now();
+    let (s, v) = loop {
+        let (s, v) = episode("start");
+        if s == 200 || start.elapsed() > Duration::from_secs(60) {
+            break (s, v);
+        }
+        std::thread::sleep(Duration::from_millis(200));
+    };
+    assert_eq!(s, 200, "{v}");
+    assert_eq!(
+        (v["episode"].as_u64(), v["recording"].as_bool()),
+        (Some(1), Some(true))
+    );
+    let (s, v) = episode("start");
+    assert_eq!(s, 422, "already recording: {v}");
+    let (s, v) = episode("discard");
+    assert_eq!(s, 200, "{v}");
+    assert_eq!(v["discarded"], 1);
+    let (s, v) = episode("juggle");
+    assert_eq!(s, 422, "{v}");
+    // A teach session cannot take episode commands.
+    let (s, v) = c.post(
+        &format!("/api/v1/sessions/{id}/episode"),
+        &json!({"command": "end"}),
+    );
+    assert!(s == 409 || s == 422, "{s} {v}");
+    let (s, _) = c.post(&format!("/api/v1/sessions/{rec}/stop"), &json!({}));
+    assert_eq!(s, 200);
+}

@@ -345,3 +345,75 @@ fn console_at_80x24_shows_every_gauge_and_the_whole_status_line() {
         s.contains("mantis exited 0")
     });
 }
+
+/// Recording demonstrations as robot-learning recorders do, over a terminal without a
+/// display: `:start record` in the workshop, Enter starts an episode, the jog keys move
+/// the arm, Right ends the episode early and stores it, Left re-records, Backspace
+/// discards, Esc stops the recording; the stored demonstration is in the store.
+#[test]
+fn console_records_demonstrations_episode_by_episode_in_a_real_terminal() {
+    let bin = env!("CARGO_BIN_EXE_mantis");
+    let data_dir = tempfile::tempdir().unwrap();
+    let tmux = Tmux::start(
+        "record",
+        160,
+        48,
+        &format!(
+            "MANTIS_DATA_DIR={} {bin} tui --robot pr2 --scene workshop; echo \"mantis exited $?\"; sleep 60",
+            data_dir.path().display()
+        ),
+    );
+    tmux.wait_for(
+        "the console's teleop session",
+        Duration::from_secs(90),
+        |s| s.contains("teleop pr2@workshop running"),
+    );
+    tmux.keys(&[":start record task=pick_place", "Enter"]);
+    tmux.wait_for("the recording session", Duration::from_secs(90), |s| {
+        s.contains("record pr2@workshop running") && s.contains("not recording")
+    });
+    tmux.keys(&["Enter"]);
+    tmux.wait_for("episode 1 recording", Duration::from_secs(30), |s| {
+        s.contains("● episode 1 of pick_place")
+    });
+    // Jog the hand forward and up for a while, close the gripper.
+    for _ in 0..30 {
+        tmux.keys(&["w"]);
+        std::thread::sleep(Duration::from_millis(60));
+    }
+    tmux.keys(&["h"]);
+    std::thread::sleep(Duration::from_millis(800));
+    tmux.keys(&["Right"]);
+    let s = tmux.wait_for("the episode stored", Duration::from_secs(30), |s| {
+        s.contains("stored as demonstration")
+    });
+    assert!(s.contains("stored 1"), "{s}");
+    // The next one: re-recorded, then discarded; nothing more is stored.
+    tmux.keys(&["Enter"]);
+    tmux.wait_for("episode 2 recording", Duration::from_secs(30), |s| {
+        s.contains("● episode 2 of pick_place")
+    });
+    tmux.keys(&["Left"]);
+    tmux.wait_for("episode 2 re-recording", Duration::from_secs(30), |s| {
+        s.contains("re-recording")
+    });
+    tmux.keys(&["BSpace"]);
+    tmux.wait_for("episode 2 discarded", Duration::from_secs(30), |s| {
+        s.contains("episode discarded") && s.contains("discarded 2")
+    });
+    tmux.keys(&["Escape"]);
+    tmux.wait_for("the recording stopped", Duration::from_secs(30), |s| {
+        s.contains("record pr2@workshop stopped")
+    });
+    let out = Command::new(bin)
+        .args(["--data-dir", data_dir.path().to_str().unwrap()])
+        .args(["store", "demos", "--format", "json"])
+        .output()
+        .unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let demos = v["demonstrations"].as_array().unwrap();
+    assert_eq!(demos.len(), 1, "{v}");
+    assert_eq!(demos[0]["task"], "pick_place");
+    assert_eq!(demos[0]["data"]["source"], "teleop");
+    tmux.keys(&["q"]);
+}

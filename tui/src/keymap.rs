@@ -403,12 +403,8 @@ pub const PROMPT_HELP: &[(&str, &str)] = &[
         "also noise_orient= outliers= start=nominal arm=",
     ),
     (
-        "start teach [task=pick_place|wipe] [demos=N] [planner=P] [obstacle=O]",
-        "also source=stored swap_tables= board_scale=",
-    ),
-    (
-        "start record [task=T] | episode start|end|rerecord|discard",
-        "Enter / Right / Left / Backspace",
+        "start teach|record [task=T] [demos=N] [planner=P] [obstacle=O]",
+        "episode start|end|rerecord|discard",
     ),
     (
         "pause|resume|stop|session|state|models [ID]",

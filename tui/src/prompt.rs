@@ -187,7 +187,7 @@ pub fn parse(line: &str, ctx: &PromptContext<'_>) -> Result<PromptCommand, Strin
             .map(PromptCommand::Run)
             .map_err(|e| format!("action JSON: {e}")),
         other => Err(format!(
-            "unknown command '{other}' (valid: start, pause, resume, stop, select, sessions, \
+            "unknown command '{other}' (valid: start, pause, resume, stop, select, sessions, episode, \
              session, state, models, robots, scenes, kinds, objects, jog, gripper, base, estop, \
              release, fault, clear, stream, sensors, records, record, action, help, quit)"
         )),

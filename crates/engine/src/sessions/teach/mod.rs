@@ -1050,12 +1050,13 @@ fn score(
                 Some("collision".into())
             } else if !run.mug_lifted {
                 Some("missed".into())
+            } else if opts.obstacle != ObstacleKind::None && trial.final_error_m > STUCK_M {
+                // Carried, but let go far from table_b: the obstacle held the hand up.
+                Some("stuck".into())
             } else if !upright {
                 Some("tipped".into())
             } else if !on_table {
                 Some("dropped".into())
-            } else if opts.obstacle != ObstacleKind::None && trial.final_error_m > STUCK_M {
-                Some("stuck".into())
             } else {
                 Some("misplaced".into())
             };
