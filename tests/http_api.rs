@@ -611,7 +611,7 @@ fn teach_and_record_sessions_over_http() {
     let start = std::time::Instant::now();
     let (s, v) = loop {
         let (s, v) = episode("start");
-        if s == 200 || start.elapsed() > Duration::from_secs(60) {
+        if s == 200 || start.elapsed() > Duration::from_mins(1) {
             break (s, v);
         }
         std::thread::sleep(Duration::from_millis(200));

@@ -43,6 +43,10 @@ pub const MODELS_POLL_S: f64 = 0.5;
 
 /// Something the runner must do for the app.
 #[derive(Debug, Clone, PartialEq)]
+#[allow(
+    clippy::large_enum_variant,
+    reason = "effects live for one key press; boxing every action would cost more than it saves"
+)]
 pub enum Effect {
     /// Run on the engine (spawned; the reply comes back through [`App::on_reply`]).
     Execute(Action),

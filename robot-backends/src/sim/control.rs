@@ -311,10 +311,10 @@ impl<'py> Sim<'py> {
             let mocap_pos = array(&self.d, "mocap_pos").py_err(self.py)?;
             let mocap_quat = array(&self.d, "mocap_quat").py_err(self.py)?;
             self.write(&mocap_pos, |p| {
-                p[3 * row..3 * row + 3].copy_from_slice(&[x, y, z])
+                p[3 * row..3 * row + 3].copy_from_slice(&[x, y, z]);
             })?;
             self.write(&mocap_quat, |q| {
-                q[4 * row..4 * row + 4].copy_from_slice(&quat)
+                q[4 * row..4 * row + 4].copy_from_slice(&quat);
             })?;
         } else if let Some(j) = self.free_joint_of(b) {
             let (qadr, dadr) = (self.meta.jnt_qposadr[j], self.meta.jnt_dofadr[j]);

@@ -103,12 +103,11 @@ impl Kinematics for ArmKinematics {
         let limits = self.chain.limits();
         self.free
             .iter()
-            .map(|&i| match limits[i] {
-                Some([lo, hi]) => (lo, hi),
-                None => {
-                    let now = self.held_q[i];
-                    (now - CONTINUOUS_RAD, now + CONTINUOUS_RAD)
-                }
+            .map(|&i| {
+                let now = self.held_q[i];
+                limits[i].map_or((now - CONTINUOUS_RAD, now + CONTINUOUS_RAD), |[lo, hi]| {
+                    (lo, hi)
+                })
             })
             .collect()
     }

@@ -832,7 +832,7 @@ impl Teach {
                 v.time_s = t;
                 v.relevance = skill.relevance(t);
             });
-            if k % 5 == 0 {
+            if k.is_multiple_of(5) {
                 viz::log_reproduction(
                     ctx.telemetry.get().as_ref(),
                     &ctx.id,
@@ -973,7 +973,7 @@ fn fit_baseline(skill: &Skill, recs: &[Recording]) -> Result<TpGmm, SessionEnd> 
         .iter()
         .map(|r| trim.map_or_else(|| r.clone(), |v| mantis_teach::trim_idle(r, v)))
         .collect();
-    let demos: Vec<(Vec<f64>, Vec<[f64; 3]>, Vec<mantis_teach::Frame>)> = recs
+    let demos: Vec<mantis_teach::TpGmmDemo> = recs
         .iter()
         .map(|r| {
             let t0 = r.time_s.first().copied().unwrap_or(0.0);
