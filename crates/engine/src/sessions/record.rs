@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 
 use super::reach::arm::{ArmModel, chain_q};
 use super::teach::options::{ObstacleKind, TeachOptions};
-use super::teach::{GRIPPER_OPEN_M, pick_arm, prepare, scene};
+use super::teach::{GRIPPER_OPEN_M, check_workshop, end_error, pick_arm, prepare, scene};
 use super::teleop::Teleop;
 use crate::action::{Action, ActionKind, Outcome};
 use crate::error::EngineError;
@@ -148,25 +148,7 @@ impl SessionPlugin for Record {
     }
 
     fn check(&self, ctx: &SessionCtx, d: &RobotDescription) -> Result<(), EngineError> {
-        let opts = options(ctx);
-        opts.validate()?;
-        if d.scene != scene::SCENE {
-            return Err(EngineError::InvalidArgument {
-                field: "scene".into(),
-                reason: format!(
-                    "demonstrations are recorded in the {} scene, not {}",
-                    scene::SCENE,
-                    d.scene
-                ),
-            });
-        }
-        pick_arm(d, &opts).map(|_| ()).map_err(|e| match e {
-            SessionEnd::Failed(e) => e,
-            SessionEnd::Stopped => EngineError::InvalidArgument {
-                field: "robot".into(),
-                reason: "stopped".into(),
-            },
-        })
+        check_workshop(ctx, d, "demonstrations are recorded")
     }
 
     fn run<'a>(
@@ -463,15 +445,5 @@ fn no_episode() -> EngineError {
     EngineError::InvalidArgument {
         field: "command".into(),
         reason: "no episode is being recorded: start one first".into(),
-    }
-}
-
-fn end_error(e: SessionEnd) -> EngineError {
-    match e {
-        SessionEnd::Failed(e) => e,
-        SessionEnd::Stopped => EngineError::InvalidArgument {
-            field: "session".into(),
-            reason: "the session was stopped".into(),
-        },
     }
 }

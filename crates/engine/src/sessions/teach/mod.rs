@@ -126,6 +126,39 @@ fn teach_error(field: &str, e: impl std::fmt::Display) -> SessionEnd {
     })
 }
 
+/// A start that ended as the error it stands for.
+pub(crate) fn end_error(e: SessionEnd) -> EngineError {
+    match e {
+        SessionEnd::Failed(e) => e,
+        SessionEnd::Stopped => EngineError::InvalidArgument {
+            field: "session".into(),
+            reason: "the session was stopped".into(),
+        },
+    }
+}
+
+/// The options, the scene (the workshop's tables, mug and board) and the arm of a teach or
+/// record session; `doing` says what happens there (`teaching runs`).
+pub(crate) fn check_workshop(
+    ctx: &SessionCtx,
+    d: &RobotDescription,
+    doing: &str,
+) -> Result<(), EngineError> {
+    let opts = options(ctx);
+    opts.validate()?;
+    if d.scene != scene::SCENE {
+        return Err(EngineError::InvalidArgument {
+            field: "scene".into(),
+            reason: format!(
+                "{doing} in the {} scene (its tables, mug and board), not {}",
+                scene::SCENE,
+                d.scene
+            ),
+        });
+    }
+    pick_arm(d, &opts).map(|_| ()).map_err(end_error)
+}
+
 /// The arm that reproduces: the one asked for, or the first with a gripper.
 pub(crate) fn pick_arm(d: &RobotDescription, opts: &TeachOptions) -> Result<ArmModel, SessionEnd> {
     let arms = arm_models(d)?;
@@ -154,25 +187,7 @@ impl SessionPlugin for Teach {
     }
 
     fn check(&self, ctx: &SessionCtx, d: &RobotDescription) -> Result<(), EngineError> {
-        let opts = options(ctx);
-        opts.validate()?;
-        if d.scene != scene::SCENE {
-            return Err(EngineError::InvalidArgument {
-                field: "scene".into(),
-                reason: format!(
-                    "teaching runs in the {} scene (its tables, mug and board), not {}",
-                    scene::SCENE,
-                    d.scene
-                ),
-            });
-        }
-        pick_arm(d, &opts).map(|_| ()).map_err(|e| match e {
-            SessionEnd::Failed(e) => e,
-            SessionEnd::Stopped => EngineError::InvalidArgument {
-                field: "robot".into(),
-                reason: "stopped".into(),
-            },
-        })
+        check_workshop(ctx, d, "teaching runs")
     }
 
     fn run<'a>(
@@ -868,7 +883,14 @@ pub(crate) async fn prepare(
     obstacle: ObstacleKind,
     seed: u64,
 ) -> Result<bool, SessionEnd> {
-    let start_rot = UnitQuaternion::identity();
+    // The tool keeps the orientation of the arm's ready pose (PR2's gripper level and
+    // pointing ahead), as the base frame turns it.
+    let start_rot = d
+        .end_effectors
+        .iter()
+        .find(|e| e.arm == arm.arm && e.ready_q.len() == arm.chain.len())
+        .and_then(|e| arm.chain.fk(&e.ready_q).ok())
+        .map_or_else(UnitQuaternion::identity, |t| t.rotation);
     // The base stands so that the arm's shoulder faces the middle of the work area (y = 0),
     // where the teacher stood.
     let shoulder_y = shoulder_in_base(arm, &chain_q(arm, state))[1];
