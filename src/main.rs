@@ -25,7 +25,7 @@ enum Command {
     Tui(commands::tui::TuiArgs),
     /// The HTTP API (loopback by default).
     Serve(commands::serve::ServeArgs),
-    /// Run a headless session (reach, door, calibration) and print its summary.
+    /// Run a headless session (reach, door, calibration, teach) and print its summary.
     Run(Box<commands::run::RunArgs>),
     /// Fit the candidate link models to one track and select one.
     Fit(commands::articulation::FitArgs),

@@ -4,7 +4,9 @@
 
 mod surfaces_support;
 
-use mantis_engine::{Action, ActionKind, EpisodeCommand, Fault, Frame, SessionKind, SessionSpec};
+use mantis_engine::{
+    Action, ActionKind, EpisodeCommand, Fault, Frame, ObstacleKind, SessionKind, SessionSpec,
+};
 use mantis_tui::crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
 use mantis_tui::{App, Effect};
 use serde_json::{Value, json};
@@ -49,6 +51,7 @@ fn console_input(kind: ActionKind) -> Vec<KeyEvent> {
         ActionKind::ClearFaults => vec![chr('c')],
         ActionKind::GetModels => vec![chr('m')],
         ActionKind::Episode => typed("episode end"),
+        ActionKind::PlaceObstacle => typed("obstacle box"),
         ActionKind::SetStream => typed("stream off"),
         ActionKind::StreamSensors => typed("sensors off"),
         ActionKind::ListRecords => typed("records"),
@@ -136,6 +139,11 @@ fn sample(kind: ActionKind) -> Action {
         ActionKind::Episode => Action::Episode {
             session,
             command: EpisodeCommand::End,
+        },
+        ActionKind::PlaceObstacle => Action::PlaceObstacle {
+            session,
+            obstacle: ObstacleKind::Box,
+            at_m: None,
         },
         ActionKind::SetStream => Action::SetStream {
             target: "off".into(),

@@ -130,6 +130,7 @@ fn api_router() -> OpenApiRouter<AppState> {
         .routes(routes!(routes::teleop::gripper))
         .routes(routes!(routes::teleop::base))
         .routes(routes!(routes::record::episode))
+        .routes(routes!(routes::record::place_obstacle))
         .routes(routes!(
             routes::teleop::inject_fault,
             routes::teleop::clear_faults
@@ -284,6 +285,7 @@ pub fn route_of(kind: ActionKind) -> (&'static str, &'static str) {
         ActionKind::JogEndEffector => ("post", "/api/v1/sessions/{id}/jog"),
         ActionKind::SetGripper => ("post", "/api/v1/sessions/{id}/gripper"),
         ActionKind::Episode => ("post", "/api/v1/sessions/{id}/episode"),
+        ActionKind::PlaceObstacle => ("post", "/api/v1/sessions/{id}/obstacle"),
         ActionKind::DriveBase => ("post", "/api/v1/sessions/{id}/base"),
         ActionKind::InjectFault => ("post", "/api/v1/sessions/{id}/faults"),
         ActionKind::ClearFaults => ("delete", "/api/v1/sessions/{id}/faults"),

@@ -404,7 +404,7 @@ pub const PROMPT_HELP: &[(&str, &str)] = &[
     ),
     (
         "start teach|record [task=T] [demos=N] [planner=P] [obstacle=O]",
-        "episode start|end|rerecord|discard",
+        "episode start|…, obstacle box|u_shape [X Y Z]",
     ),
     (
         "pause|resume|stop|session|state|models [ID]",

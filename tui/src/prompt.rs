@@ -2,8 +2,8 @@
 //! is out of reach for lack of a key.
 
 use mantis_engine::{
-    Action, CalibrationOptions, EpisodeCommand, Fault, Frame, ScheduledFault, SessionKind,
-    SessionSpec, SimFailure, StartModel, TeachOptions,
+    Action, CalibrationOptions, EpisodeCommand, Fault, Frame, ObstacleKind, ScheduledFault,
+    SessionKind, SessionSpec, SimFailure, StartModel, TeachOptions,
 };
 
 /// Defaults the prompt fills in: the selected session and arm, the console's robot and
@@ -90,6 +90,24 @@ pub fn parse(line: &str, ctx: &PromptContext<'_>) -> Result<PromptCommand, Strin
         "models" => run(Action::GetModels {
             session: session(0)?,
         }),
+        // `obstacle box|u_shape|none [X Y Z] [ID]`
+        "obstacle" => {
+            let usage = "obstacle box|u_shape|none [X Y Z] [ID]";
+            let obstacle = args
+                .first()
+                .ok_or(usage)?
+                .parse::<ObstacleKind>()
+                .map_err(|e| format!("obstacle: {e}"))?;
+            let (at_m, id_at) = match args.get(1..4) {
+                Some([x, y, z]) => (Some([number("x", x)?, number("y", y)?, number("z", z)?]), 4),
+                _ => (None, 1),
+            };
+            run(Action::PlaceObstacle {
+                session: session(id_at)?,
+                obstacle,
+                at_m,
+            })
+        }
         // `episode start|end|rerecord|discard [ID]`
         "episode" => {
             let usage = "episode start|end|rerecord|discard [ID]";
@@ -187,7 +205,7 @@ pub fn parse(line: &str, ctx: &PromptContext<'_>) -> Result<PromptCommand, Strin
             .map(PromptCommand::Run)
             .map_err(|e| format!("action JSON: {e}")),
         other => Err(format!(
-            "unknown command '{other}' (valid: start, pause, resume, stop, select, sessions, episode, \
+            "unknown command '{other}' (valid: start, pause, resume, stop, select, sessions, episode, obstacle, \
              session, state, models, robots, scenes, kinds, objects, jog, gripper, base, estop, \
              release, fault, clear, stream, sensors, records, record, action, help, quit)"
         )),

@@ -319,6 +319,16 @@ pub enum Action {
         session: SessionId,
         command: EpisodeCommand,
     },
+    /// Teach sessions: an obstacle the teacher never saw, placed now (at `at_m`, or across
+    /// the demonstrated path of the trial running); `none` takes it away. The incremental
+    /// reproduction avoids it from the next step on; a global or baseline plan made without
+    /// it gives way to incremental steps.
+    PlaceObstacle {
+        session: SessionId,
+        obstacle: ObstacleKind,
+        #[serde(default)]
+        at_m: Option<[f64; 3]>,
+    },
     /// `off` | `spawn` | `connect[=URL]` | `save=FILE.rrd`.
     SetStream {
         target: String,
@@ -411,7 +421,8 @@ impl Action {
             | Action::InjectFault { session, .. }
             | Action::ClearFaults { session }
             | Action::GetModels { session }
-            | Action::Episode { session, .. } => Some(session),
+            | Action::Episode { session, .. }
+            | Action::PlaceObstacle { session, .. } => Some(session),
             Action::EmergencyStop { session } | Action::ReleaseStop { session } => {
                 session.as_deref()
             }

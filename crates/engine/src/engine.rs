@@ -226,7 +226,8 @@ impl Engine {
             action @ (Action::JogEndEffector { .. }
             | Action::SetGripper { .. }
             | Action::DriveBase { .. }
-            | Action::Episode { .. }) => self.kind_command(action).await,
+            | Action::Episode { .. }
+            | Action::PlaceObstacle { .. }) => self.kind_command(action).await,
             Action::EmergencyStop { session } => {
                 let targets = self.targets(session.as_deref())?;
                 let mut infos = Vec::new();

@@ -225,7 +225,7 @@ mod tests {
         let e = EngineError::from("fly".parse::<SessionKind>().unwrap_err());
         assert_eq!(
             e.to_string(),
-            "unknown session kind 'fly' (valid: teleop, reach, door, calibration)"
+            "unknown session kind 'fly' (valid: teleop, reach, door, calibration, teach, record)"
         );
         assert_eq!(e.code(), "unknown_kind");
         assert!(e.is_bad_input());

@@ -120,17 +120,20 @@ mod tests {
         }
         assert_eq!(
             SessionKind::names(),
-            ["teleop", "reach", "door", "calibration"]
+            ["teleop", "reach", "door", "calibration", "teach", "record"]
         );
     }
 
     #[test]
     fn an_unknown_kind_names_the_valid_ones() {
         let err = "fly".parse::<SessionKind>().unwrap_err();
-        assert_eq!(err.valid, ["teleop", "reach", "door", "calibration"]);
+        assert_eq!(
+            err.valid,
+            ["teleop", "reach", "door", "calibration", "teach", "record"]
+        );
         assert_eq!(
             err.to_string(),
-            "unknown session kind 'fly' (valid: teleop, reach, door, calibration)"
+            "unknown session kind 'fly' (valid: teleop, reach, door, calibration, teach, record)"
         );
         let err = serde_json::from_str::<SessionKind>(r#""fly""#).unwrap_err();
         assert!(

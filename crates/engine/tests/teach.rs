@@ -305,3 +305,66 @@ async fn bad_teach_options_are_refused_by_name() {
     };
     assert!(msg.contains("no demonstrations of pick_place"), "{msg}");
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_obstacle_placed_while_the_task_runs_is_avoided_from_then_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let engine = engine(dir.path(), Arc::new(MemoryTelemetry::new()));
+    let mut s = spec(SessionKind::Teach, TeachOptions::default());
+    s.seed = 1;
+    let info = start(&engine, s).await.unwrap();
+    let id = info.id.clone();
+    // Wait for the reproduction to be under way, then put the box across the path.
+    let deadline = std::time::Instant::now() + Duration::from_mins(2);
+    loop {
+        let Outcome::Models(m) = engine
+            .execute(Action::GetModels {
+                session: id.clone(),
+            })
+            .await
+            .unwrap()
+        else {
+            panic!()
+        };
+        let reproducing = m.objects.iter().any(
+            |o| matches!(o, ObjectModel::Task(t) if t.phase == "reproducing" && t.time_s > 0.5),
+        );
+        if reproducing {
+            break;
+        }
+        assert!(std::time::Instant::now() < deadline, "never reproducing");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    let bad = engine
+        .execute(Action::PlaceObstacle {
+            session: id.clone(),
+            obstacle: mantis_engine::ObstacleKind::Box,
+            at_m: Some([f64::NAN, 0.0, 0.9]),
+        })
+        .await
+        .unwrap_err();
+    assert!(bad.to_string().contains("at_m"), "{bad}");
+    engine
+        .execute(Action::PlaceObstacle {
+            session: id.clone(),
+            obstacle: mantis_engine::ObstacleKind::Box,
+            at_m: None,
+        })
+        .await
+        .unwrap();
+    let r = report(&engine, &id).await;
+    let t = &r.trials[0];
+    let d = t.min_obstacle_distance_m.expect("the box was in the scene");
+    assert!(d > 0.0, "touched the box: {t:?}");
+    let log = engine
+        .snapshot()
+        .sessions
+        .into_iter()
+        .find(|v| v.info.id == id)
+        .unwrap()
+        .log;
+    assert!(
+        log.iter().any(|l| l.contains("obstacle box placed")),
+        "{log:?}"
+    );
+}

@@ -64,3 +64,40 @@ pub async fn episode(
         other => Err(unexpected("episode", &other)),
     }
 }
+
+#[derive(Deserialize, ToSchema)]
+pub struct ObstacleBody {
+    /// `box`, `u_shape`, or `none` to take it away.
+    #[schema(value_type = String, example = "box")]
+    pub obstacle: mantis_engine::ObstacleKind,
+    /// Where its centre goes (world, m); default: across the demonstrated path.
+    #[serde(default)]
+    #[schema(example = json!([0.55, 0.0, 0.82]))]
+    pub at_m: Option<[f64; 3]>,
+}
+
+/// Place an obstacle the teacher never saw while a teach session reproduces its task.
+#[utoipa::path(post, path = "/api/v1/sessions/{id}/obstacle", tag = "teleop", operation_id = "place_obstacle",
+    params(("id" = String, Path, description = "session id")),
+    request_body = ObstacleBody,
+    responses(
+        (status = 200, description = "placed: the next step avoids it", body = super::Ack),
+        (status = 404, description = "unknown session", body = ErrorBody),
+        (status = 409, description = "emergency-stopped, not running, or not a teach session", body = ErrorBody),
+        (status = 422, description = "unknown obstacle or bad position", body = ErrorBody),
+    ))]
+pub async fn place_obstacle(
+    State(state): State<AppState>,
+    ApiPath(id): ApiPath<String>,
+    ApiJson(b): ApiJson<ObstacleBody>,
+) -> Result<Json<super::Ack>, ApiError> {
+    super::run_ack(
+        &state,
+        Action::PlaceObstacle {
+            session: id,
+            obstacle: b.obstacle,
+            at_m: b.at_m,
+        },
+    )
+    .await
+}

@@ -70,6 +70,8 @@ mod tests {
                 );
             } else if *action == ActionKind::Episode {
                 assert_eq!(accepting, [SessionKind::Record], "{action}");
+            } else if *action == ActionKind::PlaceObstacle {
+                assert_eq!(accepting, [SessionKind::Teach], "{action}");
             } else {
                 assert!(accepting.is_empty(), "{action}: {accepting:?}");
             }

@@ -37,6 +37,7 @@ use self::options::{DemoSource, ObstacleKind, Planner, TeachOptions};
 use self::report::{ConstraintPhases, TaskModelView, TeachReport, TeachTrial};
 use super::reach::approach::{CHUNK_S, Runner};
 use super::reach::arm::{ArmModel, arm_models, chain_q, solve};
+use crate::action::{Action, ActionKind, Outcome};
 use crate::error::EngineError;
 use crate::motion::world_from_base;
 use crate::plugin::{BoxFuture, SessionPlugin};
@@ -113,6 +114,8 @@ const SETTLE_S: f64 = 0.8;
 #[derive(Default)]
 pub(crate) struct Teach {
     live: Mutex<Option<TaskModelView>>,
+    /// An obstacle an operator placed while the session runs, for the next step to take up.
+    placed: Mutex<Option<(ObstacleKind, Option<[f64; 3]>)>>,
 }
 
 fn options(ctx: &SessionCtx) -> TeachOptions {
@@ -188,6 +191,33 @@ impl SessionPlugin for Teach {
 
     fn check(&self, ctx: &SessionCtx, d: &RobotDescription) -> Result<(), EngineError> {
         check_workshop(ctx, d, "teaching runs")
+    }
+
+    fn accepts(&self) -> &'static [ActionKind] {
+        &[ActionKind::PlaceObstacle]
+    }
+
+    fn command<'a>(
+        &'a self,
+        ctx: &'a SessionCtx,
+        action: Action,
+    ) -> BoxFuture<'a, Result<Outcome, EngineError>> {
+        let _ = ctx;
+        Box::pin(async move {
+            match action {
+                Action::PlaceObstacle { obstacle, at_m, .. } => {
+                    if let Some(p) = at_m {
+                        crate::motion::check_finite("at_m", &p)?;
+                    }
+                    *lock(&self.placed) = Some((obstacle, at_m));
+                    Ok(Outcome::Ack)
+                }
+                other => Err(EngineError::InvalidArgument {
+                    field: "action".into(),
+                    reason: format!("{} is not a teach command", other.kind()),
+                }),
+            }
+        })
     }
 
     fn run<'a>(
@@ -417,6 +447,8 @@ struct Run {
     planning_s: f64,
     no_plan: Option<String>,
     mug_lifted: bool,
+    /// The obstacle in the scene at the end (the session's, or one an operator placed).
+    obstacle: ObstacleKind,
 }
 
 impl Teach {
@@ -617,7 +649,9 @@ impl Teach {
         viz::log_obstacles(tel.as_ref(), &ctx.id, &obstacles);
         self.show(|v| v.phase = "reproducing".into());
         let run = self
-            .reproduce(runner, arm, &kin, opts, skill, tpgmm, &obstacles, seed)
+            .reproduce(
+                runner, arm, &kin, opts, skill, tpgmm, obstacles, &layout, seed,
+            )
             .await?;
         let state = runner.step(SETTLE_S).await?;
         let mut trial = score(opts, &layout, &state, run, reference_coverage);
@@ -634,7 +668,8 @@ impl Teach {
         opts: &TeachOptions,
         skill: &Skill,
         tpgmm: Option<&TpGmm>,
-        obstacles: &[Obstacle],
+        mut obstacles: Vec<Obstacle>,
+        layout: &Layout,
         seed: u64,
     ) -> Result<Run, SessionEnd> {
         let ctx = runner.ctx;
@@ -703,6 +738,7 @@ impl Teach {
                             planning_s,
                             no_plan: Some(e.to_string()),
                             mug_lifted: false,
+                            obstacle: opts.obstacle,
                         });
                     }
                 }
@@ -747,8 +783,27 @@ impl Teach {
         let mut waited_s = 0.0;
         // Robot time spent catching up with the plan's current layer.
         let mut follow_s = 0.0;
+        let mut obstacle = opts.obstacle;
         while k <= steps {
             let t = k as f64 * dt;
+            let placed = lock(&self.placed).take();
+            if let Some((kind, at_m)) = placed {
+                {
+                    let _gate = ctx.motion_gate.lock().await;
+                    scene::place_obstacle(robot, opts.task, layout, kind, at_m).await?;
+                }
+                let s = runner.step(0.0).await?;
+                obstacles = scene::obstacles(&runner.d, &s, kind);
+                obstacle = kind;
+                viz::log_obstacles(ctx.telemetry.get().as_ref(), &ctx.id, &obstacles);
+                if plan.take().is_some() {
+                    ctx.log_line(format!(
+                        "obstacle {kind} placed: the plan made without it gives way to incremental steps"
+                    ));
+                } else {
+                    ctx.log_line(format!("obstacle {kind} placed at {:.1} s of the task", t));
+                }
+            }
             let state = last_state.clone();
             let q = kin.free_of(&chain_q(arm, &state));
             let tool = v3(&kin.tool_pose(&q).translation.vector);
@@ -761,7 +816,7 @@ impl Teach {
             {
                 mug_lifted = true;
             }
-            let dmin = obstacle_distance(kin, &q, if held { mug } else { None }, obstacles);
+            let dmin = obstacle_distance(kin, &q, if held { mug } else { None }, &obstacles);
             if let Some(dm) = dmin {
                 min_obstacle_m = Some(min_obstacle_m.map_or(dm, |m: f64| m.min(dm)));
             }
@@ -827,7 +882,7 @@ impl Teach {
                         ));
                     }
                     let started = Instant::now();
-                    let next = p.step(t, &q, kin, &objects, obstacles);
+                    let next = p.step(t, &q, kin, &objects, &obstacles);
                     planning_s += started.elapsed().as_secs_f64();
                     match next {
                         Ok(n) => n,
@@ -864,6 +919,7 @@ impl Teach {
             planning_s,
             no_plan: None,
             mug_lifted,
+            obstacle,
         })
     }
 }
@@ -1072,7 +1128,7 @@ fn score(
                 Some("collision".into())
             } else if !run.mug_lifted {
                 Some("missed".into())
-            } else if opts.obstacle != ObstacleKind::None && trial.final_error_m > STUCK_M {
+            } else if run.obstacle != ObstacleKind::None && trial.final_error_m > STUCK_M {
                 // Carried, but let go far from table_b: the obstacle held the hand up.
                 Some("stuck".into())
             } else if !upright {
@@ -1088,7 +1144,7 @@ fn score(
             trial.coverage = Some(cov.fraction);
             trial.final_error_m = cov.outside_max_m;
             let need = reference_coverage.unwrap_or(1.0)
-                * if opts.obstacle == ObstacleKind::None {
+                * if run.obstacle == ObstacleKind::None {
                     WIPE_COVERAGE
                 } else {
                     WIPE_COVERAGE_WITH_OBSTACLE

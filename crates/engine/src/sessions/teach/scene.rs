@@ -150,19 +150,39 @@ pub(crate) async fn arrange(
             }
         }
     }
+    for (body, p) in places {
+        robot.set_body_pose(body, p).wait_async().await?;
+    }
+    place_obstacle(robot, task, layout, obstacle, None).await
+}
+
+/// Puts `obstacle` across the layout's path (or at `at_m`, its centre) and parks the other
+/// one under the floor (call with the motion gate held).
+pub(crate) async fn place_obstacle(
+    robot: &dyn Robot,
+    task: TaskKind,
+    layout: &Layout,
+    obstacle: ObstacleKind,
+    at_m: Option<[f64; 3]>,
+) -> Result<(), SessionEnd> {
     for (kind, body, depth) in [
         (ObstacleKind::Box, "obstacle_box", -2.0),
         (ObstacleKind::UShape, "obstacle_u", -3.0),
     ] {
         let at = if kind == obstacle {
-            obstacle_pose(task, layout, obstacle)
+            match at_m {
+                Some(p) => {
+                    obstacle_pose(task, layout, obstacle).map(|d| pose(p, d.orientation_xyzw))
+                }
+                None => obstacle_pose(task, layout, obstacle),
+            }
         } else {
             None
         };
-        places.push((body, at.unwrap_or(pose([0.0, 0.0, depth], UPRIGHT))));
-    }
-    for (body, p) in places {
-        robot.set_body_pose(body, p).wait_async().await?;
+        robot
+            .set_body_pose(body, at.unwrap_or(pose([0.0, 0.0, depth], UPRIGHT)))
+            .wait_async()
+            .await?;
     }
     Ok(())
 }
