@@ -384,10 +384,10 @@ fn console_records_demonstrations_episode_by_episode_in_a_real_terminal() {
     tmux.keys(&["h"]);
     std::thread::sleep(Duration::from_millis(800));
     tmux.keys(&["Right"]);
-    let s = tmux.wait_for("the episode stored", Duration::from_secs(30), |s| {
-        s.contains("stored as demonstration")
+    // The log says so at once; the pane once its models are polled again.
+    tmux.wait_for("the episode stored", Duration::from_secs(30), |s| {
+        s.contains("stored as demonstration") && s.contains("stored 1 (#")
     });
-    assert!(s.contains("stored 1"), "{s}");
     // The next one: re-recorded, then discarded; nothing more is stored.
     tmux.keys(&["Enter"]);
     tmux.wait_for("episode 2 recording", Duration::from_secs(30), |s| {
