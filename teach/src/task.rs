@@ -474,9 +474,10 @@ mod tests {
             let a = l.get("table_a").unwrap();
             let b = l.get("table_b").unwrap();
             let mug = l.get("mug").unwrap();
-            assert!((a[0] - 0.55).abs() <= 0.05 && (a[1] - 0.30).abs() <= 0.05);
-            assert!((b[0] - 0.55).abs() <= 0.05 && (b[1] + 0.30).abs() <= 0.05);
-            assert!((mug[0] - a[0]).abs() <= 0.06 && (mug[1] - a[1]).abs() <= 0.06);
+            let (t, m) = (r.table_xy_m, r.mug_xy_m);
+            assert!((a[0] - 0.55).abs() <= t && (a[1] - 0.30).abs() <= t);
+            assert!((b[0] - 0.55).abs() <= t && (b[1] + 0.30).abs() <= t);
+            assert!((mug[0] - a[0]).abs() <= m && (mug[1] - a[1]).abs() <= m);
             assert_eq!(mug[2], 0.75);
             let w = random_layout(TaskKind::Wipe, &r, seed);
             let m1 = w.get("marker_1").unwrap();

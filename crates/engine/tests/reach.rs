@@ -51,7 +51,7 @@ async fn pr2_touches_the_drawer_handle_and_models_it() {
         .unwrap_err();
     assert!(
         matches!(&err, EngineError::WrongKind { kind: SessionKind::Reach, accepted_by, .. }
-            if accepted_by == &[SessionKind::Teleop]),
+            if accepted_by == &[SessionKind::Teleop, SessionKind::Record]),
         "{err}"
     );
     assert!(err.is_bad_input());
