@@ -711,7 +711,7 @@ impl Teach {
                 let (model, objs, obst, q0) = (
                     skill.model.clone(),
                     objects0.clone(),
-                    obstacles.to_vec(),
+                    obstacles.clone(),
                     q_start.clone(),
                 );
                 let kin2 = kin.clone();
@@ -801,7 +801,7 @@ impl Teach {
                         "obstacle {kind} placed: the plan made without it gives way to incremental steps"
                     ));
                 } else {
-                    ctx.log_line(format!("obstacle {kind} placed at {:.1} s of the task", t));
+                    ctx.log_line(format!("obstacle {kind} placed at {t:.1} s of the task"));
                 }
             }
             let state = last_state.clone();
