@@ -31,6 +31,29 @@ pub struct DemonstrationRecord {
     pub created_at_unix_s: f64,
 }
 
+/// One demonstration and its track links, inside the caller's transaction.
+fn insert(tx: &rusqlite::Transaction<'_>, d: &NewDemonstration) -> Result<i64> {
+    tx.execute(
+        "INSERT INTO demonstrations (task, robot, session_id, data_json, created_at_unix_s) \
+         VALUES (?1, ?2, ?3, ?4, ?5)",
+        params![
+            d.task,
+            d.robot,
+            d.session_id,
+            to_json_text(&d.data),
+            now_unix_s()
+        ],
+    )?;
+    let id = tx.last_insert_rowid();
+    for t in &d.track_ids {
+        tx.execute(
+            "INSERT OR IGNORE INTO demonstration_tracks (demonstration_id, track_id) VALUES (?1, ?2)",
+            [id, *t],
+        )?;
+    }
+    Ok(id)
+}
+
 impl Store {
     pub fn save_demonstration(&self, d: &NewDemonstration) -> Result<i64> {
         if d.task.trim().is_empty() {
@@ -39,24 +62,7 @@ impl Store {
         self.check_session(d.session_id)?;
         self.check_tracks(&d.track_ids)?;
         let tx = write_tx(&self.conn)?;
-        tx.execute(
-            "INSERT INTO demonstrations (task, robot, session_id, data_json, created_at_unix_s) \
-             VALUES (?1, ?2, ?3, ?4, ?5)",
-            params![
-                d.task,
-                d.robot,
-                d.session_id,
-                to_json_text(&d.data),
-                now_unix_s()
-            ],
-        )?;
-        let id = tx.last_insert_rowid();
-        for t in &d.track_ids {
-            tx.execute(
-                "INSERT OR IGNORE INTO demonstration_tracks (demonstration_id, track_id) VALUES (?1, ?2)",
-                [id, *t],
-            )?;
-        }
+        let id = insert(&tx, d)?;
         tx.commit()?;
         Ok(id)
     }
@@ -99,25 +105,7 @@ impl Store {
         let tx = write_tx(&self.conn)?;
         let mut ids = Vec::with_capacity(demos.len());
         for d in demos {
-            tx.execute(
-                "INSERT INTO demonstrations (task, robot, session_id, data_json, created_at_unix_s) \
-                 VALUES (?1, ?2, ?3, ?4, ?5)",
-                params![
-                    d.task,
-                    d.robot,
-                    d.session_id,
-                    to_json_text(&d.data),
-                    now_unix_s()
-                ],
-            )?;
-            let id = tx.last_insert_rowid();
-            for t in &d.track_ids {
-                tx.execute(
-                    "INSERT OR IGNORE INTO demonstration_tracks (demonstration_id, track_id) VALUES (?1, ?2)",
-                    [id, *t],
-                )?;
-            }
-            ids.push(id);
+            ids.push(insert(&tx, d)?);
         }
         tx.commit()?;
         Ok(ids)
