@@ -56,6 +56,9 @@ fn console_input(kind: ActionKind) -> Vec<KeyEvent> {
         ActionKind::StreamSensors => typed("sensors off"),
         ActionKind::ListRecords => typed("records"),
         ActionKind::GetRecord => typed("record 1"),
+        ActionKind::ListDemonstrations => typed("demos"),
+        ActionKind::DeleteDemonstrations => typed("demos delete 1"),
+        ActionKind::TrimDemonstrations => typed("demos trim 1"),
     }
 }
 
@@ -155,13 +158,28 @@ fn sample(kind: ActionKind) -> Action {
         },
         ActionKind::ListRecords => Action::ListRecords { limit: Some(5) },
         ActionKind::GetRecord => Action::GetRecord { record: 404 },
+        ActionKind::ListDemonstrations => Action::ListDemonstrations { task: None },
+        ActionKind::DeleteDemonstrations => Action::DeleteDemonstrations {
+            ids: vec![404],
+            task: None,
+            confirm: false,
+        },
+        ActionKind::TrimDemonstrations => Action::TrimDemonstrations {
+            ids: vec![404],
+            speed_threshold_m_s: None,
+            dry_run: true,
+        },
     }
 }
 
 /// The engine answered (success, or one of its own errors), not the router.
 fn engine_answered(status: u16, v: &Value) -> bool {
     let code = v["error"]["code"].as_str().unwrap_or("");
-    status < 300 || matches!(code, "unknown_session" | "unknown_robot" | "unknown_record")
+    status < 300
+        || matches!(
+            code,
+            "unknown_session" | "unknown_robot" | "unknown_record" | "unknown_demonstration"
+        )
 }
 
 #[test]
@@ -182,6 +200,12 @@ fn every_action_is_reachable_over_http() {
             .replace("{id}", "s404")
             .replace("{scene}", "kitchen")
             .replace("{record}", "404");
+        // The delete names its demonstrations in the query (a DELETE has no body).
+        let path = if *kind == ActionKind::DeleteDemonstrations {
+            format!("{path}?ids=404")
+        } else {
+            path
+        };
         let mut body = json.clone();
         if let Some(obj) = body.as_object_mut() {
             obj.remove("action");

@@ -637,3 +637,133 @@ fn teach_and_record_sessions_over_http() {
     let (s, _) = c.post(&format!("/api/v1/sessions/{rec}/stop"), &json!({}));
     assert_eq!(s, 200);
 }
+
+#[test]
+fn demonstrations_are_listed_replayed_trimmed_and_deleted_over_http() {
+    let server = Server::start();
+    let c = Client::new(&server);
+    // One demonstration by teleoperation: an episode while the arm jogs.
+    let (s, v) = c.post("/api/v1/sessions", &json!({"kind": "record"}));
+    assert_eq!(s, 201, "{v}");
+    let rec = v["id"].as_str().unwrap().to_owned();
+    let episode = |cmd: &str| {
+        c.post(
+            &format!("/api/v1/sessions/{rec}/episode"),
+            &json!({"command": cmd}),
+        )
+    };
+    let start = std::time::Instant::now();
+    let (s, v) = loop {
+        let (s, v) = episode("start");
+        if s == 200 || start.elapsed() > Duration::from_mins(1) {
+            break (s, v);
+        }
+        std::thread::sleep(Duration::from_millis(200));
+    };
+    assert_eq!(s, 200, "{v}");
+    let jog = json!({"arm": "r_arm", "linear_m_s": [0.0, 0.05, 0.03], "duration_s": 2.0});
+    assert_eq!(c.post(&format!("/api/v1/sessions/{rec}/jog"), &jog).0, 200);
+    let (s, v) = loop {
+        std::thread::sleep(Duration::from_millis(500));
+        let (s, v) = episode("end");
+        if s == 200 || start.elapsed() > Duration::from_mins(2) {
+            break (s, v);
+        }
+    };
+    assert_eq!(s, 200, "{v}");
+    let demo = v["saved"][0].as_i64().unwrap();
+    assert_eq!(
+        c.post(&format!("/api/v1/sessions/{rec}/stop"), &json!({}))
+            .0,
+        200
+    );
+
+    let (s, v) = c.get("/api/v1/demonstrations?task=pick_place");
+    assert_eq!(s, 200, "{v}");
+    let listed = &v["demonstrations"][0];
+    assert_eq!(listed["id"], demo, "{v}");
+    assert_eq!(listed["source"], "teleop");
+    assert_eq!(listed["robot"], "pr2");
+    assert!(listed["frames"].as_u64().unwrap() >= 10, "{v}");
+    assert!(!listed["joints"].as_array().unwrap().is_empty(), "{v}");
+
+    // Replayed on the robot that recorded it: its own joint angles, closely followed.
+    let (s, v) = c.post(&format!("/api/v1/demonstrations/{demo}/replay"), &json!({}));
+    assert_eq!(s, 201, "{v}");
+    assert_eq!(v["spec"]["kind"], "replay");
+    assert_eq!(v["spec"]["scene"], "workshop");
+    let id = v["id"].as_str().unwrap().to_owned();
+    let done = c.wait_ended(&id, Duration::from_mins(2));
+    assert_eq!(done["status"], "completed", "{done}");
+    let r = &done["result"];
+    assert_eq!(
+        (r["kind"].as_str(), r["mode"].as_str()),
+        (Some("replay"), Some("joints")),
+        "{r}"
+    );
+    assert_eq!(r["demo"], demo);
+    assert!(
+        r["tracking_error_median_m"].as_f64().unwrap() < 0.02,
+        "the arm did not follow its own recording: {r}"
+    );
+    let (s, v) = c.post("/api/v1/demonstrations/99999/replay", &json!({}));
+    assert_eq!(s, 404, "{v}");
+    assert_eq!(v["error"]["code"], "unknown_demonstration");
+    let (s, v) = c.post(
+        &format!("/api/v1/demonstrations/{demo}/replay"),
+        &json!({"speed": 40.0}),
+    );
+    assert_eq!(s, 422, "{v}");
+    assert!(
+        v["error"]["message"]
+            .as_str()
+            .unwrap()
+            .contains("replay.speed"),
+        "{v}"
+    );
+
+    // Trimming: a dry run writes nothing; bad input is named.
+    let (s, v) = c.post(
+        "/api/v1/demonstrations/trim",
+        &json!({"ids": [demo], "dry_run": true}),
+    );
+    assert_eq!(s, 200, "{v}");
+    assert_eq!(v["trimmed"][0]["id"], demo);
+    let before = v["trimmed"][0]["frames_before"].clone();
+    let (s, v) = c.post(
+        "/api/v1/demonstrations/trim",
+        &json!({"ids": [demo], "speed_threshold_m_s": -1.0}),
+    );
+    assert_eq!(s, 422, "{v}");
+    let (_, v) = c.get("/api/v1/demonstrations");
+    assert_eq!(
+        v["demonstrations"][0]["frames"], before,
+        "a dry run wrote: {v}"
+    );
+
+    // Deleting asks first, never takes everything, and is all or nothing.
+    let (s, v) = c.delete(&format!("/api/v1/demonstrations?ids={demo}"));
+    assert_eq!(s, 409, "{v}");
+    assert_eq!(v["error"]["code"], "confirmation_required");
+    assert!(
+        v["error"]["message"].as_str().unwrap().contains(&format!(
+            "would delete 1 demonstration of pick_place (ids {demo})"
+        )),
+        "{v}"
+    );
+    let (s, v) = c.delete("/api/v1/demonstrations?confirm=true");
+    assert_eq!(s, 422, "no delete-all: {v}");
+    let (s, v) = c.delete(&format!(
+        "/api/v1/demonstrations?ids={demo},99999&confirm=true"
+    ));
+    assert_eq!(s, 404, "{v}");
+    let (s, v) = c.delete("/api/v1/demonstrations?ids=three&confirm=true");
+    assert_eq!(s, 400, "{v}");
+    let (_, v) = c.get("/api/v1/demonstrations");
+    assert_eq!(v["demonstrations"].as_array().unwrap().len(), 1, "{v}");
+    let (s, v) = c.delete(&format!("/api/v1/demonstrations?ids={demo}&confirm=true"));
+    assert_eq!(s, 200, "{v}");
+    assert_eq!(v["deleted"][0]["id"], demo);
+    let (_, v) = c.get("/api/v1/demonstrations");
+    assert_eq!(v, json!({"demonstrations": []}));
+}

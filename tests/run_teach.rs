@@ -4,7 +4,8 @@
 //! with the rerun-sdk Python package: the demonstrations, each constraint's mean and ±σ
 //! envelope and the reproduction under `models/<session>/task/`, the constraints' relevance
 //! under `metrics/<session>/teach/`. The demonstrations it generated can be exported as a
-//! LeRobot dataset. Bad options exit 2 with one line naming them.
+//! LeRobot dataset, and one of them replayed into a recording of its own (`mantis run
+//! replay`). Bad options exit 2 with one line naming them.
 
 use std::path::PathBuf;
 use std::process::Output;
@@ -111,6 +112,42 @@ fn teach_reports_the_contract_json_and_records_the_task() {
         serde_json::from_slice(&std::fs::read(lerobot.join("meta/info.json")).unwrap()).unwrap();
     assert_eq!(info["total_episodes"], 4);
     assert_eq!(info["codebase_version"], "v3.0");
+
+    // One of them replayed in MuJoCo into a recording: the teacher's hand path and the
+    // arm's, and the tracking error over time.
+    let id = demos["demonstrations"][0]["id"]
+        .as_i64()
+        .unwrap()
+        .to_string();
+    let rrd = dir.join("replay.rrd");
+    let r = json_of(&mantis(
+        "json",
+        &[
+            "--rerun",
+            &format!("save={}", rrd.display()),
+            "run",
+            "replay",
+            "--demo",
+            &id,
+            "--format",
+            "json",
+        ],
+    ));
+    assert_eq!(
+        (r["kind"].as_str(), r["mode"].as_str()),
+        (Some("replay"), Some("hand")),
+        "{r}"
+    );
+    assert_eq!(r["task"], "pick_place");
+    assert!(r["tracking_error_median_m"].as_f64().unwrap() < 0.03, "{r}");
+    let summary = read_rrd(&rrd);
+    let has = |path: &str, what: &str| has_column(&summary, path, what);
+    assert!(has("/models/s1/task/demos/0", "LineStrips3D"));
+    assert!(has("/models/s1/task/reproduction", "LineStrips3D"));
+    assert!(has("/metrics/s1/teach/replay_error_m", "Scalar"));
+    let out = mantis("json", &["run", "replay"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--demo"));
 }
 
 #[test]

@@ -89,9 +89,9 @@ impl ApiError {
 /// full, 5xx for failures of the machinery.
 pub fn status_of(e: &EngineError) -> StatusCode {
     match e {
-        EngineError::UnknownSession { .. } | EngineError::UnknownRecord { .. } => {
-            StatusCode::NOT_FOUND
-        }
+        EngineError::UnknownSession { .. }
+        | EngineError::UnknownRecord { .. }
+        | EngineError::UnknownDemonstration { .. } => StatusCode::NOT_FOUND,
         EngineError::UnknownKind { .. }
         | EngineError::UnknownRobot { .. }
         | EngineError::UnknownScene { .. }
@@ -102,7 +102,8 @@ pub fn status_of(e: &EngineError) -> StatusCode {
         | EngineError::WrongKind { .. } => StatusCode::UNPROCESSABLE_ENTITY,
         EngineError::EmergencyStopped { .. }
         | EngineError::NotRunning { .. }
-        | EngineError::NoStore => StatusCode::CONFLICT,
+        | EngineError::NoStore
+        | EngineError::ConfirmationRequired { .. } => StatusCode::CONFLICT,
         EngineError::Busy { .. } => StatusCode::TOO_MANY_REQUESTS,
         EngineError::Telemetry(_) => StatusCode::BAD_GATEWAY,
         EngineError::Backend(b) => match b {

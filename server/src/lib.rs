@@ -67,6 +67,7 @@ pub(crate) struct AppState {
         (name = "actions", description = "any engine action, serialized"),
         (name = "articulation", description = "fit link models to a track of poses"),
         (name = "records", description = "sessions recorded in the store, with their tracks and streams"),
+        (name = "demonstrations", description = "stored demonstrations: list, delete, trim, replay"),
     )
 )]
 struct ApiDoc;
@@ -150,7 +151,13 @@ fn api_router() -> OpenApiRouter<AppState> {
         ))
         .routes(routes!(routes::articulation::fit))
         .routes(routes!(routes::records::list))
-        .routes(routes!(routes::records::get));
+        .routes(routes!(routes::records::get))
+        .routes(routes!(
+            routes::demonstrations::list,
+            routes::demonstrations::delete
+        ))
+        .routes(routes!(routes::demonstrations::trim))
+        .routes(routes!(routes::demonstrations::replay));
     document_common_answers(router.get_openapi_mut());
     router
 }
@@ -295,5 +302,8 @@ pub fn route_of(kind: ActionKind) -> (&'static str, &'static str) {
         ActionKind::StreamSensors => ("put", "/api/v1/sessions/{id}/sensors"),
         ActionKind::ListRecords => ("get", "/api/v1/records"),
         ActionKind::GetRecord => ("get", "/api/v1/records/{record}"),
+        ActionKind::ListDemonstrations => ("get", "/api/v1/demonstrations"),
+        ActionKind::DeleteDemonstrations => ("delete", "/api/v1/demonstrations"),
+        ActionKind::TrimDemonstrations => ("post", "/api/v1/demonstrations/trim"),
     }
 }

@@ -8,8 +8,8 @@ use std::str::FromStr;
 use clap::Args;
 use mantis_engine::{
     Action, CalibrationOptions, DoorOptions, Engine, EngineConfig, EngineError, Outcome,
-    ScheduledFault, SessionKind, SessionReport, SessionSpec, SessionStatus, StartModel,
-    TeachOptions,
+    ReplayOptions, ScheduledFault, SessionKind, SessionReport, SessionSpec, SessionStatus,
+    StartModel, TeachOptions,
 };
 use mantis_telemetry::SinkSpec;
 
@@ -18,7 +18,7 @@ use super::run_batch::{self, Shard};
 
 #[derive(Args, Debug)]
 pub struct RunArgs {
-    /// Session kind: one that ends by itself (reach, door, calibration, teach).
+    /// Session kind: one that ends by itself (reach, door, calibration, teach, replay).
     pub kind: String,
     /// The robot: `pr2` by default, `zora` for calibration (the robot with a camera on its
     /// markers).
@@ -95,6 +95,13 @@ pub struct RunArgs {
     /// Teach: follow the teacher's joint angles too (same kinematics only).
     #[arg(long)]
     pub joint_constraints: bool,
+    /// Replay: the store id of the demonstration to replay (`mantis store demos` lists them).
+    #[arg(long, value_name = "ID")]
+    pub demo: Option<i64>,
+    /// Replay: the demonstration's pace times this (0.1 to 4; default 1 for joint angles
+    /// recorded on this robot, 0.5 when the arm follows the hand).
+    #[arg(long, value_name = "X")]
+    pub speed: Option<f64>,
     /// Trials to run (1 to 1000); trial k runs with seed `--seed` + k.
     #[arg(long, default_value_t = 1)]
     pub trials: u32,
@@ -190,7 +197,7 @@ fn calibration_options(
     kind: SessionKind,
     args: &RunArgs,
 ) -> Result<Option<Box<CalibrationOptions>>, String> {
-    let set = (args.arm.is_some() && kind != SessionKind::Teach)
+    let set = (args.arm.is_some() && !matches!(kind, SessionKind::Teach | SessionKind::Replay))
         || args.samples.is_some()
         || args.noise_pos.is_some()
         || args.noise_orient.is_some()
@@ -392,6 +399,24 @@ pub fn run(global: &GlobalArgs, args: RunArgs) -> ExitCode {
         Ok(t) => t,
         Err(e) => return super::bad_input(e),
     };
+    let replay = match (kind, args.demo) {
+        (SessionKind::Replay, Some(demo)) => Some(Box::new(ReplayOptions {
+            demo,
+            speed: args.speed,
+            arm: args.arm.clone(),
+        })),
+        (SessionKind::Replay, None) => {
+            return super::bad_input(
+                "replay needs --demo ID (`mantis store demos` lists the stored demonstrations)",
+            );
+        }
+        (_, None) if args.speed.is_none() => None,
+        (other, _) => {
+            return super::bad_input(format!(
+                "--demo and --speed belong to replay sessions, not {other}"
+            ));
+        }
+    };
     let sink_spec = match SinkSpec::from_str(&global.rerun) {
         Ok(s) => s,
         Err(e) => return super::bad_input(e),
@@ -418,6 +443,7 @@ pub fn run(global: &GlobalArgs, args: RunArgs) -> ExitCode {
         door: door_options(kind, &args),
         calibration,
         teach,
+        replay,
     };
     let records = match global.records() {
         Ok(r) => r,

@@ -453,28 +453,12 @@ fn delete_demos(
     yes: bool,
     json: bool,
 ) -> ExitCode {
-    let demos = match (ids.is_empty(), task, all) {
-        (false, None, false) => {
-            let mut unique = ids.to_vec();
-            unique.sort_unstable();
-            unique.dedup();
-            demos_by_id(store, &unique)
-        }
-        (true, Some(task), true) => match store.list_demonstrations(Some(task)) {
-            Ok(d) if d.is_empty() => {
-                return bad_input(format!(
-                    "no demonstrations of task '{task}' (see `mantis store demos`)"
-                ));
-            }
-            other => other,
-        },
-        _ => {
-            return bad_input(
-                "delete-demo takes demonstration ids, or --task T --all for a whole task (there is no delete-all)",
-            );
-        }
-    };
-    let demos = match demos {
+    if all != task.is_some() {
+        return bad_input("delete-demo: --all and --task go together (there is no delete-all)");
+    }
+    let demos = match mantis_store::DemoSelection::new(ids, task)
+        .and_then(|sel| store.select_demonstrations(&sel))
+    {
         Ok(d) => d,
         Err(e) => return store_error(&e),
     };
@@ -534,65 +518,27 @@ fn trim_demos(
             "--speed-threshold {speed_threshold}: must be a finite speed above 0"
         ));
     }
-    let demos = match demos_by_id(store, ids) {
-        Ok(d) => d,
+    let results = match store.trim_demonstrations(ids, speed_threshold, dry_run) {
+        Ok(r) => r,
         Err(e) => return store_error(&e),
     };
-    let mut results = Vec::new();
-    for d in &demos {
-        let series = match mantis_store::series_of(d) {
-            Ok(s) => s,
-            Err(e) => return store_error(&e),
-        };
-        let (trimmed, front, back) = mantis_store::trim_idle(&series, speed_threshold);
-        let moving = mantis_store::moving_span(&series, speed_threshold).is_some();
-        let mut data = d.data.clone();
-        data["t_s"] = json!(trimmed.t_s);
-        data["rows"] = json!(trimmed.rows);
-        results.push((
-            d,
-            series.t_s.len(),
-            trimmed.t_s.len(),
-            front,
-            back,
-            moving,
-            data,
-        ));
-    }
-    if !dry_run {
-        for (d, _, _, front, back, _, data) in &results {
-            if front + back == 0 {
-                continue;
-            }
-            if let Err(e) = store.update_demonstration_data(d.id, data) {
-                return store_error(&e);
-            }
-        }
-    }
     if json {
-        let rows: Vec<Value> = results
-            .iter()
-            .map(|(d, before, after, front, back, moving, _)| {
-                json!({"id": d.id, "frames_before": before, "frames_after": after,
-                       "trimmed_front": front, "trimmed_back": back, "moving": moving})
-            })
-            .collect();
         println!(
             "{}",
-            json!({"dry_run": dry_run, "speed_threshold_m_s": speed_threshold, "trimmed": rows})
+            json!({"dry_run": dry_run, "speed_threshold_m_s": speed_threshold, "trimmed": results})
         );
     } else {
         let verb = if dry_run { "would remove" } else { "removed" };
-        for (d, before, after, front, back, moving, _) in &results {
-            if *moving {
+        for r in &results {
+            if r.moving {
                 println!(
-                    "demonstration {}: {verb} {front} frames at the front, {back} at the back ({before} -> {after} frames)",
-                    d.id
+                    "demonstration {}: {verb} {} frames at the front, {} at the back ({} -> {} frames)",
+                    r.id, r.trimmed_front, r.trimmed_back, r.frames_before, r.frames_after
                 );
             } else {
                 println!(
-                    "demonstration {}: nothing moves at {speed_threshold} m/s or faster; left whole ({before} frames)",
-                    d.id
+                    "demonstration {}: nothing moves at {speed_threshold} m/s or faster; left whole ({} frames)",
+                    r.id, r.frames_before
                 );
             }
         }

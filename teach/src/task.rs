@@ -26,7 +26,7 @@ use crate::error::{Result, TeachError, non_negative, positive};
 pub const TABLE_TOP_Z_M: f64 = 0.70;
 /// Table top side lengths (x and y), metres.
 pub const TABLE_SIZE_M: f64 = 0.40;
-pub const MUG_RADIUS_M: f64 = 0.035;
+pub const MUG_RADIUS_M: f64 = 0.03;
 pub const MUG_HEIGHT_M: f64 = 0.10;
 /// The board's surface plane, x in metres.
 pub const BOARD_X_M: f64 = 0.65;

@@ -36,6 +36,11 @@ pub enum Mode {
     Prompt(String),
     Help,
     ConfirmRelease,
+    /// A delete the engine asked to confirm: its question, and the action that deletes.
+    ConfirmDelete {
+        question: String,
+        action: Box<Action>,
+    },
 }
 
 /// How often the console refreshes the models of a live door session, seconds.
@@ -277,6 +282,17 @@ impl App {
                     KeyCode::Char(' ') => self.apply(Intent::EmergencyStop),
                     _ => {
                         self.push_log("release cancelled");
+                        Vec::new()
+                    }
+                }
+            }
+            Mode::ConfirmDelete { action, .. } => {
+                self.mode = Mode::Normal;
+                match k.code {
+                    KeyCode::Char('y' | 'Y') => vec![self.execute(*action)],
+                    KeyCode::Char(' ') => self.apply(Intent::EmergencyStop),
+                    _ => {
+                        self.push_log("nothing deleted");
                         Vec::new()
                     }
                 }
@@ -528,7 +544,30 @@ impl App {
         self.pending = self.pending.saturating_sub(1);
         let kind = reply.action.kind();
         match reply.result {
-            Ok(outcome) => self.on_outcome(kind, outcome),
+            Ok(outcome) => {
+                if matches!(
+                    reply.action,
+                    Action::TrimDemonstrations { dry_run: true, .. }
+                ) {
+                    self.push_log("dry run: nothing written");
+                }
+                self.on_outcome(kind, outcome);
+            }
+            Err(EngineError::ConfirmationRequired { what }) => {
+                if let Action::DeleteDemonstrations { ids, task, .. } = reply.action {
+                    self.push_log(format!("{what}: y deletes, any other key keeps them"));
+                    self.mode = Mode::ConfirmDelete {
+                        question: what,
+                        action: Box::new(Action::DeleteDemonstrations {
+                            ids,
+                            task,
+                            confirm: true,
+                        }),
+                    };
+                } else {
+                    self.push_log(format!("{}: {what}", kind.as_str()));
+                }
+            }
             Err(e) => {
                 if kind == ActionKind::GetModels {
                     self.models_poll_pending = false;
@@ -648,6 +687,48 @@ impl App {
                     tracks.join(", "),
                     streams.join(", ")
                 ));
+            }
+            Outcome::Demonstrations(demos) => {
+                if demos.is_empty() {
+                    self.push_log("demonstrations: none stored".to_owned());
+                }
+                for d in demos {
+                    self.push_log(format!(
+                        "demo {} {} {} {} frames {:.1} s{}{}",
+                        d.id,
+                        d.task,
+                        if d.robot.is_empty() { "-" } else { &d.robot },
+                        d.frames,
+                        d.duration_s,
+                        d.source.map(|s| format!(" ({s})")).unwrap_or_default(),
+                        if d.joints.is_empty() {
+                            String::new()
+                        } else {
+                            format!(", {} joints", d.joints.len())
+                        }
+                    ));
+                }
+            }
+            Outcome::Deleted(demos) => {
+                let ids: Vec<String> = demos.iter().map(|d| d.id.to_string()).collect();
+                self.push_log(format!(
+                    "deleted {} demonstration{}: {}",
+                    demos.len(),
+                    if demos.len() == 1 { "" } else { "s" },
+                    ids.join(", ")
+                ));
+            }
+            Outcome::Trimmed(results) => {
+                for r in results {
+                    self.push_log(if r.moving {
+                        format!(
+                            "demo {}: cut {} frames at the front, {} at the back ({} -> {})",
+                            r.id, r.trimmed_front, r.trimmed_back, r.frames_before, r.frames_after
+                        )
+                    } else {
+                        format!("demo {}: nothing moves; left whole", r.id)
+                    });
+                }
             }
             Outcome::Ack => {
                 // Motion acks arrive many times a second; only the rare ones are news.
@@ -828,5 +909,44 @@ mod tests {
         }
         assert_eq!(app.log.len(), 1, "{:?}", app.log);
         assert!(app.log[0].contains("emergency_stopped"));
+    }
+
+    #[test]
+    fn a_delete_asks_first_and_only_y_deletes() {
+        let ask = |app: &mut App| {
+            app.on_reply(Reply {
+                action: Action::DeleteDemonstrations {
+                    ids: vec![3, 5],
+                    task: None,
+                    confirm: false,
+                },
+                result: Err(EngineError::ConfirmationRequired {
+                    what: "would delete 2 demonstrations of wipe (ids 3, 5)".into(),
+                }),
+            });
+        };
+        let mut app = app();
+        ask(&mut app);
+        assert!(
+            matches!(&app.mode, Mode::ConfirmDelete { question, .. } if question.contains("ids 3, 5")),
+            "{:?}",
+            app.mode
+        );
+        assert_eq!(
+            press(&mut app, KeyCode::Char('y')),
+            vec![Effect::Execute(Action::DeleteDemonstrations {
+                ids: vec![3, 5],
+                task: None,
+                confirm: true,
+            })]
+        );
+        assert_eq!(app.mode, Mode::Normal);
+        // Any other key keeps them, Enter included.
+        for code in [KeyCode::Enter, KeyCode::Char('n'), KeyCode::Esc] {
+            ask(&mut app);
+            assert!(press(&mut app, code).is_empty());
+            assert_eq!(app.mode, Mode::Normal);
+            assert_eq!(app.log.back().map(String::as_str), Some("nothing deleted"));
+        }
     }
 }

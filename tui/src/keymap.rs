@@ -412,6 +412,10 @@ pub const PROMPT_HELP: &[(&str, &str)] = &[
     ),
     ("select ID | sessions", ""),
     ("records [N] | record ID", "the store"),
+    (
+        "demos [TASK|delete ID..|trim ID..] | replay ID",
+        "demonstrations",
+    ),
     ("robots | scenes | kinds | objects [SCENE]", ""),
     (
         "jog [arm=A] [frame=F] [x= y= z= rx= ry= rz=] [dur=S]",

@@ -2,8 +2,8 @@
 //! is out of reach for lack of a key.
 
 use mantis_engine::{
-    Action, CalibrationOptions, EpisodeCommand, Fault, Frame, ObstacleKind, ScheduledFault,
-    SessionKind, SessionSpec, SimFailure, StartModel, TeachOptions,
+    Action, CalibrationOptions, EpisodeCommand, Fault, Frame, ObstacleKind, ReplayOptions,
+    ScheduledFault, SessionKind, SessionSpec, SimFailure, StartModel, TeachOptions,
 };
 
 /// Defaults the prompt fills in: the selected session and arm, the console's robot and
@@ -81,6 +81,19 @@ pub fn parse(line: &str, ctx: &PromptContext<'_>) -> Result<PromptCommand, Strin
             }),
             _ => Err("record ID (the store id of a session: `records` lists them)".into()),
         },
+        // `demos [TASK]`, `demos delete ID...|task=T`, `demos trim ID... [threshold=M_S] [dry]`
+        "demos" | "demo" => parse_demos(&args),
+        // `replay ID [ROBOT] [speed=X] [arm=A]`
+        "replay" => {
+            let mut spec_args = vec!["replay"];
+            let (demo, rest) = args
+                .split_first()
+                .ok_or("replay ID [ROBOT] [speed=X] [arm=A] (ids: `demos`)")?;
+            let demo_opt = format!("demo={demo}");
+            spec_args.extend(rest.iter().copied());
+            spec_args.push(&demo_opt);
+            run(Action::StartSession(parse_spec(&spec_args, ctx)?))
+        }
         "session" | "info" => run(Action::GetSession {
             session: session(0)?,
         }),
@@ -207,7 +220,7 @@ pub fn parse(line: &str, ctx: &PromptContext<'_>) -> Result<PromptCommand, Strin
         other => Err(format!(
             "unknown command '{other}' (valid: start, pause, resume, stop, select, sessions, episode, obstacle, \
              session, state, models, robots, scenes, kinds, objects, jog, gripper, base, estop, \
-             release, fault, clear, stream, sensors, records, record, action, help, quit)"
+             release, fault, clear, stream, sensors, records, record, demos, replay, action, help, quit)"
         )),
     }
 }
@@ -242,7 +255,7 @@ fn parse_spec(args: &[&str], ctx: &PromptContext<'_>) -> Result<SessionSpec, Str
         .map_err(|e| format!("start: {e}"))?;
     // Teaching happens in its own scene, whatever the console's.
     let scene = match kind {
-        SessionKind::Teach | SessionKind::Record => kind.default_scene(),
+        SessionKind::Teach | SessionKind::Record | SessionKind::Replay => kind.default_scene(),
         _ => ctx.scene,
     };
     let mut spec = SessionSpec::new(kind, ctx.robot, scene);
@@ -279,20 +292,109 @@ fn parse_spec(args: &[&str], ctx: &PromptContext<'_>) -> Result<SessionSpec, Str
             {
                 teach_option(spec.teach.get_or_insert_with(Default::default), k, v)?;
             }
+            Some((k, v)) if kind == SessionKind::Replay && REPLAY_OPTIONS.contains(&k) => {
+                replay_option(&mut spec.replay, k, v)?;
+            }
             Some((k, v)) if CALIBRATION_OPTIONS.contains(&k) => {
                 calibration_option(spec.calibration.get_or_insert_with(Default::default), k, v)?;
             }
             Some((k, _)) => {
                 return Err(format!(
-                    "start: unknown option '{k}' (valid: seed, trials, object, robot, scene, {}; teach and record: {})",
+                    "start: unknown option '{k}' (valid: seed, trials, object, robot, scene, {}; teach and record: {}; replay: {})",
                     CALIBRATION_OPTIONS.join(", "),
-                    TEACH_OPTIONS.join(", ")
+                    TEACH_OPTIONS.join(", "),
+                    REPLAY_OPTIONS.join(", ")
                 ));
             }
             None => {}
         }
     }
     Ok(spec)
+}
+
+/// What `start replay … KEY=VALUE` (and `replay ID …`) sets.
+const REPLAY_OPTIONS: &[&str] = &["demo", "speed", "arm"];
+
+fn replay_option(r: &mut Option<Box<ReplayOptions>>, key: &str, v: &str) -> Result<(), String> {
+    let r = r.get_or_insert_with(|| {
+        Box::new(ReplayOptions {
+            demo: 0,
+            speed: None,
+            arm: None,
+        })
+    });
+    match key {
+        "demo" => {
+            r.demo = v.parse().map_err(|_| {
+                format!("demo: '{v}' is not a demonstration id (`demos` lists them)")
+            })?;
+        }
+        "speed" => r.speed = Some(number("speed", v)?),
+        "arm" => r.arm = Some(v.to_owned()),
+        _ => return Err(format!("start: unknown replay option '{key}'")),
+    }
+    Ok(())
+}
+
+/// `demos [TASK]`, `demos delete ID...|task=T`, `demos trim ID... [threshold=M_S] [dry]`.
+fn parse_demos(args: &[&str]) -> Result<PromptCommand, String> {
+    let ids = |words: &[&str]| -> Result<Vec<i64>, String> {
+        words
+            .iter()
+            .map(|w| {
+                w.parse::<i64>()
+                    .map_err(|_| format!("demos: '{w}' is not a demonstration id"))
+            })
+            .collect()
+    };
+    let run = |a: Action| Ok(PromptCommand::Run(a));
+    match args {
+        [] => run(Action::ListDemonstrations { task: None }),
+        ["delete", rest @ ..] => {
+            let (tasks, words): (Vec<&str>, Vec<&str>) =
+                rest.iter().partition(|w| w.starts_with("task="));
+            let task = match tasks.as_slice() {
+                [] => None,
+                [t] => Some(t.trim_start_matches("task=").to_owned()),
+                _ => return Err("demos delete: one task= at most".into()),
+            };
+            // Asked first: the engine answers what would go, the console asks y/N.
+            run(Action::DeleteDemonstrations {
+                ids: ids(&words)?,
+                task,
+                confirm: false,
+            })
+        }
+        ["trim", rest @ ..] => {
+            let mut speed = None;
+            let mut dry_run = false;
+            let mut words = Vec::new();
+            for w in rest {
+                if let Some(v) = w.strip_prefix("threshold=") {
+                    speed = Some(number("threshold", v)?);
+                } else if *w == "dry" || *w == "dry_run" {
+                    dry_run = true;
+                } else {
+                    words.push(*w);
+                }
+            }
+            if words.is_empty() {
+                return Err("demos trim ID... [threshold=M_S] [dry]".into());
+            }
+            run(Action::TrimDemonstrations {
+                ids: ids(&words)?,
+                speed_threshold_m_s: speed,
+                dry_run,
+            })
+        }
+        [task] => run(Action::ListDemonstrations {
+            task: Some((*task).to_owned()),
+        }),
+        _ => Err(
+            "demos [TASK] | demos delete ID...|task=T | demos trim ID... [threshold=M_S] [dry]"
+                .into(),
+        ),
+    }
 }
 
 /// What `start calibration … KEY=VALUE` sets (`fault=` repeats; `occlude=3,5`).
@@ -584,6 +686,53 @@ mod tests {
                 .unwrap_err()
                 .contains("no session")
         );
+    }
+
+    #[test]
+    fn demonstrations_are_listed_deleted_trimmed_and_replayed() {
+        assert_eq!(
+            action("demos wipe"),
+            Action::ListDemonstrations {
+                task: Some("wipe".into())
+            }
+        );
+        assert_eq!(
+            action("demos delete 5 3"),
+            Action::DeleteDemonstrations {
+                ids: vec![5, 3],
+                task: None,
+                confirm: false
+            }
+        );
+        assert_eq!(
+            action("demos delete task=wipe"),
+            Action::DeleteDemonstrations {
+                ids: vec![],
+                task: Some("wipe".into()),
+                confirm: false
+            }
+        );
+        assert_eq!(
+            action("demos trim 4 threshold=0.02 dry"),
+            Action::TrimDemonstrations {
+                ids: vec![4],
+                speed_threshold_m_s: Some(0.02),
+                dry_run: true
+            }
+        );
+        let Action::StartSession(spec) = action("replay 7 zora speed=0.5") else {
+            panic!()
+        };
+        assert_eq!(
+            (spec.kind, spec.robot.as_str(), spec.scene.as_str()),
+            (SessionKind::Replay, "zora", "workshop")
+        );
+        let r = spec.replay.unwrap();
+        assert_eq!((r.demo, r.speed), (7, Some(0.5)));
+        for bad in ["demos delete three", "demos trim", "replay", "replay x"] {
+            let e = parse(bad, &ctx()).unwrap_err();
+            assert!(!e.is_empty(), "{bad}");
+        }
     }
 
     #[test]

@@ -62,6 +62,7 @@ pub fn draw(f: &mut UiFrame<'_>, app: &App, snap: &EngineSnapshot) {
     match app.mode {
         Mode::Help => draw_help(f, area),
         Mode::ConfirmRelease => draw_confirm(f, area, snap),
+        Mode::ConfirmDelete { ref question, .. } => draw_confirm_delete(f, area, question),
         _ => {}
     }
 }
@@ -816,6 +817,29 @@ fn draw_confirm(f: &mut UiFrame<'_>, area: Rect, snap: &EngineSnapshot) {
     f.render_widget(Clear, rect);
     f.render_widget(
         Paragraph::new(text).block(Block::bordered().title(" Confirm ").red()),
+        rect,
+    );
+}
+
+fn draw_confirm_delete(f: &mut UiFrame<'_>, area: Rect, question: &str) {
+    let width = area.width.clamp(20, 70);
+    let text = vec![
+        Line::from("Delete demonstrations?".bold()),
+        Line::from(question.to_owned()),
+        Line::from(""),
+        Line::from("y: delete    any other key: keep them"),
+    ];
+    let inner = usize::from(width.saturating_sub(2)).max(1);
+    let rows = text
+        .iter()
+        .map(|l| l.width().div_ceil(inner).max(1))
+        .sum::<usize>();
+    let rect = centered(area, width, u16::try_from(rows + 2).unwrap_or(u16::MAX));
+    f.render_widget(Clear, rect);
+    f.render_widget(
+        Paragraph::new(text)
+            .wrap(ratatui::widgets::Wrap { trim: true })
+            .block(Block::bordered().title(" Confirm ").red()),
         rect,
     );
 }

@@ -4,7 +4,7 @@
 use std::sync::Arc;
 
 use mantis_backends::api::{Fault, Frame, RobotDescription, RobotState, SensorKind};
-use mantis_store::{SessionRecord, StreamInfo, TrackInfo};
+use mantis_store::{DemoSummary, SessionRecord, StreamInfo, TrackInfo, TrimResult};
 use serde::{Deserialize, Serialize};
 use strum::VariantArray;
 
@@ -16,6 +16,7 @@ pub use crate::sessions::calibration::options::{
 pub use crate::sessions::door::options::DoorOptions;
 pub use crate::sessions::record::{EpisodeCommand, EpisodeStatus};
 pub use crate::sessions::teach::options::{DemoSource, ObstacleKind, Planner, TeachOptions};
+pub use crate::sessions::teach::replay::{ReplayMode, ReplayOptions, ReplayReport};
 
 /// Short session identifier, e.g. `"s1"`.
 pub type SessionId = String;
@@ -59,6 +60,9 @@ pub struct SessionSpec {
     /// (defaults when absent).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub teach: Option<Box<TeachOptions>>,
+    /// Replay sessions: the stored demonstration, the pace, the arm.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub replay: Option<Box<ReplayOptions>>,
 }
 
 impl SessionSpec {
@@ -73,6 +77,7 @@ impl SessionSpec {
             door: None,
             calibration: None,
             teach: None,
+            replay: None,
         }
     }
 
@@ -354,6 +359,32 @@ pub enum Action {
     GetRecord {
         record: i64,
     },
+    /// Stored demonstrations (of one task, or all), oldest first.
+    ListDemonstrations {
+        #[serde(default)]
+        task: Option<String>,
+    },
+    /// Deletes the demonstrations named by `ids`, or every one of `task` (there is no
+    /// delete-all). Asks first: without `confirm` nothing is deleted and the error says what
+    /// would be. All or nothing.
+    DeleteDemonstrations {
+        #[serde(default)]
+        ids: Vec<i64>,
+        #[serde(default)]
+        task: Option<String>,
+        #[serde(default)]
+        confirm: bool,
+    },
+    /// Cuts the idle start and end of demonstrations (where the hand moves slower than
+    /// `speed_threshold_m_s`, default 0.01), keeping one still frame each side; checked
+    /// whole before any is written. A dry run only reports.
+    TrimDemonstrations {
+        ids: Vec<i64>,
+        #[serde(default)]
+        speed_threshold_m_s: Option<f64>,
+        #[serde(default)]
+        dry_run: bool,
+    },
 }
 
 fn default_sensor_rate_hz() -> f64 {
@@ -449,6 +480,12 @@ pub enum Outcome {
     Record(RecordView),
     /// Where a recording session's episodes stand.
     Episode(EpisodeStatus),
+    /// Stored demonstrations, oldest first.
+    Demonstrations(Vec<DemoSummary>),
+    /// The demonstrations a delete removed.
+    Deleted(Vec<DemoSummary>),
+    /// What trimming did (or would do) to each demonstration.
+    Trimmed(Vec<TrimResult>),
     /// Done; for stream changes, the new target.
     Ack,
 }
@@ -553,7 +590,10 @@ mod tests {
     #[test]
     fn action_kinds_follow_the_actions_in_order() {
         assert_eq!(ActionKind::ALL.first(), Some(&ActionKind::ListRobots));
-        assert_eq!(ActionKind::ALL.last(), Some(&ActionKind::GetRecord));
+        assert_eq!(
+            ActionKind::ALL.last(),
+            Some(&ActionKind::TrimDemonstrations)
+        );
         assert_eq!(ActionKind::JogEndEffector.as_str(), "jog_end_effector");
         assert_eq!(
             Action::GetRecord { record: 1 }.kind(),

@@ -9,6 +9,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use mantis_robot::{EmergencyStop, Faults, JointLimits, LimitPolicy, StateReader};
+use mantis_store::{DemoSelection, DemoSummary};
 use mantis_telemetry::{NoopTelemetry, SinkSpec, Telemetry};
 use tokio::sync::broadcast;
 
@@ -327,6 +328,55 @@ impl Engine {
                     .await?;
                 Ok(Outcome::Record(view))
             }
+            Action::ListDemonstrations { task } => {
+                let records = self.records.clone().ok_or(EngineError::NoStore)?;
+                let demos = records
+                    .with(move |s| s.list_demonstrations(task.as_deref()))
+                    .await?;
+                Ok(Outcome::Demonstrations(
+                    demos.iter().map(DemoSummary::of).collect(),
+                ))
+            }
+            Action::DeleteDemonstrations { ids, task, confirm } => {
+                let records = self.records.clone().ok_or(EngineError::NoStore)?;
+                let sel = DemoSelection::new(&ids, task.as_deref()).map_err(judged_input)?;
+                let deleted = records
+                    .with(move |s| {
+                        let demos = s.select_demonstrations(&sel)?;
+                        if confirm {
+                            let ids: Vec<i64> = demos.iter().map(|d| d.id).collect();
+                            s.delete_demonstrations(&ids)?;
+                        }
+                        Ok(demos.iter().map(DemoSummary::of).collect::<Vec<_>>())
+                    })
+                    .await
+                    .map_err(judged_input)?;
+                if !confirm {
+                    return Err(EngineError::ConfirmationRequired {
+                        what: deletion_question(&deleted),
+                    });
+                }
+                self.engine_log(format!(
+                    "deleted {} demonstration{}: {}",
+                    deleted.len(),
+                    if deleted.len() == 1 { "" } else { "s" },
+                    id_list(&deleted)
+                ));
+                Ok(Outcome::Deleted(deleted))
+            }
+            Action::TrimDemonstrations {
+                ids,
+                speed_threshold_m_s,
+                dry_run,
+            } => {
+                let records = self.records.clone().ok_or(EngineError::NoStore)?;
+                let threshold = speed_threshold_m_s.unwrap_or(mantis_store::DEFAULT_IDLE_SPEED);
+                let trimmed = records
+                    .with(move |s| s.trim_demonstrations(&ids, threshold, dry_run))
+                    .await
+                    .map_err(judged_input)?;
+                Ok(Outcome::Trimmed(trimmed))
+            }
             Action::SetStream { target } => {
                 let spec =
                     SinkSpec::from_str(&target).map_err(|e| EngineError::InvalidStreamTarget {
@@ -438,6 +488,22 @@ impl Engine {
                 });
             }
             teach.validate()?;
+        }
+        match (&spec.replay, spec.kind) {
+            (Some(r), SessionKind::Replay) => r.validate()?,
+            (None, SessionKind::Replay) => {
+                return Err(EngineError::InvalidArgument {
+                    field: "replay".into(),
+                    reason: "a replay names its demonstration: {\"replay\": {\"demo\": ID}} (list_demonstrations lists them)".into(),
+                });
+            }
+            (Some(_), kind) => {
+                return Err(EngineError::InvalidArgument {
+                    field: "replay".into(),
+                    reason: format!("replay options belong to replay sessions, not {kind}"),
+                });
+            }
+            (None, _) => {}
         }
         Ok(())
     }
@@ -605,3 +671,37 @@ async fn end_session(ctx: &Arc<SessionCtx>, status: SessionStatus, failure: Opti
 #[cfg(test)]
 #[path = "engine_tests.rs"]
 mod tests;
+
+/// What a delete would remove, as the confirmation asks it.
+fn deletion_question(demos: &[DemoSummary]) -> String {
+    let mut tasks: Vec<&str> = demos.iter().map(|d| d.task.as_str()).collect();
+    tasks.sort_unstable();
+    tasks.dedup();
+    format!(
+        "would delete {} demonstration{} of {} (ids {})",
+        demos.len(),
+        if demos.len() == 1 { "" } else { "s" },
+        tasks.join(", "),
+        id_list(demos)
+    )
+}
+
+fn id_list(demos: &[DemoSummary]) -> String {
+    demos
+        .iter()
+        .map(|d| d.id.to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// A store error of a curation request: the store judged a value the user gave (a
+/// selection, a threshold), which is bad input, not a failure of the store.
+fn judged_input(e: mantis_store::StoreError) -> EngineError {
+    match e {
+        mantis_store::StoreError::Invalid { field, message } => EngineError::InvalidArgument {
+            field,
+            reason: message,
+        },
+        other => other.into(),
+    }
+}

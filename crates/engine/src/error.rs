@@ -71,6 +71,11 @@ pub enum EngineError {
     NoStore,
     #[error("no recorded session {id} in the store")]
     UnknownRecord { id: i64 },
+    #[error("no demonstration {id} in the store (list_demonstrations lists them)")]
+    UnknownDemonstration { id: i64 },
+    /// A destructive request that asks first: `what` says what would go.
+    #[error("{what}: repeat with confirm to go ahead")]
+    ConfirmationRequired { what: String },
     #[error("store: {0}")]
     Store(#[source] Arc<StoreError>),
 }
@@ -87,6 +92,10 @@ impl From<UnknownKind> for EngineError {
 impl From<StoreError> for EngineError {
     fn from(e: StoreError) -> Self {
         match e {
+            StoreError::NotFound {
+                what: "demonstration",
+                id,
+            } => EngineError::UnknownDemonstration { id },
             StoreError::NotFound { id, .. } => EngineError::UnknownRecord { id },
             other => EngineError::Store(Arc::new(other)),
         }
@@ -166,6 +175,8 @@ impl EngineError {
             EngineError::TaskFailed { .. } => "task_failed",
             EngineError::NoStore => "no_store",
             EngineError::UnknownRecord { .. } => "unknown_record",
+            EngineError::UnknownDemonstration { .. } => "unknown_demonstration",
+            EngineError::ConfirmationRequired { .. } => "confirmation_required",
             EngineError::Store(_) => "store_error",
             EngineError::Backend(b) => match b {
                 BackendError::UnknownJoint { .. } => "unknown_joint",
@@ -198,7 +209,9 @@ impl EngineError {
             | EngineError::EmergencyStopped { .. }
             | EngineError::NotRunning { .. }
             | EngineError::NoStore
-            | EngineError::UnknownRecord { .. } => true,
+            | EngineError::UnknownRecord { .. }
+            | EngineError::UnknownDemonstration { .. }
+            | EngineError::ConfirmationRequired { .. } => true,
             EngineError::Backend(b) => matches!(
                 b,
                 BackendError::UnknownJoint { .. }
@@ -225,7 +238,7 @@ mod tests {
         let e = EngineError::from("fly".parse::<SessionKind>().unwrap_err());
         assert_eq!(
             e.to_string(),
-            "unknown session kind 'fly' (valid: teleop, reach, door, calibration, teach, record)"
+            "unknown session kind 'fly' (valid: teleop, reach, door, calibration, teach, record, replay)"
         );
         assert_eq!(e.code(), "unknown_kind");
         assert!(e.is_bad_input());

@@ -39,6 +39,10 @@ pub enum SessionKind {
     /// Demonstrations recorded by teleoperation in the workshop, episode by episode
     /// (start, end early, re-record, discard), each stored for teach sessions to learn from.
     Record,
+    /// One stored demonstration gone through again in the workshop, as it was recorded
+    /// (its joint angles on the robot that recorded it, else its hand path), scored as a
+    /// reproduction is.
+    Replay,
 }
 
 impl SessionKind {
@@ -53,7 +57,7 @@ impl SessionKind {
     /// The scene a session of this kind runs in unless told otherwise.
     pub fn default_scene(self) -> &'static str {
         match self {
-            SessionKind::Teach | SessionKind::Record => "workshop",
+            SessionKind::Teach | SessionKind::Record | SessionKind::Replay => "workshop",
             _ => "kitchen",
         }
     }
@@ -120,7 +124,15 @@ mod tests {
         }
         assert_eq!(
             SessionKind::names(),
-            ["teleop", "reach", "door", "calibration", "teach", "record"]
+            [
+                "teleop",
+                "reach",
+                "door",
+                "calibration",
+                "teach",
+                "record",
+                "replay"
+            ]
         );
     }
 
@@ -129,11 +141,19 @@ mod tests {
         let err = "fly".parse::<SessionKind>().unwrap_err();
         assert_eq!(
             err.valid,
-            ["teleop", "reach", "door", "calibration", "teach", "record"]
+            [
+                "teleop",
+                "reach",
+                "door",
+                "calibration",
+                "teach",
+                "record",
+                "replay"
+            ]
         );
         assert_eq!(
             err.to_string(),
-            "unknown session kind 'fly' (valid: teleop, reach, door, calibration, teach, record)"
+            "unknown session kind 'fly' (valid: teleop, reach, door, calibration, teach, record, replay)"
         );
         let err = serde_json::from_str::<SessionKind>(r#""fly""#).unwrap_err();
         assert!(

@@ -40,6 +40,7 @@ pub use action::{
     RecordView, ScheduledFault, SensorReading, SensorStreams, SessionId, SessionInfo, SessionSpec,
     SessionStatus, SessionView, StartModel, TeachOptions,
 };
+pub use action::{ReplayMode, ReplayOptions, ReplayReport};
 pub use backend::{Backend, KinematicBackend, MujocoBackend};
 pub use engine::{Engine, EngineConfig, MAX_RECORDS_LISTED, MAX_TRIALS, TELEMETRY_APP_ID};
 pub use error::EngineError;

@@ -8,6 +8,7 @@ use crate::kind::SessionKind;
 use crate::sessions::calibration::report::{BodySchemaModel, CalibrationReport};
 use crate::sessions::door::report::{ArticulationModel, DoorReport};
 use crate::sessions::reach::report::{HandleModel, ReachReport};
+use crate::sessions::teach::replay::ReplayReport;
 use crate::sessions::teach::report::{TaskModelView, TeachReport};
 use crate::table::ReportTable;
 
@@ -21,6 +22,7 @@ pub enum SessionReport {
     /// Boxed: the calibration report is many times the size of the others.
     Calibration(Box<CalibrationReport>),
     Teach(Box<TeachReport>),
+    Replay(Box<ReplayReport>),
 }
 
 impl SessionReport {
@@ -31,6 +33,7 @@ impl SessionReport {
             SessionReport::Door(_) => SessionKind::Door,
             SessionReport::Calibration(_) => SessionKind::Calibration,
             SessionReport::Teach(_) => SessionKind::Teach,
+            SessionReport::Replay(_) => SessionKind::Replay,
         }
     }
 
@@ -41,6 +44,7 @@ impl SessionReport {
             SessionReport::Door(r) => r.headline(),
             SessionReport::Calibration(r) => r.headline(),
             SessionReport::Teach(r) => r.headline(),
+            SessionReport::Replay(r) => r.headline(),
         }
     }
 
@@ -51,6 +55,7 @@ impl SessionReport {
             SessionReport::Door(r) => r.tables(),
             SessionReport::Calibration(r) => r.tables(),
             SessionReport::Teach(r) => r.tables(),
+            SessionReport::Replay(r) => r.tables(),
         }
     }
 }

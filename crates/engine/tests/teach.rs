@@ -10,8 +10,8 @@ use std::time::Duration;
 
 use mantis_engine::{
     Action, Engine, EngineConfig, EngineError, EpisodeCommand, Frame, ObjectModel, Outcome,
-    Records, SessionInfo, SessionKind, SessionReport, SessionSpec, SessionStatus, TeachOptions,
-    TeachReport,
+    Records, ReplayMode, ReplayOptions, SessionInfo, SessionKind, SessionReport, SessionSpec,
+    SessionStatus, TeachOptions, TeachReport,
 };
 use mantis_telemetry::{MemoryTelemetry, TelemetryEvent};
 
@@ -125,6 +125,63 @@ async fn pr2_learns_pick_and_place_and_carries_the_mug_in_mujoco() {
             "{what} missing from {entities:?}"
         );
     }
+
+    // One of the teacher's demonstrations replayed in MuJoCo: a person's hand, so the arm
+    // follows the hand path in the layout it was shown in, and the mug goes across.
+    let demo = r.demonstration_ids[0];
+    let mut s = SessionSpec::new(SessionKind::Replay, "pr2", "workshop");
+    s.replay = Some(Box::new(ReplayOptions {
+        demo,
+        speed: None,
+        arm: None,
+    }));
+    let info = start(&engine, s).await.unwrap();
+    let done = engine.wait_finished(&info.id).await.unwrap();
+    assert_eq!(done.status, SessionStatus::Completed, "{:?}", done.message);
+    let Some(SessionReport::Replay(replay)) = done.result else {
+        panic!("not a replay report: {:?}", done.result)
+    };
+    assert_eq!((replay.demo, replay.mode), (demo, ReplayMode::Hand));
+    assert!((replay.speed - 0.5).abs() < 1e-12);
+    assert_eq!(
+        replay.frames,
+        demos[0].data["t_s"].as_array().unwrap().len()
+    );
+    assert!(
+        replay.tracking_error_median_m < 0.03,
+        "the arm did not follow the hand: {replay:?}"
+    );
+    assert!(replay.outcome.success, "{replay:#?}");
+    let entities: Vec<String> = telemetry
+        .events()
+        .iter()
+        .filter_map(|e| match e {
+            TelemetryEvent::LineStrip { entity, .. } => Some(entity.clone()),
+            _ => None,
+        })
+        .collect();
+    for what in ["demos/0", "reproduction"] {
+        let e = format!("models/{}/task/{what}", info.id);
+        assert!(entities.contains(&e), "{e} missing");
+    }
+    // A demonstration that is not in the store: the replay fails and says which.
+    let mut s = SessionSpec::new(SessionKind::Replay, "pr2", "workshop");
+    s.replay = Some(Box::new(ReplayOptions {
+        demo: 9999,
+        speed: None,
+        arm: None,
+    }));
+    let info = start(&engine, s).await.unwrap();
+    let done = engine.wait_finished(&info.id).await.unwrap();
+    assert_eq!(done.status, SessionStatus::Failed);
+    assert!(
+        done.message
+            .as_deref()
+            .unwrap_or("")
+            .contains("demonstration 9999"),
+        "{:?}",
+        done.message
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -16,9 +16,12 @@
 //! Files go downward: `paths` and `error` at the bottom, then `schema` and `owner` (lock
 //! files), `connection` (the [`Store`] itself), one file per table (`sessions`, `tracks`,
 //! `streams`, `models`, `priors`, `demonstrations`), `recorder`, and the file formats
-//! (`io`, `demo_io`) on top, with `demo_trim` (pure: a demonstration's idle ends) beside them.
+//! (`io`, `demo_io`) on top, with `demo_trim` (pure: a demonstration's idle ends) beside them
+//! and `demo_curation` (what deleting, listing and trimming demonstrations name, shared by
+//! every front end).
 
 mod connection;
+mod demo_curation;
 mod demo_io;
 mod demo_trim;
 mod demonstrations;
@@ -35,6 +38,7 @@ mod streams;
 mod tracks;
 
 pub use connection::{Store, default_data_dir};
+pub use demo_curation::{DemoSelection, DemoSummary, TrimResult};
 pub use demo_io::{DemoSeries, read_demonstration, series_of, write_demonstration_csv};
 pub use demo_trim::{DEFAULT_IDLE_SPEED, moving_span, segment_speeds, trim_idle};
 pub use demonstrations::{DemonstrationRecord, NewDemonstration};

@@ -10,6 +10,7 @@
 pub mod actions;
 pub mod articulation;
 pub mod catalog;
+pub mod demonstrations;
 pub mod meta;
 pub mod record;
 pub mod records;

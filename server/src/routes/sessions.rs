@@ -51,6 +51,24 @@ pub struct CreateSession {
     /// Teach sessions only: the task, the demonstrations, the situation, the planner.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub teach: Option<TeachOptions>,
+    /// Replay sessions only (required there): the demonstration, the pace, the arm.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub replay: Option<ReplayOptions>,
+}
+
+/// Replay-session settings (`"replay": {…}` of a session).
+#[derive(Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ReplayOptions {
+    /// The demonstration's store id (`GET /api/v1/demonstrations`).
+    pub demo: i64,
+    /// The demonstration's pace times this (0.1..4); default 1 for joint angles recorded
+    /// on this robot, 0.5 when the arm follows the hand.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub speed: Option<f64>,
+    /// The arm that replays.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub arm: Option<String>,
 }
 
 /// Teach-session settings (`"teach": {…}` of a session); every field is optional.
@@ -194,6 +212,9 @@ pub struct SessionSpec {
     /// Teach sessions: the settings, defaults filled in.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub teach: Option<TeachOptions>,
+    /// Replay sessions: the settings.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub replay: Option<ReplayOptions>,
 }
 
 /// Where a session is in its life. `stopped`, `completed` and `failed` are final.

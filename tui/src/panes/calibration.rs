@@ -6,7 +6,7 @@
 //! a wrong structure in red.
 
 use mantis_engine::{Models, ObjectModel, SessionReport, SessionView};
-use ratatui::style::{Color, Style, Stylize};
+use ratatui::style::Stylize;
 use ratatui::text::Line;
 
 use super::table::{self, cut};
@@ -17,20 +17,9 @@ const LOG_LINES: usize = 4;
 pub fn lines(view: &SessionView, models: Option<&Models>, width: usize) -> Vec<Line<'static>> {
     let mut out = Vec::new();
     if let Some(SessionReport::Calibration(report)) = &view.info.result {
-        out.push(Line::from(cut(&report.headline(), width).bold()));
-        for (k, tbl) in report.tables().iter().enumerate() {
-            if k > 0 {
-                out.push(Line::from(cut(&tbl.title, width).bold()));
-            }
-            out.extend(table::lines(tbl, width, |i| {
-                if k > 0 || report.trials.get(i).is_some_and(|t| t.structure.correct) {
-                    Style::new()
-                } else {
-                    Style::new().fg(Color::Red)
-                }
-            }));
-        }
-        return out;
+        return table::report(&report.headline(), &report.tables(), width, |k, i| {
+            k > 0 || report.trials.get(i).is_some_and(|t| t.structure.correct)
+        });
     }
     let doing = view.info.message.clone().unwrap_or_default();
     out.push(Line::from(

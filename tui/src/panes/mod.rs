@@ -6,6 +6,7 @@ mod calibration;
 mod door;
 mod reach;
 mod record;
+mod replay;
 mod table;
 mod teach;
 mod teleop;
@@ -45,5 +46,6 @@ pub fn lines(view: &SessionView, models: Option<&Models>, width: usize) -> Vec<L
         SessionKind::Calibration => calibration::lines(view, models, width),
         SessionKind::Teach => teach::lines(view, models, width),
         SessionKind::Record => record::lines(view, models, width),
+        SessionKind::Replay => replay::lines(view, models, width),
     }
 }

@@ -25,6 +25,30 @@ pub fn lines(
     out
 }
 
+/// A finished session's report: its headline in bold, then each table (the first one's
+/// title is the headline's, the others' in bold); a row is red unless `good(table, row)`.
+pub fn report(
+    headline: &str,
+    tables: &[ReportTable],
+    width: usize,
+    good: impl Fn(usize, usize) -> bool,
+) -> Vec<Line<'static>> {
+    let mut out = vec![Line::from(cut(headline, width).bold())];
+    for (k, tbl) in tables.iter().enumerate() {
+        if k > 0 {
+            out.push(Line::from(cut(&tbl.title, width).bold()));
+        }
+        out.extend(lines(tbl, width, |i| {
+            if good(k, i) {
+                Style::new()
+            } else {
+                Style::new().fg(ratatui::style::Color::Red)
+            }
+        }));
+    }
+    out
+}
+
 /// `text` in at most `width` characters, a cut marked `…`.
 pub fn cut(text: &str, width: usize) -> String {
     if text.chars().count() <= width {

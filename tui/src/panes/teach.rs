@@ -5,7 +5,7 @@
 //! notes).
 
 use mantis_engine::{Models, ObjectModel, SessionReport, SessionView};
-use ratatui::style::{Color, Style, Stylize};
+use ratatui::style::Stylize;
 use ratatui::text::Line;
 
 use super::table::{self, cut};
@@ -15,17 +15,9 @@ const LOG_LINES: usize = 4;
 pub fn lines(view: &SessionView, models: Option<&Models>, width: usize) -> Vec<Line<'static>> {
     let mut out = Vec::new();
     if let Some(SessionReport::Teach(report)) = &view.info.result {
-        out.push(Line::from(cut(&report.headline(), width).bold()));
-        for tbl in report.tables() {
-            out.extend(table::lines(&tbl, width, |i| {
-                if report.trials.get(i).is_some_and(|t| t.success) {
-                    Style::new()
-                } else {
-                    Style::new().fg(Color::Red)
-                }
-            }));
-        }
-        return out;
+        return table::report(&report.headline(), &report.tables(), width, |_, i| {
+            report.trials.get(i).is_some_and(|t| t.success)
+        });
     }
     let doing = view.info.message.clone().unwrap_or_default();
     out.push(Line::from(

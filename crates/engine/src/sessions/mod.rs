@@ -23,6 +23,7 @@ pub(crate) fn open(kind: SessionKind) -> Box<dyn SessionPlugin> {
         SessionKind::Calibration => Box::<calibration::Calibration>::default(),
         SessionKind::Teach => Box::<teach::Teach>::default(),
         SessionKind::Record => Box::<record::Record>::default(),
+        SessionKind::Replay => Box::<teach::replay::Replay>::default(),
     }
 }
 
@@ -60,6 +61,7 @@ mod tests {
         assert!(SessionKind::Calibration.ends_by_itself());
         assert!(SessionKind::Teach.ends_by_itself());
         assert!(!SessionKind::Record.ends_by_itself());
+        assert!(SessionKind::Replay.ends_by_itself());
         for action in ActionKind::ALL {
             let accepting = SessionKind::accepting(*action);
             if action.is_motion() {

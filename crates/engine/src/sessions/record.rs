@@ -14,7 +14,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use mantis_backends::api::{RobotDescription, RobotState};
 use mantis_robot::{Robot, StateReader as _};
-use mantis_teach::{Layout, LayoutRanges, Recording, TaskKind, random_layout};
+use mantis_teach::{Layout, LayoutRanges, Recording, random_layout};
 use serde::{Deserialize, Serialize};
 
 use super::reach::arm::{ArmModel, chain_q};
@@ -125,14 +125,6 @@ fn options(ctx: &SessionCtx) -> TeachOptions {
     ctx.spec.teach.as_deref().cloned().unwrap_or_default()
 }
 
-/// The objects a task's demonstrations track.
-fn task_objects(task: TaskKind) -> Vec<String> {
-    match task {
-        TaskKind::PickPlace => vec!["mug".into(), "table_a".into(), "table_b".into()],
-        TaskKind::Wipe => (1..=4).map(|k| format!("marker_{k}")).collect(),
-    }
-}
-
 impl SessionPlugin for Record {
     fn ends_by_itself(&self) -> bool {
         false
@@ -171,7 +163,12 @@ impl SessionPlugin for Record {
                         .zip(arm.joint_index.iter().copied())
                         .collect(),
                 ));
-                e.objects = task_objects(opts.task);
+                e.objects = opts
+                    .task
+                    .objects()
+                    .iter()
+                    .map(|o| (*o).to_owned())
+                    .collect();
                 e.hand_depth_m = super::teach::hand_depth_m(opts.task);
                 e.status = EpisodeStatus {
                     task: opts.task.to_string(),

@@ -10,11 +10,15 @@
 //! baseline — and scores what the simulation did: where the mug ended, what the sponge
 //! wiped, how close the arm came to the obstacle.
 //!
+//! A stored demonstration is replayed by [`replay`] (its own session kind, sharing the
+//! workshop and the scoring).
+//!
 //! By concept: [`options`], [`scene`] (the workshop arranged, objects and obstacles read
 //! back), [`kinematics`] (the arm for the planners), [`viz`], [`report`].
 
 mod kinematics;
 pub(crate) mod options;
+pub(crate) mod replay;
 pub(crate) mod report;
 pub(crate) mod scene;
 mod viz;
@@ -376,12 +380,10 @@ fn dls_track(kin: &ArmKinematics, q: &[f64], p: [f64; 3], r: &UnitQuaternion<f64
         let mut e = DVector::zeros(6);
         e.fixed_rows_mut::<3>(0).copy_from(&e_p);
         e.fixed_rows_mut::<3>(3).copy_from(&(e_r * 0.3));
-        let j = kin.tool_jacobian(&q);
-        let jjt = &j * j.transpose() + nalgebra::DMatrix::identity(6, 6) * 0.05f64.powi(2);
-        let Some(inv) = jjt.try_inverse() else {
+        let Ok(pinv) = mantis_teach::dls_pseudo_inverse(&kin.tool_jacobian(&q), 0.05) else {
             break;
         };
-        let dq = j.transpose() * inv * e;
+        let dq = pinv * e;
         let step = dq.amax();
         let scale = if step > 0.1 { 0.1 / step } else { 1.0 };
         for (i, v) in q.iter_mut().enumerate() {

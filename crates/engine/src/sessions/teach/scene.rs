@@ -6,6 +6,7 @@
 
 use mantis_backends::api::{GeomShape, Pose, RobotDescription, RobotState};
 use mantis_robot::Robot;
+use mantis_teach::task::MARKERS;
 use mantis_teach::{Layout, Obstacle, TaskKind};
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 
@@ -15,11 +16,11 @@ use crate::session::SessionEnd;
 /// The scene teaching sessions run in.
 pub(crate) const SCENE: &str = "workshop";
 /// Table tops are this high; a table's layout position is its top's centre.
-pub(crate) const TABLE_TOP_M: f64 = 0.70;
+pub(crate) const TABLE_TOP_M: f64 = mantis_teach::task::TABLE_TOP_Z_M;
 /// The board's panel is 1 cm thick: its body stands 1 cm behind the markers' plane.
 const BOARD_HALF_THICKNESS_M: f64 = 0.01;
 /// The mug is 10 cm tall; its layout position is its centre.
-pub(crate) const MUG_HALF_HEIGHT_M: f64 = 0.05;
+pub(crate) const MUG_HALF_HEIGHT_M: f64 = 0.5 * mantis_teach::task::MUG_HEIGHT_M;
 /// Where unused bodies wait, far from the robot (on the floor, so nothing falls).
 const PARK: [[f64; 3]; 4] = [
     [-3.0, 3.0, 0.0],
@@ -27,7 +28,6 @@ const PARK: [[f64; 3]; 4] = [
     [3.0, 3.0, 0.0],
     [-3.0, 0.0, MUG_HALF_HEIGHT_M],
 ];
-const MARKERS: [&str; 4] = ["marker_1", "marker_2", "marker_3", "marker_4"];
 /// Marker discs face −x, towards the robot.
 const FACING_ROBOT: [f64; 4] = [
     0.0,
