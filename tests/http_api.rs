@@ -552,6 +552,32 @@ fn a_calibration_session_over_http_learns_zora_and_reports_its_fault() {
     assert_eq!(m["objects"][0]["edges"].as_array().unwrap().len(), 8);
 }
 
+/// A recording session's episode command.
+fn episode(c: &Client, rec: &str, cmd: &str) -> (u16, Value) {
+    c.post(
+        &format!("/api/v1/sessions/{rec}/episode"),
+        &json!({"command": cmd}),
+    )
+}
+
+/// A recording session with its first episode started (once its robot is up): the
+/// session's id and the episode's status.
+fn record_first_episode(c: &Client) -> (String, Value) {
+    let (s, v) = c.post("/api/v1/sessions", &json!({"kind": "record"}));
+    assert_eq!(s, 201, "{v}");
+    let rec = v["id"].as_str().unwrap().to_owned();
+    let start = std::time::Instant::now();
+    let (s, v) = loop {
+        let (s, v) = episode(c, &rec, "start");
+        if s == 200 || start.elapsed() > Duration::from_mins(1) {
+            break (s, v);
+        }
+        std::thread::sleep(Duration::from_millis(200));
+    };
+    assert_eq!(s, 200, "{v}");
+    (rec, v)
+}
+
 #[test]
 fn teach_and_record_sessions_over_http() {
     let server = Server::start();
@@ -599,24 +625,8 @@ fn teach_and_record_sessions_over_http() {
     assert_eq!(m["objects"][0]["model"], "task");
 
     // A recording session: the episode route answers where the episodes stand.
-    let (s, v) = c.post("/api/v1/sessions", &json!({"kind": "record"}));
-    assert_eq!(s, 201, "{v}");
-    let rec = v["id"].as_str().unwrap().to_owned();
-    let episode = |cmd: &str| {
-        c.post(
-            &format!("/api/v1/sessions/{rec}/episode"),
-            &json!({"command": cmd}),
-        )
-    };
-    let start = std::time::Instant::now();
-    let (s, v) = loop {
-        let (s, v) = episode("start");
-        if s == 200 || start.elapsed() > Duration::from_mins(1) {
-            break (s, v);
-        }
-        std::thread::sleep(Duration::from_millis(200));
-    };
-    assert_eq!(s, 200, "{v}");
+    let (rec, v) = record_first_episode(&c);
+    let episode = |cmd: &str| episode(&c, &rec, cmd);
     assert_eq!(
         (v["episode"].as_u64(), v["recording"].as_bool()),
         (Some(1), Some(true))
@@ -643,24 +653,9 @@ fn demonstrations_are_listed_replayed_trimmed_and_deleted_over_http() {
     let server = Server::start();
     let c = Client::new(&server);
     // One demonstration by teleoperation: an episode while the arm jogs.
-    let (s, v) = c.post("/api/v1/sessions", &json!({"kind": "record"}));
-    assert_eq!(s, 201, "{v}");
-    let rec = v["id"].as_str().unwrap().to_owned();
-    let episode = |cmd: &str| {
-        c.post(
-            &format!("/api/v1/sessions/{rec}/episode"),
-            &json!({"command": cmd}),
-        )
-    };
+    let (rec, _) = record_first_episode(&c);
+    let episode = |cmd: &str| episode(&c, &rec, cmd);
     let start = std::time::Instant::now();
-    let (s, v) = loop {
-        let (s, v) = episode("start");
-        if s == 200 || start.elapsed() > Duration::from_mins(1) {
-            break (s, v);
-        }
-        std::thread::sleep(Duration::from_millis(200));
-    };
-    assert_eq!(s, 200, "{v}");
     let jog = json!({"arm": "r_arm", "linear_m_s": [0.0, 0.05, 0.03], "duration_s": 2.0});
     assert_eq!(c.post(&format!("/api/v1/sessions/{rec}/jog"), &jog).0, 200);
     let (s, v) = loop {

@@ -349,7 +349,8 @@ fn console_at_80x24_shows_every_gauge_and_the_whole_status_line() {
 /// Recording demonstrations as robot-learning recorders do, over a terminal without a
 /// display: `:start record` in the workshop, Enter starts an episode, the jog keys move
 /// the arm, Right ends the episode early and stores it, Left re-records, Backspace
-/// discards, Esc stops the recording; the stored demonstration is in the store.
+/// discards, Esc stops the recording; the stored demonstration is in the store, replays
+/// from the prompt, and is deleted only once the operator says y.
 #[test]
 fn console_records_demonstrations_episode_by_episode_in_a_real_terminal() {
     let bin = env!("CARGO_BIN_EXE_mantis");
@@ -415,5 +416,44 @@ fn console_records_demonstrations_episode_by_episode_in_a_real_terminal() {
     assert_eq!(demos.len(), 1, "{v}");
     assert_eq!(demos[0]["task"], "pick_place");
     assert_eq!(demos[0]["data"]["source"], "teleop");
+    let id = demos[0]["id"].as_i64().unwrap();
+
+    // The take replayed in MuJoCo from the console: its own joint angles, followed closely.
+    tmux.keys(&[&format!(":replay {id}"), "Enter"]);
+    tmux.wait_for("the replay's report", Duration::from_mins(2), |s| {
+        s.contains(&format!("replay of demonstration {id} (pick_place) on pr2"))
+            && s.contains("by joints")
+    });
+    // Listed, then deleted only after y: any other key keeps it.
+    tmux.keys(&[":demos", "Enter"]);
+    tmux.wait_for("the list", Duration::from_secs(30), |s| {
+        s.contains(&format!("demo {id} pick_place pr2"))
+    });
+    tmux.keys(&[&format!(":demos delete {id}"), "Enter"]);
+    tmux.wait_for("the question", Duration::from_secs(30), |s| {
+        s.contains("Delete demonstrations?")
+            && s.contains(&format!(
+                "would delete 1 demonstration of pick_place (ids {id})"
+            ))
+    });
+    tmux.keys(&["n"]);
+    tmux.wait_for("kept", Duration::from_secs(30), |s| {
+        s.contains("nothing deleted") && !s.contains("Delete demonstrations?")
+    });
+    tmux.keys(&[&format!(":demos delete {id}"), "Enter"]);
+    tmux.wait_for("asked again", Duration::from_secs(30), |s| {
+        s.contains("Delete demonstrations?")
+    });
+    tmux.keys(&["y"]);
+    tmux.wait_for("deleted", Duration::from_secs(30), |s| {
+        s.contains(&format!("deleted 1 demonstration: {id}"))
+    });
     tmux.keys(&["q"]);
+    let out = Command::new(bin)
+        .args(["--data-dir", data_dir.path().to_str().unwrap()])
+        .args(["store", "demos", "--format", "json"])
+        .output()
+        .unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["demonstrations"], serde_json::json!([]), "{v}");
 }

@@ -114,6 +114,16 @@ impl<'de> Deserialize<'de> for SessionKind {
 mod tests {
     use super::*;
 
+    const NAMES: [&str; 7] = [
+        "teleop",
+        "reach",
+        "door",
+        "calibration",
+        "teach",
+        "record",
+        "replay",
+    ];
+
     #[test]
     fn names_round_trip_through_json_and_text() {
         for k in SessionKind::ALL {
@@ -122,35 +132,13 @@ mod tests {
             assert_eq!(serde_json::from_value::<SessionKind>(json).unwrap(), *k);
             assert_eq!(k.as_str().parse::<SessionKind>().unwrap(), *k);
         }
-        assert_eq!(
-            SessionKind::names(),
-            [
-                "teleop",
-                "reach",
-                "door",
-                "calibration",
-                "teach",
-                "record",
-                "replay"
-            ]
-        );
+        assert_eq!(SessionKind::names(), NAMES);
     }
 
     #[test]
     fn an_unknown_kind_names_the_valid_ones() {
         let err = "fly".parse::<SessionKind>().unwrap_err();
-        assert_eq!(
-            err.valid,
-            [
-                "teleop",
-                "reach",
-                "door",
-                "calibration",
-                "teach",
-                "record",
-                "replay"
-            ]
-        );
+        assert_eq!(err.valid, NAMES);
         assert_eq!(
             err.to_string(),
             "unknown session kind 'fly' (valid: teleop, reach, door, calibration, teach, record, replay)"

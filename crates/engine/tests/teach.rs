@@ -38,6 +38,18 @@ async fn report(engine: &Engine, id: &str) -> TeachReport {
     }
 }
 
+/// The entities the viewer was sent line strips for.
+fn line_strips(telemetry: &MemoryTelemetry) -> Vec<String> {
+    telemetry
+        .events()
+        .iter()
+        .filter_map(|e| match e {
+            TelemetryEvent::LineStrip { entity, .. } => Some(entity.clone()),
+            _ => None,
+        })
+        .collect()
+}
+
 fn engine(dir: &std::path::Path, telemetry: Arc<MemoryTelemetry>) -> Arc<Engine> {
     Engine::new(EngineConfig {
         records: Some(Records::open(dir).unwrap()),
@@ -110,14 +122,7 @@ async fn pr2_learns_pick_and_place_and_carries_the_mug_in_mujoco() {
         .expect("a task model");
     assert_eq!((task.phase.as_str(), task.trials_done), ("done", 3));
     // The viewer: demonstrations, each constraint's mean and envelope, the reproduction.
-    let entities: Vec<String> = telemetry
-        .events()
-        .iter()
-        .filter_map(|e| match e {
-            TelemetryEvent::LineStrip { entity, .. } => Some(entity.clone()),
-            _ => None,
-        })
-        .collect();
+    let entities = line_strips(&telemetry);
     let root = format!("models/{}/task/", info.id);
     for what in ["demos/0", "mug/mean", "table_b/plus_sigma", "reproduction"] {
         assert!(
@@ -152,14 +157,7 @@ async fn pr2_learns_pick_and_place_and_carries_the_mug_in_mujoco() {
         "the arm did not follow the hand: {replay:?}"
     );
     assert!(replay.outcome.success, "{replay:#?}");
-    let entities: Vec<String> = telemetry
-        .events()
-        .iter()
-        .filter_map(|e| match e {
-            TelemetryEvent::LineStrip { entity, .. } => Some(entity.clone()),
-            _ => None,
-        })
-        .collect();
+    let entities = line_strips(&telemetry);
     for what in ["demos/0", "reproduction"] {
         let e = format!("models/{}/task/{what}", info.id);
         assert!(entities.contains(&e), "{e} missing");
@@ -306,6 +304,46 @@ async fn an_operator_records_episodes_that_a_teach_session_then_learns_from() {
     let r = report(&engine, &info.id).await;
     assert_eq!((r.demos, r.source.as_str()), (1, "stored"));
     assert_eq!(r.demonstration_ids, vec![d.id]);
+    // Recorded on this arm, the episode can also hold the arm to the operator's joints;
+    // the generated teacher's (a human arm) cannot, and says why.
+    let stored_joints = TeachOptions {
+        source: mantis_engine::DemoSource::Stored,
+        demos: 1,
+        joint_constraints: true,
+        ..TeachOptions::default()
+    };
+    let info = start(&engine, spec(SessionKind::Teach, stored_joints))
+        .await
+        .unwrap();
+    let r = report(&engine, &info.id).await;
+    assert_eq!(r.trials.len(), 1);
+    let snap = engine.snapshot();
+    let view = snap.sessions.iter().find(|v| v.info.id == info.id).unwrap();
+    assert!(
+        !view.log.iter().any(|l| l.contains("step at")),
+        "the joint constraint did not fit the planner: {:?}",
+        view.log
+    );
+    let info = start(
+        &engine,
+        spec(
+            SessionKind::Teach,
+            TeachOptions {
+                joint_constraints: true,
+                demos: 1,
+                ..TeachOptions::default()
+            },
+        ),
+    )
+    .await
+    .unwrap();
+    let done = engine.wait_finished(&info.id).await.unwrap();
+    assert_eq!(done.status, SessionStatus::Failed);
+    let why = done.message.unwrap_or_default();
+    assert!(
+        why.contains("teach.joint_constraints") && why.contains("shoulder_flexion"),
+        "{why}"
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

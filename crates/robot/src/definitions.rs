@@ -15,6 +15,10 @@ pub struct ArmDefinition {
     /// The widest opening of the arm's parallel gripper, metres (two fingers, each moving
     /// half of it); `None` for a hook or a stub.
     pub gripper_max_opening_m: Option<f64>,
+    /// The direction the fingers close along, in the tool frame (unit, across the tool's
+    /// pointing x axis): PR2's close along the tool's y, Zora's along its z. `None`
+    /// without fingers.
+    pub closing_axis_in_tool: Option<[f64; 3]>,
     /// Where the arm waits for an operator, one value per chain joint (radians, metres for
     /// a prismatic joint): inside the limits, the elbow bent, the tool ahead of the base and
     /// pointing forward, away from singular configurations so a jog can go every way.
@@ -47,6 +51,7 @@ static DEFINITIONS: [RobotDefinition; 3] = [
                 arm: "r_arm",
                 tool: "gripper",
                 gripper_max_opening_m: Some(0.09),
+                closing_axis_in_tool: Some([0.0, 1.0, 0.0]),
                 // Torso lift, shoulder pan, lift, upper arm roll, elbow flex, forearm roll,
                 // wrist flex, wrist roll: the upper arm down and forward, the forearm rising,
                 // the gripper level 0.72 m ahead of the base, 0.54 m above `base_link`.
@@ -56,6 +61,7 @@ static DEFINITIONS: [RobotDefinition; 3] = [
                 arm: "l_arm",
                 tool: "gripper",
                 gripper_max_opening_m: Some(0.09),
+                closing_axis_in_tool: Some([0.0, 1.0, 0.0]),
                 ready_q: PR2_READY_Q,
             },
         ],
@@ -68,6 +74,7 @@ static DEFINITIONS: [RobotDefinition; 3] = [
                 arm: "r_arm",
                 tool: "hook",
                 gripper_max_opening_m: None,
+                closing_axis_in_tool: None,
                 // j0 … j6: the upper arm a little forward of hanging, the elbow bent to level
                 // the forearm, the hook tip 0.52 m ahead at shoulder height (0.8 m).
                 ready_q: CODY_READY_Q,
@@ -76,6 +83,7 @@ static DEFINITIONS: [RobotDefinition; 3] = [
                 arm: "l_arm",
                 tool: "stub",
                 gripper_max_opening_m: None,
+                closing_axis_in_tool: None,
                 ready_q: CODY_READY_Q,
             },
         ],
@@ -87,6 +95,7 @@ static DEFINITIONS: [RobotDefinition; 3] = [
             arm: "arm",
             tool: "gripper",
             gripper_max_opening_m: Some(0.068),
+            closing_axis_in_tool: Some([0.0, 0.0, 1.0]),
             // arm_1 … arm_7: shoulder and elbow bent forward, the wrist levelling the gripper
             // 0.9 m ahead of the base centre, 0.7 m high (the arm stands on the base).
             ready_q: &[0.0, -1.41, 0.0, -1.75, 0.0, 1.59, 0.0],

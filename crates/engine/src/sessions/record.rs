@@ -97,6 +97,8 @@ impl EpisodeStatus {
 struct Active {
     layout: Layout,
     seed: u64,
+    /// How far the base stood back for the arm to reach (stored: a replay stands there).
+    base_back_m: f64,
     recording: Recording,
     next_sample_s: f64,
 }
@@ -193,6 +195,7 @@ impl SessionPlugin for Record {
                 &layout,
                 ObstacleKind::None,
                 ctx.spec.seed,
+                None,
             )
             .await?;
             let hook = |s: &RobotState| self.sample(s);
@@ -364,7 +367,7 @@ impl Record {
         })?;
         let arm: ArmModel = pick_arm(&d, opts).map_err(end_error)?;
         let state = robot.state().wait_async().await?;
-        prepare(
+        let base_back_m = prepare(
             ctx,
             robot.as_ref(),
             &d,
@@ -374,9 +377,11 @@ impl Record {
             &layout,
             ObstacleKind::None,
             seed,
+            None,
         )
         .await
-        .map_err(end_error)?;
+        .map_err(end_error)?
+        .unwrap_or(0.0);
         self.teleop.forget_targets();
         self.closed.store(false, Ordering::Release);
         let q0 = chain_q(&arm, &state);
@@ -385,6 +390,7 @@ impl Record {
         e.active = Some(Active {
             layout,
             seed,
+            base_back_m,
             recording: Recording {
                 time_s: Vec::new(),
                 hand_m: Vec::new(),
@@ -426,6 +432,7 @@ impl Record {
                 "objects": rec.objects.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>(),
                 "joints": rec.joints,
                 "layout": active.layout.objects,
+                "base_back_m": active.base_back_m,
                 "kinematics": {"kind": "robot", "robot": ctx.spec.robot,
                     "chain": d.as_ref().map(|d| d.robot.clone())},
                 "rate_hz": RATE_HZ,

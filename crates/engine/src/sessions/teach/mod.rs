@@ -54,6 +54,15 @@ const TRIAL_SEED: u64 = 0x7E57_0000_0000_0002;
 /// Where the tool waits before a reproduction, from the reproducing arm's shoulder (m):
 /// ahead of it, above the tables and clear of an obstacle between them.
 const START_TOOL_FROM_SHOULDER_M: [f64; 3] = [0.35, 0.15, 0.1];
+/// Where that start is out of reach, it moves ahead in these steps, at most this many.
+const START_AHEAD_STEP_M: f64 = 0.05;
+const START_AHEAD_STEPS: u32 = 8;
+/// Where the arm cannot reach the task's key poses from its place, the base stands back in
+/// these steps, at most this many.
+const BASE_BACK_STEP_M: f64 = 0.05;
+const BASE_BACK_STEPS: u32 = 12;
+/// The headings about the vertical a pick-and-place key pose may take (rad).
+const KEY_HEADINGS_RAD: [f64; 5] = [0.0, 0.5, -0.5, 1.0, -1.0];
 /// Where PR2's other arm waits, out of the way.
 const TUCK_TOOL_M: [f64; 3] = [0.15, 0.50, 1.10];
 pub(crate) const GRIPPER_OPEN_M: f64 = 0.09;
@@ -153,17 +162,23 @@ pub(crate) fn check_workshop(
 ) -> Result<(), EngineError> {
     let opts = options(ctx);
     opts.validate()?;
-    if d.scene != scene::SCENE {
-        return Err(EngineError::InvalidArgument {
-            field: "scene".into(),
-            reason: format!(
-                "{doing} in the {} scene (its tables, mug and board), not {}",
-                scene::SCENE,
-                d.scene
-            ),
-        });
-    }
+    in_workshop(d, doing)?;
     pick_arm(d, &opts).map(|_| ()).map_err(end_error)
+}
+
+/// The robot `d` was opened in the workshop; `doing` says what happens there.
+pub(crate) fn in_workshop(d: &RobotDescription, doing: &str) -> Result<(), EngineError> {
+    if d.scene == scene::SCENE {
+        return Ok(());
+    }
+    Err(EngineError::InvalidArgument {
+        field: "scene".into(),
+        reason: format!(
+            "{doing} in the {} scene (its tables, mug and board), not {}",
+            scene::SCENE,
+            d.scene
+        ),
+    })
 }
 
 /// The arm that reproduces: the one asked for, or the first with a gripper.
@@ -430,6 +445,50 @@ fn grasp_interval(skill: &Skill) -> Option<(f64, f64)> {
     close.map(|a| (a, skill.duration_s))
 }
 
+/// Joint constraints hold the robot's joints where the teacher's were, which means something
+/// only when the teacher was this arm: every demonstration must have recorded the arm's
+/// moving joints (a recording session on this robot does), which are kept in the order
+/// the planners use; a teacher of other kinematics (a person, the generated teacher, another
+/// robot) is refused by name.
+fn in_arm_joints(
+    arm: &ArmModel,
+    robot: &str,
+    recordings: &mut [Recording],
+) -> Result<(), SessionEnd> {
+    let names: Vec<String> = arm
+        .chain
+        .joints
+        .iter()
+        .filter(|j| j.kind == mantis_math::JointKind::Revolute)
+        .map(|j| j.name.clone())
+        .collect();
+    for (k, r) in recordings.iter_mut().enumerate() {
+        let columns: Option<Vec<usize>> = names
+            .iter()
+            .map(|n| r.joints.iter().position(|j| j == n))
+            .collect();
+        let Some(columns) = columns else {
+            return Err(teach_error(
+                "joint_constraints",
+                format!(
+                    "demonstration {} tracks the joints [{}], not {robot}'s {} [{}]: joint constraints need demonstrations recorded on this arm (a record session); leave them off for a teacher of other kinematics",
+                    k + 1,
+                    r.joints.join(", "),
+                    arm.arm,
+                    names.join(", ")
+                ),
+            ));
+        };
+        r.q_rad = r
+            .q_rad
+            .iter()
+            .map(|q| columns.iter().map(|&c| q[c]).collect())
+            .collect();
+        r.joints.clone_from(&names);
+    }
+    Ok(())
+}
+
 fn phases(skill: &Skill) -> Vec<ConstraintPhases> {
     skill
         .tight_phases()
@@ -472,7 +531,10 @@ impl Teach {
         let tel = ctx.telemetry.get();
         viz::show_layout(tel.as_ref(), &ctx.id);
         ctx.set_progress(0.0, Some("demonstrations".into()));
-        let demos = demonstrations(ctx, &opts, &d.robot).await?;
+        let mut demos = demonstrations(ctx, &opts, &d.robot).await?;
+        if opts.joint_constraints {
+            in_arm_joints(&arm, &d.robot, &mut demos.recordings)?;
+        }
         viz::log_demos(
             tel.as_ref(),
             &ctx.id,
@@ -615,7 +677,7 @@ impl Teach {
             robot.reset(seed).wait_async().await?;
         }
         let state = runner.step(CHUNK_S).await?;
-        if !prepare(
+        if prepare(
             ctx,
             robot,
             &runner.d,
@@ -625,8 +687,10 @@ impl Teach {
             &layout,
             opts.obstacle,
             seed,
+            None,
         )
         .await?
+        .is_none()
         {
             return Ok(TeachTrial {
                 seed,
@@ -927,8 +991,11 @@ impl Teach {
 }
 
 /// The workshop made ready for one demonstration or reproduction: every other arm tucked
-/// away, the arm at its start with its gripper open, the layout arranged. `false`: the
-/// start pose is out of the arm's reach. Call between steps (takes the motion gate).
+/// away, the arm at its start with its gripper open, the layout arranged. The base stands
+/// back `stand_back_m` (a demonstration's, to go through it again where it was recorded),
+/// else as little as lets the arm reach. Returns how far it stands back; `None`: the start
+/// or the task's key poses are out of the arm's reach. Call between steps (takes the motion
+/// gate).
 #[allow(clippy::too_many_arguments)]
 pub(crate) async fn prepare(
     ctx: &SessionCtx,
@@ -940,32 +1007,76 @@ pub(crate) async fn prepare(
     layout: &Layout,
     obstacle: ObstacleKind,
     seed: u64,
-) -> Result<bool, SessionEnd> {
-    // The tool keeps the orientation of the arm's ready pose (PR2's gripper level and
-    // pointing ahead), as the base frame turns it.
-    let start_rot = d
+    stand_back_m: Option<f64>,
+) -> Result<Option<f64>, SessionEnd> {
+    // The tool keeps the orientation of the arm's ready pose (pointing ahead), turned about
+    // its pointing axis so that the fingers close horizontally: around a standing mug.
+    let ready_rot = d
         .end_effectors
         .iter()
         .find(|e| e.arm == arm.arm && e.ready_q.len() == arm.chain.len())
         .and_then(|e| arm.chain.fk(&e.ready_q).ok())
         .map_or_else(UnitQuaternion::identity, |t| t.rotation);
+    let closing = mantis_robot::definitions::definition(&d.robot)
+        .and_then(|r| r.arm(&arm.arm))
+        .and_then(|a| a.closing_axis_in_tool);
+    let start_rot = closing.map_or(ready_rot, |a| level_fingers(ready_rot, Vector3::from(a)));
     // The base stands so that the arm's shoulder faces the middle of the work area (y = 0),
-    // where the teacher stood.
+    // where the teacher stood, as close to the tables as lets the arm reach its start and
+    // the task's key poses with the tool pointing ahead (a long arm stands back).
     let shoulder_y = shoulder_in_base(arm, &chain_q(arm, state))[1];
-    let base = BasePose {
-        x_m: 0.0,
+    let at = |back_m: f64| BasePose {
+        x_m: -back_m,
         y_m: -shoulder_y,
         yaw_rad: 0.0,
     };
     {
         let _gate = ctx.motion_gate.lock().await;
-        robot.set_base_pose(base).wait_async().await?;
+        robot.set_base_pose(at(0.0)).wait_async().await?;
     }
     let state = &ctx.publish_state(robot.state().wait_async().await?, false);
-    let world_from_base = world_from_base(state);
-    let shoulder_world =
-        world_from_base * nalgebra::Point3::from(shoulder_in_base(arm, &chain_q(arm, state)));
-    let start_tool_m = [0, 1, 2].map(|i| shoulder_world[i] + START_TOOL_FROM_SHOULDER_M[i]);
+    let q0 = chain_q(arm, state);
+    let keys = key_poses(task, layout);
+    // Pick-and-place turns the tool about the vertical as it likes (the mug is round).
+    let headings: &[f64] = match task {
+        TaskKind::PickPlace => &KEY_HEADINGS_RAD,
+        TaskKind::Wipe => &[0.0],
+    };
+    let backs: Vec<f64> = match stand_back_m {
+        Some(b) => vec![b],
+        None => (0..=BASE_BACK_STEPS)
+            .map(|k| f64::from(k) * BASE_BACK_STEP_M)
+            .collect(),
+    };
+    let placed = backs.into_iter().find_map(|back_m| {
+        let world_from_base = Isometry3::translation(-back_m, 0.0, 0.0) * world_from_base(state);
+        let shoulder_world = world_from_base * nalgebra::Point3::from(shoulder_in_base(arm, &q0));
+        // The nearest start ahead of the shoulder the arm reaches: an arm with a long hand
+        // (Zora's) folds its elbow past its limits close in.
+        let start_q = (0..=START_AHEAD_STEPS).find_map(|j| {
+            let mut p = [0, 1, 2].map(|i| shoulder_world[i] + START_TOOL_FROM_SHOULDER_M[i]);
+            p[0] += f64::from(j) * START_AHEAD_STEP_M;
+            ik_world(arm, &world_from_base, p, start_rot, &q0, seed)
+        })?;
+        keys.iter()
+            .all(|p| {
+                headings.iter().any(|h| {
+                    let r = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), *h) * start_rot;
+                    ik_world(arm, &world_from_base, *p, r, &start_q, seed).is_some()
+                })
+            })
+            .then_some((back_m, world_from_base, start_q))
+    });
+    let Some((back_m, world_from_base, start_q)) = placed else {
+        return Ok(None);
+    };
+    if back_m > 0.0 {
+        ctx.log_line(format!(
+            "the base stands {back_m:.2} m back so the arm reaches its start and the task's key poses"
+        ));
+        let _gate = ctx.motion_gate.lock().await;
+        robot.set_base_pose(at(back_m)).wait_async().await?;
+    }
     let mut teleport = Vec::new();
     for other in arm_models(d)?.iter().filter(|a| a.arm != arm.arm) {
         let q0 = chain_q(other, state);
@@ -973,10 +1084,6 @@ pub(crate) async fn prepare(
             teleport.extend(super::reach::arm::targets(other, &q));
         }
     }
-    let q0 = chain_q(arm, state);
-    let Some(start_q) = ik_world(arm, &world_from_base, start_tool_m, start_rot, &q0, seed) else {
-        return Ok(false);
-    };
     teleport.extend(super::reach::arm::targets(arm, &start_q));
     let _gate = ctx.motion_gate.lock().await;
     if ctx.estopped() {
@@ -994,7 +1101,58 @@ pub(crate) async fn prepare(
         .wait_async()
         .await?;
     scene::arrange(robot, task, layout, obstacle).await?;
-    Ok(true)
+    Ok(Some(back_m))
+}
+
+/// Where the tool must get to for the task, in the layout (world, m): pick-and-place the mug
+/// and its place on table_b, wiping the middle of the marked area.
+fn key_poses(task: TaskKind, layout: &Layout) -> Vec<[f64; 3]> {
+    match task {
+        TaskKind::PickPlace => ["mug", "table_b"]
+            .iter()
+            .filter_map(|n| layout.get(n))
+            .map(|p| {
+                [
+                    p[0],
+                    p[1],
+                    p[2].max(scene::TABLE_TOP_M + scene::MUG_HALF_HEIGHT_M),
+                ]
+            })
+            .collect(),
+        TaskKind::Wipe => {
+            let markers: Vec<[f64; 3]> = mantis_teach::task::MARKERS
+                .iter()
+                .filter_map(|n| layout.get(n))
+                .collect();
+            if markers.is_empty() {
+                return Vec::new();
+            }
+            let n = markers.len() as f64;
+            vec![[0, 1, 2].map(|i| markers.iter().map(|m| m[i]).sum::<f64>() / n)]
+        }
+    }
+}
+
+/// `rot` turned about its own x axis (the way the tool points) by the smallest angle that
+/// makes the finger closing direction `closing` (tool frame, across x) horizontal.
+fn level_fingers(rot: UnitQuaternion<f64>, closing: Vector3<f64>) -> UnitQuaternion<f64> {
+    // The world's up in the tool frame; the closing axis turned by θ about x is level when
+    // c·(u_y a_y + u_z a_z) + s·(u_z a_y − u_y a_z) = 0.
+    let u = rot.inverse() * Vector3::z();
+    let (p, q) = (
+        u.y * closing.y + u.z * closing.z,
+        u.z * closing.y - u.y * closing.z,
+    );
+    let theta = (-p).atan2(q);
+    // Of the two solutions θ and θ ± π, the smaller turn.
+    let theta = if theta > std::f64::consts::FRAC_PI_2 {
+        theta - std::f64::consts::PI
+    } else if theta < -std::f64::consts::FRAC_PI_2 {
+        theta + std::f64::consts::PI
+    } else {
+        theta
+    };
+    rot * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), theta)
 }
 
 /// Which way a tool points in the horizontal plane (its x axis), rad.

@@ -214,17 +214,7 @@ impl SessionPlugin for Replay {
         if ctx.records.is_none() {
             return Err(EngineError::NoStore);
         }
-        if d.scene != scene::SCENE {
-            return Err(EngineError::InvalidArgument {
-                field: "scene".into(),
-                reason: format!(
-                    "demonstrations replay in the {} scene, not {}",
-                    scene::SCENE,
-                    d.scene
-                ),
-            });
-        }
-        Ok(())
+        super::in_workshop(d, "demonstrations replay")
     }
 
     fn run<'a>(
@@ -246,6 +236,8 @@ struct Stored {
     robot: String,
     recording: Recording,
     layout: Layout,
+    /// Where the base stood when it was recorded on a robot.
+    base_back_m: Option<f64>,
 }
 
 async fn load(ctx: &SessionCtx, id: i64) -> Result<Stored, SessionEnd> {
@@ -299,6 +291,7 @@ async fn load(ctx: &SessionCtx, id: i64) -> Result<Stored, SessionEnd> {
         robot: d.robot,
         recording,
         layout,
+        base_back_m: d.data["base_back_m"].as_f64().filter(|b| b.is_finite()),
     })
 }
 
@@ -309,6 +302,14 @@ fn recorded_joints(arm: &ArmModel, rec: &Recording) -> Option<Vec<usize>> {
         .iter()
         .map(|j| rec.joints.iter().position(|n| *n == j.name))
         .collect()
+}
+
+/// The task's hand point of `arm` in the world (`depth_m` behind its tool frame), from the
+/// tool frame the simulation reports, as a recording measures it.
+fn hand_in_world(state: &RobotState, arm: &str, depth_m: f64) -> Option<[f64; 3]> {
+    let (_, p) = state.world_from_ee.iter().find(|(a, _)| a == arm)?;
+    let h = p.to_isometry() * nalgebra::Point3::new(-depth_m, 0.0, 0.0);
+    Some([h.x, h.y, h.z])
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -370,7 +371,9 @@ async fn replay(ctx: &SessionCtx, robot: &dyn Robot) -> Result<ReplayReport, Ses
             ..TeachTrial::default()
         },
     };
-    if !prepare(
+    // Joint angles replay where the base stood when they were recorded.
+    let stand_back_m = stored.base_back_m.filter(|_| mode == ReplayMode::Joints);
+    if prepare(
         ctx,
         robot,
         &d,
@@ -380,8 +383,10 @@ async fn replay(ctx: &SessionCtx, robot: &dyn Robot) -> Result<ReplayReport, Ses
         &stored.layout,
         ObstacleKind::None,
         ctx.spec.seed,
+        stand_back_m,
     )
     .await?
+    .is_none()
     {
         report.outcome.failure = Some("unreachable".into());
         return Ok(report);
@@ -400,7 +405,7 @@ async fn replay(ctx: &SessionCtx, robot: &dyn Robot) -> Result<ReplayReport, Ses
         &mut runner,
         &arm,
         &kin,
-        rec,
+        &stored,
         columns.as_deref(),
         speed,
         start_rot,
@@ -423,12 +428,14 @@ async fn follow(
     runner: &mut Runner<'_>,
     arm: &ArmModel,
     kin: &ArmKinematics,
-    rec: &Recording,
+    stored: &Stored,
     joint_columns: Option<&[usize]>,
     speed: f64,
     start_rot: UnitQuaternion<f64>,
 ) -> Result<(Vec<f64>, Run, std::sync::Arc<RobotState>), SessionEnd> {
     let ctx = runner.ctx;
+    let rec = &stored.recording;
+    let depth_m = hand_depth_m(stored.task);
     let mut state = runner.step(0.0).await?;
     let t0 = state.sim_time_s;
     let mut closed = false;
@@ -440,8 +447,10 @@ async fn follow(
     for k in 0..frames {
         let q = kin.free_of(&chain_q(arm, &state));
         let hand = rec.hand_m[k];
+        // Recorded joints go back whole (PR2's torso too); a hand path moves the arm's
+        // free joints.
         let target = if let Some(cols) = joint_columns {
-            kin.free_of(&cols.iter().map(|&c| rec.q_rad[k][c]).collect::<Vec<_>>())
+            cols.iter().map(|&c| rec.q_rad[k][c]).collect::<Vec<_>>()
         } else {
             // A mug is round: the tool keeps its tilt and turns about the vertical as the
             // arm finds easier (as reproductions do).
@@ -450,13 +459,14 @@ async fn follow(
                 &Vector3::z_axis(),
                 heading_rad(&now) - heading_rad(&start_rot),
             ) * start_rot;
-            dls_track(kin, &q, hand, &r)
+            kin.full(&dls_track(kin, &q, hand, &r))
         };
-        runner.command(arm, &kin.full(&target)).await?;
+        runner.command(arm, &target).await?;
         let want_closed = rec.gripper.get(k).is_some_and(|g| *g > CLOSED_ABOVE);
         if want_closed != closed {
             closed = want_closed;
-            let tool = v3(&kin.tool_pose(&q).translation.vector);
+            let tool = hand_in_world(&state, &arm.arm, depth_m)
+                .unwrap_or_else(|| v3(&kin.tool_pose(&q).translation.vector));
             let mug = scene::objects(&state, &["mug".to_owned()])
                 .first()
                 .map(|(_, p)| *p);
@@ -475,7 +485,8 @@ async fn follow(
         };
         state = runner.step(dt_s.max(1e-3)).await?;
         let q = kin.free_of(&chain_q(arm, &state));
-        let tool = v3(&kin.tool_pose(&q).translation.vector);
+        let tool = hand_in_world(&state, &arm.arm, depth_m)
+            .unwrap_or_else(|| v3(&kin.tool_pose(&q).translation.vector));
         tool_path.push(tool);
         errors.push(dist(tool, hand));
         if held
