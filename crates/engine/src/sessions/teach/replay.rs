@@ -391,6 +391,18 @@ async fn replay(ctx: &SessionCtx, robot: &dyn Robot) -> Result<ReplayReport, Ses
         report.outcome.failure = Some("unreachable".into());
         return Ok(report);
     }
+    // Joint angles start where the recording started (the start pose's IK solution need
+    // not be the operator's: jumping between the two swings the arm through the table).
+    if let Some(cols) = columns.as_deref() {
+        let q0: Vec<f64> = cols.iter().map(|&c| rec.q_rad[0][c]).collect();
+        let first = crate::sessions::reach::arm::targets(&arm, &q0);
+        let _gate = ctx.motion_gate.lock().await;
+        robot
+            .set_joint_positions(first.clone())
+            .wait_async()
+            .await?;
+        robot.set_joint_targets(first).wait_async().await?;
+    }
     let state = runner.step(0.3).await?;
     runner.base_hold = Some(state.base);
     let kin = ArmKinematics::new(
