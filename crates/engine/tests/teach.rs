@@ -208,6 +208,16 @@ async fn an_operator_records_episodes_that_a_teach_session_then_learns_from() {
         panic!()
     };
     assert!(s.recording && s.episode == 1, "{s:?}");
+    let Outcome::State(state) = engine
+        .execute(Action::GetState {
+            session: id.clone(),
+        })
+        .await
+        .unwrap()
+    else {
+        panic!()
+    };
+    let base_x_m = state.base.x_m;
     let again = engine
         .execute(episode(EpisodeCommand::Start))
         .await
@@ -267,6 +277,13 @@ async fn an_operator_records_episodes_that_a_teach_session_then_learns_from() {
     assert_eq!(demos.len(), 1);
     let d = &demos[0];
     assert_eq!(d.data["source"], "teleop");
+    // The base stood clear of the tables where the episode says: no contact pushed it (and
+    // the recorded arm) away, so a replay standing there goes through the same poses.
+    let back_m = d.data["base_back_m"].as_f64().unwrap();
+    assert!(
+        (base_x_m + back_m).abs() < 0.005,
+        "stored {back_m} m back, stood at x = {base_x_m} m"
+    );
     let rows = d.data["rows"].as_array().unwrap();
     assert!(rows.len() >= 10, "{} frames at 10 Hz in ~2.6 s", rows.len());
     let columns: Vec<&str> = d.data["columns"]

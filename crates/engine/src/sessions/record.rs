@@ -121,7 +121,15 @@ pub(crate) struct Record {
     episodes: Mutex<Episodes>,
     /// The gripper as last commanded: closed below half its opening.
     closed: AtomicBool,
+    /// True once the session has arranged the workshop: an episode that began before would
+    /// have its own arrangement undone by the session's.
+    set_up: tokio::sync::watch::Sender<bool>,
 }
+
+/// How long an episode start waits for the session to arrange the workshop.
+const SET_UP_WAIT: std::time::Duration = std::time::Duration::from_mins(1);
+/// How often that wait looks whether the session ended meanwhile.
+const SET_UP_POLL: std::time::Duration = std::time::Duration::from_millis(100);
 
 fn options(ctx: &SessionCtx) -> TeachOptions {
     ctx.spec.teach.as_deref().cloned().unwrap_or_default()
@@ -198,6 +206,7 @@ impl SessionPlugin for Record {
                 None,
             )
             .await?;
+            self.set_up.send_replace(true);
             let hook = |s: &RobotState| self.sample(s);
             let result = self.teleop.run_live(ctx, robot, false, Some(&hook)).await;
             if lock(&self.episodes).active.take().is_some() {
@@ -360,11 +369,20 @@ impl Record {
         layout: Layout,
         seed: u64,
     ) -> Result<(), EngineError> {
-        let robot = ctx.robot()?;
-        let d = ctx.description().ok_or_else(|| EngineError::NotRunning {
+        let not_running = || EngineError::NotRunning {
             session: ctx.id.clone(),
             status: ctx.status(),
-        })?;
+        };
+        let mut set_up = self.set_up.subscribe();
+        let waited = std::time::Instant::now();
+        while !*set_up.borrow_and_update() {
+            if ctx.status().is_final() || waited.elapsed() > SET_UP_WAIT {
+                return Err(not_running());
+            }
+            let _ = tokio::time::timeout(SET_UP_POLL, set_up.changed()).await;
+        }
+        let robot = ctx.robot()?;
+        let d = ctx.description().ok_or_else(not_running)?;
         let arm: ArmModel = pick_arm(&d, opts).map_err(end_error)?;
         let state = robot.state().wait_async().await?;
         let base_back_m = prepare(

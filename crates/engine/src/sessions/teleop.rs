@@ -239,11 +239,15 @@ impl Teleop {
             if ctx.paused() || dt_s < 1e-4 {
                 continue;
             }
-            {
-                let _gate = ctx.motion_gate.lock().await;
-                if !ctx.estopped() {
-                    self.apply_commands(ctx, robot, &state, dt_s).await?;
-                }
+            // The gate is held until the step's state is published: a kind that teleports
+            // the robot between ticks (a recording's episode start) publishes the state it
+            // left, and no older state may overwrite it, nor be the one a jog starts from.
+            let gate = ctx.motion_gate.lock().await;
+            if let Some(latest) = ctx.latest_state() {
+                state = latest;
+            }
+            if !ctx.estopped() {
+                self.apply_commands(ctx, robot, &state, dt_s).await?;
             }
             // A late tick is split so telemetry still sees every period of simulated time.
             let pieces = (dt_s / TELEMETRY_PERIOD_S).ceil().max(1.0);
@@ -259,6 +263,7 @@ impl Teleop {
                 }
                 logger.maybe_log(&ctx.telemetry, &d, &state, false, dt_s / pieces);
             }
+            drop(gate);
             sensors.tick(ctx, robot, &d, state.sim_time_s).await?;
         }
     }

@@ -1022,8 +1022,9 @@ pub(crate) async fn prepare(
         .and_then(|a| a.closing_axis_in_tool);
     let start_rot = closing.map_or(ready_rot, |a| level_fingers(ready_rot, Vector3::from(a)));
     // The base stands so that the arm's shoulder faces the middle of the work area (y = 0),
-    // where the teacher stood, as close to the tables as lets the arm reach its start and
-    // the task's key poses with the tool pointing ahead (a long arm stands back).
+    // where the teacher stood, as close to the tables as its body clears them and lets the
+    // arm reach its start and the task's key poses with the tool pointing ahead (a long arm
+    // stands back).
     let shoulder_y = shoulder_in_base(arm, &chain_q(arm, state))[1];
     let at = |back_m: f64| BasePose {
         x_m: -back_m,
@@ -1042,11 +1043,13 @@ pub(crate) async fn prepare(
         TaskKind::PickPlace => &KEY_HEADINGS_RAD,
         TaskKind::Wipe => &[0.0],
     };
-    let backs: Vec<f64> = match stand_back_m {
-        Some(b) => vec![b],
-        None => (0..=BASE_BACK_STEPS)
-            .map(|k| f64::from(k) * BASE_BACK_STEP_M)
-            .collect(),
+    let backs: Vec<f64> = if let Some(b) = stand_back_m {
+        vec![b]
+    } else {
+        let clear_m = scene::base_clearance_back_m(d, state, task, layout)?;
+        (0..=BASE_BACK_STEPS)
+            .map(|k| clear_m + f64::from(k) * BASE_BACK_STEP_M)
+            .collect()
     };
     let placed = backs.into_iter().find_map(|back_m| {
         let world_from_base = Isometry3::translation(-back_m, 0.0, 0.0) * world_from_base(state);
@@ -1101,6 +1104,9 @@ pub(crate) async fn prepare(
         .wait_async()
         .await?;
     scene::arrange(robot, task, layout, obstacle).await?;
+    // Published before the gate opens: what runs next (a jog, a recording's first frame)
+    // starts from the arranged robot, not from a state before the teleport.
+    ctx.publish_state(robot.state().wait_async().await?, false);
     Ok(Some(back_m))
 }
 
@@ -1163,7 +1169,19 @@ fn heading_rad(r: &UnitQuaternion<f64>) -> f64 {
 
 /// The arm's shoulder (its first revolute joint) in the base frame.
 fn shoulder_in_base(arm: &ArmModel, q: &[f64]) -> [f64; 3] {
-    let links = arm.chain.fk_all(q);
+    // With the lifting joints (PR2's torso) at their lowest: a start placed from the
+    // shoulder must not depend on where the previous trial or episode left the torso.
+    let q: Vec<f64> = arm
+        .chain
+        .joints
+        .iter()
+        .zip(q)
+        .map(|(j, q)| match (j.kind, j.limits) {
+            (mantis_math::JointKind::Prismatic, Some([lower, _])) => lower,
+            _ => *q,
+        })
+        .collect();
+    let links = arm.chain.fk_all(&q);
     let first = arm
         .chain
         .joints

@@ -4,7 +4,7 @@
 //! the objects' positions as the task names them and the obstacles as the planners see
 //! them (the obstacle bodies' boxes, from the scene's own geometry).
 
-use mantis_backends::api::{GeomShape, Pose, RobotDescription, RobotState};
+use mantis_backends::api::{GeomInfo, GeomShape, Pose, RobotDescription, RobotState};
 use mantis_robot::Robot;
 use mantis_teach::task::MARKERS;
 use mantis_teach::{Layout, Obstacle, TaskKind};
@@ -13,6 +13,8 @@ use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use super::options::ObstacleKind;
 use crate::session::SessionEnd;
 
+/// Every robot's mobile base is this body (what the base joints move).
+const BASE_BODY: &str = "base_link";
 /// The scene teaching sessions run in.
 pub(crate) const SCENE: &str = "workshop";
 /// Table tops are this high; a table's layout position is its top's centre.
@@ -103,14 +105,10 @@ fn obstacle_body(kind: ObstacleKind) -> Option<&'static str> {
     }
 }
 
-/// Puts the trial's layout into the simulation (call with the motion gate held).
-pub(crate) async fn arrange(
-    robot: &dyn Robot,
-    task: TaskKind,
-    layout: &Layout,
-    obstacle: ObstacleKind,
-) -> Result<(), SessionEnd> {
-    let mut places: Vec<(&str, Pose)> = Vec::new();
+/// Where the trial's layout puts each of the workshop's bodies (what the task does not use,
+/// parked).
+fn places(task: TaskKind, layout: &Layout) -> Result<Vec<(&'static str, Pose)>, SessionEnd> {
+    let mut places: Vec<(&'static str, Pose)> = Vec::new();
     match task {
         TaskKind::PickPlace => {
             for t in ["table_a", "table_b"] {
@@ -150,10 +148,93 @@ pub(crate) async fn arrange(
             }
         }
     }
-    for (body, p) in places {
+    Ok(places)
+}
+
+/// Puts the trial's layout into the simulation (call with the motion gate held).
+pub(crate) async fn arrange(
+    robot: &dyn Robot,
+    task: TaskKind,
+    layout: &Layout,
+    obstacle: ObstacleKind,
+) -> Result<(), SessionEnd> {
+    for (body, p) in places(task, layout)? {
         robot.set_body_pose(body, p).wait_async().await?;
     }
     place_obstacle(robot, task, layout, obstacle, None).await
+}
+
+/// The gap the base keeps to the furniture in front of it.
+const BASE_CLEARANCE_M: f64 = 0.01;
+
+/// A geom's axis-aligned bounds in the world: (min, max).
+fn world_bounds(world_from_body: &Isometry3<f64>, g: &GeomInfo) -> Option<([f64; 3], [f64; 3])> {
+    let [a, b, _] = g.size_m;
+    let half_in_geom = match g.shape {
+        GeomShape::Plane => return None,
+        GeomShape::Box | GeomShape::Mesh => Vector3::from(g.size_m),
+        GeomShape::Sphere => Vector3::new(a, a, a),
+        GeomShape::Cylinder => Vector3::new(a, a, b),
+        GeomShape::Capsule => Vector3::new(a, a, a + b),
+    };
+    let w = world_from_body * g.body_from_geom.to_isometry();
+    let r = w.rotation.to_rotation_matrix();
+    let half = r.matrix().abs() * half_in_geom;
+    let c = w.translation.vector;
+    Some((
+        [0, 1, 2].map(|i| c[i] - half[i]),
+        [0, 1, 2].map(|i| c[i] + half[i]),
+    ))
+}
+
+/// How far back of where it stands now the base must stand so that its body clears the
+/// furniture the layout puts ahead of it (a base placed into a table's legs is pushed back
+/// by the contact, and the arm with it, after the arm's targets were chosen).
+pub(crate) fn base_clearance_back_m(
+    d: &RobotDescription,
+    state: &RobotState,
+    task: TaskKind,
+    layout: &Layout,
+) -> Result<f64, SessionEnd> {
+    let Some(world_from_base) = body_pose(state, BASE_BODY) else {
+        return Ok(0.0);
+    };
+    let base: Vec<_> = d
+        .geoms
+        .iter()
+        .filter(|g| g.body == BASE_BODY)
+        .filter_map(|g| world_bounds(&world_from_base, g))
+        .collect();
+    let Some(base_min) = base
+        .iter()
+        .map(|b| b.0)
+        .reduce(|a, b| [0, 1, 2].map(|i| a[i].min(b[i])))
+    else {
+        return Ok(0.0);
+    };
+    let base_max = base
+        .iter()
+        .map(|b| b.1)
+        .reduce(|a, b| [0, 1, 2].map(|i| a[i].max(b[i])))
+        .unwrap_or(base_min);
+    let mut back_m: f64 = 0.0;
+    for (body, p) in places(task, layout)? {
+        let world_from_body = p.to_isometry();
+        for g in d.geoms.iter().filter(|g| g.body == body) {
+            let Some((lo, hi)) = world_bounds(&world_from_body, g) else {
+                continue;
+            };
+            let beside_or_above = hi[1] <= base_min[1]
+                || lo[1] >= base_max[1]
+                || hi[2] <= base_min[2]
+                || lo[2] >= base_max[2];
+            if beside_or_above || lo[0] < base_min[0] {
+                continue;
+            }
+            back_m = back_m.max(base_max[0] + BASE_CLEARANCE_M - lo[0]);
+        }
+    }
+    Ok(back_m)
 }
 
 /// Puts `obstacle` across the layout's path (or at `at_m`, its centre) and parks the other
@@ -240,4 +321,99 @@ pub(crate) fn obstacles(
             .ok()
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    fn geom(
+        name: &str,
+        body: &str,
+        shape: &str,
+        size: [f64; 3],
+        at: [f64; 3],
+    ) -> serde_json::Value {
+        json!({"name": name, "body": body, "shape": shape, "size_m": size,
+            "body_from_geom": {"position_m": at, "orientation_xyzw": [0.0, 0.0, 0.0, 1.0]},
+            "rgba": [1.0, 1.0, 1.0, 1.0]})
+    }
+
+    /// A PR2-sized base (a box 0.67 m square, 0.26 m tall) and the workshop's two tables.
+    fn workshop() -> (RobotDescription, RobotState) {
+        let mut geoms = vec![geom(
+            "base",
+            BASE_BODY,
+            "box",
+            [0.335, 0.335, 0.13],
+            [0.0, 0.0, 0.089],
+        )];
+        for t in ["table_a", "table_b"] {
+            geoms.push(geom(
+                &format!("{t}_top"),
+                t,
+                "box",
+                [0.2, 0.2, 0.015],
+                [0.0, 0.0, 0.685],
+            ));
+            for (k, (x, y)) in [(0.17, 0.17), (-0.17, 0.17), (0.17, -0.17), (-0.17, -0.17)]
+                .into_iter()
+                .enumerate()
+            {
+                geoms.push(geom(
+                    &format!("{t}_leg{k}"),
+                    t,
+                    "box",
+                    [0.02, 0.02, 0.335],
+                    [x, y, 0.335],
+                ));
+            }
+        }
+        let d = serde_json::from_value(json!({
+            "robot": "pr2", "scene": SCENE, "base": "holonomic", "joints": [], "links": [],
+            "end_effectors": [], "sensors": [], "objects": [], "geoms": geoms, "timestep_s": 0.002
+        }))
+        .unwrap();
+        let s = serde_json::from_value(json!({
+            "sim_time_s": 0.0, "q": [], "qd": [], "effort": [],
+            "base": {"x_m": 0.0, "y_m": 0.19, "yaw_rad": 0.0},
+            "world_from_links": [],
+            "world_from_bodies": [[BASE_BODY, {"position_m": [0.0, 0.19, 0.051],
+                "orientation_xyzw": [0.0, 0.0, 0.0, 1.0]}]],
+            "world_from_ee": [], "objects": []
+        }))
+        .unwrap();
+        (d, s)
+    }
+
+    fn layout(table_a_x_m: f64, table_b_x_m: f64) -> Layout {
+        Layout {
+            objects: vec![
+                ("table_a".into(), [table_a_x_m, 0.28, TABLE_TOP_M]),
+                ("table_b".into(), [table_b_x_m, -0.29, TABLE_TOP_M]),
+                ("mug".into(), [table_a_x_m, 0.28, 0.75]),
+            ],
+        }
+    }
+
+    #[test]
+    fn the_base_stands_back_just_clear_of_the_nearest_table_legs() {
+        let (d, s) = workshop();
+        // table_a's near legs stand 0.19 m before its centre: their faces at 0.299 m, 3.6 cm
+        // inside the base's front (0.335 m); the gap adds 1 cm.
+        let back =
+            base_clearance_back_m(&d, &s, TaskKind::PickPlace, &layout(0.489, 0.60)).unwrap();
+        assert!(
+            (back - (0.335 + BASE_CLEARANCE_M - 0.299)).abs() < 1e-9,
+            "{back}"
+        );
+        // Tables far enough stay where they are; a table beside the base's width does not count.
+        let far = base_clearance_back_m(&d, &s, TaskKind::PickPlace, &layout(0.60, 0.65)).unwrap();
+        assert!(far.abs() < 1e-12, "{far}");
+        let mut beside = layout(0.60, 0.40);
+        beside.objects[1].1[1] = -0.9;
+        let b = base_clearance_back_m(&d, &s, TaskKind::PickPlace, &beside).unwrap();
+        assert!(b.abs() < 1e-12, "{b}");
+    }
 }
