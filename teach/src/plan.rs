@@ -50,6 +50,17 @@ pub trait Kinematics {
         let t = self.tool_pose(q_rad).translation.vector;
         vec![[t.x, t.y, t.z]]
     }
+    /// Spheres `(centre, radius)` that cover the arm, for [`plan_global`]'s collision checks
+    /// (default: the body points as spheres of radius 0). A body point keeps `clearance_m`
+    /// from an obstacle, but a link between two of them, or thicker than the clearance,
+    /// may still sweep through a thin wall: an arm whose links are that thick covers them
+    /// with spheres here.
+    fn collision_spheres(&self, q_rad: &[f64]) -> Vec<([f64; 3], f64)> {
+        self.body_points(q_rad)
+            .into_iter()
+            .map(|p| (p, 0.0))
+            .collect()
+    }
     /// 3×n position Jacobian of every body point, in [`Kinematics::body_points`] order.
     /// Default: forward differences of `body_points`.
     fn body_point_jacobians(&self, q_rad: &[f64]) -> Vec<DMatrix<f64>> {
@@ -202,6 +213,11 @@ pub struct PlannerConfig {
     pub use_joint_constraints: bool,
     /// Keep the tool at this orientation (base frame), e.g. the grasp orientation.
     pub hold_orientation: Option<UnitQuaternion<f64>>,
+    /// `Some(σ)`: the hold keeps the tool's tilt, but the tool may turn about the vertical
+    /// (the base frame's z) by about σ per step, rad, wherever the arm finds that easier (a
+    /// round object held upright); `None`: the heading is held like the rest.
+    #[serde(default)]
+    pub heading_sigma_rad: Option<f64>,
     /// Standard deviation of the orientation hold, rad.
     pub orientation_sigma_rad: f64,
     /// α of eq. 8.25: how far each obstacle attractor asks the body point to retreat, m.
@@ -238,6 +254,7 @@ impl Default for PlannerConfig {
             joint_variance_floor_rad2: 1e-4,
             use_joint_constraints: false,
             hold_orientation: None,
+            heading_sigma_rad: None,
             orientation_sigma_rad: 0.01,
             obstacle_alpha_m: 0.05,
             obstacle_beta: 1e-5,
@@ -261,6 +278,9 @@ impl PlannerConfig {
         )?;
         positive("joint_variance_floor_rad2", self.joint_variance_floor_rad2)?;
         positive("orientation_sigma_rad", self.orientation_sigma_rad)?;
+        if let Some(h) = self.heading_sigma_rad {
+            positive("heading_sigma_rad", h)?;
+        }
         positive("obstacle_alpha_m", self.obstacle_alpha_m)?;
         positive("obstacle_beta", self.obstacle_beta)?;
         non_negative("clearance_m", self.clearance_m)?;
@@ -434,8 +454,22 @@ fn checked_jacobian(kin: &dyn Kinematics, q: &[f64]) -> Result<DMatrix<f64>> {
     Ok(j)
 }
 
+/// Which way a tool points in the horizontal plane (its x axis, or its z axis when x is
+/// vertical), rad.
+fn heading_rad(r: &UnitQuaternion<f64>) -> f64 {
+    let x = r * Vector3::x();
+    let a = if x.xy().norm() > 1e-6 {
+        x
+    } else {
+        r * Vector3::z()
+    };
+    a.y.atan2(a.x)
+}
+
 /// The orientation-hold term: the rotation vector from the current to the held orientation
-/// (base frame) as a desired angular displacement, mapped through the angular rows.
+/// (base frame; with [`PlannerConfig::heading_sigma_rad`] turned to the current heading, and
+/// the turn about the vertical that loose) as a desired angular displacement, mapped
+/// through the angular rows.
 fn orientation_term(
     pose: &Isometry3<f64>,
     jac: &DMatrix<f64>,
@@ -444,11 +478,25 @@ fn orientation_term(
     let Some(target) = &config.hold_orientation else {
         return Ok(None);
     };
-    let err = (target * pose.rotation.inverse()).scaled_axis();
-    let task = Gaussian::isotropic(
-        DVector::from_column_slice(err.as_slice()),
-        config.orientation_sigma_rad.powi(2),
-    )?;
+    let variance = config.orientation_sigma_rad.powi(2);
+    let task = match config.heading_sigma_rad {
+        None => {
+            let err = (target * pose.rotation.inverse()).scaled_axis();
+            Gaussian::isotropic(DVector::from_column_slice(err.as_slice()), variance)?
+        }
+        Some(h) => {
+            let turned = UnitQuaternion::from_axis_angle(
+                &Vector3::z_axis(),
+                heading_rad(&pose.rotation) - heading_rad(target),
+            ) * target;
+            let err = (turned * pose.rotation.inverse()).scaled_axis();
+            let cov = DVector::from_column_slice(&[variance, variance, h * h]);
+            Gaussian::new(
+                DVector::from_column_slice(err.as_slice()),
+                DMatrix::from_diagonal(&cov),
+            )?
+        }
+    };
     let jw = jac.rows(3, 3).into_owned();
     let mapped = task_to_joint_dls(&jw, &task, config.damping)?;
     Ok(Some(InformationTerm::from_gaussian(&mapped)))
@@ -802,6 +850,26 @@ pub struct GlobalConfig {
     /// Steered samples aim at the ideal tool position up to this far ahead in time, s, so
     /// that the way around an obstacle starts before the arm reaches it.
     pub lookahead_s: f64,
+    /// The shapes of the objects the arm carries (while `held` says an object is held, its
+    /// spheres move with the tool and are checked against the obstacles like the arm): a mug
+    /// hangs below the hand, and a plan that keeps only the hand clear drags it over the top
+    /// of what it passes.
+    #[serde(default)]
+    pub held_shapes: Vec<HeldShape>,
+    /// Plan from this time of the task on (`q0_rad` is the arm then), e.g. to plan the rest
+    /// again after the arm left the plan; `None`: from the model's first time stamp.
+    #[serde(default)]
+    pub from_s: Option<f64>,
+}
+
+/// A carried object's shape for [`plan_global`]'s collision checks.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HeldShape {
+    /// The object, named as in `held`.
+    pub object: String,
+    /// Spheres in the tool frame (the frame of [`Kinematics::tool_pose`]): centre x, y, z
+    /// and radius, m.
+    pub spheres_tool_m: Vec<[f64; 4]>,
 }
 
 impl Default for GlobalConfig {
@@ -815,6 +883,8 @@ impl Default for GlobalConfig {
             lift_margin_m: 0.05,
             segment_checks: 3,
             lookahead_s: 2.0,
+            held_shapes: Vec::new(),
+            from_s: None,
         }
     }
 }
@@ -838,7 +908,31 @@ impl GlobalConfig {
         positive("sample_inflation", self.sample_inflation)?;
         non_negative("target_sigma_m", self.target_sigma_m)?;
         non_negative("lift_margin_m", self.lift_margin_m)?;
-        non_negative("lookahead_s", self.lookahead_s)
+        non_negative("lookahead_s", self.lookahead_s)?;
+        if let Some(t) = self.from_s
+            && !t.is_finite()
+        {
+            return Err(TeachError::InvalidConfig {
+                field: "from_s",
+                value: t,
+                reason: "must be finite",
+            });
+        }
+        for shape in &self.held_shapes {
+            for s in &shape.spheres_tool_m {
+                for &v in &s[..3] {
+                    if !v.is_finite() {
+                        return Err(TeachError::InvalidConfig {
+                            field: "held_shapes spheres_tool_m",
+                            value: v,
+                            reason: "sphere centres must be finite",
+                        });
+                    }
+                }
+                non_negative("held_shapes sphere radius", s[3])?;
+            }
+        }
+        Ok(())
     }
 }
 
@@ -861,10 +955,28 @@ struct Node {
     parent: usize,
 }
 
-fn collides(kin: &dyn Kinematics, q: &[f64], obstacles: &[Obstacle], clearance_m: f64) -> bool {
-    kin.body_points(q)
-        .iter()
-        .any(|p| obstacles.iter().any(|o| o.distance_m(*p) < clearance_m))
+/// The arm's collision spheres at `q`, and the spheres of the objects it holds (tool frame),
+/// in the base frame.
+fn spheres(kin: &dyn Kinematics, q: &[f64], held: &[[f64; 4]]) -> Vec<([f64; 3], f64)> {
+    let mut out = kin.collision_spheres(q);
+    if !held.is_empty() {
+        let tool = kin.tool_pose(q);
+        out.extend(held.iter().map(|s| {
+            let c = tool * nalgebra::Point3::new(s[0], s[1], s[2]);
+            ([c.x, c.y, c.z], s[3])
+        }));
+    }
+    out
+}
+
+fn collides(
+    kin: &dyn Kinematics,
+    q: &[f64],
+    obstacles: &[Obstacle],
+    clearance_m: f64,
+    held: &[[f64; 4]],
+) -> bool {
+    first_collision(kin, q, obstacles, clearance_m, held).is_some()
 }
 
 fn first_collision<'a>(
@@ -872,11 +984,17 @@ fn first_collision<'a>(
     q: &[f64],
     obstacles: &'a [Obstacle],
     clearance_m: f64,
+    held: &[[f64; 4]],
 ) -> Option<&'a Obstacle> {
-    let points = kin.body_points(q);
-    obstacles
-        .iter()
-        .find(|o| points.iter().any(|p| o.distance_m(*p) < clearance_m))
+    if obstacles.is_empty() {
+        return None;
+    }
+    let spheres = spheres(kin, q, held);
+    obstacles.iter().find(|o| {
+        spheres
+            .iter()
+            .any(|(p, r)| o.distance_m(*p) < clearance_m + r)
+    })
 }
 
 fn segment_collides(
@@ -885,13 +1003,26 @@ fn segment_collides(
     b: &DVector<f64>,
     obstacles: &[Obstacle],
     clearance_m: f64,
+    held: &[[f64; 4]],
     checks: usize,
 ) -> bool {
     (1..=checks).any(|i| {
         let s = i as f64 / (checks + 1) as f64;
         let q = a + (b - a) * s;
-        collides(kin, q.as_slice(), obstacles, clearance_m)
+        collides(kin, q.as_slice(), obstacles, clearance_m, held)
     })
+}
+
+/// The spheres (tool frame) of the objects held at `t_s`.
+fn held_spheres(held: &[(f64, f64, String)], shapes: &[HeldShape], t_s: f64) -> Vec<[f64; 4]> {
+    shapes
+        .iter()
+        .filter(|shape| {
+            held.iter()
+                .any(|(from, to, h)| *h == shape.object && *from <= t_s && t_s <= *to)
+        })
+        .flat_map(|shape| shape.spheres_tool_m.iter().copied())
+        .collect()
 }
 
 fn standard_normal(rng: &mut StdRng) -> f64 {
@@ -901,34 +1032,100 @@ fn standard_normal(rng: &mut StdRng) -> f64 {
     (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
 }
 
-/// Moves `target` out of the obstacles met on the straight tool path from `from`: the first
-/// obstacle (grown by `margin`) on the path is passed over its top or (with probability ½)
-/// around its nearest vertical face across the direction of travel, at the point where the
-/// path meets it.
+/// Per obstacle, the bounding box of the group it belongs to: boxes closer to each other than
+/// `gap_m` (directly or through others) are one group. The walls of a U are passed as one
+/// obstacle: going around one wall alone leads into the pocket.
+fn obstacle_groups(obstacles: &[Obstacle], gap_m: f64) -> Vec<Obstacle> {
+    let n = obstacles.len();
+    let mut group: Vec<usize> = (0..n).collect();
+    let box_gap = |a: &Obstacle, b: &Obstacle| {
+        (0..3)
+            .map(|i| {
+                let d = (a.center_m[i] - b.center_m[i]).abs()
+                    - a.half_extents_m[i]
+                    - b.half_extents_m[i];
+                d.max(0.0).powi(2)
+            })
+            .sum::<f64>()
+            .sqrt()
+    };
+    // Label propagation until no two close boxes carry different labels.
+    let mut changed = true;
+    while changed {
+        changed = false;
+        for i in 0..n {
+            for j in 0..n {
+                if group[j] < group[i] && box_gap(&obstacles[i], &obstacles[j]) < gap_m {
+                    group[i] = group[j];
+                    changed = true;
+                }
+            }
+        }
+    }
+    (0..n)
+        .map(|i| {
+            let mut lo = [f64::INFINITY; 3];
+            let mut hi = [f64::NEG_INFINITY; 3];
+            for (o, _) in obstacles
+                .iter()
+                .zip(&group)
+                .filter(|(_, g)| **g == group[i])
+            {
+                for k in 0..3 {
+                    lo[k] = lo[k].min(o.center_m[k] - o.half_extents_m[k]);
+                    hi[k] = hi[k].max(o.center_m[k] + o.half_extents_m[k]);
+                }
+            }
+            Obstacle {
+                name: obstacles[i].name.clone(),
+                center_m: std::array::from_fn(|k| 0.5 * (lo[k] + hi[k])),
+                half_extents_m: std::array::from_fn(|k| 0.5 * (hi[k] - lo[k])),
+            }
+        })
+        .collect()
+}
+
+/// Moves `target` out of the obstacles met on the straight tool path from `from`: the group
+/// (`groups`, see [`obstacle_groups`]) of the first obstacle on the path (grown by the larger
+/// margin) is passed over its top (`over_m` above it) or (with probability ½) around its
+/// nearest vertical face across the direction of travel, or one the tool is beyond and
+/// moving away from (`side_m` beside it), from the last point of the path before it.
 fn lift_target(
     from: Vector3<f64>,
     target: Vector3<f64>,
     obstacles: &[Obstacle],
-    margin: f64,
+    groups: &[Obstacle],
+    (over_m, side_m): (f64, f64),
     rng: &mut StdRng,
 ) -> Vector3<f64> {
     const PROBES: usize = 10;
+    // A tool this close to a face (or the top) is at it.
+    const AT_FACE_M: f64 = 0.01;
+    let margin = over_m.max(side_m);
     let travel = target - from;
     let dir = travel.try_normalize(1e-12).unwrap_or_else(Vector3::zeros);
+    // The detour starts where the path is still clear: sideways or up first, then across
+    // (moving sideways where the path already meets a U leads into its pocket).
+    let mut p = from;
     for i in 1..=PROBES {
-        let p = from + travel * (i as f64 / PROBES as f64);
-        let pa = [p.x, p.y, p.z];
-        if let Some(o) = obstacles.iter().find(|o| o.distance_m(pa) < margin) {
+        let probe = from + travel * (i as f64 / PROBES as f64);
+        let pa = [probe.x, probe.y, probe.z];
+        if let Some(k) = obstacles.iter().position(|o| o.distance_m(pa) < margin) {
+            let o = &groups[k];
             let mut out = p;
             let mut best: Option<(f64, usize, f64)> = None;
             if rng.random::<bool>() {
                 for axis in 0..2 {
-                    // Faces whose normal is across the travel: going around, not through.
-                    if dir[axis].abs() > 0.5 {
-                        continue;
-                    }
                     for s in [-1.0, 1.0] {
-                        let face = o.center_m[axis] + s * (o.half_extents_m[axis] + margin);
+                        // Faces whose normal is across the travel (going around, not
+                        // through), or that the tool is already beyond and moving away
+                        // from (rounding a corner).
+                        let bound = o.center_m[axis] + s * o.half_extents_m[axis];
+                        let beyond = s * (from[axis] - bound) > 0.0 && s * dir[axis] > 0.0;
+                        if dir[axis].abs() > 0.5 && !beyond {
+                            continue;
+                        }
+                        let face = bound + s * side_m;
                         let d = (face - p[axis]).abs();
                         if best.is_none_or(|b| d < b.0) {
                             best = Some((d, axis, face));
@@ -936,35 +1133,128 @@ fn lift_target(
                     }
                 }
             }
-            match best {
-                Some((_, axis, face)) => out[axis] = face,
-                None => out.z = o.top_m() + margin,
+            // Once there, along the face (or over the top) towards the target.
+            if let Some((_, axis, face)) = best {
+                let s = (face - o.center_m[axis]).signum();
+                if s * (from[axis] - face) >= -AT_FACE_M {
+                    out = target;
+                }
+                out[axis] = face;
+            } else {
+                let top = o.top_m() + over_m;
+                if from.z >= top - AT_FACE_M {
+                    out = target;
+                }
+                out.z = out.z.max(top);
             }
             return out;
         }
+        p = probe;
     }
     target
 }
 
-/// Eq. 8.27-8.28: the whole horizon of `model` (from its first to its last time stamp, every
-/// `config.dt_s`) planned at once on a layered roadmap.
+/// The ideal tool path bent around what blocks it, two ways: where it runs within the
+/// margins (`margins[k]`: over the top, beside a face) of an obstacle group's hull, raised
+/// over the hull, and moved beside the hull's face across the travel through it that is
+/// nearest; elsewhere the ideal path itself (`None` where it is).
+fn detours(
+    ideal: &[Option<Vector3<f64>>],
+    margins: &[(f64, f64)],
+    hulls: &[Obstacle],
+) -> [Vec<Option<Vector3<f64>>>; 2] {
+    let mut over = ideal.to_vec();
+    let mut around = ideal.to_vec();
+    let blocked = |k: usize| {
+        let p = ideal[k]?;
+        let m = margins[k].0.max(margins[k].1);
+        hulls.iter().position(|h| h.distance_m([p.x, p.y, p.z]) < m)
+    };
+    let mut k = 0;
+    while k < ideal.len() {
+        let Some(h) = blocked(k) else {
+            k += 1;
+            continue;
+        };
+        let start = k;
+        while k < ideal.len() && blocked(k) == Some(h) {
+            k += 1;
+        }
+        let hull = &hulls[h];
+        for (j, p) in over.iter_mut().enumerate().take(k).skip(start) {
+            if let Some(p) = p {
+                p.z = p.z.max(hull.top_m() + margins[j].0);
+            }
+        }
+        // The travel through the hull, from before it to after it.
+        let before = ideal[start.saturating_sub(1)];
+        let after = ideal[k.min(ideal.len() - 1)];
+        let (Some(a), Some(b)) = (before, after) else {
+            continue;
+        };
+        let travel = (b - a).xy();
+        let Some(dir) = travel.try_normalize(1e-2) else {
+            continue;
+        };
+        let mut best: Option<(f64, usize, f64)> = None;
+        for axis in 0..2 {
+            if dir[axis].abs() > 0.5 {
+                continue;
+            }
+            for sign in [-1.0, 1.0] {
+                let bound = hull.center_m[axis] + sign * hull.half_extents_m[axis];
+                let cost: f64 = (start..k)
+                    .filter_map(|j| Some((ideal[j]?[axis] - bound - sign * margins[j].1).abs()))
+                    .sum();
+                if best.is_none_or(|b| cost < b.0) {
+                    best = Some((cost, axis, sign));
+                }
+            }
+        }
+        if let Some((_, axis, sign)) = best {
+            let bound = hull.center_m[axis] + sign * hull.half_extents_m[axis];
+            for (j, p) in around.iter_mut().enumerate().take(k).skip(start) {
+                if let Some(p) = p {
+                    let face = bound + sign * margins[j].1;
+                    p[axis] = if sign > 0.0 {
+                        p[axis].max(face)
+                    } else {
+                        p[axis].min(face)
+                    };
+                }
+            }
+        }
+    }
+    [over, around]
+}
+
+/// Eq. 8.27-8.28: the whole horizon of `model` (from its first time stamp, or
+/// [`GlobalConfig::from_s`], to its last, every `config.dt_s`) planned at once on a layered
+/// roadmap.
 ///
 /// Per time step t_k the planner evaluates, for every node of layer k−1, the combined
 /// Gaussian N(q̂, Σ̂) of the incremental step *without* obstacle attractors (obstacles are
 /// handled by collision checks). Layer k is then sampled from: the limited incremental step
-/// of the `parents_per_step` cheapest nodes; samples around a parent's q̂ with covariance
-/// `sample_inflation²·Σ̂`; and steps of a parent towards a perturbed ideal tool position
-/// (N(x*, target_sigma²)) lifted over or around the obstacles that block the straight tool
-/// path — all limited to `max_joint_step_rad` and the joint limits. Samples with a body point
-/// closer than `clearance_m` to an obstacle are dropped. Each node connects to every node of
-/// layer k−1 within `max_joint_step_rad` per joint whose joint-space segment is free
-/// (checked at `segment_checks` interpolants); the edge cost is the squared Mahalanobis
-/// distance of the node under the parent's combined Gaussian. The roadmap is a DAG in time,
+/// of the `parents_per_step` cheapest nodes; the cheapest node staying where it is (a layer
+/// that finds no way on waits for a detour to open rather than cutting the roadmap);
+/// samples around a parent's q̂ with covariance `sample_inflation²·Σ̂` (parents taken in a
+/// shuffled cycle, so a detour's few nodes are not crowded out by the cheap ones); and
+/// steps of a parent towards a perturbed tool position ahead (N(x*, target_sigma²)) on one
+/// of three guide paths — the ideal tool path, and the same raised over and bent beside
+/// the hulls of the obstacle groups it runs through ([`obstacle_groups`]: a U's walls are
+/// passed as one) — lifted over or around what still blocks the straight way there — all
+/// limited to `max_joint_step_rad` and the joint limits. Samples with a collision sphere of
+/// the arm ([`Kinematics::collision_spheres`]) or of what it holds then
+/// ([`GlobalConfig::held_shapes`]) closer than `clearance_m` to an obstacle are dropped.
+/// Each node connects to every node of layer k−1 within `max_joint_step_rad` per joint whose
+/// joint-space segment is free (checked at `segment_checks` interpolants); the edge cost is
+/// the squared Mahalanobis distance of the node under the parent's combined Gaussian. The roadmap is a DAG in time,
 /// so the search is Dijkstra with heuristic 0 processed in topological (layer) order: every
 /// node's cost-to-come is exact on the roadmap, and the plan ends at the cheapest node of
 /// the last layer.
 ///
-/// `held` lists (from_s, to_s, object): while an object is held its constraint is dropped.
+/// `held` lists (from_s, to_s, object): while an object is held its constraint is dropped,
+/// and its shape, if [`GlobalConfig::held_shapes`] has one, is kept clear of the obstacles.
 #[allow(clippy::too_many_arguments)]
 pub fn plan_global(
     model: &TaskModel,
@@ -981,13 +1271,14 @@ pub fn plan_global(
     check_model(model)?;
     check_q(kin, q0_rad)?;
     let limits = checked_limits(kin)?;
-    if let Some(o) = first_collision(kin, q0_rad, obstacles, config.clearance_m) {
+    let t_end = *model.time_s.last().unwrap_or(&model.time_s[0]);
+    let t0 = global.from_s.map_or(model.time_s[0], |t| t.min(t_end));
+    let held0 = held_spheres(held, &global.held_shapes, t0);
+    if let Some(o) = first_collision(kin, q0_rad, obstacles, config.clearance_m, &held0) {
         return Err(TeachError::StartInCollision {
             obstacle: o.name.clone(),
         });
     }
-    let t0 = model.time_s[0];
-    let t_end = *model.time_s.last().unwrap_or(&t0);
     let steps = ((t_end - t0) / config.dt_s - 1e-9).ceil().max(0.0) as usize;
     let times: Vec<f64> = (0..=steps)
         .map(|k| (t0 + k as f64 * config.dt_s).min(t_end))
@@ -995,6 +1286,82 @@ pub fn plan_global(
     let mut rng = StdRng::seed_from_u64(global.seed);
     let max_step = config.max_joint_step_rad;
     let grown = config.clearance_m + global.lift_margin_m;
+    let groups = obstacle_groups(obstacles, 2.0 * grown);
+    // The tool's own thickness: the spheres that contain the tool point.
+    let tool_radius = {
+        let x = kin.tool_pose(q0_rad).translation.vector;
+        kin.collision_spheres(q0_rad)
+            .iter()
+            .filter(|(c, r)| (Vector3::from(*c) - x).norm() <= *r)
+            .map(|(_, r)| *r)
+            .fold(0.0, f64::max)
+    };
+    // A held object stays where the hand lets it go: where the task wants the hand then,
+    // plus where the object was relative to the hand.
+    let mut placed: Vec<(f64, &str, [f64; 3])> = Vec::new();
+    for (_, to, name) in held {
+        let holding = |n: &str| n == name.as_str();
+        let Some(hand) = ideal_tool_position(model, *to, objects, &holding, config)? else {
+            continue;
+        };
+        let Some(c) = model.constraint(name) else {
+            continue;
+        };
+        let r = c.gaussian_at(*to, config.position_variance_floor_m2)?.mean;
+        placed.push((*to, name, [hand.x + r[0], hand.y + r[1], hand.z + r[2]]));
+    }
+    let objects_at = |t: f64| -> Vec<(String, [f64; 3])> {
+        let mut out = objects.to_vec();
+        for (to, name, p) in &placed {
+            if t > *to
+                && let Some(o) = out.iter_mut().find(|(n, _)| n == name)
+            {
+                o.1 = *p;
+            }
+        }
+        out
+    };
+
+    // The ideal tool path over the horizon, and the same bent over and around what blocks
+    // it: steered samples follow one of the three, so that a detour is begun in time (the
+    // lookahead) and continued the same way from layer to layer.
+    let holding_at = |t: f64| {
+        move |name: &str| {
+            held.iter()
+                .any(|(from, to, h)| h == name && *from <= t && t <= *to)
+        }
+    };
+    let ideal_path = times
+        .iter()
+        .map(|&t| ideal_tool_position(model, t, &objects_at(t), &holding_at(t), config))
+        .collect::<Result<Vec<_>>>()?;
+    let start_rotation = kin.tool_pose(q0_rad).rotation;
+    let margins_at = |t: f64, rotation: &UnitQuaternion<f64>| {
+        let (below, beside) = held_spheres(held, &global.held_shapes, t).iter().fold(
+            (0.0f64, 0.0f64),
+            |(b, s), h| {
+                let c = rotation * Vector3::new(h[0], h[1], h[2]);
+                (b.max(h[3] - c.z), s.max(c.xy().norm() + h[3]))
+            },
+        );
+        (
+            grown + tool_radius.max(below),
+            grown + tool_radius.max(beside),
+        )
+    };
+    let mut hulls: Vec<Obstacle> = Vec::new();
+    for g in &groups {
+        if !hulls.contains(g) {
+            hulls.push(g.clone());
+        }
+    }
+    let path_margins: Vec<(f64, f64)> = times
+        .iter()
+        .map(|&t| margins_at(t, &start_rotation))
+        .collect();
+    let [over_path, around_path] = detours(&ideal_path, &path_margins, &hulls);
+    let guides = [&ideal_path, &over_path, &around_path];
+    let ahead_steps = (global.lookahead_s / config.dt_s).round() as usize;
 
     let mut layers: Vec<Vec<Node>> = vec![vec![Node {
         q: DVector::from_column_slice(q0_rad),
@@ -1007,6 +1374,11 @@ pub fn plan_global(
             held.iter()
                 .any(|(from, to, h)| h == name && *from <= t && t <= *to)
         };
+        // What the arm carries now: a target lifted over or around an obstacle leaves room
+        // for it under and beside the hand.
+        let carried = held_spheres(held, &global.held_shapes, t);
+        let objects = objects_at(t);
+        let objects = objects.as_slice();
         let prev = &layers[k - 1];
         let combined = prev
             .iter()
@@ -1027,15 +1399,17 @@ pub fn plan_global(
         let mut order: Vec<usize> = (0..prev.len()).collect();
         order.sort_by(|&a, &b| prev[a].cost.total_cmp(&prev[b].cost));
         let best = &order[..global.parents_per_step.min(order.len())];
-        // The ideal tool positions from t_k to t_k + lookahead, for the steered samples.
-        let ideal = (0..=LOOKAHEAD_SAMPLES)
-            .map(|i| {
-                let ahead = global.lookahead_s * i as f64 / LOOKAHEAD_SAMPLES as f64;
-                ideal_tool_position(model, (t + ahead).min(t_end), objects, &is_held, config)
+        // Each guide's tool positions from t_k to t_k + lookahead, for the steered samples.
+        let ahead: Vec<Option<Vec<Vector3<f64>>>> = guides
+            .iter()
+            .map(|g| {
+                (0..=LOOKAHEAD_SAMPLES)
+                    .map(|i| g[(k + ahead_steps * i / LOOKAHEAD_SAMPLES).min(steps)])
+                    .collect()
             })
-            .collect::<Result<Option<Vec<_>>>>()?;
+            .collect();
 
-        let mut samples: Vec<DVector<f64>> = Vec::with_capacity(global.nodes_per_step);
+        let mut samples: Vec<DVector<f64>> = Vec::with_capacity(global.nodes_per_step + 1);
         for &i in best {
             samples.push(limited_step(
                 &prev[i].q,
@@ -1044,24 +1418,36 @@ pub fn plan_global(
                 max_step,
             ));
         }
+        // The cheapest node may also wait where it is (always free): a layer that finds no
+        // way on keeps the roadmap alive until a detour opens, rather than cutting it.
+        samples.push(prev[best[0]].q.clone());
         let mut slot = 0usize;
-        while samples.len() < global.nodes_per_step {
+        // Parents in a shuffled cycle, so that every node of the layer gets its children
+        // before any gets a second (drawn at random, a detour's few nodes die out by chance
+        // while the cheap ones crowd the layer), a quarter of them from the cheapest.
+        let mut cycle: Vec<usize> = (0..prev.len()).collect();
+        for i in (1..cycle.len()).rev() {
+            cycle.swap(i, rng.random_range(0..=i));
+        }
+        let mut next_parent = cycle.into_iter().cycle();
+        while samples.len() <= global.nodes_per_step {
             slot += 1;
             let parent = if rng.random_range(0..4) == 0 {
                 best[rng.random_range(0..best.len())]
             } else {
-                rng.random_range(0..prev.len())
+                next_parent.next().unwrap_or(best[0])
             };
             let q_parent = &prev[parent].q;
             let c = &combined[parent];
-            match &ideal {
+            match &ahead[(slot / 2) % guides.len()] {
                 Some(ahead) if slot.is_multiple_of(2) => {
                     let x_star = ahead[rng.random_range(0..ahead.len())];
                     let pose = kin.tool_pose(q_parent.as_slice());
                     let x = pose.translation.vector;
                     let noise = Vector3::from_fn(|_, _| standard_normal(&mut rng));
                     let target = x_star + noise * global.target_sigma_m;
-                    let target = lift_target(x, target, obstacles, grown, &mut rng);
+                    let margins = margins_at(t, &pose.rotation);
+                    let target = lift_target(x, target, obstacles, &groups, margins, &mut rng);
                     let delta = steer(kin, q_parent.as_slice(), &pose, target, config)?;
                     samples.push(limited_step(q_parent, &delta, &limits, max_step));
                 }
@@ -1078,7 +1464,7 @@ pub fn plan_global(
 
         let mut layer = Vec::with_capacity(samples.len());
         for q in samples {
-            if collides(kin, q.as_slice(), obstacles, config.clearance_m) {
+            if collides(kin, q.as_slice(), obstacles, config.clearance_m, &carried) {
                 continue;
             }
             let mut candidates: Vec<(f64, usize)> = prev
@@ -1095,6 +1481,7 @@ pub fn plan_global(
                     &q,
                     obstacles,
                     config.clearance_m,
+                    &carried,
                     global.segment_checks,
                 )
             });
@@ -1368,7 +1755,9 @@ mod tests {
     }
 
     /// Only the last joint of the planar arm may move, and the tool sits in a box-shaped
-    /// cavity narrower than one step: every sample collides, so the roadmap is cut at step 1.
+    /// cavity narrower than one step: every move collides, so the arm waits where it is;
+    /// once it takes an object into the hand that does not fit the cavity, not even waiting
+    /// is free, and the roadmap is cut there.
     #[test]
     fn a_roadmap_without_free_samples_is_reported_where_it_was_cut() {
         struct LastJointOnly([f64; 3]);
@@ -1402,27 +1791,209 @@ mod tests {
                 })
             })
             .collect();
-        assert!(!collides(&arm, &q0, &walls, config.clearance_m));
+        assert!(!collides(&arm, &q0, &walls, config.clearance_m, &[]));
         let objects = vec![("goal".to_string(), [0.5, 2.2, 0.0])];
-        assert_eq!(
+        let global = |held_shapes| GlobalConfig {
+            nodes_per_step: 10,
+            parents_per_step: 2,
+            held_shapes,
+            ..GlobalConfig::default()
+        };
+        let plan = |held: &[(f64, f64, String)], shapes| {
             plan_global(
                 &point_task(0.0),
                 &arm,
                 &q0,
                 &objects,
                 &walls,
-                &[],
+                held,
                 &config,
-                &GlobalConfig {
-                    nodes_per_step: 10,
-                    parents_per_step: 2,
-                    ..GlobalConfig::default()
-                },
-            ),
+                &global(shapes),
+            )
+        };
+        let waited = plan(&[], Vec::new()).unwrap();
+        assert!(waited.q_rad.iter().all(|q| q == &q0), "{waited:?}");
+        let held = [(0.45, 1.0, "goal".to_string())];
+        let thick = vec![HeldShape {
+            object: "goal".into(),
+            spheres_tool_m: vec![[0.0, 0.0, 0.0, 0.01]],
+        }];
+        assert_eq!(
+            plan(&held, thick),
             Err(TeachError::RoadmapCut {
-                step: 1,
-                time_s: 0.1
+                step: 5,
+                time_s: 0.5
             })
         );
+    }
+
+    fn cuboid(name: &str, lo: [f64; 3], hi: [f64; 3]) -> Obstacle {
+        Obstacle::cuboid(
+            name,
+            std::array::from_fn(|i| 0.5 * (lo[i] + hi[i])),
+            std::array::from_fn(|i| 0.5 * (hi[i] - lo[i])),
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn a_us_walls_are_passed_as_one_hull_and_a_far_box_alone() {
+        let walls = u_shape("u", [1.0, 0.0, 0.5], [-1.0, 0.0, 0.0], 0.4, 0.3, 0.2, 0.02).unwrap();
+        let mut all = walls.clone();
+        all.push(cuboid("far", [3.0, 3.0, 0.0], [3.2, 3.2, 0.2]));
+        let groups = obstacle_groups(&all, 0.05);
+        assert_eq!(groups.len(), all.len());
+        // Every wall stands for the U's whole bounding box.
+        let (lo, hi) = walls.iter().fold(
+            ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]),
+            |(lo, hi), w| {
+                (
+                    std::array::from_fn(|i| lo[i].min(w.center_m[i] - w.half_extents_m[i])),
+                    std::array::from_fn(|i| hi[i].max(w.center_m[i] + w.half_extents_m[i])),
+                )
+            },
+        );
+        for g in &groups[..walls.len()] {
+            for i in 0..3 {
+                assert!(
+                    (g.center_m[i] - 0.5 * (lo[i] + hi[i])).abs() < 1e-12,
+                    "{g:?}"
+                );
+                assert!((g.half_extents_m[i] - 0.5 * (hi[i] - lo[i])).abs() < 1e-12);
+            }
+        }
+        assert_eq!(groups[walls.len()], all[walls.len()]);
+        // Boxes further apart than the gap stay apart.
+        let apart = [
+            cuboid("a", [0.0; 3], [0.1; 3]),
+            cuboid("b", [0.2, 0.0, 0.0], [0.3, 0.1, 0.1]),
+        ];
+        assert_eq!(obstacle_groups(&apart, 0.05), apart.to_vec());
+        assert_ne!(obstacle_groups(&apart, 0.15)[0], apart[0]);
+    }
+
+    #[test]
+    fn detours_bend_only_the_blocked_part_of_the_path_over_and_beside_the_hull() {
+        // A straight path along +x at z = 0.5 through a box 0.4-0.6 in x, ±0.1 in y, up to
+        // z = 0.6; margins 0.05 over the top, 0.08 beside.
+        let hull = cuboid("box", [0.4, -0.1, 0.0], [0.6, 0.1, 0.6]);
+        let ideal: Vec<Option<Vector3<f64>>> = (0..=10)
+            .map(|k| Some(Vector3::new(k as f64 * 0.1, 0.02, 0.5)))
+            .collect();
+        let margins = vec![(0.05, 0.08); ideal.len()];
+        let [over, around] = detours(&ideal, &margins, std::slice::from_ref(&hull));
+        for k in 0..ideal.len() {
+            let p = ideal[k].unwrap();
+            let blocked = hull.distance_m([p.x, p.y, p.z]) < 0.08;
+            let (o, a) = (over[k].unwrap(), around[k].unwrap());
+            if blocked {
+                assert!((o.z - 0.65).abs() < 1e-12 && o.xy() == p.xy(), "{k}: {o:?}");
+                // Beside the nearer face (+y: the path runs 2 cm off the middle towards it).
+                assert!(
+                    (a.y - 0.18).abs() < 1e-12 && a.x == p.x && a.z == p.z,
+                    "{k}: {a:?}"
+                );
+            } else {
+                assert_eq!((o, a), (p, p), "{k}");
+            }
+        }
+        assert!((4..=6).all(|k| over[k].unwrap().z > 0.6) && over[3].unwrap().z == 0.5);
+        // Nowhere blocked, nothing bent; an unknown point stays unknown.
+        let mut free = ideal.clone();
+        free[0] = None;
+        let [o, a] = detours(&free, &margins, &[cuboid("far", [5.0; 3], [6.0; 3])]);
+        assert_eq!((o, a), (free.clone(), free));
+    }
+
+    #[test]
+    fn held_shapes_count_only_while_their_object_is_held() {
+        let shapes = vec![HeldShape {
+            object: "mug".into(),
+            spheres_tool_m: vec![[0.0, 0.0, -0.1, 0.03], [0.0, 0.0, -0.15, 0.03]],
+        }];
+        let held = vec![(1.0, 2.0, "mug".to_string())];
+        assert!(held_spheres(&held, &shapes, 0.5).is_empty());
+        assert_eq!(held_spheres(&held, &shapes, 1.5).len(), 2);
+        assert!(held_spheres(&held, &shapes, 2.5).is_empty());
+        let other = vec![(1.0, 2.0, "cup".to_string())];
+        assert!(held_spheres(&other, &shapes, 1.5).is_empty());
+        let bad = GlobalConfig {
+            held_shapes: vec![HeldShape {
+                object: "mug".into(),
+                spheres_tool_m: vec![[f64::NAN, 0.0, 0.0, 0.03]],
+            }],
+            ..GlobalConfig::default()
+        };
+        assert!(bad.validate().is_err());
+    }
+
+    /// What the arm holds is checked like the arm: a start whose held object (a sphere 0.3
+    /// beside the planar arm's tool) is inside a box is refused by the box's name, though
+    /// the arm alone is clear of it.
+    #[test]
+    fn a_held_object_in_an_obstacle_is_a_collision_of_the_arm() {
+        let q0 = [0.2, 0.5, 0.0];
+        let tool = Planar.tool_pose(&q0);
+        let beside = tool * nalgebra::Point3::new(0.0, 0.3, 0.0);
+        let wall = Obstacle::cuboid("wall", [beside.x, beside.y, 0.0], [0.05; 3]).unwrap();
+        let config = PlannerConfig::default();
+        let model = point_task(0.0);
+        let objects = vec![("goal".to_string(), [0.5, 2.2, 0.0])];
+        let global = |held_shapes: Vec<HeldShape>| GlobalConfig {
+            nodes_per_step: 10,
+            parents_per_step: 3,
+            held_shapes,
+            ..GlobalConfig::default()
+        };
+        let held = vec![(0.0, 1.0, "goal".to_string())];
+        let shape = HeldShape {
+            object: "goal".into(),
+            spheres_tool_m: vec![[0.0, 0.3, 0.0, 0.02]],
+        };
+        let walls = std::slice::from_ref(&wall);
+        assert!(
+            plan_global(
+                &model,
+                &Planar,
+                &q0,
+                &objects,
+                walls,
+                &held,
+                &config,
+                &global(vec![])
+            )
+            .is_ok()
+        );
+        assert_eq!(
+            plan_global(
+                &model,
+                &Planar,
+                &q0,
+                &objects,
+                walls,
+                &held,
+                &config,
+                &global(vec![shape])
+            )
+            .unwrap_err(),
+            TeachError::StartInCollision {
+                obstacle: "wall".into()
+            }
+        );
+    }
+
+    #[test]
+    fn a_loose_heading_lets_the_tool_turn_about_the_vertical_only() {
+        let held = UnitQuaternion::from_euler_angles(0.0, 0.3, 0.0);
+        let turned = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.7) * held;
+        assert!((heading_rad(&turned) - heading_rad(&held) - 0.7).abs() < 1e-12);
+        // A tool pointing straight down has its heading from its z axis.
+        let down = UnitQuaternion::from_euler_angles(0.0, std::f64::consts::FRAC_PI_2, 0.0);
+        assert!(heading_rad(&down).is_finite());
+        let bad = PlannerConfig {
+            heading_sigma_rad: Some(-0.1),
+            ..PlannerConfig::default()
+        };
+        assert!(bad.validate().is_err());
     }
 }

@@ -480,3 +480,38 @@ async fn an_obstacle_placed_while_the_task_runs_is_avoided_from_then_on() {
         "{log:?}"
     );
 }
+
+/// Fig. 8.10 in MuJoCo: the U-shaped obstacle across the carrying path traps the
+/// incremental reproduction in its pocket; the global plan carries the mug around it, the
+/// arm and the mug clear of its walls, and places it.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_u_shape_traps_the_incremental_reproduction_and_the_global_plan_goes_around() {
+    let dir = tempfile::tempdir().unwrap();
+    let engine = engine(dir.path(), Arc::new(MemoryTelemetry::new()));
+    let mut trials = Vec::new();
+    for planner in [
+        mantis_engine::Planner::Incremental,
+        mantis_engine::Planner::Global,
+    ] {
+        let mut s = spec(
+            SessionKind::Teach,
+            TeachOptions {
+                obstacle: mantis_engine::ObstacleKind::UShape,
+                planner,
+                ..TeachOptions::default()
+            },
+        );
+        s.seed = 1;
+        let info = start(&engine, s).await.unwrap();
+        let r = report(&engine, &info.id).await;
+        trials.push(r.trials[0].clone());
+    }
+    let (incremental, global) = (&trials[0], &trials[1]);
+    assert!(!incremental.success, "{incremental:?}");
+    assert!(global.success, "{global:?}");
+    let d = global
+        .min_obstacle_distance_m
+        .expect("the U was in the scene");
+    assert!(d > 0.0, "touched the U: {global:?}");
+    assert!(global.planning_s > 0.0);
+}

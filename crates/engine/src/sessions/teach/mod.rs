@@ -120,8 +120,20 @@ const INFLUENCE_M: f64 = 0.10;
 const TPGMM_COMPONENTS: usize = 8;
 /// Largest joint change per step while following a plan (0.4 rad/s at the time scale).
 const PLAN_FOLLOW_STEP_RAD: f64 = 0.08;
+/// A global plan has this many layers per step of the task, each up to
+/// [`MAX_JOINT_STEP_RAD`] from the last: its arm may move at twice the task's pace, so that
+/// after a detour the demonstrations never needed (around an obstacle) it is back in time
+/// for the task's next event rather than late for it. It is followed layer by layer at the
+/// same bounded joint speed, the task's clock waiting meanwhile.
+const GLOBAL_LAYERS_PER_STEP: usize = 2;
+/// How far a global plan lets a carried mug's grasp turn about the vertical per layer (rad):
+/// the mug is round, only its tilt matters.
+const GLOBAL_HEADING_SIGMA_RAD: f64 = 0.05;
 /// Robot time after the horizon for the mug to settle.
 const SETTLE_S: f64 = 0.8;
+/// The hand's radius for the global planner's collision checks: the open fingers' outer
+/// faces (half the opening, plus the finger pads).
+const HAND_RADIUS_M: f64 = 0.5 * GRIPPER_OPEN_M + 0.01;
 
 /// The teaching plug-in of one session: the learned task and the trials so far.
 #[derive(Default)]
@@ -426,6 +438,91 @@ fn obstacle_distance(
     pts.iter()
         .flat_map(|p| obstacles.iter().map(move |o| o.distance_m(*p)))
         .reduce(f64::min)
+}
+
+/// The global planner of a reproduction, ready to plan the task from any moment of it.
+struct GlobalPlanner {
+    /// The arm with its volume.
+    kin: ArmKinematics,
+    config: PlannerConfig,
+    global: GlobalConfig,
+    /// When the task holds the mug (pick-and-place), on its time base.
+    grasp: Option<(f64, f64)>,
+}
+
+impl GlobalPlanner {
+    /// A plan from `q0` at `from_s` of the task to its end, the objects where they stand
+    /// now; `holding`: the mug is in the hand now (held until the task lets it go), else it
+    /// is held from the grasp on if that is still to come.
+    #[allow(clippy::too_many_arguments)]
+    async fn plan(
+        &self,
+        skill: &Skill,
+        q0: &[f64],
+        from_s: f64,
+        objects: &[(String, [f64; 3])],
+        obstacles: &[Obstacle],
+        holding: bool,
+    ) -> Result<Result<mantis_teach::GlobalPlan, mantis_teach::TeachError>, SessionEnd> {
+        let held = match self.grasp {
+            Some((_, b)) if holding => vec![(from_s.min(b), b, "mug".to_owned())],
+            Some((a, b)) if from_s <= a => vec![(a, b, "mug".to_owned())],
+            _ => Vec::new(),
+        };
+        let global = GlobalConfig {
+            from_s: Some(from_s),
+            ..self.global.clone()
+        };
+        let (model, kin, q0, objects, obstacles, config) = (
+            skill.model.clone(),
+            self.kin.clone(),
+            q0.to_vec(),
+            objects.to_vec(),
+            obstacles.to_vec(),
+            self.config.clone(),
+        );
+        tokio::task::spawn_blocking(move || {
+            plan_global(
+                &model, &kin, &q0, &objects, &obstacles, &held, &config, &global,
+            )
+        })
+        .await
+        .map_err(|e| {
+            SessionEnd::Failed(EngineError::TaskFailed {
+                what: "global planning".into(),
+                source: std::sync::Arc::new(e),
+            })
+        })
+    }
+}
+
+/// The mug as the global planner carries it (tool frame): a stack of spheres over its
+/// cylinder, upright, centred where the demonstrations held it relative to the hand when the
+/// gripper closed (`grasp_s`), with the tool at `rot`, the orientation the plan holds.
+fn held_mug_shape(
+    skill: &Skill,
+    grasp_s: f64,
+    rot: &UnitQuaternion<f64>,
+) -> Option<mantis_teach::plan::HeldShape> {
+    let r = skill
+        .model
+        .constraint("mug")?
+        .gaussian_at(grasp_s, 1e-6)
+        .ok()?
+        .mean;
+    let centre = Vector3::new(r[0], r[1], r[2]);
+    let spheres_tool_m =
+        kinematics::cover_segment(scene::MUG_HALF_HEIGHT_M, mantis_teach::task::MUG_RADIUS_M)
+            .into_iter()
+            .map(|(s, radius)| {
+                let c = rot.inverse() * (centre + Vector3::z() * s);
+                [c.x, c.y, c.z, radius]
+            })
+            .collect();
+    Some(mantis_teach::plan::HeldShape {
+        object: "mug".into(),
+        spheres_tool_m,
+    })
 }
 
 /// When the learned gripper closes and opens again, on the task's time base.
@@ -742,6 +839,15 @@ impl Teach {
         let robot = runner.robot;
         let dt = skill.dt_s.clamp(0.02, 0.2);
         let steps = (skill.duration_s / dt).ceil() as usize;
+        // The task's clock ticks once per step of its time base, or once per layer of a
+        // global plan.
+        let layers = if opts.planner == Planner::Global {
+            GLOBAL_LAYERS_PER_STEP
+        } else {
+            1
+        };
+        let tick = dt / layers as f64;
+        let ticks = steps * layers;
         let state = runner.step(0.0).await?;
         let q_start = kin.free_of(&chain_q(arm, &state));
         let start_rot = kin.tool_pose(&q_start).rotation;
@@ -759,42 +865,58 @@ impl Teach {
         let mut planning_s = 0.0;
         // The whole horizon planned first (global, baseline) or step by step (incremental).
         let mut plan: Option<Vec<Vec<f64>>> = None;
+        // The task's step the plan's first configuration is for (a global plan made again
+        // from where the arm is starts later), and how to plan again.
+        let mut plan_k0 = 0usize;
+        let mut global: Option<GlobalPlanner> = None;
         // Steps incrementally (the incremental planner), and for every planner says where
         // the task wants the hand when the gripper is to act, bringing it there.
-        let mut local = Incremental::new(&skill.model, config.clone())
-            .map_err(|e| teach_error("planner", e))?;
+        let mut local = Incremental::new(
+            &skill.model,
+            PlannerConfig {
+                max_joint_step_rad: MAX_JOINT_STEP_RAD / layers as f64,
+                ..config.clone()
+            },
+        )
+        .map_err(|e| teach_error("planner", e))?;
         match opts.planner {
             Planner::Incremental => {}
             Planner::Global => {
-                let held: Vec<(f64, f64, String)> = match (opts.task, grasp_interval(skill)) {
-                    (TaskKind::PickPlace, Some((a, b))) => vec![(a, b, "mug".to_owned())],
-                    _ => Vec::new(),
+                // What the arm carries is kept clear of the obstacles too, and the arm by
+                // its links' volume, not only its joints.
+                let grasp = match opts.task {
+                    TaskKind::PickPlace => grasp_interval(skill),
+                    TaskKind::Wipe => None,
                 };
-                let global = GlobalConfig {
-                    seed,
-                    ..GlobalConfig::default()
+                let g = GlobalPlanner {
+                    kin: kin.clone().with_volume(&runner.d.geoms, HAND_RADIUS_M),
+                    // A mug is round: as in the incremental steps, the grasp keeps its tilt
+                    // but may turn about the vertical.
+                    config: PlannerConfig {
+                        dt_s: tick,
+                        heading_sigma_rad: (opts.task == TaskKind::PickPlace)
+                            .then_some(GLOBAL_HEADING_SIGMA_RAD),
+                        ..config.clone()
+                    },
+                    global: GlobalConfig {
+                        seed,
+                        held_shapes: grasp
+                            .and_then(|(a, _)| held_mug_shape(skill, a, &start_rot))
+                            .into_iter()
+                            .collect(),
+                        ..GlobalConfig::default()
+                    },
+                    grasp,
                 };
-                let (model, objs, obst, q0) = (
-                    skill.model.clone(),
-                    objects0.clone(),
-                    obstacles.clone(),
-                    q_start.clone(),
-                );
-                let kin2 = kin.clone();
-                let cfg = config.clone();
-                let result = tokio::task::spawn_blocking(move || {
-                    plan_global(&model, &kin2, &q0, &objs, &obst, &held, &cfg, &global)
-                })
-                .await
-                .map_err(|e| {
-                    SessionEnd::Failed(EngineError::TaskFailed {
-                        what: "global planning".into(),
-                        source: std::sync::Arc::new(e),
-                    })
-                })?;
+                let result = g
+                    .plan(skill, &q_start, 0.0, &objects0, &obstacles, false)
+                    .await?;
                 planning_s = planning.elapsed().as_secs_f64();
                 match result {
-                    Ok(p) => plan = Some(p.q_rad),
+                    Ok(p) => {
+                        plan = Some(p.q_rad);
+                        global = Some(g);
+                    }
                     Err(e) => {
                         ctx.log_line(format!("no global plan: {e}"));
                         return Ok(Run {
@@ -850,8 +972,8 @@ impl Teach {
         // Robot time spent catching up with the plan's current layer.
         let mut follow_s = 0.0;
         let mut obstacle = opts.obstacle;
-        while k <= steps {
-            let t = k as f64 * dt;
+        while k <= ticks {
+            let t = k as f64 * tick;
             let placed = lock(&self.placed).take();
             if let Some((kind, at_m)) = placed {
                 {
@@ -894,19 +1016,42 @@ impl Teach {
                 let off_m = target.map_or(0.0, |p| dist(p, tool));
                 if off_m > EVENT_TOLERANCE_M && waited_s < EVENT_WAIT_S {
                     advance = false;
-                    waited_s += dt * TIME_SCALE;
+                    waited_s += tick * TIME_SCALE;
                 }
             }
             if want_closed != closed && advance {
+                // The hand had to be brought there off the plan: the plan lags behind.
+                let late = waited_s > 0.0;
                 waited_s = 0.0;
                 closed = want_closed;
-                let _gate = ctx.motion_gate.lock().await;
-                robot
-                    .set_gripper(&arm.arm, if closed { 0.0 } else { GRIPPER_OPEN_M })
-                    .wait_async()
-                    .await?;
+                {
+                    let _gate = ctx.motion_gate.lock().await;
+                    robot
+                        .set_gripper(&arm.arm, if closed { 0.0 } else { GRIPPER_OPEN_M })
+                        .wait_async()
+                        .await?;
+                }
                 held = closed && mug.is_some_and(|m| dist(m, tool) < GRASP_RADIUS_M);
                 local.set_held(held.then_some("mug"));
+                // Rejoining a plan the arm left would sweep the hand back through what it
+                // just grasped or placed: the rest is planned again from here.
+                if late && let (Some(g), Some(_)) = (&global, &plan) {
+                    let started = Instant::now();
+                    let result = g.plan(skill, &q, t, &objects, &obstacles, held).await?;
+                    planning_s += started.elapsed().as_secs_f64();
+                    match result {
+                        Ok(p) => {
+                            plan = Some(p.q_rad);
+                            plan_k0 = k;
+                        }
+                        Err(e) => {
+                            ctx.log_line(format!(
+                                "no global plan from {t:.1} s: {e}; incremental steps go on"
+                            ));
+                            plan = None;
+                        }
+                    }
+                }
             }
             // A plan is followed; while the gripper waits for the hand, the local step
             // places it.
@@ -916,7 +1061,7 @@ impl Teach {
                     // step); the arm follows it at a bounded joint speed, a held mug would
                     // slip out of a faster swing, and the task's clock waits meanwhile.
                     let goal = p
-                        .get(k.min(p.len().saturating_sub(1)))
+                        .get(k.saturating_sub(plan_k0).min(p.len().saturating_sub(1)))
                         .cloned()
                         .unwrap_or(q.clone());
                     let far = goal
@@ -924,10 +1069,11 @@ impl Teach {
                         .zip(&q)
                         .map(|(g, c)| (g - c).abs())
                         .fold(0.0, f64::max);
-                    if far > PLAN_FOLLOW_STEP_RAD && follow_s < EVENT_WAIT_S {
+                    let bound = PLAN_FOLLOW_STEP_RAD / layers as f64;
+                    if far > bound && follow_s < EVENT_WAIT_S {
                         advance = false;
-                        follow_s += dt * TIME_SCALE;
-                        let s = PLAN_FOLLOW_STEP_RAD / far;
+                        follow_s += tick * TIME_SCALE;
+                        let s = bound / far;
                         q.iter().zip(&goal).map(|(c, g)| c + s * (g - c)).collect()
                     } else {
                         follow_s = 0.0;
@@ -960,7 +1106,7 @@ impl Teach {
                 }
             };
             runner.command(arm, &kin.full(&next)).await?;
-            last_state = runner.step(dt * TIME_SCALE).await?;
+            last_state = runner.step(tick * TIME_SCALE).await?;
             if advance {
                 k += 1;
             }
