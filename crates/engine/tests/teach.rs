@@ -515,3 +515,25 @@ async fn the_u_shape_traps_the_incremental_reproduction_and_the_global_plan_goes
     assert!(d > 0.0, "touched the U: {global:?}");
     assert!(global.planning_s > 0.0);
 }
+
+/// Zora's long hand: the base stands back until the key poses are reached with every joint
+/// clear of its limits, and Zora carries the mug to the other table too.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn zora_stands_back_and_carries_the_mug() {
+    let dir = tempfile::tempdir().unwrap();
+    let engine = engine(dir.path(), Arc::new(MemoryTelemetry::new()));
+    let mut s = spec(SessionKind::Teach, TeachOptions::default());
+    s.robot = "zora".into();
+    s.seed = 1;
+    let info = start(&engine, s).await.unwrap();
+    let r = report(&engine, &info.id).await;
+    assert!(r.trials[0].success, "{:?}", r.trials[0]);
+    let log = engine
+        .snapshot()
+        .sessions
+        .into_iter()
+        .find(|v| v.info.id == info.id)
+        .unwrap()
+        .log;
+    assert!(log.iter().any(|l| l.contains("the base stands")), "{log:?}");
+}

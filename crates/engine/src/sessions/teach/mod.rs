@@ -1157,11 +1157,14 @@ pub(crate) async fn prepare(
 ) -> Result<Option<f64>, SessionEnd> {
     // The tool keeps the orientation of the arm's ready pose (pointing ahead), turned about
     // its pointing axis so that the fingers close horizontally: around a standing mug.
-    let ready_rot = d
+    let ready_q = d
         .end_effectors
         .iter()
         .find(|e| e.arm == arm.arm && e.ready_q.len() == arm.chain.len())
-        .and_then(|e| arm.chain.fk(&e.ready_q).ok())
+        .map(|e| e.ready_q.clone());
+    let ready_rot = ready_q
+        .as_ref()
+        .and_then(|q| arm.chain.fk(q).ok())
         .map_or_else(UnitQuaternion::identity, |t| t.rotation);
     let closing = mantis_robot::definitions::definition(&d.robot)
         .and_then(|r| r.arm(&arm.arm))
@@ -1182,7 +1185,10 @@ pub(crate) async fn prepare(
         robot.set_base_pose(at(0.0)).wait_async().await?;
     }
     let state = &ctx.publish_state(robot.state().wait_async().await?, false);
-    let q0 = chain_q(arm, state);
+    // The start is solved from the arm's ready pose, not from wherever the last trial left
+    // the arm: a trial must not depend on the one before (nor a shard on the others), and
+    // the ready pose is the arm's comfortable branch (elbow and wrist away from limits).
+    let q0 = ready_q.unwrap_or_else(|| chain_q(arm, state));
     let keys = key_poses(task, layout);
     // Pick-and-place turns the tool about the vertical as it likes (the mug is round).
     let headings: &[f64] = match task {
@@ -1211,7 +1217,8 @@ pub(crate) async fn prepare(
             .all(|p| {
                 headings.iter().any(|h| {
                     let r = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), *h) * start_rot;
-                    ik_world(arm, &world_from_base, *p, r, &start_q, seed).is_some()
+                    ik_world(arm, &world_from_base, *p, r, &start_q, seed)
+                        .is_some_and(|q| clear_of_limits(&arm.chain, &q))
                 })
             })
             .then_some((back_m, world_from_base, start_q))
@@ -1221,7 +1228,7 @@ pub(crate) async fn prepare(
     };
     if back_m > 0.0 {
         ctx.log_line(format!(
-            "the base stands {back_m:.2} m back so the arm reaches its start and the task's key poses"
+            "the base stands {back_m:.2} m back so the arm reaches its start and the task's key poses clear of its joint limits"
         ));
         let _gate = ctx.motion_gate.lock().await;
         robot.set_base_pose(at(back_m)).wait_async().await?;
@@ -1311,6 +1318,26 @@ fn level_fingers(rot: UnitQuaternion<f64>, closing: Vector3<f64>) -> UnitQuatern
 fn heading_rad(r: &UnitQuaternion<f64>) -> f64 {
     let x = r * Vector3::x();
     x.y.atan2(x.x)
+}
+
+/// A key pose the arm reaches only with a joint at its limit (Zora's elbow folded all the
+/// way) is not one it can work in: the incremental steps pin the joint there and lose the
+/// grasp's orientation. Revolute joints keep this far inside their limits (rad).
+const KEY_POSE_LIMIT_MARGIN_RAD: f64 = 0.35;
+
+fn clear_of_limits(chain: &mantis_math::KinematicChain, q: &[f64]) -> bool {
+    chain
+        .joints
+        .iter()
+        .zip(q)
+        .all(|(j, q)| match (j.kind, j.limits) {
+            (mantis_math::JointKind::Revolute, Some([lo, hi]))
+                if hi - lo > 4.0 * KEY_POSE_LIMIT_MARGIN_RAD =>
+            {
+                (lo + KEY_POSE_LIMIT_MARGIN_RAD..=hi - KEY_POSE_LIMIT_MARGIN_RAD).contains(q)
+            }
+            _ => true,
+        })
 }
 
 /// The arm's shoulder (its first revolute joint) in the base frame.
@@ -1514,5 +1541,28 @@ async fn store_task(ctx: &SessionCtx, report: &TeachReport, skill: &Skill) {
     };
     if let Err(e) = records.with(move |store| store.save_model(&model)).await {
         ctx.log_line(format!("task model not stored: {e}"));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_pose_with_a_joint_at_its_limit_is_not_clear_of_limits() {
+        let chain = mantis_math::robots::zora_arm();
+        let mut q = chain.mid_range();
+        assert!(clear_of_limits(&chain, &q));
+        // Zora's elbow (arm_4) folded to its limit, then just inside the margin.
+        let [lo, _] = chain.joints[3].limits.unwrap();
+        q[3] = lo + 0.01;
+        assert!(!clear_of_limits(&chain, &q));
+        q[3] = lo + KEY_POSE_LIMIT_MARGIN_RAD + 0.01;
+        assert!(clear_of_limits(&chain, &q));
+        // PR2's torso is prismatic: its lowest is a fine place to be.
+        let pr2 = mantis_math::robots::pr2_arm(mantis_math::Side::Right);
+        let mut q = pr2.mid_range();
+        q[0] = 0.0;
+        assert!(clear_of_limits(&pr2, &q));
     }
 }
