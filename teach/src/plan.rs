@@ -1951,7 +1951,7 @@ mod tests {
             spheres_tool_m: vec![[0.0, 0.3, 0.0, 0.02]],
         };
         let walls = std::slice::from_ref(&wall);
-        assert!(
+        let plan = |shapes| {
             plan_global(
                 &model,
                 &Planar,
@@ -1960,22 +1960,12 @@ mod tests {
                 walls,
                 &held,
                 &config,
-                &global(vec![])
+                &global(shapes),
             )
-            .is_ok()
-        );
+        };
+        assert!(plan(vec![]).is_ok());
         assert_eq!(
-            plan_global(
-                &model,
-                &Planar,
-                &q0,
-                &objects,
-                walls,
-                &held,
-                &config,
-                &global(vec![shape])
-            )
-            .unwrap_err(),
+            plan(vec![shape]).unwrap_err(),
             TeachError::StartInCollision {
                 obstacle: "wall".into()
             }

@@ -50,6 +50,17 @@ fn line_strips(telemetry: &MemoryTelemetry) -> Vec<String> {
         .collect()
 }
 
+/// The session's log lines.
+fn log_of(engine: &Engine, id: &str) -> Vec<String> {
+    engine
+        .snapshot()
+        .sessions
+        .into_iter()
+        .find(|v| v.info.id == id)
+        .unwrap()
+        .log
+}
+
 fn engine(dir: &std::path::Path, telemetry: Arc<MemoryTelemetry>) -> Arc<Engine> {
     Engine::new(EngineConfig {
         records: Some(Records::open(dir).unwrap()),
@@ -334,12 +345,10 @@ async fn an_operator_records_episodes_that_a_teach_session_then_learns_from() {
         .unwrap();
     let r = report(&engine, &info.id).await;
     assert_eq!(r.trials.len(), 1);
-    let snap = engine.snapshot();
-    let view = snap.sessions.iter().find(|v| v.info.id == info.id).unwrap();
+    let log = log_of(&engine, &info.id);
     assert!(
-        !view.log.iter().any(|l| l.contains("step at")),
-        "the joint constraint did not fit the planner: {:?}",
-        view.log
+        !log.iter().any(|l| l.contains("step at")),
+        "the joint constraint did not fit the planner: {log:?}"
     );
     let info = start(
         &engine,
@@ -468,13 +477,7 @@ async fn an_obstacle_placed_while_the_task_runs_is_avoided_from_then_on() {
     let t = &r.trials[0];
     let d = t.min_obstacle_distance_m.expect("the box was in the scene");
     assert!(d > 0.0, "touched the box: {t:?}");
-    let log = engine
-        .snapshot()
-        .sessions
-        .into_iter()
-        .find(|v| v.info.id == id)
-        .unwrap()
-        .log;
+    let log = log_of(&engine, &id);
     assert!(
         log.iter().any(|l| l.contains("obstacle box placed")),
         "{log:?}"
@@ -528,12 +531,6 @@ async fn zora_stands_back_and_carries_the_mug() {
     let info = start(&engine, s).await.unwrap();
     let r = report(&engine, &info.id).await;
     assert!(r.trials[0].success, "{:?}", r.trials[0]);
-    let log = engine
-        .snapshot()
-        .sessions
-        .into_iter()
-        .find(|v| v.info.id == info.id)
-        .unwrap()
-        .log;
+    let log = log_of(&engine, &info.id);
     assert!(log.iter().any(|l| l.contains("the base stands")), "{log:?}");
 }
