@@ -339,7 +339,10 @@ impl Telemetry for RerunTelemetry {
 
     fn show_layout(&self, layout: Layout) {
         let Some(tx) = &self.tx else { return };
-        if tx.try_send(Command::Layout(layout)).is_err() {
+        // Unlike an event, a layout is sent once and a recording without it opens on the
+        // viewer's heuristics: it waits for room in a queue full of events rather than being
+        // dropped (the worker only ever waits on the SDK, which does not block on I/O).
+        if tx.send(Command::Layout(layout)).is_err() {
             self.overflowed.fetch_add(1, Ordering::Relaxed);
         }
     }

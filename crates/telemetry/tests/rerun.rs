@@ -255,6 +255,50 @@ fn a_burst_beyond_the_queue_never_blocks_and_every_kept_event_reaches_the_file()
     std::fs::remove_dir_all(dir).ok();
 }
 
+/// A layout is sent once: one that comes while the queue is full of events waits for room
+/// instead of being dropped like them.
+#[test]
+fn a_layout_sent_into_a_full_queue_still_reaches_the_file() {
+    use mantis_telemetry::{Layout, LayoutView, ViewKind};
+    let dir = common::scratch_dir("layout-burst");
+    let rrd = dir.join("layout.rrd");
+    let sink = open_sink(&SinkSpec::Save(rrd.clone()), "mantis-test").unwrap();
+    for i in 0..30_000 {
+        sink.log(mantis_telemetry::TelemetryEvent::Scalar {
+            entity: "metrics/burst/s".into(),
+            sim_time_s: f64::from(i) * 1e-3,
+            value: f64::from(i),
+        });
+    }
+    sink.show_layout(Layout {
+        views: vec![LayoutView {
+            kind: ViewKind::TimeSeries,
+            name: "burst".into(),
+            contents: vec!["metrics/burst/**".into()],
+        }],
+    });
+    sink.flush().unwrap();
+    drop(sink);
+    let out = std::process::Command::new(common::python())
+        .args([
+            "-c",
+            "import json, sys\n\
+             from rerun.experimental import RrdReader\n\
+             b = RrdReader(sys.argv[1]).blueprints()\n\
+             print(len(b))",
+        ])
+        .arg(&rrd)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(String::from_utf8_lossy(&out.stdout).trim(), "1");
+    std::fs::remove_dir_all(dir).ok();
+}
+
 #[test]
 fn a_viewer_that_goes_away_makes_flush_fail_not_hang() {
     let dir = common::scratch_dir("gone");
