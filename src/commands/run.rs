@@ -507,6 +507,13 @@ pub fn run(global: &GlobalArgs, args: RunArgs) -> ExitCode {
     if let Err(e) = flushed {
         eprintln!("mantis: telemetry: {e}");
     }
+    // The session never waits for the viewer: say so when the stream is incomplete.
+    let dropped = telemetry.dropped_events();
+    if dropped > 0 {
+        eprintln!(
+            "mantis: telemetry: {dropped} events were dropped (the viewer or file could not keep up); the recording is incomplete"
+        );
+    }
     if info.status == SessionStatus::Failed {
         return super::failure(info.message.unwrap_or_else(|| "session failed".into()));
     }
