@@ -406,12 +406,15 @@ fn console_records_demonstrations_episode_by_episode_in_a_real_terminal() {
     tmux.wait_for("the recording stopped", Duration::from_secs(30), |s| {
         s.contains("record pr2@workshop stopped")
     });
-    let out = Command::new(bin)
-        .args(["--data-dir", data_dir.path().to_str().unwrap()])
-        .args(["store", "demos", "--format", "json"])
-        .output()
-        .unwrap();
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let stored_demos = || -> serde_json::Value {
+        let out = Command::new(bin)
+            .args(["--data-dir", data_dir.path().to_str().unwrap()])
+            .args(["store", "demos", "--format", "json"])
+            .output()
+            .unwrap();
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let v = stored_demos();
     let demos = v["demonstrations"].as_array().unwrap();
     assert_eq!(demos.len(), 1, "{v}");
     assert_eq!(demos[0]["task"], "pick_place");
@@ -449,11 +452,6 @@ fn console_records_demonstrations_episode_by_episode_in_a_real_terminal() {
         s.contains(&format!("deleted 1 demonstration: {id}"))
     });
     tmux.keys(&["q"]);
-    let out = Command::new(bin)
-        .args(["--data-dir", data_dir.path().to_str().unwrap()])
-        .args(["store", "demos", "--format", "json"])
-        .output()
-        .unwrap();
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = stored_demos();
     assert_eq!(v["demonstrations"], serde_json::json!([]), "{v}");
 }
