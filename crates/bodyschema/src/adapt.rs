@@ -13,6 +13,15 @@
 //! quality is installed, so the structure converges within tens of samples and the models
 //! keep improving with every sample (sec. 3.4.1). Engineered edges are never refined away:
 //! with any engineered edge in the tree only the learned edges are refitted.
+//!
+//! A part the camera stops seeing (a jammed joint can leave a link's marker behind another
+//! link for good: not once in the test window) would leave both of its edges without test
+//! samples, and a fault beyond it would go unnoticed while the prediction of everything
+//! after it is wrong. Such an edge is judged through the hidden part instead: the part's pose is inferred from its parent's
+//! observation and the model of the edge into it (assumption: one fault at a time), so the
+//! edge's test is the test of the two-edge path around the hidden part. A flagged path is
+//! repaired on either of its edges (the hidden pose inferred from the other side for the
+//! edge into it), the candidates of both in one order of structural proximity.
 
 use std::collections::VecDeque;
 
@@ -50,6 +59,10 @@ pub struct FlaggedEdge {
     /// Test samples in which both parts were seen.
     pub n_test: usize,
     pub reason: FlagReason,
+    /// Set when `parent` was hidden in the test window: the part whose observation, carried
+    /// through the model of the edge into `parent`, stood in for it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub parent_inferred_from: Option<usize>,
 }
 
 /// A model that took a flagged edge's place.
@@ -167,6 +180,49 @@ struct Judgement {
     n: usize,
 }
 
+/// How edge `e`'s parent would be inferred if hidden: through the edge into it.
+fn fill_parent(schema: &BodySchema, e: usize) -> Option<Fill> {
+    let hidden = schema.edges()[e].parent();
+    let into = schema.edge_into(hidden)?;
+    Some(Fill {
+        hidden,
+        via: schema.edges()[into].clone(),
+    })
+}
+
+/// A hidden part's pose, inferred where the camera did not see it from a neighbour that was
+/// seen and the model of the edge between them.
+#[derive(Clone, Debug)]
+struct Fill {
+    hidden: usize,
+    /// An edge into or out of `hidden`.
+    via: LocalModel,
+}
+
+impl Fill {
+    fn apply(&self, samples: &[Sample]) -> Vec<Sample> {
+        samples
+            .iter()
+            .map(|s| {
+                let mut s = s.clone();
+                if s.observed.get(self.hidden).is_some_and(Option::is_none) {
+                    let inferred = if self.via.child() == self.hidden {
+                        let parent = s.observed.get(self.via.parent()).copied().flatten();
+                        parent.zip(self.via.predict(&s.action)).map(|(p, e)| p * e)
+                    } else {
+                        let child = s.observed.get(self.via.child()).copied().flatten();
+                        child
+                            .zip(self.via.predict(&s.action))
+                            .map(|(c, e)| c * e.inverse())
+                    };
+                    s.observed[self.hidden] = inferred;
+                }
+                s
+            })
+            .collect()
+    }
+}
+
 impl Adaptive {
     /// An adaptive schema for a robot with `n_parts` parts and `n_actions` action signals,
     /// starting from `initial` (e.g. an engineered schema) or from nothing.
@@ -258,6 +314,26 @@ impl Adaptive {
         self.recent.iter().skip(skip).cloned().collect()
     }
 
+    /// The most recent `len` samples, with `fill`'s hidden part inferred where it was not seen.
+    fn view(&self, len: usize, fill: Option<&Fill>) -> Vec<Sample> {
+        let window = self.window(len);
+        match fill {
+            Some(f) => f.apply(&window),
+            None => window,
+        }
+    }
+
+    /// The part of the test window edge `e`'s model is judged on.
+    fn own_window<'a>(&self, e: usize, test: &'a [Sample]) -> &'a [Sample] {
+        let since = self.edge_state[e].judged_from;
+        if since > 0 {
+            let len = (self.step + 1).saturating_sub(since).min(test.len());
+            &test[test.len() - len..]
+        } else {
+            test
+        }
+    }
+
     fn judge(&self, model: &LocalModel, samples: &[Sample]) -> Option<Judgement> {
         let mut errs: Vec<(f64, f64, f64)> = samples
             .iter()
@@ -332,15 +408,28 @@ impl Adaptive {
 
         let test = self.window(self.cfg.test_window);
         let mut flagged = Vec::new();
+        // Per edge judged through its hidden parent: how that parent's pose was inferred.
+        let mut fills: Vec<Option<Fill>> = vec![None; schema.edges().len()];
         for (e, m) in schema.edges().iter().enumerate() {
-            let since = self.edge_state[e].judged_from;
-            let own = if since > 0 {
-                let len = (self.step + 1).saturating_sub(since).min(test.len());
-                &test[test.len() - len..]
-            } else {
-                &test[..]
-            };
-            if let Some(j) = self.judge(m, own) {
+            let mut judged = self.judge(m, self.own_window(e, &test));
+            let mut inferred_from = None;
+            // Only a part gone from the whole window: one seen now and then is judged directly
+            // a few samples later, and a young model would stand in for it badly.
+            if judged.is_none()
+                && let Some(fill) = fill_parent(schema, e)
+                && self
+                    .own_window(e, &test)
+                    .iter()
+                    .all(|s| s.observed.get(fill.hidden).is_some_and(Option::is_none))
+            {
+                let filled = fill.apply(&test);
+                judged = self.judge(m, self.own_window(e, &filled));
+                if judged.is_some() {
+                    inferred_from = Some(fill.via.parent());
+                    fills[e] = Some(fill);
+                }
+            }
+            if let Some(j) = judged {
                 let bound = if self.edge_state[e].flagged_since.is_some() {
                     self.cfg.release_score
                 } else {
@@ -363,6 +452,7 @@ impl Adaptive {
                         mean_orient_error_rad: j.mean_orient_rad,
                         n_test: j.n,
                         reason,
+                        parent_inferred_from: inferred_from,
                     });
                 }
             }
@@ -376,18 +466,20 @@ impl Adaptive {
         // in the history explains them is switched at once: the test window still holds the
         // samples from before a change (a joint freed again), so the flag itself would come
         // only once most of the window shows the change.
-        for e in 0..self.edge_state.len() {
+        for (e, fill) in fills.iter().enumerate() {
             if flagged.iter().any(|f: &FlaggedEdge| f.edge == e) {
                 continue;
             }
-            if let Some(r) = self.early_recall(e, &test) {
+            let filled = fill.as_ref().map(|f| f.apply(&test));
+            if let Some(r) = self.early_recall(e, filled.as_deref().unwrap_or(&test)) {
                 result.replacements.push(r);
             }
         }
         let patience_over = self.invalid_steps + 1 >= self.cfg.patience_steps;
         let mut still_invalid = 0;
         for f in &flagged {
-            match self.replace(f, &test, patience_over) {
+            let fill = fills[f.edge].take();
+            match self.replace(f, fill.as_ref(), patience_over) {
                 Some(r) => result.replacements.push(r),
                 None => still_invalid += 1,
             }
@@ -581,33 +673,75 @@ impl Adaptive {
         })
     }
 
-    /// Tries to replace a flagged edge; `Some` if a valid model took its place.
+    /// Tries to replace a flagged edge; `Some` if a valid model took its place. An edge judged
+    /// through its hidden parent (`fill`) stands for the path around that part: the edge into
+    /// the hidden part is a replacement site too, its child then inferred from the other side.
     fn replace(
         &mut self,
         f: &FlaggedEdge,
-        test: &[Sample],
+        fill: Option<&Fill>,
         patience_over: bool,
     ) -> Option<Replacement> {
+        let mut sites = vec![(f.clone(), fill.cloned())];
+        if let (Some(fill), Some(schema)) = (fill, self.schema.as_ref())
+            && let Some(into) = schema.edge_into(fill.hidden)
+        {
+            let m = &schema.edges()[into];
+            sites.push((
+                FlaggedEdge {
+                    edge: into,
+                    parent: m.parent(),
+                    child: m.child(),
+                    actions: m.actions().to_vec(),
+                    parent_inferred_from: None,
+                    ..f.clone()
+                },
+                Some(Fill {
+                    hidden: fill.hidden,
+                    via: schema.edges()[f.edge].clone(),
+                }),
+            ));
+        }
+        // Every site is judged and trained on the samples since the flag.
+        let since = self.edge_state[f.edge].flagged_since;
+        for (site, _) in &sites[1..] {
+            self.edge_state[site.edge].flagged_since = since;
+        }
+        let replaced = sites
+            .iter()
+            .find_map(|(site, fill)| self.recall(site, fill.as_ref()))
+            .or_else(|| patience_over.then(|| self.train(f.edge, &sites)).flatten());
+        for (site, _) in &sites[1..] {
+            if replaced.as_ref().is_none_or(|r| r.edge != site.edge) {
+                self.edge_state[site.edge].flagged_since = None;
+            }
+        }
+        replaced
+    }
+
+    /// Recalls a model of the history for a flagged edge, judged on the samples since the edge
+    /// was flagged in which both its parts were seen (at least `min_test_samples` of them,
+    /// within the test window), since the older part of the test window shows the body
+    /// before the change.
+    fn recall(&mut self, f: &FlaggedEdge, fill: Option<&Fill>) -> Option<Replacement> {
         let since = self.edge_state[f.edge].flagged_since.unwrap_or(self.step);
         let current_id = self.edge_state[f.edge].history_id;
-        // Recall, judged on the samples since the edge was flagged in which both its parts
-        // were seen (at least `min_test_samples` of them, within the test window), since the
-        // older part of the test window shows the body before the change.
         let since_len = self.step + 1 - since;
         let seen = |s: &Sample| s.relative(f.parent, f.child).is_some();
-        let window = self.window(self.cfg.test_window);
-        let seen_since = window
+        let test = self.view(self.cfg.test_window, fill);
+        let seen_since = test
             .iter()
             .rev()
             .take(since_len)
             .filter(|s| seen(s))
             .count();
         let use_len = seen_since.max(self.cfg.min_test_samples);
-        let mut recent: Vec<Sample> = window
-            .into_iter()
+        let mut recent: Vec<Sample> = test
+            .iter()
             .rev()
             .filter(|s| seen(s))
             .take(use_len)
+            .cloned()
             .collect();
         recent.reverse();
         let mut best: Option<(f64, usize)> = None;
@@ -622,53 +756,81 @@ impl Adaptive {
                 best = Some((j.score, id));
             }
         }
-        if let Some((_, id)) = best {
-            let model = self.history[id].model.clone();
-            let actions = model.actions().to_vec();
-            self.set_edge(f.edge, model, id);
-            return Some(Replacement {
-                edge: f.edge,
-                parent: f.parent,
-                child: f.child,
-                actions,
-                from_history: true,
-                models_sampled: 0,
-            });
+        let (_, id) = best?;
+        let model = self.history[id].model.clone();
+        let actions = model.actions().to_vec();
+        self.set_edge(f.edge, model, id);
+        Some(Replacement {
+            edge: f.edge,
+            parent: f.parent,
+            child: f.child,
+            actions,
+            from_history: true,
+            models_sampled: 0,
+        })
+    }
+
+    /// New models for the flagged `sites` (one edge, or the two around a hidden part), trained
+    /// on what was recorded since the flag and tried in order of structural proximity d_DBN
+    /// to the model they replace, the simpler first among equals; the first valid one is
+    /// installed. The count of models tried is kept on edge `counted`.
+    fn train(
+        &mut self,
+        counted: usize,
+        sites: &[(FlaggedEdge, Option<Fill>)],
+    ) -> Option<Replacement> {
+        struct Site {
+            train: Vec<Sample>,
+            data: crate::learn::PairData,
+            test: Vec<Sample>,
         }
-        if !patience_over {
-            return None;
+        let schema = self.schema.as_ref()?;
+        let mut prepared = Vec::with_capacity(sites.len());
+        let mut candidates: Vec<(f64, usize, Vec<usize>)> = Vec::new();
+        for (i, (f, fill)) in sites.iter().enumerate() {
+            let since = self.edge_state[f.edge].flagged_since.unwrap_or(self.step);
+            let train_len = (self.step + 1 - since).min(self.cfg.train_window);
+            let train = self.view(train_len, fill.as_ref());
+            let data = pair_data(&train, f.parent, f.child, &self.cfg.learn);
+            let test = self.view(self.cfg.test_window, fill.as_ref());
+            prepared.push(Site { train, data, test });
+            let flagged_model = &schema.edges()[f.edge];
+            candidates.extend(
+                (0..=self.cfg.learn.max_complexity)
+                    .flat_map(|k| subsets(self.shape.n_actions, k))
+                    .map(|subset| {
+                        let probe =
+                            LocalModel::engineered(f.parent, f.child, subset.clone(), |_| {
+                                nalgebra::Isometry3::identity()
+                            });
+                        (probe.proximity(flagged_model), i, subset)
+                    }),
+            );
         }
-        // New models, trained on what was recorded since the edge was flagged.
-        let train_len = (self.step + 1 - since).min(self.cfg.train_window);
-        let train = self.window(train_len);
-        let data = pair_data(&train, f.parent, f.child, &self.cfg.learn);
-        let flagged_model = self.schema.as_ref()?.edges()[f.edge].clone();
-        let mut candidates: Vec<(f64, Vec<usize>)> = (0..=self.cfg.learn.max_complexity)
-            .flat_map(|k| subsets(self.shape.n_actions, k))
-            .map(|subset| {
-                let probe = LocalModel::engineered(f.parent, f.child, subset.clone(), |_| {
-                    nalgebra::Isometry3::identity()
-                });
-                (probe.proximity(&flagged_model), subset)
-            })
-            .collect();
-        // Closest first; among equals, the simpler model.
-        candidates.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.len().cmp(&b.1.len())));
+        // Closest first; among equals, the simpler model, then the flagged edge's own site.
+        candidates.sort_by(|a, b| {
+            b.0.total_cmp(&a.0)
+                .then(a.2.len().cmp(&b.2.len()))
+                .then(a.1.cmp(&b.1))
+        });
         let mut tried = 0;
-        for (_, subset) in candidates {
+        for (_, i, subset) in candidates {
             if tried >= self.cfg.max_models_per_step {
                 break;
             }
-            let Some(c) = fit_local(&train, &data, &subset, &self.cfg.learn) else {
+            let (f, site) = (&sites[i].0, &prepared[i]);
+            let Some(c) = fit_local(&site.train, &site.data, &subset, &self.cfg.learn) else {
                 continue;
             };
             tried += 1;
-            self.edge_state[f.edge].models_sampled += 1;
-            let ok = self.judge(&c.model, test).is_some_and(|j| j.score <= 1.0)
+            self.edge_state[counted].models_sampled += 1;
+            let ok = self
+                .judge(&c.model, &site.test)
+                .is_some_and(|j| j.score <= 1.0)
                 && c.model.quality().is_some_and(|q| q.valid);
             if ok {
                 let id = self.remember(c.model.clone(), Origin::Replacement);
-                let sampled = self.edge_state[f.edge].models_sampled;
+                let sampled = self.edge_state[counted].models_sampled;
                 self.set_edge(f.edge, c.model, id);
                 return Some(Replacement {
                     edge: f.edge,

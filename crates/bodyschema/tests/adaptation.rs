@@ -7,7 +7,9 @@ use mantis_bodyschema::experiments::{
 use mantis_bodyschema::rand::SeedableRng;
 use mantis_bodyschema::rand::rngs::StdRng;
 use mantis_bodyschema::synthetic::{CameraNoise, Fault, SyntheticRobot};
-use mantis_bodyschema::{AdaptConfig, Adaptive, LearnConfig, LearnError, Origin, Regressor};
+use mantis_bodyschema::{
+    AdaptConfig, Adaptive, FlaggedEdge, LearnConfig, LearnError, Origin, Regressor, Replacement,
+};
 
 fn few_runs(kind: FaultKind) -> RecoverySpec {
     RecoverySpec {
@@ -287,4 +289,136 @@ fn the_engineered_model_is_back_within_a_few_samples_of_a_freed_joint() {
     }
     eprintln!("engineered model back after {back:?} samples");
     assert!(back.is_some_and(|t| t <= 6), "{back:?}");
+}
+
+/// Mean error of the leaf's predicted position on fresh actions of `robot`.
+fn leaf_error(adaptive: &Adaptive, robot: &SyntheticRobot, rng: &mut StdRng) -> f64 {
+    let leaf = robot.n_parts - 1;
+    let schema = adaptive.schema().unwrap();
+    (0..20)
+        .map(|_| {
+            let q = robot.random_action(rng);
+            let truth = robot.root_from_parts(&q)[leaf].translation.vector;
+            (truth - schema.predict(&q, leaf).unwrap().translation.vector).norm()
+        })
+        .sum::<f64>()
+        / 20.0
+}
+
+/// Pushes `n` samples of `robot` seen by `camera`; the flagged edges and replacements.
+fn live(
+    adaptive: &mut Adaptive,
+    robot: &SyntheticRobot,
+    camera: &CameraNoise,
+    n: usize,
+    rng: &mut StdRng,
+) -> (Vec<FlaggedEdge>, Vec<Replacement>, bool) {
+    let (mut flagged, mut replaced, mut valid) = (Vec::new(), Vec::new(), false);
+    for _ in 0..n {
+        let a = robot.random_action(rng);
+        let step = adaptive.push(robot.observe(&a, camera, rng)).unwrap();
+        flagged.extend(step.flagged);
+        replaced.extend(step.replacements);
+        valid = step.valid;
+    }
+    (flagged, replaced, valid)
+}
+
+/// The 4-DOF arm from its engineered schema with a quiet camera and tight flag bounds; the
+/// camera as it sees all parts, and as it sees all but part 2.
+fn four_dof_with_part_2_hidden() -> (SyntheticRobot, Adaptive, CameraNoise, CameraNoise) {
+    let robot = SyntheticRobot::four_dof();
+    let sigma = (0.005, 0.5f64.to_radians());
+    let seen = CameraNoise::gaussian(sigma.0, sigma.1);
+    let hidden = CameraNoise {
+        occluded: vec![2],
+        ..seen.clone()
+    };
+    let cfg = AdaptConfig {
+        learn: LearnConfig {
+            sigma_pos_m: sigma.0,
+            sigma_orient_rad: sigma.1,
+            ..LearnConfig::default()
+        },
+        flag_pos_m: 0.03,
+        flag_orient_rad: 5f64.to_radians(),
+        ..AdaptConfig::default()
+    };
+    let engineered = robot.engineered_schema().unwrap();
+    let adaptive = Adaptive::new(robot.n_parts, robot.n_actions, Some(engineered), cfg).unwrap();
+    (robot, adaptive, seen, hidden)
+}
+
+#[test]
+fn a_fault_behind_a_marker_that_went_out_of_sight_is_found_through_the_hidden_part() {
+    // A jammed joint can hide a link's marker for good: both of its edges then lack test
+    // samples, and without the path around it the fault would go unnoticed.
+    let (robot, mut adaptive, seen, hidden) = four_dof_with_part_2_hidden();
+    let mut rng = StdRng::seed_from_u64(31);
+    let (flagged, _, valid) = live(&mut adaptive, &robot, &seen, 20, &mut rng);
+    assert!(flagged.is_empty() && valid);
+
+    // q3 (part 2 → 3) jams and part 2 disappears with it.
+    let jammed = robot.with_fault(&Fault::BlockedJoint {
+        action: 2,
+        at_rad: 0.9,
+    });
+    let before = leaf_error(&adaptive, &jammed, &mut rng);
+    let (flagged, replaced, valid) = live(&mut adaptive, &jammed, &hidden, 40, &mut rng);
+    assert!(!flagged.is_empty(), "the fault went unnoticed");
+    assert!(
+        flagged
+            .iter()
+            .all(|f| (f.parent, f.child, f.parent_inferred_from) == (2, 3, Some(1))),
+        "{flagged:?}"
+    );
+    assert!(
+        replaced
+            .iter()
+            .any(|r| (r.parent, r.child) == (2, 3) && !r.from_history),
+        "{replaced:?}"
+    );
+    assert!(valid);
+    let after = leaf_error(&adaptive, &jammed, &mut rng);
+    assert!(before > 0.1 && after < 0.02, "{before} → {after}");
+
+    // Freed and seen again: the engineered model comes back; jammed and hidden again: the
+    // model learned for it is recalled through the hidden part.
+    let (_, replaced, valid) = live(&mut adaptive, &robot, &seen, 30, &mut rng);
+    assert!(
+        valid && replaced.iter().any(|r| r.from_history),
+        "{replaced:?}"
+    );
+    assert!(leaf_error(&adaptive, &robot, &mut rng) < 1e-6);
+    let (_, replaced, valid) = live(&mut adaptive, &jammed, &hidden, 15, &mut rng);
+    assert!(
+        valid
+            && replaced
+                .iter()
+                .all(|r| (r.parent, r.child, r.from_history) == (2, 3, true)),
+        "{replaced:?}"
+    );
+    assert!(leaf_error(&adaptive, &jammed, &mut rng) < 0.02);
+}
+
+#[test]
+fn a_fault_on_the_edge_into_a_hidden_part_is_repaired_from_the_child_side() {
+    let (robot, mut adaptive, _, hidden) = four_dof_with_part_2_hidden();
+    let mut rng = StdRng::seed_from_u64(32);
+    // q2 (part 1 → 2) jams; part 2 is not seen.
+    let jammed = robot.with_fault(&Fault::BlockedJoint {
+        action: 1,
+        at_rad: -0.6,
+    });
+    let before = leaf_error(&adaptive, &jammed, &mut rng);
+    let (flagged, replaced, valid) = live(&mut adaptive, &jammed, &hidden, 45, &mut rng);
+    assert!(!flagged.is_empty() && !replaced.is_empty(), "{flagged:?}");
+    // The jammed joint's own edge is refitted (a constant), not the edge beyond it.
+    assert!(
+        replaced.iter().all(|r| (r.parent, r.child) == (1, 2)),
+        "{replaced:?}"
+    );
+    assert!(valid);
+    let after = leaf_error(&adaptive, &jammed, &mut rng);
+    assert!(before > 0.1 && after < 0.02, "{before} → {after}");
 }

@@ -150,8 +150,15 @@ impl Learner {
             .flagged
             .iter()
             .map(|f| {
+                let through = f.parent_inferred_from.map_or(String::new(), |from| {
+                    format!(
+                        " ({} unseen, its pose inferred from {} and the model between them)",
+                        name(f.parent),
+                        name(from)
+                    )
+                });
                 format!(
-                    "{} -> {} flagged ({:?}): mean error {:.1} mm / {:.1}° on {} test samples, bounds {:.1} mm / {:.1}°",
+                    "{} -> {} flagged ({:?}){through}: mean error {:.1} mm / {:.1}° on {} test samples, bounds {:.1} mm / {:.1}°",
                     name(f.parent),
                     name(f.child),
                     f.reason,
