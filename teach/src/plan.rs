@@ -578,7 +578,7 @@ fn gated_out(
     model: &TaskModel,
     t_s: f64,
     objects: &[(String, [f64; 3])],
-    is_held: &dyn Fn(&str) -> bool,
+    left_out: &dyn Fn(&str) -> bool,
     config: &PlannerConfig,
 ) -> Result<Vec<String>> {
     let Some(gate) = config.consensus_gate_chi2 else {
@@ -586,7 +586,7 @@ fn gated_out(
     };
     let mut active: Vec<(String, Vector3<f64>, Vector3<f64>)> = Vec::new();
     for c in &model.constraints {
-        if c.kind != ConstraintKind::ObjectRelative || is_held(&c.name) {
+        if c.kind != ConstraintKind::ObjectRelative || left_out(&c.name) {
             continue;
         }
         let obj = find_object(objects, &c.name)?;
@@ -636,7 +636,7 @@ fn combined_step(
     q: &[f64],
     kin: &dyn Kinematics,
     objects: &[(String, [f64; 3])],
-    is_held: &dyn Fn(&str) -> bool,
+    left_out: &dyn Fn(&str) -> bool,
     obstacles: &[Obstacle],
     config: &PlannerConfig,
 ) -> Result<Combined> {
@@ -646,12 +646,12 @@ fn combined_step(
     let x = pose.translation.vector;
     let x = DVector::from_column_slice(x.as_slice());
     let qv = DVector::from_column_slice(q);
-    let gated = gated_out(model, t_s, objects, is_held, config)?;
+    let gated = gated_out(model, t_s, objects, left_out, config)?;
     let mut terms = Vec::new();
     for c in &model.constraints {
         match c.kind {
             ConstraintKind::ObjectRelative => {
-                if is_held(&c.name) || gated.contains(&c.name) {
+                if left_out(&c.name) || gated.contains(&c.name) {
                     continue;
                 }
                 let obj = v3(*find_object(objects, &c.name)?);
@@ -739,6 +739,7 @@ pub struct Incremental {
     model: TaskModel,
     config: PlannerConfig,
     held: Option<String>,
+    focus: Option<String>,
 }
 
 impl Incremental {
@@ -749,6 +750,7 @@ impl Incremental {
             model: model.clone(),
             config,
             held: None,
+            focus: None,
         })
     }
 
@@ -760,6 +762,28 @@ impl Incremental {
     /// hand), or `None`.
     pub fn set_held(&mut self, name: Option<&str>) {
         self.held = name.map(str::to_owned);
+    }
+
+    /// While set, of the object constraints only this object's guides the hand (with the
+    /// orientation hold, the obstacles and the prior): the last approach to what the gripper
+    /// is about to take or put down closes in on that object alone. A product of Gaussians
+    /// weighs an object that did not matter then by its variance only, and one that moved
+    /// little between the demonstrations (the table the mug stood on) pulls the hand by its
+    /// displacement in the new layout: a centimetre or two, enough for fingers with a few
+    /// millimetres to spare around the mug to land on its rim.
+    pub fn set_focus(&mut self, name: Option<&str>) {
+        self.focus = name.map(str::to_owned);
+    }
+
+    pub fn focus(&self) -> Option<&str> {
+        self.focus.as_deref()
+    }
+
+    /// Object constraints left out now: the held object's, and all but the focus's.
+    fn skipped(&self) -> impl Fn(&str) -> bool + '_ {
+        move |name: &str| {
+            self.held.as_deref() == Some(name) || self.focus.as_deref().is_some_and(|f| f != name)
+        }
     }
 
     /// Changes the orientation the tool keeps from now on (e.g. a grasp that may turn about
@@ -775,15 +799,9 @@ impl Incremental {
         t_s: f64,
         objects: &[(String, [f64; 3])],
     ) -> Result<Option<[f64; 3]>> {
-        let held = self.held.clone();
-        let gated = gated_out(
-            &self.model,
-            t_s,
-            objects,
-            &|n| held.as_deref() == Some(n),
-            &self.config,
-        )?;
-        let skip = |n: &str| held.as_deref() == Some(n) || gated.iter().any(|g| g == n);
+        let skipped = self.skipped();
+        let gated = gated_out(&self.model, t_s, objects, &skipped, &self.config)?;
+        let skip = |n: &str| skipped(n) || gated.iter().any(|g| g == n);
         Ok(
             ideal_tool_position(&self.model, t_s, objects, &skip, &self.config)?
                 .map(|p| [p.x, p.y, p.z]),
@@ -808,15 +826,14 @@ impl Incremental {
     ) -> Result<Vec<f64>> {
         check_q(kin, q_rad)?;
         let limits = checked_limits(kin)?;
-        let held = self.held.clone();
-        let is_held = |name: &str| held.as_deref() == Some(name);
+        let skipped = self.skipped();
         let c = combined_step(
             &self.model,
             t_s,
             q_rad,
             kin,
             objects,
-            &is_held,
+            &skipped,
             obstacles,
             &self.config,
         )?;
@@ -1697,6 +1714,49 @@ mod tests {
             inc.step(0.5, &q[..2], &Planar, &objects, &[]),
             Err(TeachError::DimensionMismatch { .. })
         ));
+    }
+
+    #[test]
+    fn a_focus_leaves_the_other_objects_out_of_the_approach() {
+        use crate::constraints::ConstraintModel;
+        // The mug's demand is tight, the table's loose and 6 cm from it (within the consensus
+        // gate): the product lands 5 mm off the mug, the focus on it.
+        let time_s: Vec<f64> = (0..=10).map(|k| k as f64 * 0.1).collect();
+        let object = |name: &str, var: f64| ConstraintModel {
+            name: name.into(),
+            kind: ConstraintKind::ObjectRelative,
+            time_s: time_s.clone(),
+            mean: DMatrix::zeros(11, 3),
+            variance: DMatrix::from_element(11, 3, var),
+        };
+        let model = TaskModel {
+            time_s: time_s.clone(),
+            demonstrations: 4,
+            constraints: vec![object("mug", 1e-5), object("table", 1e-3)],
+        };
+        let objects = vec![
+            ("mug".to_string(), [0.5, 1.5, 0.0]),
+            ("table".to_string(), [0.56, 1.5, 0.0]),
+        ];
+        let mut inc = Incremental::new(&model, PlannerConfig::default()).unwrap();
+        let fused = inc.target_position(0.5, &objects).unwrap().unwrap();
+        assert!(fused[0] > 0.503 && fused[0] < 0.51, "{fused:?}");
+        inc.set_focus(Some("mug"));
+        assert_eq!(inc.focus(), Some("mug"));
+        let focused = inc.target_position(0.5, &objects).unwrap().unwrap();
+        assert!((focused[0] - 0.5).abs() < 1e-9, "{focused:?}");
+        // The steps follow the focus: the hand ends on the mug.
+        let mut q = vec![0.2, 0.5, 0.0];
+        for _ in 0..80 {
+            q = inc.step(0.5, &q, &Planar, &objects, &[]).unwrap();
+        }
+        let x = Planar.tool_pose(&q).translation.vector;
+        assert!(
+            (x.x - 0.5).abs() < 5e-3 && (x.y - 1.5).abs() < 5e-3,
+            "{x:?}"
+        );
+        inc.set_focus(None);
+        assert_eq!(inc.target_position(0.5, &objects).unwrap().unwrap(), fused);
     }
 
     #[test]

@@ -1009,6 +1009,9 @@ impl Teach {
                 min_obstacle_m = Some(min_obstacle_m.map_or(dm, |m: f64| m.min(dm)));
             }
             let want_closed = skill.gripper_closed_at(t);
+            // Local steps only: a global plan is followed as planned, but the steps that bring
+            // the hand to a grasp it waits for close in the same way.
+            local.set_focus(if closed { None } else { grasp_focus(skill, t) }.as_deref());
             let mut advance = true;
             if want_closed != closed {
                 // Grasp and release where the task wants the hand, not merely when.
@@ -1434,6 +1437,27 @@ fn fit_baseline(skill: &Skill, recs: &[Recording]) -> Result<TpGmm, SessionEnd> 
     mantis_teach::fit_tpgmm(&demos, &config).map_err(|e| teach_error("planner", e))
 }
 
+/// How long before the gripper closes the hand closes in on what it is to take alone (task
+/// time, s): the teacher's last approach, the descent onto the mug, takes 0.9 s.
+const APPROACH_S: f64 = 1.0;
+
+/// The object the hand closes in on at task time `t_s` with the gripper open: with a grasp
+/// within [`APPROACH_S`], the object constraint most relevant when it closes; `None`
+/// otherwise. Only grasps: focusing the descent of a place on the table alone let PR2's hand
+/// drift off while it lowered the mug (5 of 60 trials misplaced, none with the product).
+fn grasp_focus(skill: &Skill, t_s: f64) -> Option<String> {
+    const SCAN_S: f64 = 0.05;
+    let closes_s = (0..=(APPROACH_S / SCAN_S).round() as usize)
+        .map(|i| t_s + i as f64 * SCAN_S)
+        .find(|&t| skill.gripper_closed_at(t))?;
+    skill
+        .relevance(closes_s)
+        .into_iter()
+        .filter(|(n, _)| skill.objects.contains(n))
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(n, _)| n)
+}
+
 /// What the simulation did, judged by the task's criterion.
 fn score(
     opts: &TeachOptions,
@@ -1547,6 +1571,35 @@ async fn store_task(ctx: &SessionCtx, report: &TeachReport, skill: &Skill) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_approach_to_a_grasp_focuses_on_the_mug() {
+        use mantis_teach::{LayoutRanges, TeacherConfig, demonstrate, random_layout};
+        let recs: Vec<Recording> = (0..4)
+            .map(|i| {
+                let layout = random_layout(TaskKind::PickPlace, &LayoutRanges::default(), 10 + i);
+                demonstrate(
+                    TaskKind::PickPlace,
+                    &layout,
+                    &TeacherConfig::default(),
+                    100 + i,
+                )
+                .unwrap()
+            })
+            .collect();
+        let skill =
+            mantis_teach::learn_skill(TaskKind::PickPlace, &recs, &SkillConfig::default()).unwrap();
+        let closes_s = skill
+            .model
+            .time_s
+            .iter()
+            .copied()
+            .find(|&t| skill.gripper_closed_at(t))
+            .unwrap();
+        assert_eq!(grasp_focus(&skill, closes_s - 0.5).as_deref(), Some("mug"));
+        assert_eq!(grasp_focus(&skill, closes_s - APPROACH_S - 0.2), None);
+        assert_eq!(grasp_focus(&skill, 0.0), None);
+    }
 
     #[test]
     fn a_pose_with_a_joint_at_its_limit_is_not_clear_of_limits() {
