@@ -235,6 +235,14 @@ pub struct PlannerConfig {
     /// σ of the weak prior "stay at the current q" (rad per step): makes the product of
     /// Gaussians invertible in the arm's null space without moving its optimum.
     pub joint_prior_sigma_rad: f64,
+    /// Joints closer than this to a limit get a Gaussian on their step that pushes them back
+    /// to this margin (σ the margin, rad), so the arm's redundancy keeps them off their
+    /// stops: a step clamped at a stop turns the rest of the motion aside (PR2's wrist at its
+    /// stop turned the hand's rise after a place into a sweep that tipped the mug). Used by
+    /// the incremental steps; the roadmap of [`plan_global`] keeps its samples within the
+    /// limits itself. `None`: off (the thesis's product).
+    #[serde(default = "default_joint_limit_margin")]
+    pub joint_limit_margin_rad: Option<f64>,
     /// Consensus gate (squared Mahalanobis distance, 3 degrees of freedom): an object
     /// constraint whose demanded tool position contradicts the product of the others by
     /// more than this is left out of the step. A Gaussian product weighs a far-off demand
@@ -243,6 +251,11 @@ pub struct PlannerConfig {
     /// the hand by its full displacement times a small weight: with the tables swapped,
     /// 1.2 m × 2 % = 3-5 cm off the mug. `None`: the plain product of the thesis.
     pub consensus_gate_chi2: Option<f64>,
+}
+
+#[allow(clippy::unnecessary_wraps)]
+fn default_joint_limit_margin() -> Option<f64> {
+    Some(0.4)
 }
 
 impl Default for PlannerConfig {
@@ -262,6 +275,7 @@ impl Default for PlannerConfig {
             influence_m: 0.15,
             max_joint_step_rad: 0.1,
             joint_prior_sigma_rad: 1.0,
+            joint_limit_margin_rad: default_joint_limit_margin(),
             // χ²(3) at 99.9 %.
             consensus_gate_chi2: Some(16.27),
         }
@@ -294,6 +308,9 @@ impl PlannerConfig {
         }
         positive("max_joint_step_rad", self.max_joint_step_rad)?;
         positive("joint_prior_sigma_rad", self.joint_prior_sigma_rad)?;
+        if let Some(m) = self.joint_limit_margin_rad {
+            positive("joint_limit_margin_rad", m)?;
+        }
         if let Some(g) = self.consensus_gate_chi2 {
             positive("consensus_gate_chi2", g)?;
         }
@@ -628,6 +645,42 @@ fn gated_out(
     Ok(out)
 }
 
+/// Per joint closer than `margin_rad` to a limit, a Gaussian on its step with the missing
+/// margin as mean (toward the middle of a range narrower than two margins) and the margin as
+/// σ (see [`PlannerConfig::joint_limit_margin_rad`]).
+fn limit_terms(q: &[f64], limits: &[(f64, f64)], margin_rad: f64) -> Vec<InformationTerm> {
+    let n = q.len();
+    let precision = 1.0 / (margin_rad * margin_rad);
+    q.iter()
+        .zip(limits)
+        .enumerate()
+        .filter_map(|(j, (&qj, &(lo, hi)))| {
+            // A range narrower than two margins: toward its middle.
+            let push = if hi - lo < 2.0 * margin_rad {
+                let mid = 0.5 * (lo + hi);
+                if (qj - mid).abs() < 1e-12 {
+                    return None;
+                }
+                mid - qj
+            } else if qj - lo < margin_rad {
+                margin_rad - (qj - lo)
+            } else if hi - qj < margin_rad {
+                -(margin_rad - (hi - qj))
+            } else {
+                return None;
+            };
+            let mut p = DMatrix::<f64>::zeros(n, n);
+            p[(j, j)] = precision;
+            let mut information = DVector::<f64>::zeros(n);
+            information[j] = push * precision;
+            Some(InformationTerm {
+                precision: p,
+                information,
+            })
+        })
+        .collect()
+}
+
 /// Eq. 8.17-8.26 at one configuration: N(q̂, Σ̂) of the next step.
 #[allow(clippy::too_many_arguments)]
 fn combined_step(
@@ -683,6 +736,9 @@ fn combined_step(
         terms.push(term);
     }
     terms.extend(obstacle_terms(kin, q, obstacles, config)?);
+    if let Some(margin) = config.joint_limit_margin_rad {
+        terms.extend(limit_terms(q, &kin.limits_rad(), margin));
+    }
     fuse_at(&qv, &terms, config.joint_prior_sigma_rad)
 }
 
@@ -1379,6 +1435,10 @@ pub fn plan_global(
     let [over_path, around_path] = detours(&ideal_path, &path_margins, &hulls);
     let guides = [&ideal_path, &over_path, &around_path];
     let ahead_steps = (global.lookahead_s / config.dt_s).round() as usize;
+    let roadmap_config = PlannerConfig {
+        joint_limit_margin_rad: None,
+        ..config.clone()
+    };
 
     let mut layers: Vec<Vec<Node>> = vec![vec![Node {
         q: DVector::from_column_slice(q0_rad),
@@ -1408,7 +1468,7 @@ pub fn plan_global(
                     objects,
                     &is_held,
                     &[],
-                    config,
+                    &roadmap_config,
                 )
             })
             .collect::<Result<Vec<_>>>()?;
@@ -1690,7 +1750,12 @@ mod tests {
     #[test]
     fn incremental_step_is_limited_and_errors_name_the_missing_object() {
         let model = point_task(0.0);
-        let mut inc = Incremental::new(&model, PlannerConfig::default()).unwrap();
+        // Without the push off the limits (q3 = 0.1 is within 0.4 rad of its ±0.2).
+        let config = PlannerConfig {
+            joint_limit_margin_rad: None,
+            ..PlannerConfig::default()
+        };
+        let mut inc = Incremental::new(&model, config).unwrap();
         let q = [0.3, 0.4, 0.1];
         let objects = vec![("goal".to_string(), [-1.0, 1.5, 0.0])];
         let next = inc.step(0.5, &q, &Planar, &objects, &[]).unwrap();
@@ -1714,6 +1779,29 @@ mod tests {
             inc.step(0.5, &q[..2], &Planar, &objects, &[]),
             Err(TeachError::DimensionMismatch { .. })
         ));
+    }
+
+    #[test]
+    fn a_joint_near_its_limit_is_pushed_back_to_the_margin() {
+        let limits = [(-1.0, 1.0), (-1.0, 1.0)];
+        let terms = limit_terms(&[0.0, 0.9], &limits, 0.4);
+        assert_eq!(terms.len(), 1);
+        assert!((terms[0].precision[(1, 1)] - 1.0 / 0.16).abs() < 1e-9);
+        // Mean step −0.3 rad: back to 0.6, 0.4 from the limit.
+        assert!((terms[0].information[1] / terms[0].precision[(1, 1)] + 0.3).abs() < 1e-12);
+        assert!(limit_terms(&[-0.95, 0.0], &limits, 0.4)[0].information[0] > 0.0);
+        assert!(limit_terms(&[0.0, 0.0], &limits, 0.4).is_empty());
+        // With nothing else to do, a held arm's joint near its stop moves off it and no other.
+        let mut inc = Incremental::new(&point_task(0.0), PlannerConfig::default()).unwrap();
+        inc.set_held(Some("goal"));
+        let next = inc.step(0.5, &[0.3, 0.4, 0.15], &Planar, &[], &[]).unwrap();
+        assert_eq!(&next[..2], &[0.3, 0.4]);
+        assert!(next[2] < 0.15, "{next:?}");
+        let bad = PlannerConfig {
+            joint_limit_margin_rad: Some(0.0),
+            ..PlannerConfig::default()
+        };
+        assert!(bad.validate().is_err());
     }
 
     #[test]
