@@ -408,8 +408,9 @@ impl Adaptive {
 
         let test = self.window(self.cfg.test_window);
         let mut flagged = Vec::new();
-        // Per edge judged through its hidden parent: how that parent's pose was inferred.
-        let mut fills: Vec<Option<Fill>> = vec![None; schema.edges().len()];
+        // Per edge judged through its hidden parent: how that parent's pose was inferred, and
+        // the test window with it.
+        let mut fills: Vec<Option<(Fill, Vec<Sample>)>> = vec![None; schema.edges().len()];
         for (e, m) in schema.edges().iter().enumerate() {
             let mut judged = self.judge(m, self.own_window(e, &test));
             let mut inferred_from = None;
@@ -426,7 +427,7 @@ impl Adaptive {
                 judged = self.judge(m, self.own_window(e, &filled));
                 if judged.is_some() {
                     inferred_from = Some(fill.via.parent());
-                    fills[e] = Some(fill);
+                    fills[e] = Some((fill, filled));
                 }
             }
             if let Some(j) = judged {
@@ -470,15 +471,15 @@ impl Adaptive {
             if flagged.iter().any(|f: &FlaggedEdge| f.edge == e) {
                 continue;
             }
-            let filled = fill.as_ref().map(|f| f.apply(&test));
-            if let Some(r) = self.early_recall(e, filled.as_deref().unwrap_or(&test)) {
+            let window = fill.as_ref().map_or(&test[..], |(_, filled)| &filled[..]);
+            if let Some(r) = self.early_recall(e, window) {
                 result.replacements.push(r);
             }
         }
         let patience_over = self.invalid_steps + 1 >= self.cfg.patience_steps;
         let mut still_invalid = 0;
         for f in &flagged {
-            let fill = fills[f.edge].take();
+            let fill = fills[f.edge].take().map(|(fill, _)| fill);
             match self.replace(f, fill.as_ref(), patience_over) {
                 Some(r) => result.replacements.push(r),
                 None => still_invalid += 1,
@@ -626,6 +627,32 @@ impl Adaptive {
         self.schema = Some(schema);
     }
 
+    /// The model of the history for `parent → child` (not the one now on edge `e`) that fits
+    /// `samples` best, if its score is within `bound`.
+    fn best_in_history(
+        &self,
+        e: usize,
+        parent: usize,
+        child: usize,
+        samples: &[Sample],
+        bound: f64,
+    ) -> Option<usize> {
+        let current_id = self.edge_state[e].history_id;
+        let mut best: Option<(f64, usize)> = None;
+        for (id, h) in self.history.iter().enumerate() {
+            if id == current_id || h.model.parent() != parent || h.model.child() != child {
+                continue;
+            }
+            if let Some(j) = self.judge(&h.model, samples)
+                && j.score <= bound
+                && best.is_none_or(|(s, _)| j.score < s)
+            {
+                best = Some((j.score, id));
+            }
+        }
+        best.map(|(_, id)| id)
+    }
+
     /// Recalls a model for edge `e` from the history if the current one fails on the last
     /// `min_test_samples` samples that saw both parts and the recalled one fits them well
     /// (within `release_score`).
@@ -643,20 +670,7 @@ impl Adaptive {
         if self.judge(&m, &recent)?.score <= 1.0 {
             return None;
         }
-        let current_id = self.edge_state[e].history_id;
-        let mut best: Option<(f64, usize)> = None;
-        for (id, h) in self.history.iter().enumerate() {
-            if id == current_id || h.model.parent() != parent || h.model.child() != child {
-                continue;
-            }
-            if let Some(j) = self.judge(&h.model, &recent)
-                && j.score <= self.cfg.release_score
-                && best.is_none_or(|(s, _)| j.score < s)
-            {
-                best = Some((j.score, id));
-            }
-        }
-        let (_, id) = best?;
+        let id = self.best_in_history(e, parent, child, &recent, self.cfg.release_score)?;
         let model = self.history[id].model.clone();
         let actions = model.actions().to_vec();
         // The schema rests on the samples that showed the change.
@@ -725,7 +739,6 @@ impl Adaptive {
     /// before the change.
     fn recall(&mut self, f: &FlaggedEdge, fill: Option<&Fill>) -> Option<Replacement> {
         let since = self.edge_state[f.edge].flagged_since.unwrap_or(self.step);
-        let current_id = self.edge_state[f.edge].history_id;
         let since_len = self.step + 1 - since;
         let seen = |s: &Sample| s.relative(f.parent, f.child).is_some();
         let test = self.view(self.cfg.test_window, fill);
@@ -744,19 +757,7 @@ impl Adaptive {
             .cloned()
             .collect();
         recent.reverse();
-        let mut best: Option<(f64, usize)> = None;
-        for (id, h) in self.history.iter().enumerate() {
-            if id == current_id || h.model.parent() != f.parent || h.model.child() != f.child {
-                continue;
-            }
-            if let Some(j) = self.judge(&h.model, &recent)
-                && j.score <= 1.0
-                && best.is_none_or(|(s, _)| j.score < s)
-            {
-                best = Some((j.score, id));
-            }
-        }
-        let (_, id) = best?;
+        let id = self.best_in_history(f.edge, f.parent, f.child, &recent, 1.0)?;
         let model = self.history[id].model.clone();
         let actions = model.actions().to_vec();
         self.set_edge(f.edge, model, id);

@@ -132,15 +132,20 @@ async fn cody_pulls_the_drawer_open_learns_it_and_the_next_opening_has_priors() 
     assert_eq!(report(&engine, &third.id).await.prior_tracks, 0);
 }
 
+/// Cody opening one kitchen object with the default door options.
+fn cody_opens(object: &str, seed: u64) -> SessionSpec {
+    SessionSpec {
+        object: Some(object.into()),
+        door: Some(DoorOptions::default()),
+        seed,
+        ..SessionSpec::new(SessionKind::Door, "cody", "kitchen")
+    }
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn cody_swings_the_left_cabinet_door_open_and_learns_its_hinge() {
     let engine = Engine::new(EngineConfig::default());
-    let spec = SessionSpec {
-        object: Some("cabinet_door_left".into()),
-        door: Some(DoorOptions::default()),
-        ..SessionSpec::new(SessionKind::Door, "cody", "kitchen")
-    };
-    let info = start(&engine, spec).await;
+    let info = start(&engine, cody_opens("cabinet_door_left", 0)).await;
     let r = report(&engine, &info.id).await;
     let t = &r.trials[0];
     // The thesis's criterion for a door: beyond 60°.
@@ -160,13 +165,7 @@ async fn cody_swings_the_left_cabinet_door_open_and_learns_its_hinge() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn cody_follows_the_dishwasher_door_down_with_its_torso_lift() {
     let engine = Engine::new(EngineConfig::default());
-    let spec = SessionSpec {
-        object: Some("dishwasher_door".into()),
-        door: Some(DoorOptions::default()),
-        seed: 4,
-        ..SessionSpec::new(SessionKind::Door, "cody", "kitchen")
-    };
-    let info = start(&engine, spec).await;
+    let info = start(&engine, cody_opens("dishwasher_door", 4)).await;
     let r = report(&engine, &info.id).await;
     let t = &r.trials[0];
     assert!(t.success && t.opened > 60f64.to_radians(), "{t:?}");
