@@ -159,18 +159,37 @@ async fn cody_swings_the_left_cabinet_door_open_and_learns_its_hinge() {
 
 /// The dishwasher door's handle goes down to 0.3 m at 60°, out of the arm's reach from
 /// shoulders at 1.0 m: Cody lowers its torso lift to follow it, and its hook turns with the
-/// learned hinge about the lying bar so the lip stays between bar and panel. (Without
-/// priors, most seeds read the first 40° of this arc as a slide and stop at the force limit:
-/// seed 4 learns the hinge in time.)
+/// learned hinge about the lying bar so the lip stays between bar and panel. On an empty
+/// store (no prior says hinge): seed 0 read the first 40° of this arc as a slide at σ 2 cm,
+/// was pulled into the hinge and stopped at the force limit.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn cody_follows_the_dishwasher_door_down_with_its_torso_lift() {
     let engine = Engine::new(EngineConfig::default());
-    let info = start(&engine, cody_opens("dishwasher_door", 4)).await;
+    let info = start(&engine, cody_opens("dishwasher_door", 0)).await;
     let r = report(&engine, &info.id).await;
+    assert_eq!(r.prior_tracks, 0);
     let t = &r.trials[0];
     assert!(t.success && t.opened > 60f64.to_radians(), "{t:?}");
     assert_eq!(t.model.as_deref(), Some("revolute"), "{t:?}");
-    assert!(t.radius_error_m.unwrap() < 0.03, "{t:?}");
+    assert!(!t.used_prior, "{t:?}");
+    assert!(t.radius_error_m.unwrap() < 0.015, "{t:?}");
+}
+
+/// Seed 4's first ways onto the sliding door's bar leave the hook off it (the handle seen
+/// 4 cm from the cradle): the robot backs out and tries the next way in rather than pulling
+/// an empty hook; and the ways whose sideways slide under the bar would drag the door open
+/// come last, so what opens the door is the pulling (the base sliding along with it).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn cody_hooks_the_sliding_door_again_when_it_sees_the_hook_off_the_bar() {
+    let engine = Engine::new(EngineConfig::default());
+    let info = start(&engine, cody_opens("sliding_door", 4)).await;
+    let r = report(&engine, &info.id).await;
+    let t = &r.trials[0];
+    assert!(t.attempts > 1, "{t:?}");
+    assert!(t.success && t.opened > 0.45, "{t:?}");
+    assert_eq!(t.model.as_deref(), Some("prismatic"), "{t:?}");
+    // The track is the pulling's: at least 40 cm of it at a centimetre per period.
+    assert!(t.samples >= 40, "{t:?}");
 }
 
 #[tokio::test]

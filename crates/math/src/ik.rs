@@ -30,6 +30,14 @@ pub enum IkTarget {
 }
 
 impl IkTarget {
+    /// Where the tool's origin should be (base frame).
+    pub fn position(&self) -> Vector3<f64> {
+        match self {
+            IkTarget::Pose(p) => p.translation.vector,
+            IkTarget::Position(p) | IkTarget::PositionAxis { position: p, .. } => *p,
+        }
+    }
+
     fn is_finite(&self) -> bool {
         match self {
             IkTarget::Pose(p) => p

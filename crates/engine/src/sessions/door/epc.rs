@@ -20,6 +20,10 @@ pub(crate) struct EpcConfig {
     pub hook_gain_m_per_n: f64,
     /// Longest hook term per period, metres.
     pub max_hook_step_m: f64,
+    /// The mechanism term yields to a handle's force against it from this force on, and
+    /// fully at `yield_full_n`, newtons (see [`yield_to`]).
+    pub yield_from_n: f64,
+    pub yield_full_n: f64,
 }
 
 impl Default for EpcConfig {
@@ -29,6 +33,8 @@ impl Default for EpcConfig {
             hook_force_n: 5.0,
             hook_gain_m_per_n: 0.0015,
             max_hook_step_m: 0.004,
+            yield_from_n: 15.0,
+            yield_full_n: 36.0,
         }
     }
 }
@@ -58,6 +64,18 @@ pub(crate) fn mechanism_direction(
     v.try_normalize(1e-9)
 }
 
+/// The unit direction `from` turned towards the unit direction `to` by at most `max_rad`.
+pub(crate) fn turn_towards(from: &Vector3<f64>, to: &Vector3<f64>, max_rad: f64) -> Vector3<f64> {
+    let angle = from.dot(to).clamp(-1.0, 1.0).acos();
+    if angle <= max_rad {
+        return *to;
+    }
+    match from.cross(to).try_normalize(1e-12) {
+        Some(axis) => nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(axis), max_rad) * from,
+        None => *from,
+    }
+}
+
 /// The direction the hook can push the handle with, made perpendicular to the motion: a J
 /// hook presses a bar with its curl, towards the tool's −x; `None` when that direction is
 /// nearly along the motion (then there is nothing to keep).
@@ -80,6 +98,28 @@ pub(crate) fn hook_term(
     let pressing_n = -force_on_tool_n.dot(contact);
     let v = contact * (cfg.hook_gain_m_per_n * (cfg.hook_force_n - pressing_n));
     v.cap_magnitude(cfg.max_hook_step_m)
+}
+
+/// The mechanism term's direction once the mechanism resists it: the part of `direction`
+/// against the handle's force on the tool is taken out, in proportion as the force grows
+/// from `yield_from_n` to `yield_full_n` (after Niemeyer and Slotine's door opening: a
+/// joint's constraint force stands across its motion, so the way it can move lies across
+/// the force). A model that has not seen its path curve yet (a flap's first 40° read as a
+/// slide at the hook's noise) pulls the handle into its hinge; yielding lets the mechanism
+/// turn the hand onto its arc, and the track then shows it. Not normalised: resisted head
+/// on (a locked door), the step shrinks to nothing.
+pub(crate) fn yield_to(
+    direction: &Vector3<f64>,
+    force_on_tool_n: &Vector3<f64>,
+    cfg: &EpcConfig,
+) -> Vector3<f64> {
+    let force_n = force_on_tool_n.norm();
+    if force_n <= cfg.yield_from_n || force_on_tool_n.dot(direction) >= 0.0 {
+        return *direction;
+    }
+    let w = ((force_n - cfg.yield_from_n) / (cfg.yield_full_n - cfg.yield_from_n)).clamp(0.0, 1.0);
+    let f = force_on_tool_n / force_n;
+    direction - f * (f.dot(direction) * w)
 }
 
 /// Eq. 4.57-4.58: the next CEP from the last, the unit mechanism direction and the hook term.
@@ -161,5 +201,39 @@ mod tests {
         assert!(hook_contact_direction(&Vector3::x(), &-Vector3::x()).is_none());
         let next = next_cep(&Vector3::zeros(), &Vector3::x(), &Vector3::zeros(), &cfg);
         assert!((next - Vector3::new(0.01, 0.0, 0.0)).norm() < 1e-15);
+    }
+
+    #[test]
+    fn the_direction_turns_at_most_the_bound_per_period() {
+        let x = Vector3::x();
+        let near = Vector3::new(0.2_f64.cos(), 0.2_f64.sin(), 0.0);
+        assert_eq!(turn_towards(&x, &near, 0.25), near);
+        let far = Vector3::y();
+        let t = turn_towards(&x, &far, 0.25);
+        assert!((t.norm() - 1.0).abs() < 1e-12);
+        assert!((t.dot(&x).acos() - 0.25).abs() < 1e-12, "{t}");
+        assert!(t.y > 0.0 && t.z.abs() < 1e-12, "{t}");
+        // Straight back: no plane to turn in, the direction stays.
+        assert_eq!(turn_towards(&x, &-x, 0.25), x);
+    }
+
+    #[test]
+    fn the_step_yields_to_a_mechanism_that_resists_it() {
+        let cfg = EpcConfig::default();
+        let pull = Vector3::x();
+        // A light door, or one that pushes along: the model's way, unchanged.
+        assert_eq!(yield_to(&pull, &Vector3::new(-10.0, 3.0, 0.0), &cfg), pull);
+        assert_eq!(yield_to(&pull, &Vector3::new(40.0, 0.0, 0.0), &cfg), pull);
+        // A hinge pulling back at 45° with the full force: the step runs across the force,
+        // the way the handle can go, and keeps none of its part against it.
+        let f = Vector3::new(-1.0, -1.0, 0.0).normalize() * cfg.yield_full_n;
+        let d = yield_to(&pull, &f, &cfg);
+        assert!(d.dot(&f).abs() < 1e-12, "{d}");
+        assert!((d - Vector3::new(0.5, -0.5, 0.0)).norm() < 1e-12, "{d}");
+        // Halfway between the thresholds, half of the part against the force is taken out.
+        let f = Vector3::new(-1.0, 0.0, 0.0) * (0.5 * (cfg.yield_from_n + cfg.yield_full_n));
+        assert!((yield_to(&pull, &f, &cfg) - pull * 0.5).norm() < 1e-12);
+        // Head on at the full force (a locked door): nothing left to step.
+        assert!(yield_to(&pull, &(-pull * 50.0), &cfg).norm() < 1e-12);
     }
 }

@@ -24,13 +24,15 @@ pub(crate) const MIN_FIT_SAMPLES: usize = 6;
 
 /// The fit settings of a tool. Tracks are positions of the hand: a hook senses only where
 /// it is; a gripper would sense the handle's orientation too, but it turns only once the
-/// model says the handle turns. σ = 0.02 m for a hook, the low end of the range in which
-/// the thesis found Cody's results unchanged (the simulated hook has no play, and odometry
-/// error shifts a track rather than spreading it); 0.01 m for a gripper's firm grasp.
-pub(crate) fn fit_config(tool: &str, seed: u64) -> FitConfig {
-    let hook = tool == "hook";
+/// model says the handle turns. σ = 0.01 m for a hook as for a gripper: the noise the
+/// simulated hand's track really has (2 mm from the forward model and encoders, the bar's
+/// play in the cradle; odometry error shifts a track rather than spreading it, and the base
+/// moves as commanded while pulling). The thesis's 0.05 m for Cody covered its base's
+/// localization while driving; at 0.02 m a flap's first 40° still read as a slide (a 3 cm
+/// sagitta), and pulled straight it stopped at the force limit on an empty store.
+pub(crate) fn fit_config(_tool: &str, seed: u64) -> FitConfig {
     FitConfig {
-        sigma_pos_m: if hook { 0.02 } else { 0.01 },
+        sigma_pos_m: 0.01,
         sigma_orient_rad: 5f64.to_radians(),
         // The hand moved with the handle, so the part is not rigid; a rigid model would
         // also give the controller no direction to pull in.

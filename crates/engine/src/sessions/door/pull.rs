@@ -25,13 +25,13 @@ use super::learn::{self, Learned, MIN_FIT_SAMPLES, MIN_FIT_TRAVEL_M};
 use super::options::DoorOptions;
 use super::report::{ArticulationModel, DoorEnd, DoorFailure, DoorTrial, SUCCESS_M, SUCCESS_RAD};
 use super::viz;
-use crate::motion::{ee_pose, world_from_base};
+use crate::motion::{ee_pose, world_from_base, world_from_planar_base};
 use crate::session::SessionEnd;
 use crate::sessions::reach::approach::{CHUNK_S, Runner, base_command};
 use crate::sessions::reach::arm::{ArmModel, chain_q, shift, solve};
 use crate::sessions::reach::geometry::base_pose_facing;
 use crate::sessions::reach::handle::{HandleView, NEIGHBOUR_RADIUS_M, distance, neighbours};
-use crate::sessions::reach::hook::HOOK_ATTEMPTS;
+use crate::sessions::reach::hook::{self, HOOK_ATTEMPTS};
 use crate::sessions::reach::placement::plan_reach;
 
 /// Where the robot starts, metres in front of the handle (thesis: about 1 m).
@@ -49,6 +49,12 @@ const STALL_M: f64 = 0.004;
 const STALL_PERIODS: usize = 12;
 /// The equilibrium point never runs further ahead of the hand than this (no wind-up).
 const MAX_LEAD_M: f64 = 0.06;
+/// Most the pulling direction turns per period, radians (a 0.4 m door turns 1.4° per
+/// centimetre).
+const MAX_DIRECTION_TURN_RAD: f64 = 0.25;
+/// Nor further than this across the direction of motion (the hook term's few newtons
+/// need about a centimetre of a soft arm's spring).
+const MAX_SIDE_LEAD_M: f64 = 0.015;
 /// Force on the hand that ends the pulling, newtons, over this many periods in a row.
 const FORCE_LIMIT_N: f64 = 60.0;
 const FORCE_LIMIT_PERIODS: usize = 3;
@@ -172,6 +178,41 @@ fn initial_motion(obj: &ObjectInfo, handle_m: &Vector3<f64>) -> Option<Vector3<f
     }
 }
 
+/// Base steps at most at the pre-grasp when the handle is seen out of the arm's reach.
+const BASE_STEPS: usize = 2;
+/// Odometry error of such a short step, per axis, as a fraction of its length.
+const BASE_STEP_ERROR: f64 = 0.1;
+
+/// `base` moved by (`dx_m`, `dy_m`) in its own frame, heading kept.
+fn moved(base: &BasePose, dx_m: f64, dy_m: f64) -> BasePose {
+    let (c, s) = (base.yaw_rad.cos(), base.yaw_rad.sin());
+    BasePose {
+        x_m: base.x_m + c * dx_m - s * dy_m,
+        y_m: base.y_m + s * dx_m + c * dy_m,
+        yaw_rad: base.yaw_rad,
+    }
+}
+
+/// Looks the robot takes at a handle from close by, averaged.
+const CLOSE_LOOKS: usize = 3;
+
+/// Where the robot sees the handle of `obj` from close by, in its base frame (as the arm's
+/// chain has it): relative to its own body, so the base's odometry error does not enter;
+/// [`CLOSE_LOOKS`] looks with perception error `sigma_m` per axis, averaged.
+fn handle_from_base(
+    d: &mantis_backends::api::RobotDescription,
+    state: &RobotState,
+    obj: &ObjectInfo,
+    rng: &mut StdRng,
+    sigma_m: f64,
+) -> Vector3<f64> {
+    let handle = HandleView::of(d, state, obj).world_from_handle.translation.vector;
+    let noise = (0..CLOSE_LOOKS).fold(Vector3::zeros(), |sum, _| {
+        sum + Vector3::from_fn(|_, _| gaussian(rng, sigma_m))
+    }) / CLOSE_LOOKS as f64;
+    (world_from_base(state).inverse() * Point3::from(handle + noise)).coords
+}
+
 fn object_q(state: &RobotState, name: &str) -> f64 {
     state
         .objects
@@ -261,37 +302,27 @@ pub(crate) async fn open_object(
     } else {
         arm
     };
-    let attempts = if arm.tool == "hook" { HOOK_ATTEMPTS } else { 1 };
-    let plan = (0..attempts).find_map(|attempt| {
-        plan_reach(
-            approach_arm,
-            &seeded,
-            s.base_link_offset,
-            &perceived,
-            &outward,
-            view.bar_axis,
-            &neighbours,
-            attempt,
-            s.seed,
-        )
-    });
-    let Some(plan) = plan else {
+    let ways = if arm.tool == "hook" { HOOK_ATTEMPTS } else { 1 };
+    let plan_from = |first: usize, perceived: &Isometry3<f64>, view: &HandleView| {
+        (first..ways).find_map(|way| {
+            plan_reach(
+                approach_arm,
+                &seeded,
+                s.base_link_offset,
+                perceived,
+                &view.outward,
+                view.bar_axis,
+                Some(pull),
+                &neighbours,
+                way,
+                s.seed,
+            )
+            .map(|p| (way, p))
+        })
+    };
+    let Some(mut next) = plan_from(0, &perceived, &view) else {
         return ended_early(door, r, obj, trial, DoorFailure::Unreachable, t_start).await;
     };
-
-    // Approach: arm pulled in, the base drives, arriving with odometry error.
-    r.move_to(approach_arm, &plan.q_retract).await?;
-    let arrive = BasePose {
-        x_m: plan.base.x_m + gaussian(&mut rng, s.opts.odometry_noise_m),
-        y_m: plan.base.y_m + gaussian(&mut rng, s.opts.odometry_noise_m),
-        yaw_rad: plan.base.yaw_rad + gaussian(&mut rng, s.opts.odometry_noise_deg.to_radians()),
-    };
-    drive_base(r, arrive).await?;
-    if arm.tool == "gripper" {
-        let _ = r.robot.set_gripper(&arm.arm, 0.08).wait_async().await;
-    }
-    r.step(0.2).await?;
-    r.move_to(approach_arm, &plan.q_pre).await?;
     let ft = if arm.tool == "hook" {
         r.d.sensors
             .iter()
@@ -300,42 +331,36 @@ pub(crate) async fn open_object(
     } else {
         None
     };
-    // Tare in free space, at the orientation the hook will keep.
-    let tare = match &ft {
-        Some(name) => Some(r.robot.wrench(name).wait_async().await?),
-        None => None,
-    };
-    door.publish(live(obj, "hooking", None, 0, 0.0));
-    for q in &plan.q_via {
-        r.move_to(approach_arm, q).await?;
-    }
-    let mut state = r.move_to(approach_arm, &plan.q_touch).await?;
-    // Look again (with fresh perception error) and move the hook onto the handle where it
-    // is now: hooking in nudges a free-swinging door.
-    if s.opts.handle_m.is_none() {
-        let mut target = plan.target.clone();
-        let mut q = plan.q_touch.clone();
-        for _ in 0..TOUCH_CORRECTIONS {
-            let now = HandleView::of(&r.d, &state, obj)
-                .world_from_handle
-                .translation
-                .vector
-                + Vector3::from_fn(|_, _| gaussian(&mut rng, s.opts.handle_noise_m));
-            let Some(tool) = ee_pose(&state, &arm.arm) else {
-                break;
-            };
-            let err_world = now - Vector3::from(tool.position_m);
-            if err_world.norm() < TOUCH_TOLERANCE_M {
-                break;
+    // Hooks that the robot sees off the handle after the touch back out and try the next
+    // way in, from where the handle is then.
+    let (plan, tare) = loop {
+        trial.attempts += 1;
+        let (way, mut plan) = next;
+        let (state, q_via, tare) =
+            go_onto(door, r, s, obj, approach_arm, &mut plan, ft.as_deref(), &mut rng).await?;
+        if arm.tool == "hook"
+            && s.opts.handle_m.is_none()
+            && trial.attempts < MAX_HOOKINGS
+            && !hooked(&r.d, &state, obj, approach_arm, &mut rng, s.opts.handle_noise_m)
+        {
+            let now = HandleView::of(&r.d, &state, obj);
+            let mut seen_now = now.world_from_handle;
+            seen_now.translation.vector +=
+                Vector3::from_fn(|_, _| gaussian(&mut rng, s.opts.handle_noise_m));
+            if let Some(again) = plan_from(way + 1, &seen_now, &now) {
+                r.ctx.log_line(format!(
+                    "{}: the hook is not on the handle; backing out to try another way in",
+                    obj.name
+                ));
+                for q in q_via.iter().rev().chain(std::iter::once(&plan.q_pre)) {
+                    r.move_to(approach_arm, q).await?;
+                }
+                next = again;
+                continue;
             }
-            let err_base = plan.world_from_base.inverse().rotation * err_world;
-            target = shift(&target, &err_base);
-            q = match solve(&approach_arm.chain, &target, &q, s.seed) {
-                Ok(sol) | Err(sol) => sol.q,
-            };
-            state = r.move_to(approach_arm, &q).await?;
         }
-    }
+        break (plan, tare);
+    };
     if arm.tool == "gripper" {
         let _ = r.robot.set_gripper(&arm.arm, 0.0).wait_async().await;
         r.step(0.6).await?;
@@ -475,6 +500,135 @@ pub(crate) async fn open_object(
         track: pulled.track,
         fit,
     })
+}
+
+/// The most ways onto a handle one opening tries.
+const MAX_HOOKINGS: usize = 3;
+/// The hook holds the bar when the robot sees it this close to the cradle, across the bar
+/// (metres); along the bar it may sit anywhere between the posts.
+const HOOKED_M: f64 = 0.025;
+
+/// Whether the robot, looking from close by, sees the handle in its hook's cradle: the
+/// handle's position from [`handle_from_base`] in the tool frame of the arm's own forward
+/// model, across the bar (tool x and z: the bar lies along the tool's y).
+fn hooked(
+    d: &mantis_backends::api::RobotDescription,
+    state: &RobotState,
+    obj: &ObjectInfo,
+    arm: &ArmModel,
+    rng: &mut StdRng,
+    sigma_m: f64,
+) -> bool {
+    let seen = handle_from_base(d, state, obj, rng, sigma_m);
+    let Ok(base_from_tool) = arm.chain.fk(&chain_q(arm, state)) else {
+        return true;
+    };
+    let off = base_from_tool.inverse() * Point3::from(seen);
+    off.x.hypot(off.z) <= HOOKED_M
+}
+
+/// Goes onto the handle along `plan`: the arm pulled in, the base drives (arriving with
+/// odometry error), the pre-grasp, a hook's way in corrected from a close look, the touch
+/// and the looks after it. Returns the state at the touch, the waypoints taken and the
+/// force-torque sensor's tare (in free space at the pre-grasp, at the orientation the hook
+/// keeps).
+#[allow(
+    clippy::too_many_arguments,
+    reason = "the trial's setup, object, arm, plan, sensor and noise, each used once"
+)]
+async fn go_onto(
+    door: &Door,
+    r: &mut Runner<'_>,
+    s: &Setup<'_>,
+    obj: &ObjectInfo,
+    arm: &ArmModel,
+    plan: &mut crate::sessions::reach::plan::Plan,
+    ft: Option<&str>,
+    rng: &mut StdRng,
+) -> Result<(Arc<RobotState>, Vec<Vec<f64>>, Option<mantis_backends::api::Wrench>), SessionEnd> {
+    r.move_to(arm, &plan.q_retract).await?;
+    let arrive = BasePose {
+        x_m: plan.base.x_m + gaussian(rng, s.opts.odometry_noise_m),
+        y_m: plan.base.y_m + gaussian(rng, s.opts.odometry_noise_m),
+        yaw_rad: plan.base.yaw_rad + gaussian(rng, s.opts.odometry_noise_deg.to_radians()),
+    };
+    drive_base(r, arrive).await?;
+    if arm.tool == "gripper" {
+        let _ = r.robot.set_gripper(&arm.arm, 0.08).wait_async().await;
+    }
+    r.step(0.2).await?;
+    let mut at_pre = r.move_to(arm, &plan.q_pre).await?;
+    // From the pre-grasp the handle is a hand's length away. Looked at again, relative to
+    // the hand (so the odometry's error drops out; a few looks averaged while the arm holds
+    // still), the hook's way in is moved to where the handle is: its lip passes under the
+    // bar with a couple of centimetres to spare, less than perception and odometry together
+    // are off. Where the moved way is out of the arm's reach (plans stand near the edge of
+    // the workspace), the base steps by the difference and the robot looks again.
+    let mut refined = None;
+    if arm.tool == "hook" && s.opts.handle_m.is_none() {
+        for _ in 0..BASE_STEPS {
+            let seen = handle_from_base(&r.d, &at_pre, obj, rng, s.opts.handle_noise_m);
+            let by = seen - plan.target.position();
+            refined = hook::shifted_way_in(arm, plan, &by, s.seed);
+            if refined.is_some() {
+                break;
+            }
+            let planar = s.base_link_offset.rotation * Vector3::new(by.x, by.y, 0.0);
+            let noise_m = BASE_STEP_ERROR * planar.norm();
+            plan.base = moved(&plan.base, planar.x, planar.y);
+            plan.world_from_base = world_from_planar_base(&plan.base) * s.base_link_offset;
+            let arrive = moved(
+                &at_pre.base,
+                planar.x + gaussian(rng, noise_m),
+                planar.y + gaussian(rng, noise_m),
+            );
+            drive_base(r, arrive).await?;
+            at_pre = r.step(CHUNK_S).await?;
+        }
+    }
+    let (q_via, q_touch, touch_target) = refined.unwrap_or_else(|| {
+        (
+            plan.q_via.clone(),
+            plan.q_touch.clone(),
+            plan.target.clone(),
+        )
+    });
+    let tare = match ft {
+        Some(name) => Some(r.robot.wrench(name).wait_async().await?),
+        None => None,
+    };
+    door.publish(live(obj, "hooking", None, 0, 0.0));
+    for q in &q_via {
+        r.move_to(arm, q).await?;
+    }
+    let mut state = r.move_to(arm, &q_touch).await?;
+    // Look again (with fresh perception error) and move the tool onto the handle where it
+    // is now: hooking in nudges a free-swinging door.
+    if s.opts.handle_m.is_none() {
+        let mut target = touch_target;
+        let mut q = q_touch;
+        for _ in 0..TOUCH_CORRECTIONS {
+            let now = HandleView::of(&r.d, &state, obj)
+                .world_from_handle
+                .translation
+                .vector
+                + Vector3::from_fn(|_, _| gaussian(rng, s.opts.handle_noise_m));
+            let Some(tool) = ee_pose(&state, &arm.arm) else {
+                break;
+            };
+            let err_world = now - Vector3::from(tool.position_m);
+            if err_world.norm() < TOUCH_TOLERANCE_M {
+                break;
+            }
+            let err_base = plan.world_from_base.inverse().rotation * err_world;
+            target = shift(&target, &err_base);
+            q = match solve(&arm.chain, &target, &q, s.seed) {
+                Ok(sol) | Err(sol) => sol.q,
+            };
+            state = r.move_to(arm, &q).await?;
+        }
+    }
+    Ok((state, q_via, tare))
 }
 
 /// A trial that ended before any pulling, for `failure`.
@@ -716,14 +870,17 @@ async fn pull_loop(
                 Err(e) => r.ctx.log_line(format!("{}: fit failed: {e}", obj.name)),
             }
         }
-        // Eq. 4.59: along the learned model onwards; a model that says to turn back is
-        // not trusted over the motion so far.
+        // Eq. 4.59: along the learned model onwards. A model that says to turn back, from
+        // the last direction or against the way the handle has gone so far, is not trusted
+        // over the motion; and the direction turns a little per period, so that an early
+        // fit's swing (a GP on a few centimetres of track) cannot walk it round in steps.
         if let Some(l) = &learned
             && let Some(d) =
                 epc::mechanism_direction(&l.model, &l.aligned(&track[0]), &l.aligned(&obs))
             && d.dot(&dir) > 0.0
+            && d.dot(&(obs.position_m - track[0].position_m)) > 0.0
         {
-            dir = d;
+            dir = epc::turn_towards(&dir, &d, MAX_DIRECTION_TURN_RAD);
         }
 
         // Ends.
@@ -763,12 +920,29 @@ async fn pull_loop(
         } else {
             Vector3::zeros()
         };
-        // Near the force limit the equilibrium point waits for the mechanism instead of
-        // winding the spring up further (a locked door is not pulled harder and harder).
-        let step = if force_n > HOLD_FORCE_N { 0.0 } else { 1.0 };
-        let next = epc::next_cep(&cep_pos, &(dir * step), &(hook_v * step), &epc_cfg);
+        // Near the force limit the equilibrium point waits for a mechanism that resists
+        // instead of winding the spring up further (a locked door is not pulled harder and
+        // harder). One that runs ahead of the hand (a flap past its balance, falling open)
+        // is not held back: the equilibrium point catches up with the hand.
+        let resisting = force_world.dot(&dir) < 0.0;
+        let step = if force_n > HOLD_FORCE_N && resisting {
+            0.0
+        } else {
+            1.0
+        };
+        let ahead_m = (obs.position_m - cep_pos).dot(&dir);
+        if ahead_m > 0.0 {
+            cep_pos += dir * ahead_m;
+        }
+        let towards = epc::yield_to(&dir, &force_world, &epc_cfg);
+        let next = epc::next_cep(&cep_pos, &(towards * step), &(hook_v * step), &epc_cfg);
         let lead = next - obs.position_m;
-        cep_pos = obs.position_m + lead.cap_magnitude(MAX_LEAD_M);
+        // Across the motion the equilibrium point stays close to the hand: a lead there
+        // pulls the handle off its path (into its hinge, or up against a flap that falls
+        // open beneath the hook) instead of along it.
+        let along_m = lead.dot(&dir);
+        let across = (lead - dir * along_m).cap_magnitude(MAX_SIDE_LEAD_M);
+        cep_pos = obs.position_m + (dir * along_m + across).cap_magnitude(MAX_LEAD_M);
         // A hook turns with the base about a standing bar (a turn about the bar is free for
         // it), so the base's turning after the handle does not wind the wrist to its limits.
         if hook && let Some(bar) = bar_axis.map(|b| believed_from_true.rotation * b) {
@@ -802,19 +976,28 @@ async fn pull_loop(
             // A door swings its handle sideways too: turning after it keeps the arm
             // reaching ahead instead of across its body, where it runs out of joints.
             // Turning by a small angle moves the hand sideways by its distance ahead times it.
+            // A handle that runs in a straight line (a sliding door's) is followed sideways
+            // instead: the arm then holds its configuration however far the door slides.
             let drift_m = hand_base.y - lateral0_m;
-            let turn = if drift_m.abs() > LATERAL_SLACK_M {
-                ((drift_m - LATERAL_SLACK_M * drift_m.signum()) / hand_base.x.max(0.2))
-                    .clamp(-MAX_TURN_PER_PERIOD_RAD, MAX_TURN_PER_PERIOD_RAD)
+            let excess_m = if drift_m.abs() > LATERAL_SLACK_M {
+                drift_m - LATERAL_SLACK_M * drift_m.signum()
             } else {
                 0.0
             };
-            if back > 0.0 || turn != 0.0 {
-                r.base_hold = Some(BasePose {
-                    x_m: hold.x_m - back * hold.yaw_rad.cos(),
-                    y_m: hold.y_m - back * hold.yaw_rad.sin(),
-                    yaw_rad: hold.yaw_rad + turn,
-                });
+            let straight = learned
+                .as_ref()
+                .is_some_and(|l| l.model.kind() == ModelKind::Prismatic);
+            let (side, turn) = if straight {
+                (excess_m.clamp(-MAX_BACK_PER_PERIOD_M, MAX_BACK_PER_PERIOD_M), 0.0)
+            } else {
+                let turn = (excess_m / hand_base.x.max(0.2))
+                    .clamp(-MAX_TURN_PER_PERIOD_RAD, MAX_TURN_PER_PERIOD_RAD);
+                (0.0, turn)
+            };
+            if back > 0.0 || side != 0.0 || turn != 0.0 {
+                let mut next = moved(&hold, -back, side);
+                next.yaw_rad += turn;
+                r.base_hold = Some(next);
             }
         }
         let base_from_believed = (believed_from_true * world_from_base_now).inverse();

@@ -101,6 +101,10 @@ pub struct DoorTrial {
     /// Today's simulation benchmarks' criteria: opened to at least 90 % of the joint's
     /// range (RoboCasa's doors), and a hinge turned beyond 0.3 rad (robosuite's Door; `null`
     /// for a slide).
+    /// Ways onto the handle tried: a hook the robot sees off the bar after the touch backs
+    /// out and tries the next (at most three).
+    #[serde(default)]
+    pub attempts: usize,
     #[serde(default)]
     pub success_range_90: bool,
     #[serde(default)]

@@ -6,7 +6,7 @@
 use mantis_math::IkTarget;
 use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
-use super::arm::{ArmModel, solve};
+use super::arm::{ArmModel, shift, solve};
 use super::geometry;
 use super::plan::{PRE_GRASP_BACK_OFF_M, Plan, retract_back_offs};
 use super::report::Approach;
@@ -27,6 +27,9 @@ pub(crate) const HOOK_ATTEMPTS: usize = 4;
 /// neighbour's side lands on the neighbour once perception and odometry are a few
 /// centimetres off. Plans that come closer are tried only after all that keep clear.
 const HOOK_NEIGHBOUR_CLEAR_M: f64 = 0.07;
+/// How far a corrected waypoint may stay from its pose (metres, radians).
+const VIA_TOLERANCE_M: f64 = 0.005;
+const VIA_TOLERANCE_RAD: f64 = 0.05;
 /// Half the length of a handle bar as far as [`HOOK_NEIGHBOUR_CLEAR_M`] is concerned, metres.
 const BAR_HALF_LENGTH_M: f64 = 0.2;
 
@@ -60,6 +63,19 @@ fn clear_of(neighbours: &[Neighbour], vias: &[Isometry3<f64>; 2]) -> bool {
             .iter()
             .all(|n| n.distance(&p) >= HOOK_NEIGHBOUR_CLEAR_M)
     })
+}
+
+/// A way in whose sideways move runs along the part's opening motion within this angle's
+/// cosine drags it.
+const DRAG_MIN_COS: f64 = 0.5;
+
+/// Whether a hook going in to `touch` drags the part open on its way: beside the bar the
+/// hook slides sideways (along its z, lip first) under it, and a tilted hook's lip rubs the
+/// panel as it passes between bar and panel (a J hook at 45° needs more room behind a bar
+/// than the 4 cm a kitchen's handles leave). Along a sliding door's opening that pushes
+/// the bar ahead of the lip; against it, the door sits on its closed stop.
+fn drags_open(opening: Option<Vector3<f64>>, touch: &Isometry3<f64>) -> bool {
+    opening.is_some_and(|o| (touch.rotation * Vector3::z()).dot(&o) > DRAG_MIN_COS * o.norm())
 }
 
 /// A hook's way onto a bar: pre-grasp, the two waypoints (beside the bar, under it), touch.
@@ -106,6 +122,7 @@ pub(super) fn plan_hook(
     bar: &Vector3<f64>,
     aheads: &[f64],
     laterals: &[f64],
+    opening: Option<Vector3<f64>>,
     neighbours: &[Neighbour],
     skip: usize,
     seed: u64,
@@ -113,8 +130,9 @@ pub(super) fn plan_hook(
     let into = -outward;
     let mut best: Option<Plan> = None;
     let mut feasible = 0;
-    // First every way in that keeps clear of the other handles, then the rest.
-    for clear_pass in [true, false] {
+    // First every way in that keeps clear of the other handles and does not drag the part
+    // open, then those clear of the handles only, then the rest.
+    for pass in [(true, true), (true, false), (false, false)] {
         for &ahead in aheads {
             for &left in laterals {
                 let base = geometry::base_pose_facing(handle_p, outward, ahead, left);
@@ -143,7 +161,12 @@ pub(super) fn plan_hook(
                         else {
                             continue;
                         };
-                        if clear_of(neighbours, &vias) != clear_pass {
+                        let clear = (
+                            clear_of(neighbours, &vias),
+                            !drags_open(opening, &touch),
+                        );
+                        let pass_of = if clear.0 { (true, clear.1) } else { (false, false) };
+                        if pass_of != pass {
                             continue;
                         }
                         let Ok(pre_sol) =
@@ -153,9 +176,11 @@ pub(super) fn plan_hook(
                         };
                         let mut q = pre_sol.q.clone();
                         let mut q_via = Vec::new();
+                        let via_targets: Vec<IkTarget> =
+                            vias.iter().map(|v| IkTarget::Pose(inv * v)).collect();
                         let mut ok = true;
-                        for via in &vias {
-                            if let Ok(s) = solve(&arm.chain, &IkTarget::Pose(inv * via), &q, seed) {
+                        for via in &via_targets {
+                            if let Ok(s) = solve(&arm.chain, via, &q, seed) {
                                 q.clone_from(&s.q);
                                 q_via.push(s.q);
                             } else {
@@ -186,6 +211,7 @@ pub(super) fn plan_hook(
                             q_retract,
                             q_pre: pre_sol.q,
                             q_via,
+                            via_targets,
                             q_touch: touch_q,
                             target,
                             ik_pos_error_m: err,
@@ -209,12 +235,61 @@ pub(super) fn plan_hook(
     if feasible == skip { best } else { None }
 }
 
+/// The way in from the pre-grasp (waypoints and touch) moved by `by` (base frame): the
+/// waypoints' and the touch's solutions, each seeded from the one before; `None` when one
+/// of them does not solve, and the plan's way in stays.
+pub(crate) fn shifted_way_in(
+    arm: &ArmModel,
+    plan: &Plan,
+    by: &Vector3<f64>,
+    seed: u64,
+) -> Option<(Vec<Vec<f64>>, Vec<f64>, IkTarget)> {
+    let mut q = plan.q_pre.clone();
+    let mut q_via = Vec::with_capacity(plan.via_targets.len());
+    for via in &plan.via_targets {
+        q = match solve(&arm.chain, &shift(via, by), &q, seed) {
+            Ok(s) => s.q,
+            // The way in has a centimetre or two to spare: a waypoint the arm misses by a
+            // few millimetres still takes the lip past the bar.
+            Err(s) if s.pos_error_m <= VIA_TOLERANCE_M && s.orient_error_rad <= VIA_TOLERANCE_RAD => {
+                s.q
+            }
+            Err(_) => return None,
+        };
+        q_via.push(q.clone());
+    }
+    let target = shift(&plan.target, by);
+    let touch = solve(&arm.chain, &target, &q, seed).ok()?;
+    Some((q_via, touch.q, target))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn at(x: f64, y: f64, z: f64) -> Isometry3<f64> {
         Isometry3::translation(x, y, z)
+    }
+
+    #[test]
+    fn a_way_in_that_slides_along_the_opening_drags_the_part() {
+        // A standing bar on a panel facing -x, the robot in front: the hook's plane is
+        // horizontal and its sideways slide (tool z) runs along the panel, one way or the
+        // other with the bar's sign.
+        let handle = Point3::new(1.7, -0.5, 1.0);
+        let into = Vector3::x();
+        let (_, _, touch) = hook_poses(&handle, &into, &Vector3::z(), 0.785, 0.045).unwrap();
+        let slide = touch.rotation * Vector3::z();
+        assert!(slide.x.abs() > 0.5 && slide.y.abs() > 0.5, "{slide}");
+        let along = Vector3::new(0.0, slide.y.signum(), 0.0);
+        assert!(drags_open(Some(along), &touch));
+        assert!(!drags_open(Some(-along), &touch));
+        // A hinged door's handle starts out of the panel, across the slide.
+        assert!(!drags_open(Some(-Vector3::x()), &touch));
+        assert!(!drags_open(None, &touch));
+        // The other sign of the bar slides the other way.
+        let (_, _, flipped) = hook_poses(&handle, &into, &-Vector3::z(), 0.785, 0.045).unwrap();
+        assert!(drags_open(Some(-along), &flipped));
     }
 
     #[test]

@@ -216,6 +216,7 @@ async fn reach_object(
                 &handle.world_from_handle,
                 &handle.outward,
                 handle.bar_axis,
+                None,
                 &neighbours(&r.d, &state, obj, NEIGHBOUR_RADIUS_M, Vector3::zeros),
                 attempt,
                 r.seed,

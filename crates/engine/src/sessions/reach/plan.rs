@@ -26,6 +26,8 @@ pub(crate) struct Plan {
     pub q_pre: Vec<f64>,
     /// Waypoints between pre-grasp and touch (a hook's way over its lip), in order.
     pub q_via: Vec<Vec<f64>>,
+    /// The waypoints' targets in the base frame (as `q_via`), kept for corrections.
+    pub via_targets: Vec<IkTarget>,
     pub q_touch: Vec<f64>,
     /// The chain's touch target in the base frame, kept for corrections.
     pub target: IkTarget,
