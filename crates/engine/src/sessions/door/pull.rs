@@ -769,7 +769,11 @@ async fn pull_loop(
     rng: &mut StdRng,
 ) -> Result<Pulled, SessionEnd> {
     let arm = s.arm;
-    let epc_cfg = EpcConfig::default();
+    // The step yields fully where it starts to wait for a resisting mechanism.
+    let epc_cfg = EpcConfig {
+        yield_full_n: HOLD_FORCE_N,
+        ..EpcConfig::default()
+    };
     let hook = arm.tool == "hook";
     let session = r.ctx.id.clone();
     let tel = r.ctx.telemetry.get();
