@@ -71,7 +71,10 @@ pub(crate) fn turn_towards(from: &Vector3<f64>, to: &Vector3<f64>, max_rad: f64)
         return *to;
     }
     match from.cross(to).try_normalize(1e-12) {
-        Some(axis) => nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(axis), max_rad) * from,
+        Some(axis) => {
+            nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(axis), max_rad)
+                * from
+        }
         None => *from,
     }
 }

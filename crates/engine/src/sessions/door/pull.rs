@@ -206,7 +206,10 @@ fn handle_from_base(
     rng: &mut StdRng,
     sigma_m: f64,
 ) -> Vector3<f64> {
-    let handle = HandleView::of(d, state, obj).world_from_handle.translation.vector;
+    let handle = HandleView::of(d, state, obj)
+        .world_from_handle
+        .translation
+        .vector;
     let noise = (0..CLOSE_LOOKS).fold(Vector3::zeros(), |sum, _| {
         sum + Vector3::from_fn(|_, _| gaussian(rng, sigma_m))
     }) / CLOSE_LOOKS as f64;
@@ -336,12 +339,28 @@ pub(crate) async fn open_object(
     let (plan, tare) = loop {
         trial.attempts += 1;
         let (way, mut plan) = next;
-        let (state, q_via, tare) =
-            go_onto(door, r, s, obj, approach_arm, &mut plan, ft.as_deref(), &mut rng).await?;
+        let (state, q_via, tare) = go_onto(
+            door,
+            r,
+            s,
+            obj,
+            approach_arm,
+            &mut plan,
+            ft.as_deref(),
+            &mut rng,
+        )
+        .await?;
         if arm.tool == "hook"
             && s.opts.handle_m.is_none()
             && trial.attempts < MAX_HOOKINGS
-            && !hooked(&r.d, &state, obj, approach_arm, &mut rng, s.opts.handle_noise_m)
+            && !hooked(
+                &r.d,
+                &state,
+                obj,
+                approach_arm,
+                &mut rng,
+                s.opts.handle_noise_m,
+            )
         {
             let now = HandleView::of(&r.d, &state, obj);
             let mut seen_now = now.world_from_handle;
@@ -545,7 +564,14 @@ async fn go_onto(
     plan: &mut crate::sessions::reach::plan::Plan,
     ft: Option<&str>,
     rng: &mut StdRng,
-) -> Result<(Arc<RobotState>, Vec<Vec<f64>>, Option<mantis_backends::api::Wrench>), SessionEnd> {
+) -> Result<
+    (
+        Arc<RobotState>,
+        Vec<Vec<f64>>,
+        Option<mantis_backends::api::Wrench>,
+    ),
+    SessionEnd,
+> {
     r.move_to(arm, &plan.q_retract).await?;
     let arrive = BasePose {
         x_m: plan.base.x_m + gaussian(rng, s.opts.odometry_noise_m),
@@ -992,7 +1018,10 @@ async fn pull_loop(
                 .as_ref()
                 .is_some_and(|l| l.model.kind() == ModelKind::Prismatic);
             let (side, turn) = if straight {
-                (excess_m.clamp(-MAX_BACK_PER_PERIOD_M, MAX_BACK_PER_PERIOD_M), 0.0)
+                (
+                    excess_m.clamp(-MAX_BACK_PER_PERIOD_M, MAX_BACK_PER_PERIOD_M),
+                    0.0,
+                )
             } else {
                 let turn = (excess_m / hand_base.x.max(0.2))
                     .clamp(-MAX_TURN_PER_PERIOD_RAD, MAX_TURN_PER_PERIOD_RAD);

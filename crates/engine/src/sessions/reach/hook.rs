@@ -161,11 +161,12 @@ pub(super) fn plan_hook(
                         else {
                             continue;
                         };
-                        let clear = (
-                            clear_of(neighbours, &vias),
-                            !drags_open(opening, &touch),
-                        );
-                        let pass_of = if clear.0 { (true, clear.1) } else { (false, false) };
+                        let clear = (clear_of(neighbours, &vias), !drags_open(opening, &touch));
+                        let pass_of = if clear.0 {
+                            (true, clear.1)
+                        } else {
+                            (false, false)
+                        };
                         if pass_of != pass {
                             continue;
                         }
@@ -251,7 +252,9 @@ pub(crate) fn shifted_way_in(
             Ok(s) => s.q,
             // The way in has a centimetre or two to spare: a waypoint the arm misses by a
             // few millimetres still takes the lip past the bar.
-            Err(s) if s.pos_error_m <= VIA_TOLERANCE_M && s.orient_error_rad <= VIA_TOLERANCE_RAD => {
+            Err(s)
+                if s.pos_error_m <= VIA_TOLERANCE_M && s.orient_error_rad <= VIA_TOLERANCE_RAD =>
+            {
                 s.q
             }
             Err(_) => return None,
