@@ -132,7 +132,7 @@ pub(super) fn plan_hook(
     let mut feasible = 0;
     // First every way in that keeps clear of the other handles and does not drag the part
     // open, then those clear of the handles only, then the rest.
-    for pass in [(true, true), (true, false), (false, false)] {
+    for pass in 0..3 {
         for &ahead in aheads {
             for &left in laterals {
                 let base = geometry::base_pose_facing(handle_p, outward, ahead, left);
@@ -161,12 +161,12 @@ pub(super) fn plan_hook(
                         else {
                             continue;
                         };
-                        let clear = (clear_of(neighbours, &vias), !drags_open(opening, &touch));
-                        let pass_of = if clear.0 {
-                            (true, clear.1)
-                        } else {
-                            (false, false)
-                        };
+                        let pass_of =
+                            match (clear_of(neighbours, &vias), drags_open(opening, &touch)) {
+                                (true, false) => 0,
+                                (true, true) => 1,
+                                (false, _) => 2,
+                            };
                         if pass_of != pass {
                             continue;
                         }
